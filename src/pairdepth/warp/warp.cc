@@ -1,0 +1,437 @@
+// Z-buffered forward warping of depth between cameras, and backward sampling of colour.
+//
+// Algorithm. DepthWarper precomputes, once, the source camera's ray through every pixel
+// centre at z = 1 (PinholeCamera::Unproject, so lens distortion is undone by Newton's
+// method once per pixel, not once per frame), stored as separate x and y arrays. Warp()
+// then takes the source image row by row. A branch-free, vectorisable pass (ProjectRow)
+// computes for every pixel P = ray * d, Q = R * P + t in float with the rotation expanded
+// to a 3x3 matrix, the target's Brown–Conrady distortion inline (the same polynomial as
+// DistortNormalized) and the *continuous* target pixel, and marks as dropped the pixels
+// with no valid depth (0, negative, NaN, infinite), the points not in front of the target
+// (Q.z <= 1e-6 m), the points beyond the target lens model's field of view (where the
+// polynomial turns round and would fold far off-axis points back into the image), and the
+// points off the image: u in [-0.5, width - 0.5) as PinholeCamera::IsInImage, tested
+// before rounding, so a point just outside never lands on the border or wraps to the other
+// side. A scalar pass rounds the rest to the pixel that contains them and keeps the
+// nearest depth (z-buffer minimum, from +infinity; pixels left at infinity become 0).
+// With splat_radius r > 0 every point also offers its depth to the (2r+1)^2 pixels around
+// its own; a padded buffer keeps the minimum and maximum offered depth per pixel, and a
+// pixel that no point hit directly takes the minimum only when max - min <=
+// edge_tolerance * min, i.e. when the footprints that reach it lie on one surface:
+// pin-holes close, depth edges do not bleed. SampleColor() runs the other way, per pixel
+// of the view with depth: the same projection into the colour camera, an optional
+// occlusion test against the colour camera's depth at the nearest pixel, then bilinear
+// sampling in fixed point (border pixels replicated for the outer half-pixel ring). Warp()
+// is single-threaded (it scatters into shared buffers; at ~1 ms per VGA frame callers
+// parallelise over frames); SampleColor() gathers per pixel and runs blocks of rows in
+// parallel (ParallelFor; each pixel is written by one task, so the result is the same for
+// any thread count).
+
+#include "pairdepth/warp/warp.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/parallel.h"
+
+namespace pairdepth {
+namespace {
+
+constexpr float kInfinity = std::numeric_limits<float>::infinity();
+// Points nearer than this to the target's image plane (z, metres) are dropped: at or behind
+// the camera, or so close that the projection is meaningless.
+constexpr float kMinDepthM = 1e-6f;
+
+// The square of the largest normalised radius (undistorted x/z, y/z) through which a point
+// can legitimately project into `camera`'s image, with a margin; beyond it the distortion
+// polynomial is not to be trusted (it turns round and folds points back into the image).
+// Infinite for an undistorted camera.
+float MaxNormalizedRadius2(const PinholeCamera& camera) {
+  if (!camera.HasDistortion()) return kInfinity;
+  double max_r2 = 0.0;
+  auto visit = [&](double u, double v) {
+    const Eigen::Vector2d distorted((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy);
+    max_r2 = std::max(max_r2, camera.Undistort(distorted).squaredNorm());
+  };
+  const double right = camera.width - 0.5, bottom = camera.height - 0.5;
+  for (int i = 0; i <= camera.width; ++i) {
+    visit(i - 0.5, -0.5);
+    visit(i - 0.5, bottom);
+  }
+  for (int j = 0; j <= camera.height; ++j) {
+    visit(-0.5, j - 0.5);
+    visit(right, j - 0.5);
+  }
+  // 12% in radius for the tangential terms and Newton's tolerance.
+  double limit_r2 = 1.25 * max_r2;
+  // Stop where the radial map r -> r * (1 + k1 r^2 + k2 r^4 + k3 r^6) stops increasing.
+  const double k1 = camera.distortion[0], k2 = camera.distortion[1], k3 = camera.distortion[4];
+  const double limit_r = std::sqrt(limit_r2);
+  constexpr int kSteps = 2000;
+  for (int i = 1; i <= kSteps; ++i) {
+    const double r = limit_r * i / kSteps;
+    const double r2 = r * r;
+    const double slope = 1.0 + r2 * (3.0 * k1 + r2 * (5.0 * k2 + r2 * 7.0 * k3));
+    if (!(slope > 0.0)) {
+      limit_r2 = r2;
+      break;
+    }
+  }
+  return static_cast<float>(limit_r2);
+}
+
+// A camera's projection in float, for the hot loops.
+struct FloatProjection {
+  float fx, fy, cx, cy;
+  float k1, k2, p1, p2, k3;
+  float max_r2;
+  float u_max, v_max;  // width - 0.5, height - 0.5
+  int width, height;
+  bool distorted;
+
+  FloatProjection(const PinholeCamera& camera, float max_normalized_r2)
+      : fx(static_cast<float>(camera.fx)),
+        fy(static_cast<float>(camera.fy)),
+        cx(static_cast<float>(camera.cx)),
+        cy(static_cast<float>(camera.cy)),
+        k1(static_cast<float>(camera.distortion[0])),
+        k2(static_cast<float>(camera.distortion[1])),
+        p1(static_cast<float>(camera.distortion[2])),
+        p2(static_cast<float>(camera.distortion[3])),
+        k3(static_cast<float>(camera.distortion[4])),
+        max_r2(max_normalized_r2),
+        u_max(static_cast<float>(camera.width) - 0.5f),
+        v_max(static_cast<float>(camera.height) - 0.5f),
+        width(camera.width),
+        height(camera.height),
+        distorted(camera.HasDistortion()) {}
+
+  // The pixel that contains an in-image continuous coordinate (u in [-0.5, width - 0.5)).
+  static int PixelIndex(float u, int size) {
+    return std::min(static_cast<int>(u + 0.5f), size - 1);  // u + 0.5 >= 0: cast = floor
+  }
+};
+
+struct FloatTransform {
+  float r[9];
+  float t[3];
+  explicit FloatTransform(const Rigid3d& transform) {
+    const Eigen::Matrix3d rotation = transform.rotation.normalized().toRotationMatrix();
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) r[3 * i + j] = static_cast<float>(rotation(i, j));
+      t[i] = static_cast<float>(transform.translation[i]);
+    }
+  }
+};
+
+// u of a point that does not reach the image; every real one is >= -0.5.
+constexpr float kOffImage = -1e30f;
+
+// One source row through the transform and the target's projection, branch-free so that
+// the compiler vectorises it: u[i], v[i] the continuous target pixel and z[i] the depth in
+// the target frame, or u[i] = kOffImage when the depth is invalid (0, negative, NaN,
+// infinite), the point is at or behind the target, outside its lens model's field of view
+// (kDistorted), or off the image (u in [-0.5, width - 0.5), v likewise).
+template <bool kDistorted>
+void ProjectRow(const float* __restrict depth, const float* __restrict ray_x,
+                const float* __restrict ray_y, int count, const FloatTransform& transform,
+                const FloatProjection& projection, float* __restrict out_u, float* __restrict out_v,
+                float* __restrict out_z) {
+  const float r0 = transform.r[0], r1 = transform.r[1], r2 = transform.r[2];
+  const float r3 = transform.r[3], r4 = transform.r[4], r5 = transform.r[5];
+  const float r6 = transform.r[6], r7 = transform.r[7], r8 = transform.r[8];
+  const float t0 = transform.t[0], t1 = transform.t[1], t2 = transform.t[2];
+  const float fx = projection.fx, fy = projection.fy, cx = projection.cx, cy = projection.cy;
+  const float k1 = projection.k1, k2 = projection.k2, k3 = projection.k3;
+  const float p1 = projection.p1, p2 = projection.p2, max_r2 = projection.max_r2;
+  const float u_max = projection.u_max, v_max = projection.v_max;
+  for (int i = 0; i < count; ++i) {
+    const float d = depth[i];
+    const float px = ray_x[i] * d, py = ray_y[i] * d;
+    const float qx = r0 * px + r1 * py + r2 * d + t0;
+    const float qy = r3 * px + r4 * py + r5 * d + t1;
+    const float qz = r6 * px + r7 * py + r8 * d + t2;
+    bool ok = (d > 0.0f) & (d <= std::numeric_limits<float>::max()) & (qz > kMinDepthM);
+    // For a rejected qz (<= 0, NaN) this is garbage that `ok` masks.
+    const float inv_z = 1.0f / qz;
+    float xn = qx * inv_z, yn = qy * inv_z;
+    if (kDistorted) {
+      const float rr = xn * xn + yn * yn;
+      ok &= rr <= max_r2;
+      const float radial = 1.0f + rr * (k1 + rr * (k2 + rr * k3));
+      const float xy = xn * yn;
+      const float xd = xn * radial + 2.0f * p1 * xy + p2 * (rr + 2.0f * xn * xn);
+      const float yd = yn * radial + p1 * (rr + 2.0f * yn * yn) + 2.0f * p2 * xy;
+      xn = xd;
+      yn = yd;
+    }
+    const float u = fx * xn + cx, v = fy * yn + cy;
+    // Comparisons written so that NaN fails.
+    ok &= (u >= -0.5f) & (u < u_max) & (v >= -0.5f) & (v < v_max);
+    out_u[i] = ok ? u : kOffImage;
+    out_v[i] = v;
+    out_z[i] = qz;
+  }
+}
+
+// The depths offered to one pixel by splat footprints.
+struct DepthRange {
+  float lo, hi;
+};
+
+// Per-row scratch for ProjectRow.
+struct RowBuffers {
+  std::vector<float> u, v, z;
+  explicit RowBuffers(int width) : u(width), v(width), z(width) {}
+};
+
+void CheckDepthMap(const cv::Mat& depth_m, const PinholeCamera& camera, const char* what) {
+  THROW_CHECK_MSG(depth_m.type() == CV_32FC1,
+                  what << " must be CV_32FC1 (float metres), got type " << depth_m.type());
+  THROW_CHECK_MSG(depth_m.cols == camera.width && depth_m.rows == camera.height,
+                  what << " is " << depth_m.cols << "x" << depth_m.rows << ", the camera is "
+                       << camera.width << "x" << camera.height);
+}
+
+// The forward warp; kSplat adds the footprint buffers.
+template <bool kDistorted, bool kSplat>
+void WarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float* ray_y,
+              const FloatTransform& transform, const FloatProjection& projection, int radius,
+              float edge_tolerance, cv::Mat* out) {
+  const int width = projection.width, height = projection.height;
+  // The footprint buffer, padded by the radius on every side so that no splat needs a
+  // bounds test: the minimum and maximum depth offered to each pixel. Kept per thread
+  // between calls: a fresh allocation of this size costs more in page faults than the
+  // splatting itself.
+  const int padded_width = width + 2 * radius;
+  thread_local std::vector<DepthRange> footprint_buffer;
+  DepthRange* footprint = nullptr;
+  if (kSplat) {
+    footprint_buffer.assign(static_cast<size_t>(padded_width) * (height + 2 * radius),
+                            DepthRange{kInfinity, 0.0f});
+    footprint = footprint_buffer.data();
+  }
+  float* const out_data = out->ptr<float>(0);
+  const int source_width = source_depth_m.cols;
+  RowBuffers row(source_width);
+  for (int sv = 0; sv < source_depth_m.rows; ++sv) {
+    ProjectRow<kDistorted>(source_depth_m.ptr<float>(sv),
+                           ray_x + static_cast<size_t>(sv) * source_width,
+                           ray_y + static_cast<size_t>(sv) * source_width, source_width, transform,
+                           projection, row.u.data(), row.v.data(), row.z.data());
+    for (int su = 0; su < source_width; ++su) {
+      if (row.u[su] == kOffImage) continue;
+      const float z = row.z[su];
+      const int tu = FloatProjection::PixelIndex(row.u[su], width);
+      const int tv = FloatProjection::PixelIndex(row.v[su], height);
+      float& depth = out_data[static_cast<size_t>(tv) * width + tu];
+      depth = std::min(depth, z);
+      if (kSplat) {
+        // Pixel (tu + du, tv + dv) sits at padded (tu + du + radius, tv + dv + radius).
+        for (int dv = 0; dv <= 2 * radius; ++dv) {
+          DepthRange* range = footprint + static_cast<size_t>(tv + dv) * padded_width + tu;
+          for (int du = 0; du <= 2 * radius; ++du) {
+            range[du].lo = std::min(range[du].lo, z);
+            range[du].hi = std::max(range[du].hi, z);
+          }
+        }
+      }
+    }
+  }
+  for (int v = 0; v < height; ++v) {
+    float* out_row = out_data + static_cast<size_t>(v) * width;
+    if (!kSplat) {
+      for (int u = 0; u < width; ++u) out_row[u] = out_row[u] == kInfinity ? 0.0f : out_row[u];
+      continue;
+    }
+    const DepthRange* range = footprint + static_cast<size_t>(v + radius) * padded_width + radius;
+    for (int u = 0; u < width; ++u) {
+      // A point projected here wins; else the footprints' nearest, if they agree; else 0.
+      const float lo = range[u].lo, hi = range[u].hi;
+      const bool fill = (lo < kInfinity) & (hi - lo <= edge_tolerance * lo);
+      const float splat = fill ? lo : 0.0f;
+      out_row[u] = out_row[u] == kInfinity ? splat : out_row[u];
+    }
+  }
+}
+
+// Colours one row from its projection into the colour image (ProjectRow's u, v, z). Plain
+// pointers and values only, so that nothing the uchar stores might alias is reloaded.
+template <int kChannels>
+void SampleColorRow(const float* __restrict row_u, const float* __restrict row_v,
+                    const float* __restrict row_z, int count, const uchar* color_data,
+                    size_t color_step, int color_width, int color_height, const uchar* seen_data,
+                    size_t seen_step, float occluded_factor, uchar* __restrict out_row) {
+  const int last_u = color_width - 1, last_v = color_height - 1;
+  for (int i = 0; i < count; ++i) {
+    const float u = row_u[i], v = row_v[i];
+    if (u == kOffImage) continue;
+    if (seen_data != nullptr) {
+      // The colour camera's depth at the pixel the point projects into.
+      const float seen = reinterpret_cast<const float*>(
+          seen_data + static_cast<size_t>(FloatProjection::PixelIndex(v, color_height)) *
+                          seen_step)[FloatProjection::PixelIndex(u, color_width)];
+      if (seen > 0.0f && row_z[i] > seen * occluded_factor) continue;
+    }
+    // Bilinear, with the outer half-pixel ring (u in [-0.5, 0) or [width - 1, width - 0.5))
+    // replicating the border pixels, so every neighbour read lies inside the image. In
+    // fixed point, weights in 1/256 pixel (OpenCV's remap uses 1/32): the four weights sum
+    // to 2^16 and the result needs no saturation.
+    const int u0 = static_cast<int>(u + 1.0f) - 1;  // floor, as u > -1
+    const int v0 = static_cast<int>(v + 1.0f) - 1;
+    const int au = static_cast<int>((u - static_cast<float>(u0)) * 256.0f + 0.5f);
+    const int av = static_cast<int>((v - static_cast<float>(v0)) * 256.0f + 0.5f);
+    const size_t ua = static_cast<size_t>(std::max(u0, 0)) * kChannels;
+    const size_t ub = static_cast<size_t>(std::min(u0 + 1, last_u)) * kChannels;
+    const uchar* row_a = color_data + static_cast<size_t>(std::max(v0, 0)) * color_step;
+    const uchar* row_b = color_data + static_cast<size_t>(std::min(v0 + 1, last_v)) * color_step;
+    const int w00 = (256 - au) * (256 - av), w01 = au * (256 - av);
+    const int w10 = (256 - au) * av, w11 = au * av;
+    uchar* result = out_row + static_cast<size_t>(i) * kChannels;
+    for (int c = 0; c < kChannels; ++c) {
+      const int value =
+          w00 * row_a[ua + c] + w01 * row_a[ub + c] + w10 * row_b[ua + c] + w11 * row_b[ub + c];
+      result[c] = static_cast<uchar>((value + (1 << 15)) >> 16);
+    }
+  }
+}
+
+template <int kChannels, bool kDistorted>
+void SampleColorImpl(const cv::Mat& view_depth_m, const float* ray_x, const float* ray_y,
+                     const FloatTransform& transform, const FloatProjection& projection,
+                     const cv::Mat& color, const cv::Mat* color_view_depth_m,
+                     float occlusion_tolerance, cv::Mat* out) {
+  const int width = view_depth_m.cols, height = view_depth_m.rows;
+  const float occluded_factor = 1.0f + occlusion_tolerance;
+  const uchar* seen_data = color_view_depth_m != nullptr ? color_view_depth_m->data : nullptr;
+  const size_t seen_step = color_view_depth_m != nullptr ? color_view_depth_m->step[0] : 0;
+  // Blocks of rows, each a task with its own scratch.
+  constexpr int kRowsPerTask = 16;
+  const int tasks = (height + kRowsPerTask - 1) / kRowsPerTask;
+  ParallelFor(0, static_cast<size_t>(tasks), [&](size_t task) {
+    RowBuffers row(width);
+    const int first = static_cast<int>(task) * kRowsPerTask;
+    const int last = std::min(first + kRowsPerTask, height);
+    for (int v = first; v < last; ++v) {
+      const size_t offset = static_cast<size_t>(v) * width;
+      ProjectRow<kDistorted>(view_depth_m.ptr<float>(v), ray_x + offset, ray_y + offset, width,
+                             transform, projection, row.u.data(), row.v.data(), row.z.data());
+      SampleColorRow<kChannels>(row.u.data(), row.v.data(), row.z.data(), width, color.data,
+                                color.step[0], color.cols, color.rows, seen_data, seen_step,
+                                occluded_factor, out->ptr<uchar>(v));
+    }
+  });
+}
+
+}  // namespace
+
+DepthWarper::DepthWarper(const PinholeCamera& source, const PinholeCamera& target,
+                         const WarpOptions& options)
+    : source_(source), target_(target), options_(options) {
+  source_.Check();
+  target_.Check();
+  THROW_CHECK_GE(options_.splat_radius, 0);
+  THROW_CHECK_LE(options_.splat_radius, 16);
+  THROW_CHECK_MSG(std::isfinite(options_.edge_tolerance) && options_.edge_tolerance >= 0.0,
+                  "edge_tolerance must be a non-negative number, got " << options_.edge_tolerance);
+  target_max_r2_ = MaxNormalizedRadius2(target_);
+  const int width = source_.width;
+  ray_x_.resize(static_cast<size_t>(width) * source_.height);
+  ray_y_.resize(ray_x_.size());
+  ParallelFor(0, static_cast<size_t>(source_.height), [&](size_t v) {
+    for (int u = 0; u < width; ++u) {
+      const Eigen::Vector3d ray =
+          source_.Unproject(Eigen::Vector2d(static_cast<double>(u), static_cast<double>(v)), 1.0);
+      ray_x_[v * width + u] = static_cast<float>(ray.x());
+      ray_y_[v * width + u] = static_cast<float>(ray.y());
+    }
+  });
+}
+
+cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_from_source) const {
+  CheckDepthMap(source_depth_m, source_, "source_depth_m");
+  // The z-buffer starts at +infinity (branch-free minimum); WarpImpl turns it into 0.
+  cv::Mat out(target_.height, target_.width, CV_32FC1, cv::Scalar(kInfinity));
+  const FloatTransform transform(target_from_source);
+  const FloatProjection projection(target_, target_max_r2_);
+  const int radius = options_.splat_radius;
+  const float tolerance = static_cast<float>(options_.edge_tolerance);
+  if (projection.distorted) {
+    if (radius > 0) {
+      WarpImpl<true, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
+                           radius, tolerance, &out);
+    } else {
+      WarpImpl<true, false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection, 0,
+                            tolerance, &out);
+    }
+  } else {
+    if (radius > 0) {
+      WarpImpl<false, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
+                            radius, tolerance, &out);
+    } else {
+      WarpImpl<false, false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection, 0,
+                             tolerance, &out);
+    }
+  }
+  return out;
+}
+
+cv::Mat DepthWarper::SampleColor(const cv::Mat& source_depth_m, const cv::Mat& color,
+                                 const Rigid3d& target_from_source,
+                                 const cv::Mat* color_view_depth_m,
+                                 double occlusion_tolerance) const {
+  CheckDepthMap(source_depth_m, source_, "the depth of the view to colour");
+  THROW_CHECK_MSG(color.type() == CV_8UC1 || color.type() == CV_8UC3,
+                  "color must be CV_8UC1 or CV_8UC3, got type " << color.type());
+  THROW_CHECK_MSG(color.cols == target_.width && color.rows == target_.height,
+                  "color is " << color.cols << "x" << color.rows << ", its camera is "
+                              << target_.width << "x" << target_.height);
+  if (color_view_depth_m != nullptr) {
+    CheckDepthMap(*color_view_depth_m, target_, "color_view_depth_m");
+  }
+  THROW_CHECK_MSG(std::isfinite(occlusion_tolerance) && occlusion_tolerance >= 0.0,
+                  "occlusion_tolerance must be a non-negative number, got " << occlusion_tolerance);
+  cv::Mat out(source_.height, source_.width, color.type(), cv::Scalar::all(0));
+  const FloatTransform transform(target_from_source);
+  const FloatProjection projection(target_, target_max_r2_);
+  const float tolerance = static_cast<float>(occlusion_tolerance);
+  if (color.channels() == 3) {
+    if (projection.distorted) {
+      SampleColorImpl<3, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
+                               color, color_view_depth_m, tolerance, &out);
+    } else {
+      SampleColorImpl<3, false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
+                                color, color_view_depth_m, tolerance, &out);
+    }
+  } else {
+    if (projection.distorted) {
+      SampleColorImpl<1, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
+                               color, color_view_depth_m, tolerance, &out);
+    } else {
+      SampleColorImpl<1, false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
+                                color, color_view_depth_m, tolerance, &out);
+    }
+  }
+  return out;
+}
+
+cv::Mat WarpDepth(const cv::Mat& source_depth_m, const PinholeCamera& source,
+                  const PinholeCamera& target, const Rigid3d& target_from_source,
+                  const WarpOptions& options) {
+  return DepthWarper(source, target, options).Warp(source_depth_m, target_from_source);
+}
+
+cv::Mat SampleColorIntoView(const cv::Mat& target_depth_m, const PinholeCamera& target,
+                            const cv::Mat& color, const PinholeCamera& color_camera,
+                            const Rigid3d& color_from_target, const cv::Mat* color_view_depth_m,
+                            double occlusion_tolerance) {
+  return DepthWarper(target, color_camera)
+      .SampleColor(target_depth_m, color, color_from_target, color_view_depth_m,
+                   occlusion_tolerance);
+}
+
+}  // namespace pairdepth

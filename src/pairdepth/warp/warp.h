@@ -1,0 +1,93 @@
+#pragma once
+// Z-buffered reprojection of depth (and colour) between cameras: the ground-truth builder
+// (HQ depth into the LQ view), the aligner (HQ depth into the HQ colour view to lift
+// keypoints; HQ colour into the LQ view to re-match) and the reports all use it.
+//
+// Conventions: depth maps are CV_32FC1 metres with 0 = no measurement (never NaN);
+// `target_from_source` maps points of the source camera frame into the target frame.
+// Every projection is bounds-checked (a point just outside the image never wraps around),
+// points at or behind the target camera are dropped, and target pixels no source point
+// reaches stay 0.
+
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "pairdepth/geometry/camera.h"
+#include "pairdepth/geometry/rigid3d.h"
+
+namespace pairdepth {
+
+struct WarpOptions {
+  // 0: each source point writes the one target pixel it projects into (the paper's
+  // behaviour: a sparser source leaves pin-holes, masked as invalid downstream).
+  // r > 0: each point also offers its depth to the (2r+1)^2 footprint around that pixel,
+  // but a footprint only fills pixels that no point projected into directly, and only
+  // when the footprint candidates there agree with each other within
+  // `edge_tolerance` (relative depth), so that splats close pin-holes without bleeding
+  // foreground over background across depth edges.
+  int splat_radius = 0;
+  double edge_tolerance = 0.03;
+};
+
+// Reprojects depth maps from one camera into another. Construction precomputes the
+// source camera's rays (undistortion is done once), so Warp() costs one transform and
+// one projection per valid source pixel.
+class DepthWarper {
+ public:
+  DepthWarper(const PinholeCamera& source, const PinholeCamera& target,
+              const WarpOptions& options = {});
+
+  // source_depth_m: CV_32FC1 of the source camera's size (CheckError otherwise).
+  // Returns CV_32FC1 of the target's size: the z-depth, in the target frame, of the
+  // nearest source surface seen through each pixel; 0 where none.
+  cv::Mat Warp(const cv::Mat& source_depth_m, const Rigid3d& target_from_source) const;
+
+  // SampleColorIntoView with this warper's precomputed rays: the source is the view whose
+  // depth is known (`source_depth_m`), the target the colour camera (`color` of the
+  // target's size; `color_view_depth_m` the optional depth seen from it). Keep one warper
+  // per camera pair to skip the undistortion of every pixel on each call.
+  cv::Mat SampleColor(const cv::Mat& source_depth_m, const cv::Mat& color,
+                      const Rigid3d& target_from_source,
+                      const cv::Mat* color_view_depth_m = nullptr,
+                      double occlusion_tolerance = 0.03) const;
+
+  const PinholeCamera& source() const { return source_; }
+  const PinholeCamera& target() const { return target_; }
+
+ private:
+  PinholeCamera source_, target_;
+  WarpOptions options_;
+  // The source pixels unprojected at depth 1 (z = 1): their normalised coordinates x/z
+  // and y/z, one array each (structure of arrays, so that Warp() vectorises).
+  std::vector<float> ray_x_, ray_y_;
+  // Squared normalised radius beyond which points are outside the target's lens model
+  // (its distortion polynomial folds them back into the image); infinite if undistorted.
+  float target_max_r2_ = 0.0f;
+};
+
+// One-off convenience over DepthWarper.
+cv::Mat WarpDepth(const cv::Mat& source_depth_m, const PinholeCamera& source,
+                  const PinholeCamera& target, const Rigid3d& target_from_source,
+                  const WarpOptions& options = {});
+
+// Resamples a colour image into a view whose depth is known: for each target pixel with
+// depth > 0, the 3D point is moved into the colour camera (`color_from_target`),
+// projected, and the colour image is sampled there bilinearly. Pixels with no depth, or
+// whose point falls outside the colour image or behind it, are 0. `color` may be
+// CV_8UC1 or CV_8UC3 and of any size matching `color_camera`; the result has the same
+// type and the target's size.
+//
+// If `color_view_depth_m` (the source depth seen from the colour camera, e.g. DepthWarper
+// output; same size as the colour image) is given, pixels whose point is hidden from the
+// colour camera by a nearer surface (farther than `occlusion_tolerance` relative depth
+// behind it) are 0 as well, so occluded surfaces do not borrow the occluder's colour.
+// Points in the outer half-pixel ring of the colour image take the border pixels' colour.
+// Each call undistorts every target pixel once; for a stream of frames keep a
+// DepthWarper(target, color_camera) and call its SampleColor().
+cv::Mat SampleColorIntoView(const cv::Mat& target_depth_m, const PinholeCamera& target,
+                            const cv::Mat& color, const PinholeCamera& color_camera,
+                            const Rigid3d& color_from_target,
+                            const cv::Mat* color_view_depth_m = nullptr,
+                            double occlusion_tolerance = 0.03);
+
+}  // namespace pairdepth
