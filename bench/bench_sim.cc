@@ -1,6 +1,14 @@
 // Simulator throughput: frames/s of `pairdepth simulate` for both presets, whole pipeline
-// (render, sensor noise, encode, write). Issue target: one 30 s default pair (about 1800
-// LQ + HQ frames) in under a minute on a 2-core machine, i.e. >= 30 frames/s.
+// (render, sensor noise, encode, write), and the single-core cost of each stage of a
+// frame, each camera rendered with the buffers the simulator asks for. Issue target: one
+// 30 s default pair (about 1800 LQ + HQ frames) in under a minute on a 2-core machine,
+// i.e. >= 30 frames/s.
+// Stage costs on the 2-core development machine (shared, so +-20 %; min of 5 runs):
+// 1920x1080 HQ colour render 41 ms (65 ms before the colour-only, tile-ordered-rays and
+// four-lane shading work), its ColorSensor 8.4 ms (23 ms), 640x480 LQ render 7.5 ms
+// (10.5 ms), 512x424 HQ depth render without textures 2.9 ms (6.8 ms), LQ depth noise
+// 2.3 ms; encoding (io, JPEG q95 + PNG16) about 30 ms a pair, now the largest stage after
+// the HQ colour render.
 // Run: ./build/bin/bench_sim  (uses all cores; --benchmark_filter=tiny for the quick one)
 
 #include <benchmark/benchmark.h>
@@ -56,27 +64,38 @@ Stages& GetStages() {
   return stages;
 }
 
-void RenderStage(benchmark::State& state, const PinholeCamera& camera) {
+void RenderStage(benchmark::State& state, const PinholeCamera& camera,
+                 unsigned outputs = kRenderAll) {
   SetNumThreads(1);
   RenderBuffers buffers;
   double t = 3.0;
   for (auto _ : state) {
-    GetStages().scene.Render(t, camera, GetStages().world_from_lq, &buffers);
+    GetStages().scene.Render(t, camera, GetStages().world_from_lq, &buffers, outputs);
     t += 1.0 / 30.0;
   }
   state.SetItemsProcessed(state.iterations() * camera.width * camera.height);
   SetNumThreads(0);
 }
+// Each camera with the buffers the simulator asks for.
 void BM_RenderLq640x480(benchmark::State& state) { RenderStage(state, GetStages().cameras.lq); }
 BENCHMARK(BM_RenderLq640x480)->Unit(benchmark::kMillisecond);
 void BM_RenderHqDepth512x424(benchmark::State& state) {
-  RenderStage(state, GetStages().cameras.hq_depth);
+  RenderStage(state, GetStages().cameras.hq_depth, kRenderDepth | kRenderCosIncidence);
 }
 BENCHMARK(BM_RenderHqDepth512x424)->Unit(benchmark::kMillisecond);
 void BM_RenderHqColor1920x1080(benchmark::State& state) {
-  RenderStage(state, GetStages().cameras.hq_color);
+  RenderStage(state, GetStages().cameras.hq_color, kRenderColor);
 }
 BENCHMARK(BM_RenderHqColor1920x1080)->Unit(benchmark::kMillisecond);
+// The two HQ cameras with all buffers, for comparison.
+void BM_RenderHqDepthAllBuffers512x424(benchmark::State& state) {
+  RenderStage(state, GetStages().cameras.hq_depth);
+}
+BENCHMARK(BM_RenderHqDepthAllBuffers512x424)->Unit(benchmark::kMillisecond);
+void BM_RenderHqColorAllBuffers1920x1080(benchmark::State& state) {
+  RenderStage(state, GetStages().cameras.hq_color);
+}
+BENCHMARK(BM_RenderHqColorAllBuffers1920x1080)->Unit(benchmark::kMillisecond);
 
 void BM_LqDepthNoise640x480(benchmark::State& state) {
   SetNumThreads(1);
@@ -95,7 +114,11 @@ void BM_ColorSensor1920x1080(benchmark::State& state) {
   GetStages().scene.Render(3.0, GetStages().cameras.hq_color, GetStages().world_from_lq, &clean);
   const ColorSensor sensor({});
   std::mt19937_64 rng(1);
-  for (auto _ : state) benchmark::DoNotOptimize(sensor.Apply(clean.color, &rng));
+  cv::Mat out;  // reused, as the simulator does
+  for (auto _ : state) {
+    sensor.Apply(clean.color, &rng, &out);
+    benchmark::DoNotOptimize(out.data);
+  }
   SetNumThreads(0);
 }
 BENCHMARK(BM_ColorSensor1920x1080)->Unit(benchmark::kMillisecond);

@@ -28,15 +28,21 @@
 //        grow faster with distance than the HQ's.
 //
 // Determinism: every Apply draws exactly ONE 64-bit value from *rng and derives all its
-// randomness from it: one generator per image row (splitmix64 of the seed and the row),
-// so the output does not depend on how rows are spread over threads.
+// randomness from it: one generator per image row (splitmix64 of the seed and the row;
+// for colour, xoshiro128** in four lanes seeded from that), so the output does not depend
+// on how rows are spread over threads.
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 #include <vector>
+
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
 
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
@@ -161,6 +167,70 @@ class RowRng {
   const ZigguratTables* zig_;
 };
 
+// Four-lane vectors (GCC/Clang vector extensions: SSE on x86, portable elsewhere).
+typedef float F4 __attribute__((vector_size(16)));
+typedef int32_t I4 __attribute__((vector_size(16)));
+typedef uint32_t U4 __attribute__((vector_size(16)));
+
+inline F4 SplatF4(float x) { return F4{x, x, x, x}; }
+inline F4 And(F4 x, I4 mask) { return reinterpret_cast<F4>(reinterpret_cast<I4>(x) & mask); }
+inline F4 Select(I4 mask, F4 a, F4 b) {
+  return reinterpret_cast<F4>((reinterpret_cast<I4>(a) & mask) | (reinterpret_cast<I4>(b) & ~mask));
+}
+inline F4 SqrtF4(F4 x) {
+#if defined(__SSE__)
+  return _mm_sqrt_ps(x);
+#else
+  return F4{std::sqrt(x[0]), std::sqrt(x[1]), std::sqrt(x[2]), std::sqrt(x[3])};
+#endif
+}
+
+// xoshiro128** (D. Blackman, S. Vigna, "Scrambled linear pseudorandom number generators",
+// ACM TOMS 47(4), 2021) in four independent 32-bit lanes: 128 random bits per step with
+// shifts, additions and xors only, so it vectorises with plain SSE2. Seeded by splitmix64.
+class LaneRng {
+ public:
+  explicit LaneRng(uint64_t seed) {
+    uint32_t words[16];
+    for (int i = 0; i < 8; ++i) {
+      seed += 0x9E3779B97F4A7C15ULL;
+      const uint64_t z = Mix64(seed);
+      words[2 * i] = static_cast<uint32_t>(z);
+      words[2 * i + 1] = static_cast<uint32_t>(z >> 32);
+    }
+    for (int lane = 0; lane < 4; ++lane) {
+      // (An all-zero state would stay zero; splitmix64 makes one vanishingly unlikely.)
+      if ((words[lane] | words[4 + lane] | words[8 + lane] | words[12 + lane]) == 0) {
+        words[lane] = 1;
+      }
+    }
+    std::memcpy(&s0_, words, 16);
+    std::memcpy(&s1_, words + 4, 16);
+    std::memcpy(&s2_, words + 8, 16);
+    std::memcpy(&s3_, words + 12, 16);
+  }
+  U4 Next() {
+    const U4 x5 = (s1_ << 2) + s1_;  // s1 * 5
+    const U4 rot = (x5 << 7) | (x5 >> 25);
+    const U4 result = (rot << 3) + rot;  // * 9
+    const U4 t = s1_ << 9;
+    s2_ ^= s0_;
+    s3_ ^= s1_;
+    s1_ ^= s2_;
+    s0_ ^= s3_;
+    s2_ ^= t;
+    s3_ = (s3_ << 11) | (s3_ >> 21);
+    return result;
+  }
+
+ private:
+  U4 s0_, s1_, s2_, s3_;
+};
+
+// Pixels per block of the colour sensor's loop (24 samples: six vectors, three steps of
+// LaneRng).
+constexpr int kColorBlock = 8;
+
 // ---------------------------------------------------------------------------------------
 // Helpers.
 
@@ -247,12 +317,14 @@ void RequireUnit(const char* owner, const char* field, double value) {
   }
 }
 
-void CheckRenderBuffers(const RenderBuffers& clean, int width, int height) {
+// The buffers a depth model reads: depth and incidence, and albedo where need_albedo.
+void CheckRenderBuffers(const RenderBuffers& clean, int width, int height, bool need_albedo) {
   THROW_CHECK_MSG(!clean.depth_m.empty() && clean.depth_m.type() == CV_32FC1,
                   "RenderBuffers.depth_m must be CV_32FC1");
   THROW_CHECK_EQ(clean.depth_m.cols, width);
   THROW_CHECK_EQ(clean.depth_m.rows, height);
-  THROW_CHECK_MSG(clean.albedo.type() == CV_32FC1 && clean.albedo.size() == clean.depth_m.size(),
+  THROW_CHECK_MSG(!need_albedo || (clean.albedo.type() == CV_32FC1 &&
+                                   clean.albedo.size() == clean.depth_m.size()),
                   "RenderBuffers.albedo must be CV_32FC1 of the depth's size");
   THROW_CHECK_MSG(
       clean.cos_incidence.type() == CV_32FC1 && clean.cos_incidence.size() == clean.depth_m.size(),
@@ -351,7 +423,7 @@ double LqDepthNoise::ErrorSigmaM(double z_m) const {
 cv::Mat LqDepthNoise::Apply(const RenderBuffers& clean, std::mt19937_64* rng) const {
   THROW_CHECK_NOTNULL(rng);
   const int width = camera_.width, height = camera_.height;
-  CheckRenderBuffers(clean, width, height);
+  CheckRenderBuffers(clean, width, height, /*need_albedo=*/true);
   const uint64_t seed = (*rng)();  // the only draw from *rng
   const LqDepthNoiseOptions& o = options_;
 
@@ -484,7 +556,8 @@ cv::Mat HqDepthNoise::Apply(const RenderBuffers& clean, std::mt19937_64* rng) co
   THROW_CHECK_NOTNULL(rng);
   THROW_CHECK(!clean.depth_m.empty());
   const int width = clean.depth_m.cols, height = clean.depth_m.rows;
-  CheckRenderBuffers(clean, width, height);
+  // (The time-of-flight model does not read the albedo.)
+  CheckRenderBuffers(clean, width, height, /*need_albedo=*/false);
   const uint64_t seed = (*rng)();  // the only draw from *rng
   const HqDepthNoiseOptions& o = options_;
   const float jump = static_cast<float>(o.edge_jump_m);
@@ -573,7 +646,15 @@ ColorSensor::ColorSensor(const ColorSensorOptions& options) : options_(options) 
 }
 
 cv::Mat ColorSensor::Apply(const cv::Mat& linear_bgr, std::mt19937_64* rng) const {
+  cv::Mat out;
+  Apply(linear_bgr, rng, &out);
+  return out;
+}
+
+void ColorSensor::Apply(const cv::Mat& linear_bgr, std::mt19937_64* rng, cv::Mat* out) const {
   THROW_CHECK_NOTNULL(rng);
+  THROW_CHECK_NOTNULL(out);
+  THROW_CHECK_MSG(out != &linear_bgr, "ColorSensor::Apply cannot work in place");
   THROW_CHECK_MSG(!linear_bgr.empty() && linear_bgr.type() == CV_32FC3,
                   "ColorSensor::Apply needs a CV_32FC3 image");
   const uint64_t seed = (*rng)();  // the only draw from *rng
@@ -581,13 +662,24 @@ cv::Mat ColorSensor::Apply(const cv::Mat& linear_bgr, std::mt19937_64* rng) cons
   const int width = linear_bgr.cols, height = linear_bgr.rows;
 
   // Radial vignetting about the image centre, 1 - vignetting at the corners: the leading
-  // r^2 term of natural (cos^4) vignetting and lens shading.
+  // r^2 term of natural (cos^4) vignetting and lens shading. The gain of sample i of a row
+  // (pixel i / 3, channel i % 3) is gain[ch] (1 - k (dx^2 + dy^2)) =
+  // row_gain[i] * (1 - k dy^2) - col_term[i], tabulated per column.
   const double cx = 0.5 * (width - 1), cy = 0.5 * (height - 1);
   const double corner_sq = std::max(cx * cx + cy * cy, 1e-12);
   const double vignette_per_r2 = o.vignetting / corner_sq;
   const std::array<double, 3> gain = {o.exposure * o.white_balance[0],
                                       o.exposure * o.white_balance[1],
                                       o.exposure * o.white_balance[2]};
+  const int blocks = (width + kColorBlock - 1) / kColorBlock;
+  const size_t padded = static_cast<size_t>(blocks) * kColorBlock * 3;
+  std::vector<float> row_gain(padded, 0.0f), col_term(padded, 0.0f);
+  for (int c = 0; c < width; ++c) {
+    for (int ch = 0; ch < 3; ++ch) {
+      row_gain[3 * c + ch] = static_cast<float>(gain[ch]);
+      col_term[3 * c + ch] = static_cast<float>(gain[ch] * vignette_per_r2 * (c - cx) * (c - cx));
+    }
+  }
   // Noise in 8-bit DN of the linear signal, the linear camera model of EMVA Standard 1288
   // (and Healey & Kondepudy 1994, "Radiometric CCD camera calibration and noise
   // estimation", IEEE TPAMI 16(3)): shot noise (Poisson, variance proportional to the
@@ -596,41 +688,63 @@ cv::Mat ColorSensor::Apply(const cv::Mat& linear_bgr, std::mt19937_64* rng) cons
   const double shot_var_per_value = o.shot_noise_dn * o.shot_noise_dn / 0.5;
   const double read_var = o.read_noise_dn * o.read_noise_dn;
 
-  cv::Mat out(height, width, CV_8UC3);
+  if (out->u != nullptr && out->u->refcount > 1) out->release();  // never write shared data
+  out->create(height, width, CV_8UC3);
   const float* quantiles = NormalQuantiles().value.data();
   const uint8_t* lut = gamma_lut_.data();
-  const float shot_var_f = static_cast<float>(shot_var_per_value);
-  const float read_var_f = static_cast<float>(read_var);
+  const F4 shot_var = SplatF4(static_cast<float>(shot_var_per_value));
+  const F4 read_var4 = SplatF4(static_cast<float>(read_var));
+  const F4 zero = SplatF4(0.0f), top = SplatF4(65535.0f);
   ParallelFor(0, static_cast<size_t>(height), [&](size_t row_index) {
     const int r = static_cast<int>(row_index);
-    RowRng row_rng(StreamSeed(seed, kStreamRows + row_index));
+    LaneRng row_rng(StreamSeed(seed, kStreamRows + row_index));
     const float* in = linear_bgr.ptr<float>(r);
-    uint8_t* out_row = out.ptr<uint8_t>(r);
-    const double dy2 = (r - cy) * (r - cy);
-    uint64_t bits = 0;
-    int bits_left = 0;
-    for (int c = 0; c < width; ++c) {
-      const float vignette =
-          static_cast<float>(1.0 - vignette_per_r2 * ((c - cx) * (c - cx) + dy2));
-      for (int ch = 0; ch < 3; ++ch) {
-        float v = in[3 * c + ch];
-        if (!std::isfinite(v)) v = 0.0f;
-        v *= static_cast<float>(gain[ch]) * vignette;
-        const float sigma_dn = std::sqrt(shot_var_f * std::max(v, 0.0f) + read_var_f);
-        if (bits_left == 0) {
-          bits = row_rng.Next();
-          bits_left = 4;
-        }
-        const float normal = quantiles[bits & 0xFFFF];
-        bits >>= 16;
-        --bits_left;
-        v += sigma_dn * normal * (1.0f / 255.0f);
-        const float scaled = std::min(std::max(v * 65536.0f, 0.0f), 65535.0f);
-        out_row[3 * c + ch] = lut[static_cast<int>(scaled)];
+    uint8_t* out_row = out->ptr<uint8_t>(r);
+    const F4 row_vignette =
+        SplatF4(static_cast<float>(1.0 - vignette_per_r2 * (r - cy) * (r - cy)));
+    constexpr int kSamples = 3 * kColorBlock;
+    // Blocks of kColorBlock pixels: 3 * kColorBlock samples in 4-wide vectors; the last,
+    // partial block of a row goes through a zero-padded copy.
+    for (int b = 0; b < blocks; ++b) {
+      const int c0 = b * kColorBlock;
+      const int n = 3 * std::min(kColorBlock, width - c0);  // samples in this block
+      alignas(16) float tail[kSamples];
+      const float* src = in + 3 * c0;
+      if (n < kSamples) {
+        std::fill(tail, tail + kSamples, 0.0f);
+        std::copy(src, src + n, tail);
+        src = tail;
       }
+      // One 16-bit quantile index per sample.
+      alignas(16) uint32_t bits[kSamples / 2];
+      for (int k = 0; k < kSamples / 8; ++k) {
+        const U4 x = row_rng.Next();
+        std::memcpy(bits + 4 * k, &x, sizeof(x));
+      }
+      alignas(16) int32_t index[kSamples];
+      for (int k = 0; k < kSamples; k += 4) {
+        F4 v, g, t;
+        std::memcpy(&v, src + k, sizeof(v));
+        std::memcpy(&g, &row_gain[3 * c0 + k], sizeof(g));
+        std::memcpy(&t, &col_term[3 * c0 + k], sizeof(t));
+        // (Assembled in registers: four scalar stores read back as one vector would stall.)
+        const uint32_t b0 = bits[k / 2], b1 = bits[k / 2 + 1];
+        const F4 nrm = {quantiles[b0 & 0xFFFF], quantiles[b0 >> 16], quantiles[b1 & 0xFFFF],
+                        quantiles[b1 >> 16]};
+        v = And(v, (v - v) == zero);  // NaN and infinities -> 0
+        v *= g * row_vignette - t;
+        const F4 sigma_dn = SqrtF4(shot_var * And(v, v > zero) + read_var4);
+        v += sigma_dn * nrm * (1.0f / 255.0f);
+        v *= 65536.0f;
+        v = And(v, v > zero);  // also NaN -> 0
+        v = Select(v < top, v, top);
+        const I4 i4 = __builtin_convertvector(v, I4);
+        std::memcpy(index + k, &i4, sizeof(i4));
+      }
+      uint8_t* dst = out_row + 3 * c0;
+      for (int k = 0; k < n; ++k) dst[k] = lut[index[k]];
     }
   });
-  return out;
 }
 
 }  // namespace pairdepth

@@ -96,6 +96,8 @@ class LqDepthNoise {
 class HqDepthNoise {
  public:
   explicit HqDepthNoise(const HqDepthNoiseOptions& options);
+  // Noisy depth (CV_32FC1) from a render of the HQ depth camera; reads its depth and
+  // incidence only (kRenderDepth | kRenderCosIncidence is enough).
   cv::Mat Apply(const RenderBuffers& clean, std::mt19937_64* rng) const;
   // sigma_z at distance z and incidence angle theta (radians), metres.
   double AxialSigmaM(double z_m, double theta_rad = 0.0) const;
@@ -110,6 +112,9 @@ class ColorSensor {
   explicit ColorSensor(const ColorSensorOptions& options);
   // 8-bit BGR (CV_8UC3) from linear colour (CV_32FC3).
   cv::Mat Apply(const cv::Mat& linear_bgr, std::mt19937_64* rng) const;
+  // The same into *out, reusing its memory when it has the size and is not shared (a
+  // fresh 1080p image costs page faults each frame).
+  void Apply(const cv::Mat& linear_bgr, std::mt19937_64* rng, cv::Mat* out) const;
   const ColorSensorOptions& options() const { return options_; }
 
  private:

@@ -3,9 +3,9 @@
 // textures.
 //
 // Cost structure. Rays come from a per-camera table (normalised undistorted coordinates,
-// computed once with PinholeCamera::Unproject and cached), or, without distortion, from
-// per-column and per-row values. The image is cut into 16x16 tiles; each tile has a
-// cone that holds all of its rays, and only the primitives whose bounding spheres meet
+// computed once with PinholeCamera::Unproject and cached, stored tile by tile), or,
+// without distortion, from per-column and per-row values. The image is cut into 16x16 tiles; each
+// tile has a cone that holds all of its rays, and only the primitives whose bounding spheres meet
 // the cone are tested for its pixels. All per-frame work (the figure's pose, part
 // transforms, box bounds relative to the camera) is done once per Render call; the pixel
 // loop has no allocation, no virtual call and no lock. Every pixel depends only on its own
@@ -15,7 +15,12 @@
 // a time (SSE2; a scalar version of the same pass is used where SSE2 is missing) and only
 // computes the addresses of the texels it needs, prefetching them; the second reads the
 // texels and writes the outputs. Texture reads, the most expensive part of a pixel, thus
-// overlap instead of stalling one after the other.
+// overlap instead of stalling one after the other. Where all four pixels of a group lie
+// on one box face or one part of the figure (about nine groups in ten), the shading and
+// the texture set-up run four lanes at once too (UniformFace, UniformPart), with the
+// arithmetic of the per-pixel code in the same order, so the images are the same to the
+// bit either way. Only the buffers asked for are written, and without colour or albedo
+// no texture is touched (the HQ depth camera needs depth and incidence only).
 
 #include <algorithm>
 #include <array>
@@ -56,11 +61,23 @@ struct Cone {
 struct CameraRays {
   PinholeCamera camera;
   bool has_table = false;
-  std::vector<float> table;   // (x_n, y_n) per pixel, with distortion
+  // With distortion: x_n and y_n of every pixel, tile by tile (the order the renderer
+  // reads them; a row-major table made every tile row a cache miss at 1080p). Each tile
+  // has kTile rows of kTile x_n then kTile y_n; columns and rows beyond the image repeat
+  // the last ones. TileRays gives a tile's block.
+  std::vector<float> table;
   std::vector<float> xs, ys;  // x_n per column and y_n per row, without
   int tiles_x = 0, tiles_y = 0;
   std::vector<Cone> cones;  // per tile, row-major
   float inv_focal = 1.0f;   // 1 / mean focal length, for texture filtering
+
+  static constexpr size_t kTileFloats = 2 * kTile * kTile;
+  const float* TileRays(int tx, int ty) const {
+    return &table[(static_cast<size_t>(ty) * tiles_x + tx) * kTileFloats];
+  }
+  float* TileRays(int tx, int ty) {
+    return &table[(static_cast<size_t>(ty) * tiles_x + tx) * kTileFloats];
+  }
 };
 
 std::shared_ptr<const CameraRays> BuildCameraRays(const PinholeCamera& camera) {
@@ -69,16 +86,37 @@ std::shared_ptr<const CameraRays> BuildCameraRays(const PinholeCamera& camera) {
   const int w = camera.width, h = camera.height;
   rays->has_table = camera.HasDistortion();
   rays->inv_focal = static_cast<float>(2.0 / (camera.fx + camera.fy));
+  rays->tiles_x = (w + kTile - 1) / kTile;
+  rays->tiles_y = (h + kTile - 1) / kTile;
   if (rays->has_table) {
-    rays->table.resize(static_cast<size_t>(w) * h * 2);
+    rays->table.resize(static_cast<size_t>(rays->tiles_x) * rays->tiles_y *
+                       CameraRays::kTileFloats);
     ParallelFor(0, static_cast<size_t>(h), [&](size_t v) {
-      float* row = &rays->table[v * w * 2];
+      const int ty = static_cast<int>(v) / kTile, r = static_cast<int>(v) % kTile;
       for (int u = 0; u < w; ++u) {
         const Eigen::Vector3d p = camera.Unproject(Eigen::Vector2d(u, static_cast<double>(v)), 1.0);
-        row[2 * u] = static_cast<float>(p.x());
-        row[2 * u + 1] = static_cast<float>(p.y());
+        const int tx = u / kTile, i = u % kTile;
+        float* row = rays->TileRays(tx, ty) + 2 * kTile * r;
+        row[i] = static_cast<float>(p.x());
+        row[kTile + i] = static_cast<float>(p.y());
       }
     });
+    // Pad the partial tiles at the right and bottom edges with copies of their last
+    // column and row.
+    for (int ty = 0; ty < rays->tiles_y; ++ty) {
+      for (int tx = 0; tx < rays->tiles_x; ++tx) {
+        float* tile = rays->TileRays(tx, ty);
+        const int cols = std::min(kTile, w - tx * kTile), rows = std::min(kTile, h - ty * kTile);
+        for (int r = 0; r < kTile; ++r) {
+          float* row = tile + 2 * kTile * r;
+          if (r >= rows) std::memcpy(row, tile + 2 * kTile * (rows - 1), 2 * kTile * sizeof(float));
+          for (int i = cols; i < kTile; ++i) {
+            row[i] = row[cols - 1];
+            row[kTile + i] = row[kTile + cols - 1];
+          }
+        }
+      }
+    }
   } else {
     rays->xs.resize(w + 4);  // padded for 4-wide loads at the right edge
     rays->ys.resize(h);
@@ -87,13 +125,12 @@ std::shared_ptr<const CameraRays> BuildCameraRays(const PinholeCamera& camera) {
     }
     for (int v = 0; v < h; ++v) rays->ys[v] = static_cast<float>((v - camera.cy) / camera.fy);
   }
-  rays->tiles_x = (w + kTile - 1) / kTile;
-  rays->tiles_y = (h + kTile - 1) / kTile;
   rays->cones.resize(static_cast<size_t>(rays->tiles_x) * rays->tiles_y);
   auto ray = [&](int u, int v, double* x, double* y) {
     if (rays->has_table) {
-      *x = rays->table[(static_cast<size_t>(v) * w + u) * 2];
-      *y = rays->table[(static_cast<size_t>(v) * w + u) * 2 + 1];
+      const float* row = rays->TileRays(u / kTile, v / kTile) + 2 * kTile * (v % kTile);
+      *x = row[u % kTile];
+      *y = row[kTile + u % kTile];
     } else {
       *x = rays->xs[u];
       *y = rays->ys[v];
@@ -583,6 +620,7 @@ struct TileScene {
   const Frame* fr;
   const SceneLayout* layout;
   float inv_f;
+  bool textured;     // colour or albedo wanted: set up texture samples (else taps = 0)
   bool room_inside;  // boxes[0] is the room and the camera is inside: only its far side
   int first_box;     // the loop over boxes starts here (1 when room_inside)
   int n_boxes = 0, n_parts = 0;
@@ -610,7 +648,7 @@ inline void FinishPixel(const TileScene& ts, float best, float xn, float yn, flo
   const float scale = best * ts.inv_f;
   const float footprint2 = scale * scale * inv_texel2 * lengths[2] * lengths[0] * invs[3];
   out->tex.taps = 0;
-  if (texture != nullptr) SetupSample(*texture, tu, tv, footprint2, &out->tex);
+  if (texture != nullptr && ts.textured) SetupSample(*texture, tu, tv, footprint2, &out->tex);
   // Lambertian: one point light with a soft (1 / distance) falloff beyond light_ref, plus
   // ambient.
   const float ndl = std::max(0.0f, (nx * lx + ny * ly + nz * lz) * invs[1] * invs[2]);
@@ -756,6 +794,21 @@ inline __m128i SelectI(V4 mask, __m128i a, __m128i b) {
   return _mm_or_si128(_mm_and_si128(m, a), _mm_andnot_si128(m, b));
 }
 inline V4 Abs4(V4 a) { return _mm_andnot_ps(_mm_set1_ps(-0.0f), a); }
+// std::clamp(v, lo, hi) for four lanes (the same for -0.0 too).
+inline V4 Clamp4(V4 v, V4 lo, V4 hi) {
+  return Select(_mm_cmplt_ps(v, lo), lo, Select(_mm_cmplt_ps(hi, v), hi, v));
+}
+
+// FastLog2 for four values, the same arithmetic.
+inline V4 FastLog2x4(V4 x) {
+  const __m128i bits = _mm_castps_si128(x);
+  const V4 e = _mm_cvtepi32_ps(_mm_sub_epi32(
+      _mm_and_si128(_mm_srli_epi32(bits, 23), _mm_set1_epi32(255)), _mm_set1_epi32(127)));
+  const V4 m = _mm_castsi128_ps(
+      _mm_or_si128(_mm_and_si128(bits, _mm_set1_epi32(0x007FFFFF)), _mm_set1_epi32(0x3F800000)));
+  const V4 one = Splat(1.0f);
+  return e + (m - one) * (Splat(1.3465552f) - Splat(0.34655523f) * (m - one));
+}
 
 // IntersectPart for four rays.
 inline V4 IntersectPart4(const FramePart& p, V4 dx, V4 dy, V4 dz) {
@@ -794,6 +847,192 @@ inline V4 IntersectPart4(const FramePart& p, V4 dx, V4 dy, V4 dz) {
   if (_mm_movemask_ps(ok) == 0) return inf;
   const V4 t = (zero - b - VSqrt(VMax(disc, zero))) / a;
   return Select(_mm_and_ps(ok, _mm_cmpgt_ps(t, zero)), t, inf);
+}
+
+// SetupTap for four lanes at one level, into tap `which` (a or b) of out[0..3].
+inline void SetupTaps4(const Texture::Level& view, V4 tu, V4 tv, Tap TexSample::*which,
+                       Pending* out) {
+  const __m128i x = _mm_cvttps_epi32(tu * Splat(view.width128) + Splat(kWrapOffset));
+  const __m128i y = _mm_cvttps_epi32(tv * Splat(view.height128) + Splat(kWrapOffset));
+  const __m128i low7 = _mm_set1_epi32(127), mask_y = _mm_set1_epi32(view.mask_y);
+  const __m128i column =
+      _mm_slli_epi32(_mm_and_si128(_mm_srli_epi32(x, 7), _mm_set1_epi32(view.mask_x)), 2);
+  const __m128i row0 = _mm_and_si128(_mm_srli_epi32(y, 7), mask_y);
+  const __m128i row1 =
+      _mm_and_si128(_mm_add_epi32(_mm_srli_epi32(y, 7), _mm_set1_epi32(1)), mask_y);
+  alignas(16) int column_l[4], row0_l[4], row1_l[4], wx_l[4], wy_l[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(column_l), column);
+  _mm_store_si128(reinterpret_cast<__m128i*>(row0_l), row0);
+  _mm_store_si128(reinterpret_cast<__m128i*>(row1_l), row1);
+  _mm_store_si128(reinterpret_cast<__m128i*>(wx_l), _mm_and_si128(x, low7));
+  _mm_store_si128(reinterpret_cast<__m128i*>(wy_l), _mm_and_si128(y, low7));
+  for (int i = 0; i < 4; ++i) {
+    Tap& t = out[i].tex.*which;
+    t.row0 = view.data + static_cast<size_t>(row0_l[i]) * view.step + column_l[i];
+    t.row1 = view.data + static_cast<size_t>(row1_l[i]) * view.step + column_l[i];
+    t.wx = wx_l[i];
+    t.wy = wy_l[i];
+    __builtin_prefetch(t.row0);
+    __builtin_prefetch(t.row1);
+  }
+}
+
+// SetupSample for four lanes on one texture, with the same arithmetic (so the same texels
+// and weights): four lanes at once where they take the same mip level (or pair of levels,
+// nearly always), else lane by lane.
+inline void SetupSamples4(const Texture& tex, V4 tu, V4 tv, V4 footprint2, Pending* out) {
+  const V4 one = Splat(1.0f), zero = _mm_setzero_ps();
+  const int levels = static_cast<int>(tex.views.size());
+  int level = 0;
+  bool two = false;
+  V4 blend = zero;
+  const int minified = _mm_movemask_ps(_mm_cmpgt_ps(footprint2, one));
+  bool uniform = true;
+  if (levels > 1 && minified != 0) {
+    uniform = minified == 15;
+    const V4 lod =
+        VMin(Splat(0.5f) * FastLog2x4(footprint2), Splat(static_cast<float>(levels - 1)));
+    const __m128i l0 = _mm_cvttps_epi32(lod);
+    uniform = uniform && _mm_movemask_epi8(_mm_cmpeq_epi32(l0, _mm_shuffle_epi32(l0, 0))) == 0xFFFF;
+    level = _mm_cvtsi128_si32(l0);
+    if (uniform && level < levels - 1) {
+      blend = VMin(VMax(Splat(3.0f) * (lod - _mm_cvtepi32_ps(l0)) - one, zero), one);
+      const int upper = _mm_movemask_ps(_mm_cmpge_ps(blend, one));
+      const int lower = _mm_movemask_ps(_mm_cmple_ps(blend, zero));
+      if (upper == 15) {
+        ++level;
+      } else if (lower == 0 && upper == 0) {
+        two = true;
+      } else {
+        uniform = lower == 15;
+      }
+    }
+  }
+  if (!uniform) {
+    for (int i = 0; i < 4; ++i) SetupSample(tex, tu[i], tv[i], footprint2[i], &out[i].tex);
+    return;
+  }
+  SetupTaps4(tex.views[level], tu, tv, &TexSample::a, out);
+  if (two) {
+    SetupTaps4(tex.views[level + 1], tu, tv, &TexSample::b, out);
+    alignas(16) int weight[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(weight),
+                    _mm_cvttps_epi32(blend * Splat(128.0f) + Splat(0.5f)));
+    for (int i = 0; i < 4; ++i) out[i].tex.blend = weight[i];
+  }
+  for (int i = 0; i < 4; ++i) out[i].tex.taps = two ? 2 : 1;
+}
+
+// The end of pass 1 for four box pixels on one textured face, the common case (walls,
+// floor, large furniture faces): ShadeBox's arithmetic for four lanes at once, so the
+// same results. False, with nothing written, for an untextured face.
+inline bool UniformFace(const TileScene& ts, int k, int axis, bool hi, V4 px, V4 pz, V4 face_a,
+                        V4 face_c, V4 footprint2, V4 shade, V4 cos_inc, V4 best, Pending* out) {
+  const Frame& fr = *ts.fr;
+  const int index = ts.box_index[k];
+  const FaceRuntime& face = fr.faces[index * 6 + 2 * axis + (hi ? 1 : 0)];
+  if (face.texture == nullptr || !ts.textured) return false;
+  const V4 one = Splat(1.0f);
+  V4 shadow = one;
+  if (fr.figure && index == 0 && axis == 1 && !hi) {  // the floor
+    const V4 sx = px - Splat(fr.shadow_x), sz = pz - Splat(fr.shadow_z);
+    if (_mm_movemask_ps(_mm_cmplt_ps(sx * sx + sz * sz, one)) != 0) {
+      shadow = V4{FloorShadow(fr, px[0], pz[0]), FloorShadow(fr, px[1], pz[1]),
+                  FloorShadow(fr, px[2], pz[2]), FloorShadow(fr, px[3], pz[3])};
+    }
+  }
+  const V4 lit = VMin(shade * shadow, one);  // std::min(1.0f, shade * shadow)
+  for (int i = 0; i < 4; ++i) {
+    Pending& o = out[i];
+    o.id = kObjectStatic;
+    o.cos_inc = cos_inc[i];
+    o.depth = best[i];
+    o.shade = lit[i];
+  }
+  SetupSamples4(*face.texture, Splat(face.su) * face_a + Splat(face.ou),
+                Splat(face.sv) * face_c + Splat(face.ov), footprint2 * Splat(face.inv_texel2), out);
+  return true;
+}
+
+inline V4 Negate4(V4 a) { return _mm_xor_ps(a, _mm_set1_ps(-0.0f)); }
+
+// FastAtan2 for four lanes, the same arithmetic, with selects for its branches.
+inline V4 FastAtan2x4(V4 y, V4 x) {
+  const V4 ax = Abs4(x), ay = Abs4(y);
+  const V4 mx = VMax(ax, ay), mn = VMin(ax, ay);
+  const V4 a = mn / mx;
+  const V4 s = a * a;
+  V4 r = ((Splat(-0.0464964749f) * s + Splat(0.15931422f)) * s - Splat(0.327622764f)) * s * a + a;
+  const V4 zero = _mm_setzero_ps();
+  r = Select(_mm_cmpgt_ps(ay, ax), Splat(1.57079637f) - r, r);
+  r = Select(_mm_cmplt_ps(x, zero), Splat(3.14159274f) - r, r);
+  r = Select(_mm_cmplt_ps(y, zero), Negate4(r), r);
+  return Select(_mm_cmpeq_ps(mx, zero), zero, r);
+}
+
+// FastAcos for four lanes, the same arithmetic.
+inline V4 FastAcos4(V4 x) {
+  const V4 one = Splat(1.0f), zero = _mm_setzero_ps();
+  x = Clamp4(x, Splat(-1.0f), one);
+  const V4 ax = Abs4(x);
+  V4 r = ((Splat(-0.0187293f) * ax + Splat(0.0742610f)) * ax - Splat(0.2121144f)) * ax +
+         Splat(1.5707288f);
+  r = r * VSqrt(one - ax);
+  return Select(_mm_cmplt_ps(x, zero), Splat(3.14159265f) - r, r);
+}
+
+// The end of pass 1 for four pixels on one part of the figure: ShadeFigure's and
+// FinishPixel's arithmetic for four lanes at once, so the same results.
+inline void UniformPart(const TileScene& ts, V4 best, int k, V4 xn, V4 yn, V4 dx, V4 dy, V4 dz,
+                        Pending* out) {
+  const Frame& fr = *ts.fr;
+  const FramePart& p = *ts.parts[k];
+  const PartDef& def = ts.layout->figure.parts[p.def];
+  const float* m = p.m;
+  const V4 cx = Splat(m[0]) * dx + Splat(m[1]) * dy + Splat(m[2]) * dz;
+  const V4 cy = Splat(m[3]) * dx + Splat(m[4]) * dy + Splat(m[5]) * dz;
+  const V4 cz = Splat(m[6]) * dx + Splat(m[7]) * dy + Splat(m[8]) * dz;
+  const V4 qx = Splat(p.oc[0]) + best * cx, qy = Splat(p.oc[1]) + best * cy,
+           qz = Splat(p.oc[2]) + best * cz;
+  const V4 my = qy - Clamp4(qy, _mm_setzero_ps(), Splat(p.h));
+  const V4 nx = Splat(m[0]) * qx + Splat(m[3]) * my + Splat(m[6]) * qz;
+  const V4 ny = Splat(m[1]) * qx + Splat(m[4]) * my + Splat(m[7]) * qz;
+  const V4 nz = Splat(m[2]) * qx + Splat(m[5]) * my + Splat(m[8]) * qz;
+  const V4 lon = FastAtan2x4(qx, qz) * Splat(kTwoPiInv) + Splat(0.5f);
+  V4 tu, tv;
+  if (def.uv == UvMapping::kSpherical) {
+    tu = lon;
+    tv = FastAcos4(qy / VSqrt(qx * qx + qy * qy + qz * qz)) * Splat(1.0f / 3.14159265f);
+  } else {
+    tu = lon * Splat(def.u_repeat);
+    tv = qy * Splat(p.v_scale) + Splat(def.v_offset);
+  }
+  // FinishPixel.
+  const V4 one = Splat(1.0f);
+  const V4 px = Splat(fr.o[0]) + best * dx, py = Splat(fr.o[1]) + best * dy,
+           pz = Splat(fr.o[2]) + best * dz;
+  const V4 lx = Splat(fr.light[0]) - px, ly = Splat(fr.light[1]) - py, lz = Splat(fr.light[2]) - pz;
+  const V4 nd = Abs4(nx * dx + ny * dy + nz * dz);
+  const V4 len_d = VSqrt(xn * xn + yn * yn + one);
+  const V4 len_l = VSqrt(lx * lx + ly * ly + lz * lz);
+  const V4 len_n = VSqrt(nx * nx + ny * ny + nz * nz);
+  const V4 inv_d = one / len_d, inv_l = one / len_l, inv_n = one / len_n, inv_nd = one / nd;
+  const V4 cos_inc = VMin(one, nd * inv_n * inv_d);
+  const V4 scale = best * Splat(ts.inv_f);
+  const V4 footprint2 = scale * scale * Splat(p.inv_texel2) * len_n * len_d * inv_nd;
+  const V4 ndl = VMax(_mm_setzero_ps(), (nx * lx + ny * ly + nz * lz) * inv_l * inv_n);
+  const V4 falloff = VMin(one, Splat(fr.light_ref) * inv_l);
+  // (FinishPixel's shadow factor is 1 for the figure, and x * 1 is x.)
+  const V4 shade = VMin(one, Splat(fr.ambient) + Splat(1.0f - fr.ambient) * ndl * falloff);
+  for (int i = 0; i < 4; ++i) {
+    Pending& o = out[i];
+    o.id = kObjectFigure;
+    o.cos_inc = cos_inc[i];
+    o.shade = shade[i];
+    o.depth = best[i];
+    o.tex.taps = 0;
+  }
+  if (p.texture != nullptr && ts.textured) SetupSamples4(*p.texture, tu, tv, footprint2, out);
 }
 
 // Pass 1 for the pixels u .. u + lanes - 1 (lanes <= 4) of a row; xn4, yn4 their rays.
@@ -892,6 +1131,20 @@ inline void TraceGroup(const TileScene& ts, V4 xn4, V4 yn4, int lanes, Pending* 
   _mm_store_si128(reinterpret_cast<__m128i*>(axis_l), axis);
   const int hi_bits = _mm_movemask_ps(hi_side);
   const int hit_bits = _mm_movemask_ps(_mm_cmplt_ps(best, inf));
+  if (lanes == 4 && hit_bits == 15 && part_l[0] >= 0 &&
+      _mm_movemask_epi8(_mm_cmpeq_epi32(part, _mm_set1_epi32(part_l[0]))) == 0xFFFF) {
+    UniformPart(ts, best, part_l[0], xn4, yn4, dx, dy, dz, out);
+    return;
+  }
+  if (lanes == 4 && hit_bits == 15 && box_l[0] >= 0 &&
+      _mm_movemask_epi8(_mm_and_si128(_mm_cmpeq_epi32(box, _mm_set1_epi32(box_l[0])),
+                                      _mm_cmpeq_epi32(axis, _mm_set1_epi32(axis_l[0])))) ==
+          0xFFFF &&
+      (hi_bits == 0 || hi_bits == 15) &&
+      UniformFace(ts, box_l[0], axis_l[0], hi_bits != 0, px, pz, face_a, face_c, footprint2, shade,
+                  cos_inc, best, out)) {
+    return;
+  }
   for (int i = 0; i < lanes; ++i) {
     Pending& o = out[i];
     if (!((hit_bits >> i) & 1)) {
@@ -913,7 +1166,7 @@ inline void TraceGroup(const TileScene& ts, V4 xn4, V4 yn4, int lanes, Pending* 
         (fr.figure && index == 0 && ax == 1 && !hi) ? FloorShadow(fr, px[i], pz[i]) : 1.0f;
     o.shade = std::min(1.0f, shade[i] * shadow);
     o.tex.taps = 0;
-    if (face.texture != nullptr) {
+    if (face.texture != nullptr && ts.textured) {
       SetupSample(*face.texture, face.su * face_a[i] + face.ou, face.sv * face_c[i] + face.ov,
                   footprint2[i] * face.inv_texel2, &o.tex);
     }
@@ -921,7 +1174,9 @@ inline void TraceGroup(const TileScene& ts, V4 xn4, V4 yn4, int lanes, Pending* 
 }
 #endif
 
-template <bool kTable>
+// Outputs that are null are skipped. kColorOnly: the colour alone (the HQ colour camera,
+// the largest image of all), in a leaner loop.
+template <bool kTable, bool kColorOnly>
 void RenderTile(const TileContext& ctx, int tx, int ty) {
   const Frame& fr = *ctx.frame;
   const CameraRays& rays = *ctx.rays;
@@ -941,6 +1196,7 @@ void RenderTile(const TileContext& ctx, int tx, int ty) {
   ts.fr = &fr;
   ts.layout = &layout;
   ts.inv_f = rays.inv_focal;
+  ts.textured = ctx.out.color != nullptr || ctx.out.albedo != nullptr;
   ts.room_inside = fr.inside_first;
   ts.first_box = 0;
   if (!fr.boxes.empty()) {
@@ -967,21 +1223,19 @@ void RenderTile(const TileContext& ctx, int tx, int ty) {
 
   const V4 one = Splat(1.0f);
   std::array<Pending, kTile> pending;
+  const float* tile_rays = kTable ? rays.TileRays(tx, ty) : nullptr;
   for (int v = v0; v < v1; ++v) {
     // Pass 1: intersection, surface, lighting, texture addresses (prefetched).
+    const float* row_x = kTable ? tile_rays + 2 * kTile * (v - v0) : nullptr;
+    const float* row_y = kTable ? row_x + kTile : nullptr;
 #if defined(__SSE2__)
     for (int u = u0; u < u1; u += 4) {
       const int lanes = std::min(4, u1 - u);
       V4 xn4, yn4;
       if constexpr (kTable) {
-        alignas(16) float x[4], y[4];
-        for (int i = 0; i < 4; ++i) {
-          const float* t = &rays.table[(static_cast<size_t>(v) * w + std::min(u + i, u1 - 1)) * 2];
-          x[i] = t[0];
-          y[i] = t[1];
-        }
-        xn4 = _mm_load_ps(x);
-        yn4 = _mm_load_ps(y);
+        // (kTile is a multiple of 4; lanes beyond the image read the padding.)
+        xn4 = _mm_loadu_ps(row_x + (u - u0));
+        yn4 = _mm_loadu_ps(row_y + (u - u0));
       } else {
         xn4 = _mm_loadu_ps(&rays.xs[u]);  // xs is padded by 4 at the end
         yn4 = Splat(rays.ys[v]);
@@ -992,9 +1246,8 @@ void RenderTile(const TileContext& ctx, int tx, int ty) {
     for (int u = u0; u < u1; ++u) {
       float xn, yn;
       if constexpr (kTable) {
-        const float* t = &rays.table[(static_cast<size_t>(v) * w + u) * 2];
-        xn = t[0];
-        yn = t[1];
+        xn = row_x[u - u0];
+        yn = row_y[u - u0];
       } else {
         xn = rays.xs[u];
         yn = rays.ys[v];
@@ -1003,30 +1256,59 @@ void RenderTile(const TileContext& ctx, int tx, int ty) {
     }
 #endif
     // Pass 2: texture reads and the outputs.
-    float* depth_row = ctx.out.depth->ptr<float>(v);
-    float* color_row = ctx.out.color->ptr<float>(v);
-    float* albedo_row = ctx.out.albedo->ptr<float>(v);
-    float* cos_row = ctx.out.cos_incidence->ptr<float>(v);
-    uint8_t* id_row = ctx.out.object_id->ptr<uint8_t>(v);
+    if constexpr (kColorOnly) {
+      float* color_row = ctx.out.color->ptr<float>(v);
+      // Four-float stores, each spilling into the next pixel's first channel, which that
+      // pixel then overwrites (the next tile of the row is done next, by the same thread);
+      // not at the end of the image row.
+      const int last = u1 == w ? u1 - 1 : u1;
+      for (int u = u0; u < last; ++u) {
+        const Pending& in = pending[u - u0];
+        V4 color = Splat(0.0f);
+        if (in.id != kObjectNone) color = VMin(FetchSample(in.tex) * in.shade, one);
+        std::memcpy(color_row + 3 * u, &color, sizeof(color));
+      }
+      for (int u = last; u < u1; ++u) {
+        const Pending& in = pending[u - u0];
+        V4 color = Splat(0.0f);
+        if (in.id != kObjectNone) color = VMin(FetchSample(in.tex) * in.shade, one);
+        color_row[3 * u] = color[0];
+        color_row[3 * u + 1] = color[1];
+        color_row[3 * u + 2] = color[2];
+      }
+      continue;
+    }
+    float* depth_row = ctx.out.depth != nullptr ? ctx.out.depth->ptr<float>(v) : nullptr;
+    float* color_row = ctx.out.color != nullptr ? ctx.out.color->ptr<float>(v) : nullptr;
+    float* albedo_row = ctx.out.albedo != nullptr ? ctx.out.albedo->ptr<float>(v) : nullptr;
+    float* cos_row =
+        ctx.out.cos_incidence != nullptr ? ctx.out.cos_incidence->ptr<float>(v) : nullptr;
+    uint8_t* id_row = ctx.out.object_id != nullptr ? ctx.out.object_id->ptr<uint8_t>(v) : nullptr;
     for (int u = u0; u < u1; ++u) {
       const Pending& in = pending[u - u0];
-      id_row[u] = in.id;
+      if (id_row != nullptr) id_row[u] = in.id;
       if (in.id == kObjectNone) {
-        depth_row[u] = 0.0f;
-        color_row[3 * u] = color_row[3 * u + 1] = color_row[3 * u + 2] = 0.0f;
-        albedo_row[u] = 0.0f;
-        cos_row[u] = 0.0f;
+        if (depth_row != nullptr) depth_row[u] = 0.0f;
+        if (color_row != nullptr)
+          color_row[3 * u] = color_row[3 * u + 1] = color_row[3 * u + 2] = 0.0f;
+        if (albedo_row != nullptr) albedo_row[u] = 0.0f;
+        if (cos_row != nullptr) cos_row[u] = 0.0f;
         continue;
       }
+      if (depth_row != nullptr) depth_row[u] = in.depth;
+      if (cos_row != nullptr) cos_row[u] = in.cos_inc;
+      if (!ts.textured) continue;
       const V4 albedo = FetchSample(in.tex);
-      const V4 color = VMin(albedo * in.shade, one);
-      depth_row[u] = in.depth;
-      color_row[3 * u] = color[0];
-      color_row[3 * u + 1] = color[1];
-      color_row[3 * u + 2] = color[2];
-      albedo_row[u] =
-          std::min(1.0f, 0.0722f * albedo[0] + 0.7152f * albedo[1] + 0.2126f * albedo[2]);
-      cos_row[u] = in.cos_inc;
+      if (color_row != nullptr) {
+        const V4 color = VMin(albedo * in.shade, one);
+        color_row[3 * u] = color[0];
+        color_row[3 * u + 1] = color[1];
+        color_row[3 * u + 2] = color[2];
+      }
+      if (albedo_row != nullptr) {
+        albedo_row[u] =
+            std::min(1.0f, 0.0722f * albedo[0] + 0.7152f * albedo[1] + 0.2126f * albedo[2]);
+      }
     }
   }
 }
@@ -1041,31 +1323,43 @@ void PrepareBuffer(cv::Mat* m, int rows, int cols, int type) {
 }  // namespace
 }  // namespace scene_internal
 
+void Scene::PrepareCamera(const PinholeCamera& camera) {
+  camera.Check();
+  scene_internal::GetCameraRays(camera);
+}
+
 void Scene::Impl::Render(double t_s, const PinholeCamera& camera, const Rigid3d& world_from_camera,
-                         RenderBuffers* out) const {
+                         RenderBuffers* out, unsigned outputs) const {
   using namespace scene_internal;
   THROW_CHECK_NOTNULL(out);
+  THROW_CHECK_MSG(outputs != 0 && (outputs & ~kRenderAll) == 0,
+                  "Render: outputs must name some of the buffers, got " << outputs);
   camera.Check();
   THROW_CHECK_MSG(std::isfinite(t_s), "render time must be finite, got " << t_s);
   THROW_CHECK_MSG(world_from_camera.translation.allFinite(), "camera position must be finite");
   const std::shared_ptr<const CameraRays> rays = GetCameraRays(camera);
   const int w = camera.width, h = camera.height;
-  PrepareBuffer(&out->depth_m, h, w, CV_32FC1);
-  PrepareBuffer(&out->color, h, w, CV_32FC3);
-  PrepareBuffer(&out->albedo, h, w, CV_32FC1);
-  PrepareBuffer(&out->cos_incidence, h, w, CV_32FC1);
-  PrepareBuffer(&out->object_id, h, w, CV_8UC1);
+  auto want = [&](unsigned output, cv::Mat* m, int type) -> cv::Mat* {
+    if ((outputs & output) == 0) return nullptr;
+    PrepareBuffer(m, h, w, type);
+    return m;
+  };
+  const Outputs buffers{want(kRenderDepth, &out->depth_m, CV_32FC1),
+                        want(kRenderColor, &out->color, CV_32FC3),
+                        want(kRenderAlbedo, &out->albedo, CV_32FC1),
+                        want(kRenderCosIncidence, &out->cos_incidence, CV_32FC1),
+                        want(kRenderObjectId, &out->object_id, CV_8UC1)};
+  const bool color_only = outputs == kRenderColor;
   const Frame frame = PrepareFrame(layout, textures, t_s, world_from_camera);
   THROW_CHECK_LE(frame.boxes.size(), static_cast<size_t>(kMaxBoxes));
-  TileContext ctx{
-      &layout, &textures, &frame, rays.get(),
-      Outputs{&out->depth_m, &out->color, &out->albedo, &out->cos_incidence, &out->object_id}};
+  const TileContext ctx{&layout, &textures, &frame, rays.get(), buffers};
   ParallelFor(0, static_cast<size_t>(rays->tiles_y), [&](size_t ty) {
     for (int tx = 0; tx < rays->tiles_x; ++tx) {
+      const int y = static_cast<int>(ty);
       if (rays->has_table) {
-        RenderTile<true>(ctx, tx, static_cast<int>(ty));
+        color_only ? RenderTile<true, true>(ctx, tx, y) : RenderTile<true, false>(ctx, tx, y);
       } else {
-        RenderTile<false>(ctx, tx, static_cast<int>(ty));
+        color_only ? RenderTile<false, true>(ctx, tx, y) : RenderTile<false, false>(ctx, tx, y);
       }
     }
   });

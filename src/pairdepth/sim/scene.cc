@@ -542,9 +542,9 @@ Scene Scene::Plane(double distance_m, uint64_t seed) {
 }
 
 void Scene::Render(double t_s, const PinholeCamera& camera, const Rigid3d& world_from_camera,
-                   RenderBuffers* out) const {
+                   RenderBuffers* out, unsigned outputs) const {
   THROW_CHECK_MSG(impl_ != nullptr, "Render on a moved-from Scene");
-  impl_->Render(t_s, camera, world_from_camera, out);
+  impl_->Render(t_s, camera, world_from_camera, out, outputs);
 }
 
 Rigid3d Scene::SuggestedWorldFromCamera() const {

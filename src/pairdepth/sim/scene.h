@@ -32,6 +32,16 @@ struct RenderBuffers {
   cv::Mat object_id;      // CV_8UC1: 0 nothing, 1 room and furniture, 2 the figure
 };
 
+// The buffers of RenderBuffers, for Scene::Render's `outputs` (bitwise or).
+enum RenderOutput : unsigned {
+  kRenderDepth = 1u << 0,
+  kRenderColor = 1u << 1,
+  kRenderAlbedo = 1u << 2,
+  kRenderCosIncidence = 1u << 3,
+  kRenderObjectId = 1u << 4,
+  kRenderAll = (1u << 5) - 1,
+};
+
 inline constexpr uint8_t kObjectNone = 0;
 inline constexpr uint8_t kObjectStatic = 1;
 inline constexpr uint8_t kObjectFigure = 2;
@@ -65,9 +75,19 @@ class Scene {
   Scene& operator=(Scene&&) noexcept;
 
   // Renders the scene at time t for a camera at world_from_camera. Multi-threaded over
-  // rows (ParallelFor). The buffers are (re)allocated to the camera's size.
+  // rows (ParallelFor). The buffers named in `outputs` (RenderOutput bits) are
+  // (re)allocated to the camera's size and filled, each with the same values whatever
+  // else is asked for; the others are left as they are. Asking for less is cheaper: the
+  // colour alone has less than half the memory traffic of all buffers, and without
+  // colour and albedo no texture is read.
   void Render(double t_s, const PinholeCamera& camera, const Rigid3d& world_from_camera,
-              RenderBuffers* out) const;
+              RenderBuffers* out, unsigned outputs = kRenderAll) const;
+
+  // Builds the ray table of a camera (rays after undoing lens distortion, shared by all
+  // scenes), which the first Render for that camera does otherwise. Call it before
+  // rendering a camera's frames in a parallel loop: there the first renders would each
+  // build the table, on one core each.
+  static void PrepareCamera(const PinholeCamera& camera);
 
   // A pose for the LQ camera of the rig: about 1.2 m high near one wall, looking at the
   // area where the figure moves, slightly downwards. Deterministic for the scene.

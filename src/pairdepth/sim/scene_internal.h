@@ -345,7 +345,7 @@ struct Scene::Impl {
   std::vector<scene_internal::Texture> textures;
 
   void Render(double t_s, const PinholeCamera& camera, const Rigid3d& world_from_camera,
-              RenderBuffers* out) const;
+              RenderBuffers* out, unsigned outputs) const;
 };
 
 }  // namespace pairdepth

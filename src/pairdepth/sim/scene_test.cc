@@ -510,6 +510,46 @@ TEST_F(SceneThreadsTest, RenderIsIdenticalForAnyThreadCount) {
   EXPECT_TRUE(SameMat(a.depth_m, b.depth_m));
 }
 
+TEST_F(SceneThreadsTest, AnySubsetOfOutputsGivesTheSameBuffersBitForBit) {
+  const Scene& scene = CachedScene(1);
+  // With and without distortion, with partial tiles at the right and bottom edges (53 and
+  // 37 are not multiples of the renderer's 16-pixel tiles).
+  const PinholeCamera odd = DistortedCamera().Rescaled(53, 37);
+  const std::vector<unsigned> subsets = {kRenderColor, kRenderDepth | kRenderCosIncidence,
+                                         kRenderDepth, kRenderAlbedo | kRenderObjectId,
+                                         kRenderAll & ~kRenderColor};
+  for (const PinholeCamera& camera : {LqCamera(), DistortedCamera(), odd}) {
+    for (const int threads : {1, 2}) {
+      SetNumThreads(threads);
+      for (const double t : {0.5, 3.3, 9.0}) {
+        SCOPED_TRACE(std::to_string(camera.width) + "x" + std::to_string(camera.height) + " t " +
+                     std::to_string(t) + " threads " + std::to_string(threads));
+        const RenderBuffers all = Render(scene, t, camera, scene.SuggestedWorldFromCamera());
+        for (const unsigned outputs : subsets) {
+          RenderBuffers some;
+          scene.Render(t, camera, scene.SuggestedWorldFromCamera(), &some, outputs);
+          auto check = [&](unsigned output, const cv::Mat& full, const cv::Mat& part) {
+            if (outputs & output) {
+              EXPECT_TRUE(SameMat(full, part)) << "outputs " << outputs << ", buffer " << output;
+            } else {
+              EXPECT_TRUE(part.empty()) << "outputs " << outputs << ", buffer " << output;
+            }
+          };
+          check(kRenderDepth, all.depth_m, some.depth_m);
+          check(kRenderColor, all.color, some.color);
+          check(kRenderAlbedo, all.albedo, some.albedo);
+          check(kRenderCosIncidence, all.cos_incidence, some.cos_incidence);
+          check(kRenderObjectId, all.object_id, some.object_id);
+        }
+      }
+    }
+  }
+  RenderBuffers b;
+  EXPECT_FALSE(CheckErrorMessage([&] {
+                 scene.Render(0.0, LqCamera(), scene.SuggestedWorldFromCamera(), &b, 0);
+               }).empty());
+}
+
 TEST(SceneRandomTest, DifferentSeedsGiveDifferentImages) {
   const Scene& a = CachedScene(1);
   const Scene& b = CachedScene(2);

@@ -272,7 +272,11 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
   const double depth_min = 0.3, depth_max = 5.0;
 
   // Frames are independent given their seeds: render, add sensor noise and encode them
-  // in parallel (rendering inside runs serially then, as nested parallel loops do).
+  // in parallel (rendering inside runs serially then, as nested parallel loops do). The
+  // cameras' ray tables first, on all cores.
+  for (const PinholeCamera* camera : {&cameras.lq, &cameras.hq_depth, &cameras.hq_color}) {
+    Scene::PrepareCamera(*camera);
+  }
   ParallelFor(0, lq_frames.size(), [&](size_t i) {
     // Per-thread buffers: a 1080p render allocates ~50 MB, and page-faulting that in for
     // every frame cost more kernel time than the encoding.
@@ -300,13 +304,18 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
     progress->Advance();
   });
   ParallelFor(0, hq_frames.size(), [&](size_t j) {
+    // Only what each sensor model reads: the ToF model the depth and incidence (no
+    // textures then), the colour camera the colour.
     thread_local RenderBuffers clean_depth, clean_color;
-    scene.Render(hq_frames[j].capture_time_s, cameras.hq_depth, world_from_hq, &clean_depth);
-    scene.Render(hq_frames[j].capture_time_s, cameras.hq_color, world_from_hq_color, &clean_color);
+    scene.Render(hq_frames[j].capture_time_s, cameras.hq_depth, world_from_hq, &clean_depth,
+                 kRenderDepth | kRenderCosIncidence);
+    scene.Render(hq_frames[j].capture_time_s, cameras.hq_color, world_from_hq_color, &clean_color,
+                 kRenderColor);
     std::mt19937_64 rng(
         DeriveSeed(plan.seed, kStreamHqFrame, static_cast<uint64_t>(hq_frames[j].index)));
     const cv::Mat depth = hq_noise.Apply(clean_depth, &rng);
-    const cv::Mat color = hq_color.Apply(clean_color.color, &rng);
+    thread_local cv::Mat color;  // (Apply allocates anew while the preview holds it)
+    hq_color.Apply(clean_color.color, &rng, &color);
     hq_writer.WriteFrame(j, color, depth);
     for (size_t r = 0; r < preview.hq_slots.size(); ++r) {
       if (preview.hq_slots[r] != j) continue;
