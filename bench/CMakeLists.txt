@@ -10,3 +10,7 @@ pairdepth_add_bench(bench_geometry SRCS bench_geometry.cc DEPS pairdepth_geometr
 pairdepth_add_bench(bench_io SRCS bench_io.cc DEPS pairdepth_io)
 pairdepth_add_bench(bench_sim SRCS bench_sim.cc DEPS pairdepth_sim)
 pairdepth_add_bench(bench_warp SRCS bench_warp.cc DEPS pairdepth_warp)
+
+# Evaluation programs (plain executables printing tables, not Google Benchmark).
+add_executable(eval_align eval_align.cc)
+target_link_libraries(eval_align PRIVATE pairdepth_align pairdepth_sim CLI11::CLI11 pairdepth_warnings)

@@ -37,7 +37,7 @@ json_value() {  # json_value FILE KEY -> the number/string after "KEY":
 
 # --help on the tool and on every command.
 check "help" "$BIN" --help >/dev/null
-for cmd in info convert simulate; do
+for cmd in info convert simulate align; do
   check "$cmd --help" bash -c "'$BIN' $cmd --help | grep -q Usage"
 done
 check "version" bash -c "'$BIN' --version | grep -Eq '^[0-9]+\.[0-9]+'"
@@ -116,6 +116,26 @@ check "simulated LQ is 80x60 at ~30 fps" python3 -c "import json; d=json.load(op
 expect_error "simulate no overwrite" "already exists; pass --force" simulate --preset tiny --out "$TMP/sim"
 expect_error "simulate bad preset" "--preset: unknown preset 'huge'" simulate --preset huge --out "$TMP/sim3"
 check "no output after refusal" test ! -e "$TMP/sim3"
+
+# align: a short default-preset pair (the tiny one has too few keypoints), then its outputs.
+check "simulate short default pair" "$BIN" --quiet simulate --seconds 2 --seed 5 --out "$TMP/pair" >/dev/null
+check "align" bash -c "'$BIN' --quiet align --lq '$TMP/pair/seq000/lq' --hq '$TMP/pair/seq000/hq' --frames 24 --rematch-iterations 1 --out '$TMP/alignment.json' --plot '$TMP/loss.png' --check '$TMP/check.png' > '$TMP/align.txt'"
+check "align prints the offset" grep -q "^Δ = " "$TMP/align.txt"
+check "align pictures" test -s "$TMP/loss.png" -a -s "$TMP/check.png"
+check "align recovers Δ and the rig" python3 -c "
+import json, math
+a = json.load(open('$TMP/alignment.json')); t = json.load(open('$TMP/pair/seq000/truth.json'))
+assert a['format'] == 'pairdepth-alignment', a['format']
+assert abs(a['time_offset_s'] - t['time_offset_s']) < 0.003, (a['time_offset_s'], t['time_offset_s'])
+ta, tt = a['lq_from_hq']['translation_m'], t['lq_from_hq']['translation_m']
+assert math.dist(ta, tt) < 0.005, (ta, tt)
+assert len(a['loss_curve']) > 100 and a['residuals']['inliers'] > 100
+"
+expect_error "align no overwrite" "alignment.json.*already exists; pass --force" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/alignment.json"
+expect_error "align missing LQ" "nothing-here" align --lq "$TMP/nothing-here" --hq "$TMP/pair/seq000/hq" --out "$TMP/a2.json"
+expect_error "align refuses a pair without keypoints" "cannot fix the extrinsic" align --lq "$TMP/sim/seq000/lq" --hq "$TMP/sim/seq000/hq" --out "$TMP/a3.json" --plot "$TMP/a3.png"
+check "no output after a refusal" test ! -e "$TMP/a3.json" -a ! -e "$TMP/a3.png"
+expect_error "align bad option" "--features: unknown feature type 'surf'" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/a4.json" --features surf
 
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

@@ -42,5 +42,6 @@ void AddRecordingReaderOptions(OptionsBinder& binder, RecordingReaderOptions* op
 std::unique_ptr<Command> MakeInfoCommand();
 std::unique_ptr<Command> MakeConvertCommand();
 std::unique_ptr<Command> MakeSimulateCommand();
+std::unique_ptr<Command> MakeAlignCommand();
 
 }  // namespace pairdepth

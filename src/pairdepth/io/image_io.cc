@@ -131,6 +131,27 @@ cv::Mat ReadColorImage(const fs::path& path) {
   return image;
 }
 
+cv::Mat ReadGrayImage(const fs::path& path, int reduction) {
+  int flags = cv::IMREAD_GRAYSCALE;
+  switch (reduction) {
+    case 1:
+      break;
+    case 2:
+      flags = cv::IMREAD_REDUCED_GRAYSCALE_2;
+      break;
+    case 4:
+      flags = cv::IMREAD_REDUCED_GRAYSCALE_4;
+      break;
+    case 8:
+      flags = cv::IMREAD_REDUCED_GRAYSCALE_8;
+      break;
+    default:
+      THROW_CHECK_MSG(false, "reduction must be 1, 2, 4 or 8, not " << reduction);
+  }
+  // Grey decoding maps 16-bit images to 8 bits itself.
+  return ReadAndDecode(path, flags);
+}
+
 cv::Mat DepthMetersToUnits(const cv::Mat& depth_m, double depth_unit_m) {
   THROW_CHECK_EQ(depth_m.type(), CV_32FC1);
   THROW_CHECK_GT(depth_unit_m, 0.0);

@@ -23,6 +23,11 @@ cv::Mat ReadDepthMeters(const std::filesystem::path& path, double depth_unit_m);
 // colour is scaled to 8 bits). Rejects missing, truncated and corrupt files.
 cv::Mat ReadColorImage(const std::filesystem::path& path);
 
+// Reads a colour image as 8-bit grey, reduced by `reduction` (1, 2, 4 or 8; JPEGs are
+// decoded directly at the reduced size, which is much faster than decoding and resizing).
+// The result is about ceil(size / reduction). Same checks as ReadColorImage.
+cv::Mat ReadGrayImage(const std::filesystem::path& path, int reduction = 1);
+
 // Converts metres to the on-disk uint16 unit, rounding to nearest. Depth that does not fit
 // (> 65535 units) throws CheckError: choose a larger depth unit. NaN/negative throw too.
 cv::Mat DepthMetersToUnits(const cv::Mat& depth_m, double depth_unit_m);

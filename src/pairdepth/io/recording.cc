@@ -1,6 +1,7 @@
 #include "pairdepth/io/recording.h"
 
 #include <cmath>
+#include <cstdlib>
 #include <iomanip>
 #include <limits>
 #include <sstream>
@@ -58,6 +59,20 @@ cv::Mat Recording::ReadDepthMeters(size_t i) const {
                       << camera.height;
   }
   return depth_m;
+}
+
+cv::Mat Recording::ReadGray(size_t i, int reduction) const {
+  const fs::path path = ColorPath(i);
+  cv::Mat gray = ReadGrayImage(path, reduction);
+  const PinholeCamera& camera = metadata_.color_camera;
+  const int expected_w = (camera.width + reduction - 1) / reduction;
+  const int expected_h = (camera.height + reduction - 1) / reduction;
+  if (std::abs(gray.cols - expected_w) > 1 || std::abs(gray.rows - expected_h) > 1) {
+    THROW_INPUT_ERROR << path.string() << ": colour image is about " << gray.cols * reduction << "x"
+                      << gray.rows * reduction << " but the recording's colour camera is "
+                      << camera.width << "x" << camera.height;
+  }
+  return gray;
 }
 
 cv::Mat Recording::ReadColor(size_t i) const {

@@ -69,6 +69,10 @@ class Recording {
   RgbdFrame ReadFrame(size_t i) const;
   cv::Mat ReadDepthMeters(size_t i) const;
   cv::Mat ReadColor(size_t i) const;
+  // The colour image as 8-bit grey reduced by 1, 2, 4 or 8 (see ReadGrayImage); checks
+  // that its size is the colour camera's, reduced. Use color_camera().Rescaled(cols, rows)
+  // for its camera.
+  cv::Mat ReadGray(size_t i, int reduction = 1) const;
 
  private:
   std::filesystem::path root_;

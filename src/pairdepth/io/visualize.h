@@ -22,4 +22,20 @@ struct Tile {
 // its aspect ratio), with its caption above. Returns CV_8UC3.
 cv::Mat MakeContactSheet(const std::vector<Tile>& tiles, int columns, int tile_height);
 
+// A line plot (loss curves over Δ, training curves), as a CV_8UC3 picture with axes,
+// ticks and labels.
+struct PlotSeries {
+  std::vector<double> x, y;  // equal lengths; non-finite points are skipped
+  std::string label;         // shown in the legend when non-empty
+  cv::Scalar color = cv::Scalar(200, 90, 30);  // BGR
+};
+struct PlotOptions {
+  std::string title, x_label, y_label;
+  int width = 900, height = 500;
+  std::vector<double> markers_x;  // vertical dashed lines (e.g. the chosen Δ)
+  std::string marker_label;       // caption of the first marker
+  bool log_y = false;
+};
+cv::Mat PlotLines(const std::vector<PlotSeries>& series, const PlotOptions& options);
+
 }  // namespace pairdepth

@@ -2,6 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
+#include "pairdepth/util/check.h"
+
 namespace pairdepth {
 namespace {
 
@@ -32,6 +36,43 @@ TEST(MakeContactSheet, LaysOutRowsAtTileHeight) {
   EXPECT_EQ(sheet.at<cv::Vec3b>(caption + 40, 80), cv::Vec3b(255, 0, 0));
   EXPECT_EQ(sheet.at<cv::Vec3b>(caption + 40, 200), cv::Vec3b(128, 128, 128));
   EXPECT_EQ(sheet.at<cv::Vec3b>(80 + 2 * caption + 40, 80), cv::Vec3b(0, 255, 0));
+}
+
+TEST(PlotLines, DrawsTheSeriesInsideTheAxesAndTheMarker) {
+  PlotSeries series;
+  for (int k = -60; k <= 60; ++k) {
+    series.x.push_back(k);
+    series.y.push_back(std::abs(k - 20) * 0.1 + 1.0);
+  }
+  series.y[5] = std::nan("");  // skipped, not drawn as garbage
+  series.color = cv::Scalar(255, 0, 0);
+  PlotOptions options;
+  options.title = "loss";
+  options.markers_x = {20.0};
+  options.marker_label = "best";
+  const cv::Mat image = PlotLines({series}, options);
+  ASSERT_EQ(image.type(), CV_8UC3);
+  EXPECT_EQ(image.cols, options.width);
+  EXPECT_EQ(image.rows, options.height);
+  // The curve's colour appears, in the lower part of the plot near x = 20 (its minimum).
+  int blue = 0, blue_low_centre = 0;
+  for (int y = 0; y < image.rows; ++y) {
+    for (int x = 0; x < image.cols; ++x) {
+      const cv::Vec3b p = image.at<cv::Vec3b>(y, x);
+      if (p[0] > 200 && p[1] < 80 && p[2] < 80) {
+        ++blue;
+        // Plot area spans x in [80, width - 20]: x = 20 of [-60, 60] sits at 2/3.
+        const int u = 80 + (options.width - 100) * 2 / 3;
+        if (std::abs(x - u) < 10 && y > image.rows / 2) ++blue_low_centre;
+      }
+    }
+  }
+  EXPECT_GT(blue, 500);
+  EXPECT_GT(blue_low_centre, 5);
+  PlotSeries bad;
+  bad.x = {1, 2};
+  bad.y = {1};
+  EXPECT_THROW(PlotLines({bad}, options), CheckError);
 }
 
 }  // namespace

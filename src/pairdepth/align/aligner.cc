@@ -1,0 +1,873 @@
+#include "pairdepth/align/aligner.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <set>
+
+#include "pairdepth/align/extrinsic.h"
+#include "pairdepth/align/frame_matching.h"
+#include "pairdepth/io/visualize.h"
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/parallel.h"
+#include "pairdepth/util/progress.h"
+#include "pairdepth/util/strings.h"
+#include "pairdepth/warp/warp.h"
+
+namespace fs = std::filesystem;
+
+namespace pairdepth {
+
+void AlignOptions::Check() const {
+  features.Check();
+  auto fail = [](const std::string& option, const std::string& problem) {
+    THROW_INPUT_ERROR << option << ": " << problem;
+  };
+  if (feature_width < 64) fail("--feature-width", "must be at least 64 pixels");
+  if (frames < 0) fail("--frames", "must be >= 0 (0 = all)");
+  if (block_length < 2) fail("--block-length", "must be at least 2");
+  if (stride < 1) fail("--stride", "must be at least 1");
+  if (!std::isfinite(time_offset_guess_s)) fail("--offset-guess", "must be finite");
+  if (!(max_offset_s > 0.0) || !std::isfinite(max_offset_s)) fail("--max-offset", "must be > 0");
+  if (!(search_window_s > 0.0)) fail("--search-window", "must be > 0");
+  if (!(curve_step_s > 0.0) || curve_step_s > search_window_s) {
+    fail("--curve-step", "must be > 0 and at most the search window");
+  }
+  if (rematch_iterations < 0) fail("--rematch-iterations", "must be >= 0");
+  if (!(rematch_radius_px > 0.0)) fail("--rematch-radius", "must be > 0");
+  if (!(robust_scale_px > 0.0)) fail("--robust-scale", "must be > 0");
+  if (!(inlier_threshold_px > 0.0)) fail("--inlier-threshold", "must be > 0");
+  if (min_inliers < 6) fail("--min-inliers", "must be at least 6");
+  if (!(min_confidence >= 0.0 && min_confidence < 1.0))
+    fail("--min-confidence", "must be in [0, 1)");
+  if (!(max_time_offset_std_s > 0.0)) fail("--max-offset-std", "must be > 0");
+  if (min_moving < 1) fail("--min-moving", "must be at least 1");
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr double kCurveTruncationPx = 10.0;
+// A correspondence whose HQ point moves more than this between the bracketing HQ frames is
+// a wrong match (a person moves < 3 m/s: 10 cm in a 33 ms frame period).
+constexpr double kMaxPointMotionM = 0.15;
+// Points that move at least this much carry information about Δ.
+constexpr double kMovingPointM = 0.005;
+
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+int ReductionFor(int width, int feature_width) {
+  int reduction = 1;
+  while (reduction < 8 && width / (reduction * 2) >= feature_width) reduction *= 2;
+  return reduction;
+}
+
+double Quantile(std::vector<double> values, double q) {
+  if (values.empty()) return 0.0;
+  const size_t k = std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1) + 0.5));
+  std::nth_element(values.begin(), values.begin() + k, values.end());
+  return values[k];
+}
+
+// Depth at a sub-pixel position by bilinear interpolation, refused near depth edges
+// (the four neighbours must all be valid and agree within 3 %).
+bool LookupDepth(const cv::Mat& depth_m, const Eigen::Vector2d& pixel, double* depth) {
+  const int x0 = static_cast<int>(std::floor(pixel.x()));
+  const int y0 = static_cast<int>(std::floor(pixel.y()));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= depth_m.cols || y0 + 1 >= depth_m.rows) return false;
+  const float d00 = depth_m.at<float>(y0, x0), d01 = depth_m.at<float>(y0, x0 + 1);
+  const float d10 = depth_m.at<float>(y0 + 1, x0), d11 = depth_m.at<float>(y0 + 1, x0 + 1);
+  const float lo = std::min({d00, d01, d10, d11}), hi = std::max({d00, d01, d10, d11});
+  if (!(lo > 0.0f) || hi - lo > 0.03f * lo) return false;
+  const double fx = pixel.x() - x0, fy = pixel.y() - y0;
+  *depth = (1 - fy) * ((1 - fx) * d00 + fx * d01) + fy * ((1 - fx) * d10 + fx * d11);
+  return true;
+}
+
+// Mean absolute difference of consecutive small grey frames, at the midpoint times.
+struct MotionSignal {
+  std::vector<double> times_s;
+  std::vector<double> values;
+};
+
+MotionSignal ComputeMotion(const Recording& recording, const std::vector<cv::Mat>& small) {
+  MotionSignal signal;
+  const std::vector<double> times = recording.Timestamps();
+  for (size_t i = 1; i < small.size(); ++i) {
+    cv::Mat diff;
+    cv::absdiff(small[i], small[i - 1], diff);
+    signal.times_s.push_back(0.5 * (times[i] + times[i - 1]));
+    signal.values.push_back(cv::mean(diff)[0]);
+  }
+  return signal;
+}
+
+std::vector<cv::Mat> ReadSmallFrames(const Recording& recording, const std::string& label) {
+  const int reduction = ReductionFor(recording.metadata().color_camera.width, 120);
+  std::vector<cv::Mat> small(recording.NumFrames());
+  ProgressBar progress(label, small.size(), "frames");
+  std::mutex mutex;
+  ParallelFor(0, small.size(), [&](size_t i) {
+    cv::Mat gray = recording.ReadGray(i, reduction);
+    cv::Mat resized;
+    cv::resize(gray, resized, cv::Size(80, 60), 0, 0, cv::INTER_AREA);
+    small[i] = resized;
+    std::lock_guard<std::mutex> lock(mutex);
+    progress.Advance();
+  });
+  return small;
+}
+
+// Resamples a signal onto a uniform grid (linear interpolation; constant beyond its ends).
+std::vector<double> Resample(const MotionSignal& s, double start_s, double step_s, size_t n) {
+  std::vector<double> out(n, 0.0);
+  size_t k = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double t = start_s + step_s * static_cast<double>(i);
+    while (k + 1 < s.times_s.size() && s.times_s[k + 1] < t) ++k;
+    if (k + 1 >= s.times_s.size()) {
+      out[i] = s.values.back();
+    } else if (t <= s.times_s[k]) {
+      out[i] = s.values[k];
+    } else {
+      const double a = (t - s.times_s[k]) / (s.times_s[k + 1] - s.times_s[k]);
+      out[i] = (1 - a) * s.values[k] + a * s.values[k + 1];
+    }
+  }
+  return out;
+}
+
+// Normalised cross-correlation of the two motion signals over lags (the Δ candidates in
+// centre ± half_range). Returns the best lag and its correlation.
+std::pair<double, double> CrossCorrelate(const MotionSignal& lq, const MotionSignal& hq,
+                                         double centre_s, double half_range_s) {
+  constexpr double kStep = 0.005;
+  const double start = lq.times_s.front();
+  const size_t n = static_cast<size_t>((lq.times_s.back() - start) / kStep) + 1;
+  const std::vector<double> a = Resample(lq, start, kStep, n);
+  double best_lag = centre_s, best = -2.0;
+  const int lags = static_cast<int>(std::ceil(half_range_s / kStep));
+  for (int l = -lags; l <= lags; ++l) {
+    const double lag = centre_s + l * kStep;
+    // The HQ signal at LQ time t is hq(t − lag); only overlapping samples count.
+    const long long lo = std::max<long long>(
+        0, static_cast<long long>(std::ceil((hq.times_s.front() + lag - start) / kStep)));
+    const long long hi = std::min<long long>(
+        static_cast<long long>(n) - 1,
+        static_cast<long long>(std::floor((hq.times_s.back() + lag - start) / kStep)));
+    if (hi - lo + 1 < 100) continue;  // under 0.5 s of overlap says nothing
+    const size_t count = static_cast<size_t>(hi - lo + 1);
+    const std::vector<double> b = Resample(hq, start + lo * kStep - lag, kStep, count);
+    double mx = 0, my = 0;
+    for (size_t k = 0; k < count; ++k) {
+      mx += a[lo + k];
+      my += b[k];
+    }
+    mx /= count;
+    my /= count;
+    double sxy = 0, sxx = 0, syy = 0;
+    for (size_t k = 0; k < count; ++k) {
+      sxy += (a[lo + k] - mx) * (b[k] - my);
+      sxx += (a[lo + k] - mx) * (a[lo + k] - mx);
+      syy += (b[k] - my) * (b[k] - my);
+    }
+    if (sxx <= 0 || syy <= 0) continue;
+    const double r = sxy / std::sqrt(sxx * syy);
+    if (r > best) {
+      best = r;
+      best_lag = lag;
+    }
+  }
+  return {best_lag, best};
+}
+
+struct HqFrameData {
+  Features features;           // keypoints with 3D points (HQ depth frame)
+  cv::Mat gray;                // reduced grey colour
+  cv::Mat depth_m;             // HQ depth
+  cv::Mat color_view_depth_m;  // HQ depth in the reduced colour camera
+};
+
+// Everything the solver needs about the pair, built once.
+struct AlignContext {
+  const Recording* lq = nullptr;
+  const Recording* hq = nullptr;
+  AlignOptions options;
+  LqProjection projection;  // LQ depth frame -> LQ colour pixels
+  PinholeCamera lq_feature_camera, hq_feature_camera;
+  double lq_scale = 1.0, hq_scale = 1.0;
+  int lq_reduction = 1, hq_reduction = 1;
+  std::vector<double> lq_times, hq_times;
+  std::vector<size_t> lq_used;             // selected LQ frames
+  std::map<size_t, Features> lq_features;  // by LQ frame
+  std::map<size_t, HqFrameData> hq_data;   // by HQ frame
+  std::map<std::pair<size_t, size_t>, std::vector<std::pair<int, int>>> matches;
+};
+
+// Direct (descriptor) correspondences of LQ frame i with both HQ frames of a bracket.
+void AppendTriples(const AlignContext& ctx, size_t i, size_t j0, size_t j1,
+                   std::vector<Correspondence>* out) {
+  const auto m0 = ctx.matches.find({i, j0});
+  const auto m1 = ctx.matches.find({i, j1});
+  if (m0 == ctx.matches.end() || m1 == ctx.matches.end()) return;
+  const Features& f_lq = ctx.lq_features.at(i);
+  const Features& f0 = ctx.hq_data.at(j0).features;
+  const Features& f1 = ctx.hq_data.at(j1).features;
+  std::map<int, int> second;
+  for (const auto& [a, b] : m1->second) second[a] = b;
+  for (const auto& [a, b0] : m0->second) {
+    const auto it = second.find(a);
+    if (it == second.end()) continue;
+    const Eigen::Vector3d& p0 = f0.points[b0];
+    const Eigen::Vector3d& p1 = f1.points[it->second];
+    if ((p1 - p0).norm() > kMaxPointMotionM) continue;
+    Correspondence c;
+    c.lq_pixel = f_lq.pixels[a];
+    c.hq_point0 = p0;
+    c.hq_point1 = p1;
+    c.lq_time_s = ctx.lq_times[i];
+    c.hq_time0_s = ctx.hq_times[j0];
+    c.hq_time1_s = ctx.hq_times[j1];
+    c.frame = static_cast<int>(i);
+    out->push_back(c);
+  }
+}
+
+std::vector<Correspondence> DirectTriples(const AlignContext& ctx, double time_offset_s) {
+  std::vector<Correspondence> out;
+  for (size_t i : ctx.lq_used) {
+    FrameBracket b;
+    if (!BracketFrame(ctx.hq_times, ctx.lq_times[i], time_offset_s, &b)) continue;
+    AppendTriples(ctx, i, b.hq0, b.hq1, &out);
+  }
+  return out;
+}
+
+// Loss of the direct triples over a grid of Δ with the extrinsic held fixed.
+std::vector<LossCurvePoint> ComputeLossCurve(const AlignContext& ctx, const Rigid3d& lq_from_hq,
+                                             double centre_s, double half_width_s, double step_s) {
+  const int n = static_cast<int>(std::round(half_width_s / step_s));
+  std::vector<LossCurvePoint> curve(2 * n + 1);
+  ParallelFor(0, curve.size(), [&](size_t k) {
+    const double offset = centre_s + (static_cast<int>(k) - n) * step_s;
+    // Static points add the same floor at every offset; moving ones make the dip. (Moving
+    // points alone give a noisier curve: many of them are descriptor mismatches.)
+    double sum = 0.0;
+    int n = 0;
+    for (const Correspondence& c : DirectTriples(ctx, offset)) {
+      sum +=
+          std::min(kCurveTruncationPx, ReprojectionErrorPx(c, ctx.projection, lq_from_hq, offset));
+      ++n;
+    }
+    curve[k].time_offset_s = offset;
+    curve[k].correspondences = n;
+    curve[k].loss_px = n == 0 ? kCurveTruncationPx : sum / n;
+  });
+  return curve;
+}
+
+// HQ colour of frame j reprojected into the LQ view with the current extrinsic, its
+// keypoints (in LQ colour pixels) and their 3D points in the HQ depth frame.
+struct WarpedView {
+  Features features;  // keypoints in LQ colour pixels, points in the HQ depth frame
+  cv::Mat gray;       // HQ colour in the LQ (feature-resolution) view
+  cv::Mat depth_m;    // HQ depth in that view
+};
+
+WarpedView WarpedHqFeatures(const AlignContext& ctx, const DepthWarper& to_lq, size_t j,
+                            const Rigid3d& lq_from_hq) {
+  const HqFrameData& data = ctx.hq_data.at(j);
+  const RecordingMetadata& hq_meta = ctx.hq->metadata();
+  const Rigid3d lqcolor_from_hq = ctx.projection.color_from_depth * lq_from_hq;
+  const cv::Mat depth = to_lq.Warp(data.depth_m, lqcolor_from_hq);
+  const Rigid3d hqcolor_from_lqcolor = hq_meta.color_from_depth * lqcolor_from_hq.Inverse();
+  const cv::Mat gray =
+      SampleColorIntoView(depth, ctx.lq_feature_camera, data.gray, ctx.hq_feature_camera,
+                          hqcolor_from_lqcolor, &data.color_view_depth_m);
+  cv::Mat mask = (depth > 0.0f) & (gray > 0);
+  cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
+  Features features = ExtractFeatures(gray, ctx.lq_scale, ctx.options.features, mask);
+  std::vector<bool> keep(features.size(), false);
+  features.points.resize(features.size());
+  const Rigid3d hq_from_lqcolor = lqcolor_from_hq.Inverse();
+  for (size_t k = 0; k < features.size(); ++k) {
+    const Eigen::Vector2d reduced = (features.pixels[k].array() + 0.5) * ctx.lq_scale - 0.5;
+    double d = 0.0;
+    if (!LookupDepth(depth, reduced, &d)) continue;
+    features.points[k] = hq_from_lqcolor * ctx.lq_feature_camera.Unproject(reduced, d);
+    keep[k] = true;
+  }
+  features.Select(keep);
+  return {std::move(features), gray, depth};
+}
+
+// The HQ points of keypoints seen in one warped HQ view, found in the other by pyramidal
+// Lucas–Kanade (same sensor on both sides, so plain intensity tracking is reliable), with
+// a forward–backward check. ok[k] says whether points[k] was found.
+void TrackPoints(const AlignContext& ctx, const WarpedView& from, const WarpedView& to,
+                 const std::vector<Eigen::Vector2d>& pixels, const Rigid3d& hq_from_lqcolor,
+                 std::vector<Eigen::Vector3d>* points, std::vector<bool>* ok) {
+  points->assign(pixels.size(), Eigen::Vector3d::Zero());
+  ok->assign(pixels.size(), false);
+  if (pixels.empty()) return;
+  std::vector<cv::Point2f> p0;
+  for (const Eigen::Vector2d& p : pixels) {
+    const Eigen::Vector2d reduced = (p.array() + 0.5) * ctx.lq_scale - 0.5;
+    p0.emplace_back(static_cast<float>(reduced.x()), static_cast<float>(reduced.y()));
+  }
+  std::vector<cv::Point2f> p1, back;
+  std::vector<uint8_t> status, status_back;
+  std::vector<float> error;
+  const cv::Size window(21, 21);
+  cv::calcOpticalFlowPyrLK(from.gray, to.gray, p0, p1, status, error, window, 2);
+  cv::calcOpticalFlowPyrLK(to.gray, from.gray, p1, back, status_back, error, window, 2);
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    if (!status[k] || !status_back[k] || cv::norm(back[k] - p0[k]) > 0.3) continue;
+    double d = 0.0;
+    const Eigen::Vector2d tracked(p1[k].x, p1[k].y);
+    if (!LookupDepth(to.depth_m, tracked, &d)) continue;
+    (*points)[k] = hq_from_lqcolor * ctx.lq_feature_camera.Unproject(tracked, d);
+    (*ok)[k] = true;
+  }
+}
+
+std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const DepthWarper& to_lq,
+                                             const Rigid3d& lq_from_hq, double time_offset_s,
+                                             double radius_px) {
+  std::vector<std::vector<Correspondence>> per_frame(ctx.lq_used.size());
+  ProgressBar progress("re-matching", ctx.lq_used.size(), "frames");
+  std::mutex mutex;
+  ParallelFor(0, ctx.lq_used.size(), [&](size_t u) {
+    const size_t i = ctx.lq_used[u];
+    FrameBracket b;
+    if (BracketFrame(ctx.hq_times, ctx.lq_times[i], time_offset_s, &b) &&
+        ctx.hq_data.count(b.hq0) && ctx.hq_data.count(b.hq1)) {
+      const Features& f_lq = ctx.lq_features.at(i);
+      const WarpedView v0 = WarpedHqFeatures(ctx, to_lq, b.hq0, lq_from_hq);
+      const WarpedView v1 = WarpedHqFeatures(ctx, to_lq, b.hq1, lq_from_hq);
+      const auto m0 = MatchFeaturesNear(f_lq, v0.features, radius_px, ctx.options.features);
+      const auto m1 = MatchFeaturesNear(f_lq, v1.features, radius_px, ctx.options.features);
+      // Each LQ keypoint matched in one or both views: in both, the two matches give the
+      // surface point at both instants; in one, tracking finds it in the other view.
+      const Rigid3d hq_from_lqcolor = (ctx.projection.color_from_depth * lq_from_hq).Inverse();
+      std::map<int, std::pair<int, int>> matched;  // LQ keypoint -> (view 0, view 1)
+      for (const auto& [a, k] : m0) matched[a] = {k, -1};
+      for (const auto& [a, k] : m1) {
+        auto it = matched.find(a);
+        if (it == matched.end()) {
+          matched[a] = {-1, k};
+        } else {
+          it->second.second = k;
+        }
+      }
+      // Track the one-sided ones, in one batch per direction.
+      std::vector<int> only0, only1;
+      std::vector<Eigen::Vector2d> from0, from1;
+      for (const auto& [a, ks] : matched) {
+        if (ks.second < 0) {
+          only0.push_back(a);
+          from0.push_back(v0.features.pixels[ks.first]);
+        } else if (ks.first < 0) {
+          only1.push_back(a);
+          from1.push_back(v1.features.pixels[ks.second]);
+        }
+      }
+      std::vector<Eigen::Vector3d> tracked0, tracked1;
+      std::vector<bool> ok0, ok1;
+      TrackPoints(ctx, v0, v1, from0, hq_from_lqcolor, &tracked1, &ok0);
+      TrackPoints(ctx, v1, v0, from1, hq_from_lqcolor, &tracked0, &ok1);
+      std::map<int, Eigen::Vector3d> found;  // LQ keypoint -> the tracked point
+      for (size_t k = 0; k < only0.size(); ++k) {
+        if (ok0[k]) found[only0[k]] = tracked1[k];
+      }
+      for (size_t k = 0; k < only1.size(); ++k) {
+        if (ok1[k]) found[only1[k]] = tracked0[k];
+      }
+      for (const auto& [a, ks] : matched) {
+        Eigen::Vector3d p0, p1;
+        if (ks.first >= 0 && ks.second >= 0) {
+          p0 = v0.features.points[ks.first];
+          p1 = v1.features.points[ks.second];
+        } else {
+          const auto it = found.find(a);
+          if (it == found.end()) continue;
+          p0 = ks.first >= 0 ? v0.features.points[ks.first] : it->second;
+          p1 = ks.second >= 0 ? v1.features.points[ks.second] : it->second;
+        }
+        if ((p1 - p0).norm() > kMaxPointMotionM) continue;
+        Correspondence c;
+        c.lq_pixel = f_lq.pixels[a];
+        c.hq_point0 = p0;
+        c.hq_point1 = p1;
+        c.lq_time_s = ctx.lq_times[i];
+        c.hq_time0_s = ctx.hq_times[b.hq0];
+        c.hq_time1_s = ctx.hq_times[b.hq1];
+        c.frame = static_cast<int>(i);
+        per_frame[u].push_back(c);
+      }
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    progress.Advance();
+  });
+  std::vector<Correspondence> all;
+  for (auto& v : per_frame) all.insert(all.end(), v.begin(), v.end());
+  return all;
+}
+
+// Keeps the correspondences within `threshold_px` under the estimate.
+std::vector<Correspondence> Inliers(const std::vector<Correspondence>& all, const LqProjection& lq,
+                                    const Rigid3d& lq_from_hq, double time_offset_s,
+                                    double threshold_px) {
+  std::vector<Correspondence> kept;
+  for (const Correspondence& c : all) {
+    if (ReprojectionErrorPx(c, lq, lq_from_hq, time_offset_s) <= threshold_px) kept.push_back(c);
+  }
+  return kept;
+}
+
+int CountMoving(const std::vector<Correspondence>& cs) {
+  int n = 0;
+  for (const Correspondence& c : cs) n += (c.hq_point1 - c.hq_point0).norm() >= kMovingPointM;
+  return n;
+}
+
+std::string DescribeRecording(const Recording& r) { return r.root().string(); }
+
+}  // namespace
+
+AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
+                                const AlignOptions& options) {
+  options.Check();
+  const auto start = Clock::now();
+  AlignmentResult result;
+  auto stage = [&](const std::string& name, Clock::time_point since) {
+    result.stage_seconds.emplace_back(name, Seconds(since));
+    spdlog::info("align: {} took {:.2f} s", name, result.stage_seconds.back().second);
+  };
+
+  AlignContext ctx;
+  ctx.lq = &lq;
+  ctx.hq = &hq;
+  ctx.options = options;
+  ctx.lq_times = lq.Timestamps();
+  ctx.hq_times = hq.Timestamps();
+  result.lq_path = lq.root().string();
+  result.hq_path = hq.root().string();
+  result.lq_frames = lq.NumFrames();
+  result.hq_frames = hq.NumFrames();
+  for (const auto& [rec, times, name] :
+       {std::tuple(&lq, &ctx.lq_times, "LQ"), std::tuple(&hq, &ctx.hq_times, "HQ")}) {
+    const std::string problem = CheckTimeline(*times);
+    if (!problem.empty()) {
+      THROW_INPUT_ERROR << DescribeRecording(*rec) << ": " << name << " recording: " << problem;
+    }
+    if (times->size() < 3) {
+      THROW_INPUT_ERROR << DescribeRecording(*rec) << ": " << name << " recording has "
+                        << times->size() << " frames; alignment needs at least 3";
+    }
+  }
+  result.lq_first_timestamp_s = ctx.lq_times.front();
+  result.hq_first_timestamp_s = ctx.hq_times.front();
+
+  // Any overlap at all within the allowed offsets?
+  {
+    double best = 0.0;
+    for (double o = options.time_offset_guess_s - options.max_offset_s;
+         o <= options.time_offset_guess_s + options.max_offset_s + 1e-12;
+         o += std::max(0.01, options.max_offset_s / 200)) {
+      best = std::max(best, TimeOverlapS(ctx.lq_times, ctx.hq_times, o));
+    }
+    if (best < 0.5) {
+      THROW_INPUT_ERROR << "the recordings do not overlap in time: LQ " << DescribeRecording(lq)
+                        << " covers " << FormatDouble(ctx.lq_times.front()) << " to "
+                        << FormatDouble(ctx.lq_times.back()) << " s, HQ " << DescribeRecording(hq)
+                        << " covers " << FormatDouble(ctx.hq_times.front()) << " to "
+                        << FormatDouble(ctx.hq_times.back()) << " s, and offsets within "
+                        << FormatDouble(options.time_offset_guess_s) << " ± "
+                        << FormatDouble(options.max_offset_s)
+                        << " s leave under 0.5 s in common (set --offset-guess / --max-offset)";
+    }
+  }
+
+  const RecordingMetadata& lq_meta = lq.metadata();
+  const RecordingMetadata& hq_meta = hq.metadata();
+  ctx.projection.color_camera = lq_meta.color_camera;
+  ctx.projection.color_from_depth = lq_meta.color_from_depth;
+  ctx.lq_reduction = ReductionFor(lq_meta.color_camera.width, options.feature_width);
+  ctx.hq_reduction = ReductionFor(hq_meta.color_camera.width, options.feature_width);
+
+  // 1. Motion signals, and the cross-correlation pre-search for wide offset ranges.
+  auto t = Clock::now();
+  const std::vector<cv::Mat> lq_small = ReadSmallFrames(lq, "motion (LQ)");
+  const MotionSignal lq_motion = ComputeMotion(lq, lq_small);
+  double centre = options.time_offset_guess_s;
+  double window = std::min(options.search_window_s, options.max_offset_s);
+  if (options.max_offset_s > options.search_window_s) {
+    const std::vector<cv::Mat> hq_small = ReadSmallFrames(hq, "motion (HQ)");
+    const MotionSignal hq_motion = ComputeMotion(hq, hq_small);
+    const auto [lag, peak] =
+        CrossCorrelate(lq_motion, hq_motion, options.time_offset_guess_s, options.max_offset_s);
+    result.presearch_used = true;
+    result.presearch_offset_s = lag;
+    result.presearch_peak = peak;
+    spdlog::info("align: motion cross-correlation peak {:.3f} at Δ = {:.3f} s", peak, lag);
+    if (!(peak > 0.2)) {
+      throw AlignmentRefused(
+          "cannot narrow the clock offset: the motion of the two recordings does not "
+          "correlate (peak " +
+          FormatDouble(std::round(peak * 1000) / 1000) + ") within ±" +
+          FormatDouble(options.max_offset_s) +
+          " s; is the scene static, or are these recordings of different takes? Give "
+          "--offset-guess and a smaller --max-offset if you know the offset roughly");
+    }
+    centre = lag;
+    // Keep the window inside the allowed range.
+    const double lo = std::max(centre - window, options.time_offset_guess_s - options.max_offset_s);
+    const double hi = std::min(centre + window, options.time_offset_guess_s + options.max_offset_s);
+    centre = 0.5 * (lo + hi);
+    window = 0.5 * (hi - lo);
+  }
+  stage("motion signal", t);
+
+  // 2. Choose LQ frames: blocks of consecutive frames with the most motion.
+  t = Clock::now();
+  double hq_period = 0.0;
+  {
+    std::vector<double> gaps;
+    for (size_t j = 1; j < ctx.hq_times.size(); ++j)
+      gaps.push_back(ctx.hq_times[j] - ctx.hq_times[j - 1]);
+    hq_period = Quantile(gaps, 0.5);
+  }
+  std::vector<size_t> usable;  // LQ frames whose whole search window has HQ frames
+  for (size_t i = 0; i < ctx.lq_times.size(); ++i) {
+    const double a = ctx.lq_times[i] - centre - window - hq_period;
+    const double b = ctx.lq_times[i] - centre + window + hq_period;
+    if (a >= ctx.hq_times.front() && b <= ctx.hq_times.back()) usable.push_back(i);
+  }
+  if (usable.size() < static_cast<size_t>(options.block_length)) {
+    THROW_INPUT_ERROR << "the recordings overlap in time for only " << usable.size()
+                      << " LQ frames at offsets near " << FormatDouble(centre)
+                      << " s; alignment needs at least " << options.block_length;
+  }
+  std::vector<double> lq_motion_per_frame(ctx.lq_times.size(), 0.0);
+  for (size_t i = 1; i < ctx.lq_times.size(); ++i) lq_motion_per_frame[i] = lq_motion.values[i - 1];
+  if (options.frames == 0) {
+    for (size_t k = 0; k < usable.size(); k += options.stride) ctx.lq_used.push_back(usable[k]);
+  } else {
+    const int block_span = (options.block_length - 1) * options.stride + 1;
+    const int blocks =
+        std::max(1, (options.frames + options.block_length - 1) / options.block_length);
+    const size_t n = usable.size();
+    for (int b = 0; b < blocks; ++b) {
+      const size_t seg_begin = n * b / blocks, seg_end = n * (b + 1) / blocks;
+      if (seg_end <= seg_begin + block_span - 1) {
+        // A short segment: take what there is.
+        for (size_t k = seg_begin; k < seg_end; k += options.stride)
+          ctx.lq_used.push_back(usable[k]);
+        continue;
+      }
+      size_t best_start = seg_begin;
+      double best_motion = -1.0;
+      for (size_t s = seg_begin; s + block_span <= seg_end; ++s) {
+        double m = 0.0;
+        for (int k = 0; k < options.block_length; ++k)
+          m += lq_motion_per_frame[usable[s + k * options.stride]];
+        if (m > best_motion) {
+          best_motion = m;
+          best_start = s;
+        }
+      }
+      for (int k = 0; k < options.block_length; ++k) {
+        ctx.lq_used.push_back(usable[best_start + k * options.stride]);
+      }
+    }
+  }
+  std::sort(ctx.lq_used.begin(), ctx.lq_used.end());
+  ctx.lq_used.erase(std::unique(ctx.lq_used.begin(), ctx.lq_used.end()), ctx.lq_used.end());
+
+  // HQ frames any candidate Δ may pair with them.
+  std::set<size_t> hq_needed;
+  for (size_t i : ctx.lq_used) {
+    const double a = ctx.lq_times[i] - centre - window - hq_period;
+    const double b = ctx.lq_times[i] - centre + window + hq_period;
+    auto it = std::lower_bound(ctx.hq_times.begin(), ctx.hq_times.end(), a);
+    if (it != ctx.hq_times.begin()) --it;
+    for (; it != ctx.hq_times.end() && *it <= b; ++it) hq_needed.insert(it - ctx.hq_times.begin());
+    if (it != ctx.hq_times.end()) hq_needed.insert(it - ctx.hq_times.begin());
+  }
+  spdlog::info("align: {} LQ frames in blocks, {} HQ frames near them", ctx.lq_used.size(),
+               hq_needed.size());
+
+  // 3. Features, once per frame.
+  {
+    const cv::Mat probe_lq = lq.ReadGray(ctx.lq_used.front(), ctx.lq_reduction);
+    ctx.lq_feature_camera = lq_meta.color_camera.Rescaled(probe_lq.cols, probe_lq.rows);
+    ctx.lq_scale = static_cast<double>(probe_lq.cols) / lq_meta.color_camera.width;
+    const cv::Mat probe_hq = hq.ReadGray(*hq_needed.begin(), ctx.hq_reduction);
+    ctx.hq_feature_camera = hq_meta.color_camera.Rescaled(probe_hq.cols, probe_hq.rows);
+    ctx.hq_scale = static_cast<double>(probe_hq.cols) / hq_meta.color_camera.width;
+  }
+  WarpOptions splat;
+  splat.splat_radius = 1;
+  const DepthWarper hq_to_color(hq_meta.depth_camera, ctx.hq_feature_camera, splat);
+  const std::vector<size_t> hq_list(hq_needed.begin(), hq_needed.end());
+  for (size_t i : ctx.lq_used) ctx.lq_features[i];
+  for (size_t j : hq_list) ctx.hq_data[j];
+  {
+    ProgressBar progress("features", ctx.lq_used.size() + hq_list.size(), "frames");
+    std::mutex mutex;
+    ParallelFor(0, ctx.lq_used.size() + hq_list.size(), [&](size_t k) {
+      if (k < ctx.lq_used.size()) {
+        const size_t i = ctx.lq_used[k];
+        const cv::Mat gray = lq.ReadGray(i, ctx.lq_reduction);
+        THROW_CHECK_EQ(gray.cols, ctx.lq_feature_camera.width);
+        ctx.lq_features.at(i) = ExtractFeatures(gray, ctx.lq_scale, options.features);
+      } else {
+        const size_t j = hq_list[k - ctx.lq_used.size()];
+        HqFrameData& data = ctx.hq_data.at(j);
+        data.gray = hq.ReadGray(j, ctx.hq_reduction);
+        data.depth_m = hq.ReadDepthMeters(j);
+        if (cv::countNonZero(data.depth_m) == 0) {
+          THROW_INPUT_ERROR << hq.DepthPath(j).string()
+                            << ": HQ depth has no valid pixel; alignment lifts HQ keypoints "
+                               "to 3D with HQ depth";
+        }
+        data.color_view_depth_m = hq_to_color.Warp(data.depth_m, hq_meta.color_from_depth);
+        data.features = ExtractFeatures(data.gray, ctx.hq_scale, options.features);
+        // Lift to 3D in the HQ depth frame.
+        const Rigid3d depth_from_color = hq_meta.color_from_depth.Inverse();
+        std::vector<bool> keep(data.features.size(), false);
+        data.features.points.resize(data.features.size());
+        for (size_t q = 0; q < data.features.size(); ++q) {
+          const Eigen::Vector2d reduced =
+              (data.features.pixels[q].array() + 0.5) * ctx.hq_scale - 0.5;
+          double d = 0.0;
+          if (!LookupDepth(data.color_view_depth_m, reduced, &d)) continue;
+          data.features.points[q] = depth_from_color * ctx.hq_feature_camera.Unproject(reduced, d);
+          keep[q] = true;
+        }
+        data.features.Select(keep);
+      }
+      std::lock_guard<std::mutex> lock(mutex);
+      progress.Advance();
+    });
+  }
+  stage("features", t);
+
+  // 4. Matches of every LQ frame with the HQ frames of its window, cached.
+  t = Clock::now();
+  {
+    std::vector<std::pair<size_t, size_t>> pairs;
+    for (size_t i : ctx.lq_used) {
+      const double a = ctx.lq_times[i] - centre - window - hq_period;
+      const double b = ctx.lq_times[i] - centre + window + hq_period;
+      for (size_t j : hq_list) {
+        if (ctx.hq_times[j] >= a - hq_period && ctx.hq_times[j] <= b + hq_period)
+          pairs.emplace_back(i, j);
+      }
+    }
+    for (const auto& p : pairs) ctx.matches[p];
+    ProgressBar progress("matching", pairs.size(), "pairs");
+    std::mutex mutex;
+    ParallelFor(0, pairs.size(), [&](size_t k) {
+      const auto [i, j] = pairs[k];
+      ctx.matches.at(pairs[k]) =
+          MatchFeatures(ctx.lq_features.at(i), ctx.hq_data.at(j).features, options.features);
+      std::lock_guard<std::mutex> lock(mutex);
+      progress.Advance();
+    });
+  }
+  stage("matching", t);
+
+  // 5. Robust start at the window's centre: nearest-frame matches, RANSAC PnP.
+  t = Clock::now();
+  Rigid3d lq_from_hq;
+  {
+    std::vector<Correspondence> pooled;
+    for (const FrameMatch& m : MatchFrames(ctx.lq_times, ctx.hq_times, centre)) {
+      if (!ctx.lq_features.count(m.lq)) continue;
+      const auto it = ctx.matches.find({m.lq, m.hq});
+      if (it == ctx.matches.end()) continue;
+      const Features& f_lq = ctx.lq_features.at(m.lq);
+      const Features& f_hq = ctx.hq_data.at(m.hq).features;
+      for (const auto& [a, b] : it->second) {
+        pooled.push_back(
+            Correspondence::Static(f_lq.pixels[a], f_hq.points[b], static_cast<int>(m.lq)));
+      }
+    }
+    RansacResult ransac;
+    if (!EstimateExtrinsicRansac(pooled, ctx.projection, options.inlier_threshold_px,
+                                 options.min_inliers, &ransac)) {
+      throw AlignmentRefused(
+          "cannot fix the extrinsic: only " + std::to_string(pooled.size()) +
+          " keypoint matches between LQ and HQ colour over " + std::to_string(ctx.lq_used.size()) +
+          " frames, and fewer than --min-inliers " + std::to_string(options.min_inliers) +
+          " agree on one rig pose. Are the cameras looking at the same textured scene, is HQ "
+          "depth valid where the keypoints are, and is the scene lit?");
+    }
+    std::vector<Correspondence> inliers;
+    for (int k : ransac.inliers) inliers.push_back(pooled[k]);
+    RefineOptions refine;
+    refine.robust_scale_px = options.robust_scale_px;
+    refine.refine_time_offset = false;
+    refine.compute_covariance = false;
+    lq_from_hq =
+        RefineExtrinsic(inliers, ctx.projection, ransac.lq_from_hq, centre, refine).lq_from_hq;
+    spdlog::info("align: RANSAC start from {} of {} matches", ransac.inliers.size(), pooled.size());
+  }
+  stage("robust start", t);
+
+  // 6. Coarse Δ from the loss curve, then joint refinement.
+  t = Clock::now();
+  const double coarse_step = std::max(options.curve_step_s, 0.001);
+  std::vector<LossCurvePoint> curve =
+      ComputeLossCurve(ctx, lq_from_hq, centre, window, coarse_step);
+  double offset = std::min_element(curve.begin(), curve.end(), [](const auto& a, const auto& b) {
+                    return a.loss_px < b.loss_px;
+                  })->time_offset_s;
+  RefineOptions refine;
+  refine.robust_scale_px = options.robust_scale_px;
+  refine.compute_covariance = false;
+  RefineResult solution;
+  for (int round = 0; round < 4; ++round) {
+    const std::vector<Correspondence> triples = Inliers(DirectTriples(ctx, offset), ctx.projection,
+                                                        lq_from_hq, offset, 3 * kCurveTruncationPx);
+    solution = RefineExtrinsic(triples, ctx.projection, lq_from_hq, offset, refine);
+    const bool settled = std::abs(solution.time_offset_s - offset) < 1e-5;
+    lq_from_hq = solution.lq_from_hq;
+    offset = std::clamp(solution.time_offset_s, centre - window, centre + window);
+    if (settled) break;
+  }
+  stage("coarse search", t);
+
+  // 7. Re-match against HQ colour reprojected into the LQ view; refine; repeat.
+  t = Clock::now();
+  const DepthWarper hq_to_lq(hq_meta.depth_camera, ctx.lq_feature_camera, splat);
+  std::vector<Correspondence> final_set = Inliers(DirectTriples(ctx, offset), ctx.projection,
+                                                  lq_from_hq, offset, options.inlier_threshold_px);
+  for (int it = 0; it < options.rematch_iterations; ++it) {
+    const double radius = it == 0 ? options.rematch_radius_px : 0.67 * options.rematch_radius_px;
+    const std::vector<Correspondence> rematched =
+        RematchedTriples(ctx, hq_to_lq, lq_from_hq, offset, radius);
+    const Rigid3d before = lq_from_hq;
+    const double offset_before = offset;
+    solution = RefineExtrinsic(rematched, ctx.projection, lq_from_hq, offset, refine);
+    lq_from_hq = solution.lq_from_hq;
+    offset = std::clamp(solution.time_offset_s, centre - window, centre + window);
+    final_set = Inliers(rematched, ctx.projection, lq_from_hq, offset, options.inlier_threshold_px);
+    result.rematch_iterations = it + 1;
+    const double dr = RotationDifferenceDeg(before, lq_from_hq);
+    const double dt = TranslationDifferenceM(before, lq_from_hq);
+    spdlog::info(
+        "align: re-match {}: {} correspondences, {} inliers, change {:.4f} deg {:.2f} mm "
+        "{:.3f} ms",
+        it + 1, rematched.size(), final_set.size(), dr, dt * 1e3, (offset - offset_before) * 1e3);
+    if (dr < 0.002 && dt < 1e-4 && std::abs(offset - offset_before) < 5e-5) break;
+  }
+  // Final joint solve on the inliers, with uncertainties.
+  refine.compute_covariance = true;
+  solution = RefineExtrinsic(final_set, ctx.projection, lq_from_hq, offset, refine);
+  lq_from_hq = solution.lq_from_hq;
+  offset = solution.time_offset_s;
+  const bool solution_covariance_ok = solution.covariance_ok;
+  result.time_offset_std_s = solution.time_offset_std_s;
+  stage("refinement", t);
+
+  // 8. The reported curve (direct matches, final extrinsic) and the verdicts.
+  t = Clock::now();
+  result.loss_curve = ComputeLossCurve(ctx, lq_from_hq, centre, window, options.curve_step_s);
+  {
+    double at_best = std::numeric_limits<double>::max();
+    std::vector<double> far;
+    for (const LossCurvePoint& p : result.loss_curve) {
+      if (std::abs(p.time_offset_s - offset) <= 0.5 * options.curve_step_s + 1e-9) {
+        at_best = std::min(at_best, p.loss_px);
+      }
+      if (std::abs(p.time_offset_s - offset) >= hq_period) far.push_back(p.loss_px);
+    }
+    if (at_best == std::numeric_limits<double>::max()) {
+      // Δ outside the sampled grid (at its edge): evaluate directly.
+      at_best = ComputeLossCurve(ctx, lq_from_hq, offset, 0.0, options.curve_step_s)[0].loss_px;
+    }
+    const double far_loss = far.empty() ? at_best : Quantile(far, 0.5);
+    result.confidence = far_loss > 0 ? std::clamp(1.0 - at_best / far_loss, 0.0, 1.0) : 0.0;
+  }
+  result.time_offset_s = offset;
+  result.lq_from_hq = lq_from_hq;
+  result.rotation_std_deg = solution.rotation_std_deg;
+  result.translation_std_m = solution.translation_std_m;
+  result.moving_correspondences = CountMoving(final_set);
+
+  std::vector<double> errors;
+  std::map<size_t, std::vector<double>> per_frame;
+  for (const Correspondence& c : final_set) {
+    const double e = ReprojectionErrorPx(c, ctx.projection, lq_from_hq, offset);
+    errors.push_back(e);
+    per_frame[c.frame].push_back(e);
+  }
+  result.correspondences = static_cast<int>(final_set.size());
+  result.inliers = static_cast<int>(std::count_if(
+      errors.begin(), errors.end(), [&](double e) { return e <= options.inlier_threshold_px; }));
+  result.median_px = Quantile(errors, 0.5);
+  result.p90_px = Quantile(errors, 0.9);
+  for (size_t i : ctx.lq_used) {
+    AlignedFrame f;
+    f.lq = i;
+    FrameBracket b;
+    if (BracketFrame(ctx.hq_times, ctx.lq_times[i], offset, &b)) {
+      f.hq0 = b.hq0;
+      f.hq1 = b.hq1;
+      f.alpha = b.alpha;
+    }
+    const auto it = per_frame.find(i);
+    if (it != per_frame.end()) {
+      f.correspondences = static_cast<int>(it->second.size());
+      f.inliers =
+          static_cast<int>(std::count_if(it->second.begin(), it->second.end(), [&](double e) {
+            return e <= options.inlier_threshold_px;
+          }));
+      f.median_px = Quantile(it->second, 0.5);
+    }
+    result.frames.push_back(f);
+  }
+  stage("statistics", t);
+  result.stage_seconds.emplace_back("total", Seconds(start));
+
+  if (result.inliers < options.min_inliers) {
+    throw AlignmentRefused("cannot fix the extrinsic: " + std::to_string(result.inliers) +
+                           " inlier correspondences after refinement, fewer than --min-inliers " +
+                           std::to_string(options.min_inliers));
+  }
+  const double frame_ms = hq_period * 1e3;
+  if (result.moving_correspondences < options.min_moving ||
+      result.confidence < options.min_confidence || !solution_covariance_ok ||
+      result.time_offset_std_s > options.max_time_offset_std_s) {
+    throw AlignmentRefused(
+        "cannot fix the clock offset: " + std::to_string(result.moving_correspondences) +
+        " matched points move between HQ frames (--min-moving " +
+        std::to_string(options.min_moving) + "), the loss over Δ has confidence " +
+        FormatDouble(std::round(result.confidence * 1000) / 1000) + " (--min-confidence " +
+        FormatDouble(options.min_confidence) + ") and Δ's uncertainty is " +
+        (solution_covariance_ok
+             ? FormatDouble(std::round(result.time_offset_std_s * 1e5) / 100) + " ms"
+             : std::string("unbounded")) +
+        ". The scene looks static over the frames used: record someone moving in view of both "
+        "cameras (one frame is " +
+        FormatDouble(std::round(frame_ms * 10) / 10) +
+        " ms, and a static scene looks the same at every offset).");
+  }
+  return result;
+}
+
+}  // namespace pairdepth

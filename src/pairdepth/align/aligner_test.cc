@@ -1,0 +1,214 @@
+// End-to-end tests of the aligner on short simulated pairs with known truth (the default
+// preset: the tiny one is too small for keypoints), and its refusals and input errors.
+
+#include "pairdepth/align/aligner.h"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <opencv2/imgcodecs.hpp>
+
+#include "pairdepth/geometry/rigid3d.h"
+#include "pairdepth/io/image_io.h"
+#include "pairdepth/io/recording_writer.h"
+#include "pairdepth/sim/simulator.h"
+#include "pairdepth/util/logging.h"
+#include "pairdepth/util/testing.h"
+
+namespace fs = std::filesystem;
+
+namespace pairdepth {
+namespace {
+
+// Fast settings: few frames, one re-matching round.
+AlignOptions FastOptions() {
+  AlignOptions options;
+  options.frames = 24;
+  options.rematch_iterations = 1;
+  return options;
+}
+
+class AlignerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    SetProgressEnabled(false);
+    dir_ = new ScopedTempDir();
+    SimulateOptions options;
+    options.seed = 5;
+    options.seconds = 2.0;
+    Simulate(dir_->path() / "sim", options);
+    truth_ = new SimulationTruth(ReadSimulationTruth(dir_->path() / "sim" / "seq000"));
+  }
+  static void TearDownTestSuite() {
+    delete truth_;
+    delete dir_;
+  }
+  static Recording Lq() { return ReadNativeRecording(dir_->path() / "sim" / "seq000" / "lq"); }
+  static Recording Hq() { return ReadNativeRecording(dir_->path() / "sim" / "seq000" / "hq"); }
+  // The same recording with its timestamps shifted (the clock offset changes by -shift).
+  static Recording Shifted(const Recording& r, double shift_s) {
+    std::vector<FrameEntry> frames = r.frames();
+    for (FrameEntry& f : frames) f.timestamp_s += shift_s;
+    return Recording(r.root(), r.metadata(), frames, r.source_format());
+  }
+
+  static ScopedTempDir* dir_;
+  static SimulationTruth* truth_;
+};
+ScopedTempDir* AlignerTest::dir_ = nullptr;
+SimulationTruth* AlignerTest::truth_ = nullptr;
+
+TEST_F(AlignerTest, RecoversTheClockOffsetAndTheRig) {
+  const AlignmentResult r = AlignRecordings(Lq(), Hq(), FastOptions());
+  EXPECT_NEAR(r.time_offset_s, truth_->time_offset_s, 0.002);
+  EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, truth_->lq_from_hq), 0.1);
+  EXPECT_LT(TranslationDifferenceM(r.lq_from_hq, truth_->lq_from_hq), 0.005);
+  EXPECT_GT(r.inliers, 500);
+  EXPECT_GT(r.moving_correspondences, 50);
+  EXPECT_LT(r.median_px, 1.0);
+  EXPECT_GT(r.confidence, 0.05);
+  EXPECT_GT(r.time_offset_std_s, 0.0);
+  // The loss curve spans the default ±60 ms window, its minimum near the truth.
+  ASSERT_GT(r.loss_curve.size(), 100u);
+  EXPECT_NEAR(r.loss_curve.front().time_offset_s, -0.06, 1e-9);
+  EXPECT_NEAR(r.loss_curve.back().time_offset_s, 0.06, 1e-9);
+  const auto best =
+      std::min_element(r.loss_curve.begin(), r.loss_curve.end(),
+                       [](const auto& a, const auto& b) { return a.loss_px < b.loss_px; });
+  EXPECT_NEAR(best->time_offset_s, truth_->time_offset_s, 0.005);
+  EXPECT_EQ(r.frames.size(), 24u);
+  for (const AlignedFrame& f : r.frames) EXPECT_EQ(f.hq1, f.hq0 + 1);
+
+  // alignment.json round trip.
+  ScopedTempDir out;
+  WriteJsonFile(out / "alignment.json", AlignmentToJson(r, FastOptions()), false);
+  const AlignmentResult back = ReadAlignment(out / "alignment.json");
+  EXPECT_DOUBLE_EQ(back.time_offset_s, r.time_offset_s);
+  EXPECT_LT(RotationDifferenceDeg(back.lq_from_hq, r.lq_from_hq), 1e-9);
+  EXPECT_LT(TranslationDifferenceM(back.lq_from_hq, r.lq_from_hq), 1e-12);
+  EXPECT_EQ(back.loss_curve.size(), r.loss_curve.size());
+  EXPECT_EQ(back.lq_frames, Lq().NumFrames());
+  EXPECT_EQ(back.frames.size(), r.frames.size());
+
+  // The pictures.
+  const cv::Mat plot = PlotLossCurve(r);
+  EXPECT_EQ(plot.type(), CV_8UC3);
+  EXPECT_GT(plot.cols, 500);
+  const cv::Mat overlay = MakeAlignmentOverlay(Lq(), Hq(), r, 2);
+  EXPECT_EQ(overlay.type(), CV_8UC3);
+  EXPECT_GT(overlay.rows, 300);
+}
+
+TEST_F(AlignerTest, MotionCrossCorrelationFindsAnOffsetBeyondTheWindow) {
+  // Move the HQ clock by 0.7 s: Δ grows by 0.7 s, far outside ±60 ms.
+  const Recording hq = Shifted(Hq(), -0.7);
+  AlignOptions options = FastOptions();
+  options.max_offset_s = 1.0;
+  const AlignmentResult r = AlignRecordings(Lq(), hq, options);
+  EXPECT_TRUE(r.presearch_used);
+  EXPECT_NEAR(r.presearch_offset_s, truth_->time_offset_s + 0.7, 0.05);
+  EXPECT_NEAR(r.time_offset_s, truth_->time_offset_s + 0.7, 0.002);
+}
+
+TEST_F(AlignerTest, RefusesAStaticScene) {
+  // Every frame shows the same moment: nothing moves, so no offset can be told apart.
+  const Recording lq = Lq(), hq = Hq();
+  std::vector<FrameEntry> lq_frames = lq.frames(), hq_frames = hq.frames();
+  for (FrameEntry& f : lq_frames) f.color = lq.frames()[20].color, f.depth = lq.frames()[20].depth;
+  for (FrameEntry& f : hq_frames) f.color = hq.frames()[20].color, f.depth = hq.frames()[20].depth;
+  const Recording still_lq(lq.root(), lq.metadata(), lq_frames, lq.source_format());
+  const Recording still_hq(hq.root(), hq.metadata(), hq_frames, hq.source_format());
+  try {
+    AlignRecordings(still_lq, still_hq, FastOptions());
+    FAIL() << "a static scene was aligned";
+  } catch (const AlignmentRefused& e) {
+    EXPECT_TRUE(Contains(e.what(), "cannot fix the clock offset")) << e.what();
+    EXPECT_TRUE(Contains(e.what(), "static")) << e.what();
+  }
+}
+
+TEST_F(AlignerTest, RefusesATexturelessPair) {
+  // Blank colour (a white wall) with valid depth: no keypoints, no extrinsic.
+  ScopedTempDir dir;
+  for (const auto& [name, source] : {std::pair("lq", Lq()), std::pair("hq", Hq())}) {
+    const RecordingMetadata& meta = source.metadata();
+    RecordingWriterOptions writer_options;
+    RecordingWriter writer(dir / name, meta, writer_options);
+    const cv::Mat color(meta.color_camera.height, meta.color_camera.width, CV_8UC3,
+                        cv::Scalar(200, 200, 200));
+    const cv::Mat depth(meta.depth_camera.height, meta.depth_camera.width, CV_32FC1,
+                        cv::Scalar(2.0f));
+    for (size_t i = 0; i < source.NumFrames(); ++i) {
+      writer.AddFrame(source.frames()[i].timestamp_s, color, depth);
+    }
+    writer.Finish();
+  }
+  try {
+    AlignRecordings(ReadNativeRecording(dir / "lq"), ReadNativeRecording(dir / "hq"),
+                    FastOptions());
+    FAIL() << "a textureless pair was aligned";
+  } catch (const AlignmentRefused& e) {
+    EXPECT_TRUE(Contains(e.what(), "cannot fix the extrinsic")) << e.what();
+  }
+}
+
+TEST_F(AlignerTest, RefusesRecordingsThatDoNotOverlapInTime) {
+  const std::string message =
+      InputErrorMessage([&] { AlignRecordings(Lq(), Shifted(Hq(), 100.0), FastOptions()); });
+  EXPECT_TRUE(Contains(message, "do not overlap in time")) << message;
+  EXPECT_TRUE(Contains(message, "--max-offset")) << message;
+}
+
+TEST_F(AlignerTest, RejectsEmptyHqDepthAndBadTimelines) {
+  // HQ depth all zero: keypoints cannot be lifted.
+  ScopedTempDir dir;
+  const Recording hq = Hq();
+  {
+    RecordingWriter writer(dir / "hq", hq.metadata(), RecordingWriterOptions());
+    const cv::Mat empty(hq.metadata().depth_camera.height, hq.metadata().depth_camera.width,
+                        CV_32FC1, cv::Scalar(0.0f));
+    for (size_t i = 0; i < hq.NumFrames(); ++i) {
+      writer.AddFrame(hq.frames()[i].timestamp_s, hq.ReadColor(i), empty);
+    }
+    writer.Finish();
+  }
+  const std::string message = InputErrorMessage(
+      [&] { AlignRecordings(Lq(), ReadNativeRecording(dir / "hq"), FastOptions()); });
+  EXPECT_TRUE(Contains(message, "HQ depth has no valid pixel")) << message;
+  EXPECT_TRUE(Contains(message, (dir / "hq").string())) << message;
+
+  // Timestamps that go backwards (possible for a Recording built in code).
+  std::vector<FrameEntry> frames = Lq().frames();
+  std::swap(frames[3].timestamp_s, frames[4].timestamp_s);
+  const Recording bad(Lq().root(), Lq().metadata(), frames, "native");
+  const std::string timeline =
+      InputErrorMessage([&] { AlignRecordings(bad, Hq(), FastOptions()); });
+  EXPECT_TRUE(Contains(timeline, "frame 4: timestamp")) << timeline;
+}
+
+TEST(AlignOptions, RejectsBadValues) {
+  AlignOptions options;
+  options.max_offset_s = -1;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "--max-offset"));
+  options = AlignOptions();
+  options.block_length = 1;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "--block-length"));
+  options = AlignOptions();
+  options.features.type = "brisk";
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "unknown feature type"));
+}
+
+TEST(ReadAlignment, NamesTheFileAndField) {
+  ScopedTempDir dir;
+  WriteTestFile(dir / "a.json",
+                R"({"format": "pairdepth-alignment", "version": 1, "time_offset_s": "x"})");
+  const std::string message = InputErrorMessage([&] { ReadAlignment(dir / "a.json"); });
+  EXPECT_TRUE(Contains(message, "a.json")) << message;
+  EXPECT_TRUE(Contains(message, "time_offset_s")) << message;
+  WriteTestFile(dir / "b.json", R"({"format": "pairdepth-recording", "version": 1})");
+  EXPECT_TRUE(
+      Contains(InputErrorMessage([&] { ReadAlignment(dir / "b.json"); }), "pairdepth-alignment"));
+}
+
+}  // namespace
+}  // namespace pairdepth

@@ -1,0 +1,136 @@
+#include "pairdepth/align/extrinsic.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "pairdepth/geometry/testing.h"
+
+namespace pairdepth {
+namespace {
+
+struct Scene {
+  LqProjection lq;
+  Rigid3d lq_from_hq;
+  double offset = 0.0;
+  std::vector<Correspondence> correspondences;
+};
+
+// Points 1–5 m in front of the HQ camera; `moving_share` of them move at ~1 m/s. LQ frames
+// at 30 Hz, HQ frames at 29.7 Hz; each LQ keypoint sees the point at its own instant.
+Scene MakeScene(int frames, int points_per_frame, double moving_share, double outlier_share,
+                double pixel_noise, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Scene s;
+  s.lq.color_camera = PinholeCamera::FromIntrinsics(640, 480, 593.7, 593.7, 319.5, 239.5);
+  s.lq.color_camera.distortion = {0.012, -0.025, 0.0, 0.0, 0.0};
+  s.lq.color_from_depth = Rigid3d();
+  s.lq_from_hq = Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.3, 1, 0.2).normalized())),
+      Eigen::Vector3d(0.08, -0.02, 0.01));
+  s.offset = 0.0237;
+  const double hq_period = 1.0 / 29.7;
+  for (int f = 0; f < frames; ++f) {
+    const double t_lq = 500.0 + f / 30.0;
+    const double t_hq_true = t_lq - s.offset;
+    const double j0 = std::floor((t_hq_true - 480.0) / hq_period);
+    const double t0 = 480.0 + j0 * hq_period, t1 = t0 + hq_period;
+    for (int k = 0; k < points_per_frame; ++k) {
+      const Eigen::Vector3d x0(u(rng) * 1.5, u(rng) * 1.0, 3.0 + 2.0 * u(rng));
+      const bool moving = (u(rng) + 1) / 2 < moving_share;
+      const Eigen::Vector3d v =
+          moving ? Eigen::Vector3d(n(rng), 0.3 * n(rng), 0.5 * n(rng)) : Eigen::Vector3d::Zero();
+      auto at = [&](double t) -> Eigen::Vector3d { return x0 + v * (t - t0); };
+      Eigen::Vector2d pixel;
+      if (!s.lq.color_camera.Project(s.lq_from_hq * at(t_hq_true), &pixel)) continue;
+      if (!s.lq.color_camera.IsInImage(pixel)) continue;
+      pixel += pixel_noise * Eigen::Vector2d(n(rng), n(rng));
+      if ((u(rng) + 1) / 2 < outlier_share)
+        pixel = Eigen::Vector2d(320 + 300 * u(rng), 240 + 220 * u(rng));
+      Correspondence c;
+      c.lq_pixel = pixel;
+      c.hq_point0 = at(t0);
+      c.hq_point1 = at(t1);
+      c.lq_time_s = t_lq;
+      c.hq_time0_s = t0;
+      c.hq_time1_s = t1;
+      c.frame = f;
+      s.correspondences.push_back(c);
+    }
+  }
+  return s;
+}
+
+TEST(RefineExtrinsic, RecoversRotationTranslationAndSubMillisecondOffset) {
+  const Scene s = MakeScene(40, 150, 0.3, 0.15, 0.3, 1);
+  const Rigid3d start =
+      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.03, Eigen::Vector3d::UnitX())),
+              Eigen::Vector3d(0.02, 0.01, -0.02)) *
+      s.lq_from_hq;
+  RefineOptions options;
+  const RefineResult r = RefineExtrinsic(s.correspondences, s.lq, start, s.offset + 0.012, options);
+  EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, s.lq_from_hq), 0.01);
+  EXPECT_LT(TranslationDifferenceM(r.lq_from_hq, s.lq_from_hq), 0.001);
+  EXPECT_NEAR(r.time_offset_s, s.offset, 2e-4);
+  ASSERT_TRUE(r.covariance_ok);
+  // The reported uncertainty is honest: the error is within a few σ, and σ is small.
+  EXPECT_LT(std::abs(r.time_offset_s - s.offset), 4 * r.time_offset_std_s + 1e-5);
+  EXPECT_LT(r.time_offset_std_s, 2e-4);
+  EXPECT_GT(r.time_offset_std_s, 0.0);
+  EXPECT_LT(r.rotation_std_deg, 0.01);
+  EXPECT_LT(r.translation_std_m, 0.001);
+}
+
+TEST(RefineExtrinsic, KeepsTheOffsetWhenToldTo) {
+  const Scene s = MakeScene(10, 100, 0.3, 0.0, 0.2, 2);
+  RefineOptions options;
+  options.refine_time_offset = false;
+  const RefineResult r =
+      RefineExtrinsic(s.correspondences, s.lq, s.lq_from_hq, s.offset + 0.005, options);
+  EXPECT_DOUBLE_EQ(r.time_offset_s, s.offset + 0.005);
+}
+
+TEST(RefineExtrinsic, AStaticSceneLeavesTheOffsetUndetermined) {
+  const Scene s = MakeScene(20, 100, 0.0, 0.0, 0.3, 3);
+  const RefineResult r =
+      RefineExtrinsic(s.correspondences, s.lq, s.lq_from_hq, s.offset + 0.01, {});
+  EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, s.lq_from_hq), 0.01);
+  // Nothing moves, so nothing pins Δ: either no covariance or a huge one.
+  EXPECT_TRUE(!r.covariance_ok || r.time_offset_std_s > 0.01) << r.time_offset_std_s;
+}
+
+TEST(EstimateExtrinsicRansac, FindsTheRigDespiteOutliers) {
+  Scene s = MakeScene(10, 200, 0.0, 0.35, 0.5, 4);
+  RansacResult ransac;
+  ASSERT_TRUE(EstimateExtrinsicRansac(s.correspondences, s.lq, 3.0, 100, &ransac));
+  EXPECT_LT(RotationDifferenceDeg(ransac.lq_from_hq, s.lq_from_hq), 0.1);
+  EXPECT_LT(TranslationDifferenceM(ransac.lq_from_hq, s.lq_from_hq), 0.01);
+  EXPECT_GT(ransac.inliers.size(), s.correspondences.size() * 6 / 10);
+  EXPECT_LT(ransac.inliers.size(), s.correspondences.size() * 7 / 10);
+}
+
+TEST(EstimateExtrinsicRansac, RefusesTooFewOrIncoherentMatches) {
+  Scene s = MakeScene(1, 20, 0.0, 0.0, 0.5, 5);
+  RansacResult ransac;
+  EXPECT_FALSE(EstimateExtrinsicRansac(s.correspondences, s.lq, 3.0, 100, &ransac));
+  Scene noise = MakeScene(5, 100, 0.0, 1.0, 0.5, 6);  // all outliers
+  EXPECT_FALSE(EstimateExtrinsicRansac(noise.correspondences, noise.lq, 3.0, 100, &ransac));
+}
+
+TEST(Correspondence, InterpolatesThePointAtTheLqInstant) {
+  Correspondence c;
+  c.hq_point0 = Eigen::Vector3d(0, 0, 2);
+  c.hq_point1 = Eigen::Vector3d(0.1, 0, 2);
+  c.hq_time0_s = 10.0;
+  c.hq_time1_s = 10.1;
+  c.lq_time_s = 10.07;
+  EXPECT_NEAR(c.Alpha(0.02), 0.5, 1e-12);
+  EXPECT_NEAR(c.PointAt(0.02).x(), 0.05, 1e-12);
+  const Correspondence s = Correspondence::Static(Eigen::Vector2d(1, 2), Eigen::Vector3d(1, 1, 3));
+  EXPECT_EQ(s.PointAt(123.0), Eigen::Vector3d(1, 1, 3));
+}
+
+}  // namespace
+}  // namespace pairdepth
