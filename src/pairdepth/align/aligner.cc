@@ -45,6 +45,8 @@ void AlignOptions::Check() const {
   if (rematch_iterations < 0) fail("--rematch-iterations", "must be >= 0");
   if (!(rematch_radius_px > 0.0)) fail("--rematch-radius", "must be > 0");
   if (!(robust_scale_px > 0.0)) fail("--robust-scale", "must be > 0");
+  if (!(frame_jitter_s >= 0.0) || frame_jitter_s > 0.1)
+    fail("--frame-jitter", "must be in [0, 0.1] s");
   if (!(inlier_threshold_px > 0.0)) fail("--inlier-threshold", "must be > 0");
   if (min_inliers < 6) fail("--min-inliers", "must be at least 6");
   if (!(min_confidence >= 0.0 && min_confidence < 1.0))
@@ -345,17 +347,35 @@ void TrackPoints(const AlignContext& ctx, const WarpedView& from, const WarpedVi
 std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const DepthWarper& to_lq,
                                              const Rigid3d& lq_from_hq, double time_offset_s,
                                              double radius_px) {
-  std::vector<std::vector<Correspondence>> per_frame(ctx.lq_used.size());
-  ProgressBar progress("re-matching", ctx.lq_used.size(), "frames");
-  std::mutex mutex;
-  ParallelFor(0, ctx.lq_used.size(), [&](size_t u) {
-    const size_t i = ctx.lq_used[u];
+  // The reprojected view of an HQ frame depends only on the estimate, and consecutive LQ
+  // frames share bracketing HQ frames: build each view once.
+  std::map<size_t, WarpedView> views;
+  for (size_t i : ctx.lq_used) {
     FrameBracket b;
     if (BracketFrame(ctx.hq_times, ctx.lq_times[i], time_offset_s, &b) &&
         ctx.hq_data.count(b.hq0) && ctx.hq_data.count(b.hq1)) {
+      views[b.hq0];
+      views[b.hq1];
+    }
+  }
+  std::vector<size_t> view_frames;
+  for (const auto& entry : views) view_frames.push_back(entry.first);
+  ProgressBar progress("re-matching", view_frames.size() + ctx.lq_used.size(), "steps");
+  std::mutex mutex;
+  ParallelFor(0, view_frames.size(), [&](size_t k) {
+    views.at(view_frames[k]) = WarpedHqFeatures(ctx, to_lq, view_frames[k], lq_from_hq);
+    std::lock_guard<std::mutex> lock(mutex);
+    progress.Advance();
+  });
+  std::vector<std::vector<Correspondence>> per_frame(ctx.lq_used.size());
+  ParallelFor(0, ctx.lq_used.size(), [&](size_t u) {
+    const size_t i = ctx.lq_used[u];
+    FrameBracket b;
+    if (BracketFrame(ctx.hq_times, ctx.lq_times[i], time_offset_s, &b) && views.count(b.hq0) &&
+        views.count(b.hq1)) {
       const Features& f_lq = ctx.lq_features.at(i);
-      const WarpedView v0 = WarpedHqFeatures(ctx, to_lq, b.hq0, lq_from_hq);
-      const WarpedView v1 = WarpedHqFeatures(ctx, to_lq, b.hq1, lq_from_hq);
+      const WarpedView& v0 = views.at(b.hq0);
+      const WarpedView& v1 = views.at(b.hq1);
       const auto m0 = MatchFeaturesNear(f_lq, v0.features, radius_px, ctx.options.features);
       const auto m1 = MatchFeaturesNear(f_lq, v1.features, radius_px, ctx.options.features);
       // Each LQ keypoint matched in one or both views: in both, the two matches give the
@@ -644,7 +664,19 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
                                "to 3D with HQ depth";
         }
         data.color_view_depth_m = hq_to_color.Warp(data.depth_m, hq_meta.color_from_depth);
-        data.features = ExtractFeatures(data.gray, ctx.hq_scale, options.features);
+        // Detect on at most --feature-width pixels (SIFT's cost grows fast with size; its
+        // scale invariance covers the HQ camera's finer angular resolution), but keep the
+        // larger decode for reprojecting HQ colour into the LQ view.
+        if (data.gray.cols > options.feature_width * 5 / 4) {
+          cv::Mat small;
+          const double f = static_cast<double>(options.feature_width) / data.gray.cols;
+          cv::resize(data.gray, small, cv::Size(), f, f, cv::INTER_AREA);
+          data.features =
+              ExtractFeatures(small, static_cast<double>(small.cols) / hq_meta.color_camera.width,
+                              options.features);
+        } else {
+          data.features = ExtractFeatures(data.gray, ctx.hq_scale, options.features);
+        }
         // Lift to 3D in the HQ depth frame.
         const Rigid3d depth_from_color = hq_meta.color_from_depth.Inverse();
         std::vector<bool> keep(data.features.size(), false);
@@ -739,6 +771,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   RefineOptions refine;
   refine.robust_scale_px = options.robust_scale_px;
   refine.compute_covariance = false;
+  refine.frame_time_jitter_s = options.frame_jitter_s;
   RefineResult solution;
   for (int round = 0; round < 4; ++round) {
     const std::vector<Correspondence> triples = Inliers(DirectTriples(ctx, offset), ctx.projection,

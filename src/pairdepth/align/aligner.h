@@ -41,7 +41,7 @@ struct AlignOptions {
   FeatureOptions features;
   int feature_width = 640;           // colour frames are decoded at 1/2, 1/4 or 1/8 size when they
                                      // stay at least this wide (JPEG decodes reduced for free)
-  int frames = 64;                   // LQ frames to use; 0 = all (every --stride-th)
+  int frames = 128;                  // LQ frames to use; 0 = all (every --stride-th)
   int block_length = 8;              // consecutive LQ frames per block
   int stride = 1;                    // step between used LQ frames
   double time_offset_guess_s = 0.0;  // centre of the search
@@ -49,9 +49,10 @@ struct AlignOptions {
   double search_window_s = 0.06;     // half-width of the feature-based search; wider
                                      // max offsets are narrowed by motion cross-correlation
   double curve_step_s = 0.0005;      // spacing of the reported loss curve
-  int rematch_iterations = 3;        // re-matching rounds (0 = none)
+  int rematch_iterations = 2;        // re-matching rounds (0 = none)
   double rematch_radius_px = 12.0;   // guided-matching radius in the LQ image
   double robust_scale_px = 2.0;      // Cauchy scale of the refinement
+  double frame_jitter_s = 0.002;     // prior σ of each frame's timestamp error (0 = none)
   double inlier_threshold_px = 4.0;  // RANSAC threshold and the inlier count's
   int min_inliers = 100;             // refuse below this many inlier correspondences
   double min_confidence = 0.01;      // refuse when the curve singles out Δ less clearly

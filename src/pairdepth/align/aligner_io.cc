@@ -79,6 +79,7 @@ Json AlignmentToJson(const AlignmentResult& r, const AlignOptions& o) {
         {"rematch_iterations", o.rematch_iterations},
         {"rematch_radius_px", o.rematch_radius_px},
         {"robust_scale_px", o.robust_scale_px},
+        {"frame_jitter_s", o.frame_jitter_s},
         {"inlier_threshold_px", o.inlier_threshold_px},
         {"min_inliers", o.min_inliers},
         {"min_moving", o.min_moving},

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
@@ -33,15 +34,24 @@ Eigen::Vector3d Correspondence::PointAt(double time_offset_s) const {
 namespace {
 
 // Residual of one correspondence (pixels / robust scale), parameters: quaternion (x, y, z,
-// w as Eigen stores it), translation, Δ.
+// w as Eigen stores it), translation, Δ, and optionally the frame's time error.
 struct ReprojectionCost {
   ReprojectionCost(const Correspondence& c, const LqProjection& lq, double inv_scale)
       : c(c), lq(lq), inv_scale(inv_scale) {}
 
   template <typename T>
   bool operator()(const T* q, const T* t, const T* offset, T* residual) const {
+    const T zero(0.0);
+    return (*this)(q, t, offset, &zero, residual);
+  }
+
+  // With the frame's own time error.
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* offset, const T* frame_error,
+                  T* residual) const {
     const Eigen::Map<const Eigen::Quaternion<T>> rotation(q);
-    const T alpha = (T(c.lq_time_s) - offset[0] - T(c.hq_time0_s)) / T(c.hq_time1_s - c.hq_time0_s);
+    const T alpha = (T(c.lq_time_s) - offset[0] - frame_error[0] - T(c.hq_time0_s)) /
+                    T(c.hq_time1_s - c.hq_time0_s);
     const Eigen::Matrix<T, 3, 1> p0 = c.hq_point0.cast<T>();
     const Eigen::Matrix<T, 3, 1> p = p0 + alpha * (c.hq_point1.cast<T>() - p0);
     const Eigen::Matrix<T, 3, 1> in_lq = rotation * p + Eigen::Map<const Eigen::Matrix<T, 3, 1>>(t);
@@ -63,6 +73,16 @@ struct ReprojectionCost {
   const Correspondence& c;
   const LqProjection& lq;
   double inv_scale;
+};
+
+// Zero-mean prior on a frame's time error.
+struct FrameTimePrior {
+  template <typename T>
+  bool operator()(const T* error, T* residual) const {
+    residual[0] = error[0] * T(inv_sigma);
+    return true;
+  }
+  double inv_sigma;
 };
 
 double Median(std::vector<double> values) {
@@ -145,10 +165,25 @@ RefineResult RefineExtrinsic(const std::vector<Correspondence>& correspondences,
   ceres::Problem problem(problem_options);
   ceres::CauchyLoss loss(1.0);  // residuals are already divided by the robust scale
   const double inv_scale = 1.0 / options.robust_scale_px;
+  const bool per_frame = options.frame_time_jitter_s > 0.0 && options.refine_time_offset;
+  std::map<int, double> frame_errors;  // stable addresses for Ceres
   for (const Correspondence& c : correspondences) {
-    auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1>(
-        new ReprojectionCost(c, lq, inv_scale));
-    problem.AddResidualBlock(cost, &loss, q.coeffs().data(), t.data(), &offset);
+    if (per_frame) {
+      double* error = &frame_errors[c.frame];
+      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1>(
+          new ReprojectionCost(c, lq, inv_scale));
+      problem.AddResidualBlock(cost, &loss, q.coeffs().data(), t.data(), &offset, error);
+    } else {
+      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1>(
+          new ReprojectionCost(c, lq, inv_scale));
+      problem.AddResidualBlock(cost, &loss, q.coeffs().data(), t.data(), &offset);
+    }
+  }
+  for (auto& [frame, error] : frame_errors) {
+    (void)frame;
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FrameTimePrior, 1, 1>(
+                                 new FrameTimePrior{1.0 / options.frame_time_jitter_s}),
+                             nullptr, &error);
   }
   problem.SetManifold(q.coeffs().data(), new ceres::EigenQuaternionManifold);
   if (!options.refine_time_offset) problem.SetParameterBlockConstant(&offset);
@@ -200,7 +235,9 @@ RefineResult RefineExtrinsic(const std::vector<Correspondence>& correspondences,
       result.rotation_std_deg =
           2.0 * std::sqrt(std::max(0.0, rotation_var * variance_scale)) * 180.0 / M_PI;
       result.translation_std_m = std::sqrt(std::max(0.0, (tt[0] + tt[4] + tt[8]) * variance_scale));
-      result.time_offset_std_s = std::sqrt(std::max(0.0, oo * variance_scale));
+      // With per-frame time errors the offset's variance is dominated by their priors,
+      // which are in seconds, not pixels: no pixel rescaling then.
+      result.time_offset_std_s = std::sqrt(std::max(0.0, oo * (per_frame ? 1.0 : variance_scale)));
       result.covariance_ok = true;
     }
   }

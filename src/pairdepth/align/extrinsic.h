@@ -60,6 +60,11 @@ bool EstimateExtrinsicRansac(const std::vector<Correspondence>& correspondences,
 struct RefineOptions {
   double robust_scale_px = 2.0;    // Cauchy kernel scale
   bool refine_time_offset = true;  // solve Δ too (needs moving points)
+  // Timestamp noise of one frame (seconds; 0 = none). Each frame (Correspondence::frame)
+  // then gets its own time error δ_f with a zero-mean prior of this σ, so that Δ is the
+  // offset of the clocks, not of the few frames with the most moving points: every
+  // timestamp is off by its jitter, and a frame's many points cannot average that out.
+  double frame_time_jitter_s = 0.0;
   int max_iterations = 100;
   bool compute_covariance = true;
 };

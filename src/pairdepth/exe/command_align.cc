@@ -49,6 +49,8 @@ class AlignCommand : public Command {
           "Rounds of re-matching against HQ colour reprojected into the LQ view");
     b.Add("rematch-radius", &options_.rematch_radius_px, "Guided matching radius, LQ pixels");
     b.Add("robust-scale", &options_.robust_scale_px, "Cauchy kernel scale, pixels");
+    b.Add("frame-jitter", &options_.frame_jitter_s,
+          "Prior sigma of each frame's timestamp error, seconds (0 = timestamps exact)");
     b.Add("inlier-threshold", &options_.inlier_threshold_px, "RANSAC / inlier threshold, pixels");
     b.Add("min-inliers", &options_.min_inliers, "Refuse the pair below this many inliers");
     b.Add("min-confidence", &options_.min_confidence,
