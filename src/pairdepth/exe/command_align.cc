@@ -53,6 +53,8 @@ class AlignCommand : public Command {
           "Prior sigma of each frame's timestamp error, seconds (0 = timestamps exact)");
     b.Add("inlier-threshold", &options_.inlier_threshold_px, "RANSAC / inlier threshold, pixels");
     b.Add("min-inliers", &options_.min_inliers, "Refuse the pair below this many inliers");
+    b.Add("min-moving", &options_.min_moving,
+          "Refuse the pair below this many inliers on moving surfaces (they fix Δ)");
     b.Add("min-confidence", &options_.min_confidence,
           "Refuse when the loss curve singles out Δ less clearly than this");
     b.Add("max-offset-std", &options_.max_time_offset_std_s,
