@@ -97,6 +97,16 @@ bool LookupDepth(const cv::Mat& depth_m, const Eigen::Vector2d& pixel, double* d
   return true;
 }
 
+// The 3D point (in `target_from_camera`'s target frame) seen at `pixel` of a depth map taken
+// by `camera`, or false where LookupDepth refuses.
+bool LiftPixel(const cv::Mat& depth_m, const PinholeCamera& camera, const Eigen::Vector2d& pixel,
+               const Rigid3d& target_from_camera, Eigen::Vector3d* point) {
+  double d = 0.0;
+  if (!LookupDepth(depth_m, pixel, &d)) return false;
+  *point = target_from_camera * camera.Unproject(pixel, d);
+  return true;
+}
+
 // Mean absolute difference of consecutive small grey frames, at the midpoint times.
 struct MotionSignal {
   std::vector<double> times_s;
@@ -217,6 +227,22 @@ struct AlignContext {
   std::map<std::pair<size_t, size_t>, std::vector<std::pair<int, int>>> matches;
 };
 
+// The correspondence of LQ keypoint `pixel` of frame i with the surface point p0 at HQ
+// frame j0 and p1 at j1.
+Correspondence MakeTriple(const AlignContext& ctx, size_t i, size_t j0, size_t j1,
+                          const Eigen::Vector2d& pixel, const Eigen::Vector3d& p0,
+                          const Eigen::Vector3d& p1) {
+  Correspondence c;
+  c.lq_pixel = pixel;
+  c.hq_point0 = p0;
+  c.hq_point1 = p1;
+  c.lq_time_s = ctx.lq_times[i];
+  c.hq_time0_s = ctx.hq_times[j0];
+  c.hq_time1_s = ctx.hq_times[j1];
+  c.frame = static_cast<int>(i);
+  return c;
+}
+
 // Direct (descriptor) correspondences of LQ frame i with both HQ frames of a bracket.
 void AppendTriples(const AlignContext& ctx, size_t i, size_t j0, size_t j1,
                    std::vector<Correspondence>* out) {
@@ -234,15 +260,7 @@ void AppendTriples(const AlignContext& ctx, size_t i, size_t j0, size_t j1,
     const Eigen::Vector3d& p0 = f0.points[b0];
     const Eigen::Vector3d& p1 = f1.points[it->second];
     if ((p1 - p0).norm() > kMaxPointMotionM) continue;
-    Correspondence c;
-    c.lq_pixel = f_lq.pixels[a];
-    c.hq_point0 = p0;
-    c.hq_point1 = p1;
-    c.lq_time_s = ctx.lq_times[i];
-    c.hq_time0_s = ctx.hq_times[j0];
-    c.hq_time1_s = ctx.hq_times[j1];
-    c.frame = static_cast<int>(i);
-    out->push_back(c);
+    out->push_back(MakeTriple(ctx, i, j0, j1, f_lq.pixels[a], p0, p1));
   }
 }
 
@@ -305,10 +323,8 @@ WarpedView WarpedHqFeatures(const AlignContext& ctx, const DepthWarper& to_lq, s
   const Rigid3d hq_from_lqcolor = lqcolor_from_hq.Inverse();
   for (size_t k = 0; k < features.size(); ++k) {
     const Eigen::Vector2d reduced = (features.pixels[k].array() + 0.5) * ctx.lq_scale - 0.5;
-    double d = 0.0;
-    if (!LookupDepth(depth, reduced, &d)) continue;
-    features.points[k] = hq_from_lqcolor * ctx.lq_feature_camera.Unproject(reduced, d);
-    keep[k] = true;
+    keep[k] =
+        LiftPixel(depth, ctx.lq_feature_camera, reduced, hq_from_lqcolor, &features.points[k]);
   }
   features.Select(keep);
   return {std::move(features), gray, depth};
@@ -336,11 +352,8 @@ void TrackPoints(const AlignContext& ctx, const WarpedView& from, const WarpedVi
   cv::calcOpticalFlowPyrLK(to.gray, from.gray, p1, back, status_back, error, window, 2);
   for (size_t k = 0; k < pixels.size(); ++k) {
     if (!status[k] || !status_back[k] || cv::norm(back[k] - p0[k]) > 0.3) continue;
-    double d = 0.0;
-    const Eigen::Vector2d tracked(p1[k].x, p1[k].y);
-    if (!LookupDepth(to.depth_m, tracked, &d)) continue;
-    (*points)[k] = hq_from_lqcolor * ctx.lq_feature_camera.Unproject(tracked, d);
-    (*ok)[k] = true;
+    (*ok)[k] = LiftPixel(to.depth_m, ctx.lq_feature_camera, Eigen::Vector2d(p1[k].x, p1[k].y),
+                         hq_from_lqcolor, &(*points)[k]);
   }
 }
 
@@ -426,15 +439,7 @@ std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const Dept
           p1 = ks.second >= 0 ? v1.features.points[ks.second] : it->second;
         }
         if ((p1 - p0).norm() > kMaxPointMotionM) continue;
-        Correspondence c;
-        c.lq_pixel = f_lq.pixels[a];
-        c.hq_point0 = p0;
-        c.hq_point1 = p1;
-        c.lq_time_s = ctx.lq_times[i];
-        c.hq_time0_s = ctx.hq_times[b.hq0];
-        c.hq_time1_s = ctx.hq_times[b.hq1];
-        c.frame = static_cast<int>(i);
-        per_frame[u].push_back(c);
+        per_frame[u].push_back(MakeTriple(ctx, i, b.hq0, b.hq1, f_lq.pixels[a], p0, p1));
       }
     }
     std::lock_guard<std::mutex> lock(mutex);
@@ -569,10 +574,14 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
       gaps.push_back(ctx.hq_times[j] - ctx.hq_times[j - 1]);
     hq_period = Quantile(gaps, 0.5);
   }
+  // The HQ-clock interval any Δ in the window may pair LQ frame i with.
+  auto hq_window = [&](size_t i) {
+    return std::make_pair(ctx.lq_times[i] - centre - window - hq_period,
+                          ctx.lq_times[i] - centre + window + hq_period);
+  };
   std::vector<size_t> usable;  // LQ frames whose whole search window has HQ frames
   for (size_t i = 0; i < ctx.lq_times.size(); ++i) {
-    const double a = ctx.lq_times[i] - centre - window - hq_period;
-    const double b = ctx.lq_times[i] - centre + window + hq_period;
+    const auto [a, b] = hq_window(i);
     if (a >= ctx.hq_times.front() && b <= ctx.hq_times.back()) usable.push_back(i);
   }
   if (usable.size() < static_cast<size_t>(options.block_length)) {
@@ -619,8 +628,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   // HQ frames any candidate Δ may pair with them.
   std::set<size_t> hq_needed;
   for (size_t i : ctx.lq_used) {
-    const double a = ctx.lq_times[i] - centre - window - hq_period;
-    const double b = ctx.lq_times[i] - centre + window + hq_period;
+    const auto [a, b] = hq_window(i);
     auto it = std::lower_bound(ctx.hq_times.begin(), ctx.hq_times.end(), a);
     if (it != ctx.hq_times.begin()) --it;
     for (; it != ctx.hq_times.end() && *it <= b; ++it) hq_needed.insert(it - ctx.hq_times.begin());
@@ -684,10 +692,8 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
         for (size_t q = 0; q < data.features.size(); ++q) {
           const Eigen::Vector2d reduced =
               (data.features.pixels[q].array() + 0.5) * ctx.hq_scale - 0.5;
-          double d = 0.0;
-          if (!LookupDepth(data.color_view_depth_m, reduced, &d)) continue;
-          data.features.points[q] = depth_from_color * ctx.hq_feature_camera.Unproject(reduced, d);
-          keep[q] = true;
+          keep[q] = LiftPixel(data.color_view_depth_m, ctx.hq_feature_camera, reduced,
+                              depth_from_color, &data.features.points[q]);
         }
         data.features.Select(keep);
       }
@@ -702,8 +708,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   {
     std::vector<std::pair<size_t, size_t>> pairs;
     for (size_t i : ctx.lq_used) {
-      const double a = ctx.lq_times[i] - centre - window - hq_period;
-      const double b = ctx.lq_times[i] - centre + window + hq_period;
+      const auto [a, b] = hq_window(i);
       for (size_t j : hq_list) {
         if (ctx.hq_times[j] >= a - hq_period && ctx.hq_times[j] <= b + hq_period)
           pairs.emplace_back(i, j);
