@@ -1,7 +1,8 @@
-add_executable(pairdepth main.cc options.cc command_info.cc command_convert.cc command_simulate.cc command_align.cc)
+add_executable(pairdepth main.cc options.cc command_info.cc command_convert.cc command_simulate.cc command_align.cc
+               command_build_dataset.cc)
 target_include_directories(pairdepth PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(pairdepth PRIVATE PAIRDEPTH_VERSION="${PROJECT_VERSION}")
-target_link_libraries(pairdepth PRIVATE pairdepth_align pairdepth_sim pairdepth_io pairdepth_util pairdepth_warnings)
+target_link_libraries(pairdepth PRIVATE pairdepth_dataset pairdepth_align pairdepth_sim pairdepth_io pairdepth_util pairdepth_warnings)
 
 # End-to-end tests of the command line (tests/cli_test.sh drives the built binary).
 if(PAIRDEPTH_BUILD_TESTS)

@@ -37,7 +37,7 @@ json_value() {  # json_value FILE KEY -> the number/string after "KEY":
 
 # --help on the tool and on every command.
 check "help" "$BIN" --help >/dev/null
-for cmd in info convert simulate align; do
+for cmd in info convert simulate align build-dataset; do
   check "$cmd --help" bash -c "'$BIN' $cmd --help | grep -q Usage"
 done
 check "version" bash -c "'$BIN' --version | grep -Eq '^[0-9]+\.[0-9]+'"
@@ -136,6 +136,34 @@ expect_error "align missing LQ" "nothing-here" align --lq "$TMP/nothing-here" --
 expect_error "align refuses a pair without keypoints" "cannot fix the extrinsic" align --lq "$TMP/sim/seq000/lq" --hq "$TMP/sim/seq000/hq" --out "$TMP/a3.json" --plot "$TMP/a3.png"
 check "no output after a refusal" test ! -e "$TMP/a3.json" -a ! -e "$TMP/a3.png"
 expect_error "align bad option" "--features: unknown feature type 'surf'" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/a4.json" --features surf
+
+# build-dataset: the aligned pair with the simulator's person masks; then a build killed
+# part-way and resumed must give the same bytes as one uninterrupted build.
+P="$TMP/pair/seq000"
+check "build-dataset" bash -c "'$BIN' --quiet build-dataset --pair '$P/lq' '$P/hq' '$TMP/alignment.json' --mask folder --mask-dir '$P/truth/mask' --out '$TMP/ds' --check '$TMP/ds.png' > '$TMP/ds.txt'"
+check "build-dataset prints the table" grep -q "^seq000 " "$TMP/ds.txt"
+check "build-dataset contact sheet" test -s "$TMP/ds.png"
+check "build-dataset manifest" python3 -c "
+import json, os
+m = json.load(open('$TMP/ds/manifest.json'))
+assert m['format'] == 'pairdepth-dataset' and m['max_gap_s'] == 0.015, m['format']
+assert [s['name'] for s in m['sequences']] == ['seq000'] and m['sequences'][0]['fold'] == 'P1'
+assert len(m['samples']) > 25, len(m['samples'])
+for s in m['samples']:
+    assert abs(s['dt_s']) <= 0.015
+    for k in ('lq_color', 'lq_depth', 'target_depth', 'target_color', 'mask'):
+        assert os.path.isfile(os.path.join('$TMP/ds', s[k])), s[k]
+assert sum(s['target_valid_share'] for s in m['samples']) / len(m['samples']) > 0.2
+"
+expect_error "build-dataset no overwrite" "ds already exists; pass --force" build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds"
+expect_error "build-dataset alignment of another pair" "was made for another pair" build-dataset --pair "$TMP/sim/seq000/lq" "$TMP/sim/seq000/hq" "$TMP/alignment.json" --out "$TMP/ds2"
+expect_error "build-dataset masks without folders" "give one --mask-dir per --pair" build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --mask folder --out "$TMP/ds2"
+check "no dataset after refusals" test ! -e "$TMP/ds2" -a ! -e "$TMP/ds2.partial"
+check "build-dataset uninterrupted" "$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-a" >/dev/null
+"$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-b" >/dev/null &
+sleep 0.7; kill -9 $! 2>/dev/null; wait $! 2>/dev/null
+check "build-dataset resumed" "$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-b" >/dev/null
+check "resumed build is byte-identical" diff -r "$TMP/ds-a" "$TMP/ds-b"
 
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

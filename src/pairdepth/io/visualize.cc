@@ -21,6 +21,43 @@ cv::Mat ColorizeDepth(const cv::Mat& depth_m, double min_m, double max_m) {
   return colored;
 }
 
+cv::Mat ColorizeError(const cv::Mat& error, const cv::Mat& valid, double max_value,
+                      double label_scale, const std::string& unit) {
+  THROW_CHECK_EQ(error.type(), CV_32FC1);
+  THROW_CHECK_EQ(valid.type(), CV_8UC1);
+  THROW_CHECK(valid.size() == error.size());
+  THROW_CHECK_GT(max_value, 0.0);
+  cv::Mat scaled;
+  error.convertTo(scaled, CV_8U, 255.0 / max_value);  // saturates above max_value
+  cv::Mat map;
+  cv::applyColorMap(scaled, map, cv::COLORMAP_INFERNO);
+  map.setTo(cv::Scalar::all(128), valid == 0);
+  // The bar: a vertical ramp (max at the top) with the two end labels.
+  const int bar_width = std::max(12, error.cols / 40);
+  const int label_width = std::max(48, error.cols / 9);
+  cv::Mat ramp(error.rows, 1, CV_8UC1);
+  for (int y = 0; y < error.rows; ++y) {
+    ramp.at<uint8_t>(y, 0) =
+        static_cast<uint8_t>(std::lround(255.0 * (error.rows - 1 - y) / std::max(1, error.rows - 1)));
+  }
+  cv::Mat bar;
+  cv::applyColorMap(cv::repeat(ramp, 1, bar_width), bar, cv::COLORMAP_INFERNO);
+  cv::Mat panel(error.rows, bar_width + label_width + 6, CV_8UC3, cv::Scalar(32, 32, 32));
+  bar.copyTo(panel(cv::Rect(4, 0, bar_width, error.rows)));
+  const double font = std::max(0.35, error.rows / 900.0);
+  char top[64], bottom[64];
+  std::snprintf(top, sizeof top, "%g %s", max_value * label_scale, unit.c_str());
+  std::snprintf(bottom, sizeof bottom, "0 %s", unit.c_str());
+  const int text_x = bar_width + 8;
+  cv::putText(panel, top, cv::Point(text_x, static_cast<int>(14 * font / 0.35)),
+              cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(240, 240, 240), 1, cv::LINE_AA);
+  cv::putText(panel, bottom, cv::Point(text_x, error.rows - 4), cv::FONT_HERSHEY_SIMPLEX, font,
+              cv::Scalar(240, 240, 240), 1, cv::LINE_AA);
+  cv::Mat out;
+  cv::hconcat(map, panel, out);
+  return out;
+}
+
 cv::Mat MakeContactSheet(const std::vector<Tile>& tiles, int columns, int tile_height) {
   THROW_CHECK(!tiles.empty());
   THROW_CHECK_GT(columns, 0);

@@ -12,6 +12,13 @@ namespace pairdepth {
 // [min_m, max_m]; missing pixels are black.
 cv::Mat ColorizeDepth(const cv::Mat& depth_m, double min_m, double max_m);
 
+// An error map (CV_32FC1, e.g. |LQ − target| in metres) as a heat-map: the Inferno colour
+// map over [0, max_value] (larger values saturate), pixels where `valid` (CV_8UC1) is 0 in
+// mid grey, and a colour bar on the right labelled from 0 to max_value × label_scale
+// followed by `unit` ("0 … 50 mm"). Returns CV_8UC3, wider than the map by the bar.
+cv::Mat ColorizeError(const cv::Mat& error, const cv::Mat& valid, double max_value,
+                      double label_scale, const std::string& unit);
+
 // A picture with a caption strip above it.
 struct Tile {
   cv::Mat image;  // CV_8UC3 (or CV_8UC1, converted)

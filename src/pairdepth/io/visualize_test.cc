@@ -22,6 +22,26 @@ TEST(ColorizeDepth, MissingIsBlackAndRangeEndsDiffer) {
   EXPECT_NE(colored.at<cv::Vec3b>(0, 1), cv::Vec3b(0, 0, 0));
 }
 
+TEST(ColorizeError, InvalidIsGreySaturatesAndAddsABar) {
+  cv::Mat error(40, 80, CV_32FC1, cv::Scalar(0.0f));
+  error.at<float>(0, 1) = 0.05f;   // at the maximum
+  error.at<float>(0, 2) = 0.5f;    // beyond: saturates
+  error.at<float>(0, 3) = 0.025f;  // half way
+  cv::Mat valid(40, 80, CV_8UC1, cv::Scalar(255));
+  valid.at<uint8_t>(1, 0) = 0;
+  const cv::Mat map = ColorizeError(error, valid, 0.05, 1000.0, "mm");
+  ASSERT_EQ(map.type(), CV_8UC3);
+  EXPECT_EQ(map.rows, 40);
+  EXPECT_GT(map.cols, 80);  // the colour bar
+  EXPECT_EQ(map.at<cv::Vec3b>(1, 0), cv::Vec3b(128, 128, 128));
+  EXPECT_EQ(map.at<cv::Vec3b>(0, 1), map.at<cv::Vec3b>(0, 2));
+  EXPECT_NE(map.at<cv::Vec3b>(0, 1), map.at<cv::Vec3b>(0, 3));
+  EXPECT_NE(map.at<cv::Vec3b>(0, 0), map.at<cv::Vec3b>(0, 3));
+  // Inferno is dark at 0 and bright at the maximum.
+  const cv::Vec3b low = map.at<cv::Vec3b>(0, 0), high = map.at<cv::Vec3b>(0, 1);
+  EXPECT_LT(low[0] + low[1] + low[2], high[0] + high[1] + high[2]);
+}
+
 TEST(MakeContactSheet, LaysOutRowsAtTileHeight) {
   std::vector<Tile> tiles;
   tiles.push_back({cv::Mat(100, 200, CV_8UC3, cv::Scalar(255, 0, 0)), "a"});

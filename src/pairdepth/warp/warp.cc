@@ -34,6 +34,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <opencv2/imgproc.hpp>
 
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
@@ -432,6 +433,55 @@ cv::Mat SampleColorIntoView(const cv::Mat& target_depth_m, const PinholeCamera& 
   return DepthWarper(target, color_camera)
       .SampleColor(target_depth_m, color, color_from_target, color_view_depth_m,
                    occlusion_tolerance);
+}
+
+namespace {
+
+// Per-pixel minimum and maximum of the valid (> 0) depths in the (2r+1)^2 window.
+void ValidMinMax(const cv::Mat& depth_m, int radius, cv::Mat* min_m, cv::Mat* max_m) {
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1});
+  cv::Mat no_holes = depth_m.clone();
+  no_holes.setTo(std::numeric_limits<float>::max(), depth_m <= 0.0f);
+  cv::erode(no_holes, *min_m, kernel, {-1, -1}, 1, cv::BORDER_REPLICATE);
+  if (max_m) cv::dilate(depth_m, *max_m, kernel, {-1, -1}, 1, cv::BORDER_REPLICATE);
+}
+
+}  // namespace
+
+cv::Mat RemoveDepthEdges(const cv::Mat& depth_m, double relative_jump, int radius) {
+  THROW_CHECK_EQ(depth_m.type(), CV_32FC1);
+  THROW_CHECK_GT(relative_jump, 0.0);
+  THROW_CHECK_GE(radius, 1);
+  cv::Mat lo, hi;
+  ValidMinMax(depth_m, radius, &lo, &hi);
+  cv::Mat out = depth_m.clone();
+  for (int y = 0; y < out.rows; ++y) {
+    float* o = out.ptr<float>(y);
+    const float* l = lo.ptr<float>(y);
+    const float* h = hi.ptr<float>(y);
+    for (int x = 0; x < out.cols; ++x) {
+      if (o[x] > 0.0f && h[x] - l[x] > static_cast<float>(relative_jump) * o[x]) o[x] = 0.0f;
+    }
+  }
+  return out;
+}
+
+cv::Mat RemoveSeeThrough(const cv::Mat& depth_m, double relative_tolerance, int radius) {
+  THROW_CHECK_EQ(depth_m.type(), CV_32FC1);
+  THROW_CHECK_GT(relative_tolerance, 0.0);
+  THROW_CHECK_GE(radius, 1);
+  cv::Mat lo;
+  ValidMinMax(depth_m, radius, &lo, nullptr);
+  cv::Mat out = depth_m.clone();
+  const float keep = static_cast<float>(1.0 - relative_tolerance);
+  for (int y = 0; y < out.rows; ++y) {
+    float* o = out.ptr<float>(y);
+    const float* l = lo.ptr<float>(y);
+    for (int x = 0; x < out.cols; ++x) {
+      if (o[x] > 0.0f && l[x] < keep * o[x]) o[x] = 0.0f;
+    }
+  }
+  return out;
 }
 
 }  // namespace pairdepth

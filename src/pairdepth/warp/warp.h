@@ -90,4 +90,18 @@ cv::Mat SampleColorIntoView(const cv::Mat& target_depth_m, const PinholeCamera& 
                             const cv::Mat* color_view_depth_m = nullptr,
                             double occlusion_tolerance = 0.03);
 
+// Clean-ups for depth used as ground truth (the dataset builder applies both).
+
+// Drops pixels at depth discontinuities: where the depths within `radius` (valid ones
+// only) span more than `relative_jump` × the pixel's depth. Time-of-flight sensors
+// report "flying pixels" there, values between the two surfaces that belong to neither.
+cv::Mat RemoveDepthEdges(const cv::Mat& depth_m, double relative_jump, int radius = 1);
+
+// Drops pixels that see a far surface through the gaps of a nearer one: a sparse source
+// warped into a denser view leaves pin-holes in a foreground surface, and z-buffering
+// lets background points land in them. A pixel is dropped when a valid pixel within
+// `radius` is nearer by more than `relative_tolerance` × its depth. This also drops a
+// `radius`-wide band of true background beside foreground edges: a conservative target.
+cv::Mat RemoveSeeThrough(const cv::Mat& depth_m, double relative_tolerance, int radius = 1);
+
 }  // namespace pairdepth

@@ -610,3 +610,46 @@ TEST(SampleColorIntoViewTest, RejectsWrongInputs) {
 
 }  // namespace
 }  // namespace pairdepth
+
+namespace pairdepth {
+namespace {
+
+TEST(DepthCleanups, RemoveDepthEdgesDropsBothSidesOfAJumpOnly) {
+  cv::Mat depth(10, 10, CV_32FC1, cv::Scalar(2.0f));
+  depth(cv::Rect(0, 0, 5, 10)).setTo(1.0f);  // a jump between columns 4 and 5
+  depth.at<float>(0, 9) = 0.0f;              // a hole is no edge
+  depth.at<float>(5, 7) = 2.01f;             // a 0.5 % bump is no edge
+  const cv::Mat out = RemoveDepthEdges(depth, 0.01);
+  for (int y = 0; y < 10; ++y) {
+    EXPECT_EQ(out.at<float>(y, 4), 0.0f);
+    EXPECT_EQ(out.at<float>(y, 5), 0.0f);
+    EXPECT_EQ(out.at<float>(y, 3), 1.0f);
+    EXPECT_EQ(out.at<float>(y, 6), 2.0f);
+  }
+  EXPECT_EQ(out.at<float>(1, 9), 2.0f);
+  EXPECT_EQ(out.at<float>(5, 7), 2.01f);
+  EXPECT_EQ(cv::countNonZero(out), 100 - 20 - 1);
+}
+
+TEST(DepthCleanups, RemoveSeeThroughDropsFarPixelsAmongNearOnes) {
+  // A sparse foreground at 1 m (every other pixel) with the wall at 3 m in its gaps,
+  // beside a plain wall.
+  cv::Mat depth(12, 12, CV_32FC1, cv::Scalar(3.0f));
+  for (int y = 0; y < 12; ++y) {
+    for (int x = 0; x < 6; ++x) {
+      if ((x + y) % 2 == 0) depth.at<float>(y, x) = 1.0f;
+    }
+  }
+  const cv::Mat out = RemoveSeeThrough(depth, 0.03, 1);
+  for (int y = 0; y < 12; ++y) {
+    for (int x = 0; x < 12; ++x) {
+      const float in = depth.at<float>(y, x), o = out.at<float>(y, x);
+      if (in == 1.0f) EXPECT_EQ(o, 1.0f);               // the foreground stays
+      else if (x <= 6) EXPECT_EQ(o, 0.0f) << x << "," << y;  // gaps and the band beside it go
+      else EXPECT_EQ(o, 3.0f);                          // the open wall stays
+    }
+  }
+}
+
+}  // namespace
+}  // namespace pairdepth

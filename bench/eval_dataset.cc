@@ -1,0 +1,146 @@
+// Accuracy and speed of `pairdepth build-dataset` on simulated pairs with known truth: the
+// issue's figures. Each seed's take is simulated (or reused from --work DIR/seedN), aligned
+// with `pairdepth align`'s library call (alignment.json cached beside the take), and built
+// into one dataset with the person masks; then, per take, the targets are compared with
+// the simulator's clean LQ-view depth on the person where both are valid:
+//   - per-frame RMSE, against the bound rms(HQ sigma at the clean depth) + 2 mm;
+//   - the share of the person's pixels with a target;
+//   - the same with the true alignment, which separates alignment error from the builder's;
+// and the builder's samples/s.
+//
+//   ./build/bin/eval_dataset --seeds 3 --seconds 30 --work /tmp/eval-align
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <vector>
+
+#include "pairdepth/align/aligner.h"
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/target_accuracy.h"
+#include "pairdepth/io/recording.h"
+#include "pairdepth/sim/noise.h"
+#include "pairdepth/sim/simulator.h"
+#include "pairdepth/util/files.h"
+#include "pairdepth/util/logging.h"
+#include "pairdepth/util/parallel.h"
+
+namespace fs = std::filesystem;
+using namespace pairdepth;
+
+namespace {
+
+void WriteTrueAlignment(const fs::path& seq, const fs::path& out) {
+  const SimulationTruth truth = ReadSimulationTruth(seq);
+  const Recording lq = ReadNativeRecording(seq / "lq");
+  const Recording hq = ReadNativeRecording(seq / "hq");
+  AlignmentResult a;
+  a.time_offset_s = truth.time_offset_s;
+  a.lq_from_hq = truth.lq_from_hq;
+  a.lq_path = lq.root().string();
+  a.hq_path = hq.root().string();
+  a.lq_frames = lq.NumFrames();
+  a.hq_frames = hq.NumFrames();
+  a.lq_first_timestamp_s = lq.frames().front().timestamp_s;
+  a.hq_first_timestamp_s = hq.frames().front().timestamp_s;
+  WriteJsonFile(out, AlignmentToJson(a, AlignOptions{}), true);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app("Accuracy and speed of pairdepth build-dataset on simulated pairs");
+  int seeds = 3, first_seed = 1, threads = 0, splat = 0;
+  double seconds = 30.0;
+  std::string work = (fs::temp_directory_path() / "pairdepth-eval-align").string();
+  app.add_option("--seeds", seeds, "Number of simulated pairs");
+  app.add_option("--first-seed", first_seed, "Seed of the first pair");
+  app.add_option("--seconds", seconds, "Length of each take (when simulating)");
+  app.add_option("--work", work, "Folder of simulated pairs seedN/ (reused when present)");
+  app.add_option("--threads", threads, "Worker threads (0 = all cores)");
+  app.add_option("--splat-radius", splat, "The builder's --splat-radius");
+  CLI11_PARSE(app, argc, argv);
+  InitLogging("warn", true);
+  SetProgressEnabled(false);
+  SetNumThreads(threads);
+
+  std::vector<DatasetPair> found, truth_pairs;
+  std::vector<fs::path> seqs;
+  for (int k = 0; k < seeds; ++k) {
+    const int seed = first_seed + k;
+    const fs::path dir = fs::path(work) / ("seed" + std::to_string(seed));
+    const fs::path seq = dir / "seq000";
+    if (!fs::exists(seq / "truth.json")) {
+      SimulateOptions sim;
+      sim.seed = seed;
+      sim.seconds = seconds;
+      std::fprintf(stderr, "simulating seed %d...\n", seed);
+      Simulate(dir, sim);
+    }
+    const fs::path found_json = dir / "alignment.json";
+    if (!fs::exists(found_json)) {
+      std::fprintf(stderr, "aligning seed %d...\n", seed);
+      const AlignOptions options;
+      const AlignmentResult r = AlignRecordings(ReadNativeRecording(seq / "lq"),
+                                                ReadNativeRecording(seq / "hq"), options);
+      WriteJsonFile(found_json, AlignmentToJson(r, options), true);
+    }
+    WriteTrueAlignment(seq, dir / "alignment_true.json");
+    found.push_back({seq / "lq", seq / "hq", found_json, seq / "truth" / "mask"});
+    truth_pairs.push_back(
+        {seq / "lq", seq / "hq", dir / "alignment_true.json", seq / "truth" / "mask"});
+    seqs.push_back(seq);
+  }
+
+  BuildDatasetOptions options;
+  options.mask_source = MaskSource::kFolder;
+  options.force = true;
+  options.ground_truth.warp.splat_radius = splat;
+  const fs::path out_found = fs::path(work) / "dataset-found";
+  const fs::path out_true = fs::path(work) / "dataset-true";
+  const BuildDatasetReport built = BuildDataset(found, out_found, options);
+  const BuildDatasetReport built_true = BuildDataset(truth_pairs, out_true, options);
+  const double rate = built.built / built.seconds;
+
+  const HqDepthNoise hq_noise{HqDepthNoiseOptions{}};
+  const auto sigma = [&](double z) { return hq_noise.AxialSigmaM(z); };
+  std::printf("%-6s %7s %8s | %-28s | %-28s\n", "", "", "", "found alignment", "true alignment");
+  std::printf("%-6s %7s %8s | %8s %8s %5s %5s | %8s %8s %5s %5s\n", "seed", "samples", "over gap",
+              "median", "bound", "ok %", "tgt %", "median", "bound", "ok %", "tgt %");
+  std::printf("%-6s %7s %8s | %8s %8s %5s %5s | %8s %8s %5s %5s\n", "", "", "", "RMSE mm", "mm", "",
+              "", "RMSE mm", "mm", "", "");
+  double med_found = 0, med_true = 0, ok_found = 0, ok_true = 0, tgt = 0;
+  for (int k = 0; k < seeds; ++k) {
+    const SimulationTruth truth = ReadSimulationTruth(seqs[k]);
+    const auto clean = [&](const DatasetSample& s) { return truth.ReadCleanDepth(s.lq_frame); };
+    auto subset = [&](const DatasetManifest& m) {
+      DatasetManifest one = m;
+      one.samples.clear();
+      for (const DatasetSample& s : m.samples) {
+        if (s.sequence == m.sequences[k].name) one.samples.push_back(s);
+      }
+      return one;
+    };
+    const DatasetManifest mf = subset(built.manifest), mt = subset(built_true.manifest);
+    const TargetAccuracy af = MeasureTargetAccuracy(out_found, mf, clean, sigma);
+    const TargetAccuracy at = MeasureTargetAccuracy(out_true, mt, clean, sigma);
+    std::printf("%-6d %7zu %8zu | %8.2f %8.2f %5.0f %5.0f | %8.2f %8.2f %5.0f %5.0f\n",
+                first_seed + k, mf.samples.size(), built.manifest.sequences[k].over_gap,
+                af.median_rmse_m * 1e3, af.median_bound_m * 1e3, 100 * af.share_within,
+                100 * af.valid_share, at.median_rmse_m * 1e3, at.median_bound_m * 1e3,
+                100 * at.share_within, 100 * at.valid_share);
+    med_found += af.median_rmse_m / seeds;
+    med_true += at.median_rmse_m / seeds;
+    ok_found += af.share_within / seeds;
+    ok_true += at.share_within / seeds;
+    tgt += af.valid_share / seeds;
+  }
+  std::printf(
+      "mean over takes: median per-frame RMSE %.2f mm (true alignment %.2f mm); frames "
+      "within bound %.0f %% (%.0f %%); person pixels with a target %.0f %%\n",
+      med_found * 1e3, med_true * 1e3, 100 * ok_found, 100 * ok_true, 100 * tgt);
+  std::printf("builder: %zu samples in %.1f s, %.1f samples/s on %d threads\n", built.built,
+              built.seconds, rate, GetNumThreads());
+  return 0;
+}

@@ -1,0 +1,8 @@
+pairdepth_add_library(NAME dataset
+  SRCS masks.cc folds.cc ground_truth.cc manifest.cc builder.cc target_accuracy.cc
+  DEPS pairdepth_align pairdepth_warp pairdepth_io pairdepth_geometry pairdepth_util
+       opencv_core opencv_imgproc opencv_imgcodecs)
+
+pairdepth_add_test(FOLDER dataset NAME masks_test SRCS masks_test.cc DEPS pairdepth_dataset)
+pairdepth_add_test(FOLDER dataset NAME folds_test SRCS folds_test.cc DEPS pairdepth_dataset)
+pairdepth_add_test(FOLDER dataset NAME builder_test SRCS builder_test.cc DEPS pairdepth_dataset pairdepth_sim)

@@ -1,0 +1,419 @@
+// BuildDataset: pairs -> samples, resumable, written under "<out>.partial" and renamed.
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+#include <system_error>
+
+#include "pairdepth/align/aligner.h"
+#include "pairdepth/align/frame_matching.h"
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/io/image_io.h"
+#include "pairdepth/io/readers.h"
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/files.h"
+#include "pairdepth/util/logging.h"
+#include "pairdepth/util/parallel.h"
+#include "pairdepth/util/progress.h"
+
+namespace pairdepth {
+
+namespace fs = std::filesystem;
+
+void BuildDatasetOptions::Check() const {
+  if (!(max_gap_s > 0.0 && max_gap_s <= 0.1)) {
+    THROW_INPUT_ERROR << "max gap " << max_gap_s * 1e3 << " ms: need 0 < gap <= 100 ms";
+  }
+  ground_truth.Check();
+  range.Check();
+  folds.Check();
+}
+
+Json BuildDatasetOptions::ToJson() const {
+  return {{"max_gap_s", max_gap_s},
+          {"mask_source", MaskSourceName(mask_source)},
+          {"mask_range_m", {range.min_m, range.max_m}},
+          {"mask_close_radius_px", range.close_radius_px},
+          {"splat_radius", ground_truth.warp.splat_radius},
+          {"edge_tolerance", ground_truth.warp.edge_tolerance},
+          {"hq_edge_jump", ground_truth.hq_edge_jump},
+          {"see_through_radius", ground_truth.see_through_radius},
+          {"see_through_tolerance", ground_truth.see_through_tolerance},
+          {"test_share", folds.test_share},
+          {"seed", folds.seed}};
+}
+
+std::vector<std::string> SequenceNames(const std::vector<DatasetPair>& pairs) {
+  std::vector<std::string> names;
+  std::map<std::string, int> seen;
+  for (const DatasetPair& p : pairs) {
+    fs::path lq = p.lq.lexically_normal();
+    if (lq.filename().empty()) lq = lq.parent_path();  // "seq/lq/"
+    std::string name = lq.filename().string();
+    std::string lower = name;
+    for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (lower == "lq") {
+      const fs::path parent = fs::absolute(lq).lexically_normal().parent_path();
+      if (!parent.filename().empty()) name = parent.filename().string();
+    }
+    if (name.empty() || name == "." || name == "..") name = "sequence";
+    const int count = ++seen[name];
+    names.push_back(count == 1 ? name : name + "-" + std::to_string(count));
+  }
+  return names;
+}
+
+namespace {
+
+struct PreparedSequence {
+  DatasetSequence info;
+  Recording lq, hq;
+  fs::path mask_dir;
+  std::vector<FrameMatch> kept;  // the matches within the gap
+  std::unique_ptr<GroundTruthMaker> maker;
+};
+
+std::string Ms(double seconds) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.1f ms", seconds * 1e3);
+  return buffer;
+}
+
+void CheckAlignmentBelongs(const AlignmentResult& a, const fs::path& path, const Recording& lq,
+                           const Recording& hq) {
+  if (a.lq_frames == 0 && a.hq_frames == 0) return;  // written without the recordings section
+  const bool lq_ok = a.lq_frames == lq.NumFrames() &&
+                     std::abs(a.lq_first_timestamp_s - lq.frames().front().timestamp_s) < 1e-6;
+  const bool hq_ok = a.hq_frames == hq.NumFrames() &&
+                     std::abs(a.hq_first_timestamp_s - hq.frames().front().timestamp_s) < 1e-6;
+  if (!lq_ok || !hq_ok) {
+    THROW_INPUT_ERROR << path.string() << ": was made for another pair (" << (lq_ok ? "HQ" : "LQ")
+                      << " recording " << (lq_ok ? a.hq_path : a.lq_path) << " with "
+                      << (lq_ok ? a.hq_frames : a.lq_frames) << " frames, not "
+                      << (lq_ok ? hq.root().string() : lq.root().string()) << " with "
+                      << (lq_ok ? hq.NumFrames() : lq.NumFrames())
+                      << "); run pairdepth align on this pair";
+  }
+}
+
+void CopyFile(const fs::path& from, const fs::path& to) {
+  WriteFileAtomic(to, ReadTextFile(from), /*overwrite=*/true, /*sync=*/false);
+}
+
+std::string Extension(const fs::path& path) {
+  std::string ext = path.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+// Writes the five files of one sample (each atomically) and returns its manifest entry.
+DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, const fs::path& root,
+                          const BuildDatasetOptions& options) {
+  const RgbdFrame lq = p.lq.ReadFrame(match.lq);
+  const cv::Mat hq_depth = p.hq.ReadDepthMeters(match.hq);
+  const cv::Mat hq_color = p.hq.ReadColor(match.hq);
+  GroundTruthMaker::Target target = p.maker->Make(hq_depth, hq_color);
+  const double unit = p.info.depth_unit_m;
+  // Depth the LQ unit cannot hold is no target (uint16 tops out at 65535 units).
+  target.depth_m.setTo(0.0f, target.depth_m > static_cast<float>(65535.0 * unit));
+
+  cv::Mat mask;
+  switch (options.mask_source) {
+    case MaskSource::kNone:
+      mask = cv::Mat(lq.depth_m.size(), CV_8UC1, cv::Scalar(255));
+      break;
+    case MaskSource::kRange:
+      mask = DepthRangeMask(lq.depth_m, options.range);
+      break;
+    case MaskSource::kFolder: {
+      const fs::path depth_file = p.lq.DepthPath(match.lq);
+      const fs::path file = FindMaskFile(p.mask_dir, depth_file);
+      if (file.empty()) {
+        THROW_INPUT_ERROR << p.mask_dir.string() << ": no mask for LQ frame "
+                          << p.lq.frames()[match.lq].index << " (expected "
+                          << depth_file.filename().string() << ")";
+      }
+      mask = ReadMaskImage(file, lq.depth_m.size());
+      break;
+    }
+  }
+
+  char stem[32];
+  std::snprintf(stem, sizeof stem, "%06zu", match.lq);
+  const std::string seq = p.info.name;
+  DatasetSample s;
+  s.sequence = seq;
+  s.fold = p.info.fold;
+  s.lq_frame = match.lq;
+  s.lq_index = p.lq.frames()[match.lq].index;
+  s.hq_index = p.hq.frames()[match.hq].index;
+  s.lq_timestamp_s = p.lq.frames()[match.lq].timestamp_s;
+  s.dt_s = match.dt_s;
+  const fs::path color_source = p.lq.ColorPath(match.lq);
+  const std::string color_ext = Extension(color_source);
+  const bool copy_color = !p.maker->LqColorNeedsResampling() &&
+                          (color_ext == ".png" || color_ext == ".jpg" || color_ext == ".jpeg");
+  s.lq_color = seq + "/lq_color/" + stem + (copy_color ? color_ext : ".png");
+  s.lq_depth = seq + "/lq_depth/" + stem + ".png";
+  s.target_depth = seq + "/target_depth/" + stem + ".png";
+  s.target_color = seq + "/target_color/" + stem + ".png";
+  s.mask = seq + "/mask/" + stem + ".png";
+
+  if (copy_color) {
+    CopyFile(color_source, root / s.lq_color);
+  } else {
+    WriteImage(root / s.lq_color, p.maker->LqColorInDepthView(lq.color, lq.depth_m), true);
+  }
+  const fs::path depth_source = p.lq.DepthPath(match.lq);
+  if (p.lq.source_format() == "native" && Extension(depth_source) == ".png") {
+    CopyFile(depth_source, root / s.lq_depth);  // already uint16 in the LQ unit
+  } else {
+    WriteDepthMetersPng16(root / s.lq_depth, lq.depth_m, unit, true);
+  }
+  WriteImage(root / s.target_color, target.color, true);
+  WriteImage(root / s.mask, mask, true);
+  WriteDepthMetersPng16(root / s.target_depth, target.depth_m, unit, true);  // last: see resume
+
+  const int in_mask = cv::countNonZero(mask);
+  s.mask_share = MaskShare(mask);
+  s.target_valid_share =
+      in_mask == 0
+          ? 0.0
+          : static_cast<double>(cv::countNonZero((target.depth_m > 0.0f) & (mask > 0))) / in_mask;
+  return s;
+}
+
+std::string SampleKey(const std::string& sequence, size_t lq_frame) {
+  return sequence + "#" + std::to_string(lq_frame);
+}
+
+// Reads the log of finished samples of an interrupted build. A line cut short by a kill
+// (the last one) is dropped, as is any entry whose files are gone.
+std::map<std::string, DatasetSample> ReadProgressLog(const fs::path& log, const fs::path& root) {
+  std::map<std::string, DatasetSample> done;
+  std::ifstream in(log);
+  std::string line;
+  size_t number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    if (line.empty()) continue;
+    try {
+      const Json j = ParseJson(line, log.string() + " line " + std::to_string(number));
+      const JsonField f(log.string(), &j);
+      DatasetSample s = ParseSampleJson(f, root);
+      done[SampleKey(s.sequence, s.lq_frame)] = std::move(s);
+    } catch (const InputError&) {
+      // Cut short or files missing: the sample is built again.
+    }
+  }
+  return done;
+}
+
+Json ProgressLogLine(const DatasetSample& s) { return SampleToJson(s); }
+
+}  // namespace
+
+BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs::path& out,
+                                const BuildDatasetOptions& options) {
+  options.Check();
+  const auto start = std::chrono::steady_clock::now();
+  if (pairs.empty()) THROW_INPUT_ERROR << "build-dataset: no --pair given";
+  std::error_code ec;
+  if (fs::exists(out, ec) && !options.force) {
+    THROW_INPUT_ERROR << out.string() << " already exists; pass --force to replace it";
+  }
+
+  // Open and check everything before any output exists.
+  const std::vector<std::string> names = SequenceNames(pairs);
+  std::vector<PreparedSequence> seqs(pairs.size());
+  std::vector<size_t> frame_counts;
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    const DatasetPair& pair = pairs[k];
+    PreparedSequence& p = seqs[k];
+    p.lq = OpenRecording(pair.lq, RecordingReaderOptions{});
+    p.hq = OpenRecording(pair.hq, RecordingReaderOptions{});
+    const AlignmentResult alignment = ReadAlignment(pair.alignment);
+    CheckAlignmentBelongs(alignment, pair.alignment, p.lq, p.hq);
+    if (options.mask_source == MaskSource::kFolder) {
+      if (pair.mask_dir.empty()) {
+        THROW_INPUT_ERROR << "pair " << pair.lq.string()
+                          << ": --mask folder needs a mask folder for every pair (--mask-dir)";
+      }
+      if (!fs::is_directory(pair.mask_dir, ec)) {
+        THROW_INPUT_ERROR << pair.mask_dir.string() << ": mask folder not found";
+      }
+      p.mask_dir = pair.mask_dir;
+    }
+    const std::string lq_problem = CheckTimeline(p.lq.Timestamps());
+    if (!lq_problem.empty()) THROW_INPUT_ERROR << p.lq.root().string() << ": " << lq_problem;
+    const std::string hq_problem = CheckTimeline(p.hq.Timestamps());
+    if (!hq_problem.empty()) THROW_INPUT_ERROR << p.hq.root().string() << ": " << hq_problem;
+    const std::vector<FrameMatch> matches =
+        MatchFrames(p.lq.Timestamps(), p.hq.Timestamps(), alignment.time_offset_s);
+    for (const FrameMatch& m : matches) {
+      if (std::abs(m.dt_s) <= options.max_gap_s) p.kept.push_back(m);
+    }
+    if (p.kept.empty()) {
+      THROW_INPUT_ERROR << p.lq.root().string() << ": no LQ frame has an HQ frame within "
+                        << Ms(options.max_gap_s) << " at Δ = " << Ms(alignment.time_offset_s)
+                        << " (" << pair.alignment.string() << ")";
+    }
+    DatasetSequence& info = p.info;
+    info.name = names[k];
+    info.lq_path = pair.lq.string();
+    info.hq_path = pair.hq.string();
+    info.alignment_path = pair.alignment.string();
+    info.mask_dir = pair.mask_dir.string();
+    info.time_offset_s = alignment.time_offset_s;
+    info.lq_from_hq = alignment.lq_from_hq;
+    info.lq_frames = p.lq.NumFrames();
+    info.samples = p.kept.size();
+    info.over_gap = matches.size() - p.kept.size();
+    info.lq_camera = p.lq.metadata().depth_camera;
+    info.depth_unit_m = p.lq.metadata().depth_unit_m;
+    p.maker = std::make_unique<GroundTruthMaker>(p.lq.metadata(), p.hq.metadata(),
+                                                 alignment.lq_from_hq, options.ground_truth);
+    frame_counts.push_back(p.lq.NumFrames());
+  }
+  const std::vector<Fold> folds = AssignFolds(frame_counts, options.folds);
+  for (size_t k = 0; k < seqs.size(); ++k) seqs[k].info.fold = folds[k];
+
+  // What the partial build is of: a later call resumes it only for the same key.
+  Json key_pairs = Json::array();
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    key_pairs.push_back(
+        {{"lq", fs::absolute(pairs[k].lq).lexically_normal().string()},
+         {"hq", fs::absolute(pairs[k].hq).lexically_normal().string()},
+         {"alignment", fs::absolute(pairs[k].alignment).lexically_normal().string()},
+         {"mask_dir", pairs[k].mask_dir.empty()
+                          ? std::string()
+                          : fs::absolute(pairs[k].mask_dir).lexically_normal().string()},
+         {"time_offset_s", seqs[k].info.time_offset_s},
+         {"lq_from_hq", Rigid3dToJson(seqs[k].info.lq_from_hq)},
+         {"lq_frames", seqs[k].info.lq_frames}});
+  }
+  const Json key = {
+      {"format", "pairdepth-dataset-build"}, {"pairs", key_pairs}, {"options", options.ToJson()}};
+
+  fs::path partial = out;
+  partial += ".partial";
+  const fs::path key_file = partial / "build.json";
+  const fs::path log_file = partial / "progress.jsonl";
+  if (fs::exists(partial, ec)) {
+    bool same = false;
+    if (fs::is_regular_file(key_file, ec)) {
+      try {
+        same = ReadJsonFile(key_file) == key;
+      } catch (const InputError&) {
+        same = false;
+      }
+    }
+    if (!same) {
+      if (!options.force) {
+        THROW_INPUT_ERROR << partial.string()
+                          << " holds an unfinished build of other inputs or options; pass --force "
+                             "to discard it, or rerun with the same inputs to resume it";
+      }
+      fs::remove_all(partial);
+    }
+  }
+  fs::create_directories(partial);
+  if (!fs::exists(key_file, ec)) WriteJsonFile(key_file, key, true);
+  for (const PreparedSequence& p : seqs) {
+    for (const char* kind : {"lq_color", "lq_depth", "target_depth", "target_color", "mask"}) {
+      fs::create_directories(partial / p.info.name / kind);
+    }
+  }
+
+  BuildDatasetReport report;
+  std::map<std::string, DatasetSample> done = ReadProgressLog(log_file, partial);
+  // Rewrite the log with the entries that survived, so appends start on a fresh line.
+  {
+    std::string text;
+    for (const auto& [k, s] : done) text += ProgressLogLine(s).dump() + "\n";
+    WriteFileAtomic(log_file, text, true, false);
+  }
+  struct Task {
+    size_t seq;
+    size_t match;
+  };
+  std::vector<Task> tasks;
+  for (size_t k = 0; k < seqs.size(); ++k) {
+    for (size_t m = 0; m < seqs[k].kept.size(); ++m) {
+      if (done.count(SampleKey(seqs[k].info.name, seqs[k].kept[m].lq))) {
+        ++report.resumed;
+      } else {
+        tasks.push_back({k, m});
+      }
+    }
+  }
+  if (report.resumed > 0) {
+    spdlog::info("build-dataset: resuming {}: {} samples done, {} to build", partial.string(),
+                 report.resumed, tasks.size());
+  }
+
+  {
+    std::ofstream log(log_file, std::ios::app);
+    if (!log) THROW_INPUT_ERROR << log_file.string() << ": cannot open for writing";
+    std::mutex mutex;
+    std::atomic<bool> stopped{false};
+    ProgressBar bar("build-dataset", tasks.size(), "samples");
+    ParallelFor(0, tasks.size(), [&](size_t t) {
+      if (stopped.load()) return;
+      if (options.stop_requested) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (stopped.load() || options.stop_requested()) {
+          stopped = true;
+          return;
+        }
+      }
+      const PreparedSequence& p = seqs[tasks[t].seq];
+      DatasetSample s = BuildSample(p, p.kept[tasks[t].match], partial, options);
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        log << ProgressLogLine(s).dump() << '\n';
+        log.flush();
+        done[SampleKey(s.sequence, s.lq_frame)] = std::move(s);
+        ++report.built;
+      }
+      bar.Advance();
+    });
+    if (!log) THROW_INPUT_ERROR << log_file.string() << ": write failed (disk full?)";
+    if (stopped.load()) {
+      report.seconds =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      return report;  // resumable
+    }
+  }
+
+  DatasetManifest& manifest = report.manifest;
+  manifest.max_gap_s = options.max_gap_s;
+  manifest.mask_source = MaskSourceName(options.mask_source);
+  manifest.options = options.ToJson();
+  for (const PreparedSequence& p : seqs) {
+    manifest.sequences.push_back(p.info);
+    for (const FrameMatch& m : p.kept) {
+      manifest.samples.push_back(done.at(SampleKey(p.info.name, m.lq)));
+    }
+  }
+  WriteJsonFile(partial / "manifest.json", ManifestToJson(manifest), true);
+  fs::remove(key_file);
+  fs::remove(log_file);
+  if (fs::exists(out, ec)) fs::remove_all(out);  // options.force was checked up front
+  fs::rename(partial, out, ec);
+  if (ec)
+    THROW_INPUT_ERROR << "cannot move " << partial.string() << " to " << out.string() << ": "
+                      << ec.message();
+  report.complete = true;
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return report;
+}
+
+}  // namespace pairdepth

@@ -1,0 +1,184 @@
+#pragma once
+// The training dataset (paper sections 4.1, 4.2 and 5): for every LQ frame whose matched
+// HQ frame is close enough in time, the LQ colour and depth, the ground truth (HQ depth
+// reprojected into the LQ depth camera with a z-buffer), the HQ colour seen from the LQ
+// view, and a foreground mask; sequences assigned to folds P1/P2/Ptest.
+//
+// On disk (docs/formats.md):
+//   DATASET/manifest.json
+//   DATASET/<sequence>/{lq_color,lq_depth,target_depth,target_color,mask}/<frame>.png|jpg
+// Depth PNGs are uint16 in the LQ recording's depth unit, 0 = none.
+
+#include <filesystem>
+#include <functional>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "pairdepth/dataset/folds.h"
+#include "pairdepth/dataset/masks.h"
+#include "pairdepth/geometry/camera.h"
+#include "pairdepth/geometry/rigid3d.h"
+#include "pairdepth/io/recording.h"
+#include "pairdepth/util/json.h"
+#include "pairdepth/warp/warp.h"
+
+namespace pairdepth {
+
+inline constexpr const char* kDatasetFormatName = "pairdepth-dataset";
+inline constexpr int kDatasetFormatVersion = 1;
+
+// --- The manifest. ---
+
+struct DatasetSample {
+  std::string sequence;
+  Fold fold = Fold::kP1;
+  size_t lq_frame = 0;        // position of the LQ frame in its recording
+  long long lq_index = 0;     // the frame's index (frames.csv)
+  long long hq_index = 0;     // the matched HQ frame's index Φ(lq; Δ)
+  double lq_timestamp_s = 0;  // LQ clock
+  double dt_s = 0;            // t_lq − (t_hq + Δ), signed; |dt_s| <= the build's max gap
+  // Paths relative to the dataset folder.
+  std::string lq_color, lq_depth, target_depth, target_color, mask;
+  double mask_share = 0;          // share of the frame in the mask
+  double target_valid_share = 0;  // share of mask pixels with a target depth
+};
+
+struct DatasetSequence {
+  std::string name;
+  Fold fold = Fold::kP1;
+  std::string lq_path, hq_path, alignment_path, mask_dir;  // as given to the builder
+  double time_offset_s = 0;
+  Rigid3d lq_from_hq;
+  size_t lq_frames = 0;     // frames of the LQ recording
+  size_t samples = 0;       // of them kept
+  size_t over_gap = 0;      // dropped by the time-gap filter
+  PinholeCamera lq_camera;  // the LQ depth camera: the view of every image of the sample
+  double depth_unit_m = 0.001;
+};
+
+struct DatasetManifest {
+  std::vector<DatasetSequence> sequences;
+  std::vector<DatasetSample> samples;  // by sequence, then LQ frame
+  double max_gap_s = 0;
+  std::string mask_source;
+  Json options;  // the build options, as given
+
+  const DatasetSequence& Sequence(const std::string& name) const;  // CheckError if absent
+  // Samples of the given folds, in manifest order.
+  std::vector<const DatasetSample*> SamplesIn(const std::vector<Fold>& folds) const;
+};
+
+Json ManifestToJson(const DatasetManifest& manifest);
+// One sample as a manifest entry, and back (the files must exist under `dataset_dir`).
+Json SampleToJson(const DatasetSample& sample);
+DatasetSample ParseSampleJson(const JsonField& field, const std::filesystem::path& dataset_dir);
+// Reads DATASET/manifest.json, validating every field and that every listed file exists.
+// InputError "<file>: <field>: <problem>".
+DatasetManifest ReadManifest(const std::filesystem::path& dataset_dir);
+
+// A sample's images, decoded: all in the LQ depth camera's view and size.
+struct SampleImages {
+  cv::Mat lq_color;        // CV_8UC3
+  cv::Mat lq_depth_m;      // CV_32FC1 metres, 0 = none
+  cv::Mat target_depth_m;  // CV_32FC1 metres, 0 = none
+  cv::Mat target_color;    // CV_8UC3, 0 where no target
+  cv::Mat mask;            // CV_8UC1 255/0
+};
+SampleImages LoadSample(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
+                        const DatasetSample& sample);
+
+// --- Ground truth for one frame. ---
+
+struct GroundTruthOptions {
+  WarpOptions warp;  // splat_radius 0: the paper's sparse target
+  // HQ pixels at depth jumps over this relative size are dropped before the warp
+  // (time-of-flight flying pixels); 0 keeps them.
+  double hq_edge_jump = 0.01;
+  // Target pixels with a valid pixel within this radius nearer by more than
+  // see_through_tolerance (relative) are dropped: background seen through the pin-holes
+  // of a sparser foreground. 0 keeps them (the paper's plain z-buffer).
+  int see_through_radius = 3;
+  double see_through_tolerance = 0.03;
+  void Check() const;
+};
+
+// The targets of one LQ/HQ pair: HQ depth into the LQ depth camera (z-buffered,
+// `lq_from_hq` maps HQ depth-camera points into the LQ depth camera, as in
+// alignment.json), and HQ colour sampled for every target pixel the HQ colour camera
+// sees unoccluded. Keeps its warpers (precomputed rays) for a stream of frames; Make()
+// is const and may run on many threads at once.
+class GroundTruthMaker {
+ public:
+  GroundTruthMaker(const RecordingMetadata& lq, const RecordingMetadata& hq,
+                   const Rigid3d& lq_from_hq, const GroundTruthOptions& options);
+  struct Target {
+    cv::Mat depth_m;  // CV_32FC1, LQ depth camera size
+    cv::Mat color;    // CV_8UC3, same size; 0 where no target or hidden from the HQ colour camera
+  };
+  Target Make(const cv::Mat& hq_depth_m, const cv::Mat& hq_color) const;
+  // LQ colour in the LQ depth camera's view: as is when registered and of the same size,
+  // resized when the colour camera is the depth camera at another resolution, else
+  // resampled through the LQ depth (pixels without depth are 0).
+  cv::Mat LqColorInDepthView(const cv::Mat& lq_color, const cv::Mat& lq_depth_m) const;
+  bool LqColorNeedsResampling() const { return lq_color_mode_ != LqColorMode::kAsIs; }
+
+ private:
+  enum class LqColorMode { kAsIs, kResize, kWarp };
+  RecordingMetadata lq_, hq_;
+  GroundTruthOptions options_;
+  Rigid3d lq_from_hq_, hq_color_from_lq_;
+  DepthWarper hq_to_lq_, hq_to_hq_color_, lq_to_hq_color_, lq_to_lq_color_;
+  LqColorMode lq_color_mode_ = LqColorMode::kAsIs;
+};
+
+// --- The builder. ---
+
+struct DatasetPair {
+  std::filesystem::path lq, hq, alignment;
+  std::filesystem::path mask_dir;  // for MaskSource::kFolder
+};
+
+struct BuildDatasetOptions {
+  double max_gap_s =
+      0.015;  // keep pairs with |t_lq − (t_hq + Δ)| <= this (paper: 15 ms, 5 ms to fine-tune)
+  MaskSource mask_source = MaskSource::kNone;
+  DepthRangeMaskOptions range;
+  GroundTruthOptions ground_truth;
+  FoldOptions folds;
+  bool force = false;  // replace an existing dataset / discard a partial build with other inputs
+  // Called before each sample; returning true stops the build at that point, leaving a
+  // partial build that the next call with the same inputs resumes (as after a kill).
+  std::function<bool()> stop_requested;
+  void Check() const;
+  Json ToJson() const;  // the options that shape the output
+};
+
+struct BuildDatasetReport {
+  DatasetManifest manifest;  // complete only when `complete`
+  bool complete = false;
+  size_t built = 0;    // samples written by this call
+  size_t resumed = 0;  // samples a previous, interrupted call had finished
+  double seconds = 0;
+};
+
+// Builds the dataset at `out`. The work happens in "<out>.partial/": every sample's files
+// are written atomically, and a log of finished samples lets a later call with the same
+// inputs and options skip them after a kill. The manifest is written last and the folder
+// renamed to `out`, so `out` never holds a partial dataset. InputError (naming the file)
+// for unusable input: unreadable recordings, an alignment made for another pair, missing
+// mask files, no LQ frame within the gap, `out` taken without force.
+BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs,
+                                const std::filesystem::path& out,
+                                const BuildDatasetOptions& options);
+
+// The sequence names the builder gives pairs: the LQ folder's name, or its parent's when
+// the folder is called "lq" (sim/seq003/lq -> seq003); repeats get "-2", "-3", ...
+std::vector<std::string> SequenceNames(const std::vector<DatasetPair>& pairs);
+
+// A contact sheet of `count` samples spread over the dataset, one row each:
+// LQ colour | LQ depth | target | |LQ − target| heat-map (with its colour bar).
+cv::Mat MakeDatasetContactSheet(const std::filesystem::path& dataset_dir,
+                                const DatasetManifest& manifest, int count = 4);
+
+}  // namespace pairdepth

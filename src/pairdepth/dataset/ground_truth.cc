@@ -1,0 +1,97 @@
+// GroundTruthMaker: HQ depth and colour into the LQ depth camera.
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/util/check.h"
+
+namespace pairdepth {
+
+namespace {
+
+bool IsIdentity(const Rigid3d& t) {
+  return RotationDifferenceDeg(t, Rigid3d()) < 1e-9 && t.translation.norm() < 1e-12;
+}
+
+}  // namespace
+
+void GroundTruthOptions::Check() const {
+  if (warp.splat_radius < 0 || warp.splat_radius > 3) {
+    THROW_INPUT_ERROR << "splat radius " << warp.splat_radius << ": need 0..3";
+  }
+  if (!(warp.edge_tolerance > 0.0 && warp.edge_tolerance < 1.0)) {
+    THROW_INPUT_ERROR << "edge tolerance " << warp.edge_tolerance << ": need 0 < tolerance < 1";
+  }
+  if (!(hq_edge_jump >= 0.0 && hq_edge_jump < 1.0)) {
+    THROW_INPUT_ERROR << "HQ edge jump " << hq_edge_jump << ": need 0 (off) <= jump < 1";
+  }
+  if (see_through_radius < 0 || see_through_radius > 5) {
+    THROW_INPUT_ERROR << "see-through radius " << see_through_radius << ": need 0 (off)..5";
+  }
+  if (!(see_through_tolerance > 0.0 && see_through_tolerance < 1.0)) {
+    THROW_INPUT_ERROR << "see-through tolerance " << see_through_tolerance
+                      << ": need 0 < tolerance < 1";
+  }
+}
+
+GroundTruthMaker::GroundTruthMaker(const RecordingMetadata& lq, const RecordingMetadata& hq,
+                                   const Rigid3d& lq_from_hq, const GroundTruthOptions& options)
+    : lq_(lq),
+      hq_(hq),
+      options_(options),
+      lq_from_hq_(lq_from_hq),
+      hq_color_from_lq_(hq.color_from_depth * lq_from_hq.Inverse()),
+      hq_to_lq_(hq.depth_camera, lq.depth_camera, options.warp),
+      // The HQ depth seen from the HQ colour camera only decides occlusion, so it is
+      // splatted to close the pin-holes a 512x424 source leaves in a 1920x1080 view.
+      hq_to_hq_color_(hq.depth_camera, hq.color_camera,
+                      WarpOptions{2, options.warp.edge_tolerance}),
+      lq_to_hq_color_(lq.depth_camera, hq.color_camera),
+      lq_to_lq_color_(lq.depth_camera, lq.color_camera) {
+  if (lq.IsRegistered()) {
+    lq_color_mode_ = LqColorMode::kAsIs;
+  } else if (IsIdentity(lq.color_from_depth) &&
+             lq.color_camera.Rescaled(lq.depth_camera.width, lq.depth_camera.height) ==
+                 lq.depth_camera) {
+    lq_color_mode_ = LqColorMode::kResize;
+  } else {
+    lq_color_mode_ = LqColorMode::kWarp;
+  }
+}
+
+GroundTruthMaker::Target GroundTruthMaker::Make(const cv::Mat& hq_depth_m,
+                                                const cv::Mat& hq_color) const {
+  Target target;
+  const cv::Mat hq_clean = options_.hq_edge_jump > 0.0
+                               ? RemoveDepthEdges(hq_depth_m, options_.hq_edge_jump)
+                               : hq_depth_m;
+  target.depth_m = hq_to_lq_.Warp(hq_clean, lq_from_hq_);
+  if (options_.see_through_radius > 0) {
+    target.depth_m = RemoveSeeThrough(target.depth_m, options_.see_through_tolerance,
+                                      options_.see_through_radius);
+  }
+  const cv::Mat hq_color_view_depth = hq_to_hq_color_.Warp(hq_depth_m, hq_.color_from_depth);
+  target.color = lq_to_hq_color_.SampleColor(target.depth_m, hq_color, hq_color_from_lq_,
+                                             &hq_color_view_depth);
+  return target;
+}
+
+cv::Mat GroundTruthMaker::LqColorInDepthView(const cv::Mat& lq_color,
+                                             const cv::Mat& lq_depth_m) const {
+  switch (lq_color_mode_) {
+    case LqColorMode::kAsIs:
+      return lq_color;
+    case LqColorMode::kResize: {
+      cv::Mat resized;
+      cv::resize(lq_color, resized, cv::Size(lq_.depth_camera.width, lq_.depth_camera.height), 0, 0,
+                 cv::INTER_AREA);
+      return resized;
+    }
+    case LqColorMode::kWarp:
+      break;
+  }
+  return lq_to_lq_color_.SampleColor(lq_depth_m, lq_color, lq_.color_from_depth);
+}
+
+}  // namespace pairdepth

@@ -1,0 +1,73 @@
+#include "pairdepth/dataset/target_accuracy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/parallel.h"
+
+namespace pairdepth {
+
+TargetAccuracy MeasureTargetAccuracy(
+    const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
+    const std::function<cv::Mat(const DatasetSample&)>& reference_depth_m,
+    const std::function<double(double)>& sigma_m, double slack_m, int min_pixels) {
+  struct Frame {
+    bool used = false;
+    double rmse = 0, bound = 0, valid_share = 0;
+  };
+  std::vector<Frame> frames(manifest.samples.size());
+  ParallelFor(0, frames.size(), [&](size_t k) {
+    const DatasetSample& s = manifest.samples[k];
+    const SampleImages im = LoadSample(dataset_dir, manifest, s);
+    const cv::Mat reference = reference_depth_m(s);
+    THROW_CHECK(reference.type() == CV_32FC1 && reference.size() == im.target_depth_m.size());
+    double se = 0.0, bound_sq = 0.0;
+    int n = 0, in_mask = 0, with_target = 0;
+    for (int y = 0; y < reference.rows; ++y) {
+      const uint8_t* m = im.mask.ptr<uint8_t>(y);
+      const float* t = im.target_depth_m.ptr<float>(y);
+      const float* r = reference.ptr<float>(y);
+      for (int x = 0; x < reference.cols; ++x) {
+        if (!m[x]) continue;
+        ++in_mask;
+        if (t[x] <= 0.0f) continue;
+        ++with_target;
+        if (r[x] <= 0.0f) continue;
+        const double e = static_cast<double>(t[x]) - r[x];
+        se += e * e;
+        const double sigma = sigma_m(r[x]);
+        bound_sq += sigma * sigma;
+        ++n;
+      }
+    }
+    if (in_mask == 0 || n < min_pixels) return;
+    frames[k].used = true;
+    frames[k].rmse = std::sqrt(se / n);
+    frames[k].bound = std::sqrt(bound_sq / n) + slack_m;
+    frames[k].valid_share = static_cast<double>(with_target) / in_mask;
+  });
+  TargetAccuracy a;
+  std::vector<double> rmses, bounds;
+  double valid = 0.0, within = 0.0;
+  for (const Frame& f : frames) {
+    if (!f.used) continue;
+    rmses.push_back(f.rmse);
+    bounds.push_back(f.bound);
+    valid += f.valid_share;
+    within += f.rmse <= f.bound;
+  }
+  a.frames = rmses.size();
+  if (rmses.empty()) return a;
+  for (double r : rmses) a.mean_rmse_m += r / rmses.size();
+  std::sort(rmses.begin(), rmses.end());
+  std::sort(bounds.begin(), bounds.end());
+  a.median_rmse_m = rmses[rmses.size() / 2];
+  a.median_bound_m = bounds[bounds.size() / 2];
+  a.share_within = within / a.frames;
+  a.valid_share = valid / a.frames;
+  return a;
+}
+
+}  // namespace pairdepth
