@@ -14,3 +14,5 @@ pairdepth_add_bench(bench_warp SRCS bench_warp.cc DEPS pairdepth_warp)
 # Evaluation programs (plain executables printing tables, not Google Benchmark).
 add_executable(eval_align eval_align.cc)
 target_link_libraries(eval_align PRIVATE pairdepth_align pairdepth_sim CLI11::CLI11 pairdepth_warnings)
+
+pairdepth_add_bench(bench_filters SRCS bench_filters.cc DEPS pairdepth_filters)

@@ -2,6 +2,9 @@ add_executable(pairdepth main.cc options.cc command_info.cc command_convert.cc c
 target_include_directories(pairdepth PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(pairdepth PRIVATE PAIRDEPTH_VERSION="${PROJECT_VERSION}")
 target_link_libraries(pairdepth PRIVATE pairdepth_align pairdepth_sim pairdepth_io pairdepth_util pairdepth_warnings)
+# pairdepth filter
+target_sources(pairdepth PRIVATE command_filter.cc)
+target_link_libraries(pairdepth PRIVATE pairdepth_filters pairdepth_warp)
 
 # End-to-end tests of the command line (tests/cli_test.sh drives the built binary).
 if(PAIRDEPTH_BUILD_TESTS)

@@ -137,5 +137,54 @@ expect_error "align refuses a pair without keypoints" "cannot fix the extrinsic"
 check "no output after a refusal" test ! -e "$TMP/a3.json" -a ! -e "$TMP/a3.png"
 expect_error "align bad option" "--features: unknown feature type 'surf'" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/a4.json" --features surf
 
+# filter: each baseline over a tiny simulated pair. HQ: colour not registered to depth, so
+# JBF registers the colour into the depth view; LQ: registered (and its tiny-preset depth is
+# quantised into plateaus a filter leaves alone). The output keeps the frames, their
+# timestamps, the colour files and every hole (the valid share over all frames is unchanged).
+SIMLQ="$TMP/sim/seq000/lq"
+SIMHQ="$TMP/sim/seq000/hq"
+check "filter --help" bash -c "'$BIN' filter --help | grep -q Usage"
+check "filter rgf" bash -c "'$BIN' --quiet filter --method rgf --in '$SIMHQ' --out '$TMP/hq-rgf' > '$TMP/filter.txt'"
+check "filter prints a summary" grep -q "^filtered 29 frames with rgf" "$TMP/filter.txt"
+printf '{"sigma_color_m": 0.05, "sigma_space_px": 3}' >"$TMP/bf.json"
+check "filter bf from a file" bash -c "'$BIN' --quiet filter --method bf --params '$TMP/bf.json' --in '$SIMHQ' --out '$TMP/hq-bf' >/dev/null"
+check "filter jbf on unregistered HQ" bash -c "'$BIN' --quiet filter --method jbf --params '{\"sigma_color\": 12}' --in '$SIMHQ' --out '$TMP/hq-jbf' >/dev/null"
+check "filter jbf on registered LQ" bash -c "'$BIN' --quiet filter --method jbf --in '$SIMLQ' --out '$TMP/lq-jbf' >/dev/null"
+for out in hq-rgf hq-bf hq-jbf; do
+  check "$out same timestamps" cmp "$SIMHQ/frames.csv" "$TMP/$out/frames.csv"
+  check "$out same colour" cmp "$SIMHQ/color/000003.jpg" "$TMP/$out/color/000003.jpg"
+  check "$out depth changed" bash -c "! cmp -s '$SIMHQ/depth/000003.png' '$TMP/$out/depth/000003.png'"
+done
+check "filter records its parameters" python3 -c "
+import json; d = json.load(open('$TMP/hq-bf/filter.json'))
+assert d['params'] == {'method': 'bf', 'diameter': 0, 'sigma_color_m': 0.05, 'sigma_space_px': 3.0}, d"
+for rec in "$SIMLQ" "$SIMHQ" "$TMP/hq-rgf" "$TMP/hq-bf" "$TMP/hq-jbf" "$TMP/lq-jbf"; do
+  "$BIN" --quiet info --json --sample-frames 0 "$rec" >"$rec.info.json"
+done
+check "filter keeps holes and frames" python3 -c "
+import json
+pairs = [('$SIMHQ', '$TMP/hq-rgf'), ('$SIMHQ', '$TMP/hq-bf'), ('$SIMHQ', '$TMP/hq-jbf'), ('$SIMLQ', '$TMP/lq-jbf')]
+for a, b in pairs:
+    a, b = json.load(open(a + '.info.json')), json.load(open(b + '.info.json'))
+    for k in ['frame_count', 'duration_s', 'valid_depth_share', 'depth_camera', 'color_camera', 'registered']:
+        assert a[k] == b[k], (k, a[k], b[k])
+    assert abs(a['depth_median_m'] - b['depth_median_m']) < 0.05, (a['depth_median_m'], b['depth_median_m'])
+"
+expect_error "filter no overwrite" "hq-rgf already exists; pass --force" filter --method rgf --in "$SIMHQ" --out "$TMP/hq-rgf"
+check "filter force" bash -c "'$BIN' --quiet filter --force --method bf --in '$SIMHQ' --out '$TMP/hq-rgf' >/dev/null"
+check "forced filter output replaced" grep -q '"bf"' "$TMP/hq-rgf/filter.json"
+expect_error "filter into its input" "is the input recording" filter --force --method bf --in "$SIMLQ" --out "$SIMLQ"
+expect_error "filter no method" "--method: required" filter --in "$SIMLQ" --out "$TMP/f1"
+expect_error "filter bad method" "--method: unknown filter method 'median' \(expected bf, jbf or rgf\)" filter --method median --in "$SIMLQ" --out "$TMP/f1"
+expect_error "filter bad value" "--params: sigma_color_m: must be a positive number" filter --method bf --params '{"sigma_color_m": -1}' --in "$SIMLQ" --out "$TMP/f1"
+expect_error "filter unknown parameter" "--params: unknown parameter \"sigma\" for rgf" filter --method rgf --params '{"sigma": 1}' --in "$SIMLQ" --out "$TMP/f1"
+expect_error "filter bad JSON" "--params line 1 column [0-9]+: invalid JSON" filter --method rgf --params '{"sigma_color_m": }' --in "$SIMLQ" --out "$TMP/f1"
+printf '{"method": "bf"}' >"$TMP/bf2.json"
+expect_error "filter method mismatch" "bf2.json: method: 'bf' does not match the requested method 'rgf'" filter --method rgf --params "$TMP/bf2.json" --in "$SIMLQ" --out "$TMP/f1"
+expect_error "filter missing params file" "nope.json" filter --method rgf --params "$TMP/nope.json" --in "$SIMLQ" --out "$TMP/f1"
+expect_error "filter missing input" "nothing-here" filter --method rgf --in "$TMP/nothing-here" --out "$TMP/f1"
+check "no filter output after refusals" test ! -e "$TMP/f1"
+check "no partial filter folders" bash -c "! ls -a '$TMP' | grep -q partial"
+
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

@@ -43,5 +43,6 @@ std::unique_ptr<Command> MakeInfoCommand();
 std::unique_ptr<Command> MakeConvertCommand();
 std::unique_ptr<Command> MakeSimulateCommand();
 std::unique_ptr<Command> MakeAlignCommand();
+std::unique_ptr<Command> MakeFilterCommand();
 
 }  // namespace pairdepth

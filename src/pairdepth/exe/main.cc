@@ -51,6 +51,7 @@ int Main(int argc, char** argv) {
   commands.push_back(MakeConvertCommand());
   commands.push_back(MakeSimulateCommand());
   commands.push_back(MakeAlignCommand());
+  commands.push_back(MakeFilterCommand());
   std::vector<CLI::App*> subcommands;
   for (auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command->Name(), command->Description());

@@ -564,6 +564,31 @@ TEST(RecordingWriterTest, JpegColour) {
   EXPECT_EQ(rec.ReadColor(0).size(), cv::Size(10, 7));
 }
 
+TEST(RecordingWriterTest, WriteFrameCopyingColorKeepsTheColourBytes) {
+  ScopedTempDir dir;
+  RecordingWriterOptions jpg;
+  jpg.color_extension = ".jpg";
+  WriteSmallRecording(dir / "source", jpg);
+  const Recording source = ReadNativeRecording(dir / "source");
+  RecordingWriter writer(dir / "copy", source.metadata(), jpg);
+  writer.DeclareFrames(source.Timestamps());
+  for (size_t i = 0; i < 3; ++i) {
+    writer.WriteFrameCopyingColor(i, source.ColorPath(i), TestDepth(8, 6, 2 - i));
+  }
+  writer.Finish();
+  const Recording copy = ReadNativeRecording(dir / "copy");
+  for (size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(ReadFileBytes(copy.ColorPath(i)), ReadFileBytes(source.ColorPath(i))) << i;
+    EXPECT_LE(MaxAbsDiff(copy.ReadDepthMeters(i), TestDepth(8, 6, 2 - i)), 0.0005 + 1e-6) << i;
+  }
+  // A colour file of another type than the writer's is a CheckError.
+  RecordingWriter png_writer(dir / "png", source.metadata());
+  png_writer.DeclareFrames(source.Timestamps());
+  EXPECT_FALSE(CheckErrorMessage([&] {
+                 png_writer.WriteFrameCopyingColor(0, source.ColorPath(0), TestDepth(8, 6, 0));
+               }).empty());
+}
+
 TEST(RecordingWriterTest, DestroyedWithoutFinishLeavesNothing) {
   ScopedTempDir dir;
   const fs::path folder = dir / "take";

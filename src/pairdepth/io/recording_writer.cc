@@ -133,6 +133,28 @@ void RecordingWriter::WriteFrame(size_t i, const cv::Mat& color, const cv::Mat& 
   written_[i] = 1;  // distinct i per thread: no two threads touch one element
 }
 
+void RecordingWriter::WriteFrameCopyingColor(size_t i, const fs::path& color_file,
+                                             const cv::Mat& depth_m) {
+  THROW_CHECK(declared_ && !finished_);
+  THROW_CHECK_LT(i, frames_.size());
+  THROW_CHECK(!written_[i]);
+  THROW_CHECK_EQ(depth_m.type(), CV_32FC1);
+  THROW_CHECK_EQ(depth_m.cols, metadata_.depth_camera.width);
+  THROW_CHECK_EQ(depth_m.rows, metadata_.depth_camera.height);
+  std::string color_ext = ToLower(color_file.extension().string());
+  if (color_ext == ".jpeg") color_ext = ".jpg";
+  THROW_CHECK_EQ(color_ext, options_.color_extension);
+  std::error_code ec;
+  fs::copy_file(color_file, staged_->path() / frames_[i].color, ec);
+  if (ec) {
+    THROW_INPUT_ERROR << staged_->final_path().string() << ": cannot copy " << color_file.string()
+                      << " (" << ec.message() << ")";
+  }
+  WriteDepthMetersPng16(staged_->path() / frames_[i].depth, depth_m, metadata_.depth_unit_m,
+                        /*overwrite=*/false);
+  written_[i] = 1;
+}
+
 void RecordingWriter::Finish() {
   THROW_CHECK(!finished_);
   THROW_CHECK_MSG(!frames_.empty(), "a recording needs at least one frame");

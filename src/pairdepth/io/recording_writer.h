@@ -42,6 +42,11 @@ class RecordingWriter {
   void DeclareFrames(const std::vector<double>& timestamps_s,
                      const std::vector<long long>& indices = {});
   void WriteFrame(size_t i, const cv::Mat& color, const cv::Mat& depth_m);
+  // WriteFrame with the colour copied byte for byte from `color_file` (no re-encoding
+  // loss), for commands that change only the depth. Its extension must be the writer's
+  // color_extension (".jpeg" counts as ".jpg"); the caller has decoded and checked it.
+  void WriteFrameCopyingColor(size_t i, const std::filesystem::path& color_file,
+                              const cv::Mat& depth_m);
 
   size_t NumFrames() const { return frames_.size(); }
   // The staging folder (valid until Finish), for writing extra files beside the frames.
