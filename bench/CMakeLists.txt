@@ -16,3 +16,5 @@ add_executable(eval_align eval_align.cc)
 target_link_libraries(eval_align PRIVATE pairdepth_align pairdepth_sim CLI11::CLI11 pairdepth_warnings)
 
 pairdepth_add_bench(bench_filters SRCS bench_filters.cc DEPS pairdepth_filters)
+add_executable(eval_filters eval_filters.cc)
+target_link_libraries(eval_filters PRIVATE pairdepth_filters pairdepth_io CLI11::CLI11 pairdepth_warnings)
