@@ -44,5 +44,6 @@ std::unique_ptr<Command> MakeConvertCommand();
 std::unique_ptr<Command> MakeSimulateCommand();
 std::unique_ptr<Command> MakeAlignCommand();
 std::unique_ptr<Command> MakeBuildDatasetCommand();
+std::unique_ptr<Command> MakeFilterCommand();
 
 }  // namespace pairdepth
