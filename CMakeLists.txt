@@ -46,6 +46,9 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d feature
 find_package(nlohmann_json 3 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
+# LibTorch (Debian's libtorch-dev, CPU). Only nn/, train/ and infer/ link it (target `torch`,
+# an imported target, so its headers are SYSTEM includes and our -Werror does not apply).
+find_package(Torch REQUIRED)
 
 if(PAIRDEPTH_BUILD_TESTS)
   find_package(GTest REQUIRED)

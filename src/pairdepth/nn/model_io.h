@@ -1,0 +1,71 @@
+#pragma once
+// The model folder (DESIGN.md "Model"; format in docs/formats.md):
+//
+//   model/
+//     model.json   architecture (UNetOptions), input normalisation, the weights' size and
+//                  checksum, and free-form "training" and "metrics" sections
+//     weights.pt   every parameter and buffer, written with torch's serializer (torch::save)
+//
+// A model folder is all `pairdepth denoise` needs. Both files are written atomically (temp
+// name + rename), weights first; model.json names the weights' size and FNV-1a checksum, so
+// a folder caught between the two renames (or with a replaced / truncated weights file)
+// fails to load with a clear message instead of loading weights that do not belong to it.
+// Every loading failure is one InputError naming the file and the problem.
+
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <string>
+
+#include "pairdepth/nn/unet.h"
+#include "pairdepth/util/json.h"
+
+namespace pairdepth {
+
+inline constexpr const char* kModelJsonFile = "model.json";
+inline constexpr const char* kModelWeightsFile = "weights.pt";
+
+// What model.json says.
+struct ModelInfo {
+  UNetOptions architecture;
+  InputNormalization normalization;
+  Json training = Json::object();  // free-form, filled by the trainer (dataset, folds, options)
+  Json metrics = Json::object();   // free-form, filled by the trainer (validation RMSE, ...)
+  int64_t weights_bytes = 0;       // size of weights.pt (set by SaveModel / ReadModelInfo)
+  std::string weights_fnv1a64;     // its checksum, 16 hex digits
+  int64_t parameter_count = 0;     // number of trainable scalars
+};
+
+// Writes `model` (its architecture, normalisation, parameters and buffers, moved to the CPU)
+// and the training/metrics sections into `folder`, creating it if needed. If the folder
+// already holds a model.json or weights.pt, they are replaced only when `overwrite`
+// (a trainer's checkpoints pass true); otherwise InputError "... already exists; pass
+// --force". Returns the ModelInfo written.
+ModelInfo SaveModel(const std::filesystem::path& folder, UNet& model, const Json& training,
+                    const Json& metrics, bool overwrite);
+
+// Reads and validates folder/model.json only (no weights).
+ModelInfo ReadModelInfo(const std::filesystem::path& folder);
+
+struct LoadedModel {
+  UNet model{nullptr};  // in eval mode, on the requested device
+  ModelInfo info;
+};
+
+// Reads model.json, builds the UNet it describes and loads weights.pt into it, checking the
+// size and checksum against model.json and every tensor's name and shape against the
+// architecture (a missing, extra or mis-shaped tensor is an error, never silently resized).
+LoadedModel LoadModel(const std::filesystem::path& folder,
+                      const torch::Device& device = torch::kCPU);
+
+// model.json's "architecture" / "normalization" sections, and back (the trainer's
+// checkpoints reuse them). FromJson errors name `file` and the field.
+Json UNetOptionsToJson(const UNetOptions& options);
+UNetOptions UNetOptionsFromJson(const JsonField& field);
+Json InputNormalizationToJson(const InputNormalization& normalization);
+InputNormalization InputNormalizationFromJson(const JsonField& field);
+
+// The FNV-1a 64-bit hash of `bytes` as 16 lower-case hex digits.
+std::string Fnv1a64Hex(const std::string& bytes);
+
+}  // namespace pairdepth

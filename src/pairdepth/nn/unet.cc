@@ -1,0 +1,287 @@
+#include "pairdepth/nn/unet.h"
+
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include "pairdepth/util/check.h"
+
+namespace pairdepth {
+namespace F = torch::nn::functional;
+
+void InputNormalization::Check() const {
+  if (!std::isfinite(depth_offset_m)) {
+    THROW_INPUT_ERROR << "normalization.depth_offset_m: must be finite, got " << depth_offset_m;
+  }
+  if (!(depth_scale_m > 0.0) || !std::isfinite(depth_scale_m)) {
+    THROW_INPUT_ERROR << "normalization.depth_scale_m: must be > 0, got " << depth_scale_m;
+  }
+  for (int c = 0; c < 3; ++c) {
+    if (!std::isfinite(color_mean[c])) {
+      THROW_INPUT_ERROR << "normalization.color_mean[" << c << "]: must be finite, got "
+                        << color_mean[c];
+    }
+    if (!(color_std[c] > 0.0) || !std::isfinite(color_std[c])) {
+      THROW_INPUT_ERROR << "normalization.color_std[" << c << "]: must be > 0, got "
+                        << color_std[c];
+    }
+  }
+}
+
+bool InputNormalization::operator==(const InputNormalization& other) const {
+  return depth_offset_m == other.depth_offset_m && depth_scale_m == other.depth_scale_m &&
+         color_mean == other.color_mean && color_std == other.color_std;
+}
+
+void UNetOptions::Check() const {
+  if (width < 1 || width > 512) {
+    THROW_INPUT_ERROR << "architecture.width: must be in [1, 512], got " << width;
+  }
+  if (levels < 1 || levels > 6) {
+    THROW_INPUT_ERROR << "architecture.levels: must be in [1, 6], got " << levels;
+  }
+}
+
+bool UNetOptions::operator==(const UNetOptions& other) const {
+  return width == other.width && levels == other.levels && residual == other.residual &&
+         batch_norm == other.batch_norm;
+}
+
+UNetInput UNetInput::To(const torch::Device& device) const {
+  UNetInput out;
+  auto move = [&](const torch::Tensor& t) { return t.defined() ? t.to(device) : t; };
+  out.color = move(color);
+  out.depth_m = move(depth_m);
+  out.mask = move(mask);
+  out.xy = move(xy);
+  return out;
+}
+
+torch::Tensor MeshGrid(int64_t height, int64_t width, int64_t frame_height, int64_t frame_width,
+                       int64_t y0, int64_t x0) {
+  THROW_CHECK_GT(height, 0);
+  THROW_CHECK_GT(width, 0);
+  THROW_CHECK_GE(y0, 0);
+  THROW_CHECK_GE(x0, 0);
+  THROW_CHECK_LE(y0 + height, frame_height);
+  THROW_CHECK_LE(x0 + width, frame_width);
+  const auto opts = torch::TensorOptions().dtype(torch::kFloat32);
+  // Pixel centres: 2 (x0 + j + 0.5) / W - 1.
+  const torch::Tensor xs =
+      (torch::arange(width, opts) + (static_cast<double>(x0) + 0.5)) * (2.0 / frame_width) - 1.0;
+  const torch::Tensor ys =
+      (torch::arange(height, opts) + (static_cast<double>(y0) + 0.5)) * (2.0 / frame_height) - 1.0;
+  return torch::stack({xs.view({1, width}).expand({height, width}),
+                       ys.view({height, 1}).expand({height, width})})
+      .unsqueeze(0);
+}
+
+UNetInput UNetInputFromMats(const cv::Mat& color_bgr, const cv::Mat& depth_m, const cv::Mat& mask) {
+  THROW_CHECK_EQ(depth_m.type(), CV_32FC1);
+  THROW_CHECK_EQ(color_bgr.type(), CV_8UC3);
+  THROW_CHECK(color_bgr.size() == depth_m.size());
+  const int64_t h = depth_m.rows, w = depth_m.cols;
+  UNetInput input;
+  const cv::Mat depth = depth_m.isContinuous() ? depth_m : depth_m.clone();
+  input.depth_m =
+      torch::from_blob(const_cast<float*>(depth.ptr<float>()), {1, 1, h, w}, torch::kFloat32)
+          .clone();
+  const cv::Mat color = color_bgr.isContinuous() ? color_bgr : color_bgr.clone();
+  // HWC BGR uint8 -> CHW RGB float in [0, 1].
+  input.color =
+      torch::from_blob(const_cast<uint8_t*>(color.ptr<uint8_t>()), {h, w, 3}, torch::kUInt8)
+          .flip({2})
+          .permute({2, 0, 1})
+          .to(torch::kFloat32)
+          .div_(255.0)
+          .unsqueeze(0)
+          .contiguous();
+  if (mask.empty()) {
+    input.mask = torch::ones({1, 1, h, w});
+  } else {
+    THROW_CHECK_EQ(mask.type(), CV_8UC1);
+    THROW_CHECK(mask.size() == depth_m.size());
+    const cv::Mat m = mask.isContinuous() ? mask : mask.clone();
+    input.mask =
+        torch::from_blob(const_cast<uint8_t*>(m.ptr<uint8_t>()), {1, 1, h, w}, torch::kUInt8)
+            .gt(0)
+            .to(torch::kFloat32);
+  }
+  return input;
+}
+
+cv::Mat DepthTensorToMat(const torch::Tensor& depth_m) {
+  torch::Tensor t = depth_m.detach().to(torch::kCPU, torch::kFloat32);
+  THROW_CHECK_MSG(t.dim() == 2 || (t.dim() == 4 && t.size(0) == 1 && t.size(1) == 1),
+                  "expected [H,W] or [1,1,H,W], got " << t.sizes());
+  t = t.reshape({t.size(-2), t.size(-1)}).clamp_min(0.0).contiguous();
+  cv::Mat out(static_cast<int>(t.size(0)), static_cast<int>(t.size(1)), CV_32FC1);
+  std::memcpy(out.ptr<float>(), t.data_ptr<float>(), sizeof(float) * t.numel());
+  return out;
+}
+
+ConvBlockImpl::ConvBlockImpl(int64_t in_channels, int64_t out_channels, bool batch_norm) {
+  const auto conv = [](int64_t in, int64_t out, bool bias) {
+    return torch::nn::Conv2d(torch::nn::Conv2dOptions(in, out, 3).padding(1).bias(bias));
+  };
+  // BatchNorm's shift makes a conv bias redundant.
+  conv1 = register_module("conv1", conv(in_channels, out_channels, !batch_norm));
+  conv2 = register_module("conv2", conv(out_channels, out_channels, !batch_norm));
+  if (batch_norm) {
+    bn1 = register_module("bn1", torch::nn::BatchNorm2d(out_channels));
+    bn2 = register_module("bn2", torch::nn::BatchNorm2d(out_channels));
+  }
+}
+
+torch::Tensor ConvBlockImpl::forward(torch::Tensor x) {
+  x = conv1->forward(x);
+  if (bn1) x = bn1->forward(x);
+  x = torch::relu_(x);
+  x = conv2->forward(x);
+  if (bn2) x = bn2->forward(x);
+  return torch::relu_(x);
+}
+
+UNetImpl::UNetImpl(const UNetOptions& options, const InputNormalization& normalization)
+    : options_(options), normalization_(normalization) {
+  options_.Check();
+  normalization_.Check();
+  const int64_t w = options_.width;
+  const int levels = options_.levels;
+  for (int l = 0; l <= levels; ++l) {
+    // Level 0 sees the input; level l > 0 sees the pooled level l-1 features plus the input
+    // pooled to its resolution (the paper's input-to-encoder skips).
+    const int64_t in = l == 0 ? kUNetInputChannels : (w << (l - 1)) + kUNetInputChannels;
+    encoders_.push_back(
+        register_module("enc" + std::to_string(l), ConvBlock(in, w << l, options_.batch_norm)));
+  }
+  for (int l = 0; l < levels; ++l) {
+    upsamplers_.push_back(
+        register_module("up" + std::to_string(l),
+                        torch::nn::ConvTranspose2d(
+                            torch::nn::ConvTranspose2dOptions(w << (l + 1), w << l, 2).stride(2))));
+    decoders_.push_back(register_module("dec" + std::to_string(l),
+                                        ConvBlock(2 * (w << l), w << l, options_.batch_norm)));
+  }
+  head_ = register_module("head", torch::nn::Conv2d(torch::nn::Conv2dOptions(w, 1, 1)));
+  if (options_.residual) {
+    // Start at the identity: the untrained model returns the input depth.
+    torch::NoGradGuard no_grad;
+    head_->weight.zero_();
+    head_->bias.zero_();
+  }
+}
+
+void UNetImpl::set_normalization(const InputNormalization& normalization) {
+  normalization.Check();
+  normalization_ = normalization;
+}
+
+torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
+  const torch::Tensor& depth = input.depth_m;
+  THROW_CHECK_MSG(depth.defined() && depth.dim() == 4 && depth.size(1) == 1,
+                  "depth_m must be [N,1,H,W], got "
+                      << (depth.defined() ? depth.sizes() : torch::IntArrayRef{}));
+  const int64_t n = depth.size(0), h = depth.size(2), w = depth.size(3);
+  const auto expect = [&](const torch::Tensor& t, int64_t c, const char* name) {
+    THROW_CHECK_MSG(t.defined() && t.dim() == 4 && t.size(0) == n && t.size(1) == c &&
+                        t.size(2) == h && t.size(3) == w,
+                    name << " must be [" << n << "," << c << "," << h << "," << w << "], got "
+                         << (t.defined() ? t.sizes() : torch::IntArrayRef{}));
+  };
+  expect(input.color, 3, "color");
+  expect(input.mask, 1, "mask");
+  const auto opts = depth.options();
+  const torch::Tensor mean = torch::tensor(std::vector<float>(normalization_.color_mean.begin(),
+                                                              normalization_.color_mean.end()))
+                                 .view({1, 3, 1, 1})
+                                 .to(opts);
+  const torch::Tensor std_dev = torch::tensor(std::vector<float>(normalization_.color_std.begin(),
+                                                                 normalization_.color_std.end()))
+                                    .view({1, 3, 1, 1})
+                                    .to(opts);
+  torch::Tensor xy = input.xy;
+  if (xy.defined()) {
+    expect(xy, 2, "xy");
+  } else {
+    xy = MeshGrid(h, w, h, w).to(opts).expand({n, 2, h, w});
+  }
+  return torch::cat(
+      {(input.color - mean) / std_dev,
+       (depth - normalization_.depth_offset_m) / normalization_.depth_scale_m, input.mask, xy},
+      1);
+}
+
+torch::Tensor UNetImpl::forward(const UNetInput& input) {
+  torch::Tensor x = AssembleInput(input);
+  const int64_t h = x.size(2), w = x.size(3);
+  const int64_t m = options_.PadMultiple();
+  const int64_t pad_h = (m - h % m) % m, pad_w = (m - w % m) % m;
+  if (pad_h > 0 || pad_w > 0) {
+    // Replicate the border (split on both sides) so padding looks like more of the scene.
+    x = F::pad(x, F::PadFuncOptions({pad_w / 2, pad_w - pad_w / 2, pad_h / 2, pad_h - pad_h / 2})
+                      .mode(torch::kReplicate));
+  }
+  const int levels = options_.levels;
+  std::vector<torch::Tensor> skips(levels);
+  torch::Tensor pooled_input = x;
+  torch::Tensor features = encoders_[0]->forward(x);
+  for (int l = 1; l <= levels; ++l) {
+    skips[l - 1] = features;
+    pooled_input = F::avg_pool2d(pooled_input, F::AvgPool2dFuncOptions(2));
+    features = F::max_pool2d(features, F::MaxPool2dFuncOptions(2));
+    features = encoders_[l]->forward(torch::cat({features, pooled_input}, 1));
+  }
+  for (int l = levels - 1; l >= 0; --l) {
+    features = upsamplers_[l]->forward(features);
+    features = decoders_[l]->forward(torch::cat({features, skips[l]}, 1));
+  }
+  torch::Tensor out = head_->forward(features);
+  if (pad_h > 0 || pad_w > 0) {
+    out = out.slice(2, pad_h / 2, pad_h / 2 + h).slice(3, pad_w / 2, pad_w / 2 + w);
+  }
+  const double scale = normalization_.depth_scale_m;
+  if (options_.residual) return input.depth_m + out * scale;
+  return out * scale + normalization_.depth_offset_m;
+}
+
+double UNetImpl::ForwardFlops(int64_t height, int64_t width) const {
+  const int64_t m = options_.PadMultiple();
+  const double h = static_cast<double>((height + m - 1) / m * m);
+  const double w = static_cast<double>((width + m - 1) / m * m);
+  const auto conv_flops = [](const torch::nn::Conv2dImpl& conv, double out_pixels) {
+    const auto& o = conv.options;
+    const double k = static_cast<double>(o.kernel_size()->at(0) * o.kernel_size()->at(1));
+    return 2.0 * k * static_cast<double>(o.in_channels() * o.out_channels()) * out_pixels;
+  };
+  double flops = 0.0;
+  for (int l = 0; l <= options_.levels; ++l) {
+    const double pixels = (h / (1 << l)) * (w / (1 << l));
+    flops += conv_flops(*encoders_[l]->conv1, pixels) + conv_flops(*encoders_[l]->conv2, pixels);
+    if (l < options_.levels) {
+      flops += conv_flops(*decoders_[l]->conv1, pixels) + conv_flops(*decoders_[l]->conv2, pixels);
+      // A transposed conv does k² multiply-adds per input pixel and channel pair.
+      const auto& o = upsamplers_[l]->options;
+      const double k = static_cast<double>(o.kernel_size()->at(0) * o.kernel_size()->at(1));
+      flops += 2.0 * k * static_cast<double>(o.in_channels() * o.out_channels()) * pixels / 4.0;
+    }
+  }
+  flops += conv_flops(*head_, h * w);
+  return flops;
+}
+
+torch::Tensor PredictDepth(UNet& model, const UNetInput& input, bool apply_mask) {
+  const bool was_training = model->is_training();
+  model->eval();
+  torch::Tensor out;
+  {
+    c10::InferenceMode inference;
+    out = model->forward(input);
+    if (apply_mask) out = out * input.mask.gt(0.5);
+  }
+  if (was_training) model->train();
+  // Inference tensors cannot enter autograd later; callers get a plain tensor.
+  return out.clone();
+}
+
+}  // namespace pairdepth

@@ -1,0 +1,124 @@
+#pragma once
+// The first-level denoiser of the paper (sections 5 and "Technical details"): a UNet with
+// `levels` (4) downsamplings that, besides the usual encoder–decoder skips, feeds the input
+// (average-pooled to each level's resolution) into every encoder level.
+//
+// Input channels, in this order (kInputChannels = 7):
+//   0-2  LQ colour, RGB in [0, 1], normalised with InputNormalization's mean/std
+//   3    LQ depth, (depth_m - depth_offset_m) / depth_scale_m; holes (0 m) go through the same
+//        formula, so they sit at -offset/scale, away from real depth
+//   4    foreground (person) mask, 0 or 1
+//   5-6  XY meshgrid in [-1, 1] over the *full frame* (MeshGrid), also for training crops
+// Output: depth in metres, [N, 1, H, W]. With options.residual (the default) the network
+// predicts a correction added to the input depth, and its last layer starts at zero, so an
+// untrained model returns the input depth unchanged.
+//
+// Any H×W works: the assembled input is padded (replicate) to a multiple of 2^levels and the
+// output is cropped back. Tensors are float32, NCHW, on the model's device.
+//
+// Callers never build the 7 channels themselves: they pass UNetInput (colour, depth, mask
+// and optionally the crop's meshgrid) and the model assembles and normalises them with the
+// normalisation it was trained with (saved in model.json, see model_io.h).
+
+#include <torch/torch.h>
+
+#include <array>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+namespace pairdepth {
+
+inline constexpr int64_t kUNetInputChannels = 7;
+
+// Maps raw inputs to the network's range. Stored with the model (model.json
+// "normalization"); a trainer may fit it to its data (depth mean/std, colour mean/std).
+struct InputNormalization {
+  double depth_offset_m = 2.0;                           // subtracted from depth, metres
+  double depth_scale_m = 1.0;                            // then divided by this, metres (> 0)
+  std::array<double, 3> color_mean = {0.5, 0.5, 0.5};    // RGB, of colour in [0, 1]
+  std::array<double, 3> color_std = {0.25, 0.25, 0.25};  // RGB, > 0
+  void Check() const;                                    // InputError naming the bad field
+  bool operator==(const InputNormalization& other) const;
+};
+
+struct UNetOptions {
+  int width = 16;          // channels at full resolution; level l has width * 2^l
+  int levels = 4;          // downsamplings (the paper: 4); inputs are padded to 2^levels
+  bool residual = true;    // predict depth as input depth + correction
+  bool batch_norm = true;  // BatchNorm after every 3×3 convolution
+  void Check() const;      // InputError naming the bad field
+  bool operator==(const UNetOptions& other) const;
+  int64_t PadMultiple() const { return int64_t{1} << levels; }
+};
+
+// One frame or a batch: colour [N,3,H,W] RGB in [0,1], depth_m [N,1,H,W] metres (0 = hole),
+// mask [N,1,H,W] 0/1. `xy` is optional [N,2,H,W] (MeshGrid): leave it undefined when the
+// tensors are whole frames; pass the crop's meshgrid when they are crops of larger frames.
+struct UNetInput {
+  torch::Tensor color;
+  torch::Tensor depth_m;
+  torch::Tensor mask;
+  torch::Tensor xy;
+  // Moves all defined tensors to `device`.
+  UNetInput To(const torch::Device& device) const;
+};
+
+// XY meshgrid of the crop rows [y0, y0+height) × cols [x0, x0+width) of a frame of
+// frame_height × frame_width pixels: channel 0 is x = 2 (x0 + j + 0.5) / frame_width - 1,
+// channel 1 is y likewise, so pixel centres of the full frame span (-1, 1). [1, 2, h, w].
+torch::Tensor MeshGrid(int64_t height, int64_t width, int64_t frame_height, int64_t frame_width,
+                       int64_t y0 = 0, int64_t x0 = 0);
+
+// A frame from OpenCV as a batch of one: colour CV_8UC3 BGR (OpenCV's order; converted to
+// RGB in [0,1]), depth CV_32FC1 metres, mask CV_8UC1 (nonzero = foreground; empty = all
+// foreground). All the same size. CPU tensors.
+UNetInput UNetInputFromMats(const cv::Mat& color_bgr, const cv::Mat& depth_m, const cv::Mat& mask);
+
+// [1,1,H,W] (or [H,W]) float depth tensor -> CV_32FC1 metres (copied; negatives become 0).
+cv::Mat DepthTensorToMat(const torch::Tensor& depth_m);
+
+// A 3×3 conv (+ BatchNorm) + ReLU, twice.
+class ConvBlockImpl : public torch::nn::Module {
+ public:
+  ConvBlockImpl(int64_t in_channels, int64_t out_channels, bool batch_norm);
+  torch::Tensor forward(torch::Tensor x);
+  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  torch::nn::BatchNorm2d bn1{nullptr}, bn2{nullptr};
+};
+TORCH_MODULE(ConvBlock);
+
+class UNetImpl : public torch::nn::Module {
+ public:
+  explicit UNetImpl(const UNetOptions& options = {}, const InputNormalization& normalization = {});
+
+  // Predicted depth in metres, [N,1,H,W], same H×W as the input.
+  torch::Tensor forward(const UNetInput& input);
+
+  // The normalised 7-channel input [N,7,H,W] (before padding), as the network sees it.
+  torch::Tensor AssembleInput(const UNetInput& input) const;
+
+  // Floating-point operations (2 per multiply-add) of all convolutions of one forward pass
+  // on a height×width frame (at its padded size), counted from the layers' shapes.
+  double ForwardFlops(int64_t height, int64_t width) const;
+
+  const UNetOptions& options() const { return options_; }
+  const InputNormalization& normalization() const { return normalization_; }
+  // Replacing the normalisation (a trainer fitting it to the data) keeps the weights.
+  void set_normalization(const InputNormalization& normalization);
+
+ private:
+  UNetOptions options_;
+  InputNormalization normalization_;
+  std::vector<ConvBlock> encoders_;                     // encoders_[l] at 1/2^l resolution
+  std::vector<torch::nn::ConvTranspose2d> upsamplers_;  // upsamplers_[l]: level l+1 -> l
+  std::vector<ConvBlock> decoders_;                     // decoders_[l] at level l, l < levels
+  torch::nn::Conv2d head_{nullptr};                     // 1×1 conv to one channel
+};
+TORCH_MODULE(UNet);
+
+// Inference on one batch: eval mode, no autograd (c10::InferenceMode). Returns depth in
+// metres [N,1,H,W]; when `apply_mask`, pixels outside the mask are set to 0 as in the paper.
+torch::Tensor PredictDepth(UNet& model, const UNetInput& input, bool apply_mask);
+
+}  // namespace pairdepth

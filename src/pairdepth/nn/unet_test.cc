@@ -1,0 +1,222 @@
+#include "pairdepth/nn/unet.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <iostream>
+
+#include "pairdepth/nn/losses.h"
+#include "pairdepth/util/testing.h"
+
+namespace pairdepth {
+namespace {
+
+class UNetTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    torch::set_num_threads(1);
+    torch::manual_seed(0);
+  }
+};
+
+UNetInput RandomInput(int64_t n, int64_t h, int64_t w) {
+  UNetInput input;
+  input.color = torch::rand({n, 3, h, w});
+  input.depth_m = 1.0 + 2.0 * torch::rand({n, 1, h, w});
+  input.mask = torch::rand({n, 1, h, w}).gt(0.3).to(torch::kFloat32);
+  return input;
+}
+
+UNetOptions Tiny(int width) {
+  UNetOptions options;
+  options.width = width;
+  return options;
+}
+
+TEST_F(UNetTest, OutputHasTheInputSizeForAnySize) {
+  UNet model(Tiny(2));
+  for (const auto& [n, h, w] : std::vector<std::tuple<int64_t, int64_t, int64_t>>{
+           {1, 37, 53}, {2, 37, 53}, {1, 1, 1}, {1, 5, 3}, {1, 16, 32}, {1, 480, 640}}) {
+    const torch::Tensor out = PredictDepth(model, RandomInput(n, h, w), /*apply_mask=*/false);
+    EXPECT_EQ(out.sizes(), torch::IntArrayRef({n, 1, h, w})) << h << "x" << w;
+    EXPECT_TRUE(torch::isfinite(out).all().item<bool>());
+  }
+}
+
+TEST_F(UNetTest, UntrainedResidualModelReturnsTheInputDepth) {
+  UNet model(Tiny(4));
+  const UNetInput input = RandomInput(1, 37, 53);
+  EXPECT_TRUE(torch::equal(PredictDepth(model, input, false), input.depth_m));
+  // With the mask applied, background becomes 0 and the foreground keeps its depth.
+  const torch::Tensor masked = PredictDepth(model, input, /*apply_mask=*/true);
+  EXPECT_TRUE(torch::equal(masked, input.depth_m * input.mask));
+}
+
+TEST_F(UNetTest, InputReachesEveryEncoderLevel) {
+  // The paper's extra skips: encoder level l > 0 sees level l-1's features plus the 7 input
+  // channels pooled to its resolution.
+  const int width = 3;
+  UNet model(Tiny(width));
+  const auto params = model->named_parameters();
+  EXPECT_EQ(params["enc0.conv1.weight"].size(1), kUNetInputChannels);
+  for (int l = 1; l <= 4; ++l) {
+    const std::string name = "enc" + std::to_string(l) + ".conv1.weight";
+    ASSERT_TRUE(params.contains(name)) << name;
+    EXPECT_EQ(params[name].size(1), (width << (l - 1)) + kUNetInputChannels) << name;
+    EXPECT_EQ(params[name].size(0), width << l) << name;
+  }
+  EXPECT_FALSE(params.contains("enc5.conv1.weight"));  // four downsamplings
+  // Once the head leaves its zero start, every input pixel's depth affects the output.
+  UNetInput input = RandomInput(1, 32, 32);
+  input.depth_m.requires_grad_(true);
+  model->train();
+  {
+    torch::NoGradGuard no_grad;
+    model->named_parameters()["head.weight"].fill_(0.1);  // leave the identity start
+  }
+  model->forward(input).sum().backward();
+  EXPECT_GT(input.depth_m.grad().abs().min().item<float>(), 0.0f);
+}
+
+TEST_F(UNetTest, MeshGridOfACropIsTheSliceOfTheFullFrame) {
+  const torch::Tensor full = MeshGrid(48, 64, 48, 64);
+  EXPECT_EQ(full.sizes(), torch::IntArrayRef({1, 2, 48, 64}));
+  // Pixel centres: the first column's x is -1 + 1/W, the last row's y is 1 - 1/H.
+  EXPECT_NEAR(full[0][0][0][0].item<float>(), -1.0 + 1.0 / 64, 1e-6);
+  EXPECT_NEAR(full[0][1][47][5].item<float>(), 1.0 - 1.0 / 48, 1e-6);
+  EXPECT_NEAR(full[0][0][10][31].item<float>() + full[0][0][10][32].item<float>(), 0.0, 1e-6);
+  const torch::Tensor crop = MeshGrid(20, 16, 48, 64, /*y0=*/7, /*x0=*/30);
+  EXPECT_TRUE(torch::allclose(crop, full.slice(2, 7, 27).slice(3, 30, 46), 0.0, 1e-6));
+  EXPECT_FALSE(CheckErrorMessage([] { MeshGrid(20, 16, 48, 64, 30, 0); }).empty());
+}
+
+TEST_F(UNetTest, AssembleInputNormalisesEachChannel) {
+  InputNormalization norm;
+  norm.depth_offset_m = 1.5;
+  norm.depth_scale_m = 0.5;
+  norm.color_mean = {0.1, 0.2, 0.3};
+  norm.color_std = {0.5, 0.25, 0.125};
+  UNet model(Tiny(2), norm);
+  UNetInput input;
+  input.color = torch::full({1, 3, 4, 6}, 0.7f);
+  input.depth_m = torch::full({1, 1, 4, 6}, 2.5f);
+  input.depth_m[0][0][1][2] = 0.0f;  // a hole
+  input.mask = torch::zeros({1, 1, 4, 6});
+  input.mask[0][0][3][5] = 1.0f;
+  const torch::Tensor x = model->AssembleInput(input);
+  ASSERT_EQ(x.sizes(), torch::IntArrayRef({1, 7, 4, 6}));
+  EXPECT_NEAR(x[0][0][0][0].item<float>(), (0.7 - 0.1) / 0.5, 1e-5);
+  EXPECT_NEAR(x[0][1][0][0].item<float>(), (0.7 - 0.2) / 0.25, 1e-5);
+  EXPECT_NEAR(x[0][2][0][0].item<float>(), (0.7 - 0.3) / 0.125, 1e-5);
+  EXPECT_NEAR(x[0][3][0][0].item<float>(), (2.5 - 1.5) / 0.5, 1e-5);
+  EXPECT_NEAR(x[0][3][1][2].item<float>(), -1.5 / 0.5, 1e-5);  // holes sit at -offset/scale
+  EXPECT_EQ(x[0][4].sum().item<float>(), 1.0f);
+  EXPECT_TRUE(torch::allclose(x.slice(1, 5, 7), MeshGrid(4, 6, 4, 6)));
+  // Crops carry their own meshgrid.
+  input.xy = MeshGrid(4, 6, 40, 60, 10, 20);
+  EXPECT_TRUE(torch::allclose(model->AssembleInput(input).slice(1, 5, 7), input.xy));
+  // Wrong shapes are a CheckError naming the tensor.
+  input.mask = torch::zeros({1, 1, 4, 5});
+  EXPECT_TRUE(Contains(CheckErrorMessage([&] { model->AssembleInput(input); }), "mask"));
+}
+
+TEST_F(UNetTest, InputFromMatsConvertsBgrToRgbAndKeepsDepth) {
+  cv::Mat color(3, 4, CV_8UC3, cv::Scalar(255, 0, 51));  // B=255, G=0, R=51
+  cv::Mat depth(3, 4, CV_32FC1, cv::Scalar(1.25f));
+  depth.at<float>(2, 3) = 0.0f;
+  cv::Mat mask = cv::Mat::zeros(3, 4, CV_8UC1);
+  mask.at<uint8_t>(1, 1) = 255;
+  const UNetInput input = UNetInputFromMats(color, depth, mask);
+  EXPECT_NEAR(input.color[0][0][0][0].item<float>(), 0.2f, 1e-6);  // R
+  EXPECT_NEAR(input.color[0][1][0][0].item<float>(), 0.0f, 1e-6);  // G
+  EXPECT_NEAR(input.color[0][2][0][0].item<float>(), 1.0f, 1e-6);  // B
+  EXPECT_EQ(input.mask.sum().item<float>(), 1.0f);
+  EXPECT_EQ(input.mask[0][0][1][1].item<float>(), 1.0f);
+  const cv::Mat back = DepthTensorToMat(input.depth_m);
+  EXPECT_EQ(cv::norm(back, depth, cv::NORM_INF), 0.0);
+  EXPECT_EQ(UNetInputFromMats(color, depth, cv::Mat()).mask.sum().item<float>(), 12.0f);
+}
+
+TEST_F(UNetTest, ForwardFlopsCountsEveryConvolution) {
+  UNetOptions options;
+  options.width = 2;
+  options.levels = 1;
+  UNet model(options);
+  // 16×16: enc0 (7→2, 2→2) 3×3 at 256 px, enc1 (2+7→4, 4→4) at 64 px, up0 (4→2, 2×2) over
+  // 64 input px, dec0 (4→2, 2→2) at 256 px, head (2→1, 1×1) at 256 px; 2 FLOP per MAC.
+  const double expected = 2.0 * 9 * (14 + 4) * 256 + 2.0 * 9 * (36 + 16) * 64 + 2.0 * 4 * 8 * 64 +
+                          2.0 * 9 * (8 + 4) * 256 + 2.0 * 2 * 256;
+  EXPECT_DOUBLE_EQ(model->ForwardFlops(16, 16), expected);
+  EXPECT_DOUBLE_EQ(model->ForwardFlops(15, 15), expected);  // counted at the padded size
+}
+
+TEST_F(UNetTest, PredictDepthRestoresTrainingMode) {
+  UNet model(Tiny(2));
+  model->train();
+  PredictDepth(model, RandomInput(1, 8, 8), false);
+  EXPECT_TRUE(model->is_training());
+}
+
+TEST_F(UNetTest, BadOptionsAreRefusedWithTheField) {
+  UNetOptions options;
+  options.width = 0;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { UNet m(options); }), "architecture.width"));
+  InputNormalization norm;
+  norm.depth_scale_m = 0.0;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { UNet m(UNetOptions{}, norm); }),
+                       "normalization.depth_scale_m"));
+}
+
+// A synthetic set of 4 frames, 32×32: a slanted plane with a box (the "person", masked),
+// the LQ input is the target plus a systematic ripple, noise and 10% holes; the target has
+// 5% holes of its own (ignored by the loss).
+struct TinyDataset {
+  UNetInput input;
+  torch::Tensor target_m;
+};
+
+TinyDataset MakeTinyDataset() {
+  const int64_t n = 4, h = 32, w = 32;
+  const torch::Tensor xy = MeshGrid(h, w, h, w).expand({n, 2, h, w});
+  const torch::Tensor x = xy.slice(1, 0, 1), y = xy.slice(1, 1, 2);
+  const torch::Tensor tilt = torch::linspace(-0.2, 0.2, n).view({n, 1, 1, 1});
+  torch::Tensor target = 2.0 + tilt * x + 0.1 * y;
+  const torch::Tensor box = (x.abs() < 0.4).logical_and(y.abs() < 0.6).to(torch::kFloat32);
+  target = target - 0.5 * box;
+  TinyDataset data;
+  data.input.mask = box;
+  data.input.color = torch::cat({box, 1 - box, 0.5 + 0.5 * x}, 1);
+  torch::Tensor lq = target + 0.05 * torch::sin(6.0 * x) + 0.005 * torch::randn({n, 1, h, w});
+  lq = lq * torch::rand({n, 1, h, w}).gt(0.1);
+  data.input.depth_m = lq;
+  data.target_m = target * torch::rand({n, 1, h, w}).gt(0.05);
+  return data;
+}
+
+TEST_F(UNetTest, TinyModelOverfitsATinyDataset) {
+  const TinyDataset data = MakeTinyDataset();
+  UNet model(Tiny(4));
+  torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(1e-2));
+  model->train();
+  const auto loss_now = [&] {
+    return MaskedL1Loss(PredictDepth(model, data.input, false), data.target_m, data.input.mask)
+        .item<double>();
+  };
+  const double initial = loss_now();
+  for (int step = 0; step < 300; ++step) {
+    adam.zero_grad();
+    const torch::Tensor loss =
+        MaskedL1Loss(model->forward(data.input), data.target_m, data.input.mask);
+    loss.backward();
+    adam.step();
+  }
+  const double final_loss = loss_now();
+  std::cout << "masked L1 " << initial << " m -> " << final_loss << " m after 300 Adam steps\n";
+  // Holes (10% at ~1.5 m) and the 5 cm ripple dominate the start; the model must fill the
+  // holes and remove the ripple.
+  EXPECT_GT(initial, 0.1);
+  EXPECT_LT(final_loss, initial / 10.0) << "initial " << initial << " final " << final_loss;
+}
+
+}  // namespace
+}  // namespace pairdepth
