@@ -14,3 +14,7 @@ pairdepth_add_bench(bench_warp SRCS bench_warp.cc DEPS pairdepth_warp)
 # Evaluation programs (plain executables printing tables, not Google Benchmark).
 add_executable(eval_align eval_align.cc)
 target_link_libraries(eval_align PRIVATE pairdepth_align pairdepth_sim CLI11::CLI11 pairdepth_warnings)
+
+# UNet inference speed next to a torch matmul (plain program; links LibTorch via pairdepth_nn).
+add_executable(bench_unet bench_unet.cc)
+target_link_libraries(bench_unet PRIVATE pairdepth_nn CLI11::CLI11 pairdepth_warnings)

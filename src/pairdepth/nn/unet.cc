@@ -270,6 +270,13 @@ double UNetImpl::ForwardFlops(int64_t height, int64_t width) const {
   return flops;
 }
 
+void ToChannelsLast(UNet& model) {
+  torch::NoGradGuard no_grad;
+  for (auto& p : model->parameters()) {
+    if (p.dim() == 4) p.set_data(p.contiguous(torch::MemoryFormat::ChannelsLast));
+  }
+}
+
 torch::Tensor PredictDepth(UNet& model, const UNetInput& input, bool apply_mask) {
   const bool was_training = model->is_training();
   model->eval();

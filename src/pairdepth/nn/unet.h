@@ -117,6 +117,11 @@ class UNetImpl : public torch::nn::Module {
 };
 TORCH_MODULE(UNet);
 
+// Stores the convolution weights channels-last (NHWC), which makes oneDNN run the whole
+// network in that layout; outputs agree with NCHW to float rounding. Measured faster for
+// inference on the build machine (bench_unet); saved weights load into either layout.
+void ToChannelsLast(UNet& model);
+
 // Inference on one batch: eval mode, no autograd (c10::InferenceMode). Returns depth in
 // metres [N,1,H,W]; when `apply_mask`, pixels outside the mask are set to 0 as in the paper.
 torch::Tensor PredictDepth(UNet& model, const UNetInput& input, bool apply_mask);

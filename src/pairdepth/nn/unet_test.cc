@@ -150,6 +150,22 @@ TEST_F(UNetTest, ForwardFlopsCountsEveryConvolution) {
   EXPECT_DOUBLE_EQ(model->ForwardFlops(15, 15), expected);  // counted at the padded size
 }
 
+TEST_F(UNetTest, ChannelsLastWeightsGiveTheSameDepth) {
+  UNet model(Tiny(4));
+  {
+    torch::NoGradGuard no_grad;
+    model->named_parameters()["head.weight"].normal_(0.0, 0.1);  // leave the identity start
+  }
+  const UNetInput input = RandomInput(2, 37, 53);
+  const torch::Tensor nchw = PredictDepth(model, input, false);
+  ToChannelsLast(model);
+  EXPECT_TRUE(model->named_parameters()["enc1.conv1.weight"].is_contiguous(
+      torch::MemoryFormat::ChannelsLast));
+  const torch::Tensor nhwc = PredictDepth(model, input, false);
+  EXPECT_FALSE(torch::equal(nchw, input.depth_m));
+  EXPECT_LT((nhwc - nchw).abs().max().item<float>(), 1e-5f);
+}
+
 TEST_F(UNetTest, PredictDepthRestoresTrainingMode) {
   UNet model(Tiny(2));
   model->train();
