@@ -222,6 +222,10 @@ torch::Tensor UNetImpl::forward(const UNetInput& input) {
     x = F::pad(x, F::PadFuncOptions({pad_w / 2, pad_w - pad_w / 2, pad_h / 2, pad_h - pad_h / 2})
                       .mode(torch::kReplicate));
   }
+  if (encoders_[0]->conv1->weight.is_contiguous(torch::MemoryFormat::ChannelsLast)) {
+    // ToChannelsLast: keep activations NHWC from the start, not only from the first conv.
+    x = x.contiguous(torch::MemoryFormat::ChannelsLast);
+  }
   const int levels = options_.levels;
   std::vector<torch::Tensor> skips(levels);
   torch::Tensor pooled_input = x;
