@@ -20,3 +20,7 @@ target_link_libraries(eval_dataset PRIVATE pairdepth_dataset pairdepth_align pai
 pairdepth_add_bench(bench_filters SRCS bench_filters.cc DEPS pairdepth_filters)
 add_executable(eval_filters eval_filters.cc)
 target_link_libraries(eval_filters PRIVATE pairdepth_filters pairdepth_io CLI11::CLI11 pairdepth_warnings)
+
+# UNet inference speed next to a torch matmul (plain program; links LibTorch via pairdepth_nn).
+add_executable(bench_unet bench_unet.cc)
+target_link_libraries(bench_unet PRIVATE pairdepth_nn CLI11::CLI11 pairdepth_warnings)
