@@ -31,6 +31,9 @@ void BuildDatasetOptions::Check() const {
   if (!(max_gap_s > 0.0 && max_gap_s <= 0.1)) {
     THROW_INPUT_ERROR << "max gap " << max_gap_s * 1e3 << " ms: need 0 < gap <= 100 ms";
   }
+  if (frame_stride < 1 || frame_stride > 1000) {
+    THROW_INPUT_ERROR << "frame stride " << frame_stride << ": need 1..1000";
+  }
   ground_truth.Check();
   range.Check();
   folds.Check();
@@ -38,6 +41,7 @@ void BuildDatasetOptions::Check() const {
 
 Json BuildDatasetOptions::ToJson() const {
   return {{"max_gap_s", max_gap_s},
+          {"frame_stride", frame_stride},
           {"mask_source", MaskSourceName(mask_source)},
           {"mask_range_m", {range.min_m, range.max_m}},
           {"mask_close_radius_px", range.close_radius_px},
@@ -257,7 +261,10 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
     if (!hq_problem.empty()) THROW_INPUT_ERROR << p.hq.root().string() << ": " << hq_problem;
     const std::vector<FrameMatch> matches =
         MatchFrames(p.lq.Timestamps(), p.hq.Timestamps(), alignment.time_offset_s);
+    size_t considered = 0;
     for (const FrameMatch& m : matches) {
+      if (m.lq % static_cast<size_t>(options.frame_stride) != 0) continue;
+      ++considered;
       if (std::abs(m.dt_s) <= options.max_gap_s) p.kept.push_back(m);
     }
     if (p.kept.empty()) {
@@ -275,7 +282,7 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
     info.lq_from_hq = alignment.lq_from_hq;
     info.lq_frames = p.lq.NumFrames();
     info.samples = p.kept.size();
-    info.over_gap = matches.size() - p.kept.size();
+    info.over_gap = considered - p.kept.size();
     info.lq_camera = p.lq.metadata().depth_camera;
     info.depth_unit_m = p.lq.metadata().depth_unit_m;
     p.maker = std::make_unique<GroundTruthMaker>(p.lq.metadata(), p.hq.metadata(),

@@ -142,6 +142,7 @@ struct DatasetPair {
 struct BuildDatasetOptions {
   double max_gap_s =
       0.015;  // keep pairs with |t_lq − (t_hq + Δ)| <= this (paper: 15 ms, 5 ms to fine-tune)
+  int frame_stride = 1;  // consider every n-th LQ frame (neighbouring frames are near-duplicates)
   MaskSource mask_source = MaskSource::kNone;
   DepthRangeMaskOptions range;
   GroundTruthOptions ground_truth;

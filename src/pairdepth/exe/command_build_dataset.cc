@@ -35,6 +35,8 @@ class BuildDatasetCommand : public Command {
     OptionsBinder& b = NewBinder(app);
     b.Add("max-gap-ms", &max_gap_ms_,
           "Keep LQ frames whose matched HQ frame is within this many ms (5 to fine-tune)");
+    b.Add("frame-stride", &options_.frame_stride,
+          "Consider every n-th LQ frame (neighbouring frames are near-duplicates)");
     b.Add("mask", &mask_source_, "Foreground mask: none, range (LQ depth range) or folder");
     b.Add("mask-min", &options_.range.min_m, "--mask range: nearest depth, m");
     b.Add("mask-max", &options_.range.max_m, "--mask range: farthest depth, m");

@@ -52,6 +52,7 @@ int Main(int argc, char** argv) {
   commands.push_back(MakeSimulateCommand());
   commands.push_back(MakeAlignCommand());
   commands.push_back(MakeBuildDatasetCommand());
+  commands.push_back(MakeTrainCommand());
   commands.push_back(MakeFilterCommand());
   std::vector<CLI::App*> subcommands;
   for (auto& command : commands) {

@@ -1,0 +1,75 @@
+#pragma once
+// Training the first-level denoiser (paper sections 5 and 6, "Technical details"): the
+// UNet on random crops of a dataset's training folds, masked L1, Adam with
+// reduce-on-plateau, validation every epoch with the evaluation's metric (per-frame RMSE
+// in mm, and MAE) on held-out frames, keeping the best model.
+//
+// Output: a model folder (nn/model_io.h) with the best weights and model.json (its
+// "training" section records the dataset, folds, sequences, mask settings and options;
+// "metrics" the best validation figures), plus training_log.csv and loss.png. The run
+// works in "<out>.partial/" and renames it at the end; a checkpoint is written atomically
+// every `checkpoint_every` steps, and `resume` continues a killed run to the same result
+// an uninterrupted run with the same seed gives (same thread count).
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "pairdepth/dataset/folds.h"
+#include "pairdepth/nn/unet.h"
+#include "pairdepth/util/json.h"
+
+namespace pairdepth {
+
+struct TrainOptions {
+  UNetOptions architecture;
+  std::vector<Fold> folds = {Fold::kP1, Fold::kP2};  // trained on
+  // The last `val_share` of each training sequence's samples (in time) are held out for
+  // validation (at least one when a sequence has any). The test fold is never touched.
+  double val_share = 0.1;
+  int val_frames = 8;  // at most this many validation frames, spread evenly (whole frames)
+  int crop = 128;
+  int batch = 8;
+  double focus_share = 0.8;
+  int steps = 2000;            // total optimiser steps
+  int steps_per_epoch = 100;   // validation, log and plateau check after each epoch
+  double time_limit_s = 0.0;   // > 0: stop at the first epoch end past this
+  double learning_rate = 1e-3;
+  double plateau_factor = 0.5;  // reduce-on-plateau: multiply the rate by this...
+  int plateau_patience = 2;     // ...after this many epochs without a better validation
+  double min_learning_rate = 1e-5;
+  int checkpoint_every = 100;   // steps
+  uint64_t seed = 0;
+  std::string device = "cpu";   // "cpu" or "cuda"
+  size_t cache_bytes = size_t{6} << 30;  // samples kept decoded in memory
+  bool resume = false;  // continue "<out>.partial" from its checkpoint
+  bool force = false;   // replace an existing model / discard a partial run
+  // Called after every step; returning true stops the run there, as a kill would (tests).
+  std::function<bool(int step)> stop_after_step;
+  void Check() const;
+  Json ToJson() const;  // the options that shape the result
+};
+
+struct EpochLog {
+  int epoch = 0, step = 0;
+  double train_l1_m = 0, val_rmse_mm = 0, val_mae_mm = 0, learning_rate = 0;
+};
+
+struct TrainReport {
+  bool complete = false;
+  int steps = 0;
+  double seconds = 0, samples_per_s = 0;
+  double best_val_rmse_mm = 0, best_val_mae_mm = 0;
+  int best_epoch = 0;
+  std::vector<EpochLog> log;
+  size_t train_samples = 0, val_samples = 0, cached_samples = 0;
+};
+
+TrainReport TrainUNet(const std::filesystem::path& dataset_dir, const std::filesystem::path& out,
+                      const TrainOptions& options);
+
+// The CSV beside the model: header "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr".
+std::string TrainingLogCsv(const std::vector<EpochLog>& log);
+
+}  // namespace pairdepth

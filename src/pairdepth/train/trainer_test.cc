@@ -1,0 +1,156 @@
+// The trainer on a small simulated dataset (two 1 s default takes): it learns, writes a complete model folder, and a
+// run stopped part-way and resumed ends with the same bytes as an uninterrupted one.
+
+#include "pairdepth/train/trainer.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "pairdepth/align/aligner.h"
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/nn/model_io.h"
+#include "pairdepth/sim/simulator.h"
+#include "pairdepth/util/files.h"
+#include "pairdepth/util/logging.h"
+#include "pairdepth/util/testing.h"
+
+namespace fs = std::filesystem;
+
+namespace pairdepth {
+namespace {
+
+class TrainerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    SetProgressEnabled(false);
+    torch::set_num_threads(1);
+    dir_ = new ScopedTempDir();
+    SimulateOptions sim;
+    sim.seed = 2;
+    sim.seconds = 1.0;
+    sim.sequences = 2;
+    Simulate(dir_->path() / "sim", sim);
+    std::vector<DatasetPair> pairs;
+    for (const char* name : {"seq000", "seq001"}) {
+      const fs::path seq = dir_->path() / "sim" / name;
+      const SimulationTruth truth = ReadSimulationTruth(seq);
+      const Recording lq = ReadNativeRecording(seq / "lq");
+      const Recording hq = ReadNativeRecording(seq / "hq");
+      AlignmentResult a;
+      a.time_offset_s = truth.time_offset_s;
+      a.lq_from_hq = truth.lq_from_hq;
+      a.lq_frames = lq.NumFrames();
+      a.hq_frames = hq.NumFrames();
+      a.lq_first_timestamp_s = lq.frames().front().timestamp_s;
+      a.hq_first_timestamp_s = hq.frames().front().timestamp_s;
+      WriteJsonFile(seq / "alignment.json", AlignmentToJson(a, AlignOptions{}), true);
+      pairs.push_back({seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"});
+    }
+    BuildDatasetOptions options;
+    options.mask_source = MaskSource::kFolder;
+    options.ground_truth.warp.splat_radius = 1;
+    options.max_gap_s = 0.03;  // more frames from a short take
+    BuildDataset(pairs, dir_->path() / "ds", options);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+
+  static TrainOptions Small() {
+    TrainOptions o;
+    o.architecture.width = 4;
+    o.architecture.levels = 2;
+    o.crop = 48;
+    o.batch = 4;
+    o.steps = 12;
+    o.steps_per_epoch = 4;
+    o.checkpoint_every = 2;
+    o.val_frames = 4;
+    o.learning_rate = 3e-3;
+    return o;
+  }
+  static fs::path Dataset() { return dir_->path() / "ds"; }
+  static ScopedTempDir* dir_;
+};
+ScopedTempDir* TrainerTest::dir_ = nullptr;
+
+TEST_F(TrainerTest, LearnsAndWritesACompleteModelFolder) {
+  TrainOptions o = Small();
+  o.steps = 240;
+  o.steps_per_epoch = 40;
+  o.learning_rate = 1e-2;
+  o.checkpoint_every = 50;
+  const fs::path out = dir_->path() / "model";
+  const TrainReport r = TrainUNet(Dataset(), out, o);
+  ASSERT_TRUE(r.complete);
+  ASSERT_EQ(r.log.size(), 6u);
+  // The residual UNet starts as the identity: its first epochs' loss is the LQ error.
+  EXPECT_LT(r.log.back().train_l1_m, 0.8 * r.log.front().train_l1_m)
+      << r.log.front().train_l1_m << " -> " << r.log.back().train_l1_m;
+  EXPECT_GT(r.best_val_rmse_mm, 0.0);
+  EXPECT_TRUE(fs::is_regular_file(out / "model.json"));
+  EXPECT_TRUE(fs::is_regular_file(out / "weights.pt"));
+  EXPECT_TRUE(fs::is_regular_file(out / "loss.png"));
+  EXPECT_FALSE(fs::exists(out / "checkpoint"));
+  EXPECT_FALSE(fs::exists(dir_->path() / "model.partial"));
+  const std::string csv = ReadTextFile(out / "training_log.csv");
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 7);
+  const ModelInfo info = ReadModelInfo(out);
+  EXPECT_EQ(info.architecture.width, 4);
+  EXPECT_EQ(info.training["mask"]["source"], "folder");
+  EXPECT_EQ(info.training["sequences"].size(), 2u);  // P1 and P2 of two sequences
+  EXPECT_NEAR(info.metrics["val_rmse_mm"].get<double>(), r.best_val_rmse_mm, 1e-9);
+  // The input normalisation comes from the data (the tiny room: about 2 m away).
+  EXPECT_GT(info.normalization.depth_offset_m, 1.0);
+  EXPECT_LT(info.normalization.depth_offset_m, 4.0);
+
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), out, o); }),
+                       "already exists; pass --force"));
+}
+
+TEST_F(TrainerTest, ResumedRunEqualsAnUninterruptedOne) {
+  const fs::path a = dir_->path() / "a", b = dir_->path() / "b";
+  TrainUNet(Dataset(), a, Small());
+
+  TrainOptions stopped = Small();
+  stopped.stop_after_step = [](int step) { return step == 7; };  // last checkpoint: step 6
+  const TrainReport first = TrainUNet(Dataset(), b, stopped);
+  EXPECT_FALSE(first.complete);
+  EXPECT_FALSE(fs::exists(b));
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), b, Small()); }),
+                       "pass --resume to continue it"));
+  TrainOptions resume = Small();
+  resume.resume = true;
+  const TrainReport second = TrainUNet(Dataset(), b, resume);
+  ASSERT_TRUE(second.complete);
+  EXPECT_EQ(ReadTextFile(a / "weights.pt"), ReadTextFile(b / "weights.pt"));
+  EXPECT_EQ(ReadTextFile(a / "training_log.csv"), ReadTextFile(b / "training_log.csv"));
+
+  // Resuming with other options is refused.
+  TrainOptions other = Small();
+  other.stop_after_step = [](int step) { return step == 3; };
+  TrainUNet(Dataset(), dir_->path() / "c", other);
+  other.stop_after_step = nullptr;
+  other.resume = true;
+  other.learning_rate = 1e-2;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), dir_->path() / "c", other); }),
+                       "is a run with another dataset or options"));
+}
+
+TEST_F(TrainerTest, BadInputFailsClearly) {
+  TrainOptions o = Small();
+  o.folds = {Fold::kTest};
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), dir_->path() / "x", o); }),
+                       "Ptest is the test fold"));
+  EXPECT_TRUE(Contains(InputErrorMessage([&] {
+                         TrainUNet(dir_->path() / "nothing", dir_->path() / "x", Small());
+                       }),
+                       "manifest.json: not found"));
+  o = Small();
+  o.device = "tpu";
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), dir_->path() / "x", o); }),
+                       "expected cpu or cuda"));
+  EXPECT_FALSE(fs::exists(dir_->path() / "x"));
+}
+
+}  // namespace
+}  // namespace pairdepth
