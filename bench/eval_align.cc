@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
   std::printf("%-5s %9s %9s %9s %8s %8s %7s %7s %8s %8s\n", "", "(ms)", "(ms)", "(ms)", "(deg)",
               "(mm)", "", "", "", "");
   std::vector<double> dt_err, rot_err, trans_err, align_s;
-  std::vector<std::pair<std::string, double>> stage_total;
+  std::vector<std::pair<std::string, double>> stage_total, stage_cpu_total;
   int refused = 0;
   for (int k = 0; k < seeds; ++k) {
     const int seed = first_seed + k;
@@ -96,13 +96,16 @@ int main(int argc, char** argv) {
     rot_err.push_back(er);
     trans_err.push_back(et);
     align_s.push_back(elapsed);
-    for (const auto& [name, s] : r.stage_seconds) {
-      auto it = std::find_if(stage_total.begin(), stage_total.end(),
-                             [&](const auto& p) { return p.first == name; });
-      if (it == stage_total.end()) {
-        stage_total.emplace_back(name, s);
-      } else {
-        it->second += s;
+    for (const auto& [stages, total] : {std::pair(&r.stage_seconds, &stage_total),
+                                        std::pair(&r.stage_cpu_seconds, &stage_cpu_total)}) {
+      for (const auto& [name, s] : *stages) {
+        auto it = std::find_if(total->begin(), total->end(),
+                               [&, &name = name](const auto& p) { return p.first == name; });
+        if (it == total->end()) {
+          total->emplace_back(name, s);
+        } else {
+          it->second += s;
+        }
       }
     }
     std::printf("%-5d %+9.3f %+9.3f %9.3f %8.4f %8.2f %7d %7d %8.1f %8.1f\n", seed,
@@ -123,6 +126,9 @@ int main(int argc, char** argv) {
               Median(align_s), *std::max_element(align_s.begin(), align_s.end()));
   std::printf("mean time per stage:");
   for (const auto& [name, s] : stage_total)
+    std::printf(" %s %.1f s;", name.c_str(), s / dt_err.size());
+  std::printf("\nmean CPU per stage: ");
+  for (const auto& [name, s] : stage_cpu_total)
     std::printf(" %s %.1f s;", name.c_str(), s / dt_err.size());
   std::printf("\n");
   return 0;

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -68,6 +69,14 @@ constexpr double kMovingPointM = 0.005;
 double Seconds(Clock::time_point since) {
   return std::chrono::duration<double>(Clock::now() - since).count();
 }
+
+// Wall and process CPU time (all threads) since construction.
+struct StageTimer {
+  Clock::time_point wall = Clock::now();
+  std::clock_t cpu = std::clock();
+  double WallSeconds() const { return Seconds(wall); }
+  double CpuSeconds() const { return static_cast<double>(std::clock() - cpu) / CLOCKS_PER_SEC; }
+};
 
 int ReductionFor(int width, int feature_width) {
   int reduction = 1;
@@ -474,11 +483,15 @@ std::string DescribeRecording(const Recording& r) { return r.root().string(); }
 AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
                                 const AlignOptions& options) {
   options.Check();
-  const auto start = Clock::now();
+  const StageTimer start;
   AlignmentResult result;
-  auto stage = [&](const std::string& name, Clock::time_point since) {
-    result.stage_seconds.emplace_back(name, Seconds(since));
-    spdlog::info("align: {} took {:.2f} s", name, result.stage_seconds.back().second);
+  auto record_stage = [&](const std::string& name, double wall_s, double cpu_s) {
+    result.stage_seconds.emplace_back(name, wall_s);
+    result.stage_cpu_seconds.emplace_back(name, cpu_s);
+    spdlog::info("align: {} took {:.2f} s (CPU {:.2f} s)", name, wall_s, cpu_s);
+  };
+  auto stage = [&](const std::string& name, const StageTimer& since) {
+    record_stage(name, since.WallSeconds(), since.CpuSeconds());
   };
 
   AlignContext ctx;
@@ -533,7 +546,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   ctx.hq_reduction = ReductionFor(hq_meta.color_camera.width, options.feature_width);
 
   // 1. Motion signals, and the cross-correlation pre-search for wide offset ranges.
-  auto t = Clock::now();
+  StageTimer t;
   const std::vector<cv::Mat> lq_small = ReadSmallFrames(lq, "motion (LQ)");
   const MotionSignal lq_motion = ComputeMotion(lq, lq_small);
   double centre = options.time_offset_guess_s;
@@ -566,7 +579,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   stage("motion signal", t);
 
   // 2. Choose LQ frames: blocks of consecutive frames with the most motion.
-  t = Clock::now();
+  t = StageTimer();
   double hq_period = 0.0;
   {
     std::vector<double> gaps;
@@ -704,7 +717,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   stage("features", t);
 
   // 4. Matches of every LQ frame with the HQ frames of its window, cached.
-  t = Clock::now();
+  t = StageTimer();
   {
     std::vector<std::pair<size_t, size_t>> pairs;
     for (size_t i : ctx.lq_used) {
@@ -728,7 +741,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   stage("matching", t);
 
   // 5. Robust start at the window's centre: nearest-frame matches, RANSAC PnP.
-  t = Clock::now();
+  t = StageTimer();
   Rigid3d lq_from_hq;
   {
     std::vector<Correspondence> pooled;
@@ -766,7 +779,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   stage("robust start", t);
 
   // 6. Coarse Δ from the loss curve, then joint refinement.
-  t = Clock::now();
+  t = StageTimer();
   const double coarse_step = std::max(options.curve_step_s, 0.001);
   std::vector<LossCurvePoint> curve =
       ComputeLossCurve(ctx, lq_from_hq, centre, window, coarse_step);
@@ -790,14 +803,18 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   stage("coarse search", t);
 
   // 7. Re-match against HQ colour reprojected into the LQ view; refine; repeat.
-  t = Clock::now();
+  t = StageTimer();
   const DepthWarper hq_to_lq(hq_meta.depth_camera, ctx.lq_feature_camera, splat);
   std::vector<Correspondence> final_set = Inliers(DirectTriples(ctx, offset), ctx.projection,
                                                   lq_from_hq, offset, options.inlier_threshold_px);
+  double rematch_wall_s = 0.0, rematch_cpu_s = 0.0;  // of the re-matching alone
   for (int it = 0; it < options.rematch_iterations; ++it) {
     const double radius = it == 0 ? options.rematch_radius_px : 0.67 * options.rematch_radius_px;
+    const StageTimer rematch_timer;
     const std::vector<Correspondence> rematched =
         RematchedTriples(ctx, hq_to_lq, lq_from_hq, offset, radius);
+    rematch_wall_s += rematch_timer.WallSeconds();
+    rematch_cpu_s += rematch_timer.CpuSeconds();
     const Rigid3d before = lq_from_hq;
     const double offset_before = offset;
     solution = RefineExtrinsic(rematched, ctx.projection, lq_from_hq, offset, refine);
@@ -820,10 +837,13 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   offset = solution.time_offset_s;
   const bool solution_covariance_ok = solution.covariance_ok;
   result.time_offset_std_s = solution.time_offset_std_s;
-  stage("refinement", t);
+  // Reported apart: warping HQ colour into the LQ view, detecting and matching there
+  // ("re-matching"), and the Ceres solves between ("refinement").
+  record_stage("re-matching", rematch_wall_s, rematch_cpu_s);
+  record_stage("refinement", t.WallSeconds() - rematch_wall_s, t.CpuSeconds() - rematch_cpu_s);
 
   // 8. The reported curve (direct matches, final extrinsic) and the verdicts.
-  t = Clock::now();
+  t = StageTimer();
   result.loss_curve = ComputeLossCurve(ctx, lq_from_hq, centre, window, options.curve_step_s);
   {
     double at_best = std::numeric_limits<double>::max();
@@ -880,7 +900,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
     result.frames.push_back(f);
   }
   stage("statistics", t);
-  result.stage_seconds.emplace_back("total", Seconds(start));
+  record_stage("total", start.WallSeconds(), start.CpuSeconds());
 
   if (result.inliers < options.min_inliers) {
     throw AlignmentRefused("cannot fix the extrinsic: " + std::to_string(result.inliers) +

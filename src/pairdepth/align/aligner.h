@@ -92,7 +92,8 @@ struct AlignmentResult {
   int correspondences = 0, inliers = 0, moving_correspondences = 0;
   int rematch_iterations = 0;
   std::vector<AlignedFrame> frames;
-  std::vector<std::pair<std::string, double>> stage_seconds;
+  std::vector<std::pair<std::string, double>> stage_seconds;      // wall time per stage
+  std::vector<std::pair<std::string, double>> stage_cpu_seconds;  // process CPU time (all threads)
   // The recordings it belongs to (checked by the consumers of alignment.json).
   std::string lq_path, hq_path;
   size_t lq_frames = 0, hq_frames = 0;

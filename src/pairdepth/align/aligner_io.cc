@@ -31,6 +31,8 @@ Json AlignmentToJson(const AlignmentResult& r, const AlignOptions& o) {
   }
   Json timing = Json::object();
   for (const auto& [name, seconds] : r.stage_seconds) timing[name] = seconds;
+  Json cpu_timing = Json::object();
+  for (const auto& [name, seconds] : r.stage_cpu_seconds) cpu_timing[name] = seconds;
   return {
       {"format", kAlignmentFormatName},
       {"version", 1},
@@ -86,6 +88,7 @@ Json AlignmentToJson(const AlignmentResult& r, const AlignOptions& o) {
         {"min_confidence", o.min_confidence},
         {"max_offset_std_s", o.max_time_offset_std_s}}},
       {"timing_s", timing},
+      {"cpu_timing_s", cpu_timing},
   };
 }
 

@@ -89,8 +89,12 @@ class AlignCommand : public Command {
         r.median_px, r.p90_px, r.inliers, r.correspondences, r.frames.size(),
         r.moving_correspondences);
     std::printf("time:");
-    for (const auto& [name, seconds] : r.stage_seconds)
-      std::printf(" %s %.1f s;", name.c_str(), seconds);
+    for (size_t k = 0; k < r.stage_seconds.size(); ++k) {
+      std::printf(" %s %.1f s", r.stage_seconds[k].first.c_str(), r.stage_seconds[k].second);
+      if (k < r.stage_cpu_seconds.size())
+        std::printf(" (CPU %.1f s)", r.stage_cpu_seconds[k].second);
+      std::printf(";");
+    }
     std::printf("\nwrote %s\n", out_.c_str());
     return 0;
   }
