@@ -19,6 +19,7 @@
 #include "pairdepth/align/frame_matching.h"
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 #include "pairdepth/util/strings.h"
@@ -483,6 +484,7 @@ std::string DescribeRecording(const Recording& r) { return r.root().string(); }
 AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
                                 const AlignOptions& options) {
   options.Check();
+  RetainFreedMemory();  // a third of the CPU time went to page faults without it
   const StageTimer start;
   AlignmentResult result;
   auto record_stage = [&](const std::string& name, double wall_s, double cpu_s) {

@@ -12,6 +12,7 @@
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/logging.h"
+#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 
 #ifndef PAIRDEPTH_VERSION
@@ -66,6 +67,7 @@ int Main(int argc, char** argv) {
 
   InitLogging(log_level, quiet);
   SetNumThreads(threads);
+  RetainFreedMemory();
 
   for (size_t i = 0; i < commands.size(); ++i) {
     if (!subcommands[i]->parsed()) continue;
