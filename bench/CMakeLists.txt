@@ -24,3 +24,6 @@ target_link_libraries(eval_filters PRIVATE pairdepth_filters pairdepth_io CLI11:
 # UNet inference speed next to a torch matmul (plain program; links LibTorch via pairdepth_nn).
 add_executable(bench_unet bench_unet.cc)
 target_link_libraries(bench_unet PRIVATE pairdepth_nn CLI11::CLI11 pairdepth_warnings)
+# A trained UNet against raw LQ depth on a dataset's test fold (targets and simulated clean depth).
+add_executable(eval_unet eval_unet.cc)
+target_link_libraries(eval_unet PRIVATE pairdepth_nn pairdepth_dataset pairdepth_filters pairdepth_sim CLI11::CLI11 pairdepth_warnings)

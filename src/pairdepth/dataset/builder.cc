@@ -274,10 +274,14 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
     }
     DatasetSequence& info = p.info;
     info.name = names[k];
-    info.lq_path = pair.lq.string();
-    info.hq_path = pair.hq.string();
-    info.alignment_path = pair.alignment.string();
-    info.mask_dir = pair.mask_dir.string();
+    // Absolute, so that the dataset still names its inputs when used from elsewhere.
+    auto absolute = [](const fs::path& p) {
+      return p.empty() ? std::string() : fs::absolute(p).lexically_normal().string();
+    };
+    info.lq_path = absolute(pair.lq);
+    info.hq_path = absolute(pair.hq);
+    info.alignment_path = absolute(pair.alignment);
+    info.mask_dir = absolute(pair.mask_dir);
     info.time_offset_s = alignment.time_offset_s;
     info.lq_from_hq = alignment.lq_from_hq;
     info.lq_frames = p.lq.NumFrames();

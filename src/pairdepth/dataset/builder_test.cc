@@ -160,6 +160,14 @@ TEST_F(BuilderTest, GapFilterKeepsExactlyThePairsWithinTheGap) {
   kept.clear();
   for (const DatasetSample& s : r5.manifest.samples) kept.push_back(s.lq_index);
   EXPECT_EQ(kept, (std::vector<long long>{0, 1, 6, 7}));
+
+  BuildDatasetOptions strided;
+  strided.frame_stride = 2;
+  const BuildDatasetReport r2 = BuildDataset({Pair()}, root_ / "ds2", strided);
+  kept.clear();
+  for (const DatasetSample& s : r2.manifest.samples) kept.push_back(s.lq_index);
+  EXPECT_EQ(kept, (std::vector<long long>{0, 2, 6, 8}));
+  EXPECT_EQ(r2.manifest.sequences[0].over_gap, 1u);  // frame 4 of 0, 2, 4, 6, 8
 }
 
 std::map<std::string, std::string> FolderBytes(const fs::path& dir) {

@@ -37,7 +37,7 @@ json_value() {  # json_value FILE KEY -> the number/string after "KEY":
 
 # --help on the tool and on every command.
 check "help" "$BIN" --help >/dev/null
-for cmd in info convert simulate align build-dataset filter; do
+for cmd in info convert simulate align build-dataset filter train; do
   check "$cmd --help" bash -c "'$BIN' $cmd --help | grep -q Usage"
 done
 check "version" bash -c "'$BIN' --version | grep -Eq '^[0-9]+\.[0-9]+'"
@@ -164,6 +164,21 @@ check "build-dataset uninterrupted" "$BIN" --quiet build-dataset --threads 1 --p
 sleep 0.7; kill -9 $! 2>/dev/null; wait $! 2>/dev/null
 check "build-dataset resumed" "$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-b" >/dev/null
 check "resumed build is byte-identical" diff -r "$TMP/ds-a" "$TMP/ds-b"
+
+# train: a few steps of a small UNet on that dataset; the model folder is complete.
+check "train" bash -c "'$BIN' --quiet train --dataset '$TMP/ds' --out '$TMP/model' --width 4 --levels 2 --steps 8 --steps-per-epoch 4 --crop 48 --batch 2 --val-frames 2 > '$TMP/train.txt'"
+check "train prints the best epoch" grep -q "^best: epoch" "$TMP/train.txt"
+check "model folder" test -s "$TMP/model/model.json" -a -s "$TMP/model/weights.pt" -a -s "$TMP/model/training_log.csv" -a -s "$TMP/model/loss.png"
+check "model.json records the training" python3 -c "
+import json
+m = json.load(open('$TMP/model/model.json'))
+assert m['architecture']['width'] == 4 and m['training']['mask']['source'] == 'folder', m['training']
+assert m['metrics']['steps'] == 8 and m['metrics']['val_rmse_mm'] > 0, m['metrics']
+"
+expect_error "train no overwrite" "model already exists; pass --force" train --dataset "$TMP/ds" --out "$TMP/model"
+expect_error "train resume without a run" "--resume: no unfinished run" train --dataset "$TMP/ds" --out "$TMP/model2" --resume
+expect_error "train on the test fold" "Ptest is the test fold" train --dataset "$TMP/ds" --out "$TMP/model2" --folds Ptest
+expect_error "train without a dataset" "manifest.json: not found" train --dataset "$TMP/nothing" --out "$TMP/model2"
 
 # filter: each baseline over a tiny simulated pair. HQ: colour not registered to depth, so
 # JBF registers the colour into the depth view; LQ: registered (and its tiny-preset depth is

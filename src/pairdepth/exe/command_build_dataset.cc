@@ -22,7 +22,9 @@ class BuildDatasetCommand : public Command {
   void Register(CLI::App* app) override {
     app->add_option("--pair", pair_args_,
                     "LQ recording, HQ recording and their alignment.json (repeat per take)")
-        ->expected(3)
+        ->type_size(3)
+        ->expected(1, 1000)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
         ->required();
     app->add_option("--out", out_, "Dataset folder to write (refused if it exists, unless --force)")
         ->required();

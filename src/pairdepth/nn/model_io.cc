@@ -120,7 +120,8 @@ Json UNetOptionsToJson(const UNetOptions& options) {
               {"width", options.width},
               {"levels", options.levels},
               {"residual", options.residual},
-              {"batch_norm", options.batch_norm}};
+              {"batch_norm", options.batch_norm},
+              {"fill_holes", options.fill_holes}};
 }
 
 UNetOptions UNetOptionsFromJson(const JsonField& field) {
@@ -130,7 +131,7 @@ UNetOptions UNetOptionsFromJson(const JsonField& field) {
   }
   if (field["input_channels"].Integer() != kUNetInputChannels) {
     field["input_channels"].Fail("must be " + std::to_string(kUNetInputChannels) +
-                                 " (colour, depth, mask, XY)");
+                                 " (colour, depth, depth validity, mask, XY)");
   }
   UNetOptions options;
   const long long width = field["width"].PositiveInteger();
@@ -141,6 +142,7 @@ UNetOptions UNetOptionsFromJson(const JsonField& field) {
   options.levels = static_cast<int>(levels);
   options.residual = BoolField(field["residual"]);
   options.batch_norm = BoolField(field["batch_norm"]);
+  options.fill_holes = BoolField(field["fill_holes"]);
   return options;
 }
 

@@ -145,8 +145,8 @@ TEST_F(ModelIoTest, ArchitectureThatDoesNotMatchTheWeightsIsRefused) {
   WriteJsonFile(folder / "model.json", wider, true);
   const std::string width = InputErrorMessage([&] { LoadModel(folder); });
   EXPECT_TRUE(Contains(width,
-                       "weights.pt: tensor 'enc0.conv1.weight' has shape [2, 7, 3, 3], "
-                       "expected [4, 7, 3, 3]"))
+                       "weights.pt: tensor 'enc0.conv1.weight' has shape [2, 8, 3, 3], "
+                       "expected [4, 8, 3, 3]"))
       << width;
   EXPECT_TRUE(Contains(width, "width 4")) << width;
 

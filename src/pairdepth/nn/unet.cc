@@ -44,7 +44,7 @@ void UNetOptions::Check() const {
 
 bool UNetOptions::operator==(const UNetOptions& other) const {
   return width == other.width && levels == other.levels && residual == other.residual &&
-         batch_norm == other.batch_norm;
+         batch_norm == other.batch_norm && fill_holes == other.fill_holes;
 }
 
 UNetInput UNetInput::To(const torch::Device& device) const {
@@ -177,6 +177,39 @@ void UNetImpl::set_normalization(const InputNormalization& normalization) {
   normalization_ = normalization;
 }
 
+torch::Tensor FillDepthHoles(const torch::Tensor& depth_m) {
+  torch::Tensor filled;
+  torch::Tensor valid;
+  {
+    torch::NoGradGuard no_grad;
+    valid = depth_m.gt(0).to(depth_m.scalar_type());
+    // Push: weighted sums down the pyramid (ceil so odd sizes keep their border).
+    std::vector<torch::Tensor> sums{depth_m.detach() * valid}, weights{valid};
+    while (sums.back().size(2) > 1 || sums.back().size(3) > 1) {
+      const auto pool = F::AvgPool2dFuncOptions(2).ceil_mode(true);
+      sums.push_back(F::avg_pool2d(sums.back(), pool));
+      weights.push_back(F::avg_pool2d(weights.back(), pool));
+      if (sums.size() > 16) break;
+    }
+    // Pull: from the coarsest level up, holes take the coarser level's value.
+    for (int l = static_cast<int>(sums.size()) - 1; l >= 0; --l) {
+      const torch::Tensor has = weights[l].gt(1e-6);
+      const torch::Tensor mean = sums[l] / weights[l].clamp_min(1e-6);
+      if (!filled.defined()) {
+        filled = torch::where(has, mean, torch::zeros_like(mean));
+        continue;
+      }
+      const torch::Tensor up =
+          F::interpolate(filled, F::InterpolateFuncOptions()
+                                     .size(std::vector<int64_t>{sums[l].size(2), sums[l].size(3)})
+                                     .mode(torch::kNearest));
+      filled = torch::where(has, mean, up);
+    }
+  }
+  // Valid pixels are the input itself (gradients flow through them).
+  return torch::where(valid.gt(0), depth_m, filled);
+}
+
 torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
   const torch::Tensor& depth = input.depth_m;
   THROW_CHECK_MSG(depth.defined() && depth.dim() == 4 && depth.size(1) == 1,
@@ -206,10 +239,11 @@ torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
   } else {
     xy = MeshGrid(h, w, h, w).to(opts).expand({n, 2, h, w});
   }
-  return torch::cat(
-      {(input.color - mean) / std_dev,
-       (depth - normalization_.depth_offset_m) / normalization_.depth_scale_m, input.mask, xy},
-      1);
+  const torch::Tensor base = options_.fill_holes ? FillDepthHoles(depth) : depth;
+  return torch::cat({(input.color - mean) / std_dev,
+                     (base - normalization_.depth_offset_m) / normalization_.depth_scale_m,
+                     depth.gt(0).to(depth.scalar_type()), input.mask, xy},
+                    1);
 }
 
 torch::Tensor UNetImpl::forward(const UNetInput& input) {
@@ -245,7 +279,10 @@ torch::Tensor UNetImpl::forward(const UNetInput& input) {
     out = out.slice(2, pad_h / 2, pad_h / 2 + h).slice(3, pad_w / 2, pad_w / 2 + w);
   }
   const double scale = normalization_.depth_scale_m;
-  if (options_.residual) return input.depth_m + out * scale;
+  if (options_.residual) {
+    const torch::Tensor base = options_.fill_holes ? FillDepthHoles(input.depth_m) : input.depth_m;
+    return base + out * scale;
+  }
   return out * scale + normalization_.depth_offset_m;
 }
 

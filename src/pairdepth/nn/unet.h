@@ -3,20 +3,23 @@
 // `levels` (4) downsamplings that, besides the usual encoder–decoder skips, feeds the input
 // (average-pooled to each level's resolution) into every encoder level.
 //
-// Input channels, in this order (kInputChannels = 7):
+// Input channels, in this order (kUNetInputChannels = 8):
 //   0-2  LQ colour, RGB in [0, 1], normalised with InputNormalization's mean/std
-//   3    LQ depth, (depth_m - depth_offset_m) / depth_scale_m; holes (0 m) go through the same
-//        formula, so they sit at -offset/scale, away from real depth
-//   4    foreground (person) mask, 0 or 1
-//   5-6  XY meshgrid in [-1, 1] over the *full frame* (MeshGrid), also for training crops
+//   3    LQ depth, (depth_m - depth_offset_m) / depth_scale_m; with options.fill_holes its
+//        holes are first filled from the valid depth around them (FillDepthHoles), else
+//        holes (0 m) go through the same formula and sit at -offset/scale
+//   4    validity of the LQ depth, 1 where it measured, 0 in holes
+//   5    foreground (person) mask, 0 or 1
+//   6-7  XY meshgrid in [-1, 1] over the *full frame* (MeshGrid), also for training crops
 // Output: depth in metres, [N, 1, H, W]. With options.residual (the default) the network
-// predicts a correction added to the input depth, and its last layer starts at zero, so an
-// untrained model returns the input depth unchanged.
+// predicts a correction added to the input depth (hole-filled with fill_holes), and its last
+// layer starts at zero, so an untrained model returns that depth unchanged. Filling matters
+// for a residual network: without it a hole's correction must be the whole depth.
 //
 // Any H×W works: the assembled input is padded (replicate) to a multiple of 2^levels and the
 // output is cropped back. Tensors are float32, NCHW, on the model's device.
 //
-// Callers never build the 7 channels themselves: they pass UNetInput (colour, depth, mask
+// Callers never build the 8 channels themselves: they pass UNetInput (colour, depth, mask
 // and optionally the crop's meshgrid) and the model assembles and normalises them with the
 // normalisation it was trained with (saved in model.json, see model_io.h).
 
@@ -29,7 +32,13 @@
 
 namespace pairdepth {
 
-inline constexpr int64_t kUNetInputChannels = 7;
+inline constexpr int64_t kUNetInputChannels = 8;
+
+// Fills the holes (0) of depth [N,1,H,W] by push–pull: the valid depth is averaged down a
+// pyramid of 2x2 blocks (weighted by validity) and each hole takes the value of the finest
+// level that has data there, upsampled. Valid pixels are unchanged; a frame with no valid
+// pixel stays 0. Gradients flow to the valid pixels only (the fill is an input transform).
+torch::Tensor FillDepthHoles(const torch::Tensor& depth_m);
 
 // Maps raw inputs to the network's range. Stored with the model (model.json
 // "normalization"); a trainer may fit it to its data (depth mean/std, colour mean/std).
@@ -47,6 +56,7 @@ struct UNetOptions {
   int levels = 4;          // downsamplings (the paper: 4); inputs are padded to 2^levels
   bool residual = true;    // predict depth as input depth + correction
   bool batch_norm = true;  // BatchNorm after every 3×3 convolution
+  bool fill_holes = true;  // fill LQ holes (FillDepthHoles) before the network and the residual
   void Check() const;      // InputError naming the bad field
   bool operator==(const UNetOptions& other) const;
   int64_t PadMultiple() const { return int64_t{1} << levels; }

@@ -104,17 +104,19 @@ TEST_F(UNetTest, AssembleInputNormalisesEachChannel) {
   input.mask = torch::zeros({1, 1, 4, 6});
   input.mask[0][0][3][5] = 1.0f;
   const torch::Tensor x = model->AssembleInput(input);
-  ASSERT_EQ(x.sizes(), torch::IntArrayRef({1, 7, 4, 6}));
+  ASSERT_EQ(x.sizes(), torch::IntArrayRef({1, 8, 4, 6}));
   EXPECT_NEAR(x[0][0][0][0].item<float>(), (0.7 - 0.1) / 0.5, 1e-5);
   EXPECT_NEAR(x[0][1][0][0].item<float>(), (0.7 - 0.2) / 0.25, 1e-5);
   EXPECT_NEAR(x[0][2][0][0].item<float>(), (0.7 - 0.3) / 0.125, 1e-5);
   EXPECT_NEAR(x[0][3][0][0].item<float>(), (2.5 - 1.5) / 0.5, 1e-5);
-  EXPECT_NEAR(x[0][3][1][2].item<float>(), -1.5 / 0.5, 1e-5);  // holes sit at -offset/scale
-  EXPECT_EQ(x[0][4].sum().item<float>(), 1.0f);
-  EXPECT_TRUE(torch::allclose(x.slice(1, 5, 7), MeshGrid(4, 6, 4, 6)));
+  EXPECT_NEAR(x[0][3][1][2].item<float>(), (2.5 - 1.5) / 0.5, 1e-5);  // the hole, filled
+  EXPECT_EQ(x[0][4].sum().item<float>(), 23.0f);                          // validity
+  EXPECT_EQ(x[0][4][1][2].item<float>(), 0.0f);
+  EXPECT_EQ(x[0][5].sum().item<float>(), 1.0f);
+  EXPECT_TRUE(torch::allclose(x.slice(1, 6, 8), MeshGrid(4, 6, 4, 6)));
   // Crops carry their own meshgrid.
   input.xy = MeshGrid(4, 6, 40, 60, 10, 20);
-  EXPECT_TRUE(torch::allclose(model->AssembleInput(input).slice(1, 5, 7), input.xy));
+  EXPECT_TRUE(torch::allclose(model->AssembleInput(input).slice(1, 6, 8), input.xy));
   // Wrong shapes are a CheckError naming the tensor.
   input.mask = torch::zeros({1, 1, 4, 5});
   EXPECT_TRUE(Contains(CheckErrorMessage([&] { model->AssembleInput(input); }), "mask"));
@@ -142,9 +144,9 @@ TEST_F(UNetTest, ForwardFlopsCountsEveryConvolution) {
   options.width = 2;
   options.levels = 1;
   UNet model(options);
-  // 16×16: enc0 (7→2, 2→2) 3×3 at 256 px, enc1 (2+7→4, 4→4) at 64 px, up0 (4→2, 2×2) over
+  // 16×16: enc0 (8→2, 2→2) 3×3 at 256 px, enc1 (2+8→4, 4→4) at 64 px, up0 (4→2, 2×2) over
   // 64 input px, dec0 (4→2, 2→2) at 256 px, head (2→1, 1×1) at 256 px; 2 FLOP per MAC.
-  const double expected = 2.0 * 9 * (14 + 4) * 256 + 2.0 * 9 * (36 + 16) * 64 + 2.0 * 4 * 8 * 64 +
+  const double expected = 2.0 * 9 * (16 + 4) * 256 + 2.0 * 9 * (40 + 16) * 64 + 2.0 * 4 * 8 * 64 +
                           2.0 * 9 * (8 + 4) * 256 + 2.0 * 2 * 256;
   EXPECT_DOUBLE_EQ(model->ForwardFlops(16, 16), expected);
   EXPECT_DOUBLE_EQ(model->ForwardFlops(15, 15), expected);  // counted at the padded size
@@ -228,10 +230,31 @@ TEST_F(UNetTest, TinyModelOverfitsATinyDataset) {
   }
   const double final_loss = loss_now();
   std::cout << "masked L1 " << initial << " m -> " << final_loss << " m after 300 Adam steps\n";
-  // Holes (10% at ~1.5 m) and the 5 cm ripple dominate the start; the model must fill the
-  // holes and remove the ripple.
-  EXPECT_GT(initial, 0.1);
-  EXPECT_LT(final_loss, initial / 10.0) << "initial " << initial << " final " << final_loss;
+  // The 5 cm ripple and the holes (10 %, pre-filled from their neighbours, so their error
+  // starts at the ripple's scale, not at 1.5 m) dominate the start; the model must remove
+  // the ripple (measured 0.036 -> 0.0047 m).
+  EXPECT_GT(initial, 0.02);
+  EXPECT_LT(final_loss, initial / 5.0) << "initial " << initial << " final " << final_loss;
+}
+
+TEST(FillDepthHoles, KeepsValidDepthAndFillsHolesFromTheirSurroundings) {
+  // A tilted plane with a hole in the middle and one at the border.
+  torch::Tensor d = torch::arange(0, 40, torch::kFloat32).view({1, 1, 1, 40}).expand({1, 1, 30, 40})
+                        .mul(0.01).add(1.5).contiguous();
+  torch::Tensor with_holes = d.clone();
+  with_holes.slice(2, 10, 16).slice(3, 12, 20).zero_();
+  with_holes.slice(2, 0, 3).slice(3, 0, 5).zero_();
+  const torch::Tensor filled = FillDepthHoles(with_holes);
+  const torch::Tensor valid = with_holes.gt(0);
+  EXPECT_TRUE(torch::equal(filled.masked_select(valid), with_holes.masked_select(valid)));
+  EXPECT_GT(filled.min().item<float>(), 1.4f);  // no hole left
+  // Filled values come from around the hole: within the plane's span across it.
+  EXPECT_LT((filled - d).abs().max().item<float>(), 0.1f);
+  // A constant surface is filled exactly; an empty frame stays empty.
+  torch::Tensor c = torch::full({1, 1, 9, 7}, 2.0f);
+  c.slice(2, 2, 5).slice(3, 1, 4).zero_();
+  EXPECT_TRUE(torch::allclose(FillDepthHoles(c), torch::full({1, 1, 9, 7}, 2.0f)));
+  EXPECT_EQ(FillDepthHoles(torch::zeros({1, 1, 5, 5})).abs().max().item<float>(), 0.0f);
 }
 
 }  // namespace
