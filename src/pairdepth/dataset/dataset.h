@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "pairdepth/dataset/folds.h"
+#include "pairdepth/dataset/lq_view.h"
 #include "pairdepth/dataset/masks.h"
 #include "pairdepth/geometry/camera.h"
 #include "pairdepth/geometry/rigid3d.h"
@@ -117,19 +118,18 @@ class GroundTruthMaker {
     cv::Mat color;    // CV_8UC3, same size; 0 where no target or hidden from the HQ colour camera
   };
   Target Make(const cv::Mat& hq_depth_m, const cv::Mat& hq_color) const;
-  // LQ colour in the LQ depth camera's view: as is when registered and of the same size,
-  // resized when the colour camera is the depth camera at another resolution, else
-  // resampled through the LQ depth (pixels without depth are 0).
-  cv::Mat LqColorInDepthView(const cv::Mat& lq_color, const cv::Mat& lq_depth_m) const;
-  bool LqColorNeedsResampling() const { return lq_color_mode_ != LqColorMode::kAsIs; }
+  // LQ colour in the LQ depth camera's view (lq_view.h: as is, resized or resampled).
+  cv::Mat LqColorInDepthView(const cv::Mat& lq_color, const cv::Mat& lq_depth_m) const {
+    return lq_color_view_.InDepthView(lq_color, lq_depth_m);
+  }
+  bool LqColorNeedsResampling() const { return lq_color_view_.mode() != LqColorMode::kAsIs; }
 
  private:
-  enum class LqColorMode { kAsIs, kResize, kWarp };
   RecordingMetadata lq_, hq_;
   GroundTruthOptions options_;
   Rigid3d lq_from_hq_, hq_color_from_lq_;
-  DepthWarper hq_to_lq_, hq_to_hq_color_, lq_to_hq_color_, lq_to_lq_color_;
-  LqColorMode lq_color_mode_ = LqColorMode::kAsIs;
+  DepthWarper hq_to_lq_, hq_to_hq_color_, lq_to_hq_color_;
+  LqColorRegistration lq_color_view_;
 };
 
 // --- The builder. ---

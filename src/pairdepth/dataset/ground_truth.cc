@@ -8,14 +8,6 @@
 
 namespace pairdepth {
 
-namespace {
-
-bool IsIdentity(const Rigid3d& t) {
-  return RotationDifferenceDeg(t, Rigid3d()) < 1e-9 && t.translation.norm() < 1e-12;
-}
-
-}  // namespace
-
 void GroundTruthOptions::Check() const {
   if (warp.splat_radius < 0 || warp.splat_radius > 3) {
     THROW_INPUT_ERROR << "splat radius " << warp.splat_radius << ": need 0..3";
@@ -48,17 +40,7 @@ GroundTruthMaker::GroundTruthMaker(const RecordingMetadata& lq, const RecordingM
       hq_to_hq_color_(hq.depth_camera, hq.color_camera,
                       WarpOptions{2, options.warp.edge_tolerance}),
       lq_to_hq_color_(lq.depth_camera, hq.color_camera),
-      lq_to_lq_color_(lq.depth_camera, lq.color_camera) {
-  if (lq.IsRegistered()) {
-    lq_color_mode_ = LqColorMode::kAsIs;
-  } else if (IsIdentity(lq.color_from_depth) &&
-             lq.color_camera.Rescaled(lq.depth_camera.width, lq.depth_camera.height) ==
-                 lq.depth_camera) {
-    lq_color_mode_ = LqColorMode::kResize;
-  } else {
-    lq_color_mode_ = LqColorMode::kWarp;
-  }
-}
+      lq_color_view_(lq) {}
 
 GroundTruthMaker::Target GroundTruthMaker::Make(const cv::Mat& hq_depth_m,
                                                 const cv::Mat& hq_color) const {
@@ -75,23 +57,6 @@ GroundTruthMaker::Target GroundTruthMaker::Make(const cv::Mat& hq_depth_m,
   target.color = lq_to_hq_color_.SampleColor(target.depth_m, hq_color, hq_color_from_lq_,
                                              &hq_color_view_depth);
   return target;
-}
-
-cv::Mat GroundTruthMaker::LqColorInDepthView(const cv::Mat& lq_color,
-                                             const cv::Mat& lq_depth_m) const {
-  switch (lq_color_mode_) {
-    case LqColorMode::kAsIs:
-      return lq_color;
-    case LqColorMode::kResize: {
-      cv::Mat resized;
-      cv::resize(lq_color, resized, cv::Size(lq_.depth_camera.width, lq_.depth_camera.height), 0, 0,
-                 cv::INTER_AREA);
-      return resized;
-    }
-    case LqColorMode::kWarp:
-      break;
-  }
-  return lq_to_lq_color_.SampleColor(lq_depth_m, lq_color, lq_.color_from_depth);
 }
 
 }  // namespace pairdepth

@@ -1,0 +1,211 @@
+// DenoiseRecording: every frame of a recording through a Denoiser into a native recording.
+// No LibTorch here (the Denoiser hides it).
+
+#include <algorithm>
+#include <chrono>
+#include <future>
+#include <opencv2/imgproc.hpp>
+#include <optional>
+#include <vector>
+
+#include "pairdepth/dataset/lq_view.h"
+#include "pairdepth/infer/denoiser.h"
+#include "pairdepth/io/recording_writer.h"
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/files.h"
+#include "pairdepth/util/parallel.h"
+#include "pairdepth/util/progress.h"
+#include "pairdepth/util/strings.h"
+
+namespace pairdepth {
+
+namespace fs = std::filesystem;
+
+MaskSettings ResolveMaskSettings(const MaskSettings& model_mask, const std::string& mask_flag,
+                                 const fs::path& mask_dir) {
+  MaskSettings settings = model_mask;
+  if (!mask_flag.empty()) {
+    try {
+      settings.source = ParseMaskSource(mask_flag);
+    } catch (const InputError&) {
+      THROW_INPUT_ERROR << "--mask '" << mask_flag << "': expected none, range or folder";
+    }
+  }
+  const std::string why = mask_flag.empty() ? " (the model's mask source)" : "";
+  if (settings.source == MaskSource::kFolder) {
+    if (mask_dir.empty()) {
+      THROW_INPUT_ERROR << "--mask folder" << why
+                        << ": pass --mask-dir DIR with one mask per depth frame (or --mask "
+                           "none|range)";
+    }
+    std::error_code ec;
+    if (!fs::is_directory(mask_dir, ec)) {
+      THROW_INPUT_ERROR << mask_dir.string() << ": mask folder not found";
+    }
+  } else if (!mask_dir.empty()) {
+    THROW_INPUT_ERROR << "--mask-dir " << mask_dir.string() << ": only used with --mask folder, "
+                      << "but the mask source is " << MaskSourceName(settings.source) << why;
+  }
+  settings.range.Check();
+  return settings;
+}
+
+namespace {
+
+// One frame between reading and writing.
+struct Slot {
+  cv::Mat color_view;  // colour in the depth view (network input)
+  cv::Mat color;       // as read, for writing when it is not copied
+  cv::Mat depth_m;
+  cv::Mat mask;
+  cv::Mat denoised_m;
+};
+
+cv::Mat MakeMask(const MaskSettings& settings, const fs::path& mask_dir, const Recording& in,
+                 size_t i, const cv::Mat& depth_m) {
+  switch (settings.source) {
+    case MaskSource::kNone:
+      return cv::Mat(depth_m.size(), CV_8UC1, cv::Scalar(255));
+    case MaskSource::kRange:
+      return DepthRangeMask(depth_m, settings.range);
+    case MaskSource::kFolder: {
+      const fs::path depth_file = in.DepthPath(i);
+      const fs::path file = FindMaskFile(mask_dir, depth_file);
+      if (file.empty()) {
+        THROW_INPUT_ERROR << mask_dir.string() << ": no mask for frame " << in.frames()[i].index
+                          << " (expected " << depth_file.filename().string() << ")";
+      }
+      return ReadMaskImage(file, depth_m.size());
+    }
+  }
+  return cv::Mat();
+}
+
+}  // namespace
+
+DenoiseReport DenoiseRecording(const Recording& in, const fs::path& out,
+                               const DenoiseOptions& options) {
+  CheckOutputPathFree(out, options.force);  // before loading the model: fail fast
+  const Denoiser denoiser(options.model, options.denoiser);
+  return DenoiseRecording(denoiser, in, out, options);
+}
+
+DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, const fs::path& out,
+                               const DenoiseOptions& options) {
+  THROW_CHECK_GT(in.NumFrames(), size_t{0});
+  std::error_code ec;
+  if (fs::exists(out) && fs::equivalent(in.root(), out, ec)) {
+    THROW_INPUT_ERROR << out.string() << ": --out is the input recording; write to another folder";
+  }
+  CheckOutputPathFree(out, options.force);
+  DenoiseReport report;
+  report.mask = ResolveMaskSettings(denoiser.training_mask(), options.mask, options.mask_dir);
+  const RecordingMetadata& meta = in.metadata();
+  const LqColorRegistration color_view(meta);
+
+  // Colour files are copied unchanged when they share one extension the writer takes;
+  // otherwise the decoded colour is written as PNG (lossless either way).
+  std::string color_extension;
+  for (size_t i = 0; i < in.NumFrames(); ++i) {
+    std::string ext = ToLower(in.ColorPath(i).extension().string());
+    if (ext == ".jpeg") ext = ".jpg";
+    if (i == 0) color_extension = ext;
+    if (ext != color_extension) color_extension.clear();
+  }
+  const bool copy_color = color_extension == ".png" || color_extension == ".jpg";
+  RecordingWriter writer(
+      out, meta, RecordingWriterOptions{options.force, copy_color ? color_extension : ".png"});
+  std::vector<long long> indices;
+  for (const FrameEntry& f : in.frames()) indices.push_back(f.index);
+  writer.DeclareFrames(in.Timestamps(), indices);
+  // The most a depth PNG holds in this unit; deeper predictions become holes.
+  const float max_depth_m = static_cast<float>(65535.0 * meta.depth_unit_m);
+  const bool apply_mask = !options.full_frame;
+
+  // Frames go through in chunks: while the network runs on chunk k, another thread writes
+  // chunk k-1 and reads chunk k+1 (decoding, colour registration and masks in parallel),
+  // so file work hides behind inference.
+  const size_t n = in.NumFrames();
+  const size_t chunk = static_cast<size_t>(std::max(2, 2 * GetNumThreads()));
+  const size_t num_chunks = (n + chunk - 1) / chunk;
+  std::vector<std::vector<Slot>> chunks(num_chunks);
+  std::vector<double> mask_share(n, 0.0), valid_share(n, 0.0);
+  const auto read_chunk = [&](size_t k) {
+    const size_t begin = k * chunk, end = std::min(n, begin + chunk);
+    chunks[k].resize(end - begin);
+    ParallelFor(begin, end, [&](size_t i) {
+      Slot& s = chunks[k][i - begin];
+      RgbdFrame frame = in.ReadFrame(i);
+      s.depth_m = frame.depth_m;
+      s.color_view = color_view.InDepthView(frame.color, frame.depth_m);
+      if (!copy_color) s.color = frame.color;
+      s.mask = MakeMask(report.mask, options.mask_dir, in, i, frame.depth_m);
+      mask_share[i] = MaskShare(s.mask);
+    });
+  };
+  const auto write_chunk = [&](size_t k) {
+    const size_t begin = k * chunk;
+    ParallelFor(begin, begin + chunks[k].size(), [&](size_t i) {
+      Slot& s = chunks[k][i - begin];
+      if (copy_color) {
+        writer.WriteFrameCopyingColor(i, in.ColorPath(i), s.denoised_m);
+      } else {
+        writer.WriteFrame(i, s.color, s.denoised_m);
+      }
+    });
+    chunks[k].clear();
+    chunks[k].shrink_to_fit();
+  };
+
+  ProgressBar progress("denoise", n, "frames");
+  const auto start = std::chrono::steady_clock::now();
+  read_chunk(0);
+  for (size_t k = 0; k < num_chunks; ++k) {
+    std::future<void> io = std::async(std::launch::async, [&, k] {
+      if (k > 0) write_chunk(k - 1);
+      if (k + 1 < num_chunks) read_chunk(k + 1);
+    });
+    try {
+      for (size_t j = 0; j < chunks[k].size(); ++j) {
+        Slot& s = chunks[k][j];
+        s.denoised_m = denoiser.Denoise(s.color_view, s.depth_m, s.mask, apply_mask);
+        s.denoised_m.setTo(0.0f, s.denoised_m > max_depth_m);
+        valid_share[k * chunk + j] =
+            static_cast<double>(cv::countNonZero(s.denoised_m > 0.0f)) / s.denoised_m.total();
+        progress.Advance();
+      }
+    } catch (...) {
+      io.wait();  // the I/O thread uses this chunk's neighbours; let it stop first
+      throw;
+    }
+    io.get();  // rethrows a read or write error
+  }
+  write_chunk(num_chunks - 1);
+  progress.Finish();
+  report.frames = n;
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report.frames_per_s = n / std::max(1e-9, report.seconds);
+  for (size_t i = 0; i < n; ++i) {
+    report.mean_mask_share += mask_share[i] / n;
+    report.mean_valid_share += valid_share[i] / n;
+  }
+
+  // Provenance beside the frames: what made this recording.
+  Json mask = MaskSettingsToJson(report.mask);
+  if (report.mask.source == MaskSource::kFolder) {
+    mask["mask_dir"] = fs::absolute(options.mask_dir).lexically_normal().string();
+  }
+  WriteJsonFile(writer.staging_path() / "denoise.json",
+                Json{{"format", "pairdepth-denoise"},
+                     {"source", fs::absolute(in.root()).lexically_normal().string()},
+                     {"model", denoiser.ModelSummary()},
+                     {"device", denoiser.device()},
+                     {"mask", mask},
+                     {"full_frame", options.full_frame},
+                     {"frames", n}},
+                false);
+  writer.Finish();
+  return report;
+}
+
+}  // namespace pairdepth

@@ -1,0 +1,107 @@
+#pragma once
+// Single-frame inference with a trained model folder (paper section 5, "Testing"): the
+// first-level UNet applied to each LQ RGB-D frame on its own, multiplied by the mask.
+//
+// This header does not include LibTorch (the model lives behind a pointer), so the
+// command and the benchmark compile without torch's headers; only denoiser.cc does.
+//
+// What the network sees is exactly what it saw in training: the LQ colour registered into
+// the LQ depth view with the dataset's own code (dataset/lq_view.h), the raw LQ depth, and
+// the foreground mask made the way the dataset made it (dataset/mask_settings.h: the
+// model.json "training.mask" section the trainer copies from the dataset manifest).
+
+#include <filesystem>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "pairdepth/dataset/mask_settings.h"
+#include "pairdepth/io/recording.h"
+#include "pairdepth/util/json.h"
+
+namespace pairdepth {
+
+struct DenoiserOptions {
+  // "cpu" or "cuda". "cuda" needs a LibTorch built with CUDA and a visible GPU
+  // (torch::cuda::is_available()); otherwise the Denoiser refuses with an InputError.
+  std::string device = "cpu";
+  // Convolution weights in channels-last (NHWC) layout: 20–35% faster on the CPU with
+  // identical results to float rounding (docs/model.md "Speed").
+  bool channels_last = true;
+};
+
+class Denoiser {
+ public:
+  // Loads folder/model.json and weights.pt (nn/model_io.h LoadModel: any problem is one
+  // InputError naming the file). Reads the training mask settings from model.json's
+  // "training.mask" (none when absent; InputError naming model.json when malformed).
+  explicit Denoiser(const std::filesystem::path& model_folder, const DenoiserOptions& options = {});
+  ~Denoiser();
+  Denoiser(Denoiser&&) noexcept;
+  Denoiser& operator=(Denoiser&&) noexcept;
+
+  // Denoises one frame already in the LQ depth view: color_bgr CV_8UC3 and depth_m
+  // CV_32FC1 metres (0 = hole) of the same size (any size: the UNet pads to a multiple of
+  // 16); mask CV_8UC1 of that size, nonzero = foreground, or empty for all pixels. Returns
+  // CV_32FC1 metres, finite, 0 where the prediction is <= 0 (or not finite) and, when
+  // `apply_mask`, 0 outside the mask (the paper multiplies by the mask). Const and safe to
+  // call from several threads (the model is in eval mode and read only).
+  cv::Mat Denoise(const cv::Mat& color_bgr, const cv::Mat& depth_m, const cv::Mat& mask,
+                  bool apply_mask) const;
+
+  const std::filesystem::path& model_folder() const;
+  // model.json's training.mask, or source none when model.json has no such section.
+  const MaskSettings& training_mask() const;
+  // "cpu" or "cuda".
+  const std::string& device() const;
+  // The model's identity for provenance files: folder, model.json's weights_bytes and
+  // weights_fnv1a64, the checksum of model.json itself, parameter count, architecture.
+  Json ModelSummary() const;
+  // Floating-point operations of one forward pass on a height×width frame.
+  double ForwardFlops(int height, int width) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The mask a run uses: the model's training mask unless `mask_flag` ("none", "range",
+// "folder"; "" = the model's) overrides its source. `mask_dir` is needed exactly when the
+// source is folder: missing -> InputError asking for --mask-dir; given with another source
+// -> InputError (it would be ignored). For range, the model's min/max/close radius apply
+// (DepthRangeMaskOptions' defaults when the model was not trained with a range mask).
+MaskSettings ResolveMaskSettings(const MaskSettings& model_mask, const std::string& mask_flag,
+                                 const std::filesystem::path& mask_dir);
+
+struct DenoiseOptions {
+  std::filesystem::path model;  // the model folder
+  DenoiserOptions denoiser;
+  bool full_frame = false;         // keep all pixels (no mask multiply)
+  std::string mask;                // "" (the model's), "none", "range" or "folder"
+  std::filesystem::path mask_dir;  // for mask folder: masks named like the depth files
+  bool force = false;              // replace an existing output recording
+};
+
+struct DenoiseReport {
+  size_t frames = 0;
+  double seconds = 0;  // wall time of the frame loop
+  double frames_per_s = 0;
+  MaskSettings mask;            // what was used
+  double mean_mask_share = 0;   // mean share of each frame inside the mask
+  double mean_valid_share = 0;  // mean share of each frame with output depth > 0
+};
+
+// Denoises every frame of `in` into the native recording `out`: the same metadata,
+// timestamps and frame indices; colour files copied byte for byte (re-encoded as PNG only
+// when the input's colour files are not all PNG or all JPEG); depth in the input's depth
+// unit (predictions the unit's 16 bits cannot hold become 0); out/denoise.json records the
+// model (ModelSummary), the mask settings and full_frame. The output is staged and
+// appears complete or not at all; an existing `out` is refused without options.force
+// (InputError before any work). Shows a progress bar with frames/s.
+DenoiseReport DenoiseRecording(const Recording& in, const std::filesystem::path& out,
+                               const DenoiseOptions& options);
+// The same with an already loaded denoiser (options.model and options.denoiser unused).
+DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in,
+                               const std::filesystem::path& out, const DenoiseOptions& options);
+
+}  // namespace pairdepth

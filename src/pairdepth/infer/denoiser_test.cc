@@ -1,0 +1,390 @@
+// Inference: an untrained residual model returns its input depth exactly (so every pixel of
+// the output can be checked), masks from the model's training settings or a folder, the
+// recording written with the input's frames, timestamps and colour bytes, and clear errors
+// for bad model folders and flags.
+
+#include "pairdepth/infer/denoiser.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/lq_view.h"
+#include "pairdepth/io/image_io.h"
+#include "pairdepth/io/recording_writer.h"
+#include "pairdepth/nn/losses.h"
+#include "pairdepth/nn/model_io.h"
+#include "pairdepth/sim/simulator.h"
+#include "pairdepth/util/files.h"
+#include "pairdepth/util/logging.h"
+#include "pairdepth/util/testing.h"
+
+namespace pairdepth {
+namespace {
+
+namespace fs = std::filesystem;
+
+double MaxAbsDiff(const cv::Mat& a, const cv::Mat& b) { return cv::norm(a, b, cv::NORM_INF); }
+
+// The simulated tiny take is made once for all tests (it is the slow part).
+class DenoiserTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    torch::set_num_threads(1);
+    SetProgressEnabled(false);
+    sim_dir_ = new ScopedTempDir();
+    SimulateOptions options;
+    options.preset = "tiny";
+    options.seconds = 1.0;
+    options.seed = 3;
+    Simulate(sim_dir_->path() / "sim", options);
+  }
+  static void TearDownTestSuite() {
+    delete sim_dir_;
+    sim_dir_ = nullptr;
+  }
+  static fs::path SimLq() { return sim_dir_->path() / "sim" / "seq000" / "lq"; }
+  static fs::path SimHq() { return sim_dir_->path() / "sim" / "seq000" / "hq"; }
+
+  void SetUp() override {
+    torch::manual_seed(0);
+    cv::RNG rng(7);
+    color_ = cv::Mat(37, 53, CV_8UC3);
+    rng.fill(color_, cv::RNG::UNIFORM, 0, 256);
+    depth_ = cv::Mat(37, 53, CV_32FC1);
+    rng.fill(depth_, cv::RNG::UNIFORM, 0.5, 3.0);
+    depth_(cv::Rect(10, 10, 5, 4)).setTo(0.0f);  // a hole
+    mask_ = cv::Mat::zeros(37, 53, CV_8UC1);
+    mask_(cv::Rect(0, 0, 30, 37)).setTo(255);
+  }
+
+  // An untrained model (its residual head starts at zero: output = input depth).
+  fs::path UntrainedModel(const std::string& name, const Json& training = Json::object()) {
+    UNetOptions options;
+    options.width = 2;
+    UNet model(options);
+    SaveModel(dir_ / name, model, training, Json::object(), false);
+    return dir_ / name;
+  }
+
+  // A model trained a few Adam steps to add 5 cm to the depth.
+  fs::path TrainedModel(const std::string& name) {
+    UNetOptions options;
+    options.width = 2;
+    UNet model(options);
+    const UNetInput input = UNetInputFromMats(color_, depth_, mask_);
+    torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(1e-2));
+    model->train();
+    for (int step = 0; step < 5; ++step) {
+      adam.zero_grad();
+      MaskedL1Loss(model->forward(input), input.depth_m + 0.05, input.mask).backward();
+      adam.step();
+    }
+    SaveModel(dir_ / name, model, Json::object(), Json::object(), false);
+    return dir_ / name;
+  }
+
+  static ScopedTempDir* sim_dir_;
+  ScopedTempDir dir_;
+  cv::Mat color_, depth_, mask_;
+};
+
+ScopedTempDir* DenoiserTest::sim_dir_ = nullptr;
+
+TEST_F(DenoiserTest, UntrainedResidualModelReturnsInputDepthOnTheMask) {
+  const Denoiser denoiser(UntrainedModel("model"));
+  EXPECT_EQ(denoiser.training_mask().source, MaskSource::kNone);  // no training.mask section
+  const cv::Mat masked = denoiser.Denoise(color_, depth_, mask_, true);
+  ASSERT_EQ(masked.type(), CV_32FC1);
+  ASSERT_EQ(masked.size(), depth_.size());
+  cv::Mat expected = cv::Mat::zeros(depth_.size(), CV_32FC1);
+  depth_.copyTo(expected, mask_);
+  EXPECT_EQ(MaxAbsDiff(masked, expected), 0.0);
+  EXPECT_EQ(cv::countNonZero(masked(cv::Rect(30, 0, 23, 37))), 0);  // outside the mask
+  EXPECT_EQ(cv::countNonZero(masked(cv::Rect(10, 10, 5, 4))), 0);   // the hole stays 0
+
+  const cv::Mat full = denoiser.Denoise(color_, depth_, mask_, false);
+  EXPECT_EQ(MaxAbsDiff(full, depth_), 0.0);
+  // No mask: every pixel is foreground.
+  EXPECT_EQ(MaxAbsDiff(denoiser.Denoise(color_, depth_, cv::Mat(), true), depth_), 0.0);
+  // Any size: 1×1 and odd sizes pad to 16 and crop back.
+  const cv::Mat one =
+      denoiser.Denoise(color_(cv::Rect(0, 0, 1, 1)), depth_(cv::Rect(0, 0, 1, 1)), cv::Mat(), true);
+  EXPECT_EQ(one.at<float>(0, 0), depth_.at<float>(0, 0));
+}
+
+TEST_F(DenoiserTest, TrainedModelChangesDepthAndMatchesTheTrainingForwardPass) {
+  const fs::path folder = TrainedModel("model");
+  const Denoiser denoiser(folder);
+  const cv::Mat out = denoiser.Denoise(color_, depth_, mask_, true);
+  cv::Mat diff;
+  cv::absdiff(out, depth_, diff);
+  const double mean_change_m = cv::mean(diff, mask_ & (depth_ > 0.0f))[0];
+  EXPECT_GT(mean_change_m, 0.005);  // it moved towards +5 cm
+  EXPECT_LT(mean_change_m, 0.2);
+  EXPECT_EQ(cv::countNonZero(out(cv::Rect(30, 0, 23, 37))), 0);
+  cv::Mat negative = out < 0.0f;
+  EXPECT_EQ(cv::countNonZero(negative), 0);
+
+  // Same as the nn library's own inference on the NCHW model (channels-last and the
+  // masking agree to float rounding).
+  LoadedModel loaded = LoadModel(folder);
+  const cv::Mat reference =
+      DepthTensorToMat(PredictDepth(loaded.model, UNetInputFromMats(color_, depth_, mask_), true));
+  EXPECT_LT(MaxAbsDiff(out, reference), 1e-5);
+  DenoiserOptions nchw;
+  nchw.channels_last = false;
+  EXPECT_LT(MaxAbsDiff(Denoiser(folder, nchw).Denoise(color_, depth_, mask_, true), reference),
+            1e-6);
+}
+
+TEST_F(DenoiserTest, ReadsTheTrainingMaskFromModelJson) {
+  const Json training = {
+      {"mask", {{"source", "range"}, {"min_m", 0.4}, {"max_m", 1.7}, {"close_radius_px", 2}}}};
+  const Denoiser denoiser(UntrainedModel("model", training));
+  MaskSettings expected;
+  expected.source = MaskSource::kRange;
+  expected.range.min_m = 0.4;
+  expected.range.max_m = 1.7;
+  expected.range.close_radius_px = 2;
+  EXPECT_EQ(denoiser.training_mask(), expected);
+  EXPECT_EQ(denoiser.ModelSummary()["training_mask"], MaskSettingsToJson(expected));
+
+  const Json bad = {{"mask", {{"source", "segmenter"}}}};
+  const std::string message = InputErrorMessage([&] { Denoiser d(UntrainedModel("bad", bad)); });
+  EXPECT_TRUE(Contains(message, "model.json: training.mask.source")) << message;
+  const Json bad_range = {{"mask", {{"source", "range"}, {"min_m", 2.0}, {"max_m", 1.0}}}};
+  const std::string range_message =
+      InputErrorMessage([&] { Denoiser d(UntrainedModel("bad2", bad_range)); });
+  EXPECT_TRUE(Contains(range_message, "model.json: training.mask: mask range [2, 1]"))
+      << range_message;
+}
+
+TEST_F(DenoiserTest, MaskSettingsFromTheDatasetOptions) {
+  BuildDatasetOptions build;
+  build.mask_source = MaskSource::kRange;
+  build.range.min_m = 0.6;
+  build.range.max_m = 2.2;
+  build.range.close_radius_px = 5;
+  const Json options = build.ToJson();
+  const MaskSettings settings =
+      MaskSettingsFromDatasetOptions(JsonField("manifest.json", &options));
+  EXPECT_EQ(settings.source, MaskSource::kRange);
+  EXPECT_EQ(settings.range.min_m, 0.6);
+  EXPECT_EQ(settings.range.max_m, 2.2);
+  EXPECT_EQ(settings.range.close_radius_px, 5);
+  const Json json = MaskSettingsToJson(settings);
+  EXPECT_EQ(MaskSettingsFromJson(JsonField("model.json", &json)), settings);
+}
+
+TEST_F(DenoiserTest, MaskFlagsOverrideTheModelsSource) {
+  MaskSettings model;
+  model.source = MaskSource::kRange;
+  model.range.min_m = 0.7;
+  EXPECT_EQ(ResolveMaskSettings(model, "", "").source, MaskSource::kRange);
+  EXPECT_EQ(ResolveMaskSettings(model, "", "").range.min_m, 0.7);
+  EXPECT_EQ(ResolveMaskSettings(model, "none", "").source, MaskSource::kNone);
+  fs::create_directories(dir_ / "masks");
+  EXPECT_EQ(ResolveMaskSettings(model, "folder", dir_ / "masks").source, MaskSource::kFolder);
+
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { ResolveMaskSettings(model, "folder", ""); }),
+                       "pass --mask-dir"));
+  MaskSettings folder_model;
+  folder_model.source = MaskSource::kFolder;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { ResolveMaskSettings(folder_model, "", ""); }),
+                       "--mask folder (the model's mask source): pass --mask-dir"));
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { ResolveMaskSettings(model, "", dir_ / "masks"); }),
+                       "only used with --mask folder, but the mask source is range"));
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { ResolveMaskSettings(model, "people", ""); }),
+                       "--mask 'people': expected none, range or folder"));
+  EXPECT_TRUE(
+      Contains(InputErrorMessage([&] { ResolveMaskSettings(model, "folder", dir_ / "nope"); }),
+               "nope: mask folder not found"));
+}
+
+TEST_F(DenoiserTest, BadModelFoldersAndDevicesFailWithTheFileNamed) {
+  const std::string missing = InputErrorMessage([&] { Denoiser d(dir_ / "nothing-here"); });
+  EXPECT_TRUE(Contains(missing, "nothing-here")) << missing;
+
+  const fs::path corrupt = UntrainedModel("corrupt");
+  WriteTestFile(corrupt / "model.json", "{\"architecture\": ");
+  const std::string json_message = InputErrorMessage([&] { Denoiser d(corrupt); });
+  EXPECT_TRUE(Contains(json_message, (corrupt / "model.json").string())) << json_message;
+
+  const fs::path truncated = UntrainedModel("truncated");
+  const std::string weights = ReadFileBytes(truncated / "weights.pt");
+  WriteTestFile(truncated / "weights.pt", weights.substr(0, weights.size() / 2));
+  const std::string weights_message = InputErrorMessage([&] { Denoiser d(truncated); });
+  EXPECT_TRUE(Contains(weights_message, (truncated / "weights.pt").string())) << weights_message;
+
+  DenoiserOptions tpu;
+  tpu.device = "tpu";
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { Denoiser d(truncated, tpu); }),
+                       "--device 'tpu': expected cpu or cuda"));
+  if (!torch::cuda::is_available()) {
+    DenoiserOptions cuda;
+    cuda.device = "cuda";
+    EXPECT_TRUE(Contains(InputErrorMessage([&] { Denoiser d(truncated, cuda); }),
+                         "--device cuda: CUDA is not available"));
+  }
+}
+
+TEST_F(DenoiserTest, DenoiseRecordingKeepsFramesTimestampsAndColourBytes) {
+  const Recording in = ReadNativeRecording(SimLq());
+  ASSERT_GT(in.NumFrames(), 20u);
+  DenoiseOptions options;
+  options.model = UntrainedModel("model");
+  options.full_frame = true;
+  const fs::path out = dir_ / "out";
+  const DenoiseReport report = DenoiseRecording(in, out, options);
+  EXPECT_EQ(report.frames, in.NumFrames());
+  EXPECT_GT(report.frames_per_s, 0.0);
+  EXPECT_EQ(report.mask.source, MaskSource::kNone);
+  EXPECT_DOUBLE_EQ(report.mean_mask_share, 1.0);
+
+  const Recording result = ReadNativeRecording(out);
+  ASSERT_EQ(result.NumFrames(), in.NumFrames());
+  EXPECT_EQ(ReadFileBytes(out / "frames.csv"), ReadFileBytes(SimLq() / "frames.csv"));
+  EXPECT_EQ(RecordingMetadataToJson(result.metadata()), RecordingMetadataToJson(in.metadata()));
+  for (size_t i = 0; i < in.NumFrames(); ++i) {
+    EXPECT_EQ(result.frames()[i].index, in.frames()[i].index);
+    EXPECT_EQ(result.frames()[i].timestamp_s, in.frames()[i].timestamp_s);
+    EXPECT_EQ(ReadFileBytes(result.ColorPath(i)), ReadFileBytes(in.ColorPath(i))) << i;
+    // Untrained residual model, full frame: the depth comes back unit for unit.
+    EXPECT_EQ(MaxAbsDiff(result.ReadDepthMeters(i), in.ReadDepthMeters(i)), 0.0) << i;
+  }
+  const Json provenance = ReadJsonFile(out / "denoise.json");
+  const ModelInfo info = ReadModelInfo(options.model);
+  EXPECT_EQ(provenance["model"]["weights_fnv1a64"], info.weights_fnv1a64);
+  EXPECT_EQ(provenance["model"]["weights_bytes"], info.weights_bytes);
+  EXPECT_EQ(provenance["model"]["model_json_fnv1a64"],
+            Fnv1a64Hex(ReadFileBytes(options.model / "model.json")));
+  EXPECT_EQ(provenance["model"]["folder"], fs::absolute(options.model).lexically_normal().string());
+  EXPECT_EQ(provenance["mask"]["source"], "none");
+  EXPECT_EQ(provenance["full_frame"], true);
+  EXPECT_EQ(provenance["frames"], in.NumFrames());
+
+  // Never overwritten without force; with force replaced.
+  const std::string message = InputErrorMessage([&] { DenoiseRecording(in, out, options); });
+  EXPECT_TRUE(Contains(message, "already exists; pass --force")) << message;
+  options.force = true;
+  options.full_frame = false;
+  options.mask = "range";
+  EXPECT_EQ(DenoiseRecording(in, out, options).mask.source, MaskSource::kRange);
+  EXPECT_EQ(ReadJsonFile(out / "denoise.json")["full_frame"], false);
+}
+
+TEST_F(DenoiserTest, TheModelsRangeMaskIsAppliedAsInTraining) {
+  const Recording in = ReadNativeRecording(SimLq());
+  // Up to the first frame's median depth: a part of the frame, never all of it.
+  const cv::Mat first = in.ReadDepthMeters(0);
+  std::vector<float> valid;
+  for (auto it = first.begin<float>(); it != first.end<float>(); ++it) {
+    if (*it > 0.0f) valid.push_back(*it);
+  }
+  ASSERT_GT(valid.size(), 100u);
+  std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+  MaskSettings mask;
+  mask.source = MaskSource::kRange;
+  mask.range.min_m = 0.3;
+  mask.range.max_m = valid[valid.size() / 2];
+  mask.range.close_radius_px = 2;
+  DenoiseOptions options;
+  options.model = UntrainedModel("model", Json{{"mask", MaskSettingsToJson(mask)}});
+  const DenoiseReport report = DenoiseRecording(in, dir_ / "out", options);
+  EXPECT_EQ(report.mask, mask);
+  EXPECT_GT(report.mean_mask_share, 0.05);
+  EXPECT_LT(report.mean_mask_share, 0.9);
+  const Recording result = ReadNativeRecording(dir_ / "out");
+  for (size_t i = 0; i < in.NumFrames(); i += 5) {
+    const cv::Mat depth = in.ReadDepthMeters(i);
+    cv::Mat expected = cv::Mat::zeros(depth.size(), CV_32FC1);
+    depth.copyTo(expected, DepthRangeMask(depth, mask.range));
+    EXPECT_EQ(MaxAbsDiff(result.ReadDepthMeters(i), expected), 0.0) << i;
+  }
+  EXPECT_EQ(ReadJsonFile(dir_ / "out" / "denoise.json")["mask"], MaskSettingsToJson(mask));
+}
+
+// A hand-made recording whose colour camera is the depth camera at twice the resolution
+// (the "resize" registration), with an odd depth size, and masks from a folder.
+TEST_F(DenoiserTest, FolderMasksAndAColourCameraAtAnotherResolution) {
+  RecordingMetadata meta;
+  meta.sensor = "test";
+  meta.depth_camera = PinholeCamera::FromIntrinsics(45, 35, 40.0, 40.0, 22.5, 17.5);
+  meta.color_camera = meta.depth_camera.Rescaled(90, 70);
+  ASSERT_EQ(LqColorModeFor(meta), LqColorMode::kResize);
+  const fs::path rec = dir_ / "rec";
+  {
+    RecordingWriter writer(rec, meta);
+    for (int i = 0; i < 4; ++i) {
+      cv::Mat color(70, 90, CV_8UC3, cv::Scalar(20 * i, 100, 200));
+      cv::Mat depth(35, 45, CV_32FC1, cv::Scalar(1.0f + 0.25f * i));
+      writer.AddFrame(0.1 * i, color, depth);
+    }
+    writer.Finish();
+  }
+  const Recording in = ReadNativeRecording(rec);
+  const fs::path masks = dir_ / "masks";
+  fs::create_directories(masks);
+  for (size_t i = 0; i < in.NumFrames(); ++i) {
+    cv::Mat mask = cv::Mat::zeros(35, 45, CV_8UC1);
+    mask(cv::Rect(0, 0, 10 + 5 * static_cast<int>(i), 35)).setTo(255);
+    WriteImage(masks / in.DepthPath(i).filename(), mask, false);
+  }
+  DenoiseOptions options;
+  options.model = UntrainedModel("model");
+  options.mask = "folder";
+  options.mask_dir = masks;
+  DenoiseRecording(in, dir_ / "out", options);
+  const Recording result = ReadNativeRecording(dir_ / "out");
+  for (size_t i = 0; i < in.NumFrames(); ++i) {
+    const cv::Mat depth = result.ReadDepthMeters(i);
+    const int width = 10 + 5 * static_cast<int>(i);
+    EXPECT_EQ(cv::countNonZero(depth(cv::Rect(0, 0, width, 35))), width * 35) << i;
+    EXPECT_EQ(cv::countNonZero(depth(cv::Rect(width, 0, 45 - width, 35))), 0) << i;
+    EXPECT_EQ(ReadFileBytes(result.ColorPath(i)), ReadFileBytes(in.ColorPath(i)));
+  }
+  EXPECT_EQ(ReadJsonFile(dir_ / "out" / "denoise.json")["mask"]["mask_dir"],
+            fs::absolute(masks).lexically_normal().string());
+
+  // A missing mask: one message naming the folder and the frame, no output left.
+  fs::remove(masks / in.DepthPath(2).filename());
+  const std::string message =
+      InputErrorMessage([&] { DenoiseRecording(in, dir_ / "out2", options); });
+  EXPECT_TRUE(Contains(message, masks.string() + ": no mask for frame 2")) << message;
+  EXPECT_FALSE(fs::exists(dir_ / "out2"));
+  for (const auto& entry : fs::directory_iterator(dir_.path())) {
+    EXPECT_FALSE(Contains(entry.path().filename().string(), "partial")) << entry.path();
+  }
+}
+
+// The HQ take's colour is not registered to its depth: the network gets the colour
+// resampled through the depth, the same image the dataset builder stores.
+TEST_F(DenoiserTest, UnregisteredColourIsResampledLikeTheDataset) {
+  const Recording hq = ReadNativeRecording(SimHq());
+  ASSERT_EQ(LqColorModeFor(hq.metadata()), LqColorMode::kWarp);
+  const RgbdFrame frame = hq.ReadFrame(3);
+  const cv::Mat view = LqColorInDepthView(hq.metadata(), frame.color, frame.depth_m);
+  ASSERT_EQ(view.size(), frame.depth_m.size());
+  const GroundTruthMaker maker(hq.metadata(), hq.metadata(), Rigid3d(), GroundTruthOptions{});
+  EXPECT_EQ(cv::norm(view, maker.LqColorInDepthView(frame.color, frame.depth_m), cv::NORM_INF),
+            0.0);
+  cv::Mat no_depth_colour;
+  cv::cvtColor(view, no_depth_colour, cv::COLOR_BGR2GRAY);
+  EXPECT_EQ(cv::countNonZero(no_depth_colour & (frame.depth_m == 0.0f)), 0);
+
+  DenoiseOptions options;
+  options.model = UntrainedModel("model");
+  options.full_frame = true;
+  DenoiseRecording(hq, dir_ / "out", options);
+  const Recording result = ReadNativeRecording(dir_ / "out");
+  EXPECT_EQ(MaxAbsDiff(result.ReadDepthMeters(3), frame.depth_m), 0.0);
+  EXPECT_EQ(ReadFileBytes(result.ColorPath(3)), ReadFileBytes(hq.ColorPath(3)));
+}
+
+}  // namespace
+}  // namespace pairdepth
