@@ -6,6 +6,9 @@ target_link_libraries(pairdepth PRIVATE pairdepth_dataset pairdepth_align pairde
 # pairdepth filter
 target_sources(pairdepth PRIVATE command_filter.cc)
 target_link_libraries(pairdepth PRIVATE pairdepth_filters pairdepth_warp)
+# pairdepth denoise
+target_sources(pairdepth PRIVATE command_denoise.cc)
+target_link_libraries(pairdepth PRIVATE pairdepth_infer)
 
 # End-to-end tests of the command line (tests/cli_test.sh drives the built binary).
 if(PAIRDEPTH_BUILD_TESTS)

@@ -213,5 +213,29 @@ expect_error "filter missing input" "nothing-here" filter --method rgf --in "$TM
 check "no filter output after refusals" test ! -e "$TMP/f1"
 check "no partial filter folders" bash -c "! ls -a '$TMP' | grep -q partial"
 
+# denoise: without `pairdepth train` (not yet here) no model folder can be made from the
+# command line, so only the refusals are checked end to end (infer/denoiser_test.cc runs
+# real models through DenoiseRecording). Each is one line naming the file, with no output.
+check "denoise --help" bash -c "'$BIN' denoise --help | grep -q -- '--full-frame'"
+expect_error "denoise missing model" "nomodel: model folder does not exist" denoise --model "$TMP/nomodel" --in "$SIMLQ" --out "$TMP/den"
+mkdir -p "$TMP/badmodel"
+printf '{"format": "pairdepth-model",' >"$TMP/badmodel/model.json"
+expect_error "denoise corrupt model.json" "badmodel/model.json line [0-9]+ column [0-9]+: invalid JSON" denoise --model "$TMP/badmodel" --in "$SIMLQ" --out "$TMP/den"
+mkdir -p "$TMP/noweights"
+cat >"$TMP/noweights/model.json" <<'JSON'
+{"format": "pairdepth-model", "version": 1,
+ "architecture": {"type": "unet", "input_channels": 7, "width": 2, "levels": 4, "residual": true, "batch_norm": true},
+ "normalization": {"depth_offset_m": 2.0, "depth_scale_m": 1.0, "color_mean_rgb": [0.5, 0.5, 0.5], "color_std_rgb": [0.25, 0.25, 0.25]},
+ "weights": {"file": "weights.pt", "bytes": 1000, "fnv1a64": "3f0c9a1d2e4b5a67", "parameters": 100}}
+JSON
+expect_error "denoise model without weights" "noweights/weights.pt: file does not exist" denoise --model "$TMP/noweights" --in "$SIMLQ" --out "$TMP/den"
+head -c 1000 /dev/zero >"$TMP/noweights/weights.pt"
+expect_error "denoise weights of another model" "noweights/weights.pt: checksum [0-9a-f]+ differs from model.json's" denoise --model "$TMP/noweights" --in "$SIMLQ" --out "$TMP/den"
+expect_error "denoise bad device" "--device 'tpu': expected cpu or cuda" denoise --device tpu --model "$TMP/noweights" --in "$SIMLQ" --out "$TMP/den"
+expect_error "denoise into its input" "is the input recording" denoise --force --model "$TMP/noweights" --in "$SIMLQ" --out "$SIMLQ"
+expect_error "denoise no overwrite" "hq-rgf already exists; pass --force" denoise --model "$TMP/noweights" --in "$SIMLQ" --out "$TMP/hq-rgf"
+expect_error "denoise missing input" "nothing-here" denoise --model "$TMP/noweights" --in "$TMP/nothing-here" --out "$TMP/den"
+check "no denoise output after refusals" test ! -e "$TMP/den"
+
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

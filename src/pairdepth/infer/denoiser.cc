@@ -46,6 +46,8 @@ Denoiser::Denoiser(const fs::path& model_folder, const DenoiserOptions& options)
   Impl& m = *impl_;
   m.device = ParseDevice(options.device);  // before the (slower) load: fail fast
   m.device_name = options.device;
+  THROW_CHECK_GE(options.threads, 0);
+  if (options.threads > 0) torch::set_num_threads(options.threads);
   m.folder = model_folder;
   LoadedModel loaded = LoadModel(model_folder, m.device);
   m.model = loaded.model;

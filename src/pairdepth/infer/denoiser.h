@@ -28,6 +28,9 @@ struct DenoiserOptions {
   // Convolution weights in channels-last (NHWC) layout: 20–35% faster on the CPU with
   // identical results to float rounding (docs/model.md "Speed").
   bool channels_last = true;
+  // LibTorch's intra-op threads (torch::set_num_threads, process-wide); 0 leaves them as
+  // they are. On a loaded machine fewer threads than cores is faster (docs/model.md).
+  int threads = 0;
 };
 
 class Denoiser {

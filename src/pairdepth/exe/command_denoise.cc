@@ -1,0 +1,80 @@
+// pairdepth denoise --model MODEL --in REC --out REC: the trained UNet over every depth
+// frame of a recording (single-frame inference, multiplied by the mask as in the paper).
+
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "pairdepth/exe/command.h"
+#include "pairdepth/infer/denoiser.h"
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/files.h"
+#include "pairdepth/util/parallel.h"
+
+namespace pairdepth {
+namespace {
+
+namespace fs = std::filesystem;
+
+class DenoiseCommand : public Command {
+ public:
+  std::string Name() const override { return "denoise"; }
+  std::string Description() const override {
+    return "Denoise every depth frame of a recording with a trained model folder (model.json + "
+           "weights.pt); writes a native recording with the same timestamps and colour";
+  }
+  void Register(CLI::App* app) override {
+    app->add_option("--model", model_, "Model folder (model.json + weights.pt)")->required();
+    app->add_option("--in", in_, "Input recording folder (the LQ sensor the model was trained on)")
+        ->required();
+    app->add_option("--out", out_, "Output native recording folder (refused if it exists)")
+        ->required();
+    app->add_flag("--force", force_, "Replace the output folder if it exists");
+    OptionsBinder& b = NewBinder(app);
+    b.Add("full-frame", &options_.full_frame,
+          "Keep every pixel's prediction (default: 0 outside the mask, as in the paper)");
+    b.Add("mask", &options_.mask,
+          "Foreground mask: none, range or folder (default: the one the model was trained "
+          "with, from model.json; none if it does not say)");
+    b.Add("mask-dir", &mask_dir_,
+          "--mask folder: one mask image per frame, named like the input's depth files");
+    b.Add("device", &options_.denoiser.device, "cpu, or cuda when LibTorch has CUDA and a GPU");
+    AddRecordingReaderOptions(b, &reader_options_);
+  }
+
+  int Run() override {
+    reader_options_.Check();
+    std::error_code ec;
+    if (fs::exists(out_) && fs::equivalent(in_, out_, ec)) {
+      THROW_INPUT_ERROR << out_ << ": --out is the input recording; write to another folder";
+    }
+    CheckOutputPathFree(out_, force_);
+    options_.model = model_;
+    options_.mask_dir = mask_dir_;
+    options_.force = force_;
+    options_.denoiser.threads = GetNumThreads();
+    const Recording recording = OpenRecording(in_, reader_options_);
+    const Denoiser denoiser(options_.model, options_.denoiser);
+    const DenoiseReport report = DenoiseRecording(denoiser, recording, out_, options_);
+    std::printf(
+        "denoised %zu frames with %s on %s in %.1f s (%.2f frames/s); mask %s%s, %.0f%% of "
+        "pixels in it; %.0f%% of pixels with depth\nwrote %s\n",
+        report.frames, model_.c_str(), denoiser.device().c_str(), report.seconds,
+        report.frames_per_s, MaskSourceName(report.mask.source).c_str(),
+        options_.full_frame ? " (not applied: --full-frame)" : "", 100.0 * report.mean_mask_share,
+        100.0 * report.mean_valid_share, out_.c_str());
+    return 0;
+  }
+
+ private:
+  std::string model_, in_, out_, mask_dir_;
+  bool force_ = false;
+  DenoiseOptions options_;
+  RecordingReaderOptions reader_options_;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> MakeDenoiseCommand() { return std::make_unique<DenoiseCommand>(); }
+
+}  // namespace pairdepth
