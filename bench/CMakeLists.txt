@@ -24,3 +24,8 @@ target_link_libraries(eval_filters PRIVATE pairdepth_filters pairdepth_io CLI11:
 # UNet inference speed next to a torch matmul (plain program; links LibTorch via pairdepth_nn).
 add_executable(bench_unet bench_unet.cc)
 target_link_libraries(bench_unet PRIVATE pairdepth_nn CLI11::CLI11 pairdepth_warnings)
+
+# pairdepth denoise speed: Denoiser ms/frame next to a matmul, DenoiseRecording frames/s.
+add_executable(bench_denoise bench_denoise.cc)
+target_link_libraries(bench_denoise PRIVATE pairdepth_infer pairdepth_nn pairdepth_sim CLI11::CLI11
+                                            pairdepth_warnings)

@@ -168,7 +168,11 @@ DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, co
     try {
       for (size_t j = 0; j < chunks[k].size(); ++j) {
         Slot& s = chunks[k][j];
+        const auto inference_start = std::chrono::steady_clock::now();
         s.denoised_m = denoiser.Denoise(s.color_view, s.depth_m, s.mask, apply_mask);
+        report.inference_seconds +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - inference_start)
+                .count();
         s.denoised_m.setTo(0.0f, s.denoised_m > max_depth_m);
         valid_share[k * chunk + j] =
             static_cast<double>(cv::countNonZero(s.denoised_m > 0.0f)) / s.denoised_m.total();

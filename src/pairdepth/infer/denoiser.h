@@ -89,9 +89,10 @@ struct DenoiseReport {
   size_t frames = 0;
   double seconds = 0;  // wall time of the frame loop
   double frames_per_s = 0;
-  MaskSettings mask;            // what was used
-  double mean_mask_share = 0;   // mean share of each frame inside the mask
-  double mean_valid_share = 0;  // mean share of each frame with output depth > 0
+  double inference_seconds = 0;  // of `seconds`, spent in Denoise (the rest: I/O not hidden)
+  MaskSettings mask;             // what was used
+  double mean_mask_share = 0;    // mean share of each frame inside the mask
+  double mean_valid_share = 0;   // mean share of each frame with output depth > 0
 };
 
 // Denoises every frame of `in` into the native recording `out`: the same metadata,
