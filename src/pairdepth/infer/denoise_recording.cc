@@ -61,6 +61,16 @@ struct Slot {
   cv::Mat denoised_m;
 };
 
+fs::path MaskFileOrThrow(const fs::path& mask_dir, const Recording& in, size_t i) {
+  const fs::path depth_file = in.DepthPath(i);
+  const fs::path file = FindMaskFile(mask_dir, depth_file);
+  if (file.empty()) {
+    THROW_INPUT_ERROR << mask_dir.string() << ": no mask for frame " << in.frames()[i].index
+                      << " (expected " << depth_file.filename().string() << ")";
+  }
+  return file;
+}
+
 cv::Mat MakeMask(const MaskSettings& settings, const fs::path& mask_dir, const Recording& in,
                  size_t i, const cv::Mat& depth_m) {
   switch (settings.source) {
@@ -68,15 +78,8 @@ cv::Mat MakeMask(const MaskSettings& settings, const fs::path& mask_dir, const R
       return cv::Mat(depth_m.size(), CV_8UC1, cv::Scalar(255));
     case MaskSource::kRange:
       return DepthRangeMask(depth_m, settings.range);
-    case MaskSource::kFolder: {
-      const fs::path depth_file = in.DepthPath(i);
-      const fs::path file = FindMaskFile(mask_dir, depth_file);
-      if (file.empty()) {
-        THROW_INPUT_ERROR << mask_dir.string() << ": no mask for frame " << in.frames()[i].index
-                          << " (expected " << depth_file.filename().string() << ")";
-      }
-      return ReadMaskImage(file, depth_m.size());
-    }
+    case MaskSource::kFolder:
+      return ReadMaskImage(MaskFileOrThrow(mask_dir, in, i), depth_m.size());
   }
   return cv::Mat();
 }
@@ -100,6 +103,10 @@ DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, co
   CheckOutputPathFree(out, options.force);
   DenoiseReport report;
   report.mask = ResolveMaskSettings(denoiser.training_mask(), options.mask, options.mask_dir);
+  if (report.mask.source == MaskSource::kFolder) {
+    // Every frame's mask must be there before the first minute of inference is spent.
+    for (size_t i = 0; i < in.NumFrames(); ++i) MaskFileOrThrow(options.mask_dir, in, i);
+  }
   const RecordingMetadata& meta = in.metadata();
   const LqColorRegistration color_view(meta);
 

@@ -21,6 +21,7 @@
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
+#include "pairdepth/util/parallel.h"
 #include "pairdepth/util/testing.h"
 
 namespace pairdepth {
@@ -356,6 +357,19 @@ TEST_F(DenoiserTest, FolderMasksAndAColourCameraAtAnotherResolution) {
   const std::string message =
       InputErrorMessage([&] { DenoiseRecording(in, dir_ / "out2", options); });
   EXPECT_TRUE(Contains(message, masks.string() + ": no mask for frame 2")) << message;
+  EXPECT_FALSE(fs::exists(dir_ / "out2"));
+
+  // A mask of the wrong size for the last frame: found only when that frame is read, on
+  // the I/O thread while the network runs (one thread: chunks of 2 frames). The error
+  // comes through and the staged output is removed.
+  WriteImage(masks / in.DepthPath(2).filename(), cv::Mat::zeros(35, 45, CV_8UC1), false);
+  WriteImage(masks / in.DepthPath(3).filename(), cv::Mat::zeros(20, 20, CV_8UC1), true);
+  const int saved_threads = GetNumThreads();
+  SetNumThreads(1);
+  const std::string size_message =
+      InputErrorMessage([&] { DenoiseRecording(in, dir_ / "out2", options); });
+  SetNumThreads(saved_threads);
+  EXPECT_TRUE(Contains(size_message, in.DepthPath(3).filename().string())) << size_message;
   EXPECT_FALSE(fs::exists(dir_ / "out2"));
   for (const auto& entry : fs::directory_iterator(dir_.path())) {
     EXPECT_FALSE(Contains(entry.path().filename().string(), "partial")) << entry.path();
