@@ -46,5 +46,6 @@ std::unique_ptr<Command> MakeAlignCommand();
 std::unique_ptr<Command> MakeBuildDatasetCommand();
 std::unique_ptr<Command> MakeTrainCommand();
 std::unique_ptr<Command> MakeFilterCommand();
+std::unique_ptr<Command> MakeDenoiseCommand();
 
 }  // namespace pairdepth

@@ -10,6 +10,7 @@
 #include <system_error>
 
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/mask_settings.h"
 #include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/filters/rmse.h"
 #include "pairdepth/io/image_io.h"
@@ -333,14 +334,9 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
   for (const DatasetSequence& s : manifest.sequences) {
     if (std::find(o.folds.begin(), o.folds.end(), s.fold) != o.folds.end()) sequences.push_back(s.name);
   }
-  Json mask = {{"source", manifest.mask_source}};
-  if (manifest.options.contains("mask_range_m")) {
-    mask["min_m"] = manifest.options["mask_range_m"][0];
-    mask["max_m"] = manifest.options["mask_range_m"][1];
-  }
-  if (manifest.options.contains("mask_close_radius_px")) {
-    mask["close_radius_px"] = manifest.options["mask_close_radius_px"];
-  }
+  // The dataset's mask settings, in the form denoise reads back (dataset/mask_settings.h).
+  const Json mask = MaskSettingsToJson(
+      MaskSettingsFromDatasetOptions(JsonField((dataset_dir / "manifest.json").string(), &manifest.options)));
   const Json training = {{"dataset", fs::absolute(dataset_dir).lexically_normal().string()},
                          {"sequences", sequences},
                          {"train_samples", train_samples.size()},
