@@ -6,6 +6,9 @@ target_link_libraries(pairdepth PRIVATE pairdepth_dataset pairdepth_align pairde
 # pairdepth filter
 target_sources(pairdepth PRIVATE command_filter.cc)
 target_link_libraries(pairdepth PRIVATE pairdepth_filters pairdepth_warp)
+# pairdepth eval
+target_sources(pairdepth PRIVATE command_eval.cc)
+target_link_libraries(pairdepth PRIVATE pairdepth_eval)
 
 # End-to-end tests of the command line (tests/cli_test.sh drives the built binary).
 if(PAIRDEPTH_BUILD_TESTS)

@@ -45,5 +45,6 @@ std::unique_ptr<Command> MakeSimulateCommand();
 std::unique_ptr<Command> MakeAlignCommand();
 std::unique_ptr<Command> MakeBuildDatasetCommand();
 std::unique_ptr<Command> MakeFilterCommand();
+std::unique_ptr<Command> MakeEvalCommand();
 
 }  // namespace pairdepth

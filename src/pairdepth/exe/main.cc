@@ -53,6 +53,7 @@ int Main(int argc, char** argv) {
   commands.push_back(MakeAlignCommand());
   commands.push_back(MakeBuildDatasetCommand());
   commands.push_back(MakeFilterCommand());
+  commands.push_back(MakeEvalCommand());
   std::vector<CLI::App*> subcommands;
   for (auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command->Name(), command->Description());

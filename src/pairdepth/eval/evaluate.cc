@@ -1,0 +1,282 @@
+#include "pairdepth/eval/evaluate.h"
+
+#include <algorithm>
+#include <cfloat>
+#include <chrono>
+#include <map>
+#include <optional>
+
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/parallel.h"
+#include "pairdepth/util/progress.h"
+#include "pairdepth/util/strings.h"
+
+namespace pairdepth {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+class FunctionMethod : public DepthMethod {
+ public:
+  FunctionMethod(std::string name, PredictFn predict, bool concurrent, Json info)
+      : name_(std::move(name)),
+        predict_(std::move(predict)),
+        concurrent_(concurrent),
+        info_(std::move(info)) {}
+  std::string Name() const override { return name_; }
+  cv::Mat Predict(const SampleImages& images, const DatasetSample& sample) override {
+    return predict_(images, sample);
+  }
+  bool Concurrent() const override { return concurrent_; }
+  Json Info() const override { return info_.is_null() ? Json::object() : info_; }
+
+ private:
+  std::string name_;
+  PredictFn predict_;
+  bool concurrent_;
+  Json info_;
+};
+
+void CheckPrediction(const cv::Mat& pred, const SampleImages& images, const std::string& method,
+                     const DatasetSample& sample) {
+  const std::string where =
+      "method '" + method + "' on " + sample.sequence + " frame " + std::to_string(sample.lq_index);
+  THROW_CHECK_MSG(pred.type() == CV_32FC1, where << " returned a non-CV_32FC1 image");
+  THROW_CHECK_MSG(pred.size() == images.target_depth_m.size(),
+                  where << " returned " << pred.cols << "x" << pred.rows << ", the sample is "
+                        << images.target_depth_m.cols << "x" << images.target_depth_m.rows);
+  THROW_CHECK_MSG(cv::checkRange(pred, true, nullptr, 0.0, FLT_MAX),
+                  where << " returned negative or non-finite depth");
+}
+
+}  // namespace
+
+std::unique_ptr<DepthMethod> MakeFunctionMethod(std::string name, PredictFn predict,
+                                                bool concurrent, Json info) {
+  THROW_CHECK(predict);
+  return std::make_unique<FunctionMethod>(std::move(name), std::move(predict), concurrent,
+                                          std::move(info));
+}
+
+std::vector<Fold> ParseSplit(const std::string& name, const std::string& what) {
+  const std::string lower = ToLower(name);
+  if (lower == "test" || lower == "ptest") return {Fold::kTest};
+  if (lower == "p1") return {Fold::kP1};
+  if (lower == "p2") return {Fold::kP2};
+  if (lower == "validation" || lower == "val") return {Fold::kP1, Fold::kP2};
+  if (lower == "all") return {Fold::kP1, Fold::kP2, Fold::kTest};
+  THROW_INPUT_ERROR << what << ": unknown split '" << name
+                    << "' (expected test, P1, P2, validation or all)";
+}
+
+std::string FoldsText(const std::vector<Fold>& folds) {
+  std::string text;
+  for (const Fold fold : folds) text += (text.empty() ? "" : "+") + FoldName(fold);
+  return text;
+}
+
+std::string FoldsPresentText(const DatasetManifest& manifest) {
+  std::string text;
+  for (const Fold fold : {Fold::kP1, Fold::kP2, Fold::kTest}) {
+    const size_t count = manifest.SamplesIn({fold}).size();
+    if (count == 0) continue;
+    text +=
+        (text.empty() ? "" : ", ") + FoldName(fold) + " (" + std::to_string(count) + " samples)";
+  }
+  return text.empty() ? "no samples" : text;
+}
+
+std::vector<const DatasetSample*> SelectSamples(const DatasetManifest& manifest,
+                                                const std::vector<Fold>& folds,
+                                                const std::string& what) {
+  THROW_CHECK(!folds.empty());
+  std::vector<const DatasetSample*> samples = manifest.SamplesIn(folds);
+  if (samples.empty()) {
+    THROW_INPUT_ERROR << what << ": the dataset has no samples in " << FoldsText(folds)
+                      << "; it has " << FoldsPresentText(manifest);
+  }
+  return samples;
+}
+
+std::vector<const DatasetSample*> CapContiguous(const std::vector<const DatasetSample*>& samples,
+                                                size_t max_samples) {
+  if (max_samples == 0 || samples.size() <= max_samples) return samples;
+  // Group by sequence, in order of first appearance.
+  std::vector<std::string> names;
+  std::map<std::string, std::vector<const DatasetSample*>> groups;
+  for (const DatasetSample* s : samples) {
+    if (groups.find(s->sequence) == groups.end()) names.push_back(s->sequence);
+    groups[s->sequence].push_back(s);
+  }
+  const size_t total = samples.size();
+  std::vector<size_t> alloc(names.size(), 0);
+  std::vector<std::pair<double, size_t>> remainders;
+  size_t used = 0;
+  for (size_t k = 0; k < names.size(); ++k) {
+    const double exact =
+        static_cast<double>(max_samples) * groups[names[k]].size() / static_cast<double>(total);
+    alloc[k] = static_cast<size_t>(exact);
+    used += alloc[k];
+    remainders.push_back({exact - static_cast<double>(alloc[k]), k});
+  }
+  std::stable_sort(remainders.begin(), remainders.end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
+  for (size_t r = 0; used < max_samples && r < remainders.size(); ++r) {
+    ++alloc[remainders[r].second];
+    ++used;
+  }
+  // At least one sample per sequence while the budget lasts: take from the largest runs.
+  for (size_t k = 0; k < names.size(); ++k) {
+    if (alloc[k] > 0) continue;
+    const size_t largest =
+        static_cast<size_t>(std::max_element(alloc.begin(), alloc.end()) - alloc.begin());
+    if (alloc[largest] <= 1) break;
+    --alloc[largest];
+    alloc[k] = 1;
+  }
+  std::vector<const DatasetSample*> out;
+  for (size_t k = 0; k < names.size(); ++k) {
+    const std::vector<const DatasetSample*>& group = groups[names[k]];
+    const size_t first = (group.size() - alloc[k]) / 2;
+    out.insert(out.end(), group.begin() + static_cast<std::ptrdiff_t>(first),
+               group.begin() + static_cast<std::ptrdiff_t>(first + alloc[k]));
+  }
+  return out;
+}
+
+std::vector<const DatasetSample*> SpreadSamples(const std::vector<const DatasetSample*>& samples,
+                                                size_t count) {
+  if (samples.size() <= count) return samples;
+  std::vector<const DatasetSample*> out;
+  for (size_t k = 0; k < count; ++k) {
+    out.push_back(samples[(2 * k + 1) * samples.size() / (2 * count)]);
+  }
+  return out;
+}
+
+void EvaluateOptions::Check() const { metrics.Check(); }
+
+EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
+                          const std::vector<Fold>& folds, const std::vector<DepthMethod*>& methods,
+                          const EvaluateOptions& options) {
+  options.Check();
+  THROW_CHECK(!methods.empty());
+  for (const DepthMethod* m : methods) THROW_CHECK_NOTNULL(m);
+  const Clock::time_point start = Clock::now();
+  const std::vector<const DatasetSample*> split = SelectSamples(manifest, folds);
+  const std::vector<const DatasetSample*> samples = CapContiguous(split, options.max_frames);
+  const size_t n = samples.size();
+  const size_t num_methods = methods.size();
+
+  EvaluationResult result;
+  result.folds = folds;
+  result.split_samples = split.size();
+  result.metrics_options = options.metrics;
+  for (const DatasetSample* s : samples) result.samples.push_back(*s);
+
+  // Runs of consecutive frames: a new one at a new sequence or a jump in lq_frame.
+  std::vector<bool> starts_run(n, true);
+  for (size_t i = 1; i < n; ++i) {
+    starts_run[i] = samples[i]->sequence != samples[i - 1]->sequence ||
+                    samples[i]->lq_frame != samples[i - 1]->lq_frame + 1;
+    if (!starts_run[i]) ++result.consecutive_pairs;
+  }
+  std::vector<bool> is_visual(n, false);
+  const size_t shown = std::min(options.visual_frames, n);
+  for (size_t k = 0; k < shown; ++k) is_visual[(2 * k + 1) * n / (2 * shown)] = true;
+
+  result.methods.resize(num_methods);
+  std::vector<std::vector<std::optional<double>>> flicker(num_methods);
+  std::vector<std::vector<size_t>> flicker_pixels(num_methods);
+  for (size_t m = 0; m < num_methods; ++m) {
+    result.methods[m].name = methods[m]->Name();
+    result.methods[m].info = methods[m]->Info();
+    result.methods[m].model_dir = methods[m]->ModelDir();
+    result.methods[m].frames.resize(n);
+    flicker[m].resize(n);
+    flicker_pixels[m].resize(n, 0);
+  }
+
+  std::optional<ProgressBar> progress;
+  if (options.progress) progress.emplace("evaluate", n, "frames");
+  // Samples go in chunks: read in parallel, then every method over the chunk, then the
+  // metrics; the previous chunk's last sample is kept for the flicker of the next one.
+  const size_t chunk = std::max<size_t>(4, 2 * static_cast<size_t>(std::max(1, GetNumThreads())));
+  SampleImages prev_images;
+  std::vector<cv::Mat> prev_pred(num_methods);
+  for (size_t c0 = 0; c0 < n; c0 += chunk) {
+    const size_t c1 = std::min(n, c0 + chunk);
+    const size_t count = c1 - c0;
+    std::vector<SampleImages> images(count);
+    const Clock::time_point load_start = Clock::now();
+    ParallelFor(0, count,
+                [&](size_t i) { images[i] = LoadSample(dataset_dir, manifest, *samples[c0 + i]); });
+    result.load_s += SecondsSince(load_start);
+
+    std::vector<std::vector<cv::Mat>> preds(num_methods, std::vector<cv::Mat>(count));
+    for (size_t m = 0; m < num_methods; ++m) {
+      DepthMethod& method = *methods[m];
+      const Clock::time_point predict_start = Clock::now();
+      if (method.Concurrent()) {
+        for (size_t i = 0; i < count; ++i) {
+          if (starts_run[c0 + i]) {
+            method.Reset();
+            break;
+          }
+        }
+        ParallelFor(0, count,
+                    [&](size_t i) { preds[m][i] = method.Predict(images[i], *samples[c0 + i]); });
+      } else {
+        for (size_t i = 0; i < count; ++i) {
+          if (starts_run[c0 + i]) method.Reset();
+          preds[m][i] = method.Predict(images[i], *samples[c0 + i]);
+        }
+      }
+      result.methods[m].predict_s += SecondsSince(predict_start);
+      for (size_t i = 0; i < count; ++i) {
+        CheckPrediction(preds[m][i], images[i], method.Name(), *samples[c0 + i]);
+      }
+    }
+
+    ParallelFor(0, count * num_methods, [&](size_t job) {
+      const size_t i = job / num_methods;
+      const size_t m = job % num_methods;
+      const SampleImages& im = images[i];
+      result.methods[m].frames[c0 + i] =
+          ComputeFrameMetrics(preds[m][i], im.target_depth_m, im.mask, options.metrics);
+      if (!starts_run[c0 + i]) {
+        const SampleImages& prev = i > 0 ? images[i - 1] : prev_images;
+        const cv::Mat& prev_m = i > 0 ? preds[m][i - 1] : prev_pred[m];
+        flicker[m][c0 + i] =
+            FrameFlickerM(prev_m, preds[m][i], prev.target_depth_m, im.target_depth_m, prev.mask,
+                          im.mask, options.metrics, &flicker_pixels[m][c0 + i]);
+      }
+    });
+
+    for (size_t i = 0; i < count; ++i) {
+      if (!is_visual[c0 + i]) continue;
+      VisualSample visual;
+      visual.sample = *samples[c0 + i];
+      visual.images = images[i];
+      for (size_t m = 0; m < num_methods; ++m) visual.predictions_m.push_back(preds[m][i]);
+      result.visuals.push_back(std::move(visual));
+    }
+    prev_images = images.back();
+    for (size_t m = 0; m < num_methods; ++m) prev_pred[m] = preds[m].back();
+    if (progress) progress->Advance(count);
+  }
+  if (progress) progress->Finish();
+
+  for (size_t m = 0; m < num_methods; ++m) {
+    result.methods[m].metrics = AggregateFrameMetrics(result.methods[m].frames, flicker[m],
+                                                      flicker_pixels[m], options.metrics);
+  }
+  result.elapsed_s = SecondsSince(start);
+  return result;
+}
+
+}  // namespace pairdepth

@@ -1,0 +1,130 @@
+#pragma once
+// Evaluation of depth methods on a dataset split (paper section 6, Table 1): every method
+// predicts depth for every sample of the split, and the metrics of eval/metrics.h are
+// computed against the sample's target on its mask.
+//
+// A method is anything that maps a sample's images to depth (CV_32FC1 metres, 0 = no
+// prediction): the raw LQ depth, a tuned filter (eval/methods.h), a network (plugged in
+// from exe/ through the same interface). Temporal methods keep state between frames and
+// are reset at every sequence start and every gap in the LQ frame numbers.
+
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/eval/metrics.h"
+#include "pairdepth/util/json.h"
+
+namespace pairdepth {
+
+// One depth method under evaluation.
+class DepthMethod {
+ public:
+  virtual ~DepthMethod() = default;
+  // The name shown in the tables ("raw", "bf", "unet").
+  virtual std::string Name() const = 0;
+  // Depth for one sample: CV_32FC1 metres of the sample's (LQ depth camera) size, finite,
+  // >= 0, 0 = no prediction.
+  virtual cv::Mat Predict(const SampleImages& images, const DatasetSample& sample) = 0;
+  // Temporal methods: called before the first sample of every run of consecutive frames
+  // (a new sequence, or a jump in lq_frame). Predict is then called in order, on one thread.
+  virtual void Reset() {}
+  // Whether Predict may run on several samples at once from several threads (a stateless,
+  // thread-safe method). False: called one sample at a time, in order.
+  virtual bool Concurrent() const { return false; }
+  // What the report says about the method: parameters, tuning, model path.
+  virtual Json Info() const { return Json::object(); }
+  // A model folder whose training_log.csv the report plots; empty for none.
+  virtual std::filesystem::path ModelDir() const { return {}; }
+};
+
+// A stateless method from a callable; `concurrent` says whether it may run in parallel.
+using PredictFn = std::function<cv::Mat(const SampleImages&, const DatasetSample&)>;
+std::unique_ptr<DepthMethod> MakeFunctionMethod(std::string name, PredictFn predict,
+                                                bool concurrent = true, Json info = {});
+
+// --- Splits. ---
+
+// "test" -> {Ptest}, "P1", "P2", "validation" -> {P1, P2}, "all" -> {P1, P2, Ptest}
+// (case-insensitive; "Ptest" is accepted for "test"). InputError naming `what` otherwise.
+std::vector<Fold> ParseSplit(const std::string& name, const std::string& what = "--split");
+// "P1+P2", "Ptest".
+std::string FoldsText(const std::vector<Fold>& folds);
+// The folds the dataset has samples in and their counts: "P1 (30 samples), P2 (12 samples)".
+std::string FoldsPresentText(const DatasetManifest& manifest);
+
+// The samples of `folds`, in manifest order. Throws InputError "<what>: the dataset has no
+// samples in <folds>; it has <folds present>" when there are none.
+std::vector<const DatasetSample*> SelectSamples(const DatasetManifest& manifest,
+                                                const std::vector<Fold>& folds,
+                                                const std::string& what = "--split");
+
+// At most `max_samples` of `samples` (0 = all), as contiguous runs so that consecutive
+// frames stay consecutive (flicker and temporal methods need them): the budget is shared
+// among sequences in proportion to their sample counts (at least one each while the budget
+// lasts), and each sequence gives a run from its middle.
+std::vector<const DatasetSample*> CapContiguous(const std::vector<const DatasetSample*>& samples,
+                                                size_t max_samples);
+
+// `count` samples spread evenly over `samples` (the middle of each of `count` equal slices);
+// all of them when there are no more than `count`.
+std::vector<const DatasetSample*> SpreadSamples(const std::vector<const DatasetSample*>& samples,
+                                                size_t count);
+
+// --- Evaluation. ---
+
+struct EvaluateOptions {
+  MetricsOptions metrics;
+  // Cap on evaluated samples (CapContiguous); 0 = every sample of the split.
+  size_t max_frames = 0;
+  // Samples whose images and predictions are kept for the report's pictures (spread over
+  // the evaluated samples).
+  size_t visual_frames = 4;
+  // Show a progress bar over samples (silent under --quiet).
+  bool progress = true;
+  void Check() const;  // InputError naming the field
+};
+
+struct MethodEvaluation {
+  std::string name;
+  Json info;
+  std::filesystem::path model_dir;
+  AggregateMetrics metrics;
+  std::vector<FrameMetrics> frames;  // one per evaluated sample
+  double predict_s = 0.0;            // wall time spent in Predict
+};
+
+// The images and every method's prediction for one sample, for the report's pictures.
+struct VisualSample {
+  DatasetSample sample;
+  SampleImages images;
+  std::vector<cv::Mat> predictions_m;  // one per method, in method order
+};
+
+struct EvaluationResult {
+  std::vector<Fold> folds;
+  std::vector<DatasetSample> samples;  // the evaluated samples, in order
+  size_t split_samples = 0;            // samples in the split before the cap
+  size_t consecutive_pairs = 0;        // pairs (t−1, t) of evaluated samples with lq_frame + 1
+  std::vector<MethodEvaluation> methods;
+  std::vector<VisualSample> visuals;
+  MetricsOptions metrics_options;
+  double load_s = 0.0;     // wall time reading samples
+  double elapsed_s = 0.0;  // the whole evaluation
+};
+
+// Evaluates `methods` on the samples of `folds` (SelectSamples, then CapContiguous). Samples
+// are read once and given to every method; concurrent methods run on several samples at
+// once, the others in sample order; Reset() is called on every method before each run of
+// consecutive frames. Flicker pairs are consecutive evaluated samples of one sequence whose
+// lq_frame differs by 1. A prediction of the wrong type or size, or with negative or
+// non-finite values, throws CheckError naming the method.
+EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
+                          const std::vector<Fold>& folds, const std::vector<DepthMethod*>& methods,
+                          const EvaluateOptions& options = {});
+
+}  // namespace pairdepth

@@ -1,0 +1,262 @@
+#include "pairdepth/eval/evaluate.h"
+
+#include <gtest/gtest.h>
+
+#include "pairdepth/eval/methods.h"
+#include "pairdepth/eval/test_dataset.h"
+#include "pairdepth/util/testing.h"
+
+namespace pairdepth {
+namespace {
+
+using testing_dataset::WriteTestDataset;
+
+// Sequence b (Ptest): 5 samples of 15 scored rows × 22 scored columns; the reference has
+// one column more (the LQ hole in column 0), so coverage 330 / 345.
+constexpr double kCoverage = 330.0 / 345.0;
+
+EvaluateOptions Quiet() {
+  EvaluateOptions options;
+  options.progress = false;
+  return options;
+}
+
+TEST(Evaluate, RawMetricsOnTheTestSplit) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  std::unique_ptr<DepthMethod> raw = MakeRawMethod();
+  std::unique_ptr<DepthMethod> perfect = MakeFunctionMethod(
+      "perfect", [](const SampleImages& im, const DatasetSample&) { return im.target_depth_m; });
+  const EvaluationResult r =
+      Evaluate(dir.path(), manifest, {Fold::kTest}, {raw.get(), perfect.get()}, Quiet());
+  ASSERT_EQ(r.samples.size(), 5u);
+  EXPECT_EQ(r.split_samples, 5u);
+  EXPECT_EQ(r.consecutive_pairs, 3u);  // 0-1, 1-2, 4-5 (frame 3 missing)
+  ASSERT_EQ(r.methods.size(), 2u);
+  const AggregateMetrics& a = r.methods[0].metrics;
+  EXPECT_EQ(r.methods[0].name, "raw");
+  EXPECT_EQ(a.scored_frames, 5u);
+  EXPECT_EQ(a.pixels, 5u * 330u);
+  EXPECT_NEAR(*a.rmse_m, 0.012, 1e-6);  // every error is the ±12 mm noise
+  EXPECT_NEAR(*a.mae_m, 0.012, 1e-6);
+  EXPECT_NEAR(*a.median_m, 0.012, 1e-6);
+  EXPECT_NEAR(a.coverage, kCoverage, 1e-12);
+  EXPECT_NEAR(a.band_shares[1], 1.0, 1e-12);  // all in [10, 20) mm
+  // The noise flips sign every frame on a static target: 24 mm of flicker per pair.
+  EXPECT_EQ(a.flicker_pairs, 3u);
+  EXPECT_EQ(a.flicker_pixels, 3u * 330u);
+  EXPECT_NEAR(*a.flicker_m, 0.024, 1e-6);
+  // Distance bins: [1.0, 1.5) and [2.0, 2.5) m hold pixels, [1.5, 2.0) none.
+  ASSERT_EQ(a.distance_bins.size(), 3u);
+  EXPECT_EQ(a.distance_bins[0].pixels, 5u * 15u * 11u);
+  EXPECT_FALSE(a.distance_bins[1].rmse_m);
+  const AggregateMetrics& p = r.methods[1].metrics;
+  EXPECT_NEAR(*p.rmse_m, 0.0, 1e-9);
+  EXPECT_NEAR(p.coverage, 1.0, 1e-12);
+  EXPECT_NEAR(*p.flicker_m, 0.0, 1e-9);
+  // Pictures: up to 4 samples spread over the 5.
+  EXPECT_EQ(r.visuals.size(), 4u);
+  EXPECT_EQ(r.visuals[0].predictions_m.size(), 2u);
+}
+
+// Records Reset() calls and the order of Predict calls.
+class RecordingMethod : public DepthMethod {
+ public:
+  std::string Name() const override { return "recorder"; }
+  cv::Mat Predict(const SampleImages& im, const DatasetSample& s) override {
+    calls.push_back(s.sequence + std::to_string(s.lq_frame));
+    // A running mean of the LQ depth since the last reset: temporal smoothing.
+    if (state.empty()) {
+      state = im.lq_depth_m.clone();
+      count = 1;
+    } else {
+      state = (state * count + im.lq_depth_m) / (count + 1);
+      ++count;
+    }
+    return state.clone();
+  }
+  void Reset() override {
+    resets.push_back(calls.size());
+    state.release();
+  }
+  std::vector<std::string> calls;
+  std::vector<size_t> resets;  // the number of calls before each reset
+  cv::Mat state;
+  int count = 0;
+};
+
+TEST(Evaluate, TemporalMethodsRunInOrderAndResetAtSequencesAndGaps) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  RecordingMethod recorder;
+  EvaluateOptions options = Quiet();
+  const EvaluationResult r =
+      Evaluate(dir.path(), manifest, ParseSplit("all"), {&recorder}, options);
+  EXPECT_EQ(recorder.calls, (std::vector<std::string>{"a0", "a1", "a2", "a3", "a4", "a5", "b0",
+                                                      "b1", "b2", "b4", "b5"}));
+  EXPECT_EQ(recorder.resets, (std::vector<size_t>{0, 6, 9}));
+  // The running mean of alternating ±12 mm: frames 1, 3, 5 of a run average to 0 error.
+  EXPECT_LT(*r.methods[0].metrics.rmse_m, 0.012);
+}
+
+TEST(Evaluate, CapKeepsContiguousRunsFromEverySequence) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  const std::vector<const DatasetSample*> all = manifest.SamplesIn(ParseSplit("all"));
+  const std::vector<const DatasetSample*> capped = CapContiguous(all, 4);
+  ASSERT_EQ(capped.size(), 4u);
+  std::vector<std::string> names;
+  for (const DatasetSample* s : capped) names.push_back(s->sequence + std::to_string(s->lq_frame));
+  // a: 6 samples -> 2 from the middle; b: 5 -> 2 (the larger remainder).
+  EXPECT_EQ(names, (std::vector<std::string>{"a2", "a3", "b1", "b2"}));
+  EXPECT_EQ(CapContiguous(all, 0).size(), all.size());
+  EXPECT_EQ(SpreadSamples(all, 2).size(), 2u);
+  EXPECT_EQ(SpreadSamples(all, 2)[0]->lq_frame, 2u);  // the middle of the first half
+
+  RecordingMethod recorder;
+  EvaluateOptions options = Quiet();
+  options.max_frames = 4;
+  const EvaluationResult r =
+      Evaluate(dir.path(), manifest, ParseSplit("all"), {&recorder}, options);
+  EXPECT_EQ(r.samples.size(), 4u);
+  EXPECT_EQ(r.split_samples, 11u);
+  EXPECT_EQ(r.consecutive_pairs, 2u);
+}
+
+TEST(Evaluate, EmptySplitNamesTheFoldsPresent) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  std::unique_ptr<DepthMethod> raw = MakeRawMethod();
+  const std::string message = InputErrorMessage(
+      [&] { Evaluate(dir.path(), manifest, ParseSplit("P2"), {raw.get()}, Quiet()); });
+  EXPECT_TRUE(Contains(message,
+                       "--split: the dataset has no samples in P2; it has P1 (6 "
+                       "samples), Ptest (5 samples)"))
+      << message;
+  EXPECT_TRUE(Contains(InputErrorMessage([] { ParseSplit("train"); }), "unknown split 'train'"));
+  EXPECT_EQ(ParseSplit("validation"), (std::vector<Fold>{Fold::kP1, Fold::kP2}));
+}
+
+TEST(Evaluate, BadPredictionNamesTheMethod) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  std::unique_ptr<DepthMethod> bad = MakeFunctionMethod(
+      "half", [](const SampleImages&, const DatasetSample&) { return cv::Mat(2, 2, CV_32FC1); });
+  const std::string message = CheckErrorMessage(
+      [&] { Evaluate(dir.path(), manifest, {Fold::kTest}, {bad.get()}, Quiet()); });
+  EXPECT_TRUE(Contains(message, "method 'half' on b frame 0 returned 2x2")) << message;
+}
+
+MethodContext Context(const std::filesystem::path& dir, const DatasetManifest& manifest) {
+  MethodContext context;
+  context.dataset_dir = dir;
+  context.manifest = &manifest;
+  context.tuning.progress = false;
+  context.tuning.frames = 3;
+  context.tuning.search.max_evaluations = 40;
+  return context;
+}
+
+TEST(Methods, TunedBilateralBeatsRawOnTheHeldOutSequence) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  const MethodContext context = Context(dir.path(), manifest);
+  const MethodRegistry registry;
+  std::unique_ptr<DepthMethod> raw = registry.Create("raw", context);
+  std::unique_ptr<DepthMethod> bf = registry.Create("bf", context);  // tuned on P1 (sequence a)
+  EXPECT_EQ(bf->Name(), "bf");
+  const Json info = bf->Info();
+  EXPECT_TRUE(info["tuned"].get<bool>());
+  EXPECT_EQ(info["tune_folds"], "P1+P2");
+  EXPECT_EQ(info["tune_samples"].size(), 3u);
+  EXPECT_LT(info["objective_mm"].get<double>(), 0.5 * info["raw_objective_mm"].get<double>());
+  const EvaluationResult r =
+      Evaluate(dir.path(), manifest, {Fold::kTest}, {raw.get(), bf.get()}, Quiet());
+  // Averaging the ±12 mm checkerboard within each plane: far below raw, holes kept.
+  EXPECT_LT(*r.methods[1].metrics.rmse_m, 0.3 * *r.methods[0].metrics.rmse_m);
+  EXPECT_NEAR(r.methods[1].metrics.coverage, kCoverage, 1e-12);
+
+  // Given parameters are used as they are.
+  std::unique_ptr<DepthMethod> fixed =
+      registry.Create("bf:{\"sigma_color_m\": 0.05, \"sigma_space_px\": 3}", context);
+  EXPECT_FALSE(fixed->Info()["tuned"].get<bool>());
+  EXPECT_EQ(fixed->Info()["params"]["sigma_color_m"].get<double>(), 0.05);
+}
+
+TEST(Methods, TuningAtHalfScaleRescalesTheSpatialSigma) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  MethodContext context = Context(dir.path(), manifest);
+  context.tuning.scale = 0.5;
+  const std::vector<ValidationFrame> frames = LoadValidationFrames(
+      dir.path(), manifest, {&manifest.samples[0]}, false, 0, context.tuning.scale);
+  EXPECT_EQ(frames[0].depth_m.size(), cv::Size(12, 8));
+  EXPECT_EQ(cv::countNonZero(frames[0].depth_m == 0.0f), 8);  // the hole column, not blended
+  const Json info = TuneFilterMethod(FilterMethod::kBilateral, context)->Info();
+  EXPECT_EQ(info["tune_scale"].get<double>(), 0.5);
+  EXPECT_NEAR(info["params"]["sigma_space_px"].get<double>(),
+              2.0 * info["params_at_tune_scale"]["sigma_space_px"].get<double>(), 1e-9);
+  EXPECT_EQ(info["params"]["sigma_color_m"], info["params_at_tune_scale"]["sigma_color_m"]);
+}
+
+TEST(Methods, TuningOnAnEmptyFoldFailsClearly) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  MethodContext context = Context(dir.path(), manifest);
+  context.tune_folds = {Fold::kP2};
+  const std::string message = InputErrorMessage([&] { MethodRegistry().Create("rgf", context); });
+  EXPECT_TRUE(Contains(message,
+                       "tuning rgf (--tune-split; or give --params-rgf): the dataset "
+                       "has no samples in P2"))
+      << message;
+}
+
+TEST(Methods, RegistryTakesExtraFactoriesAndChecksSpecs) {
+  MethodRegistry registry;
+  std::string seen;
+  registry.Register("unet", "unet:MODEL_DIR", MethodArgument::kRequired,
+                    [&seen](const std::string& argument, const MethodContext&) {
+                      seen = argument;
+                      return MakeRawMethod();
+                    });
+  EXPECT_EQ(registry.UsageList(), "raw, bf[:PARAMS], jbf[:PARAMS], rgf[:PARAMS], unet:MODEL_DIR");
+  registry.Create("unet:models/u1", MethodContext{});
+  EXPECT_EQ(seen, "models/u1");
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { registry.CheckSpec("median"); }),
+                       "--methods: unknown method 'median' (known: raw, bf[:PARAMS]"));
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { registry.CheckSpec("unet"); }),
+                       "method 'unet' needs an argument: unet:MODEL_DIR"));
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { registry.CheckSpec("raw:x"); }),
+                       "method 'raw' takes no argument"));
+  EXPECT_EQ(SplitMethodList("raw, bf:{\"sigma_color_m\": 0.03, \"sigma_space_px\": 2},rgf"),
+            (std::vector<std::string>{"raw", "bf:{\"sigma_color_m\": 0.03, \"sigma_space_px\": 2}",
+                                      "rgf"}));
+  EXPECT_TRUE(Contains(InputErrorMessage([] { SplitMethodList("raw,,bf"); }), "empty method"));
+  EXPECT_TRUE(Contains(InputErrorMessage([] { SplitMethodList("raw,RAW"); }), "listed twice"));
+}
+
+TEST(Methods, CropKeepsEveryScoredPixel) {
+  ScopedTempDir dir;
+  DatasetManifest manifest = WriteTestDataset(dir.path());
+  // Score only a 5x5 square at (6, 5).
+  cv::Mat mask = cv::Mat::zeros(testing_dataset::kHeight, testing_dataset::kWidth, CV_8UC1);
+  mask(cv::Rect(6, 5, 5, 5)).setTo(255);
+  WriteImage(dir / manifest.samples[0].mask, mask, true);
+  const std::vector<const DatasetSample*> one = {&manifest.samples[0]};
+  const std::vector<ValidationFrame> full =
+      LoadValidationFrames(dir.path(), manifest, one, true, 0);
+  const std::vector<ValidationFrame> crop =
+      LoadValidationFrames(dir.path(), manifest, one, true, 3);
+  EXPECT_EQ(full[0].depth_m.size(), cv::Size(24, 16));
+  EXPECT_EQ(crop[0].depth_m.size(), cv::Size(11, 11));  // the square grown by 3
+  EXPECT_EQ(crop[0].guide.size(), cv::Size(11, 11));
+  EXPECT_EQ(crop[0].mask.size(), cv::Size(11, 11));
+  // A kernel of radius 3 (sigma_space 2 px) sees the same pixels in both.
+  FilterParams params;
+  params.bf.sigma_color_m = 0.05;
+  EXPECT_NEAR(*FilterObjectiveM(full, params), *FilterObjectiveM(crop, params), 1e-7);
+  EXPECT_LT(*FilterObjectiveM(crop, params), 0.006);
+}
+
+}  // namespace
+}  // namespace pairdepth

@@ -1,0 +1,570 @@
+#include "pairdepth/eval/report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <optional>
+#include <sstream>
+
+#include "pairdepth/filters/rmse.h"
+#include "pairdepth/io/visualize.h"
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/files.h"
+#include "pairdepth/util/strings.h"
+
+namespace pairdepth {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr const char* kTrainingLogName = "training_log.csv";
+
+std::string Fixed(double value, int decimals) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", decimals, value);
+  return text;
+}
+
+std::string Mm(const std::optional<double>& value_m, int decimals = 2) {
+  return value_m ? Fixed(*value_m * 1e3, decimals) : "—";
+}
+
+std::string Percent(double share) { return Fixed(share * 100.0, 1) + " %"; }
+
+std::optional<size_t> RawIndex(const EvaluationResult& result) {
+  for (size_t m = 0; m < result.methods.size(); ++m) {
+    if (result.methods[m].name == "raw") return m;
+  }
+  return std::nullopt;
+}
+
+std::optional<double> RatioToRaw(const EvaluationResult& result, size_t m) {
+  const std::optional<size_t> raw = RawIndex(result);
+  if (!raw) return std::nullopt;
+  const auto& a = result.methods[m].metrics.rmse_m;
+  const auto& b = result.methods[*raw].metrics.rmse_m;
+  if (!a || !b || *b <= 0) return std::nullopt;
+  return *a / *b;
+}
+
+std::vector<std::string> BandLabels(const MetricsOptions& options) {
+  std::vector<std::string> labels;
+  const auto& edges = options.band_edges_mm;
+  for (size_t b = 0; b <= edges.size(); ++b) {
+    const std::string lo = b == 0 ? "0" : FormatDouble(edges[b - 1]);
+    labels.push_back(b < edges.size() ? lo + "–" + FormatDouble(edges[b]) + " mm"
+                                      : "≥ " + lo + " mm");
+  }
+  return labels;
+}
+
+// A table as a header row and body rows of text; rendered as Markdown or HTML.
+struct TextTable {
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+};
+
+TextTable MethodTable(const EvaluationResult& result) {
+  TextTable t;
+  t.header = {"method", "RMSE (mm)", "× raw", "MAE (mm)", "median (mm)"};
+  for (const std::string& label : BandLabels(result.metrics_options)) t.header.push_back(label);
+  for (const char* h : {"coverage", "flicker (mm)", "frames"}) t.header.push_back(h);
+  for (size_t m = 0; m < result.methods.size(); ++m) {
+    const MethodEvaluation& e = result.methods[m];
+    const AggregateMetrics& a = e.metrics;
+    const std::optional<double> ratio = RatioToRaw(result, m);
+    std::vector<std::string> row = {e.name, Mm(a.rmse_m), ratio ? Fixed(*ratio, 3) : "—",
+                                    Mm(a.mae_m), Mm(a.median_m)};
+    for (const double share : a.band_shares) row.push_back(Percent(share));
+    row.push_back(Fixed(a.coverage, 3));
+    row.push_back(Mm(a.flicker_m));
+    row.push_back(std::to_string(a.scored_frames));
+    t.rows.push_back(std::move(row));
+  }
+  return t;
+}
+
+TextTable DistanceTable(const EvaluationResult& result) {
+  TextTable t;
+  t.header = {"target depth"};
+  const double width = result.metrics_options.distance_bin_m;
+  std::map<long, std::vector<std::string>> cells;  // bin index -> one cell per method
+  for (size_t m = 0; m < result.methods.size(); ++m) {
+    t.header.push_back(result.methods[m].name + " RMSE (mm)");
+    for (const DistanceBin& bin : result.methods[m].metrics.distance_bins) {
+      std::vector<std::string>& row = cells[std::lround(bin.min_m / width)];
+      row.resize(result.methods.size(), "—");
+      if (bin.rmse_m) {
+        row[m] = Mm(bin.rmse_m, 1) + " (" + std::to_string(bin.pixels) + " px)";
+      }
+    }
+  }
+  for (auto& [index, values] : cells) {
+    values.resize(result.methods.size(), "—");
+    std::vector<std::string> row = {Fixed(static_cast<double>(index) * width, 1) + "–" +
+                                    Fixed(static_cast<double>(index + 1) * width, 1) + " m"};
+    row.insert(row.end(), values.begin(), values.end());
+    t.rows.push_back(std::move(row));
+  }
+  return t;
+}
+
+std::string ToMarkdown(const TextTable& t) {
+  std::string out = "|";
+  for (const std::string& h : t.header) out += " " + h + " |";
+  out += "\n|";
+  for (size_t i = 0; i < t.header.size(); ++i) out += i == 0 ? "---|" : "---:|";
+  out += "\n";
+  for (const auto& row : t.rows) {
+    out += "|";
+    for (const std::string& cell : row) out += " " + cell + " |";
+    out += "\n";
+  }
+  return out;
+}
+
+std::string HtmlEscape(const std::string& text) {
+  std::string out;
+  for (const char c : text) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+std::string ToHtml(const TextTable& t) {
+  std::string out = "<table class=\"num\"><thead><tr>";
+  for (const std::string& h : t.header) out += "<th>" + HtmlEscape(h) + "</th>";
+  out += "</tr></thead><tbody>\n";
+  for (const auto& row : t.rows) {
+    out += "<tr>";
+    for (const std::string& cell : row) out += "<td>" + HtmlEscape(cell) + "</td>";
+    out += "</tr>\n";
+  }
+  return out + "</tbody></table>\n";
+}
+
+std::string PngDataUri(const cv::Mat& image) {
+  std::vector<uchar> png;
+  THROW_CHECK(cv::imencode(".png", image, png));
+  return "data:image/png;base64," + Base64Encode(std::string(png.begin(), png.end()));
+}
+
+cv::Mat ScaleToHeight(const cv::Mat& image, int height) {
+  if (image.rows == height) return image;
+  cv::Mat out;
+  const int width = std::max(1, image.cols * height / image.rows);
+  cv::resize(image, out, cv::Size(width, height), 0, 0,
+             height > image.rows ? cv::INTER_NEAREST : cv::INTER_AREA);
+  return out;
+}
+
+// The 2nd and 98th percentiles of the valid target depth: one colour range per frame.
+std::pair<double, double> DepthRange(const cv::Mat& target_m) {
+  std::vector<float> values;
+  for (int y = 0; y < target_m.rows; ++y) {
+    const float* row = target_m.ptr<float>(y);
+    for (int x = 0; x < target_m.cols; ++x) {
+      if (row[x] > 0.0f) values.push_back(row[x]);
+    }
+  }
+  if (values.size() < 10) return {0.3, 4.0};
+  std::sort(values.begin(), values.end());
+  const double lo = values[values.size() / 50];
+  return {lo, std::max(lo + 0.05, static_cast<double>(values[values.size() * 49 / 50]))};
+}
+
+cv::Mat ScoredMask(const cv::Mat& pred_m, const SampleImages& im) {
+  cv::Mat valid = (pred_m > 0.0f) & (im.target_depth_m > 0.0f);
+  if (!im.mask.empty()) valid &= im.mask > 0;
+  return valid;
+}
+
+double ErrorScaleMm(const EvaluationResult& result, const ReportOptions& options) {
+  if (options.error_max_mm > 0) return options.error_max_mm;
+  const std::optional<size_t> raw = RawIndex(result);
+  std::vector<float> errors;
+  for (const VisualSample& v : result.visuals) {
+    for (size_t m = 0; m < v.predictions_m.size(); ++m) {
+      if (raw && m != *raw) continue;
+      cv::Mat error;
+      cv::absdiff(v.predictions_m[m], v.images.target_depth_m, error);
+      const cv::Mat valid = ScoredMask(v.predictions_m[m], v.images);
+      for (int y = 0; y < error.rows; ++y) {
+        for (int x = 0; x < error.cols; ++x) {
+          if (valid.at<uchar>(y, x)) errors.push_back(error.at<float>(y, x) * 1e3f);
+        }
+      }
+    }
+  }
+  if (errors.empty()) return 50.0;
+  const size_t k = errors.size() * 95 / 100;
+  std::nth_element(errors.begin(), errors.begin() + static_cast<std::ptrdiff_t>(k), errors.end());
+  return std::max(5.0, 5.0 * std::ceil(errors[k] / 5.0));
+}
+
+std::vector<fs::path> ModelDirs(const EvaluationResult& result, const ReportOptions& options) {
+  std::vector<fs::path> dirs = options.model_dirs;
+  for (const MethodEvaluation& m : result.methods) {
+    if (!m.model_dir.empty()) dirs.push_back(m.model_dir);
+  }
+  std::vector<fs::path> unique;
+  for (const fs::path& d : dirs) {
+    const fs::path normal = fs::absolute(d).lexically_normal();
+    if (std::find(unique.begin(), unique.end(), normal) == unique.end()) unique.push_back(normal);
+  }
+  return unique;
+}
+
+cv::Mat PlotTrainingLog(const TrainingLog& log, const std::string& title) {
+  std::vector<double> x = log.step;
+  const bool have_steps =
+      std::any_of(x.begin(), x.end(), [](double v) { return std::isfinite(v); });
+  if (!have_steps) x = log.epoch;
+  std::vector<double> train_mm;
+  for (const double v : log.train_l1_m) train_mm.push_back(v * 1e3);
+  std::vector<PlotSeries> series = {
+      {x, train_mm, "train L1 (mm)", cv::Scalar(200, 90, 30)},
+      {x, log.val_rmse_mm, "validation RMSE (mm)", cv::Scalar(40, 40, 220)},
+      {x, log.val_mae_mm, "validation MAE (mm)", cv::Scalar(40, 160, 40)}};
+  PlotOptions options;
+  options.title = title;
+  options.x_label = have_steps ? "step" : "epoch";
+  options.y_label = "mm";
+  return PlotLines(series, options);
+}
+
+}  // namespace
+
+void ReportOptions::Check() const {
+  if (!std::isfinite(error_max_mm) || error_max_mm < 0) {
+    THROW_INPUT_ERROR << "error scale: must be >= 0 mm (0 = automatic), got " << error_max_mm;
+  }
+  if (tile_height < 16 || tile_height > 2000) {
+    THROW_INPUT_ERROR << "tile height: must be in [16, 2000] pixels, got " << tile_height;
+  }
+  for (const fs::path& dir : model_dirs) {
+    if (!fs::is_regular_file(dir / kTrainingLogName)) {
+      THROW_INPUT_ERROR << (dir / kTrainingLogName).string()
+                        << ": file does not exist (a model folder holds the trainer's log)";
+    }
+  }
+}
+
+std::string Base64Encode(const std::string& bytes) {
+  static const char* kAlphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((bytes.size() + 2) / 3 * 4);
+  size_t i = 0;
+  for (; i + 2 < bytes.size(); i += 3) {
+    const uint32_t v = (static_cast<uint8_t>(bytes[i]) << 16) |
+                       (static_cast<uint8_t>(bytes[i + 1]) << 8) |
+                       static_cast<uint8_t>(bytes[i + 2]);
+    out += kAlphabet[(v >> 18) & 63];
+    out += kAlphabet[(v >> 12) & 63];
+    out += kAlphabet[(v >> 6) & 63];
+    out += kAlphabet[v & 63];
+  }
+  const size_t rest = bytes.size() - i;
+  if (rest > 0) {
+    uint32_t v = static_cast<uint8_t>(bytes[i]) << 16;
+    if (rest == 2) v |= static_cast<uint8_t>(bytes[i + 1]) << 8;
+    out += kAlphabet[(v >> 18) & 63];
+    out += kAlphabet[(v >> 12) & 63];
+    out += rest == 2 ? kAlphabet[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
+TrainingLog ReadTrainingLog(const fs::path& csv_path) {
+  const std::string text = ReadTextFile(csv_path);
+  const std::vector<std::string_view> lines = SplitLines(text);
+  const std::string name = csv_path.string();
+  if (lines.empty() || Trim(lines[0]).empty()) THROW_INPUT_ERROR << name << ": empty file";
+  const std::vector<std::string_view> header = Split(lines[0], ',');
+  TrainingLog log;
+  const std::pair<const char*, std::vector<double>*> columns[] = {
+      {"epoch", &log.epoch},           {"step", &log.step},
+      {"train_l1_m", &log.train_l1_m}, {"val_rmse_mm", &log.val_rmse_mm},
+      {"val_mae_mm", &log.val_mae_mm}, {"lr", &log.lr}};
+  std::vector<int> index;
+  for (const auto& [column, values] : columns) {
+    int found = -1;
+    for (size_t c = 0; c < header.size(); ++c) {
+      if (Trim(header[c]) == column) found = static_cast<int>(c);
+    }
+    if (found < 0) {
+      THROW_INPUT_ERROR << name << " line 1: no column '" << column
+                        << "' (expected epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr)";
+    }
+    index.push_back(found);
+  }
+  for (size_t l = 1; l < lines.size(); ++l) {
+    if (Trim(lines[l]).empty()) continue;
+    const std::vector<std::string_view> fields = Split(lines[l], ',');
+    if (fields.size() != header.size()) {
+      THROW_INPUT_ERROR << name << " line " << l + 1 << ": " << fields.size()
+                        << " fields, the header has " << header.size();
+    }
+    for (size_t c = 0; c < index.size(); ++c) {
+      const std::string_view field = Trim(fields[static_cast<size_t>(index[c])]);
+      columns[c].second->push_back(
+          field.empty() ? std::nan("")
+                        : ParseFiniteDouble(field, name + " line " + std::to_string(l + 1) +
+                                                       ", column " + columns[c].first));
+    }
+  }
+  return log;
+}
+
+std::vector<std::pair<std::string, std::string>> MetricDefinitions(const MetricsOptions& o) {
+  const std::vector<std::string> bands = BandLabels(o);
+  std::string band_text;
+  for (const std::string& b : bands) band_text += (band_text.empty() ? "" : ", ") + b;
+  return {
+      {"reference pixels R",
+       "the pixels of a frame where the target (HQ depth reprojected into the LQ depth camera) "
+       "is valid (> 0) and the mask is set"},
+      {"scored pixels S",
+       "the pixels of R where the method gave a depth (> 0); every error below is over S, "
+       "e(p) = |prediction(p) − target(p)|"},
+      {"RMSE (mm)",
+       "per frame sqrt(mean over S of e²), then the mean over frames with S non-empty. This "
+       "is the paper's \"MSE (mm)\" of Table 1: a root-mean-square error (its unit is mm, not "
+       "mm²) per depth frame, averaged over frames"},
+      {"× raw", "the method's RMSE divided by the raw LQ depth's RMSE (below 1 = better than raw)"},
+      {"MAE (mm)", "per frame the mean of e over S, then the mean over frames"},
+      {"median (mm)", "per frame the median of e over S, then the mean over frames"},
+      {"error bands",
+       "the share of all scored pixels of all frames (pooled) with e in " + band_text},
+      {"coverage",
+       "per frame |S| / |R|, the share of reference pixels the method gave a depth for, then "
+       "the mean over frames: a method that leaves holes is scored on fewer pixels, and this "
+       "shows it"},
+      {"flicker (mm)",
+       "for each pair of consecutive samples of a sequence (LQ frame numbers differing by 1): "
+       "the mean of |prediction_t(p) − prediction_t−1(p)| over the static pixels, where both "
+       "targets are valid, both masks set, both predictions valid and the target moved by "
+       "less than " +
+           FormatDouble(o.static_threshold_m * 1e3) +
+           " mm; then the mean over pairs. Lower = steadier on surfaces that stood still"},
+      {"RMSE by distance",
+       "pooled over all frames: sqrt(mean of e²) over the scored pixels whose target depth "
+       "falls in each " +
+           FormatDouble(o.distance_bin_m) + " m bin"},
+  };
+}
+
+Json ReportToJson(const EvaluationResult& result, const ReportOptions& options) {
+  Json methods = Json::array();
+  for (size_t m = 0; m < result.methods.size(); ++m) {
+    const MethodEvaluation& e = result.methods[m];
+    const std::optional<double> ratio = RatioToRaw(result, m);
+    methods.push_back({{"name", e.name},
+                       {"info", e.info},
+                       {"model_dir", e.model_dir.string()},
+                       {"predict_s", e.predict_s},
+                       {"ratio_to_raw", ratio ? Json(*ratio) : Json(nullptr)},
+                       {"metrics", AggregateMetricsToJson(e.metrics, result.metrics_options)}});
+  }
+  std::vector<std::string> sequences;
+  for (const DatasetSample& s : result.samples) {
+    if (std::find(sequences.begin(), sequences.end(), s.sequence) == sequences.end()) {
+      sequences.push_back(s.sequence);
+    }
+  }
+  Json definitions = Json::object();
+  for (const auto& [term, text] : MetricDefinitions(result.metrics_options)) {
+    definitions[term] = text;
+  }
+  const MetricsOptions& mo = result.metrics_options;
+  return Json{{"format", "pairdepth-eval-report"},
+              {"version", 1},
+              {"run", options.run},
+              {"split", FoldsText(result.folds)},
+              {"split_samples", result.split_samples},
+              {"evaluated_samples", result.samples.size()},
+              {"consecutive_pairs", result.consecutive_pairs},
+              {"sequences", sequences},
+              {"metrics_options",
+               {{"band_edges_mm", mo.band_edges_mm},
+                {"distance_bin_m", mo.distance_bin_m},
+                {"static_threshold_m", mo.static_threshold_m}}},
+              {"methods", methods},
+              {"definitions", definitions},
+              {"load_s", result.load_s},
+              {"evaluate_s", result.elapsed_s}};
+}
+
+std::string MarkdownTables(const EvaluationResult& result) {
+  return ToMarkdown(MethodTable(result)) + "\nRMSE by target depth (pooled over frames):\n\n" +
+         ToMarkdown(DistanceTable(result));
+}
+
+std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options) {
+  std::ostringstream html;
+  html << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+          "<title>pairdepth evaluation</title>\n<style>\n"
+          "body{font-family:sans-serif;margin:1.5em;color:#222;max-width:1600px}\n"
+          "table{border-collapse:collapse;margin:0.5em 0 1.2em}\n"
+          "th,td{border:1px solid #ccc;padding:3px 8px}\n"
+          "table.num td{text-align:right}table.num td:first-child{text-align:left}\n"
+          "th{background:#f0f0f0}\n"
+          "table.grid td{border:none;padding:2px;vertical-align:top;text-align:center;"
+          "font-size:12px}\n"
+          "dt{font-weight:bold;margin-top:0.4em}pre{margin:0;font-size:12px;white-space:pre-wrap}\n"
+          "</style></head><body>\n<h1>Depth evaluation</h1>\n";
+  // The run.
+  html << "<table>";
+  html << "<tr><th>split</th><td>" << HtmlEscape(FoldsText(result.folds)) << "</td></tr>";
+  html << "<tr><th>samples</th><td>" << result.samples.size() << " evaluated of "
+       << result.split_samples << " in the split; " << result.consecutive_pairs
+       << " consecutive pairs for flicker</td></tr>";
+  for (const auto& [key, value] : options.run.items()) {
+    html << "<tr><th>" << HtmlEscape(key) << "</th><td>"
+         << HtmlEscape(value.is_string() ? value.get<std::string>() : value.dump()) << "</td></tr>";
+  }
+  html << "</table>\n";
+
+  html << "<h2>Methods</h2>\n" << ToHtml(MethodTable(result));
+  html << "<h2>RMSE by target depth</h2>\n" << ToHtml(DistanceTable(result));
+  html << "<h2>Definitions</h2>\n<dl>\n";
+  for (const auto& [term, text] : MetricDefinitions(result.metrics_options)) {
+    html << "<dt>" << HtmlEscape(term) << "</dt><dd>" << HtmlEscape(text) << "</dd>\n";
+  }
+  html << "</dl>\n<h2>Method details</h2>\n<table><tr><th>method</th><th>details</th>"
+          "<th>predict time</th></tr>\n";
+  for (const MethodEvaluation& m : result.methods) {
+    html << "<tr><td>" << HtmlEscape(m.name) << "</td><td><pre>" << HtmlEscape(m.info.dump(1))
+         << "</pre></td><td>" << Fixed(m.predict_s, 2) << " s</td></tr>\n";
+  }
+  html << "</table>\n";
+
+  // Frames.
+  if (!result.visuals.empty()) {
+    const double error_max_mm = ErrorScaleMm(result, options);
+    html << "<h2>Frames</h2>\n<p>Top row: LQ colour, each method's depth and the target "
+            "(one colour range per frame: the target's 2nd–98th percentile; black = no depth). "
+            "Bottom row: the mask (darkened outside), each method's |depth − target| on the "
+            "scored pixels (grey: not scored) on one shared scale of 0–"
+         << FormatDouble(error_max_mm) << " mm, and the target colour.</p>\n";
+    const int h = options.tile_height;
+    for (const VisualSample& v : result.visuals) {
+      const SampleImages& im = v.images;
+      const auto [lo, hi] = DepthRange(im.target_depth_m);
+      char title[256];
+      std::snprintf(title, sizeof title, "%s, LQ frame %lld (dt %+.1f ms)",
+                    v.sample.sequence.c_str(), v.sample.lq_index, v.sample.dt_s * 1e3);
+      html << "<h3>" << HtmlEscape(title) << "</h3>\n<table class=\"grid\"><tr>";
+      auto cell = [&](const cv::Mat& image, const std::string& caption) {
+        html << "<td>" << HtmlEscape(caption) << "<br><img alt=\"" << HtmlEscape(caption)
+             << "\" src=\"" << PngDataUri(ScaleToHeight(image, h)) << "\"></td>";
+      };
+      cell(im.lq_color, "LQ colour");
+      for (size_t m = 0; m < result.methods.size(); ++m) {
+        cell(ColorizeDepth(v.predictions_m[m], lo, hi), result.methods[m].name);
+      }
+      cell(ColorizeDepth(im.target_depth_m, lo, hi), "target");
+      html << "</tr>\n<tr>";
+      cv::Mat masked = im.lq_color.clone();
+      if (!im.mask.empty()) {
+        cv::Mat dim = masked * 0.35;
+        dim.copyTo(masked, im.mask == 0);
+      }
+      cell(masked, "mask");
+      for (size_t m = 0; m < result.methods.size(); ++m) {
+        cv::Mat error;
+        cv::absdiff(v.predictions_m[m], im.target_depth_m, error);
+        const cv::Mat valid = ScoredMask(v.predictions_m[m], im);
+        const std::optional<double> rmse =
+            FrameRmseM(v.predictions_m[m], im.target_depth_m, im.mask);
+        // The bar's labels are drawn at the map's size: scale the map first so they stay
+        // legible.
+        cv::Mat error_big, valid_big;
+        const cv::Size size(std::max(1, error.cols * h / error.rows), h);
+        cv::resize(error, error_big, size, 0, 0, cv::INTER_NEAREST);
+        cv::resize(valid, valid_big, size, 0, 0, cv::INTER_NEAREST);
+        cell(ColorizeError(error_big, valid_big, error_max_mm * 1e-3, 1e3, "mm"),
+             "|" + result.methods[m].name + " − target|, RMSE " + Mm(rmse, 1) + " mm");
+      }
+      cell(im.target_color, "target colour");
+      html << "</tr></table>\n";
+    }
+  }
+
+  // Loss curves.
+  bool curves_header = false;
+  for (const fs::path& dir : ModelDirs(result, options)) {
+    if (!curves_header) {
+      html << "<h2>Training curves</h2>\n";
+      curves_header = true;
+    }
+    const fs::path csv = dir / kTrainingLogName;
+    if (!fs::is_regular_file(csv)) {
+      html << "<p>" << HtmlEscape(dir.string()) << ": no " << kTrainingLogName << ".</p>\n";
+      continue;
+    }
+    const TrainingLog log = ReadTrainingLog(csv);
+    html << "<p><img alt=\"training curves\" src=\""
+         << PngDataUri(PlotTrainingLog(log, dir.filename().string())) << "\"></p>\n";
+  }
+  html << "</body></html>\n";
+  return html.str();
+}
+
+void WriteReport(const EvaluationResult& result, const ReportOptions& options,
+                 const fs::path& report_dir, bool force) {
+  options.Check();
+  StagedDirectory staged(report_dir, force);
+  const fs::path& dir = staged.path();
+  WriteJsonFile(dir / "report.json", ReportToJson(result, options), false);
+
+  std::string md = "# Depth evaluation\n\nSplit " + FoldsText(result.folds) + ": " +
+                   std::to_string(result.samples.size()) + " samples evaluated of " +
+                   std::to_string(result.split_samples) + ".\n\n" + MarkdownTables(result) +
+                   "\n## Definitions\n\n";
+  for (const auto& [term, text] : MetricDefinitions(result.metrics_options)) {
+    md += "- **" + term + "**: " + text + "\n";
+  }
+  md += "\nPictures of frames and training curves: report.html.\n";
+  WriteFileAtomic(dir / "report.md", md, false);
+  WriteFileAtomic(dir / "report.html", ReportHtml(result, options), false);
+
+  std::string csv =
+      "sequence,lq_index,lq_frame,method,reference_pixels,pixels,coverage,rmse_mm,"
+      "mae_mm,median_mm\n";
+  for (const MethodEvaluation& m : result.methods) {
+    for (size_t i = 0; i < result.samples.size(); ++i) {
+      const DatasetSample& s = result.samples[i];
+      const FrameMetrics& f = m.frames[i];
+      csv += s.sequence + "," + std::to_string(s.lq_index) + "," + std::to_string(s.lq_frame) +
+             "," + m.name + "," + std::to_string(f.reference_pixels) + "," +
+             std::to_string(f.pixels) + "," + Fixed(f.coverage, 4) + "," +
+             (f.rmse_m ? Fixed(*f.rmse_m * 1e3, 3) : "") + "," +
+             (f.pixels ? Fixed(f.mae_m * 1e3, 3) : "") + "," +
+             (f.pixels ? Fixed(f.median_m * 1e3, 3) : "") + "\n";
+    }
+  }
+  WriteFileAtomic(dir / "per_frame.csv", csv, false);
+  staged.Commit();
+}
+
+}  // namespace pairdepth

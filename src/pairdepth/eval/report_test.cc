@@ -1,0 +1,127 @@
+#include "pairdepth/eval/report.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "pairdepth/eval/methods.h"
+#include "pairdepth/eval/test_dataset.h"
+#include "pairdepth/util/files.h"
+#include "pairdepth/util/testing.h"
+
+namespace pairdepth {
+namespace {
+
+TEST(Report, Base64MatchesRfc4648) {
+  EXPECT_EQ(Base64Encode(""), "");
+  EXPECT_EQ(Base64Encode("f"), "Zg==");
+  EXPECT_EQ(Base64Encode("fo"), "Zm8=");
+  EXPECT_EQ(Base64Encode("foo"), "Zm9v");
+  EXPECT_EQ(Base64Encode("foob"), "Zm9vYg==");
+  EXPECT_EQ(Base64Encode("foobar"), "Zm9vYmFy");
+  EXPECT_EQ(Base64Encode(std::string("\xff\xfe\x00", 3)), "//4A");
+}
+
+TEST(Report, ReadsTheTrainingLog) {
+  ScopedTempDir dir;
+  WriteTestFile(dir / "training_log.csv",
+                "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr\n"
+                "0,10,0.02,,,0.001\n"
+                "0,20,0.015,30.5,22.0,0.001\r\n");
+  const TrainingLog log = ReadTrainingLog(dir / "training_log.csv");
+  ASSERT_EQ(log.step.size(), 2u);
+  EXPECT_EQ(log.step[1], 20.0);
+  EXPECT_EQ(log.train_l1_m[0], 0.02);
+  EXPECT_TRUE(std::isnan(log.val_rmse_mm[0]));
+  EXPECT_EQ(log.val_rmse_mm[1], 30.5);
+  WriteTestFile(dir / "bad.csv", "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr\n0,x,1,2,3,4\n");
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { ReadTrainingLog(dir / "bad.csv"); }),
+                       "bad.csv line 2, column step: "));
+  WriteTestFile(dir / "short.csv", "epoch,step\n");
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { ReadTrainingLog(dir / "short.csv"); }),
+                       "short.csv line 1: no column 'train_l1_m'"));
+}
+
+class ReportTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    manifest_ = testing_dataset::WriteTestDataset(dir_.path());
+    raw_ = MakeRawMethod();
+    FilterParams params;
+    params.bf.sigma_color_m = 0.05;
+    bf_ = MakeFilterMethod(params);
+    EvaluateOptions options;
+    options.progress = false;
+    options.visual_frames = 2;
+    result_ = Evaluate(dir_.path(), manifest_, {Fold::kTest}, {raw_.get(), bf_.get()}, options);
+  }
+  ScopedTempDir dir_;
+  DatasetManifest manifest_;
+  std::unique_ptr<DepthMethod> raw_, bf_;
+  EvaluationResult result_;
+};
+
+TEST_F(ReportTest, MarkdownHasOneRowPerMethodAndTheRatioToRaw) {
+  const std::string md = MarkdownTables(result_);
+  EXPECT_TRUE(Contains(md,
+                       "| method | RMSE (mm) | × raw | MAE (mm) | median (mm) | 0–10 mm | "
+                       "10–20 mm | ≥ 20 mm | coverage | flicker (mm) | frames |"))
+      << md;
+  EXPECT_TRUE(Contains(md,
+                       "| raw | 12.00 | 1.000 | 12.00 | 12.00 | 0.0 % | 100.0 % | 0.0 % | "
+                       "0.957 | 24.00 | 5 |"))
+      << md;
+  EXPECT_TRUE(Contains(md, "| bf | ")) << md;
+  EXPECT_TRUE(Contains(md, "| 1.0–1.5 m | 12.0 (825 px) |")) << md;
+}
+
+TEST_F(ReportTest, WritesSelfContainedFilesAndRefusesToOverwrite) {
+  ScopedTempDir out;
+  WriteTestFile(out / "model/training_log.csv",
+                "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr\n0,1,0.03,40,30,0.001\n"
+                "1,2,0.02,35,25,0.001\n");
+  ReportOptions options;
+  options.model_dirs = {out / "model"};
+  options.run = Json{{"dataset", "somewhere"}};
+  const std::filesystem::path report = out / "report";
+  WriteReport(result_, options, report, false);
+  for (const char* name : {"report.json", "report.md", "report.html", "per_frame.csv"}) {
+    EXPECT_TRUE(std::filesystem::is_regular_file(report / name)) << name;
+  }
+  const Json json = ReadJsonFile(report / "report.json");
+  EXPECT_EQ(json["format"], "pairdepth-eval-report");
+  EXPECT_EQ(json["split"], "Ptest");
+  ASSERT_EQ(json["methods"].size(), 2u);
+  EXPECT_EQ(json["methods"][0]["name"], "raw");
+  EXPECT_NEAR(json["methods"][0]["metrics"]["rmse_mm"].get<double>(), 12.0, 1e-3);
+  EXPECT_LT(json["methods"][1]["ratio_to_raw"].get<double>(), 0.5);
+  EXPECT_EQ(json["run"]["dataset"], "somewhere");
+  EXPECT_TRUE(json["definitions"].contains("flicker (mm)"));
+
+  const std::string html = ReadTextFile(report / "report.html");
+  EXPECT_FALSE(Contains(html, "http:") || Contains(html, "https:")) << "external reference";
+  EXPECT_FALSE(Contains(html, "src=\"/") || Contains(html, "src=\"."));
+  // 2 frames × (colour, 2 methods, target, mask, 2 errors, target colour) + 1 curve.
+  size_t images = 0;
+  for (size_t at = html.find("data:image/png;base64,"); at != std::string::npos;
+       at = html.find("data:image/png;base64,", at + 1)) {
+    ++images;
+  }
+  EXPECT_EQ(images, 2u * 8u + 1u);
+  EXPECT_TRUE(Contains(html, "Training curves"));
+  EXPECT_TRUE(Contains(html, "the paper&#39;s") || Contains(html, "the paper's"));
+  const std::string csv = ReadTextFile(report / "per_frame.csv");
+  EXPECT_TRUE(Contains(csv, "b,4,4,raw,345,330,0.9565,12.000,12.000,12.000\n")) << csv;
+
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { WriteReport(result_, options, report, false); }),
+                       "already exists; pass --force"));
+  options.model_dirs.clear();
+  WriteReport(result_, options, report, true);
+  EXPECT_FALSE(Contains(ReadTextFile(report / "report.html"), "Training curves"));
+  options.model_dirs = {out / "nope"};
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }),
+                       "training_log.csv: file does not exist"));
+}
+
+}  // namespace
+}  // namespace pairdepth
