@@ -187,7 +187,12 @@ TEST(Methods, TuningAtHalfScaleRescalesTheSpatialSigma) {
   ScopedTempDir dir;
   const DatasetManifest manifest = WriteTestDataset(dir.path());
   MethodContext context = Context(dir.path(), manifest);
+  // Automatic: about 320 pixels wide, never enlarged.
+  EXPECT_DOUBLE_EQ(ResolveTuneScale(context.tuning, 640), 0.5);
+  EXPECT_DOUBLE_EQ(ResolveTuneScale(context.tuning, 24), 1.0);
+  EXPECT_EQ(TuneFilterMethod(FilterMethod::kBilateral, context)->Info()["tune_scale"], 1.0);
   context.tuning.scale = 0.5;
+  EXPECT_DOUBLE_EQ(ResolveTuneScale(context.tuning, 24), 0.5);
   const std::vector<ValidationFrame> frames = LoadValidationFrames(
       dir.path(), manifest, {&manifest.samples[0]}, false, 0, context.tuning.scale);
   EXPECT_EQ(frames[0].depth_m.size(), cv::Size(12, 8));

@@ -52,8 +52,12 @@ void FilterTuningOptions::Check() const {
   if (crop_margin_px < 0) {
     THROW_INPUT_ERROR << "tune crop margin: must be >= 0, got " << crop_margin_px;
   }
-  if (!(scale > 0.0 && scale <= 1.0))
-    THROW_INPUT_ERROR << "tune scale: must be in (0, 1], got " << scale;
+  if (!(scale >= 0.0 && scale <= 1.0)) {
+    THROW_INPUT_ERROR << "tune scale: must be in (0, 1] or 0 (automatic), got " << scale;
+  }
+  if (auto_width_px < 16) {
+    THROW_INPUT_ERROR << "tune auto width: must be >= 16 pixels, got " << auto_width_px;
+  }
   search.Check();
 }
 
@@ -193,6 +197,12 @@ std::vector<ValidationFrame> LoadValidationFrames(const std::filesystem::path& d
   return frames;
 }
 
+double ResolveTuneScale(const FilterTuningOptions& tuning, int width) {
+  if (tuning.scale > 0.0) return tuning.scale;
+  THROW_CHECK_GT(width, 0);
+  return std::min(1.0, static_cast<double>(tuning.auto_width_px) / width);
+}
+
 std::unique_ptr<DepthMethod> TuneFilterMethod(FilterMethod method, const MethodContext& context) {
   THROW_CHECK_NOTNULL(context.manifest);
   context.tuning.Check();
@@ -201,9 +211,11 @@ std::unique_ptr<DepthMethod> TuneFilterMethod(FilterMethod method, const MethodC
       SelectSamples(*context.manifest, context.tune_folds,
                     "tuning " + name + " (--tune-split; or give --params-" + name + ")");
   const std::vector<const DatasetSample*> samples = SpreadSamples(pool, context.tuning.frames);
-  const std::vector<ValidationFrame> frames = LoadValidationFrames(
-      context.dataset_dir, *context.manifest, samples, FilterMethodNeedsGuide(method),
-      context.tuning.crop_margin_px, context.tuning.scale);
+  const double scale = ResolveTuneScale(
+      context.tuning, context.manifest->Sequence(samples.front()->sequence).lq_camera.width);
+  const std::vector<ValidationFrame> frames =
+      LoadValidationFrames(context.dataset_dir, *context.manifest, samples,
+                           FilterMethodNeedsGuide(method), context.tuning.crop_margin_px, scale);
   FilterSearchOptions search;
   search.base.method = method;
   search.search = context.tuning.search;
@@ -211,7 +223,7 @@ std::unique_ptr<DepthMethod> TuneFilterMethod(FilterMethod method, const MethodC
   const FilterSearchResult result = SearchFilterParams(frames, search);
   // Spatial sigmas found on resized frames, in full-resolution pixels.
   FilterParams params = result.params;
-  const double to_full = 1.0 / context.tuning.scale;
+  const double to_full = 1.0 / scale;
   params.bf.sigma_space_px = std::min(50.0, params.bf.sigma_space_px * to_full);
   params.jbf.sigma_space_px = std::min(50.0, params.jbf.sigma_space_px * to_full);
   params.rgf.sigma_space_px = std::min(50.0, params.rgf.sigma_space_px * to_full);
@@ -223,12 +235,12 @@ std::unique_ptr<DepthMethod> TuneFilterMethod(FilterMethod method, const MethodC
             {"tune_folds", FoldsText(context.tune_folds)},
             {"tune_samples", used},
             {"tune_pixels_per_frame", frames.empty() ? 0 : pixels / frames.size()},
-            {"tune_scale", context.tuning.scale},
+            {"tune_scale", scale},
             {"objective_mm", result.objective_m * 1e3},
             {"raw_objective_mm", result.raw_objective_m * 1e3},
             {"evaluations", result.trace.size()},
             {"tune_s", result.elapsed_s}};
-  if (context.tuning.scale < 1.0) info["params_at_tune_scale"] = FilterParamsToJson(result.params);
+  if (scale < 1.0) info["params_at_tune_scale"] = FilterParamsToJson(result.params);
   return MakeFilterMethod(params, std::move(info));
 }
 

@@ -36,7 +36,9 @@ struct FilterTuningOptions {
   // nearest neighbour so no depth is blended with a hole, the guide by area), then divide
   // the spatial sigma found by it for use at full resolution. Faster by about 1/scale², at
   // some cost in how well the parameters transfer (docs/eval.md has a measurement).
-  double scale = 1.0;
+  // 0 = automatic: min(1, auto_width_px / the LQ width of the first tuning sample).
+  double scale = 0.0;
+  int auto_width_px = 320;
   SearchOptions search;
   bool progress = true;
   void Check() const;  // InputError naming the field
@@ -107,6 +109,9 @@ std::vector<ValidationFrame> LoadValidationFrames(const std::filesystem::path& d
                                                   const std::vector<const DatasetSample*>& samples,
                                                   bool with_guide, int crop_margin_px,
                                                   double scale = 1.0);
+
+// The scale FilterTuningOptions::scale resolves to for frames `width` pixels wide.
+double ResolveTuneScale(const FilterTuningOptions& tuning, int width);
 
 // Tunes `method` on `tuning.frames` samples of the context's tuning folds and returns the
 // filter method with the best parameters; its Info() holds the parameters and the search

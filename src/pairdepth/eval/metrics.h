@@ -13,7 +13,7 @@
 //   RMSE = sqrt(mean e²) (filters/rmse.h FrameRmseM), MAE = mean e, median e,
 //   bands: the shares of S with e in [0, 10), [10, 20), [20, ∞) mm (edges configurable),
 //   by distance: per bin of T (0.5 m wide by default) the pixel count and Σe².
-// Across frames (AggregateMetrics): RMSE, MAE, median and coverage are the mean of the
+// Across frames (AggregateFrameMetrics): RMSE, MAE, median and coverage are the mean of the
 // per-frame values over frames with |S| > 0 (the paper's "MSE (mm)" is this mean per-frame
 // RMSE); the bands, the distance-bin RMSE and the pooled RMSE pool the pixels of all frames.
 //

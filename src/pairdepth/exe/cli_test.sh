@@ -37,7 +37,7 @@ json_value() {  # json_value FILE KEY -> the number/string after "KEY":
 
 # --help on the tool and on every command.
 check "help" "$BIN" --help >/dev/null
-for cmd in info convert simulate align build-dataset filter; do
+for cmd in info convert simulate align build-dataset filter eval; do
   check "$cmd --help" bash -c "'$BIN' $cmd --help | grep -q Usage"
 done
 check "version" bash -c "'$BIN' --version | grep -Eq '^[0-9]+\.[0-9]+'"
@@ -212,6 +212,51 @@ expect_error "filter missing params file" "nope.json" filter --method rgf --para
 expect_error "filter missing input" "nothing-here" filter --method rgf --in "$TMP/nothing-here" --out "$TMP/f1"
 check "no filter output after refusals" test ! -e "$TMP/f1"
 check "no partial filter folders" bash -c "! ls -a '$TMP' | grep -q partial"
+
+# eval: raw and a tuned BF on the dataset built above. Its one sequence is in P1, so the
+# default test split is empty and refused; --split all evaluates it (tuning then overlaps,
+# which the command notes). Tuned on 2 half-size frames to stay quick.
+mkdir -p "$TMP/model"
+printf 'epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr\n0,10,0.03,,,0.001\n0,20,0.025,41.5,30.2,0.001\n1,30,0.02,38.0,27.9,0.0005\n' >"$TMP/model/training_log.csv"
+check "eval" bash -c "'$BIN' --quiet eval --dataset '$TMP/ds' --split all --methods raw,bf --tune-frames 2 --tune-scale 0.5 --frames 8 --show-frames 2 --model '$TMP/model' --out '$TMP/report' > '$TMP/eval.txt'"
+check "eval prints the table" grep -q "^| raw | [0-9.]* | 1.000 |" "$TMP/eval.txt"
+check "eval prints the report path" grep -q "^wrote $TMP/report/report.html" "$TMP/eval.txt"
+check "eval prints stage times" grep -q "^time: tune bf [0-9.]* s, read samples" "$TMP/eval.txt"
+check "eval notes the overlap" grep -q "^note: the tuning folds P1+P2 overlap" "$TMP/eval.txt"
+check "eval report files" test -s "$TMP/report/report.json" -a -s "$TMP/report/report.md" -a -s "$TMP/report/report.html" -a -s "$TMP/report/per_frame.csv"
+check "eval report.json" python3 -c "
+import json
+r = json.load(open('$TMP/report/report.json'))
+assert r['format'] == 'pairdepth-eval-report' and r['split'] == 'P1+P2+Ptest', r['split']
+assert r['evaluated_samples'] == 8 and r['split_samples'] > 25, (r['evaluated_samples'], r['split_samples'])
+assert [m['name'] for m in r['methods']] == ['raw', 'bf']
+raw, bf = [m['metrics'] for m in r['methods']]
+assert 5 < raw['rmse_mm'] < 200 and raw['mae_mm'] <= raw['rmse_mm'] and raw['frames'] == 8, raw
+assert abs(sum(b['share'] for b in raw['bands']) - 1) < 1e-9 and 0.5 < raw['coverage'] <= 1
+assert 1 <= raw['flicker_pairs'] == r['consecutive_pairs'] <= 7 and raw['flicker_mm'] > 0 and len(raw['distance_bins']) > 0
+assert r['methods'][1]['ratio_to_raw'] < 1.0, r['methods'][1]['ratio_to_raw']
+info = r['methods'][1]['info']
+assert info['tuned'] and len(info['tune_samples']) == 2 and info['tune_scale'] == 0.5, info
+"
+check "eval HTML is self-contained" bash -c "! grep -Eq 'https?:' '$TMP/report/report.html' && grep -q 'data:image/png;base64,' '$TMP/report/report.html'"
+check "eval HTML has definitions and curves" bash -c "grep -q 'MSE (mm)' '$TMP/report/report.html' && grep -q 'Training curves' '$TMP/report/report.html'"
+check "eval Markdown table" grep -q "^| bf | " "$TMP/report/report.md"
+check "eval with given parameters" bash -c "'$BIN' --quiet eval --dataset '$TMP/ds' --split P1 --methods raw,bf --params-bf '{\"sigma_color_m\": 0.05}' --frames 3 --out '$TMP/report2' >/dev/null"
+check "eval used the given parameters" python3 -c "
+import json; i = json.load(open('$TMP/report2/report.json'))['methods'][1]['info']
+assert not i['tuned'] and i['params']['sigma_color_m'] == 0.05, i"
+expect_error "eval empty split" "--split: the dataset has no samples in Ptest; it has P1 \([0-9]+ samples\)" eval --dataset "$TMP/ds" --methods raw --out "$TMP/r3"
+expect_error "eval unknown method" "--methods: unknown method 'median' \(known: raw, bf" eval --dataset "$TMP/ds" --split all --methods raw,median --out "$TMP/r3"
+expect_error "eval bad split" "--split: unknown split 'train'" eval --dataset "$TMP/ds" --split train --methods raw --out "$TMP/r3"
+expect_error "eval missing dataset" "nothing-here/manifest.json: not found" eval --dataset "$TMP/nothing-here" --split all --methods raw --out "$TMP/r3"
+expect_error "eval no overwrite" "report already exists; pass --force" eval --dataset "$TMP/ds" --split all --methods raw --out "$TMP/report"
+expect_error "eval params without the method" "--params-rgf: 'rgf' is not among --methods" eval --dataset "$TMP/ds" --split all --methods raw --params-rgf '{}' --out "$TMP/r3"
+expect_error "eval missing model log" "nope/training_log.csv: file does not exist" eval --dataset "$TMP/ds" --split all --methods raw --model "$TMP/nope" --out "$TMP/r3"
+check "no report after refusals" test ! -e "$TMP/r3"
+check "eval force" bash -c "'$BIN' --quiet eval --force --dataset '$TMP/ds' --split all --methods raw --frames 2 --out '$TMP/report' >/dev/null"
+check "forced report replaced" python3 -c "
+import json; r = json.load(open('$TMP/report/report.json')); assert [m['name'] for m in r['methods']] == ['raw']"
+check "no partial report folders" bash -c "! ls -a '$TMP' | grep -q 'report.*partial'"
 
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

@@ -57,7 +57,8 @@ class EvalCommand : public Command {
           "pixels (0 = whole frames)");
     b.Add("tune-scale", &tuning_.scale,
           "Tune on frames resized by this factor (<= 1; spatial sigmas are rescaled for full "
-          "resolution)");
+          "resolution); 0 = to about --tune-width pixels wide, never enlarged");
+    b.Add("tune-width", &tuning_.auto_width_px, "Frame width --tune-scale 0 tunes at, pixels");
     b.Add("tune-max-evaluations", &tuning_.search.max_evaluations,
           "Budget of parameter sets per filter search (grid included)");
     b.Add("params-bf", &params_bf_, "BF parameters (inline JSON or a file): no tuning");
