@@ -9,6 +9,9 @@ target_link_libraries(pairdepth PRIVATE pairdepth_filters pairdepth_warp)
 # pairdepth denoise
 target_sources(pairdepth PRIVATE command_denoise.cc)
 target_link_libraries(pairdepth PRIVATE pairdepth_infer)
+# pairdepth eval
+target_sources(pairdepth PRIVATE command_eval.cc)
+target_link_libraries(pairdepth PRIVATE pairdepth_eval pairdepth_infer)
 
 # End-to-end tests of the command line (tests/cli_test.sh drives the built binary).
 if(PAIRDEPTH_BUILD_TESTS)

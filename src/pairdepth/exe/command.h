@@ -47,5 +47,6 @@ std::unique_ptr<Command> MakeBuildDatasetCommand();
 std::unique_ptr<Command> MakeTrainCommand();
 std::unique_ptr<Command> MakeFilterCommand();
 std::unique_ptr<Command> MakeDenoiseCommand();
+std::unique_ptr<Command> MakeEvalCommand();
 
 }  // namespace pairdepth
