@@ -238,7 +238,7 @@ expect_error "denoise corrupt model.json" "badmodel/model.json line [0-9]+ colum
 mkdir -p "$TMP/noweights"
 cat >"$TMP/noweights/model.json" <<'JSON'
 {"format": "pairdepth-model", "version": 1,
- "architecture": {"type": "unet", "input_channels": 7, "width": 2, "levels": 4, "residual": true, "batch_norm": true},
+ "architecture": {"type": "unet", "input_channels": 8, "width": 2, "levels": 4, "residual": true, "batch_norm": true, "fill_holes": true},
  "normalization": {"depth_offset_m": 2.0, "depth_scale_m": 1.0, "color_mean_rgb": [0.5, 0.5, 0.5], "color_std_rgb": [0.25, 0.25, 0.25]},
  "weights": {"file": "weights.pt", "bytes": 1000, "fnv1a64": "3f0c9a1d2e4b5a67", "parameters": 100}}
 JSON

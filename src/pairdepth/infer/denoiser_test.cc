@@ -102,16 +102,24 @@ TEST_F(DenoiserTest, UntrainedResidualModelReturnsInputDepthOnTheMask) {
   const cv::Mat masked = denoiser.Denoise(color_, depth_, mask_, true);
   ASSERT_EQ(masked.type(), CV_32FC1);
   ASSERT_EQ(masked.size(), depth_.size());
+  // The untrained residual model returns its input: the LQ depth with its holes filled
+  // from around them (nn FillDepthHoles); measured pixels exactly.
+  const cv::Mat valid = depth_ > 0.0f;
   cv::Mat expected = cv::Mat::zeros(depth_.size(), CV_32FC1);
-  depth_.copyTo(expected, mask_);
-  EXPECT_EQ(MaxAbsDiff(masked, expected), 0.0);
+  depth_.copyTo(expected, mask_ & valid);
+  cv::Mat masked_valid = cv::Mat::zeros(depth_.size(), CV_32FC1);
+  masked.copyTo(masked_valid, valid);
+  EXPECT_EQ(MaxAbsDiff(masked_valid, expected), 0.0);
   EXPECT_EQ(cv::countNonZero(masked(cv::Rect(30, 0, 23, 37))), 0);  // outside the mask
-  EXPECT_EQ(cv::countNonZero(masked(cv::Rect(10, 10, 5, 4))), 0);   // the hole stays 0
+  EXPECT_EQ(cv::countNonZero(masked(cv::Rect(10, 10, 5, 4))), 20);  // the hole is filled
 
   const cv::Mat full = denoiser.Denoise(color_, depth_, mask_, false);
-  EXPECT_EQ(MaxAbsDiff(full, depth_), 0.0);
-  // No mask: every pixel is foreground.
-  EXPECT_EQ(MaxAbsDiff(denoiser.Denoise(color_, depth_, cv::Mat(), true), depth_), 0.0);
+  cv::Mat full_valid = cv::Mat::zeros(depth_.size(), CV_32FC1);
+  full.copyTo(full_valid, valid);
+  cv::Mat depth_valid = cv::Mat::zeros(depth_.size(), CV_32FC1);
+  depth_.copyTo(depth_valid, valid);
+  EXPECT_EQ(MaxAbsDiff(full_valid, depth_valid), 0.0);
+  EXPECT_EQ(cv::countNonZero(full), static_cast<int>(full.total()));  // every pixel answered
   // Any size: 1×1 and odd sizes pad to 16 and crop back.
   const cv::Mat one =
       denoiser.Denoise(color_(cv::Rect(0, 0, 1, 1)), depth_(cv::Rect(0, 0, 1, 1)), cv::Mat(), true);
@@ -255,8 +263,12 @@ TEST_F(DenoiserTest, DenoiseRecordingKeepsFramesTimestampsAndColourBytes) {
     EXPECT_EQ(result.frames()[i].index, in.frames()[i].index);
     EXPECT_EQ(result.frames()[i].timestamp_s, in.frames()[i].timestamp_s);
     EXPECT_EQ(ReadFileBytes(result.ColorPath(i)), ReadFileBytes(in.ColorPath(i))) << i;
-    // Untrained residual model, full frame: the depth comes back unit for unit.
-    EXPECT_EQ(MaxAbsDiff(result.ReadDepthMeters(i), in.ReadDepthMeters(i)), 0.0) << i;
+    // Untrained residual model, full frame: measured depth comes back unit for unit (holes
+    // come back filled).
+    const cv::Mat in_depth = in.ReadDepthMeters(i), valid = in_depth > 0.0f;
+    cv::Mat out_valid = cv::Mat::zeros(in_depth.size(), CV_32FC1);
+    result.ReadDepthMeters(i).copyTo(out_valid, valid);
+    EXPECT_EQ(MaxAbsDiff(out_valid, in_depth), 0.0) << i;
   }
   const Json provenance = ReadJsonFile(out / "denoise.json");
   const ModelInfo info = ReadModelInfo(options.model);
@@ -303,9 +315,15 @@ TEST_F(DenoiserTest, TheModelsRangeMaskIsAppliedAsInTraining) {
   const Recording result = ReadNativeRecording(dir_ / "out");
   for (size_t i = 0; i < in.NumFrames(); i += 5) {
     const cv::Mat depth = in.ReadDepthMeters(i);
-    cv::Mat expected = cv::Mat::zeros(depth.size(), CV_32FC1);
-    depth.copyTo(expected, DepthRangeMask(depth, mask.range));
-    EXPECT_EQ(MaxAbsDiff(result.ReadDepthMeters(i), expected), 0.0) << i;
+    const cv::Mat in_mask = DepthRangeMask(depth, mask.range);
+    const cv::Mat out = result.ReadDepthMeters(i);
+    // Measured pixels in the mask come back as they were, nothing outside the mask does
+    // (holes inside it come back filled).
+    cv::Mat expected = cv::Mat::zeros(depth.size(), CV_32FC1), got = expected.clone();
+    depth.copyTo(expected, in_mask & (depth > 0.0f));
+    out.copyTo(got, depth > 0.0f);
+    EXPECT_EQ(MaxAbsDiff(got, expected), 0.0) << i;
+    EXPECT_EQ(cv::countNonZero((out > 0.0f) & (in_mask == 0)), 0) << i;
   }
   EXPECT_EQ(ReadJsonFile(dir_ / "out" / "denoise.json")["mask"], MaskSettingsToJson(mask));
 }
@@ -396,7 +414,12 @@ TEST_F(DenoiserTest, UnregisteredColourIsResampledLikeTheDataset) {
   options.full_frame = true;
   DenoiseRecording(hq, dir_ / "out", options);
   const Recording result = ReadNativeRecording(dir_ / "out");
-  EXPECT_EQ(MaxAbsDiff(result.ReadDepthMeters(3), frame.depth_m), 0.0);
+  {
+    // Measured pixels come back as they were (holes come back filled).
+    cv::Mat got = cv::Mat::zeros(frame.depth_m.size(), CV_32FC1);
+    result.ReadDepthMeters(3).copyTo(got, frame.depth_m > 0.0f);
+    EXPECT_EQ(MaxAbsDiff(got, frame.depth_m), 0.0);
+  }
   EXPECT_EQ(ReadFileBytes(result.ColorPath(3)), ReadFileBytes(hq.ColorPath(3)));
 }
 
