@@ -32,6 +32,13 @@ double FaultsPerCycle(size_t bytes, int cycles) {
 
 #if defined(__GLIBC__)
 TEST(RetainFreedMemory, LargeBlocksAreReusedWithoutPageFaults) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__has_feature)
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer replaces malloc: glibc's thresholds do not apply";
+#elif __has_feature(address_sanitizer)
+  GTEST_SKIP() << "AddressSanitizer replaces malloc: glibc's thresholds do not apply";
+#endif
+#endif
   // 48 MiB: above glibc's largest adaptive mmap threshold (32 MiB), so by default every
   // cycle maps fresh zero pages: 12 288 faults per cycle.
   constexpr size_t kBytes = 48u << 20;
