@@ -267,6 +267,18 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
       ++considered;
       if (std::abs(m.dt_s) <= options.max_gap_s) p.kept.push_back(m);
     }
+    if (options.mask_source == MaskSource::kFolder) {
+      // Every kept frame's mask must exist: fail now, on the first one missing, rather
+      // than part-way through a parallel build.
+      for (const FrameMatch& m : p.kept) {
+        const fs::path depth_file = p.lq.DepthPath(m.lq);
+        if (FindMaskFile(p.mask_dir, depth_file).empty()) {
+          THROW_INPUT_ERROR << p.mask_dir.string() << ": no mask for LQ frame "
+                            << p.lq.frames()[m.lq].index << " (expected "
+                            << depth_file.filename().string() << ")";
+        }
+      }
+    }
     if (p.kept.empty()) {
       THROW_INPUT_ERROR << p.lq.root().string() << ": no LQ frame has an HQ frame within "
                         << Ms(options.max_gap_s) << " at Δ = " << Ms(alignment.time_offset_s)
