@@ -388,26 +388,34 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
     std::mutex mutex;
     std::atomic<bool> stopped{false};
     ProgressBar bar("build-dataset", tasks.size(), "samples");
-    ParallelFor(0, tasks.size(), [&](size_t t) {
-      if (stopped.load()) return;
-      if (options.stop_requested) {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (stopped.load() || options.stop_requested()) {
-          stopped = true;
-          return;
+    try {
+      ParallelFor(0, tasks.size(), [&](size_t t) {
+        if (stopped.load()) return;
+        if (options.stop_requested) {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (stopped.load() || options.stop_requested()) {
+            stopped = true;
+            return;
+          }
         }
-      }
-      const PreparedSequence& p = seqs[tasks[t].seq];
-      DatasetSample s = BuildSample(p, p.kept[tasks[t].match], partial, options);
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        log << ProgressLogLine(s).dump() << '\n';
-        log.flush();
-        done[SampleKey(s.sequence, s.lq_frame)] = std::move(s);
-        ++report.built;
-      }
-      bar.Advance();
-    });
+        const PreparedSequence& p = seqs[tasks[t].seq];
+        DatasetSample s = BuildSample(p, p.kept[tasks[t].match], partial, options);
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          log << ProgressLogLine(s).dump() << '\n';
+          log.flush();
+          done[SampleKey(s.sequence, s.lq_frame)] = std::move(s);
+          ++report.built;
+        }
+        bar.Advance();
+      });
+    } catch (const InputError& e) {
+      // A bad frame file met part-way: say where the finished samples are, so that a
+      // rerun after fixing it resumes instead of starting over.
+      throw InputError(std::string(e.what()) + " (" + std::to_string(done.size()) +
+                       " finished samples are kept in " + partial.string() +
+                       "; rerun the same command to resume, or delete it)");
+    }
     if (!log) THROW_INPUT_ERROR << log_file.string() << ": write failed (disk full?)";
     if (stopped.load()) {
       report.seconds =
