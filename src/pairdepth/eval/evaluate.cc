@@ -192,6 +192,9 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
   result.methods.resize(num_methods);
   std::vector<std::vector<std::optional<double>>> flicker(num_methods);
   std::vector<std::vector<size_t>> flicker_pixels(num_methods);
+  std::vector<std::vector<std::optional<double>>> common_rmse(num_methods,
+                                                              std::vector<std::optional<double>>(n));
+  std::vector<std::vector<size_t>> common_count(num_methods, std::vector<size_t>(n, 0));
   for (size_t m = 0; m < num_methods; ++m) {
     result.methods[m].name = methods[m]->Name();
     result.methods[m].info = methods[m]->Info();
@@ -242,12 +245,24 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
       }
     }
 
+    // The pixels every method answered, per sample, for the same-pixel comparison.
+    std::vector<cv::Mat> common(count);
+    ParallelFor(0, count, [&](size_t i) {
+      const SampleImages& im = images[i];
+      common[i] = im.mask.empty() ? cv::Mat(im.target_depth_m.size(), CV_8UC1, cv::Scalar(255))
+                                  : (im.mask != 0);
+      for (size_t m = 0; m < num_methods; ++m) common[i] &= preds[m][i] > 0.0f;
+    });
     ParallelFor(0, count * num_methods, [&](size_t job) {
       const size_t i = job / num_methods;
       const size_t m = job % num_methods;
       const SampleImages& im = images[i];
       result.methods[m].frames[c0 + i] =
           ComputeFrameMetrics(preds[m][i], im.target_depth_m, im.mask, options.metrics);
+      const FrameMetrics same =
+          ComputeFrameMetrics(preds[m][i], im.target_depth_m, common[i], options.metrics);
+      common_rmse[m][c0 + i] = same.rmse_m;
+      common_count[m][c0 + i] = same.pixels;
       if (!starts_run[c0 + i]) {
         const SampleImages& prev = i > 0 ? images[i - 1] : prev_images;
         const cv::Mat& prev_m = i > 0 ? preds[m][i - 1] : prev_pred[m];
@@ -274,6 +289,15 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
   for (size_t m = 0; m < num_methods; ++m) {
     result.methods[m].metrics = AggregateFrameMetrics(result.methods[m].frames, flicker[m],
                                                       flicker_pixels[m], options.metrics);
+    MethodEvaluation& e = result.methods[m];
+    double sum = 0.0;
+    for (size_t i = 0; i < n; ++i) {
+      if (!common_rmse[m][i]) continue;
+      sum += *common_rmse[m][i];
+      ++e.common_frames;
+      e.common_pixels += common_count[m][i];
+    }
+    if (e.common_frames > 0) e.common_rmse_m = sum / static_cast<double>(e.common_frames);
   }
   result.elapsed_s = SecondsSince(start);
   return result;

@@ -95,6 +95,13 @@ struct MethodEvaluation {
   std::filesystem::path model_dir;
   AggregateMetrics metrics;
   std::vector<FrameMetrics> frames;  // one per evaluated sample
+  // The same-pixel comparison: per frame the RMSE over the pixels of R where every method
+  // gave a depth (so methods that fill holes and methods that keep them are scored on
+  // exactly the same pixels), averaged over the frames where that set is non-empty (the
+  // same frames for every method); nullopt when there are none.
+  std::optional<double> common_rmse_m;
+  size_t common_frames = 0;
+  size_t common_pixels = 0;  // Σ over frames of the common pixels
   double predict_s = 0.0;            // wall time spent in Predict
 };
 

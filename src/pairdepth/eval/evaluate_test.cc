@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <opencv2/core.hpp>
+
 #include "pairdepth/eval/methods.h"
 #include "pairdepth/eval/test_dataset.h"
 #include "pairdepth/util/testing.h"
@@ -57,6 +60,35 @@ TEST(Evaluate, RawMetricsOnTheTestSplit) {
   // Pictures: up to 4 samples spread over the 5.
   EXPECT_EQ(r.visuals.size(), 4u);
   EXPECT_EQ(r.visuals[0].predictions_m.size(), 2u);
+}
+
+// A method that fills the LQ holes badly and is exact elsewhere is charged for the holes
+// in its own RMSE, but scored on the same pixels as raw in the same-pixel RMSE.
+TEST(Evaluate, SamePixelRmseScoresEveryMethodOnThePixelsAllAnswered) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  std::unique_ptr<DepthMethod> raw = MakeRawMethod();
+  std::unique_ptr<DepthMethod> filler = MakeFunctionMethod(
+      "filler", [](const SampleImages& im, const DatasetSample&) {
+        cv::Mat out = im.target_depth_m.clone();
+        out.setTo(cv::Scalar(0.0), im.target_depth_m <= 0.0f);
+        cv::Mat holes = (im.lq_depth_m <= 0.0f) & (im.target_depth_m > 0.0f);
+        cv::add(out, cv::Scalar(0.03), out, holes);  // 30 mm wrong where raw has no depth
+        return out;
+      });
+  const EvaluationResult r =
+      Evaluate(dir.path(), manifest, {Fold::kTest}, {raw.get(), filler.get()}, Quiet());
+  ASSERT_EQ(r.methods.size(), 2u);
+  // Own pixels: 15 hole pixels of 345 at 30 mm.
+  EXPECT_NEAR(*r.methods[1].metrics.rmse_m, 0.03 * std::sqrt(15.0 / 345.0), 1e-6);
+  EXPECT_NEAR(r.methods[1].metrics.coverage, 1.0, 1e-12);
+  // Same pixels: the 330 where raw answered.
+  for (const MethodEvaluation& e : r.methods) {
+    EXPECT_EQ(e.common_frames, 5u) << e.name;
+    EXPECT_EQ(e.common_pixels, 5u * 330u) << e.name;
+  }
+  EXPECT_NEAR(*r.methods[0].common_rmse_m, 0.012, 1e-6);
+  EXPECT_NEAR(*r.methods[1].common_rmse_m, 0.0, 1e-9);
 }
 
 // Records Reset() calls and the order of Predict calls.

@@ -50,6 +50,15 @@ std::optional<double> RatioToRaw(const EvaluationResult& result, size_t m) {
   return *a / *b;
 }
 
+std::optional<double> CommonRatioToRaw(const EvaluationResult& result, size_t m) {
+  const std::optional<size_t> raw = RawIndex(result);
+  if (!raw) return std::nullopt;
+  const auto& a = result.methods[m].common_rmse_m;
+  const auto& b = result.methods[*raw].common_rmse_m;
+  if (!a || !b || *b <= 0) return std::nullopt;
+  return *a / *b;
+}
+
 std::vector<std::string> BandLabels(const MetricsOptions& options) {
   std::vector<std::string> labels;
   const auto& edges = options.band_edges_mm;
@@ -71,7 +80,9 @@ TextTable MethodTable(const EvaluationResult& result) {
   TextTable t;
   t.header = {"method", "RMSE (mm)", "× raw", "MAE (mm)", "median (mm)"};
   for (const std::string& label : BandLabels(result.metrics_options)) t.header.push_back(label);
-  for (const char* h : {"coverage", "flicker (mm)", "frames"}) t.header.push_back(h);
+  for (const char* h : {"coverage", "same-pixel RMSE (mm)", "flicker (mm)", "frames"}) {
+    t.header.push_back(h);
+  }
   for (size_t m = 0; m < result.methods.size(); ++m) {
     const MethodEvaluation& e = result.methods[m];
     const AggregateMetrics& a = e.metrics;
@@ -80,6 +91,7 @@ TextTable MethodTable(const EvaluationResult& result) {
                                     Mm(a.mae_m), Mm(a.median_m)};
     for (const double share : a.band_shares) row.push_back(Percent(share));
     row.push_back(Fixed(a.coverage, 3));
+    row.push_back(Mm(e.common_rmse_m));
     row.push_back(Mm(a.flicker_m));
     row.push_back(std::to_string(a.scored_frames));
     t.rows.push_back(std::move(row));
@@ -359,6 +371,11 @@ std::vector<std::pair<std::string, std::string>> MetricDefinitions(const Metrics
        "per frame |S| / |R|, the share of reference pixels the method gave a depth for, then "
        "the mean over frames: a method that leaves holes is scored on fewer pixels, and this "
        "shows it"},
+      {"same-pixel RMSE (mm)",
+       "the RMSE over only the pixels of R where every evaluated method gave a depth, per "
+       "frame, then the mean over frames: every method is scored on exactly the same pixels "
+       "(a method that fills holes is not charged for the hard hole pixels that the others "
+       "leave unscored)"},
       {"flicker (mm)",
        "for each pair of consecutive samples of a sequence (LQ frame numbers differing by 1): "
        "the mean of |prediction_t(p) − prediction_t−1(p)| over the static pixels, where both "
@@ -378,11 +395,17 @@ Json ReportToJson(const EvaluationResult& result, const ReportOptions& options) 
   for (size_t m = 0; m < result.methods.size(); ++m) {
     const MethodEvaluation& e = result.methods[m];
     const std::optional<double> ratio = RatioToRaw(result, m);
+    const std::optional<double> common_ratio = CommonRatioToRaw(result, m);
     methods.push_back({{"name", e.name},
                        {"info", e.info},
                        {"model_dir", e.model_dir.string()},
                        {"predict_s", e.predict_s},
                        {"ratio_to_raw", ratio ? Json(*ratio) : Json(nullptr)},
+                       {"common_rmse_mm", e.common_rmse_m ? Json(*e.common_rmse_m * 1e3)
+                                                          : Json(nullptr)},
+                       {"common_ratio_to_raw", common_ratio ? Json(*common_ratio) : Json(nullptr)},
+                       {"common_frames", e.common_frames},
+                       {"common_pixels", e.common_pixels},
                        {"metrics", AggregateMetricsToJson(e.metrics, result.metrics_options)}});
   }
   std::vector<std::string> sequences;

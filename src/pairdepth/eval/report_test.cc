@@ -65,11 +65,12 @@ TEST_F(ReportTest, MarkdownHasOneRowPerMethodAndTheRatioToRaw) {
   const std::string md = MarkdownTables(result_);
   EXPECT_TRUE(Contains(md,
                        "| method | RMSE (mm) | × raw | MAE (mm) | median (mm) | 0–10 mm | "
-                       "10–20 mm | ≥ 20 mm | coverage | flicker (mm) | frames |"))
+                       "10–20 mm | ≥ 20 mm | coverage | same-pixel RMSE (mm) | flicker (mm) | "
+                       "frames |"))
       << md;
   EXPECT_TRUE(Contains(md,
                        "| raw | 12.00 | 1.000 | 12.00 | 12.00 | 0.0 % | 100.0 % | 0.0 % | "
-                       "0.957 | 24.00 | 5 |"))
+                       "0.957 | 12.00 | 24.00 | 5 |"))
       << md;
   EXPECT_TRUE(Contains(md, "| bf | ")) << md;
   EXPECT_TRUE(Contains(md, "| 1.0–1.5 m | 12.0 (825 px) |")) << md;
@@ -95,6 +96,8 @@ TEST_F(ReportTest, WritesSelfContainedFilesAndRefusesToOverwrite) {
   EXPECT_EQ(json["methods"][0]["name"], "raw");
   EXPECT_NEAR(json["methods"][0]["metrics"]["rmse_mm"].get<double>(), 12.0, 1e-3);
   EXPECT_LT(json["methods"][1]["ratio_to_raw"].get<double>(), 0.5);
+  EXPECT_NEAR(json["methods"][0]["common_rmse_mm"].get<double>(), 12.0, 1e-3);
+  EXPECT_EQ(json["methods"][0]["common_frames"].get<size_t>(), 5u);
   EXPECT_EQ(json["run"]["dataset"], "somewhere");
   EXPECT_TRUE(json["definitions"].contains("flicker (mm)"));
 
