@@ -378,6 +378,7 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
   const int first_step = st.step;
   {
     ProgressBar bar("train", static_cast<size_t>(o.steps), "steps");
+    if (o.time_limit_s > 0) bar.SetTimeLimit(std::max(1.0, o.time_limit_s - st.seconds));
     if (st.step > 0) bar.Advance(static_cast<size_t>(st.step));
     while (st.step < o.steps) {
       const CropBatch batch = sampler.Next();

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -26,6 +27,15 @@ std::string FormatDuration(double seconds) {
   return buffer;
 }
 
+std::mutex& PrefixMutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+std::string& PrefixText() {
+  static std::string prefix;
+  return prefix;
+}
+
 constexpr double kPlainReportInterval_s = 5.0;
 constexpr double kTtyReportInterval_s = 0.1;
 
@@ -43,12 +53,17 @@ ProgressBar::ProgressBar(std::string label, size_t total, std::string unit)
 ProgressBar::~ProgressBar() { Finish(); }
 
 std::string ProgressBar::FormatLine(const std::string& label, const std::string& unit, size_t done,
-                                    size_t total, double elapsed_s, bool with_bar) {
+                                    size_t total, double elapsed_s, bool with_bar,
+                                    double time_limit_s) {
   std::ostringstream out;
   out << label << " ";
   const double rate = elapsed_s > 0 ? done / elapsed_s : 0.0;
   if (total > 0) {
-    const double fraction = std::min(1.0, static_cast<double>(done) / total);
+    double fraction = std::min(1.0, static_cast<double>(done) / total);
+    // Work that ends at a deadline is as far along as the larger of the two shares.
+    if (time_limit_s > 0 && done < total) {
+      fraction = std::max(fraction, std::min(1.0, elapsed_s / time_limit_s));
+    }
     if (with_bar) {
       const int kWidth = 24;
       const int filled = static_cast<int>(fraction * kWidth);
@@ -64,7 +79,11 @@ std::string ProgressBar::FormatLine(const std::string& label, const std::string&
   std::snprintf(rate_text, sizeof(rate_text), "%.1f", rate);
   out << ", " << rate_text << " " << unit << "/s";
   if (total > 0 && done < total) {
-    const double eta = rate > 0 ? (total - done) / rate : -1.0;
+    double eta = rate > 0 ? (total - done) / rate : -1.0;
+    if (time_limit_s > 0) {
+      const double left = std::max(0.0, time_limit_s - elapsed_s);
+      eta = eta < 0 ? left : std::min(eta, left);
+    }
     out << ", ETA " << FormatDuration(eta);
   } else {
     out << ", " << FormatDuration(elapsed_s);
@@ -84,6 +103,11 @@ void ProgressBar::Advance(size_t count) {
   }
 }
 
+void ProgressBar::SetTimeLimit(double seconds) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  time_limit_s_ = seconds;
+}
+
 void ProgressBar::Finish() {
   std::lock_guard<std::mutex> lock(mutex_);
   if (finished_) return;
@@ -94,13 +118,30 @@ void ProgressBar::Finish() {
 void ProgressBar::Report(bool final) {
   const double elapsed =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  const std::string line = FormatLine(label_, unit_, done_, total_, elapsed, tty_);
+  const std::string line =
+      ProgressPrefix() + FormatLine(label_, unit_, done_, total_, elapsed, tty_, time_limit_s_);
   if (tty_) {
     std::fprintf(stderr, "\r\033[K%s%s", line.c_str(), final ? "\n" : "");
     std::fflush(stderr);
   } else if (final || elapsed > 0) {
     spdlog::info("{}", line);
   }
+}
+
+ScopedProgressPrefix::ScopedProgressPrefix(std::string prefix) {
+  std::lock_guard<std::mutex> lock(PrefixMutex());
+  previous_ = PrefixText();
+  PrefixText() = std::move(prefix);
+}
+
+ScopedProgressPrefix::~ScopedProgressPrefix() {
+  std::lock_guard<std::mutex> lock(PrefixMutex());
+  PrefixText() = previous_;
+}
+
+std::string ProgressPrefix() {
+  std::lock_guard<std::mutex> lock(PrefixMutex());
+  return PrefixText();
 }
 
 }  // namespace pairdepth

@@ -47,6 +47,15 @@ TEST(ProgressFormatLineTest, EtaFollowsTheMeanRate) {
             "x   0% 1/10000 items, 1.0 items/s, ETA 2h46m");
 }
 
+TEST(ProgressFormatLineTest, ATimeLimitCapsTheEta) {
+  // 10 of 10000 steps in 20 s would take 11 h; a 60 s limit leaves 40 s.
+  EXPECT_EQ(ProgressBar::FormatLine("train", "steps", 10, 10000, 20.0, false, 60.0),
+            "train  33% 10/10000 steps, 0.5 steps/s, ETA 40s");  // a third of the time
+  // A sooner finish than the limit is shown as it is.
+  EXPECT_EQ(ProgressBar::FormatLine("train", "steps", 30, 40, 15.0, false, 600.0),
+            "train  75% 30/40 steps, 2.0 steps/s, ETA 5s");
+}
+
 TEST(ProgressFormatLineTest, FractionalRate) {
   EXPECT_EQ(ProgressBar::FormatLine("x", "frames", 1, 4, 5.0, false),
             "x  25% 1/4 frames, 0.2 frames/s, ETA 15s");
@@ -135,6 +144,26 @@ TEST_F(ProgressBarTest, EnabledPrintsOneFinalLineWithTheCountFromAllThreads) {
   EXPECT_EQ(CountOf(output, "denoise"), 1u) << output;
   EXPECT_TRUE(Contains(output, "denoise 100% 2000/2000 frames, ")) << output;
   EXPECT_FALSE(Contains(output, "ETA")) << output;
+}
+
+TEST_F(ProgressBarTest, APrefixScopeLabelsEveryLineAndRestoresThePreviousOne) {
+  SetProgressEnabled(true);
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  {
+    ScopedProgressPrefix outer("[2/5 align] ");
+    {
+      ScopedProgressPrefix inner("[2/5 align seq001] ");
+      EXPECT_EQ(ProgressPrefix(), "[2/5 align seq001] ");
+      ProgressBar bar("features", 4, "frames");
+      bar.Advance(4);
+    }
+    EXPECT_EQ(ProgressPrefix(), "[2/5 align] ");
+  }
+  EXPECT_EQ(ProgressPrefix(), "");
+  const std::string output =
+      ::testing::internal::GetCapturedStdout() + ::testing::internal::GetCapturedStderr();
+  EXPECT_TRUE(Contains(output, "[2/5 align seq001] features 100% 4/4 frames")) << output;
 }
 
 TEST_F(ProgressBarTest, DestructorFinishes) {
