@@ -345,6 +345,11 @@ void LqDepthNoiseOptions::Check() const {
   RequireUnit(o, "lowfreq_temporal_share", lowfreq_temporal_share);
   RequirePositive(o, "baseline_m", baseline_m);
   RequirePositive(o, "subpixel", subpixel);
+  RequireFinite(o, "disparity_offset_px", disparity_offset_px);
+  if (std::abs(disparity_offset_px) >= 1.0) {
+    THROW_INPUT_ERROR << o << ".disparity_offset_px: must be within (-1, 1) px, got "
+                      << disparity_offset_px;
+  }
   RequirePositive(o, "edge_jump_m", edge_jump_m);
   if (shadow_band_px < 0) {
     THROW_INPUT_ERROR << o << ".shadow_band_px: must be >= 0, got " << shadow_band_px;
@@ -399,12 +404,18 @@ void ColorSensorOptions::Check() const {
 // LQ: structured light (iPhone X TrueDepth-like).
 
 LqDepthNoise::LqDepthNoise(const LqDepthNoiseOptions& options, const PinholeCamera& camera,
-                           uint64_t seed)
+                           uint64_t device_seed)
     : options_(options), camera_(camera) {
   options_.Check();
   camera_.Check();
   static_field_ = SmoothUnitField(camera_.width, camera_.height, options_.lowfreq_cell_px,
-                                  StreamSeed(seed, kStreamField));
+                                  StreamSeed(device_seed, kStreamField));
+}
+
+double LqDepthNoise::BiasM(double z_m) const {
+  if (!(z_m > 0.0)) return 0.0;
+  const double fb = camera_.fx * options_.baseline_m;
+  return fb / (fb / z_m + options_.disparity_offset_px) - z_m;
 }
 
 double LqDepthNoise::ErrorSigmaM(double z_m) const {
@@ -439,6 +450,7 @@ cv::Mat LqDepthNoise::Apply(const RenderBuffers& clean, std::mt19937_64* rng) co
 
   const double fb = camera_.fx * o.baseline_m;
   const double sub = o.subpixel;
+  const double offset_levels = o.disparity_offset_px * sub;
   const float jump = static_cast<float>(o.edge_jump_m);
   const int band = o.shadow_band_px;
   const double falloff_width = o.max_range_m - o.range_falloff_m;
@@ -524,7 +536,9 @@ cv::Mat LqDepthNoise::Apply(const RenderBuffers& clean, std::mt19937_64* rng) co
       const double noisy = z + sigma * (field + row_rng.Normal());
       if (!(noisy > 1e-6)) continue;  // (also keeps the level count below in range)
       // (3) Disparity quantisation to 1/subpixel px [KE12]; disparity 0 = no match.
-      const int64_t levels = static_cast<int64_t>(fb * sub / noisy + 0.5);
+      // The device's disparity offset is added before the rounding, as a calibration
+      // error of the matcher would be.
+      const int64_t levels = static_cast<int64_t>(fb * sub / noisy + offset_levels + 0.5);
       if (levels < 1) continue;
       out_row[c] = levels < table_levels
                        ? level_depth[static_cast<size_t>(levels)]

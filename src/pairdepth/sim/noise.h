@@ -22,14 +22,19 @@ struct LqDepthNoiseOptions {
   double sigma0_m = 0.0015;
   double sigma2_per_m = 0.0035;
   // Spatially correlated low-frequency error: a smooth random field (cells of about
-  // lowfreq_cell_px) of standard deviation lowfreq_ratio * sigma(z), part static over
-  // the take, part new each frame (lowfreq_temporal_share).
+  // lowfreq_cell_px) of standard deviation lowfreq_ratio * sigma(z), part new each frame
+  // (lowfreq_temporal_share), part static: a fixed pattern of the device (the static field
+  // is drawn from the device's seed, so every take recorded with one device has it).
   double lowfreq_ratio = 0.6;
   double lowfreq_cell_px = 48.0;
   double lowfreq_temporal_share = 0.5;
   // Disparity quantisation: depth from disparity f*b/z rounded to 1/subpixel px.
   double baseline_m = 0.02;
   double subpixel = 8.0;
+  // Calibration error of the device: every disparity reads this much too large (px), so
+  // depth comes out nearer by about z^2 * offset / (f b): a bias growing with distance,
+  // the same in every take (2.5 mm at 1 m, 10 mm at 2 m with f = 594 px, b = 2 cm).
+  double disparity_offset_px = 0.03;
   // Holes: shadow band at depth discontinuities, discontinuity threshold and band width.
   // The projector sits on the camera's right (+x), so the shadow falls on the background
   // just left of a foreground edge, as with Kinect v1.
@@ -77,14 +82,18 @@ struct ColorSensorOptions {
 class LqDepthNoise {
  public:
   // `camera` gives the focal length (for disparity quantisation) and image size (for the
-  // static part of the low-frequency field, drawn from `seed`).
-  LqDepthNoise(const LqDepthNoiseOptions& options, const PinholeCamera& camera, uint64_t seed);
+  // static part of the low-frequency field, drawn from `device_seed`).
+  LqDepthNoise(const LqDepthNoiseOptions& options, const PinholeCamera& camera,
+               uint64_t device_seed);
   // Noisy depth (CV_32FC1) from a render of the LQ camera. `rng` draws the per-frame noise.
   cv::Mat Apply(const RenderBuffers& clean, std::mt19937_64* rng) const;
   // The model's standard deviation of the depth error at distance z on a fronto-parallel
   // surface: white, low-frequency and quantisation parts combined (the figure the
   // simulator's tests measure).
   double ErrorSigmaM(double z_m) const;
+  // The mean error at distance z from the disparity offset (negative: nearer), before
+  // quantisation: f b / (f b / z + offset) - z.
+  double BiasM(double z_m) const;
   const LqDepthNoiseOptions& options() const { return options_; }
 
  private:

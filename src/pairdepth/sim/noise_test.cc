@@ -205,8 +205,70 @@ TEST(LqDepthNoiseTest, MeasuredErrorMatchesErrorSigmaOnFrontoParallelPlanes) {
     SCOPED_TRACE("z = " + std::to_string(z));
     EXPECT_EQ(s.count, 30u * 640u * 480u);
     EXPECT_NEAR(s.std / predicted, 1.0, 0.10) << "measured " << s.std << " predicted " << predicted;
-    EXPECT_LT(std::abs(s.mean), 0.2 * predicted) << "mean error " << s.mean;
+    // The mean is the device's disparity-offset bias (nearer, growing with z²).
+    EXPECT_LT(std::abs(s.mean - noise.BiasM(z)), 0.2 * predicted)
+        << "mean error " << s.mean << ", bias " << noise.BiasM(z);
   }
+}
+
+TEST(LqDepthNoiseTest, DisparityOffsetBiasesDepthNearerByZSquared) {
+  const LqDepthNoise noise(LqDepthNoiseOptions{}, LqCamera(), 7);
+  const double fb = LqCamera().fx * 0.02;
+  for (const double z : {1.0, 2.0, 3.0}) {
+    EXPECT_NEAR(noise.BiasM(z), fb / (fb / z + 0.03) - z, 1e-12);
+    EXPECT_NEAR(noise.BiasM(z), -z * z * 0.03 / fb, 0.02 * z * z * 0.03 / fb);
+  }
+  EXPECT_LT(noise.BiasM(2.0), 4.0 * noise.BiasM(1.0) * 0.95);  // a bit more than z² (nearer)
+  // Measured without the white and low-frequency noise, on a slanted plane spanning many
+  // disparity levels (so the rounding averages out): the mean error is the mean bias.
+  LqDepthNoiseOptions o = LqNoDropouts();
+  o.sigma0_m = 0.0;
+  o.sigma2_per_m = 0.0;
+  const PinholeCamera camera = LqCamera();
+  const LqDepthNoise biased(o, camera, 7);
+  const RenderBuffers clean = PlaneBuffers(camera, Eigen::Vector3d(0.5, 0.0, 1.0),
+                                           2.5 * Eigen::Vector3d(0.5, 0, 1).normalized().z());
+  std::mt19937_64 rng(5);
+  const cv::Mat noisy = biased.Apply(clean, &rng);
+  double error = 0, bias = 0;
+  size_t n = 0;
+  for (int v = 0; v < noisy.rows; ++v) {
+    for (int u = 0; u < noisy.cols; ++u) {
+      const double z = clean.depth_m.at<float>(v, u);
+      if (noisy.at<float>(v, u) <= 0.0f) continue;
+      error += noisy.at<float>(v, u) - z;
+      bias += biased.BiasM(z);
+      ++n;
+    }
+  }
+  ASSERT_GT(n, 1000u);
+  EXPECT_NEAR(error / n, bias / n, 0.1 * std::abs(bias / n));
+  EXPECT_LT(bias / n, -0.005);
+}
+
+// One device records every take: the fixed pattern comes from the device seed.
+TEST(LqDepthNoiseTest, TheStaticPatternBelongsToTheDevice) {
+  LqDepthNoiseOptions o = LqNoDropouts();
+  o.sigma0_m = 0.0;
+  o.sigma2_per_m = 0.01;
+  o.lowfreq_ratio = 1.0;
+  o.lowfreq_temporal_share = 0.0;  // only the static field
+  o.subpixel = 1024.0;             // quantisation negligible
+  o.disparity_offset_px = 0.0;
+  const RenderBuffers plane = FrontoPlane(LqCamera(), 1.0);
+  auto frame = [&](uint64_t device, uint64_t frame_seed) {
+    std::mt19937_64 rng(frame_seed);
+    return LqDepthNoise(o, LqCamera(), device).Apply(plane, &rng);
+  };
+  // Two "takes" (different frame streams) with one device share the pattern: their
+  // difference is the white noise alone; with another device it holds the pattern too.
+  const cv::Mat same = frame(1, 10) - frame(1, 20);
+  const cv::Mat other = frame(1, 10) - frame(2, 20);
+  cv::Scalar m, sd_same, sd_other;
+  cv::meanStdDev(same, m, sd_same);
+  cv::meanStdDev(other, m, sd_other);
+  // sqrt(2) σ against sqrt(2 + 2) σ.
+  EXPECT_NEAR(sd_other[0] / sd_same[0], std::sqrt(2.0), 0.15) << sd_same[0] << " vs " << sd_other[0];
 }
 
 // The low-frequency field is part static (the same in every frame of a take) and part new
@@ -244,6 +306,7 @@ TEST(LqDepthNoiseTest, QuantisationAloneGivesTheDisparityLevels) {
   o.sigma0_m = 0.0;
   o.sigma2_per_m = 0.0;
   o.lowfreq_ratio = 0.0;
+  o.disparity_offset_px = 0.0;  // (the device's calibration error; tested above)
   const PinholeCamera camera = LqCamera();
   const LqDepthNoise noise(o, camera, 1);
   // A plane slanted about the vertical axis: depth from about 1.2 m to 2.1 m.

@@ -41,6 +41,10 @@ enum Stream : uint64_t {
   kStreamSensors,
 };
 
+// The LQ device's stream, drawn from the run's seed (sequence k's seed is
+// DeriveSeed(seed, k) for small k; this constant is far from any take index).
+constexpr uint64_t kLqDeviceStream = 0x6c712d646576ull;  // "lq-dev"
+
 double Uniform(std::mt19937_64* rng, double lo, double hi) {
   return std::uniform_real_distribution<double>(lo, hi)(*rng);
 }
@@ -101,6 +105,7 @@ Json LqNoiseToJson(const LqDepthNoiseOptions& o) {
           {"lowfreq_temporal_share", o.lowfreq_temporal_share},
           {"baseline_m", o.baseline_m},
           {"subpixel", o.subpixel},
+          {"disparity_offset_px", o.disparity_offset_px},
           {"edge_jump_m", o.edge_jump_m},
           {"shadow_band_px", o.shadow_band_px},
           {"edge_dropout", o.edge_dropout},
@@ -145,6 +150,7 @@ ColorSensorOptions RandomColorSensor(std::mt19937_64* rng, double exposure_lo, d
 struct SequencePlan {
   std::string name;
   uint64_t seed = 0;
+  uint64_t lq_device_seed = 0;  // the LQ device's fixed pattern (the same for every take)
   double time_offset_s = 0.0;
   Rigid3d lq_from_hq;
   SensorClockOptions lq_clock, hq_clock;
@@ -160,6 +166,7 @@ SequencePlan PlanSequence(const SimulateOptions& options, int k, double seconds,
   plan.name = "seq" + std::string(3 - std::min<size_t>(3, std::to_string(k).size()), '0') +
               std::to_string(k);
   plan.seed = DeriveSeed(options.seed, static_cast<uint64_t>(k));
+  plan.lq_device_seed = DeriveSeed(options.seed, kLqDeviceStream);
   std::mt19937_64 rig_rng(DeriveSeed(plan.seed, kStreamRig));
   plan.lq_from_hq = RandomLqFromHq(&rig_rng);
   plan.time_offset_s = options.time_offset == "random"
@@ -247,8 +254,9 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
   fs::create_directories(folder / "truth" / "depth");
   fs::create_directories(folder / "truth" / "mask");
 
-  const LqDepthNoise lq_noise(plan.lq_noise, cameras.lq,
-                              DeriveSeed(plan.seed, kStreamLqNoiseField));
+  // One LQ device records every take of a run: its fixed-pattern error comes from the run's
+  // seed, not the take's.
+  const LqDepthNoise lq_noise(plan.lq_noise, cameras.lq, plan.lq_device_seed);
   const HqDepthNoise hq_noise(plan.hq_noise);
   const ColorSensor lq_color(plan.lq_color);
   const ColorSensor hq_color(plan.hq_color);
@@ -333,6 +341,7 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
       {"version", 1},
       {"sequence", plan.name},
       {"seed", plan.seed},
+      {"lq_device_seed", plan.lq_device_seed},
       {"time_offset_s", plan.time_offset_s},
       {"lq_from_hq", Rigid3dToJson(plan.lq_from_hq)},
       {"world_from_lq", Rigid3dToJson(world_from_lq)},
