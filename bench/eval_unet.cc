@@ -83,7 +83,9 @@ int main(int argc, char** argv) {
     if (fs::exists(seq / "truth.json")) truths[s.name] = std::make_unique<SimulationTruth>(ReadSimulationTruth(seq));
   }
 
-  Score raw_t, unet_t, raw_c, unet_c;
+  // unet_*_same: the UNet on raw's pixels only (where the LQ measured a depth), so that the
+  // holes it fills (and raw leaves unscored) are not in the comparison.
+  Score raw_t, unet_t, raw_c, unet_c, unet_t_same, unet_c_same;
   double infer_s = 0;
   for (const DatasetSample* s : samples) {
     const SampleImages im = LoadSample(dataset, manifest, *s);
@@ -93,11 +95,14 @@ int main(int argc, char** argv) {
     infer_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     raw_t.Add(im.lq_depth_m, im.target_depth_m, im.mask);
     unet_t.Add(pred, im.target_depth_m, im.mask);
+    const cv::Mat measured = (im.lq_depth_m > 0.0f) & (im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask);
+    unet_t_same.Add(pred, im.target_depth_m, measured);
     auto it = truths.find(s->sequence);
     if (it != truths.end()) {
       const cv::Mat clean = it->second->ReadCleanDepth(s->lq_frame);
       raw_c.Add(im.lq_depth_m, clean, im.mask);
       unet_c.Add(pred, clean, im.mask);
+      unet_c_same.Add(pred, clean, measured);
     }
   }
   std::printf("%zu frames of fold %s, model %s (width %d)\n", samples.size(), split.c_str(),
@@ -107,9 +112,15 @@ int main(int argc, char** argv) {
               100 * raw_t.Coverage(), raw_c.MeanMm(), 100 * raw_c.Coverage());
   std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "UNet", unet_t.MeanMm(),
               100 * unet_t.Coverage(), unet_c.MeanMm(), 100 * unet_c.Coverage());
+  std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "UNet on raw's pixels",
+              unet_t_same.MeanMm(), 100 * unet_t_same.Coverage(), unet_c_same.MeanMm(),
+              100 * unet_c_same.Coverage());
   std::printf("UNet / raw: %.3f against targets, %.3f against clean depth (target <= 0.55)\n",
               unet_t.MeanMm() / raw_t.MeanMm(),
               raw_c.MeanMm() > 0 ? unet_c.MeanMm() / raw_c.MeanMm() : 0.0);
+  std::printf("on raw's pixels: %.3f against targets, %.3f against clean depth\n",
+              unet_t_same.MeanMm() / raw_t.MeanMm(),
+              raw_c.MeanMm() > 0 ? unet_c_same.MeanMm() / raw_c.MeanMm() : 0.0);
   std::printf("inference %.0f ms/frame on %d threads\n", 1e3 * infer_s / samples.size(), GetNumThreads());
   return 0;
 }

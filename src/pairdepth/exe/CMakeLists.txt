@@ -9,9 +9,9 @@ target_link_libraries(pairdepth PRIVATE pairdepth_filters pairdepth_warp)
 # pairdepth denoise
 target_sources(pairdepth PRIVATE command_denoise.cc)
 target_link_libraries(pairdepth PRIVATE pairdepth_infer)
-# pairdepth eval
-target_sources(pairdepth PRIVATE command_eval.cc)
-target_link_libraries(pairdepth PRIVATE pairdepth_eval pairdepth_infer)
+# pairdepth eval, pairdepth demo
+target_sources(pairdepth PRIVATE command_eval.cc command_demo.cc)
+target_link_libraries(pairdepth PRIVATE pairdepth_pipeline pairdepth_eval pairdepth_infer)
 
 # End-to-end tests of the command line (tests/cli_test.sh drives the built binary).
 if(PAIRDEPTH_BUILD_TESTS)
@@ -19,6 +19,10 @@ if(PAIRDEPTH_BUILD_TESTS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:pairdepth>
                    ${PROJECT_SOURCE_DIR})
   set_tests_properties(exe/cli_test PROPERTIES LABELS "exe")
+  # pairdepth demo --preset tiny, end to end (about 2.5 minutes on 2 cores).
+  add_test(NAME exe/demo_test
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/demo_test.sh $<TARGET_FILE:pairdepth>)
+  set_tests_properties(exe/demo_test PROPERTIES LABELS "exe;slow" TIMEOUT 900)
 endif()
 # pairdepth train (LibTorch)
 target_sources(pairdepth PRIVATE command_train.cc)

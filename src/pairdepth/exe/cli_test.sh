@@ -37,7 +37,7 @@ json_value() {  # json_value FILE KEY -> the number/string after "KEY":
 
 # --help on the tool and on every command.
 check "help" "$BIN" --help >/dev/null
-for cmd in info convert simulate align build-dataset filter train denoise eval; do
+for cmd in info convert simulate align build-dataset filter train denoise eval demo; do
   check "$cmd --help" bash -c "'$BIN' $cmd --help | grep -q Usage"
 done
 check "version" bash -c "'$BIN' --version | grep -Eq '^[0-9]+\.[0-9]+'"
@@ -293,6 +293,12 @@ check "eval force" bash -c "'$BIN' --quiet eval --force --dataset '$TMP/ds' --sp
 check "forced report replaced" python3 -c "
 import json; r = json.load(open('$TMP/report/report.json')); assert [m['name'] for m in r['methods']] == ['raw']"
 check "no partial report folders" bash -c "! ls -a '$TMP' | grep -q 'report.*partial'"
+
+# demo: bad options are refused, with one line, before anything is written (the run
+# itself is exe/demo_test).
+expect_error "demo bad preset" "--preset: unknown preset 'huge'" demo --preset huge --out "$TMP/demo"
+expect_error "demo too few takes" "--sequences: need at least 3" demo --sequences 2 --out "$TMP/demo"
+check "demo wrote nothing" test ! -e "$TMP/demo"
 
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

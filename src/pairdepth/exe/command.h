@@ -48,5 +48,6 @@ std::unique_ptr<Command> MakeTrainCommand();
 std::unique_ptr<Command> MakeFilterCommand();
 std::unique_ptr<Command> MakeDenoiseCommand();
 std::unique_ptr<Command> MakeEvalCommand();
+std::unique_ptr<Command> MakeDemoCommand();
 
 }  // namespace pairdepth

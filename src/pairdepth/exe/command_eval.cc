@@ -8,9 +8,9 @@
 #include <memory>
 
 #include "pairdepth/eval/methods.h"
-#include "pairdepth/infer/denoiser.h"
 #include "pairdepth/eval/report.h"
 #include "pairdepth/exe/command.h"
+#include "pairdepth/pipeline/evaluation.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/strings.h"
 
@@ -18,39 +18,6 @@ namespace pairdepth {
 namespace {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-// Methods beyond the built-in raw/bf/jbf/rgf: the network methods (unet:MODEL,
-// lstm:MODELS) are registered here from exe/, which may link the inference library;
-// eval/ itself stays free of LibTorch.
-class UNetMethod : public DepthMethod {
- public:
-  explicit UNetMethod(const fs::path& model) : denoiser_(model) {}
-  std::string Name() const override { return "unet"; }
-  cv::Mat Predict(const SampleImages& images, const DatasetSample&) override {
-    // The sample's mask is the one the dataset (and so the model) was made with.
-    return denoiser_.Denoise(images.lq_color, images.lq_depth_m, images.mask, true);
-  }
-  // One frame at a time: LibTorch already uses every thread inside a frame.
-  bool Concurrent() const override { return false; }
-  Json Info() const override { return denoiser_.ModelSummary(); }
-  fs::path ModelDir() const override { return denoiser_.model_folder(); }
-
- private:
-  Denoiser denoiser_;
-};
-
-void RegisterModelMethods(MethodRegistry* registry) {
-  registry->Register("unet", "unet:MODEL_DIR", MethodArgument::kRequired,
-                     [](const std::string& argument, const MethodContext&) {
-                       return std::make_unique<UNetMethod>(argument);
-                     });
-}
-
 class EvalCommand : public Command {
  public:
   std::string Name() const override { return "eval"; }
@@ -98,17 +65,18 @@ class EvalCommand : public Command {
   }
 
   int Run() override {
-    const Clock::time_point start = Clock::now();
     // Everything the user typed is checked before any work.
-    const std::vector<Fold> folds = ParseSplit(split_, "--split");
-    const std::vector<Fold> tune_folds = ParseSplit(tune_split_, "--tune-split");
+    EvaluationRunOptions run_options;
+    run_options.dataset = dataset_;
+    run_options.out = out_;
+    run_options.force = force_;
+    run_options.split = split_;
+    run_options.tune_split = tune_split_;
     options_.metrics.static_threshold_m = static_threshold_mm_ * 1e-3;
-    options_.Check();
-    tuning_.Check();
+    run_options.evaluate = options_;
+    run_options.tuning = tuning_;
     report_.model_dirs.assign(model_dirs_.begin(), model_dirs_.end());
-    report_.Check();
-    MethodRegistry registry;
-    RegisterModelMethods(&registry);
+    run_options.report = report_;
     std::vector<std::string> specs = SplitMethodList(methods_, "--methods");
     const std::pair<std::string, const std::string*> given[] = {
         {"bf", &params_bf_}, {"jbf", &params_jbf_}, {"rgf", &params_rgf_}};
@@ -122,78 +90,19 @@ class EvalCommand : public Command {
       }
       *it = name + ":" + *params;
     }
-    for (const std::string& spec : specs) registry.CheckSpec(spec, "--methods");
-    CheckOutputPathFree(out_, force_);
-    const DatasetManifest manifest = ReadManifest(dataset_);
-    const std::vector<const DatasetSample*> split = SelectSamples(manifest, folds, "--split");
-
-    // Methods; the filter baselines are tuned here.
-    MethodContext context;
-    context.dataset_dir = dataset_;
-    context.manifest = &manifest;
-    context.tune_folds = tune_folds;
-    context.tuning = tuning_;
-    std::vector<std::pair<std::string, double>> stages;  // in the order they ran
-    std::vector<std::unique_ptr<DepthMethod>> methods;
-    bool tuned_any = false;
-    for (const std::string& spec : specs) {
-      const Clock::time_point method_start = Clock::now();
-      methods.push_back(registry.Create(spec, context, "--methods"));
-      const double seconds = SecondsSince(method_start);
-      const Json info = methods.back()->Info();
-      if (info.value("tuned", false)) {
-        tuned_any = true;
-        std::printf(
-            "tuned %s in %.1f s on %zu frames of %s: %s, validation RMSE %.2f mm (raw "
-            "%.2f mm)\n",
-            methods.back()->Name().c_str(), seconds, info["tune_samples"].size(),
-            info["tune_folds"].get<std::string>().c_str(), info["params"].dump().c_str(),
-            info["objective_mm"].get<double>(), info["raw_objective_mm"].get<double>());
-        stages.push_back({"tune " + methods.back()->Name(), seconds});
-      }
-    }
-    bool overlap = false;
-    for (const Fold f : folds) {
-      overlap |= std::find(tune_folds.begin(), tune_folds.end(), f) != tune_folds.end();
-    }
-    std::string overlap_note;
-    if (overlap && tuned_any) {
-      overlap_note = "the tuning folds " + FoldsText(tune_folds) + " overlap the evaluated folds " +
-                     FoldsText(folds) +
-                     ": tuned filters are scored on sequences they were tuned on";
-      std::printf("note: %s\n", overlap_note.c_str());
-    }
-
-    std::vector<DepthMethod*> pointers;
-    for (const auto& m : methods) pointers.push_back(m.get());
-    const EvaluationResult result = Evaluate(dataset_, manifest, folds, pointers, options_);
-    stages.push_back({"read samples", result.load_s});
-    for (const MethodEvaluation& m : result.methods) {
-      stages.push_back({"predict " + m.name, m.predict_s});
-    }
-    stages.push_back({"evaluation (all of it)", result.elapsed_s});
-    Json stage_s = Json::object();
-    for (const auto& [stage, seconds] : stages) stage_s[stage] = seconds;
-
-    const Clock::time_point report_start = Clock::now();
-    report_.run = Json{{"dataset", fs::absolute(dataset_).lexically_normal().string()},
-                       {"split", split_},
-                       {"tune_split", FoldsText(tune_folds)},
-                       {"methods", specs},
-                       {"tune_frames", tuning_.frames},
-                       {"frames_cap", options_.max_frames},
-                       {"stage_s", stage_s}};
-    if (!overlap_note.empty()) report_.run["note"] = overlap_note;
-    WriteReport(result, report_, out_, force_);
-    stages.push_back({"report", SecondsSince(report_start)});
+    run_options.methods = specs;
+    const EvaluationRun run = RunEvaluation(run_options);
+    const EvaluationResult& result = run.result;
 
     std::printf("\n%s: %zu samples of %zu (%s), %zu consecutive pairs\n\n%s\n", dataset_.c_str(),
-                result.samples.size(), split.size(), FoldsText(folds).c_str(),
+                result.samples.size(), run.split_samples, FoldsText(result.folds).c_str(),
                 result.consecutive_pairs, MarkdownTables(result).c_str());
     std::printf("time:");
-    for (const auto& [stage, seconds] : stages) std::printf(" %s %.2f s,", stage.c_str(), seconds);
-    std::printf(" total %.1f s\nwrote %s\n", SecondsSince(start),
-                (fs::path(out_) / "report.html").c_str());
+    for (size_t k = 0; k < run.stage_s.size(); ++k) {
+      std::printf("%s %s %.2f s", k ? "," : "", run.stage_s[k].first.c_str(),
+                  run.stage_s[k].second);
+    }
+    std::printf("\nwrote %s\n", (fs::path(out_) / "report.html").c_str());
     return 0;
   }
 

@@ -57,6 +57,7 @@ int Main(int argc, char** argv) {
   commands.push_back(MakeFilterCommand());
   commands.push_back(MakeDenoiseCommand());
   commands.push_back(MakeEvalCommand());
+  commands.push_back(MakeDemoCommand());
   std::vector<CLI::App*> subcommands;
   for (auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command->Name(), command->Description());

@@ -1,0 +1,61 @@
+// pairdepth demo [--out DIR] [--preset tiny]: the whole pipeline on simulated pairs, end to
+// end (pipeline/demo.h), ending with the evaluation table and the report's path.
+
+#include <cstdio>
+
+#include "pairdepth/exe/command.h"
+#include "pairdepth/pipeline/demo.h"
+
+namespace pairdepth {
+namespace {
+
+class DemoCommand : public Command {
+ public:
+  std::string Name() const override { return "demo"; }
+  std::string Description() const override {
+    return "Run the whole pipeline on simulated LQ/HQ pairs: simulate → align → build-dataset "
+           "→ train → denoise → eval, then print the table and the report's path (about 14 "
+           "min on a 2-core CPU; --preset tiny: about 2.5 min). Rerun to resume after a stop";
+  }
+  void Register(CLI::App* app) override {
+    app->add_option("--out", out_, "Demo folder (created; a rerun of the same demo resumes it)")
+        ->capture_default_str();
+    app->add_flag("--force", options_.force, "Start over in an existing demo folder");
+    OptionsBinder& b = NewBinder(app);
+    b.Add("preset", &options_.preset,
+          "default (6 takes of 10 s, ~14 min) or tiny (3 takes of 4 s, ~2.5 min)");
+    b.Add("seed", &options_.seed, "Seed of the simulation, the folds and the training");
+    b.Add("sequences", &options_.sequences, "Simulated takes (>= 3); 0 = the preset's");
+    b.Add("seconds", &options_.seconds, "Length of each take, s; 0 = the preset's");
+    b.Add("train-minutes", &options_.train_minutes, "Training time, minutes; 0 = the preset's");
+    b.Add("width", &options_.width, "UNet width; 0 = the preset's (8)");
+    b.Add("eval-frames", &options_.eval_frames, "Test samples evaluated; 0 = the preset's");
+  }
+  int Run() override {
+    const DemoResult r = RunDemo(out_, options_);
+    std::printf("\n%s", r.tables.c_str());
+    std::printf("UNet vs raw LQ depth: %.3f × the RMSE (%s)\n", r.unet_to_raw,
+                r.unet_to_raw < 1.0 ? "better" : "NOT better");
+    for (size_t k = 0; k < r.unet_to_filter.size(); ++k) {
+      const auto& [name, ratio] = r.unet_to_filter[k];
+      const double same =
+          k < r.unet_to_filter_same_pixels.size() ? r.unet_to_filter_same_pixels[k].second : 0.0;
+      std::printf("UNet vs tuned %-3s: %.3f × its RMSE, %.3f × on the same pixels (%s)\n",
+                  name.c_str(), ratio, same, ratio < 1.0 && same < 1.0 ? "better" : "NOT better");
+    }
+    std::printf("demo finished in %.1f min%s\nwrote %s\n", r.seconds / 60.0,
+                r.resumed ? " (resumed)" : "",
+                (std::filesystem::path(out_) / "report" / "report.html").c_str());
+    return 0;
+  }
+
+ private:
+  std::string out_ = "pairdepth-demo";
+  DemoOptions options_;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> MakeDemoCommand() { return std::make_unique<DemoCommand>(); }
+
+}  // namespace pairdepth

@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# End-to-end test of `pairdepth demo --preset tiny` (what CI runs of the demo): the whole
+# pipeline on three simulated 4 s takes; the report exists and the UNet beats raw LQ depth;
+# a rerun resumes (finds every stage done); other settings in the same folder are refused.
+# Usage: demo_test.sh PAIRDEPTH_BINARY
+set -uo pipefail
+BIN="$1"
+TMP="$(mktemp -d)"
+trap 'rm -rf "$TMP"' EXIT
+fail=0
+check() {
+  local name="$1"
+  shift
+  if "$@"; then echo "ok   $name"; else echo "FAIL $name"; fail=1; fi
+}
+
+start=$(date +%s)
+check "demo --preset tiny" bash -c "'$BIN' demo --preset tiny --out '$TMP/demo' > '$TMP/demo.txt' 2> '$TMP/demo.err'"
+echo "   (took $(( $(date +%s) - start )) s)"
+check "demo prints the table" grep -q "^| unet | [0-9.]* | 0\.[0-9]* |" "$TMP/demo.txt"
+check "demo prints the report path" grep -q "^wrote $TMP/demo/report/report.html" "$TMP/demo.txt"
+check "demo shows its stages" bash -c "grep -q '^== \[1/6\] simulate' '$TMP/demo.txt' && grep -q '^== \[6/6\] evaluate' '$TMP/demo.txt'"
+check "demo progress carries the stage" grep -q "\[4/6 train\] train" "$TMP/demo.err"
+check "demo outputs" test -s "$TMP/demo/report/report.html" -a -s "$TMP/demo/report/report.json" \
+  -a -s "$TMP/demo/model/model.json" -a -s "$TMP/demo/dataset/manifest.json" \
+  -a -s "$TMP/demo/dataset-check.png" -a -s "$TMP/demo/sim/seq000/alignment-check.png" \
+  -a -s "$TMP/demo/demo.json"
+check "demo denoised a test take" bash -c "ls '$TMP'/demo/denoised/*/frames.csv >/dev/null"
+check "demo: UNet beats raw, alignment found" python3 -c "
+import json
+d = json.load(open('$TMP/demo/demo.json'))
+r = json.load(open('$TMP/demo/report/report.json'))
+names = [m['name'] for m in r['methods']]
+assert names == ['raw', 'bf', 'jbf', 'rgf', 'unet'], names
+assert r['split'] == 'Ptest', r['split']
+raw = r['methods'][0]['metrics']['rmse_mm']; unet = r['methods'][4]['metrics']['rmse_mm']
+assert unet < 0.9 * raw, (unet, raw)
+assert abs(d['unet_to_raw'] - unet / raw) < 1e-9
+assert len(d['alignments']) == 3
+for a in d['alignments']:
+    assert a['time_offset_error_ms'] < 3.0 and a['translation_error_mm'] < 10.0, a
+"
+check "demo rerun resumes" bash -c "'$BIN' demo --preset tiny --out '$TMP/demo' > '$TMP/demo2.txt' 2>&1 && grep -q '^resuming the demo' '$TMP/demo2.txt' && grep -q '(aligned before)' '$TMP/demo2.txt' && grep -q '^| unet |' '$TMP/demo2.txt'"
+check "demo refuses other settings" bash -c "! '$BIN' demo --preset tiny --seed 2 --out '$TMP/demo' > '$TMP/demo3.txt' 2>&1 && grep -q 'holds a demo run with other settings' '$TMP/demo3.txt'"
+mkdir -p "$TMP/mine" && echo precious > "$TMP/mine/notes.txt"
+check "demo never empties a user folder" bash -c "! '$BIN' demo --preset tiny --force --out '$TMP/mine' > '$TMP/demo4.txt' 2>&1 && grep -q 'is not a demo folder' '$TMP/demo4.txt' && test -s '$TMP/mine/notes.txt'"
+exit $fail

@@ -1,0 +1,98 @@
+#pragma once
+// `pairdepth demo`: the whole pipeline on the built-in simulator, end to end, in minutes on
+// a laptop CPU — simulate several LQ/HQ pairs → align each pair (clock offset and rig
+// extrinsic, compared with the simulator's truth) → build the dataset (HQ depth
+// reprojected into the LQ view, the simulator's person masks standing in for a
+// segmentation network, folds P1/P2/Ptest) → train the UNet → denoise a held-out take →
+// evaluate raw, the tuned filters and the UNet on Ptest → the report.
+//
+// OUT/ holds every stage's output under the names the commands would give it:
+//   demo-plan.json   the resolved settings (a rerun with the same settings resumes)
+//   sim/             the simulated takes (pairdepth simulate), with per take
+//                    alignment.json, alignment-loss.png, alignment-check.png
+//   dataset/         the dataset (pairdepth build-dataset), dataset-check.png beside it
+//   model/           the UNet (pairdepth train)
+//   denoised/<seq>/  the first test take's LQ recording denoised (pairdepth denoise)
+//   report/          report.html, report.md, report.json, per_frame.csv (pairdepth eval)
+//   demo.json        the summary: stage times, alignment errors, the ratios to raw
+//
+// Every stage writes its output atomically (staged, then renamed), so after a kill the
+// same command skips the finished stages and resumes the unfinished one where it can
+// (the dataset build and the training resume mid-way).
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pairdepth/align/aligner.h"
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/sim/simulator.h"
+#include "pairdepth/train/trainer.h"
+#include "pairdepth/util/json.h"
+
+namespace pairdepth {
+
+struct DemoOptions {
+  // "default": 6 takes of 10 s at the real sensor resolutions, about 14 minutes on a
+  // 2-core CPU; "tiny": 3 takes of 4 s and a short training, about 2.5 minutes (CI).
+  std::string preset = "default";
+  uint64_t seed = 1;
+  // Overrides of the preset; 0 = the preset's value.
+  int sequences = 0;           // simulated takes (>= 3: Ptest needs one)
+  double seconds = 0.0;        // length of each take
+  double train_minutes = 0.0;  // training time limit
+  int width = 0;               // UNet width
+  int eval_frames = 0;         // test samples evaluated
+  bool force = false;  // start over in an existing demo folder (never a folder of other files)
+  void Check() const;  // InputError naming the flag
+};
+
+// Everything the demo will do, resolved from the options.
+struct DemoPlan {
+  std::string preset;
+  uint64_t seed = 1;
+  SimulateOptions simulate;
+  AlignOptions align;
+  BuildDatasetOptions dataset;
+  TrainOptions train;
+  int eval_frames = 0;
+  int tune_frames = 0;
+  std::vector<std::string> baselines;  // evaluated besides the UNet
+  // Expected seconds of each stage on a 2-core CPU, for the overall ETA, and whether the
+  // stage's length is fixed (a time-limited training) rather than machine-dependent.
+  std::vector<std::pair<std::string, double>> estimate_s;
+  std::vector<bool> estimate_fixed;
+  Json ToJson() const;  // what demo-plan.json holds; equal plans resume
+};
+
+DemoPlan MakeDemoPlan(const DemoOptions& options);
+
+struct DemoAlignment {
+  std::string sequence;
+  double time_offset_ms = 0, true_time_offset_ms = 0;
+  double rotation_error_deg = 0, translation_error_mm = 0;
+  double seconds = 0;  // 0 when resumed
+};
+
+struct DemoResult {
+  std::filesystem::path out;
+  bool resumed = false;  // some stages were found finished
+  std::vector<DemoAlignment> alignments;
+  std::vector<std::pair<std::string, double>> stage_s;  // wall seconds per stage (0 = skipped)
+  Json report;                                          // report/report.json
+  std::string tables;                                   // the report's tables as Markdown
+  double unet_to_raw = 0;  // ratios of the mean per-frame RMSE on Ptest
+  // Per baseline filter: unet RMSE / filter RMSE, on each method's own pixels and on the
+  // pixels every method answered (below 1 = the UNet is better).
+  std::vector<std::pair<std::string, double>> unet_to_filter, unet_to_filter_same_pixels;
+  double seconds = 0;
+};
+
+// Runs (or resumes) the demo in `out`. `out` may not exist, or be a demo folder made with
+// the same plan (resumed); with options.force an existing demo folder is emptied first.
+// Any other existing path is refused (InputError) before any work.
+DemoResult RunDemo(const std::filesystem::path& out, const DemoOptions& options);
+
+}  // namespace pairdepth

@@ -1,0 +1,126 @@
+#include "pairdepth/pipeline/demo.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/json.h"
+#include "pairdepth/util/testing.h"
+
+namespace pairdepth {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(DemoPlan, PresetsAndOverrides) {
+  DemoOptions options;
+  const DemoPlan full = MakeDemoPlan(options);
+  EXPECT_EQ(full.simulate.sequences, 6);
+  EXPECT_DOUBLE_EQ(full.simulate.seconds, 10.0);
+  EXPECT_EQ(full.simulate.preset, "default");
+  EXPECT_EQ(full.dataset.mask_source, MaskSource::kFolder);
+  EXPECT_DOUBLE_EQ(full.train.time_limit_s, 6.5 * 60.0);
+  EXPECT_EQ(full.eval_frames, 24);
+  // The estimates add up to the "about 15 minutes" the help promises.
+  double total = 0;
+  for (const auto& [stage, seconds] : full.estimate_s) total += seconds;
+  EXPECT_EQ(full.estimate_s.size(), 6u);
+  EXPECT_GT(total, 8 * 60.0);
+  EXPECT_LT(total, 15 * 60.0);
+
+  options.preset = "tiny";
+  const DemoPlan tiny = MakeDemoPlan(options);
+  EXPECT_EQ(tiny.simulate.sequences, 3);       // the fewest that give P1, P2 and Ptest
+  EXPECT_EQ(tiny.simulate.preset, "default");  // the simulator's tiny preset cannot align
+  EXPECT_EQ(tiny.train.time_limit_s, 0.0);     // steps, not time: the same result under load
+  EXPECT_EQ(tiny.train.steps, 160);
+  total = 0;
+  for (const auto& [stage, seconds] : tiny.estimate_s) total += seconds;
+  EXPECT_LT(total, 3 * 60.0);
+
+  options.sequences = 4;
+  options.seconds = 3;
+  options.train_minutes = 2;
+  options.width = 12;
+  options.eval_frames = 9;
+  const DemoPlan custom = MakeDemoPlan(options);
+  EXPECT_EQ(custom.simulate.sequences, 4);
+  EXPECT_DOUBLE_EQ(custom.simulate.seconds, 3.0);
+  EXPECT_DOUBLE_EQ(custom.train.time_limit_s, 120.0);
+  EXPECT_EQ(custom.train.architecture.width, 12);
+  EXPECT_EQ(custom.eval_frames, 9);
+  // Different settings, different plans (a folder of one is not resumed with the other).
+  EXPECT_NE(custom.ToJson(), tiny.ToJson());
+  EXPECT_EQ(MakeDemoPlan(options).ToJson(), custom.ToJson());
+}
+
+TEST(DemoPlan, BadOptionsNameTheFlag) {
+  auto message = [](const DemoOptions& o) {
+    try {
+      MakeDemoPlan(o);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  DemoOptions o;
+  o.preset = "huge";
+  EXPECT_NE(message(o).find("--preset: unknown preset 'huge'"), std::string::npos) << message(o);
+  o = DemoOptions();
+  o.sequences = 2;
+  EXPECT_NE(message(o).find("--sequences: need at least 3"), std::string::npos) << message(o);
+  o = DemoOptions();
+  o.seconds = -1;
+  EXPECT_NE(message(o).find("--seconds"), std::string::npos) << message(o);
+  o = DemoOptions();
+  o.train_minutes = std::nan("");
+  EXPECT_NE(message(o).find("--train-minutes"), std::string::npos) << message(o);
+}
+
+std::string RunMessage(const fs::path& out, const DemoOptions& options) {
+  try {
+    RunDemo(out, options);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+// A folder the user made is never emptied, not even with --force; a demo folder of other
+// settings is not resumed. Both are refused before any work (nothing is written).
+TEST(RunDemo, RefusesFoldersItDidNotMakeOrMadeWithOtherSettings) {
+  ScopedTempDir dir;
+  const fs::path mine = dir.path() / "mine";
+  fs::create_directories(mine);
+  std::ofstream(mine / "thesis.tex") << "precious";
+  DemoOptions options;
+  options.preset = "tiny";
+  for (const bool force : {false, true}) {
+    options.force = force;
+    const std::string m = RunMessage(mine, options);
+    EXPECT_NE(m.find("is not a demo folder"), std::string::npos) << m;
+    EXPECT_TRUE(fs::exists(mine / "thesis.tex"));
+    EXPECT_FALSE(fs::exists(mine / "demo-plan.json"));
+  }
+
+  const fs::path other = dir.path() / "other";
+  fs::create_directories(other);
+  DemoOptions before;
+  before.preset = "tiny";
+  before.seed = 7;
+  WriteJsonFile(other / "demo-plan.json", MakeDemoPlan(before).ToJson(), false);
+  options.force = false;
+  const std::string m = RunMessage(other, options);
+  EXPECT_NE(m.find("holds a demo run with other settings"), std::string::npos) << m;
+  EXPECT_NE(m.find("--force"), std::string::npos) << m;
+  EXPECT_FALSE(fs::exists(other / "sim"));
+
+  const fs::path file = dir.path() / "file";
+  std::ofstream(file) << "x";
+  EXPECT_NE(RunMessage(file, options).find("is not a folder"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace pairdepth
