@@ -121,7 +121,8 @@ Json UNetOptionsToJson(const UNetOptions& options) {
               {"levels", options.levels},
               {"residual", options.residual},
               {"batch_norm", options.batch_norm},
-              {"fill_holes", options.fill_holes}};
+              {"fill_holes", options.fill_holes},
+              {"fill_within_mask", options.fill_within_mask}};
 }
 
 UNetOptions UNetOptionsFromJson(const JsonField& field) {
@@ -143,6 +144,9 @@ UNetOptions UNetOptionsFromJson(const JsonField& field) {
   options.residual = BoolField(field["residual"]);
   options.batch_norm = BoolField(field["batch_norm"]);
   options.fill_holes = BoolField(field["fill_holes"]);
+  // Absent in models written before the option: their holes were filled ignoring the mask.
+  options.fill_within_mask =
+      field.Has("fill_within_mask") ? BoolField(field["fill_within_mask"]) : false;
   return options;
 }
 

@@ -192,6 +192,17 @@ TEST_F(ModelIoTest, MalformedModelJsonNamesTheField) {
   EXPECT_TRUE(Contains(m, "model.json")) << m;
 }
 
+// Models written before fill_within_mask existed keep the fill they were trained with.
+TEST_F(ModelIoTest, AModelJsonWithoutFillWithinMaskReadsAsTheOldFill) {
+  const fs::path folder = SavedModel();
+  Json json = ReadJsonFile(folder / "model.json");
+  EXPECT_TRUE(json["architecture"]["fill_within_mask"].get<bool>());  // new models
+  EXPECT_TRUE(LoadModel(folder).info.architecture.fill_within_mask);
+  json["architecture"].erase("fill_within_mask");
+  WriteJsonFile(folder / "model.json", json, true);
+  EXPECT_FALSE(LoadModel(folder).info.architecture.fill_within_mask);
+}
+
 TEST_F(ModelIoTest, Fnv1a64MatchesTheReferenceValues) {
   EXPECT_EQ(Fnv1a64Hex(""), "cbf29ce484222325");
   EXPECT_EQ(Fnv1a64Hex("a"), "af63dc4c8601ec8c");

@@ -44,7 +44,8 @@ void UNetOptions::Check() const {
 
 bool UNetOptions::operator==(const UNetOptions& other) const {
   return width == other.width && levels == other.levels && residual == other.residual &&
-         batch_norm == other.batch_norm && fill_holes == other.fill_holes;
+         batch_norm == other.batch_norm && fill_holes == other.fill_holes &&
+         fill_within_mask == other.fill_within_mask;
 }
 
 UNetInput UNetInput::To(const torch::Device& device) const {
@@ -210,6 +211,35 @@ torch::Tensor FillDepthHoles(const torch::Tensor& depth_m) {
   return torch::where(valid.gt(0), depth_m, filled);
 }
 
+torch::Tensor FillDepthHolesWithinMask(const torch::Tensor& depth_m, const torch::Tensor& mask) {
+  torch::Tensor inside, all;
+  torch::Tensor in_mask;
+  {
+    torch::NoGradGuard no_grad;
+    in_mask = mask.gt(0.5);
+    // Push-pull over the mask's valid depth only, and over all of it.
+    inside = FillDepthHoles(torch::where(in_mask, depth_m.detach(), torch::zeros_like(depth_m)));
+    all = FillDepthHoles(depth_m.detach());
+    const torch::Tensor use_inside = in_mask & inside.gt(0);
+    all = torch::where(use_inside, inside, all);
+  }
+  return torch::where(depth_m.gt(0), depth_m, all);
+}
+
+namespace {
+
+// The depth the network sees and its residual is added to: the LQ depth, holes filled as
+// the options say.
+torch::Tensor BaseDepth(const UNetOptions& options, const UNetInput& input) {
+  if (!options.fill_holes) return input.depth_m;
+  if (options.fill_within_mask && input.mask.defined()) {
+    return FillDepthHolesWithinMask(input.depth_m, input.mask);
+  }
+  return FillDepthHoles(input.depth_m);
+}
+
+}  // namespace
+
 torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
   const torch::Tensor& depth = input.depth_m;
   THROW_CHECK_MSG(depth.defined() && depth.dim() == 4 && depth.size(1) == 1,
@@ -239,7 +269,7 @@ torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
   } else {
     xy = MeshGrid(h, w, h, w).to(opts).expand({n, 2, h, w});
   }
-  const torch::Tensor base = options_.fill_holes ? FillDepthHoles(depth) : depth;
+  const torch::Tensor base = BaseDepth(options_, input);
   return torch::cat({(input.color - mean) / std_dev,
                      (base - normalization_.depth_offset_m) / normalization_.depth_scale_m,
                      depth.gt(0).to(depth.scalar_type()), input.mask, xy},
@@ -280,8 +310,7 @@ torch::Tensor UNetImpl::forward(const UNetInput& input) {
   }
   const double scale = normalization_.depth_scale_m;
   if (options_.residual) {
-    const torch::Tensor base = options_.fill_holes ? FillDepthHoles(input.depth_m) : input.depth_m;
-    return base + out * scale;
+    return BaseDepth(options_, input) + out * scale;
   }
   return out * scale + normalization_.depth_offset_m;
 }

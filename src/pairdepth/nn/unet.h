@@ -40,6 +40,12 @@ inline constexpr int64_t kUNetInputChannels = 8;
 // pixel stays 0. Gradients flow to the valid pixels only (the fill is an input transform).
 torch::Tensor FillDepthHoles(const torch::Tensor& depth_m);
 
+// The same, keeping the foreground and the rest apart: holes inside `mask` [N,1,H,W] (0/1)
+// take only the valid depth inside the mask, holes outside it all valid depth. A hole at
+// the person's silhouette is then filled with the person's depth, not a blend with the
+// wall behind it (a hole of a mask with no valid depth falls back to all valid depth).
+torch::Tensor FillDepthHolesWithinMask(const torch::Tensor& depth_m, const torch::Tensor& mask);
+
 // Maps raw inputs to the network's range. Stored with the model (model.json
 // "normalization"); a trainer may fit it to its data (depth mean/std, colour mean/std).
 struct InputNormalization {
@@ -57,6 +63,9 @@ struct UNetOptions {
   bool residual = true;    // predict depth as input depth + correction
   bool batch_norm = true;  // BatchNorm after every 3×3 convolution
   bool fill_holes = true;  // fill LQ holes (FillDepthHoles) before the network and the residual
+  // Fill holes inside the mask from the mask's own depth (FillDepthHolesWithinMask).
+  // model.json files written before this option existed read as false.
+  bool fill_within_mask = true;
   void Check() const;      // InputError naming the bad field
   bool operator==(const UNetOptions& other) const;
   int64_t PadMultiple() const { return int64_t{1} << levels; }

@@ -257,5 +257,31 @@ TEST(FillDepthHoles, KeepsValidDepthAndFillsHolesFromTheirSurroundings) {
   EXPECT_EQ(FillDepthHoles(torch::zeros({1, 1, 5, 5})).abs().max().item<float>(), 0.0f);
 }
 
+// A person at 2 m before a wall at 4 m, with holes along the person's edge: filled from the
+// mask's depth they stay on the person; the plain fill blends in the wall.
+TEST(FillDepthHoles, WithinTheMaskTheForegroundIsFilledFromTheForegroundOnly) {
+  torch::Tensor depth = torch::full({1, 1, 16, 16}, 4.0f);
+  torch::Tensor mask = torch::zeros({1, 1, 16, 16});
+  depth.slice(3, 0, 10).fill_(2.0f);
+  mask.slice(3, 0, 10).fill_(1.0f);
+  depth.slice(3, 8, 12).zero_();  // holes on both sides of the silhouette (columns 8-11)
+  const torch::Tensor plain = FillDepthHoles(depth);
+  const torch::Tensor within = FillDepthHolesWithinMask(depth, mask);
+  const torch::Tensor person_holes = within.slice(3, 8, 10);
+  EXPECT_TRUE(torch::allclose(person_holes, torch::full_like(person_holes, 2.0f)));
+  // The plain fill gives the person's edge the wall's depth (its pyramid block there holds
+  // wall pixels only).
+  EXPECT_GT(plain.slice(3, 8, 10).min().item<float>(), 3.0f);
+  // Outside the mask the holes take all valid depth, as before; valid pixels are unchanged.
+  EXPECT_TRUE(torch::equal(within.slice(3, 10, 12), plain.slice(3, 10, 12)));
+  const torch::Tensor valid = depth.gt(0);
+  EXPECT_TRUE(torch::equal(within.masked_select(valid), depth.masked_select(valid)));
+  // A mask without valid depth falls back to the plain fill.
+  torch::Tensor empty_person = depth.clone();
+  empty_person.slice(3, 0, 10).zero_();
+  EXPECT_TRUE(torch::equal(FillDepthHolesWithinMask(empty_person, mask),
+                           FillDepthHoles(empty_person)));
+}
+
 }  // namespace
 }  // namespace pairdepth
