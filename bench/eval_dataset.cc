@@ -35,16 +35,10 @@ void WriteTrueAlignment(const fs::path& seq, const fs::path& out) {
   const SimulationTruth truth = ReadSimulationTruth(seq);
   const Recording lq = ReadNativeRecording(seq / "lq");
   const Recording hq = ReadNativeRecording(seq / "hq");
-  AlignmentResult a;
-  a.time_offset_s = truth.time_offset_s;
-  a.lq_from_hq = truth.lq_from_hq;
-  a.lq_path = lq.root().string();
-  a.hq_path = hq.root().string();
-  a.lq_frames = lq.NumFrames();
-  a.hq_frames = hq.NumFrames();
-  a.lq_first_timestamp_s = lq.frames().front().timestamp_s;
-  a.hq_first_timestamp_s = hq.frames().front().timestamp_s;
-  WriteJsonFile(out, AlignmentToJson(a, AlignOptions{}), true);
+  WriteJsonFile(out,
+                AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
+                                AlignOptions{}),
+                true);
 }
 
 }  // namespace

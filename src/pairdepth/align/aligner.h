@@ -112,6 +112,13 @@ class AlignmentRefused : public InputError {
   using InputError::InputError;
 };
 
+// An alignment known from elsewhere (a hardware-synchronised, calibrated rig; the
+// simulator's truth in tests): Δ and lq_from_hq as given, with the recordings' paths,
+// frame counts and first timestamps filled in so that build-dataset accepts it for this
+// pair and no other. No residuals, loss curve or uncertainties.
+AlignmentResult KnownAlignment(const Recording& lq, const Recording& hq, double time_offset_s,
+                               const Rigid3d& lq_from_hq);
+
 inline constexpr const char* kAlignmentFormatName = "pairdepth-alignment";
 Json AlignmentToJson(const AlignmentResult& result, const AlignOptions& options);
 // Reads alignment.json (InputError naming the file and field when malformed).

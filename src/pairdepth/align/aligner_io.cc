@@ -12,6 +12,21 @@
 
 namespace pairdepth {
 
+AlignmentResult KnownAlignment(const Recording& lq, const Recording& hq, double time_offset_s,
+                               const Rigid3d& lq_from_hq) {
+  THROW_CHECK(lq.NumFrames() > 0 && hq.NumFrames() > 0);
+  AlignmentResult a;
+  a.time_offset_s = time_offset_s;
+  a.lq_from_hq = lq_from_hq;
+  a.lq_path = lq.root().string();
+  a.hq_path = hq.root().string();
+  a.lq_frames = lq.NumFrames();
+  a.hq_frames = hq.NumFrames();
+  a.lq_first_timestamp_s = lq.frames().front().timestamp_s;
+  a.hq_first_timestamp_s = hq.frames().front().timestamp_s;
+  return a;
+}
+
 Json AlignmentToJson(const AlignmentResult& r, const AlignOptions& o) {
   Json curve = Json::array();
   for (const LossCurvePoint& p : r.loss_curve) {

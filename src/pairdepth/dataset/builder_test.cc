@@ -309,14 +309,10 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
   const SimulationTruth truth = ReadSimulationTruth(seq);
   const Recording lq = ReadNativeRecording(seq / "lq");
   const Recording hq = ReadNativeRecording(seq / "hq");
-  AlignmentResult a;
-  a.time_offset_s = truth.time_offset_s;
-  a.lq_from_hq = truth.lq_from_hq;
-  a.lq_frames = lq.NumFrames();
-  a.hq_frames = hq.NumFrames();
-  a.lq_first_timestamp_s = lq.frames().front().timestamp_s;
-  a.hq_first_timestamp_s = hq.frames().front().timestamp_s;
-  WriteJsonFile(seq / "alignment.json", AlignmentToJson(a, AlignOptions{}), false);
+  WriteJsonFile(seq / "alignment.json",
+                AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
+                                AlignOptions{}),
+                false);
   const std::vector<DatasetPair> pairs = {
       {seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"}};
 

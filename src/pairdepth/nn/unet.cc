@@ -241,6 +241,11 @@ torch::Tensor BaseDepth(const UNetOptions& options, const UNetInput& input) {
 }  // namespace
 
 torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
+  torch::Tensor base;
+  return AssembleInput(input, &base);
+}
+
+torch::Tensor UNetImpl::AssembleInput(const UNetInput& input, torch::Tensor* base_depth) const {
   const torch::Tensor& depth = input.depth_m;
   THROW_CHECK_MSG(depth.defined() && depth.dim() == 4 && depth.size(1) == 1,
                   "depth_m must be [N,1,H,W], got "
@@ -269,15 +274,17 @@ torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
   } else {
     xy = MeshGrid(h, w, h, w).to(opts).expand({n, 2, h, w});
   }
-  const torch::Tensor base = BaseDepth(options_, input);
+  *base_depth = BaseDepth(options_, input);  // after the shape checks above
   return torch::cat({(input.color - mean) / std_dev,
-                     (base - normalization_.depth_offset_m) / normalization_.depth_scale_m,
+                     (*base_depth - normalization_.depth_offset_m) / normalization_.depth_scale_m,
                      depth.gt(0).to(depth.scalar_type()), input.mask, xy},
                     1);
 }
 
 torch::Tensor UNetImpl::forward(const UNetInput& input) {
-  torch::Tensor x = AssembleInput(input);
+  // The hole fill (push-pull pyramids) is computed once per forward pass.
+  torch::Tensor base;
+  torch::Tensor x = AssembleInput(input, &base);
   const int64_t h = x.size(2), w = x.size(3);
   const int64_t m = options_.PadMultiple();
   const int64_t pad_h = (m - h % m) % m, pad_w = (m - w % m) % m;
@@ -310,7 +317,7 @@ torch::Tensor UNetImpl::forward(const UNetInput& input) {
   }
   const double scale = normalization_.depth_scale_m;
   if (options_.residual) {
-    return BaseDepth(options_, input) + out * scale;
+    return base + out * scale;
   }
   return out * scale + normalization_.depth_offset_m;
 }

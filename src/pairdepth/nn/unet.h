@@ -116,6 +116,9 @@ class UNetImpl : public torch::nn::Module {
 
   // The normalised 7-channel input [N,7,H,W] (before padding), as the network sees it.
   torch::Tensor AssembleInput(const UNetInput& input) const;
+  // The same, also returning the hole-filled depth in *base_depth (forward() fills once and
+  // uses it for both the input and the residual's base).
+  torch::Tensor AssembleInput(const UNetInput& input, torch::Tensor* base_depth) const;
 
   // Floating-point operations (2 per multiply-add) of all convolutions of one forward pass
   // on a height×width frame (at its padded size), counted from the layers' shapes.

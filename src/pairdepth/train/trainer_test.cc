@@ -36,14 +36,10 @@ class TrainerTest : public ::testing::Test {
       const SimulationTruth truth = ReadSimulationTruth(seq);
       const Recording lq = ReadNativeRecording(seq / "lq");
       const Recording hq = ReadNativeRecording(seq / "hq");
-      AlignmentResult a;
-      a.time_offset_s = truth.time_offset_s;
-      a.lq_from_hq = truth.lq_from_hq;
-      a.lq_frames = lq.NumFrames();
-      a.hq_frames = hq.NumFrames();
-      a.lq_first_timestamp_s = lq.frames().front().timestamp_s;
-      a.hq_first_timestamp_s = hq.frames().front().timestamp_s;
-      WriteJsonFile(seq / "alignment.json", AlignmentToJson(a, AlignOptions{}), true);
+      WriteJsonFile(seq / "alignment.json",
+                    AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
+                                    AlignOptions{}),
+                    true);
       pairs.push_back({seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"});
     }
     BuildDatasetOptions options;
