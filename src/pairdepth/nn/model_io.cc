@@ -61,11 +61,11 @@ void SaveModuleTree(const torch::nn::Module& module, torch::serialize::OutputArc
 // on the exact names and shapes the architecture has.
 void LoadModuleTree(torch::nn::Module& module, torch::serialize::InputArchive& archive,
                     const std::string& prefix, const std::string& file,
-                    const UNetOptions& architecture) {
+                    const std::string& architecture) {
   std::set<std::string> expected;
   const auto fail = [&](const std::string& problem) {
     THROW_INPUT_ERROR << file << ": " << problem
-                      << " (model.json's architecture: " << ArchitectureString(architecture) << ")";
+                      << " (model.json's architecture: " << architecture << ")";
   };
   const auto load_tensor = [&](const std::string& name, torch::Tensor& target, bool is_buffer) {
     expected.insert(name);
@@ -171,9 +171,19 @@ InputNormalization InputNormalizationFromJson(const JsonField& field) {
   return n;
 }
 
-ModelInfo SaveModel(const fs::path& folder, UNet& model, const Json& training, const Json& metrics,
-                    bool overwrite) {
-  THROW_CHECK(!model.is_empty());
+namespace {
+
+// What every model folder's model.json holds besides its architecture and normalisation.
+struct FolderRecord {
+  Json training = Json::object(), metrics = Json::object();
+  int64_t weights_bytes = 0;
+  std::string weights_fnv1a64;
+  int64_t parameter_count = 0;
+};
+
+FolderRecord WriteModelFolder(const fs::path& folder, const torch::nn::Module& module,
+                              const Json& architecture, const InputNormalization& normalization,
+                              const Json& training, const Json& metrics, bool overwrite) {
   std::error_code ec;
   if (fs::exists(folder, ec) && !fs::is_directory(folder, ec)) {
     THROW_INPUT_ERROR << folder.string() << " exists and is not a folder";
@@ -188,38 +198,37 @@ ModelInfo SaveModel(const fs::path& folder, UNet& model, const Json& training, c
   }
 
   torch::serialize::OutputArchive archive;
-  SaveModuleTree(*model, archive);
+  SaveModuleTree(module, archive);
   std::ostringstream stream;
   archive.save_to(stream);
   const std::string bytes = stream.str();
 
-  ModelInfo info;
-  info.architecture = model->options();
-  info.normalization = model->normalization();
-  info.training = training.is_null() ? Json::object() : training;
-  info.metrics = metrics.is_null() ? Json::object() : metrics;
-  info.weights_bytes = static_cast<int64_t>(bytes.size());
-  info.weights_fnv1a64 = Fnv1a64Hex(bytes);
-  for (const auto& p : model->parameters()) info.parameter_count += p.numel();
+  FolderRecord r;
+  r.training = training.is_null() ? Json::object() : training;
+  r.metrics = metrics.is_null() ? Json::object() : metrics;
+  r.weights_bytes = static_cast<int64_t>(bytes.size());
+  r.weights_fnv1a64 = Fnv1a64Hex(bytes);
+  for (const auto& p : module.parameters()) r.parameter_count += p.numel();
 
   const Json json{{"format", kFormat},
                   {"version", kVersion},
-                  {"architecture", UNetOptionsToJson(info.architecture)},
-                  {"normalization", InputNormalizationToJson(info.normalization)},
+                  {"architecture", architecture},
+                  {"normalization", InputNormalizationToJson(normalization)},
                   {"weights",
                    {{"file", kModelWeightsFile},
-                    {"bytes", info.weights_bytes},
-                    {"fnv1a64", info.weights_fnv1a64},
-                    {"parameters", info.parameter_count}}},
-                  {"training", info.training},
-                  {"metrics", info.metrics}};
+                    {"bytes", r.weights_bytes},
+                    {"fnv1a64", r.weights_fnv1a64},
+                    {"parameters", r.parameter_count}}},
+                  {"training", r.training},
+                  {"metrics", r.metrics}};
   // Weights first: model.json, renamed last, only ever describes weights that are in place.
   WriteFileAtomic(weights_path, bytes, /*overwrite=*/true);
   WriteJsonFile(json_path, json, /*overwrite=*/true);
-  return info;
+  return r;
 }
 
-ModelInfo ReadModelInfo(const fs::path& folder) {
+// Reads folder/model.json and checks its format and version.
+Json ReadModelJson(const fs::path& folder) {
   std::error_code ec;
   if (!fs::exists(folder, ec)) {
     THROW_INPUT_ERROR << folder.string() << ": model folder does not exist";
@@ -232,7 +241,7 @@ ModelInfo ReadModelInfo(const fs::path& folder) {
   if (!fs::exists(json_path, ec)) {
     THROW_INPUT_ERROR << json_path.string() << ": file does not exist (not a model folder?)";
   }
-  const Json json = ReadJsonFile(json_path);
+  Json json = ReadJsonFile(json_path);
   const JsonField root(json_path.string(), &json);
   if (!json.is_object()) root.Fail("expected a JSON object");
   if (root["format"].String() != kFormat) {
@@ -243,39 +252,40 @@ ModelInfo ReadModelInfo(const fs::path& folder) {
     root["version"].Fail("unsupported version " + root["version"].value().dump() +
                          " (this build reads version " + std::to_string(kVersion) + ")");
   }
-  ModelInfo info;
-  info.architecture = UNetOptionsFromJson(root["architecture"]);
-  info.normalization = InputNormalizationFromJson(root["normalization"]);
+  return json;
+}
+
+FolderRecord ReadFolderRecord(const JsonField& root) {
+  FolderRecord r;
   const JsonField weights = root["weights"];
   if (weights["file"].String() != kModelWeightsFile) {
     weights["file"].Fail("expected \"" + std::string(kModelWeightsFile) + "\"");
   }
-  info.weights_bytes = weights["bytes"].PositiveInteger();
-  info.weights_fnv1a64 = weights["fnv1a64"].String();
-  info.parameter_count = weights["parameters"].Integer();
-  if (root.Has("training")) info.training = root["training"].value();
-  if (root.Has("metrics")) info.metrics = root["metrics"].value();
-  return info;
+  r.weights_bytes = weights["bytes"].PositiveInteger();
+  r.weights_fnv1a64 = weights["fnv1a64"].String();
+  r.parameter_count = weights["parameters"].Integer();
+  if (root.Has("training")) r.training = root["training"].value();
+  if (root.Has("metrics")) r.metrics = root["metrics"].value();
+  return r;
 }
 
-LoadedModel LoadModel(const fs::path& folder, const torch::Device& device) {
-  LoadedModel loaded;
-  loaded.info = ReadModelInfo(folder);
-  const ModelInfo& info = loaded.info;
+// Loads folder/weights.pt into `module`, checking size and checksum against the record and
+// every tensor's name and shape against the module.
+void LoadWeights(const fs::path& folder, const FolderRecord& record, torch::nn::Module& module,
+                 const std::string& architecture) {
   const fs::path weights_path = folder / kModelWeightsFile;
   const std::string file = weights_path.string();
   const std::string bytes = ReadTextFile(weights_path, kMaxWeightsBytes);
-  if (static_cast<int64_t>(bytes.size()) != info.weights_bytes) {
+  if (static_cast<int64_t>(bytes.size()) != record.weights_bytes) {
     THROW_INPUT_ERROR << file << ": is " << bytes.size() << " bytes but " << kModelJsonFile
-                      << " says " << info.weights_bytes
+                      << " says " << record.weights_bytes
                       << " (truncated, or not the weights this model.json was written with)";
   }
-  if (Fnv1a64Hex(bytes) != info.weights_fnv1a64) {
+  if (Fnv1a64Hex(bytes) != record.weights_fnv1a64) {
     THROW_INPUT_ERROR << file << ": checksum " << Fnv1a64Hex(bytes) << " differs from "
-                      << kModelJsonFile << "'s " << info.weights_fnv1a64
+                      << kModelJsonFile << "'s " << record.weights_fnv1a64
                       << " (corrupt, or not the weights this model.json was written with)";
   }
-  loaded.model = UNet(info.architecture, info.normalization);
   torch::serialize::InputArchive archive;
   try {
     archive.load_from(bytes.data(), bytes.size(), torch::kCPU);
@@ -284,10 +294,140 @@ LoadedModel LoadModel(const fs::path& folder, const torch::Device& device) {
                       << ")";
   }
   try {
-    LoadModuleTree(*loaded.model, archive, "", file, info.architecture);
+    LoadModuleTree(module, archive, "", file, architecture);
   } catch (const c10::Error& error) {
     THROW_INPUT_ERROR << file << ": cannot read the weights (" << FirstLine(error.what()) << ")";
   }
+}
+
+std::string TemporalArchitectureString(const TemporalUNetOptions& o) {
+  std::ostringstream out;
+  out << "temporal, width " << o.width << ", levels " << o.levels;
+  return out.str();
+}
+
+}  // namespace
+
+ModelInfo SaveModel(const fs::path& folder, UNet& model, const Json& training, const Json& metrics,
+                    bool overwrite) {
+  THROW_CHECK(!model.is_empty());
+  const FolderRecord r = WriteModelFolder(folder, *model, UNetOptionsToJson(model->options()),
+                                          model->normalization(), training, metrics, overwrite);
+  ModelInfo info;
+  info.architecture = model->options();
+  info.normalization = model->normalization();
+  info.training = r.training;
+  info.metrics = r.metrics;
+  info.weights_bytes = r.weights_bytes;
+  info.weights_fnv1a64 = r.weights_fnv1a64;
+  info.parameter_count = r.parameter_count;
+  return info;
+}
+
+std::string ReadModelType(const fs::path& folder) {
+  const Json json = ReadModelJson(folder);
+  const JsonField root((folder / kModelJsonFile).string(), &json);
+  return root["architecture"]["type"].String();
+}
+
+ModelInfo ReadModelInfo(const fs::path& folder) {
+  const Json json = ReadModelJson(folder);
+  const JsonField root((folder / kModelJsonFile).string(), &json);
+  ModelInfo info;
+  info.architecture = UNetOptionsFromJson(root["architecture"]);
+  info.normalization = InputNormalizationFromJson(root["normalization"]);
+  const FolderRecord r = ReadFolderRecord(root);
+  info.training = r.training;
+  info.metrics = r.metrics;
+  info.weights_bytes = r.weights_bytes;
+  info.weights_fnv1a64 = r.weights_fnv1a64;
+  info.parameter_count = r.parameter_count;
+  return info;
+}
+
+LoadedModel LoadModel(const fs::path& folder, const torch::Device& device) {
+  LoadedModel loaded;
+  loaded.info = ReadModelInfo(folder);
+  const ModelInfo& info = loaded.info;
+  FolderRecord record;
+  record.weights_bytes = info.weights_bytes;
+  record.weights_fnv1a64 = info.weights_fnv1a64;
+  loaded.model = UNet(info.architecture, info.normalization);
+  LoadWeights(folder, record, *loaded.model, ArchitectureString(info.architecture));
+  loaded.model->to(device);
+  loaded.model->eval();
+  return loaded;
+}
+
+Json TemporalUNetOptionsToJson(const TemporalUNetOptions& options) {
+  return Json{{"type", kTemporalModelType},
+              {"input_channels", kTemporalInputChannels},
+              {"width", options.width},
+              {"levels", options.levels},
+              {"residual", options.residual}};
+}
+
+TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field) {
+  if (field["type"].String() != kTemporalModelType) {
+    field["type"].Fail("network type \"" + field["type"].String() + "\", expected \"" +
+                       kTemporalModelType + "\" (the second-level temporal model)");
+  }
+  if (field["input_channels"].Integer() != kTemporalInputChannels) {
+    field["input_channels"].Fail("must be " + std::to_string(kTemporalInputChannels) +
+                                 " (the UNet's 8 and the first-level prediction)");
+  }
+  TemporalUNetOptions options;
+  const long long width = field["width"].PositiveInteger();
+  if (width > 256) field["width"].Fail("must be at most 256, got " + std::to_string(width));
+  options.width = static_cast<int>(width);
+  const long long levels = field["levels"].PositiveInteger();
+  if (levels > 6) field["levels"].Fail("must be in [1, 6], got " + std::to_string(levels));
+  options.levels = static_cast<int>(levels);
+  options.residual = BoolField(field["residual"]);
+  return options;
+}
+
+TemporalModelInfo SaveTemporalModel(const fs::path& folder, TemporalUNet& model,
+                                    const Json& training, const Json& metrics, bool overwrite) {
+  THROW_CHECK(!model.is_empty());
+  const FolderRecord r =
+      WriteModelFolder(folder, *model, TemporalUNetOptionsToJson(model->options()),
+                       model->normalization(), training, metrics, overwrite);
+  TemporalModelInfo info;
+  info.architecture = model->options();
+  info.normalization = model->normalization();
+  info.training = r.training;
+  info.metrics = r.metrics;
+  info.weights_bytes = r.weights_bytes;
+  info.weights_fnv1a64 = r.weights_fnv1a64;
+  info.parameter_count = r.parameter_count;
+  return info;
+}
+
+TemporalModelInfo ReadTemporalModelInfo(const fs::path& folder) {
+  const Json json = ReadModelJson(folder);
+  const JsonField root((folder / kModelJsonFile).string(), &json);
+  TemporalModelInfo info;
+  info.architecture = TemporalUNetOptionsFromJson(root["architecture"]);
+  info.normalization = InputNormalizationFromJson(root["normalization"]);
+  const FolderRecord r = ReadFolderRecord(root);
+  info.training = r.training;
+  info.metrics = r.metrics;
+  info.weights_bytes = r.weights_bytes;
+  info.weights_fnv1a64 = r.weights_fnv1a64;
+  info.parameter_count = r.parameter_count;
+  return info;
+}
+
+LoadedTemporalModel LoadTemporalModel(const fs::path& folder, const torch::Device& device) {
+  LoadedTemporalModel loaded;
+  loaded.info = ReadTemporalModelInfo(folder);
+  FolderRecord record;
+  record.weights_bytes = loaded.info.weights_bytes;
+  record.weights_fnv1a64 = loaded.info.weights_fnv1a64;
+  loaded.model = TemporalUNet(loaded.info.architecture, loaded.info.normalization);
+  LoadWeights(folder, record, *loaded.model,
+              TemporalArchitectureString(loaded.info.architecture));
   loaded.model->to(device);
   loaded.model->eval();
   return loaded;

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <string>
 
+#include "pairdepth/nn/temporal_unet.h"
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/util/json.h"
 
@@ -64,6 +65,36 @@ Json UNetOptionsToJson(const UNetOptions& options);
 UNetOptions UNetOptionsFromJson(const JsonField& field);
 Json InputNormalizationToJson(const InputNormalization& normalization);
 InputNormalization InputNormalizationFromJson(const JsonField& field);
+
+// --- The second-level temporal model (temporal_unet.h): the same folder layout and checks,
+// architecture type "temporal-unet". ReadModelInfo/LoadModel refuse such a folder (it is
+// not a first-level UNet) and ReadTemporalModelInfo/LoadTemporalModel a UNet's.
+inline constexpr const char* kTemporalModelType = "temporal-unet";
+
+// model.json's architecture.type: "unet" or "temporal-unet" (InputError as ReadModelInfo
+// for a folder that is not a model).
+std::string ReadModelType(const std::filesystem::path& folder);
+
+struct TemporalModelInfo {
+  TemporalUNetOptions architecture;
+  InputNormalization normalization;
+  Json training = Json::object();
+  Json metrics = Json::object();
+  int64_t weights_bytes = 0;
+  std::string weights_fnv1a64;
+  int64_t parameter_count = 0;
+};
+TemporalModelInfo SaveTemporalModel(const std::filesystem::path& folder, TemporalUNet& model,
+                                    const Json& training, const Json& metrics, bool overwrite);
+TemporalModelInfo ReadTemporalModelInfo(const std::filesystem::path& folder);
+struct LoadedTemporalModel {
+  TemporalUNet model{nullptr};  // in eval mode, on the requested device
+  TemporalModelInfo info;
+};
+LoadedTemporalModel LoadTemporalModel(const std::filesystem::path& folder,
+                                      const torch::Device& device = torch::kCPU);
+Json TemporalUNetOptionsToJson(const TemporalUNetOptions& options);
+TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field);
 
 // The FNV-1a 64-bit hash of `bytes` as 16 lower-case hex digits.
 std::string Fnv1a64Hex(const std::string& bytes);

@@ -246,6 +246,12 @@ torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
 }
 
 torch::Tensor UNetImpl::AssembleInput(const UNetInput& input, torch::Tensor* base_depth) const {
+  return AssembleUNetChannels(input, options_, normalization_, base_depth);
+}
+
+torch::Tensor AssembleUNetChannels(const UNetInput& input, const UNetOptions& options,
+                                   const InputNormalization& normalization,
+                                   torch::Tensor* base_depth) {
   const torch::Tensor& depth = input.depth_m;
   THROW_CHECK_MSG(depth.defined() && depth.dim() == 4 && depth.size(1) == 1,
                   "depth_m must be [N,1,H,W], got "
@@ -260,12 +266,12 @@ torch::Tensor UNetImpl::AssembleInput(const UNetInput& input, torch::Tensor* bas
   expect(input.color, 3, "color");
   expect(input.mask, 1, "mask");
   const auto opts = depth.options();
-  const torch::Tensor mean = torch::tensor(std::vector<float>(normalization_.color_mean.begin(),
-                                                              normalization_.color_mean.end()))
+  const torch::Tensor mean = torch::tensor(std::vector<float>(normalization.color_mean.begin(),
+                                                              normalization.color_mean.end()))
                                  .view({1, 3, 1, 1})
                                  .to(opts);
-  const torch::Tensor std_dev = torch::tensor(std::vector<float>(normalization_.color_std.begin(),
-                                                                 normalization_.color_std.end()))
+  const torch::Tensor std_dev = torch::tensor(std::vector<float>(normalization.color_std.begin(),
+                                                                 normalization.color_std.end()))
                                     .view({1, 3, 1, 1})
                                     .to(opts);
   torch::Tensor xy = input.xy;
@@ -274,9 +280,9 @@ torch::Tensor UNetImpl::AssembleInput(const UNetInput& input, torch::Tensor* bas
   } else {
     xy = MeshGrid(h, w, h, w).to(opts).expand({n, 2, h, w});
   }
-  *base_depth = BaseDepth(options_, input);  // after the shape checks above
+  *base_depth = BaseDepth(options, input);  // after the shape checks above
   return torch::cat({(input.color - mean) / std_dev,
-                     (*base_depth - normalization_.depth_offset_m) / normalization_.depth_scale_m,
+                     (*base_depth - normalization.depth_offset_m) / normalization.depth_scale_m,
                      depth.gt(0).to(depth.scalar_type()), input.mask, xy},
                     1);
 }

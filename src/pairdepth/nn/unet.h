@@ -97,6 +97,13 @@ UNetInput UNetInputFromMats(const cv::Mat& color_bgr, const cv::Mat& depth_m, co
 // [1,1,H,W] (or [H,W]) float depth tensor -> CV_32FC1 metres (copied; negatives become 0).
 cv::Mat DepthTensorToMat(const torch::Tensor& depth_m);
 
+// The normalised 8-channel input [N,8,H,W] (before padding) for these options and
+// normalisation, and in *base_depth the LQ depth with holes filled as the options say. Shared
+// by the UNet and the temporal network (temporal_unet.h), which sees the same channels.
+torch::Tensor AssembleUNetChannels(const UNetInput& input, const UNetOptions& options,
+                                   const InputNormalization& normalization,
+                                   torch::Tensor* base_depth);
+
 // A 3×3 conv (+ BatchNorm) + ReLU, twice.
 class ConvBlockImpl : public torch::nn::Module {
  public:
