@@ -158,6 +158,20 @@ std::vector<const DatasetSample*> SpreadSamples(const std::vector<const DatasetS
   return out;
 }
 
+namespace {
+
+// The builder's --frame-stride (manifest options.frame_stride; 1 when absent).
+size_t DatasetFrameStride(const DatasetManifest& manifest) {
+  const Json& o = manifest.options;
+  if (o.is_object() && o.contains("frame_stride") && o["frame_stride"].is_number_integer() &&
+      o["frame_stride"].get<long long>() >= 1) {
+    return static_cast<size_t>(o["frame_stride"].get<long long>());
+  }
+  return 1;
+}
+
+}  // namespace
+
 void EvaluateOptions::Check() const { metrics.Check(); }
 
 EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
@@ -178,11 +192,14 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
   result.metrics_options = options.metrics;
   for (const DatasetSample* s : samples) result.samples.push_back(*s);
 
-  // Runs of consecutive frames: a new one at a new sequence or a jump in lq_frame.
+  // Runs of consecutive samples: a new one at a new sequence or a jump in lq_frame by more
+  // than the dataset's frame stride (a dataset built with --frame-stride 2 holds every
+  // second frame; a larger jump is a pair the time-gap filter dropped).
+  const size_t stride = DatasetFrameStride(manifest);
   std::vector<bool> starts_run(n, true);
   for (size_t i = 1; i < n; ++i) {
     starts_run[i] = samples[i]->sequence != samples[i - 1]->sequence ||
-                    samples[i]->lq_frame != samples[i - 1]->lq_frame + 1;
+                    samples[i]->lq_frame != samples[i - 1]->lq_frame + stride;
     if (!starts_run[i]) ++result.consecutive_pairs;
   }
   std::vector<bool> is_visual(n, false);

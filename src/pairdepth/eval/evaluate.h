@@ -128,7 +128,7 @@ struct EvaluationResult {
 // are read once and given to every method; concurrent methods run on several samples at
 // once, the others in sample order; Reset() is called on every method before each run of
 // consecutive frames. Flicker pairs are consecutive evaluated samples of one sequence whose
-// lq_frame differs by 1. A prediction of the wrong type or size, or with negative or
+// lq_frame differs by the dataset's frame stride (options.frame_stride, 1 when absent). A prediction of the wrong type or size, or with negative or
 // non-finite values, throws CheckError naming the method.
 EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
                           const std::vector<Fold>& folds, const std::vector<DepthMethod*>& methods,

@@ -2,7 +2,7 @@
 // The methods `pairdepth eval` compares, made from "name" or "name:argument" strings by a
 // registry: built in are raw (the LQ depth as it is) and the filter baselines bf, jbf and
 // rgf (filters/), their parameters tuned on validation frames or given as JSON. Commands
-// register more factories (exe/ adds unet:MODEL and lstm:MODELS), so eval/ never links
+// register more factories (pipeline/ adds unet:MODEL and temporal:MODELS), so eval/ never links
 // LibTorch.
 //
 // Depth is CV_32FC1 metres, 0 = no prediction.

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
 #include <future>
 #include <opencv2/imgproc.hpp>
 #include <optional>
@@ -10,6 +11,7 @@
 
 #include "pairdepth/dataset/lq_view.h"
 #include "pairdepth/infer/denoiser.h"
+#include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/io/recording_writer.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
@@ -93,8 +95,17 @@ DenoiseReport DenoiseRecording(const Recording& in, const fs::path& out,
   return DenoiseRecording(denoiser, in, out, options);
 }
 
-DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, const fs::path& out,
-                               const DenoiseOptions& options) {
+namespace {
+
+// One frame through the model: colour in the depth view, depth, mask, timestamp.
+using FrameFn = std::function<cv::Mat(const cv::Mat& color_view, const cv::Mat& depth_m,
+                                      const cv::Mat& mask, double timestamp_s, bool apply_mask)>;
+
+// The frame loop shared by single-frame and streaming inference: frames are handed to
+// `denoise` one at a time, in order. `provenance` gets denoise.json's model fields.
+DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training_mask,
+                            const Json& provenance, const Recording& in, const fs::path& out,
+                            const DenoiseOptions& options) {
   THROW_CHECK_GT(in.NumFrames(), size_t{0});
   std::error_code ec;
   if (fs::exists(out) && fs::equivalent(in.root(), out, ec)) {
@@ -102,7 +113,7 @@ DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, co
   }
   CheckOutputPathFree(out, options.force);
   DenoiseReport report;
-  report.mask = ResolveMaskSettings(denoiser.training_mask(), options.mask, options.mask_dir);
+  report.mask = ResolveMaskSettings(training_mask, options.mask, options.mask_dir);
   if (report.mask.source == MaskSource::kFolder) {
     // Every frame's mask must be there before the first minute of inference is spent.
     for (size_t i = 0; i < in.NumFrames(); ++i) MaskFileOrThrow(options.mask_dir, in, i);
@@ -176,7 +187,8 @@ DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, co
       for (size_t j = 0; j < chunks[k].size(); ++j) {
         Slot& s = chunks[k][j];
         const auto inference_start = std::chrono::steady_clock::now();
-        s.denoised_m = denoiser.Denoise(s.color_view, s.depth_m, s.mask, apply_mask);
+        s.denoised_m = denoise(s.color_view, s.depth_m, s.mask, in.frames()[k * chunk + j].timestamp_s,
+                               apply_mask);
         report.inference_seconds +=
             std::chrono::duration<double>(std::chrono::steady_clock::now() - inference_start)
                 .count();
@@ -206,17 +218,56 @@ DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, co
   if (report.mask.source == MaskSource::kFolder) {
     mask["mask_dir"] = fs::absolute(options.mask_dir).lexically_normal().string();
   }
-  WriteJsonFile(writer.staging_path() / "denoise.json",
-                Json{{"format", "pairdepth-denoise"},
-                     {"source", fs::absolute(in.root()).lexically_normal().string()},
-                     {"model", denoiser.ModelSummary()},
-                     {"device", denoiser.device()},
-                     {"mask", mask},
-                     {"full_frame", options.full_frame},
-                     {"frames", n}},
-                false);
+  Json record{{"format", "pairdepth-denoise"},
+              {"source", fs::absolute(in.root()).lexically_normal().string()},
+              {"mask", mask},
+              {"full_frame", options.full_frame},
+              {"frames", n}};
+  record.update(provenance);
+  WriteJsonFile(writer.staging_path() / "denoise.json", record, false);
   writer.Finish();
   return report;
+}
+
+}  // namespace
+
+DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, const fs::path& out,
+                               const DenoiseOptions& options) {
+  const FrameFn denoise = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,
+                              double, bool apply_mask) {
+    return denoiser.Denoise(color, depth, mask, apply_mask);
+  };
+  return DenoiseFrames(denoise, denoiser.training_mask(),
+                       Json{{"model", denoiser.ModelSummary()},
+                            {"device", denoiser.device()},
+                            {"temporal", false}},
+                       in, out, options);
+}
+
+DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recording& in,
+                                       const fs::path& out, const DenoiseOptions& options) {
+  denoiser.Reset();
+  const FrameFn denoise = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,
+                              double timestamp_s, bool apply_mask) {
+    return denoiser.Next(color, depth, mask, timestamp_s, apply_mask);
+  };
+  // The stream count is known after the loop; DenoiseFrames writes provenance before
+  // finishing, so count the resets the recording's timestamps imply up front.
+  size_t streams = 0;
+  const std::vector<FrameEntry>& frames = in.frames();
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (i == 0 || frames[i].timestamp_s - frames[i - 1].timestamp_s > denoiser.reset_gap_s() ||
+        frames[i].timestamp_s < frames[i - 1].timestamp_s) {
+      ++streams;
+    }
+  }
+  return DenoiseFrames(denoise, denoiser.training_mask(),
+                       Json{{"model", denoiser.ModelSummary()},
+                            {"device", denoiser.device()},
+                            {"temporal", true},
+                            {"reset_gap_s", denoiser.reset_gap_s()},
+                            {"streams", streams}},
+                       in, out, options);
 }
 
 }  // namespace pairdepth

@@ -2,6 +2,7 @@
 // includes LibTorch.
 
 #include "pairdepth/infer/denoiser.h"
+#include "pairdepth/infer/temporal_denoiser.h"
 
 #include <torch/cuda.h>
 #include <torch/torch.h>
@@ -48,13 +49,14 @@ Denoiser::Denoiser(const fs::path& model_folder, const DenoiserOptions& options)
   m.device_name = options.device;
   THROW_CHECK_GE(options.threads, 0);
   if (options.threads > 0) torch::set_num_threads(options.threads);
-  m.folder = model_folder;
-  LoadedModel loaded = LoadModel(model_folder, m.device);
+  // A stack folder (train --stage all) stands for its first-level U.
+  m.folder = SingleFrameModelFolder(model_folder);
+  LoadedModel loaded = LoadModel(m.folder, m.device);
   m.model = loaded.model;
   m.info = std::move(loaded.info);
   if (options.channels_last) ToChannelsLast(m.model);
   m.model->eval();
-  const fs::path json_file = model_folder / kModelJsonFile;
+  const fs::path json_file = m.folder / kModelJsonFile;
   m.model_json_fnv1a64 = Fnv1a64Hex(ReadTextFile(json_file));
   if (m.info.training.is_object() && m.info.training.contains("mask")) {
     m.mask = MaskSettingsFromJson(
