@@ -7,6 +7,8 @@
 // On disk (docs/formats.md):
 //   DATASET/manifest.json
 //   DATASET/<sequence>/{lq_color,lq_depth,target_depth,target_color,mask}/<frame>.png|jpg
+//   DATASET/<sequence>/first_level/<frame>.png   out-of-fold UNet predictions (optional,
+//                                                written by train/stacking.h)
 // Depth PNGs are uint16 in the LQ recording's depth unit, 0 = none.
 
 #include <filesystem>
@@ -43,6 +45,10 @@ struct DatasetSample {
   std::string lq_color, lq_depth, target_depth, target_color, mask;
   double mask_share = 0;          // share of the frame in the mask
   double target_valid_share = 0;  // share of mask pixels with a target depth
+  // The out-of-fold first-level prediction (train/stacking.h), relative to the dataset
+  // folder, same encoding as lq_depth; "" when the sample has none. Both or neither.
+  std::string first_level_depth;
+  std::string first_level_model;  // the stack member that made it: "U1", "U2" or "U"; "" when none
 };
 
 struct DatasetSequence {
@@ -64,6 +70,10 @@ struct DatasetManifest {
   double max_gap_s = 0;
   std::string mask_source;
   Json options;  // the build options, as given
+  // The models that made the samples' first-level predictions (train/stacking.h):
+  // {"stack", "models": {"U1": {"weights_fnv1a64", "sequences", "folds"}, ...}, "predicts":
+  // {"P1": "U2", "P2": "U1", "Ptest": "U"}}. Null when the dataset has none.
+  Json first_level;
 
   const DatasetSequence& Sequence(const std::string& name) const;  // CheckError if absent
   // Samples of the given folds, in manifest order.
@@ -75,7 +85,8 @@ Json ManifestToJson(const DatasetManifest& manifest);
 Json SampleToJson(const DatasetSample& sample);
 DatasetSample ParseSampleJson(const JsonField& field, const std::filesystem::path& dataset_dir);
 // Reads DATASET/manifest.json, validating every field and that every listed file exists.
-// InputError "<file>: <field>: <problem>".
+// InputError "<file>: <field>: <problem>". Manifests without first-level fields (datasets
+// made before stacking) read with them empty / null.
 DatasetManifest ReadManifest(const std::filesystem::path& dataset_dir);
 
 // A sample's images, decoded: all in the LQ depth camera's view and size.
@@ -85,6 +96,7 @@ struct SampleImages {
   cv::Mat target_depth_m;  // CV_32FC1 metres, 0 = none
   cv::Mat target_color;    // CV_8UC3, 0 where no target
   cv::Mat mask;            // CV_8UC1 255/0
+  cv::Mat first_level_depth_m;  // CV_32FC1 metres, 0 = none; empty when the sample has none
 };
 SampleImages LoadSample(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
                         const DatasetSample& sample);

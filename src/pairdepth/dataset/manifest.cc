@@ -62,11 +62,23 @@ DatasetSample ParseSampleJson(const JsonField& s, const fs::path& dataset_dir) {
   d.mask = RelativePathField(s["mask"], dataset_dir);
   d.mask_share = s["mask_share"].FiniteDouble();
   d.target_valid_share = s["target_valid_share"].FiniteDouble();
+  const bool has_depth = s.Has("first_level_depth"), has_model = s.Has("first_level_model");
+  if (has_depth != has_model) {
+    s[has_depth ? "first_level_depth" : "first_level_model"].Fail(
+        "first_level_depth and first_level_model go together");
+  }
+  if (has_depth) {
+    d.first_level_depth = RelativePathField(s["first_level_depth"], dataset_dir);
+    d.first_level_model = s["first_level_model"].String();
+    if (d.first_level_model != "U1" && d.first_level_model != "U2" && d.first_level_model != "U") {
+      s["first_level_model"].Fail("expected U1, U2 or U");
+    }
+  }
   return d;
 }
 
 Json SampleToJson(const DatasetSample& s) {
-  return {{"sequence", s.sequence},
+  Json j = {{"sequence", s.sequence},
           {"fold", FoldName(s.fold)},
           {"lq_frame", s.lq_frame},
           {"lq_index", s.lq_index},
@@ -80,6 +92,12 @@ Json SampleToJson(const DatasetSample& s) {
           {"mask", s.mask},
           {"mask_share", s.mask_share},
           {"target_valid_share", s.target_valid_share}};
+  THROW_CHECK_EQ(s.first_level_depth.empty(), s.first_level_model.empty());
+  if (!s.first_level_depth.empty()) {
+    j["first_level_depth"] = s.first_level_depth;
+    j["first_level_model"] = s.first_level_model;
+  }
+  return j;
 }
 
 Json ManifestToJson(const DatasetManifest& m) {
@@ -103,14 +121,16 @@ Json ManifestToJson(const DatasetManifest& m) {
   }
   Json samples = Json::array();
   for (const DatasetSample& s : m.samples) samples.push_back(SampleToJson(s));
-  return {{"format", kDatasetFormatName},
-          {"version", kDatasetFormatVersion},
-          {"max_gap_s", m.max_gap_s},
-          {"mask_source", m.mask_source},
-          {"folds", folds},
-          {"sequences", sequences},
-          {"options", m.options},
-          {"samples", samples}};
+  Json root = {{"format", kDatasetFormatName},
+               {"version", kDatasetFormatVersion},
+               {"max_gap_s", m.max_gap_s},
+               {"mask_source", m.mask_source},
+               {"folds", folds},
+               {"sequences", sequences},
+               {"options", m.options},
+               {"samples", samples}};
+  if (!m.first_level.is_null()) root["first_level"] = m.first_level;
+  return root;
 }
 
 DatasetManifest ReadManifest(const fs::path& dataset_dir) {
@@ -133,6 +153,10 @@ DatasetManifest ReadManifest(const fs::path& dataset_dir) {
   m.max_gap_s = f["max_gap_s"].FiniteDouble();
   m.mask_source = f["mask_source"].String();
   if (f.Has("options")) m.options = f["options"].value();
+  if (f.Has("first_level") && !f["first_level"].IsNull()) {
+    if (!f["first_level"].value().is_object()) f["first_level"].Fail("expected an object");
+    m.first_level = f["first_level"].value();
+  }
   const JsonField seqs = f["sequences"];
   std::set<std::string> names;
   for (size_t k = 0; k < seqs.ArraySize(); ++k) {
@@ -160,6 +184,9 @@ DatasetManifest ReadManifest(const fs::path& dataset_dir) {
     DatasetSample d = ParseSampleJson(s, dataset_dir);
     if (!names.count(d.sequence)) s["sequence"].Fail("not one of the manifest's sequences");
     if (d.fold != m.Sequence(d.sequence).fold) s["fold"].Fail("differs from its sequence's fold");
+    if (!d.first_level_depth.empty() && m.first_level.is_null()) {
+      s["first_level_depth"].Fail("the manifest has no first_level section naming its models");
+    }
     m.samples.push_back(std::move(d));
   }
   return m;
@@ -175,12 +202,17 @@ SampleImages LoadSample(const fs::path& dir, const DatasetManifest& manifest,
   images.target_depth_m = ReadDepthMeters(dir / sample.target_depth, seq.depth_unit_m);
   images.target_color = ReadColorImage(dir / sample.target_color);
   images.mask = ReadMaskImage(dir / sample.mask, size);
+  if (!sample.first_level_depth.empty()) {
+    images.first_level_depth_m = ReadDepthMeters(dir / sample.first_level_depth, seq.depth_unit_m);
+  }
   const std::pair<const cv::Mat*, const std::string*> checks[] = {
       {&images.lq_color, &sample.lq_color},
       {&images.lq_depth_m, &sample.lq_depth},
       {&images.target_depth_m, &sample.target_depth},
-      {&images.target_color, &sample.target_color}};
+      {&images.target_color, &sample.target_color},
+      {&images.first_level_depth_m, &sample.first_level_depth}};
   for (const auto& [image, name] : checks) {
+    if (name->empty()) continue;  // an optional image the sample does not have
     if (image->size() != size) {
       THROW_INPUT_ERROR << (dir / *name).string() << ": is " << image->cols << "x" << image->rows
                         << ", the sequence's LQ camera is " << size.width << "x" << size.height;

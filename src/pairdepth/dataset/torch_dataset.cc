@@ -35,6 +35,7 @@ SampleTensors SampleToTensors(const SampleImages& im) {
                             torch::kUInt8)
                .gt(0)
                .to(torch::kUInt8);
+  if (!im.first_level_depth_m.empty()) t.first_level_m = FloatMatToTensor(im.first_level_depth_m);
   return t;
 }
 
@@ -45,7 +46,10 @@ SampleStore::SampleStore(std::filesystem::path dataset_dir, const DatasetManifes
   cache_.resize(samples_.size());
   for (size_t i = 0; i < samples_.size(); ++i) {
     const DatasetSequence& seq = manifest_->Sequence(samples_[i]->sequence);
-    const size_t bytes = static_cast<size_t>(seq.lq_camera.width) * seq.lq_camera.height * 12;
+    // colour 3 + depth 4 + target 4 + mask 1 bytes a pixel, + 4 for a first-level prediction.
+    const size_t per_pixel = samples_[i]->first_level_depth.empty() ? 12 : 16;
+    const size_t bytes =
+        static_cast<size_t>(seq.lq_camera.width) * seq.lq_camera.height * per_pixel;
     if (cached_bytes_ + bytes > cache_bytes) break;
     cache_[i] = SampleToTensors(LoadSample(dir_, *manifest_, *samples_[i]));
     cached_bytes_ += bytes;

@@ -19,9 +19,11 @@
 namespace pairdepth {
 
 // One sample as CPU tensors: colour uint8 [3,H,W] RGB; LQ depth, target depth float
-// [1,H,W] metres (0 = none); mask uint8 [1,H,W] 0/1.
+// [1,H,W] metres (0 = none); mask uint8 [1,H,W] 0/1; the first-level (out-of-fold UNet)
+// prediction float [1,H,W] metres, undefined when the sample has none.
 struct SampleTensors {
   torch::Tensor color, depth_m, target_m, mask;
+  torch::Tensor first_level_m;
 };
 SampleTensors SampleToTensors(const SampleImages& images);
 

@@ -1,0 +1,313 @@
+#include "pairdepth/train/stacking.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <set>
+#include <system_error>
+
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/io/image_io.h"
+#include "pairdepth/nn/model_io.h"
+#include "pairdepth/nn/unet.h"
+#include "pairdepth/util/check.h"
+#include "pairdepth/util/json.h"
+#include "pairdepth/util/logging.h"
+#include "pairdepth/util/parallel.h"
+#include "pairdepth/util/progress.h"
+
+namespace pairdepth {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// One first-level member: what it trains on and the fold it predicts (paper Fig. 4).
+struct Member {
+  const char* name;
+  std::vector<Fold> trains_on;
+  Fold predicts;
+};
+
+const std::vector<Member>& Members() {
+  static const std::vector<Member> members = {{kStackU1, {Fold::kP1}, Fold::kP2},
+                                              {kStackU2, {Fold::kP2}, Fold::kP1},
+                                              {kStackU, {Fold::kP1, Fold::kP2}, Fold::kTest}};
+  return members;
+}
+
+std::string AbsoluteString(const fs::path& path) {
+  return fs::absolute(path).lexically_normal().string();
+}
+
+// "P1: [seq000], P2: [], Ptest: [seq001]".
+std::string DescribeFolds(const DatasetManifest& manifest) {
+  std::string out;
+  for (Fold fold : {Fold::kP1, Fold::kP2, Fold::kTest}) {
+    std::string names;
+    for (const DatasetSequence& s : manifest.sequences) {
+      if (s.fold == fold) names += (names.empty() ? "" : ", ") + s.name;
+    }
+    out += (out.empty() ? "" : ", ") + FoldName(fold) + ": [" + names + "]";
+  }
+  return out;
+}
+
+// Whether the finished model folder `out` was trained by TrainUNet on `dataset` with `o`
+// (model.json's training section; an unreadable folder does not match).
+bool MemberMatches(const fs::path& out, const std::string& dataset, const TrainOptions& o) {
+  ModelInfo info;
+  try {
+    info = ReadModelInfo(out);
+  } catch (const InputError&) {
+    return false;
+  }
+  return info.training.is_object() && info.training.value("dataset", std::string()) == dataset &&
+         info.training.contains("options") && info.training["options"] == o.ToJson();
+}
+
+// Metres -> the sequence's uint16 unit; what is not finite, not positive or does not fit
+// 16 bits becomes 0 (none).
+cv::Mat PredictionToUnits(const cv::Mat& depth_m, double depth_unit_m) {
+  THROW_CHECK_EQ(depth_m.type(), CV_32FC1);
+  cv::Mat units(depth_m.size(), CV_16UC1);
+  for (int y = 0; y < depth_m.rows; ++y) {
+    const float* in = depth_m.ptr<float>(y);
+    uint16_t* out = units.ptr<uint16_t>(y);
+    for (int x = 0; x < depth_m.cols; ++x) {
+      const double d = in[x];
+      const double r = std::isfinite(d) && d > 0.0 ? std::round(d / depth_unit_m) : 0.0;
+      out[x] = r <= 65535.0 ? static_cast<uint16_t>(r) : 0;
+    }
+  }
+  return units;
+}
+
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+}  // namespace
+
+FirstLevelReport TrainFirstLevel(const fs::path& dataset, const fs::path& models,
+                                 const TrainOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  const DatasetManifest manifest = ReadManifest(dataset);
+  size_t p1 = 0, p2 = 0;
+  for (const DatasetSequence& s : manifest.sequences) {
+    p1 += s.fold == Fold::kP1;
+    p2 += s.fold == Fold::kP2;
+  }
+  if (p1 == 0 || p2 == 0) {
+    THROW_INPUT_ERROR << (dataset / "manifest.json").string()
+                      << ": out-of-fold stacking needs at least one sequence in each of P1 and P2 "
+                         "(the dataset's folds: "
+                      << DescribeFolds(manifest) << "); build the dataset from more sequences";
+  }
+  const std::string dataset_key = AbsoluteString(dataset);
+  std::error_code ec;
+  fs::create_directories(models, ec);
+  if (ec) THROW_INPUT_ERROR << models.string() << ": cannot create folder (" << ec.message() << ")";
+
+  FirstLevelReport report;
+  for (const Member& member : Members()) {
+    TrainOptions o = options;
+    o.folds = member.trains_on;
+    o.force = false;
+    o.resume = false;
+    const fs::path out = models / member.name;
+    fs::path partial = out;
+    partial += ".partial";
+    if (fs::exists(out, ec)) {
+      if (MemberMatches(out, dataset_key, o)) {
+        spdlog::info("stacking: {} is trained already ({})", member.name, out.string());
+        report.skipped.push_back(member.name);
+        continue;
+      }
+      if (!options.force) {
+        THROW_INPUT_ERROR << out.string()
+                          << " was trained on another dataset or with other options; pass --force "
+                             "to retrain it";
+      }
+      o.force = true;  // TrainUNet replaces it when done
+    }
+    if (fs::exists(partial, ec)) {
+      // The trainer's resume key (trainer.cc): the dataset and the options.
+      const fs::path state = partial / "checkpoint" / "state.json";
+      const Json key = {{"dataset", dataset_key}, {"options", o.ToJson()}};
+      if (!fs::is_regular_file(state, ec)) {
+        o.force = true;  // killed before its first checkpoint: nothing to keep
+      } else if (const Json s = ReadJsonFile(state); s.contains("key") && s["key"] == key) {
+        o.resume = true;
+      } else if (options.force) {
+        o.force = true;  // another run's leftovers: start over
+      } else {
+        THROW_INPUT_ERROR << partial.string()
+                          << " holds an unfinished run with another dataset or options; rerun "
+                             "with the same ones, or pass --force to start it over";
+      }
+    }
+    spdlog::info("stacking: training {} on {} -> {}{}", member.name,
+                 member.trains_on.size() == 1 ? FoldName(member.trains_on[0]) : "P1+P2",
+                 out.string(), o.resume ? " (resuming)" : "");
+    ScopedProgressPrefix prefix(ProgressPrefix() + "[" + member.name + "] ");
+    const TrainReport r = TrainUNet(dataset, out, o);
+    if (!r.complete) break;  // stopped as by a kill: the next call resumes this member
+    report.trained.push_back(member.name);
+  }
+  report.seconds = SecondsSince(start);
+  return report;
+}
+
+PredictReport PredictFirstLevel(const fs::path& dataset, const fs::path& models,
+                                const PredictOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (options.device != "cpu" && options.device != "cuda") {
+    THROW_INPUT_ERROR << "--device '" << options.device << "': expected cpu or cuda";
+  }
+  if (options.device == "cuda" && !torch::cuda::is_available()) {
+    THROW_INPUT_ERROR << "--device cuda: this LibTorch has no CUDA device available";
+  }
+  const torch::Device device(options.device == "cuda" ? torch::kCUDA : torch::kCPU);
+  const fs::path manifest_path = dataset / "manifest.json";
+  DatasetManifest manifest = ReadManifest(dataset);
+  std::error_code ec;
+
+  // The members, and the out-of-fold check, before anything is written.
+  Json models_json = Json::object(), predicts = Json::object();
+  for (const Member& member : Members()) {
+    const fs::path folder = models / member.name;
+    const fs::path model_json = folder / kModelJsonFile;
+    if (!fs::is_regular_file(model_json, ec)) {
+      THROW_INPUT_ERROR << folder.string()
+                        << ": no trained model; train the first-level stack first (stage unets)";
+    }
+    const ModelInfo info = ReadModelInfo(folder);
+    if (!info.training.is_object() || !info.training.contains("sequences") ||
+        !info.training["sequences"].is_array()) {
+      THROW_INPUT_ERROR << model_json.string()
+                        << ": training.sequences: missing; cannot tell which sequences "
+                        << member.name << " saw (not a model made by pairdepth train?)";
+    }
+    std::set<std::string> seen;
+    for (const Json& name : info.training["sequences"]) {
+      if (!name.is_string())
+        THROW_INPUT_ERROR << model_json.string() << ": training.sequences: expected names";
+      seen.insert(name.get<std::string>());
+    }
+    for (const DatasetSequence& s : manifest.sequences) {
+      if (s.fold == member.predicts && seen.count(s.name)) {
+        THROW_INPUT_ERROR << model_json.string() << ": " << member.name << " trained on sequence "
+                          << s.name << ", which it would predict (fold " << FoldName(s.fold)
+                          << " of " << manifest_path.string()
+                          << "); its predictions would not be out-of-fold. Retrain the stack on "
+                             "this dataset";
+      }
+    }
+    Json folds = Json::array();
+    if (info.training.contains("options") && info.training["options"].is_object() &&
+        info.training["options"].contains("folds")) {
+      folds = info.training["options"]["folds"];
+    }
+    models_json[member.name] = {{"weights_fnv1a64", info.weights_fnv1a64},
+                                {"sequences", info.training["sequences"]},
+                                {"folds", folds}};
+    predicts[FoldName(member.predicts)] = member.name;
+  }
+  const Json first_level = {
+      {"stack", AbsoluteString(models)}, {"models", models_json}, {"predicts", predicts}};
+
+  PredictReport report;
+  if (!manifest.first_level.is_null()) {
+    bool same =
+        manifest.first_level.contains("models") && manifest.first_level["models"].is_object();
+    for (const Member& member : Members()) {
+      if (!same) break;
+      const Json& m = manifest.first_level["models"];
+      same = m.contains(member.name) && m[member.name].is_object() &&
+             m[member.name].value("weights_fnv1a64", std::string()) ==
+                 models_json[member.name]["weights_fnv1a64"].get<std::string>();
+    }
+    if (!same) {
+      if (!options.force) {
+        THROW_INPUT_ERROR << manifest_path.string()
+                          << ": the dataset's first-level predictions were made by other models "
+                             "than those in "
+                          << models.string() << "; pass --force to replace them";
+      }
+      // Forget the old predictions before overwriting their files, so a kill part-way leaves
+      // a manifest with no predictions rather than one naming files of mixed origin.
+      manifest.first_level = Json();
+      for (DatasetSample& s : manifest.samples) {
+        s.first_level_depth.clear();
+        s.first_level_model.clear();
+      }
+      WriteJsonFile(manifest_path, ManifestToJson(manifest), true);
+    }
+  }
+
+  const size_t chunk = static_cast<size_t>(std::max(1, GetNumThreads())) * 2;
+  for (const Member& member : Members()) {
+    std::vector<DatasetSample*> todo;
+    for (DatasetSample& s : manifest.samples) {
+      if (s.fold != member.predicts) continue;
+      if (!s.first_level_depth.empty()) {
+        ++report.skipped;  // made by these models already
+        continue;
+      }
+      todo.push_back(&s);
+    }
+    if (todo.empty()) continue;
+    spdlog::info("stacking: {} predicts {} ({} samples)", member.name, FoldName(member.predicts),
+                 todo.size());
+    LoadedModel model = LoadModel(models / member.name, device);
+    std::set<std::string> sequences;
+    for (const DatasetSample* s : todo) sequences.insert(s->sequence);
+    for (const std::string& seq : sequences) {
+      fs::create_directories(dataset / seq / "first_level", ec);
+      if (ec) {
+        THROW_INPUT_ERROR << (dataset / seq / "first_level").string() << ": cannot create folder ("
+                          << ec.message() << ")";
+      }
+    }
+    ScopedProgressPrefix prefix(ProgressPrefix() + "[" + member.name + "] ");
+    ProgressBar bar("predict", todo.size(), "frames");
+    for (size_t begin = 0; begin < todo.size(); begin += chunk) {
+      const size_t n = std::min(chunk, todo.size() - begin);
+      // Decoding and encoding run on the thread pool; the network uses torch's own threads.
+      std::vector<UNetInput> inputs(n);
+      ParallelFor(0, n, [&](size_t k) {
+        const SampleImages im = LoadSample(dataset, manifest, *todo[begin + k]);
+        inputs[k] = UNetInputFromMats(im.lq_color, im.lq_depth_m, im.mask);
+      });
+      std::vector<cv::Mat> predictions(n);
+      for (size_t k = 0; k < n; ++k) {
+        predictions[k] = DepthTensorToMat(
+            PredictDepth(model.model, inputs[k].To(device), false).to(torch::kCPU));
+      }
+      ParallelFor(0, n, [&](size_t k) {
+        DatasetSample& s = *todo[begin + k];
+        const std::string rel =
+            s.sequence + "/first_level/" + fs::path(s.lq_depth).stem().string() + ".png";
+        WriteDepthPng16(
+            dataset / rel,
+            PredictionToUnits(predictions[k], manifest.Sequence(s.sequence).depth_unit_m), true);
+        s.first_level_depth = rel;
+        s.first_level_model = member.name;
+      });
+      report.predicted += n;
+      bar.Advance(n);
+    }
+  }
+  if (report.predicted == 0 && !manifest.first_level.is_null()) {
+    report.seconds = SecondsSince(start);
+    return report;  // nothing new: leave manifest.json as it is
+  }
+  manifest.first_level = first_level;
+  WriteJsonFile(manifest_path, ManifestToJson(manifest), true);
+  report.seconds = SecondsSince(start);
+  return report;
+}
+
+}  // namespace pairdepth
