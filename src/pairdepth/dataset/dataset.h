@@ -91,11 +91,11 @@ DatasetManifest ReadManifest(const std::filesystem::path& dataset_dir);
 
 // A sample's images, decoded: all in the LQ depth camera's view and size.
 struct SampleImages {
-  cv::Mat lq_color;        // CV_8UC3
-  cv::Mat lq_depth_m;      // CV_32FC1 metres, 0 = none
-  cv::Mat target_depth_m;  // CV_32FC1 metres, 0 = none
-  cv::Mat target_color;    // CV_8UC3, 0 where no target
-  cv::Mat mask;            // CV_8UC1 255/0
+  cv::Mat lq_color;             // CV_8UC3
+  cv::Mat lq_depth_m;           // CV_32FC1 metres, 0 = none
+  cv::Mat target_depth_m;       // CV_32FC1 metres, 0 = none
+  cv::Mat target_color;         // CV_8UC3, 0 where no target
+  cv::Mat mask;                 // CV_8UC1 255/0
   cv::Mat first_level_depth_m;  // CV_32FC1 metres, 0 = none; empty when the sample has none
 };
 SampleImages LoadSample(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,

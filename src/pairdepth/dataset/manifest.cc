@@ -79,19 +79,19 @@ DatasetSample ParseSampleJson(const JsonField& s, const fs::path& dataset_dir) {
 
 Json SampleToJson(const DatasetSample& s) {
   Json j = {{"sequence", s.sequence},
-          {"fold", FoldName(s.fold)},
-          {"lq_frame", s.lq_frame},
-          {"lq_index", s.lq_index},
-          {"hq_index", s.hq_index},
-          {"lq_timestamp_s", s.lq_timestamp_s},
-          {"dt_s", s.dt_s},
-          {"lq_color", s.lq_color},
-          {"lq_depth", s.lq_depth},
-          {"target_depth", s.target_depth},
-          {"target_color", s.target_color},
-          {"mask", s.mask},
-          {"mask_share", s.mask_share},
-          {"target_valid_share", s.target_valid_share}};
+            {"fold", FoldName(s.fold)},
+            {"lq_frame", s.lq_frame},
+            {"lq_index", s.lq_index},
+            {"hq_index", s.hq_index},
+            {"lq_timestamp_s", s.lq_timestamp_s},
+            {"dt_s", s.dt_s},
+            {"lq_color", s.lq_color},
+            {"lq_depth", s.lq_depth},
+            {"target_depth", s.target_depth},
+            {"target_color", s.target_color},
+            {"mask", s.mask},
+            {"mask_share", s.mask_share},
+            {"target_valid_share", s.target_valid_share}};
   THROW_CHECK_EQ(s.first_level_depth.empty(), s.first_level_model.empty());
   if (!s.first_level_depth.empty()) {
     j["first_level_depth"] = s.first_level_depth;
