@@ -196,6 +196,26 @@ TEST_F(StackingTest, SecondRunSkipsEverythingAndLeavesTheManifestAlone) {
   EXPECT_EQ(ReadFileBytes(Models() / "U" / "weights.pt"), weights);
 }
 
+TEST_F(StackingTest, AKilledStackResumesMemberByMember) {
+  const fs::path models = dir_->path() / "resumed_models";
+  TrainOptions stopped = Small();
+  stopped.stop_after_step = [](int step) { return step == 8; };  // U1's last checkpoint: 6
+  const FirstLevelReport first = TrainFirstLevel(Dataset(), models, stopped);
+  EXPECT_TRUE(first.trained.empty());
+  EXPECT_TRUE(fs::exists(models / "U1.partial"));
+  EXPECT_FALSE(fs::exists(models / "U1"));
+  EXPECT_FALSE(fs::exists(models / "U2.partial"));
+
+  const FirstLevelReport second = TrainFirstLevel(Dataset(), models, Small());
+  EXPECT_EQ(second.trained, (std::vector<std::string>{"U1", "U2", "U"}));
+  EXPECT_FALSE(fs::exists(models / "U1.partial"));
+  // The resumed U1 is the uninterrupted one (same seed, same thread count).
+  EXPECT_EQ(ReadFileBytes(models / "U1" / "weights.pt"),
+            ReadFileBytes(Models() / "U1" / "weights.pt"));
+  EXPECT_EQ(ReadFileBytes(models / "U" / "weights.pt"),
+            ReadFileBytes(Models() / "U" / "weights.pt"));
+}
+
 TEST_F(StackingTest, PredictionsOfOtherModelsNeedForce) {
   fs::path ds, models;
   CopyStack("retrained", &ds, &models);
