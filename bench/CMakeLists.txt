@@ -32,3 +32,7 @@ target_link_libraries(eval_unet PRIVATE pairdepth_nn pairdepth_dataset pairdepth
 add_executable(bench_denoise bench_denoise.cc)
 target_link_libraries(bench_denoise PRIVATE pairdepth_infer pairdepth_nn pairdepth_sim CLI11::CLI11
                                             pairdepth_warnings)
+
+# Streaming U+L inference (pairdepth denoise --temporal) ms/frame next to single-frame U.
+add_executable(bench_temporal bench_temporal.cc)
+target_link_libraries(bench_temporal PRIVATE pairdepth_infer pairdepth_nn CLI11::CLI11 pairdepth_warnings)

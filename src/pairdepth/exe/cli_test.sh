@@ -179,6 +179,15 @@ expect_error "train no overwrite" "model already exists; pass --force" train --d
 expect_error "train resume without a run" "--resume: no unfinished run" train --dataset "$TMP/ds" --out "$TMP/model2" --resume
 expect_error "train on the test fold" "Ptest is the test fold" train --dataset "$TMP/ds" --out "$TMP/model2" --folds Ptest
 expect_error "train without a dataset" "manifest.json: not found" train --dataset "$TMP/nothing" --out "$TMP/model2"
+# The two-level stack: this one-take dataset (all P1) cannot be stacked; the refusals name
+# the stage, the folds and the missing pieces (train/temporal_trainer_test runs the stack).
+expect_error "train bad stage" "--stage 'bogus': expected unet, unets, predict" train --stage bogus --dataset "$TMP/ds" --out "$TMP/stack"
+expect_error "stack needs P1 and P2" "needs at least one sequence in each of P1 and P2" train --stage all --dataset "$TMP/ds" --out "$TMP/stack"
+expect_error "temporal before predict" "no first-level predictions; run pairdepth train --stage predict" train --stage temporal --dataset "$TMP/ds" --out "$TMP/stack"
+expect_error "stack into a model folder" "holds a single model" train --stage all --dataset "$TMP/ds" --out "$TMP/model"
+expect_error "denoise --temporal with a single model" "L/model.json: not found; --temporal needs a stack folder" denoise --temporal --model "$TMP/model" --in "$P/lq" --out "$TMP/den-t"
+expect_error "reset gap without --temporal" "--reset-gap-ms: only used with --temporal" denoise --reset-gap-ms 100 --model "$TMP/model" --in "$P/lq" --out "$TMP/den-t"
+check "no temporal output after refusals" test ! -e "$TMP/den-t" -a ! -e "$TMP/stack"
 
 # filter: each baseline over a tiny simulated pair. HQ: colour not registered to depth, so
 # JBF registers the colour into the depth view; LQ: registered (and its tiny-preset depth is

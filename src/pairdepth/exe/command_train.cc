@@ -1,10 +1,13 @@
-// pairdepth train --dataset DIR --out MODEL: the first-level UNet denoiser.
+// pairdepth train --dataset DIR --out MODEL: the first-level UNet denoiser; with --stage,
+// the paper's two-level stack (U1, U2, U, out-of-fold predictions, the temporal model L).
 
 #include <torch/torch.h>
 
 #include <cstdio>
+#include <tuple>
 
 #include "pairdepth/exe/command.h"
+#include "pairdepth/train/stages.h"
 #include "pairdepth/train/trainer.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
@@ -18,11 +21,17 @@ class TrainCommand : public Command {
   std::string Name() const override { return "train"; }
   std::string Description() const override {
     return "Train the UNet denoiser on a dataset's training folds (masked L1, Adam, "
-           "reduce-on-plateau, best model by validation RMSE); resumable with --resume";
+           "reduce-on-plateau, best model by validation RMSE); resumable with --resume. "
+           "--stage all trains the two-level stack: U1/U2/U out of fold, then the "
+           "temporal ConvLSTM model L";
   }
   void Register(CLI::App* app) override {
     app->add_option("--dataset", dataset_, "Dataset folder (pairdepth build-dataset)")->required();
-    app->add_option("--out", out_, "Model folder to write")->required();
+    app->add_option("--out", out_, "Model folder to write (with --stage other than unet: the stack folder)")->required();
+    app->add_option("--stage", stage_,
+                    "unet (one UNet, the default), or a stage of the stack: unets (U1, U2, U), "
+                    "predict (out-of-fold predictions into the dataset), temporal (L on them), "
+                    "finetune (L on pairs within 5 ms), all (the four in order; resumable)");
     app->add_flag("--resume", options_.resume, "Continue the unfinished run at OUT.partial");
     app->add_flag("--force", options_.force, "Replace an existing model / discard an unfinished run");
     OptionsBinder& b = NewBinder(app);
@@ -44,6 +53,23 @@ class TrainCommand : public Command {
     b.Add("cache-gb", &cache_gb_, "Decoded samples kept in memory, GiB");
     b.Add("seed", &seed_, "Seed of initialisation and crops");
     b.Add("device", &options_.device, "cpu or cuda (when LibTorch has CUDA)");
+    // The temporal model L (--stage temporal/finetune/all).
+    b.Add("l-width", &stack_.temporal.architecture.width, "L: channels at full resolution");
+    b.Add("l-levels", &stack_.temporal.architecture.levels, "L: downsamplings");
+    b.Add("l-steps", &stack_.temporal.steps, "L: optimiser steps");
+    b.Add("l-steps-per-epoch", &stack_.temporal.steps_per_epoch, "L: steps between validations");
+    b.Add("l-time-limit-min", &l_time_limit_min_, "L: stop at the first epoch end past this (0 = none)");
+    b.Add("l-batch", &stack_.temporal.batch, "L: windows per step");
+    b.Add("l-crop", &stack_.temporal.crop, "L: crop side, pixels");
+    b.Add("l-lr", &stack_.temporal.learning_rate, "L: Adam learning rate");
+    b.Add("l-val-frames", &stack_.temporal.val_frames, "L: validation frames (streamed)");
+    b.Add("window", &stack_.temporal.window, "L: frames per training window (the paper: 4)");
+    b.Add("max-step-gap-ms", &max_step_gap_ms_,
+          "L: longest time between frames of a window, ms (0 = 2.5x the median sample interval)");
+    b.Add("finetune-steps", &stack_.finetune_steps, "L: fine-tuning steps on close pairs (0 = none)");
+    b.Add("finetune-max-gap-ms", &finetune_gap_ms_, "L: fine-tune on pairs within this time gap, ms");
+    b.Add("finetune-lr", &stack_.finetune_learning_rate, "L: fine-tuning learning rate");
+    b.Add("finetune-time-limit-min", &finetune_time_limit_min_, "L: fine-tuning time limit (0 = none)");
   }
   int Run() override {
     options_.folds.clear();
@@ -53,6 +79,7 @@ class TrainCommand : public Command {
     if (!(cache_gb_ >= 0.0)) THROW_INPUT_ERROR << "--cache-gb: need >= 0";
     options_.cache_bytes = static_cast<size_t>(cache_gb_ * (1ull << 30));
     torch::set_num_threads(GetNumThreads());
+    if (stage_ != "unet") return RunStack();
     const TrainReport r = TrainUNet(dataset_, out_, options_);
     THROW_CHECK(r.complete);
     std::printf("trained %d steps in %.1f s (%.1f crops/s) on %zu samples (%zu cached), "
@@ -66,6 +93,52 @@ class TrainCommand : public Command {
   }
 
  private:
+  int RunStack() {
+    const TrainStage stage = ParseTrainStage(stage_);
+    if (options_.resume) {
+      THROW_INPUT_ERROR << "--resume: the stack's stages resume by themselves; rerun without it";
+    }
+    stack_.unet = options_;
+    stack_.unet.folds = {Fold::kP1, Fold::kP2};  // set per member
+    stack_.force = options_.force;
+    stack_.temporal.device = options_.device;
+    stack_.temporal.seed = options_.seed;
+    stack_.temporal.cache_bytes = options_.cache_bytes;
+    stack_.temporal.time_limit_s = l_time_limit_min_ * 60.0;
+    stack_.temporal.max_step_gap_s = max_step_gap_ms_ * 1e-3;
+    stack_.finetune_max_gap_s = finetune_gap_ms_ * 1e-3;
+    stack_.finetune_time_limit_s = finetune_time_limit_min_ * 60.0;
+    const StackReport r = TrainStack(dataset_, out_, stage, stack_);
+    if (!r.first_level.trained.empty() || !r.first_level.skipped.empty()) {
+      std::printf("first level: trained %zu of U1/U2/U, %zu already done\n",
+                  r.first_level.trained.size(), r.first_level.skipped.size());
+    }
+    if (r.predict.predicted + r.predict.skipped > 0) {
+      std::printf("out-of-fold predictions: %zu written, %zu already there\n", r.predict.predicted,
+                  r.predict.skipped);
+    }
+    for (const auto& [trained, report, name] :
+         {std::tuple<bool, const TemporalTrainReport*, const char*>{r.temporal_trained, &r.temporal,
+                                                                    kStackLPretrain},
+          {r.finetune_trained, &r.finetune, kStackL}}) {
+      if (!trained || report->steps == 0) continue;
+      std::printf("%s: %d steps in %.1f s on %zu windows; validation RMSE %.2f mm vs the first "
+                  "level's %.2f mm (%.3fx)\n",
+                  name, report->steps, report->seconds, report->train_windows,
+                  report->best_val_rmse_mm, report->first_level_val_rmse_mm,
+                  report->first_level_val_rmse_mm > 0
+                      ? report->best_val_rmse_mm / report->first_level_val_rmse_mm
+                      : 0.0);
+    }
+    std::printf("wrote %s (stack.json; U1, U2, U, L-pretrain, L as far as --stage %s goes)\n",
+                out_.c_str(), stage_.c_str());
+    return 0;
+  }
+
+  std::string stage_ = "unet";
+  StackOptions stack_;
+  double l_time_limit_min_ = 0.0, max_step_gap_ms_ = 0.0, finetune_gap_ms_ = 5.0,
+         finetune_time_limit_min_ = 0.0;
   std::string dataset_, out_, folds_ = "P1,P2";
   double time_limit_min_ = 0.0, cache_gb_ = 6.0;
   long long seed_ = 0;

@@ -17,7 +17,8 @@ namespace fs = std::filesystem;
 
 bool IsStackFolder(const fs::path& folder) {
   std::error_code ec;
-  return !fs::exists(folder / kModelJsonFile, ec) && fs::is_regular_file(folder / "U" / kModelJsonFile, ec);
+  return !fs::exists(folder / kModelJsonFile, ec) &&
+         fs::is_regular_file(folder / "U" / kModelJsonFile, ec);
 }
 
 fs::path SingleFrameModelFolder(const fs::path& folder) {
@@ -87,13 +88,13 @@ TemporalDenoiser::TemporalDenoiser(const fs::path& stack, const TemporalDenoiser
   const JsonField tf(l_json.string(), &training, "training");
   const std::string u_fnv = tf["stack"]["U_fnv1a64"].String();
   if (u_fnv != m.first_info.weights_fnv1a64) {
-    THROW_INPUT_ERROR << l_json.string() << ": L was trained beside a U with weights "
-                      << u_fnv << ", but " << (stack / "U").string() << " holds "
+    THROW_INPUT_ERROR << l_json.string() << ": L was trained beside a U with weights " << u_fnv
+                      << ", but " << (stack / "U").string() << " holds "
                       << m.first_info.weights_fnv1a64
                       << "; retrain L (pairdepth train --stage temporal --force)";
   }
-  m.reset_gap_s = options.reset_gap_s > 0 ? options.reset_gap_s
-                                          : tf["max_step_gap_s"].PositiveDouble();
+  m.reset_gap_s =
+      options.reset_gap_s > 0 ? options.reset_gap_s : tf["max_step_gap_s"].PositiveDouble();
   m.first_json_fnv = Fnv1a64Hex(ReadTextFile(stack / "U" / kModelJsonFile));
   m.second_json_fnv = Fnv1a64Hex(ReadTextFile(l_json));
   if (m.first_info.training.is_object() && m.first_info.training.contains("mask")) {

@@ -58,10 +58,10 @@ class TemporalDenoiserTest : public ::testing::Test {
       for (auto& p : l->parameters()) p.add_(0.05 * torch::randn_like(p));
     }
     const ModelInfo ui = SaveModel(stack / "U", u, Json::object(), Json::object(), false);
-    SaveTemporalModel(stack / "L", l,
-                      Json{{"stack", {{"U_fnv1a64", ui.weights_fnv1a64}}},
-                           {"max_step_gap_s", max_step_gap_s}},
-                      Json::object(), false);
+    SaveTemporalModel(
+        stack / "L", l,
+        Json{{"stack", {{"U_fnv1a64", ui.weights_fnv1a64}}}, {"max_step_gap_s", max_step_gap_s}},
+        Json::object(), false);
     return stack;
   }
 

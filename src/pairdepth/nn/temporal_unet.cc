@@ -12,10 +12,10 @@ ConvLstmCellImpl::ConvLstmCellImpl(int64_t in_channels, int64_t hidden_channels,
   THROW_CHECK_GT(in_channels, 0);
   THROW_CHECK_GT(hidden_channels, 0);
   THROW_CHECK_EQ(kernel % 2, 1);
-  gates = register_module(
-      "gates", torch::nn::Conv2d(torch::nn::Conv2dOptions(in_channels + hidden_channels,
-                                                          4 * hidden_channels, kernel)
-                                     .padding(kernel / 2)));
+  gates = register_module("gates",
+                          torch::nn::Conv2d(torch::nn::Conv2dOptions(in_channels + hidden_channels,
+                                                                     4 * hidden_channels, kernel)
+                                                .padding(kernel / 2)));
   torch::NoGradGuard no_grad;
   // Gate order: input, forget, output, candidate. A forget bias of 1 keeps the cell
   // remembering from the start (Jozefowicz et al. 2015).
@@ -129,9 +129,9 @@ torch::Tensor TemporalUNetImpl::AssembleInput(const TemporalInput& input,
   const torch::Tensor x = AssembleUNetChannels(input.frame, unet, normalization_, &lq_base);
   const torch::Tensor& first = input.first_level_m;
   THROW_CHECK_MSG(first.defined() && first.sizes() == input.frame.depth_m.sizes(),
-                  "first_level_m must be " << input.frame.depth_m.sizes() << ", got "
-                                           << (first.defined() ? first.sizes()
-                                                               : torch::IntArrayRef{}));
+                  "first_level_m must be "
+                      << input.frame.depth_m.sizes() << ", got "
+                      << (first.defined() ? first.sizes() : torch::IntArrayRef{}));
   // The first level predicts every pixel, but a stored prediction may hold zeros (depth the
   // file format cannot hold); fill them as LQ holes are filled.
   *base_depth = FillDepthHolesWithinMask(first.detach(), input.frame.mask);

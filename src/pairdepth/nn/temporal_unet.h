@@ -54,10 +54,10 @@ class ConvLstmCellImpl : public torch::nn::Module {
 TORCH_MODULE(ConvLstmCell);
 
 struct TemporalUNetOptions {
-  int width = 8;          // channels at full resolution; level l has width * 2^l
-  int levels = 3;         // downsamplings; inputs are padded to 2^levels
-  bool residual = true;   // predict depth as first-level prediction + correction
-  void Check() const;     // InputError naming the bad field
+  int width = 8;         // channels at full resolution; level l has width * 2^l
+  int levels = 3;        // downsamplings; inputs are padded to 2^levels
+  bool residual = true;  // predict depth as first-level prediction + correction
+  void Check() const;    // InputError naming the bad field
   bool operator==(const TemporalUNetOptions& other) const;
   int64_t PadMultiple() const { return int64_t{1} << levels; }
 };

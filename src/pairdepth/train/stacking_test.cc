@@ -19,6 +19,7 @@
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/progress.h"
+#include "pairdepth/train/test_dataset.h"
 #include "pairdepth/util/testing.h"
 
 namespace fs = std::filesystem;
@@ -32,29 +33,8 @@ class StackingTest : public ::testing::Test {
     SetProgressEnabled(false);
     torch::set_num_threads(1);
     dir_ = new ScopedTempDir();
-    SimulateOptions sim;
-    sim.seed = 3;
-    sim.seconds = 1.0;
-    sim.sequences = 3;
-    Simulate(dir_->path() / "sim", sim);
-    std::vector<DatasetPair> pairs;
-    for (const char* name : {"seq000", "seq001", "seq002"}) {
-      const fs::path seq = dir_->path() / "sim" / name;
-      const SimulationTruth truth = ReadSimulationTruth(seq);
-      const Recording lq = ReadNativeRecording(seq / "lq");
-      const Recording hq = ReadNativeRecording(seq / "hq");
-      WriteJsonFile(seq / "alignment.json",
-                    AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
-                                    AlignOptions{}),
-                    true);
-      pairs.push_back({seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"});
-    }
-    BuildDatasetOptions options;
-    options.mask_source = MaskSource::kFolder;
-    options.ground_truth.warp.splat_radius = 1;
-    options.max_gap_s = 0.03;  // more frames from a short take
-    options.frame_stride = 2;  // fewer, less redundant samples: a faster test
-    BuildDataset(pairs, Dataset(), options);
+    // Frame stride 2: fewer, less redundant samples, a faster test.
+    BuildSimulatedTestDataset(dir_->path(), 3, 1.0, 3, 2);
     train_report_ = new FirstLevelReport(TrainFirstLevel(Dataset(), Models(), Small()));
     predict_report_ = new PredictReport(PredictFirstLevel(Dataset(), Models(), {}));
   }

@@ -1,0 +1,95 @@
+#pragma once
+// Training the second-level temporal model L (paper section 5 and "Technical details"):
+// the ConvLSTM-UNet (nn/temporal_unet.h) on windows of `window` (4) consecutive samples of
+// the training folds, each sample's input being its LQ frame and its *out-of-fold*
+// first-level prediction (train/stacking.h: U2's on P1, U1's on P2, so L learns from
+// predictions as good as the ones it will see on new data). Masked L1 on every step of the
+// window, Adam with reduce-on-plateau, validation on held-out frames streamed through the
+// model as inference runs it, keeping the best model. Then, as the paper does, fine-tuning
+// on the pairs whose time gap is at most 5 ms (finetune stage): the windows stay the same
+// frames, but only steps with |dt_s| <= finetune_max_gap_s are scored.
+//
+// Departure from the paper: L validates on the last val_share of every P1/P2 sequence (in
+// time), not on U(Ptest); Ptest stays untouched for the evaluation.
+
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/nn/temporal_unet.h"
+#include "pairdepth/util/json.h"
+
+namespace pairdepth {
+
+// A window: sample positions (into the list given to MakeTemporalWindows), consecutive in
+// time, and which steps the loss scores.
+struct TemporalWindow {
+  std::vector<size_t> samples;
+  std::vector<bool> scored;
+};
+
+// Every window of `length` samples of one sequence that follow each other in the list's
+// (manifest) order with LQ timestamps at most `max_step_gap_s` apart (a longer gap is a
+// dropped stretch: a window never spans it). Step k is scored when |dt_s| <=
+// max_pair_gap_s; windows with no scored step are left out. Windows slide by one sample.
+std::vector<TemporalWindow> MakeTemporalWindows(const std::vector<const DatasetSample*>& samples,
+                                                int length, double max_step_gap_s,
+                                                double max_pair_gap_s);
+
+// The median LQ time between consecutive samples of one sequence (0 when there is none).
+double MedianSampleInterval(const std::vector<const DatasetSample*>& samples);
+
+struct TemporalTrainOptions {
+  TemporalUNetOptions architecture;
+  int window = 4;               // frames per training window (the paper: 4)
+  double max_step_gap_s = 0.0;  // 0: 2.5 × the median interval between samples
+  // Pairs scored: |t_lq − (t_hq + Δ)| <= this (the dataset's own limit, 15 ms, by default;
+  // the finetune stage passes 5 ms).
+  double max_pair_gap_s = std::numeric_limits<double>::infinity();
+  double val_share = 0.1;  // the end of each training sequence, held out
+  int val_frames = 16;     // at most this many validation frames in all (streamed, whole)
+  int crop = 96;
+  int batch = 4;  // windows per step
+  double focus_share = 0.8;
+  int steps = 1000;
+  int steps_per_epoch = 50;
+  double time_limit_s = 0.0;
+  double learning_rate = 5e-4;
+  double plateau_factor = 0.5;
+  int plateau_patience = 2;
+  double min_learning_rate = 1e-5;
+  uint64_t seed = 0;
+  std::string device = "cpu";
+  size_t cache_bytes = size_t{6} << 30;
+  // Start from this temporal model folder's weights instead of the zero-head identity
+  // (fine-tuning); its architecture wins over `architecture`.
+  std::filesystem::path init;
+  bool force = false;  // replace an existing output
+  void Check() const;
+  Json ToJson() const;
+};
+
+struct TemporalTrainReport {
+  int steps = 0;
+  double seconds = 0;
+  size_t train_windows = 0, val_frames = 0;
+  double best_val_rmse_mm = 0;         // L on the validation frames
+  double first_level_val_rmse_mm = 0;  // the out-of-fold first level on the same frames
+  int best_epoch = 0;
+};
+
+// Trains L on `dataset_dir`'s P1+P2 samples, whose first-level predictions must be there
+// (InputError naming manifest.json otherwise: run the predict stage). No window at all is
+// an InputError, except when fine-tuning (options.init): then `out` is the init model as
+// it is, its training section saying "finetune_skipped", and the report has 0 steps. `u_fnv1a64` is
+// the weights checksum of the stack's U (recorded in L's model.json training.stack, checked by the
+// streaming denoiser). Writes the model folder `out` (via "<out>.partial", renamed at the end) with
+// training_log.csv and loss.png.
+TemporalTrainReport TrainTemporal(const std::filesystem::path& dataset_dir,
+                                  const std::filesystem::path& out, const std::string& u_fnv1a64,
+                                  const InputNormalization& normalization,
+                                  const TemporalTrainOptions& options);
+
+}  // namespace pairdepth
