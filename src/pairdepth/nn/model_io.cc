@@ -173,15 +173,7 @@ InputNormalization InputNormalizationFromJson(const JsonField& field) {
 
 namespace {
 
-// What every model folder's model.json holds besides its architecture and normalisation.
-struct FolderRecord {
-  Json training = Json::object(), metrics = Json::object();
-  int64_t weights_bytes = 0;
-  std::string weights_fnv1a64;
-  int64_t parameter_count = 0;
-};
-
-FolderRecord WriteModelFolder(const fs::path& folder, const torch::nn::Module& module,
+ModelRecord WriteModelFolder(const fs::path& folder, const torch::nn::Module& module,
                               const Json& architecture, const InputNormalization& normalization,
                               const Json& training, const Json& metrics, bool overwrite) {
   std::error_code ec;
@@ -203,7 +195,8 @@ FolderRecord WriteModelFolder(const fs::path& folder, const torch::nn::Module& m
   archive.save_to(stream);
   const std::string bytes = stream.str();
 
-  FolderRecord r;
+  ModelRecord r;
+  r.normalization = normalization;
   r.training = training.is_null() ? Json::object() : training;
   r.metrics = metrics.is_null() ? Json::object() : metrics;
   r.weights_bytes = static_cast<int64_t>(bytes.size());
@@ -255,8 +248,9 @@ Json ReadModelJson(const fs::path& folder) {
   return json;
 }
 
-FolderRecord ReadFolderRecord(const JsonField& root) {
-  FolderRecord r;
+ModelRecord ReadModelRecord(const JsonField& root) {
+  ModelRecord r;
+  r.normalization = InputNormalizationFromJson(root["normalization"]);
   const JsonField weights = root["weights"];
   if (weights["file"].String() != kModelWeightsFile) {
     weights["file"].Fail("expected \"" + std::string(kModelWeightsFile) + "\"");
@@ -271,7 +265,7 @@ FolderRecord ReadFolderRecord(const JsonField& root) {
 
 // Loads folder/weights.pt into `module`, checking size and checksum against the record and
 // every tensor's name and shape against the module.
-void LoadWeights(const fs::path& folder, const FolderRecord& record, torch::nn::Module& module,
+void LoadWeights(const fs::path& folder, const ModelRecord& record, torch::nn::Module& module,
                  const std::string& architecture) {
   const fs::path weights_path = folder / kModelWeightsFile;
   const std::string file = weights_path.string();
@@ -311,16 +305,11 @@ std::string TemporalArchitectureString(const TemporalUNetOptions& o) {
 ModelInfo SaveModel(const fs::path& folder, UNet& model, const Json& training, const Json& metrics,
                     bool overwrite) {
   THROW_CHECK(!model.is_empty());
-  const FolderRecord r = WriteModelFolder(folder, *model, UNetOptionsToJson(model->options()),
-                                          model->normalization(), training, metrics, overwrite);
   ModelInfo info;
+  static_cast<ModelRecord&>(info) =
+      WriteModelFolder(folder, *model, UNetOptionsToJson(model->options()),
+                       model->normalization(), training, metrics, overwrite);
   info.architecture = model->options();
-  info.normalization = model->normalization();
-  info.training = r.training;
-  info.metrics = r.metrics;
-  info.weights_bytes = r.weights_bytes;
-  info.weights_fnv1a64 = r.weights_fnv1a64;
-  info.parameter_count = r.parameter_count;
   return info;
 }
 
@@ -335,13 +324,7 @@ ModelInfo ReadModelInfo(const fs::path& folder) {
   const JsonField root((folder / kModelJsonFile).string(), &json);
   ModelInfo info;
   info.architecture = UNetOptionsFromJson(root["architecture"]);
-  info.normalization = InputNormalizationFromJson(root["normalization"]);
-  const FolderRecord r = ReadFolderRecord(root);
-  info.training = r.training;
-  info.metrics = r.metrics;
-  info.weights_bytes = r.weights_bytes;
-  info.weights_fnv1a64 = r.weights_fnv1a64;
-  info.parameter_count = r.parameter_count;
+  static_cast<ModelRecord&>(info) = ReadModelRecord(root);
   return info;
 }
 
@@ -349,11 +332,8 @@ LoadedModel LoadModel(const fs::path& folder, const torch::Device& device) {
   LoadedModel loaded;
   loaded.info = ReadModelInfo(folder);
   const ModelInfo& info = loaded.info;
-  FolderRecord record;
-  record.weights_bytes = info.weights_bytes;
-  record.weights_fnv1a64 = info.weights_fnv1a64;
   loaded.model = UNet(info.architecture, info.normalization);
-  LoadWeights(folder, record, *loaded.model, ArchitectureString(info.architecture));
+  LoadWeights(folder, info, *loaded.model, ArchitectureString(info.architecture));
   loaded.model->to(device);
   loaded.model->eval();
   return loaded;
@@ -390,17 +370,11 @@ TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field) {
 TemporalModelInfo SaveTemporalModel(const fs::path& folder, TemporalUNet& model,
                                     const Json& training, const Json& metrics, bool overwrite) {
   THROW_CHECK(!model.is_empty());
-  const FolderRecord r =
+  TemporalModelInfo info;
+  static_cast<ModelRecord&>(info) =
       WriteModelFolder(folder, *model, TemporalUNetOptionsToJson(model->options()),
                        model->normalization(), training, metrics, overwrite);
-  TemporalModelInfo info;
   info.architecture = model->options();
-  info.normalization = model->normalization();
-  info.training = r.training;
-  info.metrics = r.metrics;
-  info.weights_bytes = r.weights_bytes;
-  info.weights_fnv1a64 = r.weights_fnv1a64;
-  info.parameter_count = r.parameter_count;
   return info;
 }
 
@@ -409,24 +383,15 @@ TemporalModelInfo ReadTemporalModelInfo(const fs::path& folder) {
   const JsonField root((folder / kModelJsonFile).string(), &json);
   TemporalModelInfo info;
   info.architecture = TemporalUNetOptionsFromJson(root["architecture"]);
-  info.normalization = InputNormalizationFromJson(root["normalization"]);
-  const FolderRecord r = ReadFolderRecord(root);
-  info.training = r.training;
-  info.metrics = r.metrics;
-  info.weights_bytes = r.weights_bytes;
-  info.weights_fnv1a64 = r.weights_fnv1a64;
-  info.parameter_count = r.parameter_count;
+  static_cast<ModelRecord&>(info) = ReadModelRecord(root);
   return info;
 }
 
 LoadedTemporalModel LoadTemporalModel(const fs::path& folder, const torch::Device& device) {
   LoadedTemporalModel loaded;
   loaded.info = ReadTemporalModelInfo(folder);
-  FolderRecord record;
-  record.weights_bytes = loaded.info.weights_bytes;
-  record.weights_fnv1a64 = loaded.info.weights_fnv1a64;
   loaded.model = TemporalUNet(loaded.info.architecture, loaded.info.normalization);
-  LoadWeights(folder, record, *loaded.model,
+  LoadWeights(folder, loaded.info, *loaded.model,
               TemporalArchitectureString(loaded.info.architecture));
   loaded.model->to(device);
   loaded.model->eval();

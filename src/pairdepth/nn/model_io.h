@@ -26,15 +26,19 @@ namespace pairdepth {
 inline constexpr const char* kModelJsonFile = "model.json";
 inline constexpr const char* kModelWeightsFile = "weights.pt";
 
-// What model.json says.
-struct ModelInfo {
-  UNetOptions architecture;
+// What every model.json says besides the architecture.
+struct ModelRecord {
   InputNormalization normalization;
   Json training = Json::object();  // free-form, filled by the trainer (dataset, folds, options)
   Json metrics = Json::object();   // free-form, filled by the trainer (validation RMSE, ...)
   int64_t weights_bytes = 0;       // size of weights.pt (set by SaveModel / ReadModelInfo)
   std::string weights_fnv1a64;     // its checksum, 16 hex digits
   int64_t parameter_count = 0;     // number of trainable scalars
+};
+
+// What a first-level UNet's model.json says.
+struct ModelInfo : ModelRecord {
+  UNetOptions architecture;
 };
 
 // Writes `model` (its architecture, normalisation, parameters and buffers, moved to the CPU)
@@ -75,14 +79,8 @@ inline constexpr const char* kTemporalModelType = "temporal-unet";
 // for a folder that is not a model).
 std::string ReadModelType(const std::filesystem::path& folder);
 
-struct TemporalModelInfo {
+struct TemporalModelInfo : ModelRecord {
   TemporalUNetOptions architecture;
-  InputNormalization normalization;
-  Json training = Json::object();
-  Json metrics = Json::object();
-  int64_t weights_bytes = 0;
-  std::string weights_fnv1a64;
-  int64_t parameter_count = 0;
 };
 TemporalModelInfo SaveTemporalModel(const std::filesystem::path& folder, TemporalUNet& model,
                                     const Json& training, const Json& metrics, bool overwrite);

@@ -204,23 +204,16 @@ double TemporalUNetImpl::ForwardFlops(int64_t height, int64_t width) const {
   const int64_t m = options_.PadMultiple();
   const double h = static_cast<double>((height + m - 1) / m * m);
   const double w = static_cast<double>((width + m - 1) / m * m);
-  const auto conv_flops = [](const torch::nn::Conv2dImpl& conv, double out_pixels) {
-    const auto& o = conv.options;
-    const double k = static_cast<double>(o.kernel_size()->at(0) * o.kernel_size()->at(1));
-    return 2.0 * k * static_cast<double>(o.in_channels() * o.out_channels()) * out_pixels;
-  };
   double flops = 0.0;
   for (int l = 0; l <= options_.levels; ++l) {
     const double pixels = (h / (1 << l)) * (w / (1 << l));
-    flops += conv_flops(*enc_conv_[l], pixels) + conv_flops(*enc_lstm_[l]->gates, pixels);
+    flops += ConvFlops(*enc_conv_[l], pixels) + ConvFlops(*enc_lstm_[l]->gates, pixels);
     if (l < options_.levels) {
-      flops += conv_flops(*dec_conv_[l], pixels) + conv_flops(*dec_lstm_[l]->gates, pixels);
-      const auto& o = upsamplers_[l]->options;
-      const double k = static_cast<double>(o.kernel_size()->at(0) * o.kernel_size()->at(1));
-      flops += 2.0 * k * static_cast<double>(o.in_channels() * o.out_channels()) * pixels / 4.0;
+      flops += ConvFlops(*dec_conv_[l], pixels) + ConvFlops(*dec_lstm_[l]->gates, pixels);
+      flops += ConvTransposeFlops(*upsamplers_[l], pixels / 4.0);
     }
   }
-  flops += conv_flops(*head_, h * w);
+  flops += ConvFlops(*head_, h * w);
   return flops;
 }
 

@@ -328,28 +328,32 @@ torch::Tensor UNetImpl::forward(const UNetInput& input) {
   return out * scale + normalization_.depth_offset_m;
 }
 
+double ConvFlops(const torch::nn::Conv2dImpl& conv, double out_pixels) {
+  const auto& o = conv.options;
+  const double k = static_cast<double>(o.kernel_size()->at(0) * o.kernel_size()->at(1));
+  return 2.0 * k * static_cast<double>(o.in_channels() * o.out_channels()) * out_pixels;
+}
+
+double ConvTransposeFlops(const torch::nn::ConvTranspose2dImpl& conv, double in_pixels) {
+  const auto& o = conv.options;
+  const double k = static_cast<double>(o.kernel_size()->at(0) * o.kernel_size()->at(1));
+  return 2.0 * k * static_cast<double>(o.in_channels() * o.out_channels()) * in_pixels;
+}
+
 double UNetImpl::ForwardFlops(int64_t height, int64_t width) const {
   const int64_t m = options_.PadMultiple();
   const double h = static_cast<double>((height + m - 1) / m * m);
   const double w = static_cast<double>((width + m - 1) / m * m);
-  const auto conv_flops = [](const torch::nn::Conv2dImpl& conv, double out_pixels) {
-    const auto& o = conv.options;
-    const double k = static_cast<double>(o.kernel_size()->at(0) * o.kernel_size()->at(1));
-    return 2.0 * k * static_cast<double>(o.in_channels() * o.out_channels()) * out_pixels;
-  };
   double flops = 0.0;
   for (int l = 0; l <= options_.levels; ++l) {
     const double pixels = (h / (1 << l)) * (w / (1 << l));
-    flops += conv_flops(*encoders_[l]->conv1, pixels) + conv_flops(*encoders_[l]->conv2, pixels);
+    flops += ConvFlops(*encoders_[l]->conv1, pixels) + ConvFlops(*encoders_[l]->conv2, pixels);
     if (l < options_.levels) {
-      flops += conv_flops(*decoders_[l]->conv1, pixels) + conv_flops(*decoders_[l]->conv2, pixels);
-      // A transposed conv does k² multiply-adds per input pixel and channel pair.
-      const auto& o = upsamplers_[l]->options;
-      const double k = static_cast<double>(o.kernel_size()->at(0) * o.kernel_size()->at(1));
-      flops += 2.0 * k * static_cast<double>(o.in_channels() * o.out_channels()) * pixels / 4.0;
+      flops += ConvFlops(*decoders_[l]->conv1, pixels) + ConvFlops(*decoders_[l]->conv2, pixels);
+      flops += ConvTransposeFlops(*upsamplers_[l], pixels / 4.0);  // from level l+1
     }
   }
-  flops += conv_flops(*head_, h * w);
+  flops += ConvFlops(*head_, h * w);
   return flops;
 }
 

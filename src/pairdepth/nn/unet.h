@@ -104,6 +104,12 @@ torch::Tensor AssembleUNetChannels(const UNetInput& input, const UNetOptions& op
                                    const InputNormalization& normalization,
                                    torch::Tensor* base_depth);
 
+// Floating-point operations (2 per multiply-add) of a convolution with `out_pixels` output
+// pixels, and of a transposed convolution with `in_pixels` input pixels (k² multiply-adds
+// per input pixel and channel pair). For ForwardFlops.
+double ConvFlops(const torch::nn::Conv2dImpl& conv, double out_pixels);
+double ConvTransposeFlops(const torch::nn::ConvTranspose2dImpl& conv, double in_pixels);
+
 // A 3×3 conv (+ BatchNorm) + ReLU, twice.
 class ConvBlockImpl : public torch::nn::Module {
  public:

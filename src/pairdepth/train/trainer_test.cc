@@ -12,6 +12,7 @@
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
+#include "pairdepth/train/test_dataset.h"
 #include "pairdepth/util/testing.h"
 
 namespace fs = std::filesystem;
@@ -25,28 +26,7 @@ class TrainerTest : public ::testing::Test {
     SetProgressEnabled(false);
     torch::set_num_threads(1);
     dir_ = new ScopedTempDir();
-    SimulateOptions sim;
-    sim.seed = 2;
-    sim.seconds = 1.0;
-    sim.sequences = 2;
-    Simulate(dir_->path() / "sim", sim);
-    std::vector<DatasetPair> pairs;
-    for (const char* name : {"seq000", "seq001"}) {
-      const fs::path seq = dir_->path() / "sim" / name;
-      const SimulationTruth truth = ReadSimulationTruth(seq);
-      const Recording lq = ReadNativeRecording(seq / "lq");
-      const Recording hq = ReadNativeRecording(seq / "hq");
-      WriteJsonFile(seq / "alignment.json",
-                    AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
-                                    AlignOptions{}),
-                    true);
-      pairs.push_back({seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"});
-    }
-    BuildDatasetOptions options;
-    options.mask_source = MaskSource::kFolder;
-    options.ground_truth.warp.splat_radius = 1;
-    options.max_gap_s = 0.03;  // more frames from a short take
-    BuildDataset(pairs, dir_->path() / "ds", options);
+    BuildSimulatedTestDataset(dir_->path(), 2, 1.0, 2, 1);
   }
   static void TearDownTestSuite() { delete dir_; }
 
