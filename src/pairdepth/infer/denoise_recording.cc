@@ -102,10 +102,11 @@ using FrameFn = std::function<cv::Mat(const cv::Mat& color_view, const cv::Mat& 
                                       const cv::Mat& mask, double timestamp_s, bool apply_mask)>;
 
 // The frame loop shared by single-frame and streaming inference: frames are handed to
-// `denoise` one at a time, in order. `provenance` gets denoise.json's model fields.
+// `denoise` one at a time, in order. `provenance`, called after the last frame, gives
+// denoise.json's model fields.
 DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training_mask,
-                            const Json& provenance, const Recording& in, const fs::path& out,
-                            const DenoiseOptions& options) {
+                            const std::function<Json()>& provenance, const Recording& in,
+                            const fs::path& out, const DenoiseOptions& options) {
   THROW_CHECK_GT(in.NumFrames(), size_t{0});
   std::error_code ec;
   if (fs::exists(out) && fs::equivalent(in.root(), out, ec)) {
@@ -187,8 +188,8 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
       for (size_t j = 0; j < chunks[k].size(); ++j) {
         Slot& s = chunks[k][j];
         const auto inference_start = std::chrono::steady_clock::now();
-        s.denoised_m = denoise(s.color_view, s.depth_m, s.mask, in.frames()[k * chunk + j].timestamp_s,
-                               apply_mask);
+        s.denoised_m = denoise(s.color_view, s.depth_m, s.mask,
+                               in.frames()[k * chunk + j].timestamp_s, apply_mask);
         report.inference_seconds +=
             std::chrono::duration<double>(std::chrono::steady_clock::now() - inference_start)
                 .count();
@@ -223,7 +224,7 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
               {"mask", mask},
               {"full_frame", options.full_frame},
               {"frames", n}};
-  record.update(provenance);
+  record.update(provenance());
   WriteJsonFile(writer.staging_path() / "denoise.json", record, false);
   writer.Finish();
   return report;
@@ -237,37 +238,34 @@ DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, co
                               double, bool apply_mask) {
     return denoiser.Denoise(color, depth, mask, apply_mask);
   };
-  return DenoiseFrames(denoise, denoiser.training_mask(),
-                       Json{{"model", denoiser.ModelSummary()},
-                            {"device", denoiser.device()},
-                            {"temporal", false}},
-                       in, out, options);
+  return DenoiseFrames(
+      denoise, denoiser.training_mask(),
+      [&] {
+        return Json{
+            {"model", denoiser.ModelSummary()}, {"device", denoiser.device()}, {"temporal", false}};
+      },
+      in, out, options);
 }
 
 DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recording& in,
                                        const fs::path& out, const DenoiseOptions& options) {
   denoiser.Reset();
+  const size_t streams_before = denoiser.streams();
   const FrameFn denoise = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,
                               double timestamp_s, bool apply_mask) {
     return denoiser.Next(color, depth, mask, timestamp_s, apply_mask);
   };
-  // The stream count is known after the loop; DenoiseFrames writes provenance before
-  // finishing, so count the resets the recording's timestamps imply up front.
-  size_t streams = 0;
-  const std::vector<FrameEntry>& frames = in.frames();
-  for (size_t i = 0; i < frames.size(); ++i) {
-    if (i == 0 || frames[i].timestamp_s - frames[i - 1].timestamp_s > denoiser.reset_gap_s() ||
-        frames[i].timestamp_s < frames[i - 1].timestamp_s) {
-      ++streams;
-    }
-  }
-  return DenoiseFrames(denoise, denoiser.training_mask(),
-                       Json{{"model", denoiser.ModelSummary()},
-                            {"device", denoiser.device()},
-                            {"temporal", true},
-                            {"reset_gap_s", denoiser.reset_gap_s()},
-                            {"streams", streams}},
-                       in, out, options);
+  // Provenance after the loop: the number of streams is the denoiser's own count.
+  return DenoiseFrames(
+      denoise, denoiser.training_mask(),
+      [&] {
+        return Json{{"model", denoiser.ModelSummary()},
+                    {"device", denoiser.device()},
+                    {"temporal", true},
+                    {"reset_gap_s", denoiser.reset_gap_s()},
+                    {"streams", denoiser.streams() - streams_before}};
+      },
+      in, out, options);
 }
 
 }  // namespace pairdepth

@@ -143,13 +143,9 @@ torch::Tensor TemporalUNetImpl::forward(const TemporalInput& input, TemporalStat
   THROW_CHECK_NOTNULL(state);
   torch::Tensor base;
   torch::Tensor x = AssembleInput(input, &base);
-  const int64_t n = x.size(0), h = x.size(2), w = x.size(3);
-  const int64_t m = options_.PadMultiple();
-  const int64_t pad_h = (m - h % m) % m, pad_w = (m - w % m) % m;
-  if (pad_h > 0 || pad_w > 0) {
-    x = F::pad(x, F::PadFuncOptions({pad_w / 2, pad_w - pad_w / 2, pad_h / 2, pad_h - pad_h / 2})
-                      .mode(torch::kReplicate));
-  }
+  const int64_t n = x.size(0);
+  Padding padding;
+  x = PadToMultiple(x, options_.PadMultiple(), &padding);
   const int levels = options_.levels;
   const size_t cells = static_cast<size_t>(2 * levels + 1);
   if (state->cells.size() != cells || state->batch != n || state->height != x.size(2) ||
@@ -182,10 +178,7 @@ torch::Tensor TemporalUNetImpl::forward(const TemporalInput& input, TemporalStat
     state->cells[cell] = s;
     features = s.h;
   }
-  torch::Tensor out = head_->forward(features);
-  if (pad_h > 0 || pad_w > 0) {
-    out = out.slice(2, pad_h / 2, pad_h / 2 + h).slice(3, pad_w / 2, pad_w / 2 + w);
-  }
+  const torch::Tensor out = CropPadding(head_->forward(features), padding);
   const double scale = normalization_.depth_scale_m;
   if (options_.residual) return base + out * scale;
   return out * scale + normalization_.depth_offset_m;

@@ -287,18 +287,28 @@ torch::Tensor AssembleUNetChannels(const UNetInput& input, const UNetOptions& op
                     1);
 }
 
+torch::Tensor PadToMultiple(const torch::Tensor& x, int64_t multiple, Padding* padding) {
+  const int64_t h = x.size(2), w = x.size(3);
+  const int64_t pad_h = (multiple - h % multiple) % multiple;
+  const int64_t pad_w = (multiple - w % multiple) % multiple;
+  *padding = Padding{pad_h / 2, pad_h - pad_h / 2, pad_w / 2, pad_w - pad_w / 2};
+  if (!padding->any()) return x;
+  return F::pad(x, F::PadFuncOptions({padding->left, padding->right, padding->top, padding->bottom})
+                       .mode(torch::kReplicate));
+}
+
+torch::Tensor CropPadding(const torch::Tensor& x, const Padding& padding) {
+  if (!padding.any()) return x;
+  return x.slice(2, padding.top, x.size(2) - padding.bottom)
+      .slice(3, padding.left, x.size(3) - padding.right);
+}
+
 torch::Tensor UNetImpl::forward(const UNetInput& input) {
   // The hole fill (push-pull pyramids) is computed once per forward pass.
   torch::Tensor base;
   torch::Tensor x = AssembleInput(input, &base);
-  const int64_t h = x.size(2), w = x.size(3);
-  const int64_t m = options_.PadMultiple();
-  const int64_t pad_h = (m - h % m) % m, pad_w = (m - w % m) % m;
-  if (pad_h > 0 || pad_w > 0) {
-    // Replicate the border (split on both sides) so padding looks like more of the scene.
-    x = F::pad(x, F::PadFuncOptions({pad_w / 2, pad_w - pad_w / 2, pad_h / 2, pad_h - pad_h / 2})
-                      .mode(torch::kReplicate));
-  }
+  Padding padding;
+  x = PadToMultiple(x, options_.PadMultiple(), &padding);
   if (encoders_[0]->conv1->weight.is_contiguous(torch::MemoryFormat::ChannelsLast)) {
     // ToChannelsLast: keep activations NHWC from the start, not only from the first conv.
     x = x.contiguous(torch::MemoryFormat::ChannelsLast);
@@ -317,10 +327,7 @@ torch::Tensor UNetImpl::forward(const UNetInput& input) {
     features = upsamplers_[l]->forward(features);
     features = decoders_[l]->forward(torch::cat({features, skips[l]}, 1));
   }
-  torch::Tensor out = head_->forward(features);
-  if (pad_h > 0 || pad_w > 0) {
-    out = out.slice(2, pad_h / 2, pad_h / 2 + h).slice(3, pad_w / 2, pad_w / 2 + w);
-  }
+  const torch::Tensor out = CropPadding(head_->forward(features), padding);
   const double scale = normalization_.depth_scale_m;
   if (options_.residual) {
     return base + out * scale;

@@ -104,6 +104,15 @@ torch::Tensor AssembleUNetChannels(const UNetInput& input, const UNetOptions& op
                                    const InputNormalization& normalization,
                                    torch::Tensor* base_depth);
 
+// Padding of a feature map [N,C,H,W] to a multiple of 2^levels (replicate, split on both
+// sides so it looks like more of the scene), and the crop back to the original size.
+struct Padding {
+  int64_t top = 0, bottom = 0, left = 0, right = 0;
+  bool any() const { return top + bottom + left + right > 0; }
+};
+torch::Tensor PadToMultiple(const torch::Tensor& x, int64_t multiple, Padding* padding);
+torch::Tensor CropPadding(const torch::Tensor& x, const Padding& padding);
+
 // Floating-point operations (2 per multiply-add) of a convolution with `out_pixels` output
 // pixels, and of a transposed convolution with `in_pixels` input pixels (k² multiply-adds
 // per input pixel and channel pair). For ForwardFlops.

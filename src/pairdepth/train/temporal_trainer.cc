@@ -353,8 +353,9 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
 
   fs::path partial = out;
   partial += ".partial";
-  if (fs::exists(partial, ec)) fs::remove_all(partial);  // stage-level resume: start over
-  fs::create_directories(partial);
+  // Stage-level resume: start over. The folder is made by the first save, so a run that
+  // fails while reading its samples leaves none behind.
+  if (fs::exists(partial, ec)) fs::remove_all(partial);
 
   torch::manual_seed(o.seed);
   const SampleStore train_store(dataset_dir, &manifest, train_samples, o.cache_bytes);
