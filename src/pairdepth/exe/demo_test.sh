@@ -37,8 +37,12 @@ raw = r['methods'][0]['metrics']['rmse_mm']; unet = r['methods'][4]['metrics']['
 assert unet < 0.9 * raw, (unet, raw)
 assert abs(d['unet_to_raw'] - unet / raw) < 1e-9
 assert len(d['alignments']) == 3
+# The tiny demo's 4 s takes give 5-25 matches a frame: the aligner reports a translation
+# sigma of 1-4.5 mm there, and the error (2-10.5 mm) moves by millimetres between CPUs
+# (SIFT's SIMD paths differ). 20 mm and 0.5 deg still catch a failed alignment (~10 cm).
 for a in d['alignments']:
-    assert a['time_offset_error_ms'] < 3.0 and a['translation_error_mm'] < 10.0, a
+    assert a['time_offset_error_ms'] < 3.0, a
+    assert a['translation_error_mm'] < 20.0 and a['rotation_error_deg'] < 0.5, a
 "
 check "demo rerun resumes" bash -c "'$BIN' demo --preset tiny --out '$TMP/demo' > '$TMP/demo2.txt' 2>&1 && grep -q '^resuming the demo' '$TMP/demo2.txt' && grep -q '(aligned before)' '$TMP/demo2.txt' && grep -q '^| unet |' '$TMP/demo2.txt'"
 check "demo refuses other settings" bash -c "! '$BIN' demo --preset tiny --seed 2 --out '$TMP/demo' > '$TMP/demo3.txt' 2>&1 && grep -q 'holds a demo run with other settings' '$TMP/demo3.txt'"
