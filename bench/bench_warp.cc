@@ -71,12 +71,10 @@ cv::Mat SceneDepth(const PinholeCamera& camera) {
   return depth;
 }
 
-void WarpBenchmark(benchmark::State& state, int splat_radius) {
+void WarpBenchmark(benchmark::State& state, const WarpOptions& options) {
   SetNumThreads(1);
   const PinholeCamera source = KinectDepthCamera();
   const PinholeCamera target = LqDepthCamera();
-  WarpOptions options;
-  options.splat_radius = splat_radius;
   const DepthWarper warper(source, target, options);
   const cv::Mat depth = SceneDepth(source);
   const Rigid3d transform = LqFromHq();
@@ -94,11 +92,28 @@ void WarpBenchmark(benchmark::State& state, int splat_radius) {
   SetNumThreads(0);
 }
 
-void BM_WarpKinectIntoVga(benchmark::State& state) { WarpBenchmark(state, 0); }
+void BM_WarpKinectIntoVga(benchmark::State& state) { WarpBenchmark(state, WarpOptions{}); }
 BENCHMARK(BM_WarpKinectIntoVga)->Unit(benchmark::kMillisecond);
 
-void BM_WarpKinectIntoVgaSplat1(benchmark::State& state) { WarpBenchmark(state, 1); }
+void BM_WarpKinectIntoVgaSplat1(benchmark::State& state) {
+  WarpOptions options;
+  options.splat_radius = 1;
+  WarpBenchmark(state, options);
+}
 BENCHMARK(BM_WarpKinectIntoVgaSplat1)->Unit(benchmark::kMillisecond);
+
+// The mesh warp (build-dataset --warp mesh), without and with its hidden-surface test.
+void BM_WarpKinectIntoVgaMesh(benchmark::State& state) {
+  WarpOptions options;
+  options.method = WarpMethod::kMesh;
+  options.hidden_tolerance = state.range(0) ? 0.02 : 0.0;
+  WarpBenchmark(state, options);
+}
+BENCHMARK(BM_WarpKinectIntoVgaMesh)
+    ->ArgName("hidden")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond);
 
 // Construction: one Newton undistortion per source pixel (once per camera pair).
 void BM_DepthWarperConstruction(benchmark::State& state) {

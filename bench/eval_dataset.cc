@@ -8,7 +8,7 @@
 //   - the same with the true alignment, which separates alignment error from the builder's;
 // and the builder's samples/s.
 //
-//   ./build/bin/eval_dataset --seeds 3 --seconds 30 --work /tmp/eval-align
+//   ./build/bin/eval_dataset --seeds 3 --seconds 30 --work /tmp/eval-align [--warp mesh]
 
 #include <CLI/CLI.hpp>
 #include <chrono>
@@ -54,6 +54,15 @@ int main(int argc, char** argv) {
   app.add_option("--work", work, "Folder of simulated pairs seedN/ (reused when present)");
   app.add_option("--threads", threads, "Worker threads (0 = all cores)");
   app.add_option("--splat-radius", splat, "The builder's --splat-radius");
+  std::string warp = "points";
+  app.add_option("--warp", warp, "The builder's --warp: points or mesh");
+  BuildDatasetOptions options;
+  app.add_option("--hidden-tolerance", options.ground_truth.hidden_tolerance,
+                 "The builder's --hidden-tolerance");
+  app.add_option("--hq-edge-jump", options.ground_truth.hq_edge_jump,
+                 "The builder's --hq-edge-jump");
+  double max_gap_ms = 15.0;
+  app.add_option("--max-gap-ms", max_gap_ms, "The builder's --max-gap-ms");
   CLI11_PARSE(app, argc, argv);
   InitLogging("warn", true);
   SetProgressEnabled(false);
@@ -87,12 +96,13 @@ int main(int argc, char** argv) {
     seqs.push_back(seq);
   }
 
-  BuildDatasetOptions options;
   options.mask_source = MaskSource::kFolder;
+  options.max_gap_s = max_gap_ms * 1e-3;
   options.force = true;
   options.ground_truth.warp.splat_radius = splat;
-  const fs::path out_found = fs::path(work) / "dataset-found";
-  const fs::path out_true = fs::path(work) / "dataset-true";
+  options.ground_truth.warp.method = ParseWarpMethod(warp);
+  const fs::path out_found = fs::path(work) / ("dataset-found-" + warp);
+  const fs::path out_true = fs::path(work) / ("dataset-true-" + warp);
   const BuildDatasetReport built = BuildDataset(found, out_found, options);
   const BuildDatasetReport built_true = BuildDataset(truth_pairs, out_true, options);
   const double rate = built.built / built.seconds;
@@ -104,7 +114,7 @@ int main(int argc, char** argv) {
               "median", "bound", "ok %", "tgt %", "median", "bound", "ok %", "tgt %");
   std::printf("%-6s %7s %8s | %8s %8s %5s %5s | %8s %8s %5s %5s\n", "", "", "", "RMSE mm", "mm", "",
               "", "RMSE mm", "mm", "", "");
-  double med_found = 0, med_true = 0, ok_found = 0, ok_true = 0, tgt = 0;
+  double med_found = 0, med_true = 0, ok_found = 0, ok_true = 0, tgt = 0, ok5_found = 0;
   for (int k = 0; k < seeds; ++k) {
     const SimulationTruth truth = ReadSimulationTruth(seqs[k]);
     const auto clean = [&](const DatasetSample& s) { return truth.ReadCleanDepth(s.lq_frame); };
@@ -129,11 +139,13 @@ int main(int argc, char** argv) {
     ok_found += af.share_within / seeds;
     ok_true += at.share_within / seeds;
     tgt += af.valid_share / seeds;
+    ok5_found += af.share_within_5ms / seeds;
   }
   std::printf(
       "mean over takes: median per-frame RMSE %.2f mm (true alignment %.2f mm); frames "
-      "within bound %.0f %% (%.0f %%); person pixels with a target %.0f %%\n",
-      med_found * 1e3, med_true * 1e3, 100 * ok_found, 100 * ok_true, 100 * tgt);
+      "within bound %.0f %% (%.0f %%), of those within 5 ms of their HQ frame %.0f %%; person "
+      "pixels with a target %.0f %%\n",
+      med_found * 1e3, med_true * 1e3, 100 * ok_found, 100 * ok_true, 100 * ok5_found, 100 * tgt);
   std::printf("builder: %zu samples in %.1f s, %.1f samples/s on %d threads\n", built.built,
               built.seconds, rate, GetNumThreads());
   return 0;

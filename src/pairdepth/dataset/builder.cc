@@ -45,6 +45,8 @@ Json BuildDatasetOptions::ToJson() const {
           {"mask_source", MaskSourceName(mask_source)},
           {"mask_range_m", {range.min_m, range.max_m}},
           {"mask_close_radius_px", range.close_radius_px},
+          {"warp", WarpMethodName(ground_truth.warp.method)},
+          {"hidden_tolerance", ground_truth.hidden_tolerance},
           {"splat_radius", ground_truth.warp.splat_radius},
           {"edge_tolerance", ground_truth.warp.edge_tolerance},
           {"hq_edge_jump", ground_truth.hq_edge_jump},

@@ -338,9 +338,24 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
   EXPECT_LT(dense.median_rmse_m, 0.006);
   EXPECT_GT(dense.valid_share, 0.8);
 
+  // The mesh warp: a dense target, exact at pixel centres, with the hidden-surface test
+  // instead of the see-through one. More accurate and more than twice the coverage.
+  options.ground_truth.warp.splat_radius = 0;
+  options.ground_truth.warp.method = WarpMethod::kMesh;
+  const BuildDatasetReport mesh_built = BuildDataset(pairs, dir.path() / "mesh", options);
+  EXPECT_EQ(mesh_built.manifest.options.at("warp"), "mesh");
+  const TargetAccuracy mesh = MeasureTargets(dir.path() / "mesh", mesh_built, truth);
+  std::printf(
+      "--warp mesh: median RMSE %.2f mm, %.0f %% of frames within HQ sigma + 2 mm, %.0f %% "
+      "of the figure with a target\n",
+      mesh.median_rmse_m * 1e3, 100 * mesh.share_within, 100 * mesh.valid_share);
+  EXPECT_LT(mesh.median_rmse_m, 0.8 * sparse.median_rmse_m);
+  EXPECT_GT(mesh.share_within, sparse.share_within);
+  EXPECT_GT(mesh.valid_share, 2 * sparse.valid_share);
+  options.ground_truth.warp.method = WarpMethod::kPoints;
+
   // Without the clean-ups (the paper's plain z-buffer) background seen through the
   // pin-holes and flying pixels dominate: measured over 100 mm.
-  options.ground_truth.warp.splat_radius = 0;
   options.ground_truth.hq_edge_jump = 0.0;
   options.ground_truth.see_through_radius = 0;
   const BuildDatasetReport plain = BuildDataset(pairs, dir.path() / "plain", options);

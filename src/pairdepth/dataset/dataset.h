@@ -104,13 +104,20 @@ SampleImages LoadSample(const std::filesystem::path& dataset_dir, const DatasetM
 // --- Ground truth for one frame. ---
 
 struct GroundTruthOptions {
-  WarpOptions warp;  // splat_radius 0: the paper's sparse target
+  // method kPoints, splat_radius 0: the paper's sparse target. kMesh: a dense target exact
+  // at pixel centres, with the hidden-surface test below; splats and the see-through test
+  // (both pin-hole fixes) do not apply to it. warp.hidden_tolerance is set from
+  // hidden_tolerance.
+  WarpOptions warp;
+  // --warp mesh: drop target pixels whose ray crosses space the HQ saw as behind a surface
+  // (WarpOptions::hidden_tolerance).
+  double hidden_tolerance = 0.02;
   // HQ pixels at depth jumps over this relative size are dropped before the warp
   // (time-of-flight flying pixels); 0 keeps them.
   double hq_edge_jump = 0.01;
   // Target pixels with a valid pixel within this radius nearer by more than
   // see_through_tolerance (relative) are dropped: background seen through the pin-holes
-  // of a sparser foreground. 0 keeps them (the paper's plain z-buffer).
+  // of a sparser foreground. 0 keeps them (the paper's plain z-buffer). --warp points only.
   int see_through_radius = 3;
   double see_through_tolerance = 0.03;
   void Check() const;
@@ -121,6 +128,10 @@ struct GroundTruthOptions {
 // alignment.json), and HQ colour sampled for every target pixel the HQ colour camera
 // sees unoccluded. Keeps its warpers (precomputed rays) for a stream of frames; Make()
 // is const and may run on many threads at once.
+// "points" / "mesh", the names of --warp and of the manifest's options.warp.
+std::string WarpMethodName(WarpMethod method);
+WarpMethod ParseWarpMethod(const std::string& name);  // InputError when unknown
+
 class GroundTruthMaker {
  public:
   GroundTruthMaker(const RecordingMetadata& lq, const RecordingMetadata& hq,

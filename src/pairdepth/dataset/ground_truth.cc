@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <string>
 
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/util/check.h"
@@ -15,6 +16,10 @@ void GroundTruthOptions::Check() const {
   if (!(warp.edge_tolerance > 0.0 && warp.edge_tolerance < 1.0)) {
     THROW_INPUT_ERROR << "edge tolerance " << warp.edge_tolerance << ": need 0 < tolerance < 1";
   }
+  if (!(hidden_tolerance >= 0.0 && hidden_tolerance < 0.5)) {
+    THROW_INPUT_ERROR << "hidden tolerance " << hidden_tolerance
+                      << ": need 0 (off) <= tolerance < 0.5";
+  }
   if (!(hq_edge_jump >= 0.0 && hq_edge_jump < 1.0)) {
     THROW_INPUT_ERROR << "HQ edge jump " << hq_edge_jump << ": need 0 (off) <= jump < 1";
   }
@@ -27,6 +32,27 @@ void GroundTruthOptions::Check() const {
   }
 }
 
+namespace {
+
+// The HQ-to-LQ warp's options: the hidden-surface test belongs to the mesh warp.
+WarpOptions TargetWarpOptions(const GroundTruthOptions& options) {
+  WarpOptions warp = options.warp;
+  warp.hidden_tolerance = warp.method == WarpMethod::kMesh ? options.hidden_tolerance : 0.0;
+  return warp;
+}
+
+}  // namespace
+
+std::string WarpMethodName(WarpMethod method) {
+  return method == WarpMethod::kMesh ? "mesh" : "points";
+}
+
+WarpMethod ParseWarpMethod(const std::string& name) {
+  if (name == "points") return WarpMethod::kPoints;
+  if (name == "mesh") return WarpMethod::kMesh;
+  THROW_INPUT_ERROR << "--warp: unknown method '" << name << "' (points or mesh)";
+}
+
 GroundTruthMaker::GroundTruthMaker(const RecordingMetadata& lq, const RecordingMetadata& hq,
                                    const Rigid3d& lq_from_hq, const GroundTruthOptions& options)
     : lq_(lq),
@@ -34,11 +60,11 @@ GroundTruthMaker::GroundTruthMaker(const RecordingMetadata& lq, const RecordingM
       options_(options),
       lq_from_hq_(lq_from_hq),
       hq_color_from_lq_(hq.color_from_depth * lq_from_hq.Inverse()),
-      hq_to_lq_(hq.depth_camera, lq.depth_camera, options.warp),
+      hq_to_lq_(hq.depth_camera, lq.depth_camera, TargetWarpOptions(options)),
       // The HQ depth seen from the HQ colour camera only decides occlusion, so it is
       // splatted to close the pin-holes a 512x424 source leaves in a 1920x1080 view.
       hq_to_hq_color_(hq.depth_camera, hq.color_camera,
-                      WarpOptions{2, options.warp.edge_tolerance}),
+                      WarpOptions{2, options.warp.edge_tolerance, WarpMethod::kPoints}),
       lq_to_hq_color_(lq.depth_camera, hq.color_camera),
       lq_color_view_(lq) {}
 
@@ -49,7 +75,7 @@ GroundTruthMaker::Target GroundTruthMaker::Make(const cv::Mat& hq_depth_m,
                                ? RemoveDepthEdges(hq_depth_m, options_.hq_edge_jump)
                                : hq_depth_m;
   target.depth_m = hq_to_lq_.Warp(hq_clean, lq_from_hq_);
-  if (options_.see_through_radius > 0) {
+  if (options_.see_through_radius > 0 && options_.warp.method == WarpMethod::kPoints) {
     target.depth_m = RemoveSeeThrough(target.depth_m, options_.see_through_tolerance,
                                       options_.see_through_radius);
   }

@@ -15,7 +15,7 @@ TargetAccuracy MeasureTargetAccuracy(
     const std::function<double(double)>& sigma_m, double slack_m, int min_pixels) {
   struct Frame {
     bool used = false;
-    double rmse = 0, bound = 0, valid_share = 0;
+    double rmse = 0, bound = 0, valid_share = 0, dt_s = 0;
   };
   std::vector<Frame> frames(manifest.samples.size());
   ParallelFor(0, frames.size(), [&](size_t k) {
@@ -47,6 +47,7 @@ TargetAccuracy MeasureTargetAccuracy(
     frames[k].rmse = std::sqrt(se / n);
     frames[k].bound = std::sqrt(bound_sq / n) + slack_m;
     frames[k].valid_share = static_cast<double>(with_target) / in_mask;
+    frames[k].dt_s = s.dt_s;
   });
   TargetAccuracy a;
   std::vector<double> rmses, bounds;
@@ -57,7 +58,12 @@ TargetAccuracy MeasureTargetAccuracy(
     bounds.push_back(f.bound);
     valid += f.valid_share;
     within += f.rmse <= f.bound;
+    if (std::abs(f.dt_s) <= 0.005) {
+      ++a.frames_5ms;
+      a.share_within_5ms += f.rmse <= f.bound;
+    }
   }
+  if (a.frames_5ms > 0) a.share_within_5ms /= a.frames_5ms;
   a.frames = rmses.size();
   if (rmses.empty()) return a;
   for (double r : rmses) a.mean_rmse_m += r / rmses.size();

@@ -18,6 +18,10 @@ struct TargetAccuracy {
   double share_within = 0;    // of frames whose RMSE <= their bound
   double median_bound_m = 0;  // of the per-frame bounds
   double valid_share = 0;     // mean share of mask pixels with a target
+  // share_within over the frames whose HQ frame is within 5 ms (|dt_s|, the fine-tuning
+  // set): the target is HQ depth from another instant, and a moving figure moves in it.
+  size_t frames_5ms = 0;
+  double share_within_5ms = 0;
 };
 
 // For each sample: RMSE of target − reference over mask pixels where both are valid, and

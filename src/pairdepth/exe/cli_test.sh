@@ -158,7 +158,16 @@ assert sum(s['target_valid_share'] for s in m['samples']) / len(m['samples']) > 
 expect_error "build-dataset no overwrite" "ds already exists; pass --force" build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds"
 expect_error "build-dataset alignment of another pair" "was made for another pair" build-dataset --pair "$TMP/sim/seq000/lq" "$TMP/sim/seq000/hq" "$TMP/alignment.json" --out "$TMP/ds2"
 expect_error "build-dataset masks without folders" "give one --mask-dir per --pair" build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --mask folder --out "$TMP/ds2"
+expect_error "build-dataset unknown warp" "--warp: unknown method 'splats' \\(points or mesh\\)" build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --warp splats --out "$TMP/ds2"
 check "no dataset after refusals" test ! -e "$TMP/ds2" -a ! -e "$TMP/ds2.partial"
+check "build-dataset --warp mesh" "$BIN" --quiet build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --mask folder --mask-dir "$P/truth/mask" --warp mesh --out "$TMP/ds-mesh"
+check "mesh targets cover twice the figure" python3 -c "
+import json
+share = lambda d: (lambda m: sum(s['target_valid_share'] for s in m['samples']) / len(m['samples']))(json.load(open(d + '/manifest.json')))
+m = json.load(open('$TMP/ds-mesh/manifest.json'))
+assert m['options']['warp'] == 'mesh', m['options']
+assert share('$TMP/ds-mesh') > 2 * share('$TMP/ds'), (share('$TMP/ds-mesh'), share('$TMP/ds'))
+"
 check "build-dataset uninterrupted" "$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-a" >/dev/null
 "$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-b" >/dev/null &
 sleep 0.7; kill -9 $! 2>/dev/null; wait $! 2>/dev/null

@@ -42,18 +42,26 @@ class BuildDatasetCommand : public Command {
     b.Add("mask", &mask_source_, "Foreground mask: none, range (LQ depth range) or folder");
     b.Add("mask-min", &options_.range.min_m, "--mask range: nearest depth, m");
     b.Add("mask-max", &options_.range.max_m, "--mask range: farthest depth, m");
+    b.Add("warp", &warp_,
+          "HQ depth into the LQ view: points (the paper's z-buffered points) or mesh (a dense "
+          "target exact at pixel centres, with the hidden-surface test)");
+    b.Add("hidden-tolerance", &options_.ground_truth.hidden_tolerance,
+          "--warp mesh: drop targets whose ray passes this far (relative) behind an HQ surface "
+          "(0 = keep)");
     b.Add("splat-radius", &options_.ground_truth.warp.splat_radius,
-          "Splat HQ points over (2r+1)^2 LQ pixels to close pin-holes (0: sparse target)");
+          "--warp points: splat HQ points over (2r+1)^2 LQ pixels to close pin-holes (0: sparse "
+          "target)");
     b.Add("hq-edge-jump", &options_.ground_truth.hq_edge_jump,
           "Drop HQ pixels at relative depth jumps above this (flying pixels; 0 = keep)");
     b.Add("see-through-radius", &options_.ground_truth.see_through_radius,
-          "Drop targets with a nearer surface within this many pixels (0 = keep)");
+          "--warp points: drop targets with a nearer surface within this many pixels (0 = keep)");
     b.Add("test-share", &options_.folds.test_share, "Share of sequences in Ptest");
     b.Add("seed", &seed_, "Seed of the fold assignment");
   }
   int Run() override {
     options_.max_gap_s = max_gap_ms_ * 1e-3;
     options_.mask_source = ParseMaskSource(mask_source_);
+    options_.ground_truth.warp.method = ParseWarpMethod(warp_);
     options_.folds.seed = static_cast<uint64_t>(seed_);
     options_.force = force_;
     options_.Check();
@@ -102,7 +110,7 @@ class BuildDatasetCommand : public Command {
 
  private:
   std::vector<std::string> pair_args_, mask_dirs_;
-  std::string out_, check_, mask_source_ = "none";
+  std::string out_, check_, mask_source_ = "none", warp_ = "points";
   double max_gap_ms_ = 15.0;
   long long seed_ = 0;
   bool force_ = false;

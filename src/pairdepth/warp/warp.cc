@@ -26,6 +26,17 @@
 // parallelise over frames); SampleColor() gathers per pixel and runs blocks of rows in
 // parallel (ParallelFor; each pixel is written by one task, so the result is the same for
 // any thread count).
+//
+// The mesh warp (WarpMethod::kMesh) projects two source rows at a time without the image
+// clip (a triangle may reach into the image from a corner outside it) and rasterises the
+// two triangles of each 2x2 block over the target pixel centres in their bounding box:
+// barycentric weights from edge functions, 1/z interpolated (affine in the image for a
+// planar triangle under a pinhole; with lens distortion, whose curvature over one
+// triangle is negligible, the corners are exact and the interior nearly so), the nearest
+// depth kept. The hidden-surface test (RemoveHiddenImpl, below) is a ray march in the
+// source image, with two conservative skips so that it costs little where nothing is
+// near: a target pixel with nothing nearer within the rig's largest parallax is not
+// marched, and a chunk of the march is skipped when the source has nothing nearer around.
 
 #include "pairdepth/warp/warp.h"
 
@@ -137,7 +148,7 @@ constexpr float kOffImage = -1e30f;
 // the target frame, or u[i] = kOffImage when the depth is invalid (0, negative, NaN,
 // infinite), the point is at or behind the target, outside its lens model's field of view
 // (kDistorted), or off the image (u in [-0.5, width - 0.5), v likewise).
-template <bool kDistorted>
+template <bool kDistorted, bool kClip = true>
 void ProjectRow(const float* __restrict depth, const float* __restrict ray_x,
                 const float* __restrict ray_y, int count, const FloatTransform& transform,
                 const FloatProjection& projection, float* __restrict out_u, float* __restrict out_v,
@@ -171,8 +182,13 @@ void ProjectRow(const float* __restrict depth, const float* __restrict ray_x,
       yn = yd;
     }
     const float u = fx * xn + cx, v = fy * yn + cy;
-    // Comparisons written so that NaN fails.
-    ok &= (u >= -0.5f) & (u < u_max) & (v >= -0.5f) & (v < v_max);
+    // Comparisons written so that NaN fails. Without kClip (the mesh warp: a triangle may
+    // reach into the image from a corner outside it) only non-finite pixels are dropped.
+    if (kClip) {
+      ok &= (u >= -0.5f) & (u < u_max) & (v >= -0.5f) & (v < v_max);
+    } else {
+      ok &= (u > -1e9f) & (u < 1e9f) & (v > -1e9f) & (v < 1e9f);
+    }
     out_u[i] = ok ? u : kOffImage;
     out_v[i] = v;
     out_z[i] = qz;
@@ -260,6 +276,197 @@ void WarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float* ra
   }
 }
 
+// Rasterises one triangle of the source mesh (its corners' continuous target pixels and
+// depths) into the z-buffer: every pixel centre inside it, or on its edges, takes the
+// depth interpolated perspective-correctly (1/z is affine in the image for a planar
+// triangle seen through a pinhole) if nearer than what is there.
+inline void RasterTriangle(float u0, float v0, float z0, float u1, float v1, float z1, float u2,
+                           float v2, float z2, float edge_tolerance, int width, int height,
+                           float* zbuffer) {
+  if (u0 == kOffImage || u1 == kOffImage || u2 == kOffImage) return;
+  const float z_lo = std::min(z0, std::min(z1, z2)), z_hi = std::max(z0, std::max(z1, z2));
+  if (z_hi - z_lo > edge_tolerance * z_lo) return;  // bridges a depth edge: not a surface
+  const float u_lo = std::min(u0, std::min(u1, u2)), u_hi = std::max(u0, std::max(u1, u2));
+  const float v_lo = std::min(v0, std::min(v1, v2)), v_hi = std::max(v0, std::max(v1, v2));
+  // Neighbouring pixels of one surface land a few pixels apart at most; a larger triangle
+  // is a surface seen edge-on, whose interpolated depth means little.
+  constexpr float kMaxExtentPx = 32.0f;
+  if (u_hi - u_lo > kMaxExtentPx || v_hi - v_lo > kMaxExtentPx) return;
+  const int x_first = std::max(0, static_cast<int>(std::ceil(u_lo)));
+  const int x_last = std::min(width - 1, static_cast<int>(std::floor(u_hi)));
+  const int y_first = std::max(0, static_cast<int>(std::ceil(v_lo)));
+  const int y_last = std::min(height - 1, static_cast<int>(std::floor(v_hi)));
+  if (x_first > x_last || y_first > y_last) return;
+  const float e1u = u1 - u0, e1v = v1 - v0, e2u = u2 - u0, e2v = v2 - v0;
+  const float area = e1u * e2v - e1v * e2u;
+  if (!(std::abs(area) > 1e-8f)) return;
+  const float inv_area = 1.0f / area;
+  const float iz0 = 1.0f / z0, iz1 = 1.0f / z1, iz2 = 1.0f / z2;
+  // Barycentric weights of corners 1 and 2; a small slack keeps the centres on shared
+  // edges, which both triangles then write with the same depth.
+  constexpr float kSlack = -1e-5f;
+  for (int y = y_first; y <= y_last; ++y) {
+    const float dv = static_cast<float>(y) - v0;
+    float* row = zbuffer + static_cast<size_t>(y) * width;
+    for (int x = x_first; x <= x_last; ++x) {
+      const float du = static_cast<float>(x) - u0;
+      const float l1 = (du * e2v - dv * e2u) * inv_area;
+      const float l2 = (e1u * dv - e1v * du) * inv_area;
+      const float l0 = 1.0f - l1 - l2;
+      if (l0 < kSlack || l1 < kSlack || l2 < kSlack) continue;
+      const float z = 1.0f / (l0 * iz0 + l1 * iz1 + l2 * iz2);
+      row[x] = std::min(row[x], z);
+    }
+  }
+}
+
+// The mesh warp: two source rows at a time through ProjectRow (unclipped, so that
+// triangles with a corner off the image still cover the pixels they reach), then the two
+// triangles of every 2x2 block. Single-threaded like the point warp.
+template <bool kDistorted>
+void MeshWarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float* ray_y,
+                  const FloatTransform& transform, const FloatProjection& projection,
+                  float edge_tolerance, cv::Mat* out) {
+  const int width = projection.width, height = projection.height;
+  const int source_width = source_depth_m.cols;
+  float* const zbuffer = out->ptr<float>(0);
+  RowBuffers upper(source_width), lower(source_width);
+  auto project = [&](int sv, RowBuffers* row) {
+    const size_t offset = static_cast<size_t>(sv) * source_width;
+    ProjectRow<kDistorted, false>(source_depth_m.ptr<float>(sv), ray_x + offset, ray_y + offset,
+                                  source_width, transform, projection, row->u.data(), row->v.data(),
+                                  row->z.data());
+  };
+  project(0, &upper);
+  for (int sv = 0; sv + 1 < source_depth_m.rows; ++sv) {
+    project(sv + 1, &lower);
+    const float *au = upper.u.data(), *av = upper.v.data(), *az = upper.z.data();
+    const float *bu = lower.u.data(), *bv = lower.v.data(), *bz = lower.z.data();
+    for (int su = 0; su + 1 < source_width; ++su) {
+      // Corners a = (su, sv), b = (su + 1, sv), c = (su, sv + 1), d = (su + 1, sv + 1).
+      RasterTriangle(au[su], av[su], az[su], au[su + 1], av[su + 1], az[su + 1], bu[su], bv[su],
+                     bz[su], edge_tolerance, width, height, zbuffer);
+      RasterTriangle(au[su + 1], av[su + 1], az[su + 1], bu[su + 1], bv[su + 1], bz[su + 1], bu[su],
+                     bv[su], bz[su], edge_tolerance, width, height, zbuffer);
+    }
+    std::swap(upper, lower);
+  }
+  float* const end = zbuffer + static_cast<size_t>(width) * height;
+  for (float* p = zbuffer; p != end; ++p) *p = *p == kInfinity ? 0.0f : *p;
+}
+
+// The hidden-surface test (WarpOptions::hidden_tolerance). For each target pixel with a
+// depth z, points of its ray at depths s from `near_m` (no source surface is nearer) to
+// z (1 - tolerance) are moved into the source frame and looked up in the source depth
+// (`occupied`), in steps of under a source pixel (uniform in 1/s, the parametrisation in
+// which the ray's image in the source moves most evenly); the pixel is dropped at the first
+// point that lies over `tolerance` behind the source's surface there. Most rays pass
+// nowhere near a nearer surface, so the points go in chunks of kChunk: `nearest_around`
+// holds the nearest source depth within kAroundPx of each pixel (a chunk spans fewer
+// pixels than that), and a chunk is skipped whole when nothing around its first point is
+// nearer than that point, the chunk's farthest (hierarchical ray marching, one level). Rows in
+// parallel: each pixel reads the source maps and writes only itself.
+constexpr int kHiddenChunk = 8;
+constexpr int kHiddenAroundPx = 8;
+
+template <bool kDistorted>
+void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
+                      const cv::Mat& target_nearest_around, const float* ray_x, const float* ray_y,
+                      const FloatTransform& source_from_target,
+                      const FloatProjection& source_projection, float tolerance, float near_m,
+                      cv::Mat* target_depth_m) {
+  const int width = target_depth_m->cols, height = target_depth_m->rows;
+  const float* r = source_from_target.r;
+  const float* t = source_from_target.t;
+  const FloatProjection& p = source_projection;
+  // The continuous source pixel of a source-frame point, or false outside the lens model.
+  auto image_of = [&](float x, float y, float z, float* u, float* v) {
+    if (!(z > kMinDepthM)) return false;
+    float xn = x / z, yn = y / z;
+    if (kDistorted) {
+      const float rr = xn * xn + yn * yn;
+      if (!(rr <= p.max_r2)) return false;
+      const float radial = 1.0f + rr * (p.k1 + rr * (p.k2 + rr * p.k3));
+      const float xy = xn * yn;
+      const float xd = xn * radial + 2.0f * p.p1 * xy + p.p2 * (rr + 2.0f * xn * xn);
+      const float yd = yn * radial + p.p1 * (rr + 2.0f * yn * yn) + 2.0f * p.p2 * xy;
+      xn = xd;
+      yn = yd;
+    }
+    *u = p.fx * xn + p.cx;
+    *v = p.fy * yn + p.cy;
+    return true;
+  };
+  // The source pixel (row, column) that contains it, or false off the image.
+  auto pixel_of = [&](float x, float y, float z, int* row, int* col) {
+    float u, v;
+    if (!image_of(x, y, z, &u, &v)) return false;
+    if (!(u >= -0.5f && u < p.u_max && v >= -0.5f && v < p.v_max)) return false;
+    *col = FloatProjection::PixelIndex(u, p.width);
+    *row = FloatProjection::PixelIndex(v, p.height);
+    return true;
+  };
+  const float keep = 1.0f - tolerance;
+  constexpr int kMaxSamples = 4096;
+  ParallelFor(0, static_cast<size_t>(height), [&](size_t target_row) {
+    float* depth = target_depth_m->ptr<float>(static_cast<int>(target_row));
+    const float* target_nearest = target_nearest_around.ptr<float>(static_cast<int>(target_row));
+    const size_t offset = target_row * width;
+    for (int x = 0; x < width; ++x) {
+      const float z = depth[x];
+      const float far_m = z * keep;
+      if (!(far_m > near_m) || target_nearest[x] >= far_m) continue;
+      // The ray in the source frame: P(s) = s * d + t.
+      const float rx = ray_x[offset + x], ry = ray_y[offset + x];
+      const float dx = r[0] * rx + r[1] * ry + r[2], dy = r[3] * rx + r[4] * ry + r[5];
+      const float dz = r[6] * rx + r[7] * ry + r[8];
+      float u_far = 0, v_far = 0, u_near = 0, v_near = 0;
+      int samples = kMaxSamples;
+      if (image_of(far_m * dx + t[0], far_m * dy + t[1], far_m * dz + t[2], &u_far, &v_far) &&
+          image_of(near_m * dx + t[0], near_m * dy + t[1], near_m * dz + t[2], &u_near, &v_near)) {
+        // 1.5 points per pixel of the ray's image, plus one for the rounding of its ends.
+        const float length = std::hypot(u_far - u_near, v_far - v_near) + 2.0f;
+        samples = std::min(kMaxSamples, static_cast<int>(1.5f * length) + 2);
+      }
+      const float w_far = 1.0f / far_m, w_step = (1.0f / near_m - w_far) / (samples - 1);
+      auto point = [&](int k, float* qx, float* qy, float* qz) {
+        const float s = 1.0f / (w_far + w_step * static_cast<float>(k));
+        *qx = s * dx + t[0];
+        *qy = s * dy + t[1];
+        *qz = s * dz + t[2];
+      };
+      // Each point's pixel is tested with the depth of the point before it (farther): the
+      // farthest the ray gets in the stretch that leads into that pixel, so that a surface
+      // whose shadow the ray crosses for under a point spacing is still found.
+      bool hidden = false;
+      for (int first = 0; first < samples && !hidden; first += kHiddenChunk) {
+        const int last = std::min(samples, first + kHiddenChunk) - 1;
+        float qx, qy, qz, farthest_qz;
+        point(std::max(first - 1, 0), &qx, &qy, &farthest_qz);
+        point(first, &qx, &qy, &qz);
+        int row = 0, col = 0;
+        if (pixel_of(qx, qy, qz, &row, &col) &&
+            nearest_around.ptr<float>(row)[col] >= farthest_qz * keep) {
+          continue;  // no source surface near enough to hide any point of the chunk
+        }
+        float previous_qz = farthest_qz;
+        for (int k = first; k <= last; ++k) {
+          point(k, &qx, &qy, &qz);
+          const float tested_qz = previous_qz;
+          previous_qz = qz;
+          if (!pixel_of(qx, qy, qz, &row, &col)) continue;
+          const float seen = occupied.ptr<float>(row)[col];
+          if (seen > 0.0f && seen < tested_qz * keep) {
+            hidden = true;
+            break;
+          }
+        }
+      }
+      if (hidden) depth[x] = 0.0f;
+    }
+  });
+}
+
 // Colours one row from its projection into the colour image (ProjectRow's u, v, z). Plain
 // pointers and values only, so that nothing the uchar stores might alias is reloaded.
 template <int kChannels>
@@ -328,6 +535,22 @@ void SampleColorImpl(const cv::Mat& view_depth_m, const float* ray_x, const floa
   });
 }
 
+// Every pixel's ray at z = 1, as separate x and y arrays.
+void ComputeRays(const PinholeCamera& camera, std::vector<float>* ray_x,
+                 std::vector<float>* ray_y) {
+  const int width = camera.width;
+  ray_x->resize(static_cast<size_t>(width) * camera.height);
+  ray_y->resize(ray_x->size());
+  ParallelFor(0, static_cast<size_t>(camera.height), [&](size_t v) {
+    for (int u = 0; u < width; ++u) {
+      const Eigen::Vector3d ray =
+          camera.Unproject(Eigen::Vector2d(static_cast<double>(u), static_cast<double>(v)), 1.0);
+      (*ray_x)[v * width + u] = static_cast<float>(ray.x());
+      (*ray_y)[v * width + u] = static_cast<float>(ray.y());
+    }
+  });
+}
+
 }  // namespace
 
 DepthWarper::DepthWarper(const PinholeCamera& source, const PinholeCamera& target,
@@ -339,18 +562,15 @@ DepthWarper::DepthWarper(const PinholeCamera& source, const PinholeCamera& targe
   THROW_CHECK_LE(options_.splat_radius, 16);
   THROW_CHECK_MSG(std::isfinite(options_.edge_tolerance) && options_.edge_tolerance >= 0.0,
                   "edge_tolerance must be a non-negative number, got " << options_.edge_tolerance);
+  THROW_CHECK_MSG(std::isfinite(options_.hidden_tolerance) && options_.hidden_tolerance >= 0.0 &&
+                      options_.hidden_tolerance < 1.0,
+                  "hidden_tolerance must be in [0, 1), got " << options_.hidden_tolerance);
+  THROW_CHECK_MSG(options_.hidden_gap_radius >= 0 && options_.hidden_gap_radius <= 8,
+                  "hidden_gap_radius must be in 0..8, got " << options_.hidden_gap_radius);
   target_max_r2_ = MaxNormalizedRadius2(target_);
-  const int width = source_.width;
-  ray_x_.resize(static_cast<size_t>(width) * source_.height);
-  ray_y_.resize(ray_x_.size());
-  ParallelFor(0, static_cast<size_t>(source_.height), [&](size_t v) {
-    for (int u = 0; u < width; ++u) {
-      const Eigen::Vector3d ray =
-          source_.Unproject(Eigen::Vector2d(static_cast<double>(u), static_cast<double>(v)), 1.0);
-      ray_x_[v * width + u] = static_cast<float>(ray.x());
-      ray_y_[v * width + u] = static_cast<float>(ray.y());
-    }
-  });
+  source_max_r2_ = MaxNormalizedRadius2(source_);
+  ComputeRays(source_, &ray_x_, &ray_y_);
+  if (options_.hidden_tolerance > 0.0) ComputeRays(target_, &target_ray_x_, &target_ray_y_);
 }
 
 cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_from_source) const {
@@ -361,7 +581,15 @@ cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_f
   const FloatProjection projection(target_, target_max_r2_);
   const int radius = options_.splat_radius;
   const float tolerance = static_cast<float>(options_.edge_tolerance);
-  if (projection.distorted) {
+  if (options_.method == WarpMethod::kMesh) {
+    if (projection.distorted) {
+      MeshWarpImpl<true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
+                         tolerance, &out);
+    } else {
+      MeshWarpImpl<false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
+                          tolerance, &out);
+    }
+  } else if (projection.distorted) {
     if (radius > 0) {
       WarpImpl<true, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
                            radius, tolerance, &out);
@@ -378,7 +606,65 @@ cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_f
                              tolerance, &out);
     }
   }
+  if (options_.hidden_tolerance > 0.0) RemoveHidden(source_depth_m, target_from_source, &out);
   return out;
+}
+
+void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& target_from_source,
+                               cv::Mat* target_depth_m) const {
+  // No source surface is nearer than the nearest source depth, so no ray point nearer than
+  // that (less the baseline, over the steepest ray's z component) can be behind one.
+  double nearest = 0.0;
+  cv::minMaxLoc(source_depth_m, &nearest, nullptr, nullptr, nullptr, source_depth_m > 0.0f);
+  if (!(nearest > 0.0)) return;  // no source depth: nothing vouches, nothing hides
+  // The source depth with its gaps beside valid pixels closed by the nearest of them, and
+  // the nearest depth around each pixel (holes as +infinity in both minimum filters).
+  cv::Mat no_holes = source_depth_m.clone();
+  no_holes.setTo(kInfinity, source_depth_m <= 0.0f);
+  const auto nearest_within = [&](const cv::Mat& depth, int radius) {
+    cv::Mat out;
+    cv::erode(depth, out,
+              cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1}), {-1, -1},
+              1, cv::BORDER_REPLICATE);
+    return out;
+  };
+  cv::Mat occupied = source_depth_m;
+  if (options_.hidden_gap_radius > 0) {
+    cv::Mat gaps_closed = nearest_within(no_holes, options_.hidden_gap_radius);
+    gaps_closed.setTo(0.0f, gaps_closed == kInfinity);
+    occupied = source_depth_m.clone();
+    gaps_closed.copyTo(occupied, source_depth_m <= 0.0f);
+  }
+  // (Closing the gaps adds nothing nearer than the valid pixels within the gap radius.)
+  const cv::Mat nearest_around =
+      nearest_within(no_holes, kHiddenAroundPx + options_.hidden_gap_radius);
+  const Rigid3d source_from_target = target_from_source.Inverse();
+  const double near_m = std::max(0.01, (nearest - source_from_target.translation.norm()) / 1.5);
+  // Only a pixel with something nearer (or a hole) in the target within the largest
+  // parallax of the rig can be hidden: a source surface S that hides part of its ray lies
+  // in front of it, and S's own image in the target (or whatever hides S there, or the
+  // hole where S's triangles were skipped) is displaced from the pixel by at most
+  // f b (1/near - 1/far). Holes count as depth 0; the image border is replicated, so a
+  // surface outside the target's view that shadows a ray near its border is not sought.
+  const double baseline = source_from_target.translation.norm();
+  const int parallax_px = std::min(
+      96, static_cast<int>(std::ceil(std::max(target_.fx, target_.fy) * baseline / near_m)) + 2);
+  cv::Mat target_nearest_around;
+  cv::erode(*target_depth_m, target_nearest_around,
+            cv::getStructuringElement(cv::MORPH_RECT, {2 * parallax_px + 1, 2 * parallax_px + 1}),
+            {-1, -1}, 1, cv::BORDER_REPLICATE);
+  const FloatProjection projection(source_, source_max_r2_);
+  const FloatTransform transform(source_from_target);
+  const float tolerance = static_cast<float>(options_.hidden_tolerance);
+  if (projection.distorted) {
+    RemoveHiddenImpl<true>(occupied, nearest_around, target_nearest_around, target_ray_x_.data(),
+                           target_ray_y_.data(), transform, projection, tolerance,
+                           static_cast<float>(near_m), target_depth_m);
+  } else {
+    RemoveHiddenImpl<false>(occupied, nearest_around, target_nearest_around, target_ray_x_.data(),
+                            target_ray_y_.data(), transform, projection, tolerance,
+                            static_cast<float>(near_m), target_depth_m);
+  }
 }
 
 cv::Mat DepthWarper::SampleColor(const cv::Mat& source_depth_m, const cv::Mat& color,
@@ -439,7 +725,8 @@ namespace {
 
 // Per-pixel minimum and maximum of the valid (> 0) depths in the (2r+1)^2 window.
 void ValidMinMax(const cv::Mat& depth_m, int radius, cv::Mat* min_m, cv::Mat* max_m) {
-  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1});
+  const cv::Mat kernel =
+      cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1});
   cv::Mat no_holes = depth_m.clone();
   no_holes.setTo(std::numeric_limits<float>::max(), depth_m <= 0.0f);
   cv::erode(no_holes, *min_m, kernel, {-1, -1}, 1, cv::BORDER_REPLICATE);

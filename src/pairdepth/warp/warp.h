@@ -17,7 +17,21 @@
 
 namespace pairdepth {
 
+enum class WarpMethod {
+  kPoints,  // each source pixel's point lands in one target pixel (the paper's warp)
+  kMesh,    // the source depth map as a triangle mesh, rasterised at target pixel centres
+};
+
 struct WarpOptions {
+  // kPoints (default): z-buffered points, optionally splatted (below). A target pixel takes
+  // the depth of a point that lands somewhere in it, not at its centre: on a slanted
+  // surface that costs up to half a pixel's depth change, and a sparser source leaves
+  // pin-holes.
+  // kMesh: each 2x2 block of valid source pixels is two triangles, rasterised into the
+  // target with a z-buffer and perspective-correct depth at every covered pixel centre: a
+  // dense target, exact on planes, and no see-through (a surface has no pin-holes). A
+  // triangle whose corner depths span more than `edge_tolerance` x the nearest is not a
+  // surface (it would bridge a depth edge) and is skipped. splat_radius is ignored.
   // 0: each source point writes the one target pixel it projects into (the paper's
   // behaviour: a sparser source leaves pin-holes, masked as invalid downstream).
   // r > 0: each point also offers its depth to the (2r+1)^2 footprint around that pixel,
@@ -27,6 +41,21 @@ struct WarpOptions {
   // foreground over background across depth edges.
   int splat_radius = 0;
   double edge_tolerance = 0.03;
+  WarpMethod method = WarpMethod::kPoints;
+  // > 0: target pixels the source cannot vouch for are 0. A pixel's ray is walked from
+  // the nearest source depth to just before its surface; if any point on it lies more than
+  // `hidden_tolerance` (relative) behind a surface the source sees, the source never saw
+  // the space in front of the pixel's surface, so something it does not see may stand
+  // there: the band beside a foreground edge where the target sees the side of the
+  // foreground object and the source sees the background past it (disocclusion). 0 = off.
+  double hidden_tolerance = 0.0;
+  // For that test only, source pixels with no depth within this radius of valid ones count
+  // as at the nearest of those depths: time-of-flight sensors drop the grazing pixels at a
+  // silhouette (and RemoveDepthEdges drops both sides of an edge), so without this the
+  // rays that cross a foreground object just inside its silhouette would find no surface
+  // in front of them. It also drops up to this many source pixels of true background
+  // beside a foreground edge: a conservative target.
+  int hidden_gap_radius = 2;
 };
 
 // Reprojects depth maps from one camera into another. Construction precomputes the
@@ -55,6 +84,10 @@ class DepthWarper {
   const PinholeCamera& target() const { return target_; }
 
  private:
+  // WarpOptions::hidden_tolerance's test on the warped `target_depth_m`.
+  void RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& target_from_source,
+                    cv::Mat* target_depth_m) const;
+
   PinholeCamera source_, target_;
   WarpOptions options_;
   // The source pixels unprojected at depth 1 (z = 1): their normalised coordinates x/z
@@ -63,6 +96,9 @@ class DepthWarper {
   // Squared normalised radius beyond which points are outside the target's lens model
   // (its distortion polynomial folds them back into the image); infinite if undistorted.
   float target_max_r2_ = 0.0f;
+  float source_max_r2_ = 0.0f;
+  // The target pixels' rays at z = 1, for the hidden-surface test (empty when it is off).
+  std::vector<float> target_ray_x_, target_ray_y_;
 };
 
 // One-off convenience over DepthWarper.

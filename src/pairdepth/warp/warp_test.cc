@@ -445,6 +445,204 @@ TEST(DepthWarperTest, SplatsDoNotGrowTheForegroundByMoreThanOnePixel) {
   EXPECT_EQ(CountNonZero(filled(cv::Rect(440, 20, 180, 440))), 180 * 440);
 }
 
+// --- The mesh warp (WarpMethod::kMesh) and the hidden-surface test. ---
+
+WarpOptions MeshOptions(double hidden_tolerance = 0.0) {
+  WarpOptions options;
+  options.method = WarpMethod::kMesh;
+  options.hidden_tolerance = hidden_tolerance;
+  return options;
+}
+
+// The depth seen by `target` of the plane n . p = offset given in the source frame.
+cv::Mat PlaneDepthInTarget(const PinholeCamera& target, const Rigid3d& target_from_source,
+                           const Eigen::Vector3d& normal, double offset) {
+  const Eigen::Vector3d n = target_from_source.rotation * normal;
+  return PlaneDepth(target, n, offset + n.dot(target_from_source.translation));
+}
+
+// Worst relative depth error of `warped` against `truth` on the pixels both have, and the
+// share of `truth`'s pixels that `warped` has.
+struct PlaneAgreement {
+  double max_relative_error = 0.0;
+  double coverage = 0.0;
+};
+PlaneAgreement Compare(const cv::Mat& warped, const cv::Mat& truth, const cv::Mat& seen) {
+  PlaneAgreement a;
+  int both = 0, expected = 0;
+  for (int v = 0; v < truth.rows; ++v) {
+    for (int u = 0; u < truth.cols; ++u) {
+      const float w = warped.at<float>(v, u), t = truth.at<float>(v, u);
+      if (w > 0.0f && t > 0.0f) {
+        a.max_relative_error = std::max(a.max_relative_error, std::abs(w - t) / double{t});
+      }
+      if (seen.at<uchar>(v, u)) {
+        ++expected;
+        both += w > 0.0f;
+      }
+    }
+  }
+  a.coverage = expected ? static_cast<double>(both) / expected : 0.0;
+  return a;
+}
+
+// Target pixels whose point on the plane the source sees at least a pixel inside its image.
+cv::Mat SeenBySource(const cv::Mat& truth, const PinholeCamera& source, const PinholeCamera& target,
+                     const Rigid3d& target_from_source) {
+  cv::Mat seen(truth.size(), CV_8UC1, cv::Scalar(0));
+  const Rigid3d source_from_target = target_from_source.Inverse();
+  for (int v = 0; v < truth.rows; ++v) {
+    for (int u = 0; u < truth.cols; ++u) {
+      const float z = truth.at<float>(v, u);
+      if (!(z > 0.0f)) continue;
+      Eigen::Vector2d pixel;
+      const Eigen::Vector3d p = source_from_target * target.Unproject(Eigen::Vector2d(u, v), z);
+      seen.at<uchar>(v, u) = source.Project(p, &pixel) && pixel.x() >= 1.0 &&
+                             pixel.x() <= source.width - 2.0 && pixel.y() >= 1.0 &&
+                             pixel.y() <= source.height - 2.0;
+    }
+  }
+  return seen;
+}
+
+TEST(MeshWarpTest, IsExactAtPixelCentresOnASlantedPlane) {
+  // Undistorted cameras: the mesh's perspective-correct depth is the plane's, to float
+  // precision, at every pixel; the point warp takes a point somewhere in each pixel.
+  const PinholeCamera source = SimpleCamera(160, 120);
+  const PinholeCamera target = PinholeCamera::FromIntrinsics(200, 150, 750.0, 750.0, 99.5, 74.5);
+  const Eigen::Vector3d normal = Eigen::Vector3d(0.5, 0.2, 1.0).normalized();
+  const double offset = 2.0;
+  const cv::Mat depth = PlaneDepth(source, normal, offset);
+  const Rigid3d target_from_source(
+      Eigen::Quaterniond(Eigen::AngleAxisd(2.0 * kPi / 180.0, Eigen::Vector3d::UnitY())),
+      Eigen::Vector3d(0.05, 0.01, 0.02));
+  const cv::Mat truth = PlaneDepthInTarget(target, target_from_source, normal, offset);
+  const cv::Mat seen = SeenBySource(truth, source, target, target_from_source);
+  const PlaneAgreement mesh = Compare(
+      DepthWarper(source, target, MeshOptions()).Warp(depth, target_from_source), truth, seen);
+  const PlaneAgreement points =
+      Compare(DepthWarper(source, target).Warp(depth, target_from_source), truth, seen);
+  EXPECT_LT(mesh.max_relative_error, 2e-6);
+  EXPECT_EQ(mesh.coverage, 1.0);
+  // The point warp is off by up to half a pixel's depth change and leaves pin-holes where
+  // the target is denser than the source.
+  EXPECT_GT(points.max_relative_error, 100 * mesh.max_relative_error);
+  EXPECT_LT(points.coverage, 0.9);
+}
+
+TEST(MeshWarpTest, KinectIntoVgaIsDenseAndSubMillimetre) {
+  // The real use: distorted 512x424 into distorted 640x480 (1.6x denser), on a slanted
+  // wall. The distortion bends each triangle's image a little; the error stays far below
+  // the HQ's noise.
+  const PinholeCamera source = KinectDepthCamera(), target = VgaCamera();
+  const Eigen::Vector3d normal = Eigen::Vector3d(0.3, 0.1, 1.0).normalized();
+  const double offset = 2.5;
+  const cv::Mat depth = PlaneDepth(source, normal, offset);
+  const Rigid3d target_from_source(
+      Eigen::Quaterniond(
+          Eigen::AngleAxisd(3.0 * kPi / 180.0, Eigen::Vector3d(0.2, 1.0, 0.1).normalized())),
+      Eigen::Vector3d(0.1, 0.01, -0.02));
+  const cv::Mat truth = PlaneDepthInTarget(target, target_from_source, normal, offset);
+  const cv::Mat seen = SeenBySource(truth, source, target, target_from_source);
+  const PlaneAgreement mesh = Compare(
+      DepthWarper(source, target, MeshOptions()).Warp(depth, target_from_source), truth, seen);
+  const PlaneAgreement points =
+      Compare(DepthWarper(source, target).Warp(depth, target_from_source), truth, seen);
+  EXPECT_LT(mesh.max_relative_error, 1e-4);  // 0.25 mm at 2.5 m
+  EXPECT_GT(mesh.coverage, 0.999);
+  EXPECT_LT(points.coverage, 0.7);
+  RecordProperty("mesh_max_relative_error", std::to_string(mesh.max_relative_error));
+  RecordProperty("points_max_relative_error", std::to_string(points.max_relative_error));
+}
+
+// A wall at 2 m and, in front of it, a board at 1 m over source columns [kLeft, kRight),
+// seen by a target camera kBaseline to the source's left (x = -kBaseline): the target sees
+// the board shifted right by f b / 1 m = 10 px and the wall by 5 px.
+constexpr int kLeft = 60, kRight = 100;
+constexpr double kBaseline = 0.02;  // f = 500: 10 px at 1 m, 5 px at 2 m
+struct BoardScene {
+  PinholeCamera camera = SimpleCamera(160, 60);
+  Rigid3d target_from_source = Translation(kBaseline, 0.0, 0.0);
+  cv::Mat source_depth;
+  BoardScene() {
+    source_depth = ConstantDepth(camera, 2.0f);
+    source_depth.colRange(kLeft, kRight).setTo(1.0f);
+  }
+  // The board's x extent at z = 1 (source frame), from the edges of its pixels.
+  double BoardLeftX() const { return (kLeft - 0.5 - camera.cx) / camera.fx; }
+  double BoardRightX() const { return (kRight - 0.5 - camera.cx) / camera.fx; }
+  // What the target truly sees at column u: 1 m on the board, else 2 m.
+  float TrueDepth(int u) const {
+    const double x = (u - camera.cx) / camera.fx - kBaseline;  // its ray at z = 1, source x
+    return x >= BoardLeftX() && x < BoardRightX() ? 1.0f : 2.0f;
+  }
+};
+
+TEST(MeshWarpTest, NoTriangleBridgesADepthEdge) {
+  const BoardScene scene;
+  const cv::Mat warped = DepthWarper(scene.camera, scene.camera, MeshOptions())
+                             .Warp(scene.source_depth, scene.target_from_source);
+  int board = 0, wall = 0, between = 0, holes = 0;
+  for (int u = 0; u < scene.camera.width; ++u) {
+    const float z = warped.at<float>(30, u);
+    board += std::abs(z - 1.0f) < 1e-5f;
+    wall += std::abs(z - 2.0f) < 1e-5f;
+    between += z > 1.0f + 1e-5f && z < 2.0f - 1e-5f;
+    holes += z == 0.0f && u >= 20 && u < 140;  // off the image's edges
+    if (z > 0.0f && u > 0 && u < scene.camera.width - 1) {
+      EXPECT_NEAR(z, scene.TrueDepth(u), 1e-5f) << "column " << u;
+    }
+  }
+  EXPECT_EQ(between, 0);
+  EXPECT_EQ(board, kRight - kLeft);  // a pure shift by 10 px: every column lands on a centre
+  // Left of the board the target sees wall that the board hides from the source (10 - 5
+  // px): holes, as the triangles from the wall to the board's edge are skipped.
+  EXPECT_EQ(holes, 5);
+}
+
+TEST(MeshWarpTest, HiddenTestDropsTheBackgroundSeenWhereTheSourceDroppedTheEdge) {
+  // The source dropped the board's two rightmost columns (time-of-flight sensors drop the
+  // grazing pixels at a silhouette). The target sees the board there, but the wall the
+  // source sees past the edge lands on those pixels: a wrong target, 1 m too far. The
+  // hidden test finds the target's rays crossing the board inside its silhouette.
+  BoardScene scene;
+  scene.source_depth.colRange(kRight - 2, kRight).setTo(0.0f);
+  const cv::Mat plain = DepthWarper(scene.camera, scene.camera, MeshOptions())
+                            .Warp(scene.source_depth, scene.target_from_source);
+  const cv::Mat checked = DepthWarper(scene.camera, scene.camera, MeshOptions(0.02))
+                              .Warp(scene.source_depth, scene.target_from_source);
+  int wrong_plain = 0, wrong_checked = 0, kept = 0, lost = 0;
+  for (int v = 0; v < scene.camera.height; ++v) {
+    for (int u = 0; u < scene.camera.width; ++u) {
+      const float truth = scene.TrueDepth(u);
+      const float p = plain.at<float>(v, u), c = checked.at<float>(v, u);
+      wrong_plain += p > 0.0f && std::abs(p - truth) > 0.01f;
+      wrong_checked += c > 0.0f && std::abs(c - truth) > 0.01f;
+      kept += c > 0.0f;
+      lost += p > 0.0f && std::abs(p - truth) <= 0.01f && c == 0.0f;
+    }
+  }
+  EXPECT_GE(wrong_plain, 2 * scene.camera.height);  // the two columns, every row
+  EXPECT_EQ(wrong_checked, 0);
+  // The price: the right pixels dropped with them, at most ~3 columns beside the edge.
+  EXPECT_LE(lost, 3 * scene.camera.height);
+  EXPECT_GT(kept, 140 * scene.camera.height);
+  RecordProperty("correct_pixels_dropped", std::to_string(lost));
+}
+
+TEST(MeshWarpTest, HiddenTestKeepsAnUnoccludedScene) {
+  // A slanted plane seen from both cameras: nothing is hidden, nothing is dropped.
+  const PinholeCamera source = KinectDepthCamera(), target = VgaCamera();
+  const Eigen::Vector3d normal = Eigen::Vector3d(0.4, 0.1, 1.0).normalized();
+  const cv::Mat depth = PlaneDepth(source, normal, 2.0);
+  const Rigid3d target_from_source = Translation(0.06, 0.0, 0.0);
+  const cv::Mat plain = DepthWarper(source, target, MeshOptions()).Warp(depth, target_from_source);
+  const cv::Mat checked =
+      DepthWarper(source, target, MeshOptions(0.02)).Warp(depth, target_from_source);
+  EXPECT_EQ(CountNonZero(checked), CountNonZero(plain));
+  EXPECT_GT(CountNonZero(plain), 250000);
+}
+
 TEST(DepthWarperTest, WarpDepthIsTheOneOffOfDepthWarper) {
   const PinholeCamera source = KinectDepthCamera();
   const PinholeCamera target = VgaCamera();
@@ -644,9 +842,12 @@ TEST(DepthCleanups, RemoveSeeThroughDropsFarPixelsAmongNearOnes) {
   for (int y = 0; y < 12; ++y) {
     for (int x = 0; x < 12; ++x) {
       const float in = depth.at<float>(y, x), o = out.at<float>(y, x);
-      if (in == 1.0f) EXPECT_EQ(o, 1.0f);               // the foreground stays
-      else if (x <= 6) EXPECT_EQ(o, 0.0f) << x << "," << y;  // gaps and the band beside it go
-      else EXPECT_EQ(o, 3.0f);                          // the open wall stays
+      if (in == 1.0f)
+        EXPECT_EQ(o, 1.0f);  // the foreground stays
+      else if (x <= 6)
+        EXPECT_EQ(o, 0.0f) << x << "," << y;  // gaps and the band beside it go
+      else
+        EXPECT_EQ(o, 3.0f);  // the open wall stays
     }
   }
 }
