@@ -180,6 +180,9 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.align.rematch_iterations = 2;
   // The simulator's person masks stand in for the segmentation network the paper used.
   p.dataset.mask_source = MaskSource::kFolder;
+  // The mesh warp: a target exact at pixel centres on 70 % of the figure instead of 30 %,
+  // more accurate (docs/dataset.md), at the same build speed.
+  p.dataset.ground_truth.warp.method = WarpMethod::kMesh;
   p.dataset.frame_stride = 2;
   p.dataset.folds.seed = options.seed;
   p.train.architecture.width = options.width ? options.width : 8;
@@ -196,7 +199,7 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.train.seed = options.seed;
   p.train.cache_bytes = size_t{4} << 30;
   // The tuned RGF dominates the evaluation's time (it tunes to up to 16 iterations of a
-  // joint bilateral filter: ~7 s per 640x480 frame on 2 cores), hence 24 frames.
+  // joint bilateral filter: 7-12 s per 640x480 frame on 2 cores), hence 24 frames.
   p.eval_frames = options.eval_frames ? options.eval_frames : (tiny ? 12 : 24);
   p.tune_frames = tiny ? 4 : 6;
   p.baselines = {"raw", "bf", "jbf", "rgf"};
@@ -211,7 +214,7 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
       {"build-dataset", n * lq_frames / p.dataset.frame_stride / 15.0 + 2.0},
       {"train", (p.train.time_limit_s > 0 ? p.train.time_limit_s : 0.28 * p.train.steps) + 15.0},
       {"denoise", lq_frames * 0.12 + 3.0},
-      {"eval", p.eval_frames * (tiny ? 1.7 : 7.5) + 5.0 * p.tune_frames + 5.0},
+      {"eval", p.eval_frames * (tiny ? 1.7 : 12.0) + 5.0 * p.tune_frames + 5.0},
   };
   p.estimate_fixed.assign(p.estimate_s.size(), false);
   p.estimate_fixed[3] = p.train.time_limit_s > 0;

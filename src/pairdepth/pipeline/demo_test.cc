@@ -21,6 +21,7 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_DOUBLE_EQ(full.simulate.seconds, 10.0);
   EXPECT_EQ(full.simulate.preset, "default");
   EXPECT_EQ(full.dataset.mask_source, MaskSource::kFolder);
+  EXPECT_EQ(full.dataset.ground_truth.warp.method, WarpMethod::kMesh);  // the denser target
   EXPECT_DOUBLE_EQ(full.train.time_limit_s, 6.5 * 60.0);
   EXPECT_EQ(full.eval_frames, 24);
   // The estimates add up to the "about 15 minutes" the help promises.

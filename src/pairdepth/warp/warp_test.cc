@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
+#include <utility>
 
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/testing.h"
@@ -505,6 +506,20 @@ cv::Mat SeenBySource(const cv::Mat& truth, const PinholeCamera& source, const Pi
   return seen;
 }
 
+// The plane n . p = offset (source frame) seen by `source`, warped into `target` by the
+// mesh and by the point warp, each compared with what `target` sees of the plane.
+std::pair<PlaneAgreement, PlaneAgreement> WarpPlane(const PinholeCamera& source,
+                                                    const PinholeCamera& target,
+                                                    const Rigid3d& target_from_source,
+                                                    const Eigen::Vector3d& normal, double offset) {
+  const cv::Mat depth = PlaneDepth(source, normal, offset);
+  const cv::Mat truth = PlaneDepthInTarget(target, target_from_source, normal, offset);
+  const cv::Mat seen = SeenBySource(truth, source, target, target_from_source);
+  return {Compare(DepthWarper(source, target, MeshOptions()).Warp(depth, target_from_source), truth,
+                  seen),
+          Compare(DepthWarper(source, target).Warp(depth, target_from_source), truth, seen)};
+}
+
 TEST(MeshWarpTest, IsExactAtPixelCentresOnASlantedPlane) {
   // Undistorted cameras: the mesh's perspective-correct depth is the plane's, to float
   // precision, at every pixel; the point warp takes a point somewhere in each pixel.
@@ -512,16 +527,10 @@ TEST(MeshWarpTest, IsExactAtPixelCentresOnASlantedPlane) {
   const PinholeCamera target = PinholeCamera::FromIntrinsics(200, 150, 750.0, 750.0, 99.5, 74.5);
   const Eigen::Vector3d normal = Eigen::Vector3d(0.5, 0.2, 1.0).normalized();
   const double offset = 2.0;
-  const cv::Mat depth = PlaneDepth(source, normal, offset);
   const Rigid3d target_from_source(
       Eigen::Quaterniond(Eigen::AngleAxisd(2.0 * kPi / 180.0, Eigen::Vector3d::UnitY())),
       Eigen::Vector3d(0.05, 0.01, 0.02));
-  const cv::Mat truth = PlaneDepthInTarget(target, target_from_source, normal, offset);
-  const cv::Mat seen = SeenBySource(truth, source, target, target_from_source);
-  const PlaneAgreement mesh = Compare(
-      DepthWarper(source, target, MeshOptions()).Warp(depth, target_from_source), truth, seen);
-  const PlaneAgreement points =
-      Compare(DepthWarper(source, target).Warp(depth, target_from_source), truth, seen);
+  const auto [mesh, points] = WarpPlane(source, target, target_from_source, normal, offset);
   EXPECT_LT(mesh.max_relative_error, 2e-6);
   EXPECT_EQ(mesh.coverage, 1.0);
   // The point warp is off by up to half a pixel's depth change and leaves pin-holes where
@@ -537,17 +546,11 @@ TEST(MeshWarpTest, KinectIntoVgaIsDenseAndSubMillimetre) {
   const PinholeCamera source = KinectDepthCamera(), target = VgaCamera();
   const Eigen::Vector3d normal = Eigen::Vector3d(0.3, 0.1, 1.0).normalized();
   const double offset = 2.5;
-  const cv::Mat depth = PlaneDepth(source, normal, offset);
   const Rigid3d target_from_source(
       Eigen::Quaterniond(
           Eigen::AngleAxisd(3.0 * kPi / 180.0, Eigen::Vector3d(0.2, 1.0, 0.1).normalized())),
       Eigen::Vector3d(0.1, 0.01, -0.02));
-  const cv::Mat truth = PlaneDepthInTarget(target, target_from_source, normal, offset);
-  const cv::Mat seen = SeenBySource(truth, source, target, target_from_source);
-  const PlaneAgreement mesh = Compare(
-      DepthWarper(source, target, MeshOptions()).Warp(depth, target_from_source), truth, seen);
-  const PlaneAgreement points =
-      Compare(DepthWarper(source, target).Warp(depth, target_from_source), truth, seen);
+  const auto [mesh, points] = WarpPlane(source, target, target_from_source, normal, offset);
   EXPECT_LT(mesh.max_relative_error, 1e-4);  // 0.25 mm at 2.5 m
   EXPECT_GT(mesh.coverage, 0.999);
   EXPECT_LT(points.coverage, 0.7);
