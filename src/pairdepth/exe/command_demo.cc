@@ -14,7 +14,7 @@ class DemoCommand : public Command {
   std::string Name() const override { return "demo"; }
   std::string Description() const override {
     return "Run the whole pipeline on simulated LQ/HQ pairs: simulate → align → build-dataset "
-           "→ train → denoise → eval, then print the table and the report's path (about 14 "
+           "→ train → denoise → eval, then print the table and the report's path (about 16 "
            "min on a 2-core CPU; --preset tiny: about 2.5 min). Rerun to resume after a stop";
   }
   void Register(CLI::App* app) override {
@@ -23,7 +23,7 @@ class DemoCommand : public Command {
     app->add_flag("--force", options_.force, "Start over in an existing demo folder");
     OptionsBinder& b = NewBinder(app);
     b.Add("preset", &options_.preset,
-          "default (6 takes of 10 s, ~14 min) or tiny (3 takes of 4 s, ~2.5 min)");
+          "default (6 takes of 10 s, ~16 min) or tiny (3 takes of 4 s, ~2.5 min)");
     b.Add("seed", &options_.seed, "Seed of the simulation, the folds and the training");
     b.Add("sequences", &options_.sequences, "Simulated takes (>= 3); 0 = the preset's");
     b.Add("seconds", &options_.seconds, "Length of each take, s; 0 = the preset's");

@@ -35,7 +35,7 @@
 namespace pairdepth {
 
 struct DemoOptions {
-  // "default": 6 takes of 10 s at the real sensor resolutions, about 14 minutes on a
+  // "default": 6 takes of 10 s at the real sensor resolutions, about 16 minutes on a
   // 2-core CPU; "tiny": 3 takes of 4 s and a short training, about 2.5 minutes (CI).
   std::string preset = "default";
   uint64_t seed = 1;
