@@ -23,15 +23,6 @@ enum class WarpMethod {
 };
 
 struct WarpOptions {
-  // kPoints (default): z-buffered points, optionally splatted (below). A target pixel takes
-  // the depth of a point that lands somewhere in it, not at its centre: on a slanted
-  // surface that costs up to half a pixel's depth change, and a sparser source leaves
-  // pin-holes.
-  // kMesh: each 2x2 block of valid source pixels is two triangles, rasterised into the
-  // target with a z-buffer and perspective-correct depth at every covered pixel centre: a
-  // dense target, exact on planes, and no see-through (a surface has no pin-holes). A
-  // triangle whose corner depths span more than `edge_tolerance` x the nearest is not a
-  // surface (it would bridge a depth edge) and is skipped. splat_radius is ignored.
   // 0: each source point writes the one target pixel it projects into (the paper's
   // behaviour: a sparser source leaves pin-holes, masked as invalid downstream).
   // r > 0: each point also offers its depth to the (2r+1)^2 footprint around that pixel,
@@ -41,13 +32,23 @@ struct WarpOptions {
   // foreground over background across depth edges.
   int splat_radius = 0;
   double edge_tolerance = 0.03;
+  // kPoints (default): z-buffered points, optionally splatted (above). A target pixel takes
+  // the depth of a point that lands somewhere in it, not at its centre: on a slanted
+  // surface that costs up to half a pixel's depth change, and a sparser source leaves
+  // pin-holes.
+  // kMesh: each 2x2 block of valid source pixels is two triangles, rasterised into the
+  // target with a z-buffer and perspective-correct depth at every covered pixel centre: a
+  // dense target, exact on planes, and no see-through (a surface has no pin-holes). A
+  // triangle whose corner depths span more than `edge_tolerance` x the nearest is not a
+  // surface (it would bridge a depth edge) and is skipped. splat_radius is ignored.
   WarpMethod method = WarpMethod::kPoints;
   // > 0: target pixels the source cannot vouch for are 0. A pixel's ray is walked from
   // the nearest source depth to just before its surface; if any point on it lies more than
   // `hidden_tolerance` (relative) behind a surface the source sees, the source never saw
   // the space in front of the pixel's surface, so something it does not see may stand
-  // there: the band beside a foreground edge where the target sees the side of the
-  // foreground object and the source sees the background past it (disocclusion). 0 = off.
+  // there. The case that matters: beside a silhouette the source dropped its grazing
+  // pixels and sees the background past the edge, and that background lands on target
+  // pixels that truly see the foreground. 0 = off.
   double hidden_tolerance = 0.0;
   // For that test only, source pixels with no depth within this radius of valid ones count
   // as at the nearest of those depths: time-of-flight sensors drop the grazing pixels at a
