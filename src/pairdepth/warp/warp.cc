@@ -122,6 +122,30 @@ struct FloatProjection {
         height(camera.height),
         distorted(camera.HasDistortion()) {}
 
+  // The continuous pixel (u, v) of a point in this camera's frame, and whether it has one:
+  // false when the point is not in front (z <= kMinDepthM, or NaN) or, with kDistorted,
+  // beyond the lens model's field of view (max_r2). Not clipped to the image. Branch-free
+  // (for a rejected point u and v are garbage), so that ProjectRow's loop vectorises.
+  template <bool kDistorted>
+  bool Project(float qx, float qy, float qz, float* u, float* v) const {
+    bool ok = qz > kMinDepthM;
+    const float inv_z = 1.0f / qz;
+    float xn = qx * inv_z, yn = qy * inv_z;
+    if (kDistorted) {
+      const float rr = xn * xn + yn * yn;
+      ok &= rr <= max_r2;
+      const float radial = 1.0f + rr * (k1 + rr * (k2 + rr * k3));
+      const float xy = xn * yn;
+      const float xd = xn * radial + 2.0f * p1 * xy + p2 * (rr + 2.0f * xn * xn);
+      const float yd = yn * radial + p1 * (rr + 2.0f * yn * yn) + 2.0f * p2 * xy;
+      xn = xd;
+      yn = yd;
+    }
+    *u = fx * xn + cx;
+    *v = fy * yn + cy;
+    return ok;
+  }
+
   // The pixel that contains an in-image continuous coordinate (u in [-0.5, width - 0.5)).
   static int PixelIndex(float u, int size) {
     return std::min(static_cast<int>(u + 0.5f), size - 1);  // u + 0.5 >= 0: cast = floor
@@ -157,9 +181,6 @@ void ProjectRow(const float* __restrict depth, const float* __restrict ray_x,
   const float r3 = transform.r[3], r4 = transform.r[4], r5 = transform.r[5];
   const float r6 = transform.r[6], r7 = transform.r[7], r8 = transform.r[8];
   const float t0 = transform.t[0], t1 = transform.t[1], t2 = transform.t[2];
-  const float fx = projection.fx, fy = projection.fy, cx = projection.cx, cy = projection.cy;
-  const float k1 = projection.k1, k2 = projection.k2, k3 = projection.k3;
-  const float p1 = projection.p1, p2 = projection.p2, max_r2 = projection.max_r2;
   const float u_max = projection.u_max, v_max = projection.v_max;
   for (int i = 0; i < count; ++i) {
     const float d = depth[i];
@@ -167,21 +188,9 @@ void ProjectRow(const float* __restrict depth, const float* __restrict ray_x,
     const float qx = r0 * px + r1 * py + r2 * d + t0;
     const float qy = r3 * px + r4 * py + r5 * d + t1;
     const float qz = r6 * px + r7 * py + r8 * d + t2;
-    bool ok = (d > 0.0f) & (d <= std::numeric_limits<float>::max()) & (qz > kMinDepthM);
-    // For a rejected qz (<= 0, NaN) this is garbage that `ok` masks.
-    const float inv_z = 1.0f / qz;
-    float xn = qx * inv_z, yn = qy * inv_z;
-    if (kDistorted) {
-      const float rr = xn * xn + yn * yn;
-      ok &= rr <= max_r2;
-      const float radial = 1.0f + rr * (k1 + rr * (k2 + rr * k3));
-      const float xy = xn * yn;
-      const float xd = xn * radial + 2.0f * p1 * xy + p2 * (rr + 2.0f * xn * xn);
-      const float yd = yn * radial + p1 * (rr + 2.0f * yn * yn) + 2.0f * p2 * xy;
-      xn = xd;
-      yn = yd;
-    }
-    const float u = fx * xn + cx, v = fy * yn + cy;
+    float u, v;
+    bool ok = (d > 0.0f) & (d <= std::numeric_limits<float>::max()) &
+              projection.Project<kDistorted>(qx, qy, qz, &u, &v);
     // Comparisons written so that NaN fails. Without kClip (the mesh warp: a triangle may
     // reach into the image from a corner outside it) only non-finite pixels are dropped.
     if (kClip) {
@@ -379,23 +388,10 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
   const float* r = source_from_target.r;
   const float* t = source_from_target.t;
   const FloatProjection& p = source_projection;
-  // The continuous source pixel of a source-frame point, or false outside the lens model.
+  // The continuous source pixel of a source-frame point, or false behind the source or
+  // outside its lens model.
   auto image_of = [&](float x, float y, float z, float* u, float* v) {
-    if (!(z > kMinDepthM)) return false;
-    float xn = x / z, yn = y / z;
-    if (kDistorted) {
-      const float rr = xn * xn + yn * yn;
-      if (!(rr <= p.max_r2)) return false;
-      const float radial = 1.0f + rr * (p.k1 + rr * (p.k2 + rr * p.k3));
-      const float xy = xn * yn;
-      const float xd = xn * radial + 2.0f * p.p1 * xy + p.p2 * (rr + 2.0f * xn * xn);
-      const float yd = yn * radial + p.p1 * (rr + 2.0f * yn * yn) + 2.0f * p.p2 * xy;
-      xn = xd;
-      yn = yd;
-    }
-    *u = p.fx * xn + p.cx;
-    *v = p.fy * yn + p.cy;
-    return true;
+    return p.Project<kDistorted>(x, y, z, u, v);
   };
   // The source pixel (row, column) that contains it, or false off the image.
   auto pixel_of = [&](float x, float y, float z, int* row, int* col) {
@@ -535,6 +531,28 @@ void SampleColorImpl(const cv::Mat& view_depth_m, const float* ray_x, const floa
   });
 }
 
+// The minimum over the (2r+1)^2 window of every pixel (OpenCV's rectangular erosion,
+// border replicated).
+cv::Mat MinFilter(const cv::Mat& image, int radius) {
+  cv::Mat out;
+  cv::erode(image, out, cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1}),
+            {-1, -1}, 1, cv::BORDER_REPLICATE);
+  return out;
+}
+
+// Per-pixel minimum and maximum of the valid (> 0) depths in the (2r+1)^2 window; the
+// minimum is FLT_MAX where the window holds none.
+void ValidMinMax(const cv::Mat& depth_m, int radius, cv::Mat* min_m, cv::Mat* max_m) {
+  cv::Mat no_holes = depth_m.clone();
+  no_holes.setTo(std::numeric_limits<float>::max(), depth_m <= 0.0f);
+  *min_m = MinFilter(no_holes, radius);
+  if (max_m) {
+    const cv::Mat kernel =
+        cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1});
+    cv::dilate(depth_m, *max_m, kernel, {-1, -1}, 1, cv::BORDER_REPLICATE);
+  }
+}
+
 // Every pixel's ray at z = 1, as separate x and y arrays.
 void ComputeRays(const PinholeCamera& camera, std::vector<float>* ray_x,
                  std::vector<float>* ray_y) {
@@ -612,32 +630,25 @@ cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_f
 
 void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& target_from_source,
                                cv::Mat* target_depth_m) const {
+  // The nearest valid source depth within the gap radius of each pixel (FLT_MAX where
+  // none): it closes the gaps beside valid pixels, and its minimum is the frame's nearest.
+  const int gap_radius = options_.hidden_gap_radius;
+  cv::Mat gaps_closed;
+  ValidMinMax(source_depth_m, std::max(1, gap_radius), &gaps_closed, nullptr);
   // No source surface is nearer than the nearest source depth, so no ray point nearer than
   // that (less the baseline, over the steepest ray's z component) can be behind one.
   double nearest = 0.0;
-  cv::minMaxLoc(source_depth_m, &nearest, nullptr, nullptr, nullptr, source_depth_m > 0.0f);
-  if (!(nearest > 0.0)) return;  // no source depth: nothing vouches, nothing hides
-  // The source depth with its gaps beside valid pixels closed by the nearest of them, and
-  // the nearest depth around each pixel (holes as +infinity in both minimum filters).
-  cv::Mat no_holes = source_depth_m.clone();
-  no_holes.setTo(kInfinity, source_depth_m <= 0.0f);
-  const auto nearest_within = [&](const cv::Mat& depth, int radius) {
-    cv::Mat out;
-    cv::erode(depth, out,
-              cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1}), {-1, -1},
-              1, cv::BORDER_REPLICATE);
-    return out;
-  };
+  cv::minMaxLoc(gaps_closed, &nearest);
+  if (nearest == std::numeric_limits<float>::max()) return;  // nothing vouches, nothing hides
   cv::Mat occupied = source_depth_m;
-  if (options_.hidden_gap_radius > 0) {
-    cv::Mat gaps_closed = nearest_within(no_holes, options_.hidden_gap_radius);
-    gaps_closed.setTo(0.0f, gaps_closed == kInfinity);
+  if (gap_radius > 0) {
+    gaps_closed.setTo(0.0f, gaps_closed == std::numeric_limits<float>::max());
     occupied = source_depth_m.clone();
     gaps_closed.copyTo(occupied, source_depth_m <= 0.0f);
   }
   // (Closing the gaps adds nothing nearer than the valid pixels within the gap radius.)
-  const cv::Mat nearest_around =
-      nearest_within(no_holes, kHiddenAroundPx + options_.hidden_gap_radius);
+  cv::Mat nearest_around;
+  ValidMinMax(source_depth_m, kHiddenAroundPx + gap_radius, &nearest_around, nullptr);
   const Rigid3d source_from_target = target_from_source.Inverse();
   const double near_m = std::max(0.01, (nearest - source_from_target.translation.norm()) / 1.5);
   // Only a pixel with something nearer (or a hole) in the target within the largest
@@ -649,10 +660,7 @@ void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& tar
   const double baseline = source_from_target.translation.norm();
   const int parallax_px = std::min(
       96, static_cast<int>(std::ceil(std::max(target_.fx, target_.fy) * baseline / near_m)) + 2);
-  cv::Mat target_nearest_around;
-  cv::erode(*target_depth_m, target_nearest_around,
-            cv::getStructuringElement(cv::MORPH_RECT, {2 * parallax_px + 1, 2 * parallax_px + 1}),
-            {-1, -1}, 1, cv::BORDER_REPLICATE);
+  const cv::Mat target_nearest_around = MinFilter(*target_depth_m, parallax_px);
   const FloatProjection projection(source_, source_max_r2_);
   const FloatTransform transform(source_from_target);
   const float tolerance = static_cast<float>(options_.hidden_tolerance);
@@ -720,20 +728,6 @@ cv::Mat SampleColorIntoView(const cv::Mat& target_depth_m, const PinholeCamera& 
       .SampleColor(target_depth_m, color, color_from_target, color_view_depth_m,
                    occlusion_tolerance);
 }
-
-namespace {
-
-// Per-pixel minimum and maximum of the valid (> 0) depths in the (2r+1)^2 window.
-void ValidMinMax(const cv::Mat& depth_m, int radius, cv::Mat* min_m, cv::Mat* max_m) {
-  const cv::Mat kernel =
-      cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1});
-  cv::Mat no_holes = depth_m.clone();
-  no_holes.setTo(std::numeric_limits<float>::max(), depth_m <= 0.0f);
-  cv::erode(no_holes, *min_m, kernel, {-1, -1}, 1, cv::BORDER_REPLICATE);
-  if (max_m) cv::dilate(depth_m, *max_m, kernel, {-1, -1}, 1, cv::BORDER_REPLICATE);
-}
-
-}  // namespace
 
 cv::Mat RemoveDepthEdges(const cv::Mat& depth_m, double relative_jump, int radius) {
   THROW_CHECK_EQ(depth_m.type(), CV_32FC1);
