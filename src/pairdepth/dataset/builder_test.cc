@@ -352,6 +352,15 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
   EXPECT_LT(mesh.median_rmse_m, 0.8 * sparse.median_rmse_m);
   EXPECT_GT(mesh.share_within, sparse.share_within);
   EXPECT_GT(mesh.valid_share, 2 * sparse.valid_share);
+  // The 5 ms subset counts exactly the scored frames whose HQ frame is within 5 ms.
+  size_t within_5ms = 0;
+  for (const DatasetSample& s : mesh_built.manifest.samples)
+    within_5ms += std::abs(s.dt_s) <= 0.005;
+  EXPECT_GT(mesh.frames_5ms, 0u);
+  EXPECT_LE(mesh.frames_5ms, within_5ms);
+  EXPECT_GE(mesh.frames_5ms + (mesh_built.manifest.samples.size() - mesh.frames), within_5ms);
+  std::printf("--warp mesh, frames within 5 ms of their HQ frame: %.0f %% within the bound\n",
+              100 * mesh.share_within_5ms);
   options.ground_truth.warp.method = WarpMethod::kPoints;
 
   // Without the clean-ups (the paper's plain z-buffer) background seen through the
