@@ -1,7 +1,7 @@
 // Inference speed of the first-level UNet (nn/unet.h) on this CPU, next to a torch matmul
 // measured in the same run, so the figure survives a loaded machine as a ratio.
 //
-//   ./build/bin/bench_unet [--threads 2] [--frames 5] [--sweep 8,12,16,24]
+//   ./build/bin/bench_unet [--threads 2] [--frames 5] [--sweep 8,12,16,24] [--glibc-default-malloc]
 //
 // Prints: the matmul rate (2048² float), for the default width the inference ms/frame at
 // 640×480 under plain NoGradGuard, InferenceMode and channels-last weights, the network's
@@ -22,6 +22,7 @@
 
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/unet.h"
+#include "pairdepth/util/memory.h"
 
 namespace {
 
@@ -90,7 +91,7 @@ int main(int argc, char** argv) {
   int threads = 2, frames = 5, width = UNetOptions{}.width;
   int64_t image_w = 640, image_h = 480;
   std::string sweep = "8,12,16,24";
-  bool train = true;
+  bool train = true, default_malloc = false;
   app.add_option("--threads", threads, "torch intra-op threads");
   app.add_option("--frames", frames, "timed frames per variant (median)");
   app.add_option("--width", width, "UNet width for the detailed figures (default: the default)");
@@ -98,14 +99,19 @@ int main(int argc, char** argv) {
   app.add_option("--image-height", image_h, "frame height, pixels");
   app.add_option("--sweep", sweep, "comma-separated widths for the sweep (empty: none)");
   app.add_flag("--train,!--no-train", train, "measure training throughput in the sweep");
+  app.add_flag("--glibc-default-malloc", default_malloc,
+               "leave glibc's malloc thresholds alone (pairdepth, Denoiser and the trainers set "
+               "RetainFreedMemory); shows what the page faults of mmap'd activations cost");
   CLI11_PARSE(app, argc, argv);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // show each figure as it is measured
+  if (!default_malloc) pairdepth::RetainFreedMemory();
 
   torch::set_num_threads(threads);
   torch::manual_seed(0);
-  std::printf("threads %d, load average (1, 5 min) %s, frame %lldx%lld\n", threads,
+  std::printf("threads %d, load average (1, 5 min) %s, frame %lldx%lld, malloc %s\n", threads,
               LoadAverage().c_str(), static_cast<long long>(image_w),
-              static_cast<long long>(image_h));
+              static_cast<long long>(image_h),
+              default_malloc ? "glibc defaults" : "freed memory retained (RetainFreedMemory)");
   const double matmul_before = MatmulGflops(3);
   std::printf("matmul 2048^2 float: %.1f GFLOP/s\n", matmul_before);
 

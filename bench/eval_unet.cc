@@ -24,6 +24,7 @@
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/logging.h"
+#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 
 namespace fs = std::filesystem;
@@ -62,6 +63,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   InitLogging("warn", true);
   SetNumThreads(threads);
+  RetainFreedMemory();  // as pairdepth does
   torch::set_num_threads(GetNumThreads());
 
   const DatasetManifest manifest = ReadManifest(dataset);
@@ -72,7 +74,8 @@ int main(int argc, char** argv) {
   }
   if (frames > 0 && static_cast<size_t>(frames) < samples.size()) {
     std::vector<const DatasetSample*> spread;
-    for (int k = 0; k < frames; ++k) spread.push_back(samples[(2 * k + 1) * samples.size() / (2 * frames)]);
+    for (int k = 0; k < frames; ++k)
+      spread.push_back(samples[(2 * k + 1) * samples.size() / (2 * frames)]);
     samples = spread;
   }
   LoadedModel model = LoadModel(model_dir);
@@ -80,7 +83,8 @@ int main(int argc, char** argv) {
   std::map<std::string, std::unique_ptr<SimulationTruth>> truths;
   for (const DatasetSequence& s : manifest.sequences) {
     const fs::path seq = fs::path(s.lq_path).parent_path();
-    if (fs::exists(seq / "truth.json")) truths[s.name] = std::make_unique<SimulationTruth>(ReadSimulationTruth(seq));
+    if (fs::exists(seq / "truth.json"))
+      truths[s.name] = std::make_unique<SimulationTruth>(ReadSimulationTruth(seq));
   }
 
   // unet_*_same: the UNet on raw's pixels only (where the LQ measured a depth), so that the
@@ -95,7 +99,9 @@ int main(int argc, char** argv) {
     infer_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     raw_t.Add(im.lq_depth_m, im.target_depth_m, im.mask);
     unet_t.Add(pred, im.target_depth_m, im.mask);
-    const cv::Mat measured = (im.lq_depth_m > 0.0f) & (im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask);
+    const cv::Mat measured =
+        (im.lq_depth_m > 0.0f) &
+        (im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask);
     unet_t_same.Add(pred, im.target_depth_m, measured);
     auto it = truths.find(s->sequence);
     if (it != truths.end()) {
@@ -121,6 +127,7 @@ int main(int argc, char** argv) {
   std::printf("on raw's pixels: %.3f against targets, %.3f against clean depth\n",
               unet_t_same.MeanMm() / raw_t.MeanMm(),
               raw_c.MeanMm() > 0 ? unet_c_same.MeanMm() / raw_c.MeanMm() : 0.0);
-  std::printf("inference %.0f ms/frame on %d threads\n", 1e3 * infer_s / samples.size(), GetNumThreads());
+  std::printf("inference %.0f ms/frame on %d threads\n", 1e3 * infer_s / samples.size(),
+              GetNumThreads());
   return 0;
 }

@@ -96,6 +96,38 @@ class DenoiserTest : public ::testing::Test {
 
 ScopedTempDir* DenoiserTest::sim_dir_ = nullptr;
 
+// A forward pass at 640×480 allocates and frees 20–40 MB activations; with glibc's default
+// thresholds each one is a fresh mmap whose pages fault in again (bench_unet: 4× slower).
+// Constructing a Denoiser must keep freed memory for reuse, for library users as for the CLI.
+// Registered before the fixture's tests, so nothing in this process has set it yet.
+TEST(DenoiserMemoryTest, ConstructingADenoiserRetainsFreedMemory) {
+#if !defined(__GLIBC__)
+  GTEST_SKIP() << "the malloc thresholds are glibc's";
+#endif
+  if (MallocReplacedBySanitizer()) {
+    GTEST_SKIP() << "AddressSanitizer replaces malloc: glibc's thresholds do not apply";
+  }
+  constexpr size_t kBytes = 48u << 20;  // above glibc's largest adaptive threshold, 32 MiB
+  const double before = PageFaultsPerMallocCycle(kBytes, 2);
+  if (before < 1000.0) {
+    GTEST_SKIP() << "freed memory is already retained in this process (" << before
+                 << " faults per cycle): MALLOC_* settings in the environment?";
+  }
+  ScopedTempDir dir;
+  UNetOptions options;
+  options.width = 2;
+  UNet model(options);
+  SaveModel(dir / "model", model, Json::object(), Json::object(), false);
+  const Denoiser denoiser(dir / "model", DenoiserOptions{});
+  PageFaultsPerMallocCycle(kBytes, 1);  // the first use faults its pages in once
+  const double after = PageFaultsPerMallocCycle(kBytes, 5);
+  ASSERT_GE(after, 0.0) << "allocation failed";
+  EXPECT_GT(before, 10000.0);
+  EXPECT_LT(after, 100.0) << "after constructing a Denoiser, a freed 48 MiB block still goes "
+                             "back to the kernel ("
+                          << before << " faults per cycle before)";
+}
+
 TEST_F(DenoiserTest, UntrainedResidualModelReturnsInputDepthOnTheMask) {
   const Denoiser denoiser(UntrainedModel("model"));
   EXPECT_EQ(denoiser.training_mask().source, MaskSource::kNone);  // no training.mask section

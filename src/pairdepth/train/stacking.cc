@@ -14,6 +14,7 @@
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/logging.h"
+#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 
@@ -162,6 +163,7 @@ FirstLevelReport TrainFirstLevel(const fs::path& dataset, const fs::path& models
 
 PredictReport PredictFirstLevel(const fs::path& dataset, const fs::path& models,
                                 const PredictOptions& options) {
+  RetainFreedMemory();  // every forward pass allocates and frees 20-40 MB activations
   const auto start = std::chrono::steady_clock::now();
   if (options.device != "cpu" && options.device != "cuda") {
     THROW_INPUT_ERROR << "--device '" << options.device << "': expected cpu or cuda";

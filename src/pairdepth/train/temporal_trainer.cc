@@ -18,6 +18,7 @@
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
+#include "pairdepth/util/memory.h"
 #include "pairdepth/util/progress.h"
 
 namespace pairdepth {
@@ -257,6 +258,7 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
                                   const TemporalTrainOptions& options) {
   TemporalTrainOptions o = options;
   o.Check();
+  RetainFreedMemory();  // each step allocates and frees tens of MB of activations
   std::error_code ec;
   if (fs::exists(out, ec) && !o.force) {
     THROW_INPUT_ERROR << out.string() << " already exists; pass --force to replace it";

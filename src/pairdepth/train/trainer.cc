@@ -20,6 +20,7 @@
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
+#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 
@@ -234,6 +235,7 @@ cv::Mat PlotTraining(const std::vector<EpochLog>& log) {
 
 TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const TrainOptions& o) {
   o.Check();
+  RetainFreedMemory();  // each step allocates and frees tens of MB of activations
   const auto start = std::chrono::steady_clock::now();
   std::error_code ec;
   if (fs::exists(out, ec) && !o.force) {

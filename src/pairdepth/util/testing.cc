@@ -1,5 +1,6 @@
 #include "pairdepth/util/testing.h"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -10,6 +11,39 @@
 namespace fs = std::filesystem;
 
 namespace pairdepth {
+
+namespace {
+long MinorFaults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
+}
+}  // namespace
+
+double PageFaultsPerMallocCycle(size_t bytes, int cycles) {
+  const long before = MinorFaults();
+  for (int c = 0; c < cycles; ++c) {
+    volatile char* block = static_cast<volatile char*>(std::malloc(bytes));
+    if (block == nullptr) return -1.0;
+    for (size_t i = 0; i < bytes; i += 4096) block[i] = static_cast<char>(i);
+    std::free(const_cast<char*>(block));
+  }
+  return static_cast<double>(MinorFaults() - before) / cycles;
+}
+
+bool MallocReplacedBySanitizer() {
+#if defined(__SANITIZE_ADDRESS__)
+  return true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  return true;
+#else
+  return false;
+#endif
+#else
+  return false;
+#endif
+}
 
 fs::path SourceDir() {
   if (const char* env = std::getenv("PAIRDEPTH_SOURCE_DIR"); env != nullptr && *env != '\0') {

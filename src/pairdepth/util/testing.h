@@ -38,6 +38,15 @@ void WriteTestFile(const std::filesystem::path& path, const std::string& content
 // The whole file as bytes ("" if it cannot be read).
 std::string ReadFileBytes(const std::filesystem::path& path);
 
+// Allocates a block of `bytes`, touches every 4 KiB page and frees it, `cycles` times;
+// returns the minor page faults per cycle (-1 if an allocation failed). About bytes / 4096
+// when the allocator hands freed large blocks back to the kernel (glibc's default above
+// 32 MiB), about 0 after RetainFreedMemory (util/memory.h).
+double PageFaultsPerMallocCycle(size_t bytes, int cycles);
+
+// True when AddressSanitizer replaced malloc (glibc's thresholds then do not apply).
+bool MallocReplacedBySanitizer();
+
 inline bool Contains(const std::string& text, const std::string& part) {
   return text.find(part) != std::string::npos;
 }
