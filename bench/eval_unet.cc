@@ -7,11 +7,23 @@
 // plus the share of the reference's pixels each method covers, and inference ms/frame.
 //
 //   ./build/bin/eval_unet --dataset DATASET --model MODEL [--split Ptest] [--frames 0]
+//   ./build/bin/eval_unet --dataset DATASET --temporal MODELS [--split Ptest] [--frames 0]
+//
+// With --temporal the fold's samples stream in order through the stack's U and L (as
+// `pairdepth denoise --temporal` runs them) and both are scored the same way, with their
+// ratio, plus each one's flicker beyond the scene's motion against clean depth:
+// mean |(p_t - p_t-1) - (c_t - c_t-1)| over mask pixels where both frames of the
+// prediction p and of clean depth c are valid and c moved by less than 5 mm (0 when the
+// method follows the truth). A third row is the classic temporal baseline, U's output
+// through a recursive blend o_t = a U_t + (1 - a) o_t-1 on pixels where U moved by less
+// than tau (--blend-alpha 0.5, --blend-tau-mm 15).
 
 #include <torch/torch.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -20,6 +32,7 @@
 
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/filters/rmse.h"
+#include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/sim/simulator.h"
@@ -49,18 +62,136 @@ struct Score {
   double Coverage() const { return coverage_frames ? coverage_sum / coverage_frames : 0.0; }
 };
 
+// Mean |(p - p_prev) - (c - c_prev)| over mask pixels where all four are valid and the
+// clean depth moved less than kStaticM (static or slowly moving surfaces: at a moving edge
+// clean depth jumps by the depth step, which no per-pixel filter follows), per frame.
+struct Flicker {
+  static constexpr float kStaticM = 0.005f;
+  double sum = 0;
+  int frames = 0;
+  void Add(const cv::Mat& p, const cv::Mat& p_prev, const cv::Mat& c, const cv::Mat& c_prev,
+           const cv::Mat& mask) {
+    if (p_prev.empty() || c_prev.empty() || c.empty()) return;
+    const cv::Mat valid = (p > 0.0f) & (p_prev > 0.0f) & (c > 0.0f) & (c_prev > 0.0f) & mask &
+                          (cv::abs(c - c_prev) < kStaticM);
+    if (cv::countNonZero(valid) == 0) return;
+    sum += cv::mean(cv::abs((p - p_prev) - (c - c_prev)), valid)[0];
+    ++frames;
+  }
+  double MeanMm() const { return frames ? 1e3 * sum / frames : 0.0; }
+};
+
+cv::Mat Measured(const SampleImages& im) {
+  return (im.lq_depth_m > 0.0f) &
+         (im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask);
+}
+
+int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
+                 const std::vector<const DatasetSample*>& samples,
+                 const std::map<std::string, std::unique_ptr<SimulationTruth>>& truths,
+                 const fs::path& stack, const std::string& split, double blend_alpha,
+                 double blend_tau_m) {
+  TemporalDenoiser denoiser(stack);
+  // [0] U, [1] L, [2] U through the recursive blend; _t against targets, _c against clean depth;
+  // _same on raw's pixels.
+  Score raw_t, raw_c, t[3], c[3], t_same[3], c_same[3];
+  Flicker flicker[3];
+  cv::Mat prev[3], prev_clean;
+  std::string prev_sequence;
+  double seconds = 0;
+  for (const DatasetSample* s : samples) {
+    const SampleImages im = LoadSample(dataset, manifest, *s);
+    if (s->sequence != prev_sequence) {
+      denoiser.Reset();
+      prev[0] = prev[1] = prev[2] = prev_clean = cv::Mat();
+      prev_sequence = s->sequence;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    cv::Mat pred[3];
+    pred[1] =
+        denoiser.Next(im.lq_color, im.lq_depth_m, im.mask, s->lq_timestamp_s, false, &pred[0]);
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // The classic temporal baseline: o_t = a U_t + (1 - a) o_t-1 where U moved by less than
+    // tau since the last output (static or slow surfaces), else U_t.
+    pred[2] = pred[0].clone();
+    if (!prev[2].empty()) {
+      const cv::Mat close =
+          (cv::abs(pred[0] - prev[2]) < blend_tau_m) & (prev[2] > 0.0f) & (pred[0] > 0.0f);
+      const cv::Mat blend = blend_alpha * pred[0] + (1.0 - blend_alpha) * prev[2];
+      blend.copyTo(pred[2], close);
+    }
+    const cv::Mat measured = Measured(im);
+    const cv::Mat mask =
+        im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask;
+    raw_t.Add(im.lq_depth_m, im.target_depth_m, mask);
+    cv::Mat clean;
+    if (auto it = truths.find(s->sequence); it != truths.end()) {
+      clean = it->second->ReadCleanDepth(s->lq_frame);
+      raw_c.Add(im.lq_depth_m, clean, mask);
+    }
+    for (int k = 0; k < 3; ++k) {
+      t[k].Add(pred[k], im.target_depth_m, mask);
+      t_same[k].Add(pred[k], im.target_depth_m, measured);
+      if (!clean.empty()) {
+        c[k].Add(pred[k], clean, mask);
+        c_same[k].Add(pred[k], clean, measured);
+        flicker[k].Add(pred[k], prev[k], clean, prev_clean, mask);
+      }
+      prev[k] = pred[k];
+    }
+    prev_clean = clean;
+  }
+  std::printf("%zu frames of fold %s streamed through %s (%zu streams)\n", samples.size(),
+              split.c_str(), stack.string().c_str(), denoiser.streams());
+  std::printf("%-22s %12s %12s %16s %16s %14s\n", "", "vs target", "vs clean", "raw's px, target",
+              "raw's px, clean", "flicker (clean)");
+  std::printf("%-22s %9.2f mm %9.2f mm %16s %16s %14s\n", "raw LQ", raw_t.MeanMm(), raw_c.MeanMm(),
+              "", "", "");
+  const char* names[3] = {"U", "U -> L (streaming)", "U, recursive blend"};
+  for (int k = 0; k < 3; ++k) {
+    std::printf("%-22s %9.2f mm %9.2f mm %13.2f mm %13.2f mm %11.2f mm\n", names[k], t[k].MeanMm(),
+                c[k].MeanMm(), t_same[k].MeanMm(), c_same[k].MeanMm(), flicker[k].MeanMm());
+  }
+  const auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
+  std::printf(
+      "L / U: %.3f against targets, %.3f against clean depth, %.3f and %.3f on raw's "
+      "pixels; flicker %.3f (target: RMSE <= 0.80)\n",
+      ratio(t[1].MeanMm(), t[0].MeanMm()), ratio(c[1].MeanMm(), c[0].MeanMm()),
+      ratio(t_same[1].MeanMm(), t_same[0].MeanMm()), ratio(c_same[1].MeanMm(), c_same[0].MeanMm()),
+      ratio(flicker[1].MeanMm(), flicker[0].MeanMm()));
+  std::printf("U / raw: %.3f against targets, %.3f against clean depth\n",
+              ratio(t[0].MeanMm(), raw_t.MeanMm()), ratio(c[0].MeanMm(), raw_c.MeanMm()));
+  std::printf("streaming U + L %.0f ms/frame on %d threads\n", 1e3 * seconds / samples.size(),
+              GetNumThreads());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app("Quality of a trained UNet on a dataset's test fold, against raw LQ depth");
-  std::string dataset, model_dir, split = "Ptest";
+  std::string dataset, model_dir, temporal, split = "Ptest";
   int frames = 0, threads = 0;
   app.add_option("--dataset", dataset, "Dataset folder")->required();
-  app.add_option("--model", model_dir, "Model folder")->required();
+  CLI::Option* model_option = app.add_option("--model", model_dir, "Model folder");
+  app.add_option("--temporal", temporal,
+                 "Stack folder (train --stage all): stream the fold through U and L, score both")
+      ->excludes(model_option);
+  double blend_alpha = 0.5, blend_tau_mm = 15.0;
+  app.add_option("--blend-alpha", blend_alpha,
+                 "--temporal: weight of the new frame in the recursive-blend baseline")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--blend-tau-mm", blend_tau_mm,
+                 "--temporal: the blend averages pixels whose U depth moved less than this")
+      ->check(CLI::PositiveNumber);
   app.add_option("--split", split, "Fold to evaluate (P1, P2 or Ptest)");
   app.add_option("--frames", frames, "Evaluate at most this many frames, spread evenly (0 = all)");
   app.add_option("--threads", threads, "Threads (0 = all cores)");
   CLI11_PARSE(app, argc, argv);
+  if (model_dir.empty() == temporal.empty()) {
+    std::fprintf(stderr, "eval_unet: pass --model MODEL or --temporal MODELS\n");
+    return 2;
+  }
   InitLogging("warn", true);
   SetNumThreads(threads);
   RetainFreedMemory();  // as pairdepth does
@@ -72,20 +203,25 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "no samples in fold %s\n", split.c_str());
     return 1;
   }
-  if (frames > 0 && static_cast<size_t>(frames) < samples.size()) {
+  if (!temporal.empty() && frames > 0 && static_cast<size_t>(frames) < samples.size()) {
+    samples.resize(frames);  // a stream needs consecutive frames: the first ones
+  } else if (frames > 0 && static_cast<size_t>(frames) < samples.size()) {
     std::vector<const DatasetSample*> spread;
     for (int k = 0; k < frames; ++k)
       spread.push_back(samples[(2 * k + 1) * samples.size() / (2 * frames)]);
     samples = spread;
   }
-  LoadedModel model = LoadModel(model_dir);
-  ToChannelsLast(model.model);
   std::map<std::string, std::unique_ptr<SimulationTruth>> truths;
   for (const DatasetSequence& s : manifest.sequences) {
     const fs::path seq = fs::path(s.lq_path).parent_path();
     if (fs::exists(seq / "truth.json"))
       truths[s.name] = std::make_unique<SimulationTruth>(ReadSimulationTruth(seq));
   }
+  if (!temporal.empty())
+    return EvalTemporal(dataset, manifest, samples, truths, temporal, split, blend_alpha,
+                        blend_tau_mm * 1e-3);
+  LoadedModel model = LoadModel(model_dir);
+  ToChannelsLast(model.model);
 
   // unet_*_same: the UNet on raw's pixels only (where the LQ measured a depth), so that the
   // holes it fills (and raw leaves unscored) are not in the comparison.
@@ -99,9 +235,7 @@ int main(int argc, char** argv) {
     infer_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     raw_t.Add(im.lq_depth_m, im.target_depth_m, im.mask);
     unet_t.Add(pred, im.target_depth_m, im.mask);
-    const cv::Mat measured =
-        (im.lq_depth_m > 0.0f) &
-        (im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask);
+    const cv::Mat measured = Measured(im);
     unet_t_same.Add(pred, im.target_depth_m, measured);
     auto it = truths.find(s->sequence);
     if (it != truths.end()) {
