@@ -81,10 +81,13 @@ struct Flicker {
   double MeanMm() const { return frames ? 1e3 * sum / frames : 0.0; }
 };
 
-cv::Mat Measured(const SampleImages& im) {
-  return (im.lq_depth_m > 0.0f) &
-         (im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask);
+// The sample's mask, or every pixel when it has none.
+cv::Mat MaskOrAll(const SampleImages& im) {
+  return im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask;
 }
+
+// The mask pixels where raw LQ measured a depth.
+cv::Mat Measured(const SampleImages& im) { return (im.lq_depth_m > 0.0f) & MaskOrAll(im); }
 
 int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
                  const std::vector<const DatasetSample*>& samples,
@@ -121,8 +124,7 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
       blend.copyTo(pred[2], close);
     }
     const cv::Mat measured = Measured(im);
-    const cv::Mat mask =
-        im.mask.empty() ? cv::Mat(im.lq_depth_m.size(), CV_8UC1, cv::Scalar(255)) : im.mask;
+    const cv::Mat mask = MaskOrAll(im);
     raw_t.Add(im.lq_depth_m, im.target_depth_m, mask);
     cv::Mat clean;
     if (auto it = truths.find(s->sequence); it != truths.end()) {
@@ -197,71 +199,80 @@ int main(int argc, char** argv) {
   RetainFreedMemory();  // as pairdepth does
   torch::set_num_threads(GetNumThreads());
 
-  const DatasetManifest manifest = ReadManifest(dataset);
-  std::vector<const DatasetSample*> samples = manifest.SamplesIn({ParseFoldName(split)});
-  if (samples.empty()) {
-    std::fprintf(stderr, "no samples in fold %s\n", split.c_str());
+  // Bad input (a missing dataset or model, a broken stack) is one line and exit code 1.
+  try {
+    return [&]() -> int {
+      const DatasetManifest manifest = ReadManifest(dataset);
+      std::vector<const DatasetSample*> samples = manifest.SamplesIn({ParseFoldName(split)});
+      if (samples.empty()) {
+        std::fprintf(stderr, "no samples in fold %s\n", split.c_str());
+        return 1;
+      }
+      if (!temporal.empty() && frames > 0 && static_cast<size_t>(frames) < samples.size()) {
+        samples.resize(frames);  // a stream needs consecutive frames: the first ones
+      } else if (frames > 0 && static_cast<size_t>(frames) < samples.size()) {
+        std::vector<const DatasetSample*> spread;
+        for (int k = 0; k < frames; ++k)
+          spread.push_back(samples[(2 * k + 1) * samples.size() / (2 * frames)]);
+        samples = spread;
+      }
+      std::map<std::string, std::unique_ptr<SimulationTruth>> truths;
+      for (const DatasetSequence& s : manifest.sequences) {
+        const fs::path seq = fs::path(s.lq_path).parent_path();
+        if (fs::exists(seq / "truth.json"))
+          truths[s.name] = std::make_unique<SimulationTruth>(ReadSimulationTruth(seq));
+      }
+      if (!temporal.empty())
+        return EvalTemporal(dataset, manifest, samples, truths, temporal, split, blend_alpha,
+                            blend_tau_mm * 1e-3);
+      LoadedModel model = LoadModel(model_dir);
+      ToChannelsLast(model.model);
+
+      // unet_*_same: the UNet on raw's pixels only (where the LQ measured a depth), so that the
+      // holes it fills (and raw leaves unscored) are not in the comparison.
+      Score raw_t, unet_t, raw_c, unet_c, unet_t_same, unet_c_same;
+      double infer_s = 0;
+      for (const DatasetSample* s : samples) {
+        const SampleImages im = LoadSample(dataset, manifest, *s);
+        const auto t0 = std::chrono::steady_clock::now();
+        const cv::Mat pred = DepthTensorToMat(PredictDepth(
+            model.model, UNetInputFromMats(im.lq_color, im.lq_depth_m, im.mask), false));
+        infer_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        raw_t.Add(im.lq_depth_m, im.target_depth_m, im.mask);
+        unet_t.Add(pred, im.target_depth_m, im.mask);
+        const cv::Mat measured = Measured(im);
+        unet_t_same.Add(pred, im.target_depth_m, measured);
+        auto it = truths.find(s->sequence);
+        if (it != truths.end()) {
+          const cv::Mat clean = it->second->ReadCleanDepth(s->lq_frame);
+          raw_c.Add(im.lq_depth_m, clean, im.mask);
+          unet_c.Add(pred, clean, im.mask);
+          unet_c_same.Add(pred, clean, measured);
+        }
+      }
+      std::printf("%zu frames of fold %s, model %s (width %d)\n", samples.size(), split.c_str(),
+                  model_dir.c_str(), model.info.architecture.width);
+      std::printf("%-22s %12s %10s %12s %10s\n", "", "vs target", "coverage", "vs clean",
+                  "coverage");
+      std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "raw LQ", raw_t.MeanMm(),
+                  100 * raw_t.Coverage(), raw_c.MeanMm(), 100 * raw_c.Coverage());
+      std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "UNet", unet_t.MeanMm(),
+                  100 * unet_t.Coverage(), unet_c.MeanMm(), 100 * unet_c.Coverage());
+      std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "UNet on raw's pixels",
+                  unet_t_same.MeanMm(), 100 * unet_t_same.Coverage(), unet_c_same.MeanMm(),
+                  100 * unet_c_same.Coverage());
+      std::printf("UNet / raw: %.3f against targets, %.3f against clean depth (target <= 0.55)\n",
+                  unet_t.MeanMm() / raw_t.MeanMm(),
+                  raw_c.MeanMm() > 0 ? unet_c.MeanMm() / raw_c.MeanMm() : 0.0);
+      std::printf("on raw's pixels: %.3f against targets, %.3f against clean depth\n",
+                  unet_t_same.MeanMm() / raw_t.MeanMm(),
+                  raw_c.MeanMm() > 0 ? unet_c_same.MeanMm() / raw_c.MeanMm() : 0.0);
+      std::printf("inference %.0f ms/frame on %d threads\n", 1e3 * infer_s / samples.size(),
+                  GetNumThreads());
+      return 0;
+    }();
+  } catch (const std::exception& error) {
+    std::fprintf(stderr, "eval_unet: %s\n", error.what());
     return 1;
   }
-  if (!temporal.empty() && frames > 0 && static_cast<size_t>(frames) < samples.size()) {
-    samples.resize(frames);  // a stream needs consecutive frames: the first ones
-  } else if (frames > 0 && static_cast<size_t>(frames) < samples.size()) {
-    std::vector<const DatasetSample*> spread;
-    for (int k = 0; k < frames; ++k)
-      spread.push_back(samples[(2 * k + 1) * samples.size() / (2 * frames)]);
-    samples = spread;
-  }
-  std::map<std::string, std::unique_ptr<SimulationTruth>> truths;
-  for (const DatasetSequence& s : manifest.sequences) {
-    const fs::path seq = fs::path(s.lq_path).parent_path();
-    if (fs::exists(seq / "truth.json"))
-      truths[s.name] = std::make_unique<SimulationTruth>(ReadSimulationTruth(seq));
-  }
-  if (!temporal.empty())
-    return EvalTemporal(dataset, manifest, samples, truths, temporal, split, blend_alpha,
-                        blend_tau_mm * 1e-3);
-  LoadedModel model = LoadModel(model_dir);
-  ToChannelsLast(model.model);
-
-  // unet_*_same: the UNet on raw's pixels only (where the LQ measured a depth), so that the
-  // holes it fills (and raw leaves unscored) are not in the comparison.
-  Score raw_t, unet_t, raw_c, unet_c, unet_t_same, unet_c_same;
-  double infer_s = 0;
-  for (const DatasetSample* s : samples) {
-    const SampleImages im = LoadSample(dataset, manifest, *s);
-    const auto t0 = std::chrono::steady_clock::now();
-    const cv::Mat pred = DepthTensorToMat(
-        PredictDepth(model.model, UNetInputFromMats(im.lq_color, im.lq_depth_m, im.mask), false));
-    infer_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    raw_t.Add(im.lq_depth_m, im.target_depth_m, im.mask);
-    unet_t.Add(pred, im.target_depth_m, im.mask);
-    const cv::Mat measured = Measured(im);
-    unet_t_same.Add(pred, im.target_depth_m, measured);
-    auto it = truths.find(s->sequence);
-    if (it != truths.end()) {
-      const cv::Mat clean = it->second->ReadCleanDepth(s->lq_frame);
-      raw_c.Add(im.lq_depth_m, clean, im.mask);
-      unet_c.Add(pred, clean, im.mask);
-      unet_c_same.Add(pred, clean, measured);
-    }
-  }
-  std::printf("%zu frames of fold %s, model %s (width %d)\n", samples.size(), split.c_str(),
-              model_dir.c_str(), model.info.architecture.width);
-  std::printf("%-22s %12s %10s %12s %10s\n", "", "vs target", "coverage", "vs clean", "coverage");
-  std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "raw LQ", raw_t.MeanMm(),
-              100 * raw_t.Coverage(), raw_c.MeanMm(), 100 * raw_c.Coverage());
-  std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "UNet", unet_t.MeanMm(),
-              100 * unet_t.Coverage(), unet_c.MeanMm(), 100 * unet_c.Coverage());
-  std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "UNet on raw's pixels",
-              unet_t_same.MeanMm(), 100 * unet_t_same.Coverage(), unet_c_same.MeanMm(),
-              100 * unet_c_same.Coverage());
-  std::printf("UNet / raw: %.3f against targets, %.3f against clean depth (target <= 0.55)\n",
-              unet_t.MeanMm() / raw_t.MeanMm(),
-              raw_c.MeanMm() > 0 ? unet_c.MeanMm() / raw_c.MeanMm() : 0.0);
-  std::printf("on raw's pixels: %.3f against targets, %.3f against clean depth\n",
-              unet_t_same.MeanMm() / raw_t.MeanMm(),
-              raw_c.MeanMm() > 0 ? unet_c_same.MeanMm() / raw_c.MeanMm() : 0.0);
-  std::printf("inference %.0f ms/frame on %d threads\n", 1e3 * infer_s / samples.size(),
-              GetNumThreads());
-  return 0;
 }

@@ -388,15 +388,10 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
   const float* r = source_from_target.r;
   const float* t = source_from_target.t;
   const FloatProjection& p = source_projection;
-  // The continuous source pixel of a source-frame point, or false behind the source or
-  // outside its lens model.
-  auto image_of = [&](float x, float y, float z, float* u, float* v) {
-    return p.Project<kDistorted>(x, y, z, u, v);
-  };
   // The source pixel (row, column) that contains it, or false off the image.
   auto pixel_of = [&](float x, float y, float z, int* row, int* col) {
     float u, v;
-    if (!image_of(x, y, z, &u, &v)) return false;
+    if (!p.template Project<kDistorted>(x, y, z, &u, &v)) return false;
     if (!(u >= -0.5f && u < p.u_max && v >= -0.5f && v < p.v_max)) return false;
     *col = FloatProjection::PixelIndex(u, p.width);
     *row = FloatProjection::PixelIndex(v, p.height);
@@ -418,8 +413,12 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
       const float dz = r[6] * rx + r[7] * ry + r[8];
       float u_far = 0, v_far = 0, u_near = 0, v_near = 0;
       int samples = kMaxSamples;
-      if (image_of(far_m * dx + t[0], far_m * dy + t[1], far_m * dz + t[2], &u_far, &v_far) &&
-          image_of(near_m * dx + t[0], near_m * dy + t[1], near_m * dz + t[2], &u_near, &v_near)) {
+      // The ray's image in the source, from its far to its near end (false: behind the
+      // source or outside its lens model; the march then takes the most points).
+      if (p.template Project<kDistorted>(far_m * dx + t[0], far_m * dy + t[1], far_m * dz + t[2],
+                                         &u_far, &v_far) &&
+          p.template Project<kDistorted>(near_m * dx + t[0], near_m * dy + t[1], near_m * dz + t[2],
+                                         &u_near, &v_near)) {
         // 1.5 points per pixel of the ray's image, plus one for the rounding of its ends.
         const float length = std::hypot(u_far - u_near, v_far - v_near) + 2.0f;
         samples = std::min(kMaxSamples, static_cast<int>(1.5f * length) + 2);
@@ -540,12 +539,17 @@ cv::Mat MinFilter(const cv::Mat& image, int radius) {
   return out;
 }
 
+// The depth with its holes (<= 0) at FLT_MAX, so that a minimum filter skips them.
+cv::Mat HolesAsFarthest(const cv::Mat& depth_m) {
+  cv::Mat out = depth_m.clone();
+  out.setTo(std::numeric_limits<float>::max(), depth_m <= 0.0f);
+  return out;
+}
+
 // Per-pixel minimum and maximum of the valid (> 0) depths in the (2r+1)^2 window; the
 // minimum is FLT_MAX where the window holds none.
 void ValidMinMax(const cv::Mat& depth_m, int radius, cv::Mat* min_m, cv::Mat* max_m) {
-  cv::Mat no_holes = depth_m.clone();
-  no_holes.setTo(std::numeric_limits<float>::max(), depth_m <= 0.0f);
-  *min_m = MinFilter(no_holes, radius);
+  *min_m = MinFilter(HolesAsFarthest(depth_m), radius);
   if (max_m) {
     const cv::Mat kernel =
         cv::getStructuringElement(cv::MORPH_RECT, {2 * radius + 1, 2 * radius + 1});
@@ -633,8 +637,8 @@ void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& tar
   // The nearest valid source depth within the gap radius of each pixel (FLT_MAX where
   // none): it closes the gaps beside valid pixels, and its minimum is the frame's nearest.
   const int gap_radius = options_.hidden_gap_radius;
-  cv::Mat gaps_closed;
-  ValidMinMax(source_depth_m, std::max(1, gap_radius), &gaps_closed, nullptr);
+  const cv::Mat no_holes = HolesAsFarthest(source_depth_m);
+  cv::Mat gaps_closed = MinFilter(no_holes, std::max(1, gap_radius));
   // No source surface is nearer than the nearest source depth, so no ray point nearer than
   // that (less the baseline, over the steepest ray's z component) can be behind one.
   double nearest = 0.0;
@@ -647,17 +651,16 @@ void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& tar
     gaps_closed.copyTo(occupied, source_depth_m <= 0.0f);
   }
   // (Closing the gaps adds nothing nearer than the valid pixels within the gap radius.)
-  cv::Mat nearest_around;
-  ValidMinMax(source_depth_m, kHiddenAroundPx + gap_radius, &nearest_around, nullptr);
+  const cv::Mat nearest_around = MinFilter(no_holes, kHiddenAroundPx + gap_radius);
   const Rigid3d source_from_target = target_from_source.Inverse();
-  const double near_m = std::max(0.01, (nearest - source_from_target.translation.norm()) / 1.5);
+  const double baseline = source_from_target.translation.norm();
+  const double near_m = std::max(0.01, (nearest - baseline) / 1.5);
   // Only a pixel with something nearer (or a hole) in the target within the largest
   // parallax of the rig can be hidden: a source surface S that hides part of its ray lies
   // in front of it, and S's own image in the target (or whatever hides S there, or the
   // hole where S's triangles were skipped) is displaced from the pixel by at most
   // f b (1/near - 1/far). Holes count as depth 0; the image border is replicated, so a
   // surface outside the target's view that shadows a ray near its border is not sought.
-  const double baseline = source_from_target.translation.norm();
   const int parallax_px = std::min(
       96, static_cast<int>(std::ceil(std::max(target_.fx, target_.fy) * baseline / near_m)) + 2);
   const cv::Mat target_nearest_around = MinFilter(*target_depth_m, parallax_px);
