@@ -17,6 +17,13 @@
 // method follows the truth). A third row is the classic temporal baseline, U's output
 // through a recursive blend o_t = a U_t + (1 - a) o_t-1 on pixels where U moved by less
 // than tau (--blend-alpha 0.5, --blend-tau-mm 15).
+//
+// The last rows bound what any temporal filter of U's output can win. The oracle knows
+// clean depth c: o_t = c_t + mean_k (U_k - c_k) over the frames k of the last W (this one
+// included) where the pixel's clean depth is within 5 mm of c_t and U measured, i.e. U's
+// error averaged over time with perfect motion knowledge. Its RMSE is what is left of U's
+// error after everything that changes from frame to frame is averaged away (W = 4, the
+// paper's window, and W = 30); the same oracle on raw LQ shows the sensor's share.
 
 #include <torch/torch.h>
 
@@ -65,6 +72,43 @@ struct Score {
 // Mean |(p - p_prev) - (c - c_prev)| over mask pixels where all four are valid and the
 // clean depth moved less than kStaticM (static or slowly moving surfaces: at a moving edge
 // clean depth jumps by the depth step, which no per-pixel filter follows), per frame.
+// U's (or raw's) error averaged over a window of frames with clean depth as the oracle (see
+// the top of the file). Feed frames in order; Reset() at a new sequence.
+class OracleAverage {
+ public:
+  static constexpr float kSameSurfaceM = 0.005f;
+  explicit OracleAverage(int window) : window_(window) {}
+  void Reset() { errors_.clear(), cleans_.clear(); }
+  // The oracle's output for this frame (0 where p or c is 0).
+  cv::Mat Next(const cv::Mat& p, const cv::Mat& c) {
+    const cv::Mat valid = (p > 0.0f) & (c > 0.0f);
+    cv::Mat error = cv::Mat::zeros(p.size(), CV_32FC1);
+    cv::subtract(p, c, error, valid);
+    errors_.push_back(error);
+    cleans_.push_back(c);
+    if (static_cast<int>(errors_.size()) > window_) {
+      errors_.erase(errors_.begin());
+      cleans_.erase(cleans_.begin());
+    }
+    cv::Mat sum = cv::Mat::zeros(p.size(), CV_32FC1), count = sum.clone();
+    for (size_t k = 0; k < errors_.size(); ++k) {
+      cv::Mat use = (cleans_[k] > 0.0f) & (errors_[k] != 0.0f) & valid &
+                    (cv::abs(cleans_[k] - c) < kSameSurfaceM);
+      cv::add(sum, errors_[k], sum, use);
+      cv::add(count, 1.0f, count, use);
+    }
+    cv::Mat out = cv::Mat::zeros(p.size(), CV_32FC1);
+    cv::Mat mean;
+    cv::divide(sum, cv::max(count, 1.0f), mean);
+    cv::add(c, mean, out, valid);
+    return out;
+  }
+
+ private:
+  int window_;
+  std::vector<cv::Mat> errors_, cleans_;
+};
+
 struct Flicker {
   static constexpr float kStaticM = 0.005f;
   double sum = 0;
@@ -99,6 +143,10 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
   // _same on raw's pixels.
   Score raw_t, raw_c, t[3], c[3], t_same[3], c_same[3];
   Flicker flicker[3];
+  // Oracles: [0] U over 4 frames, [1] U over 30, [2] raw over 4, [3] raw over 30.
+  OracleAverage oracle[4] = {OracleAverage(4), OracleAverage(30), OracleAverage(4),
+                             OracleAverage(30)};
+  Score o_t[4], o_c[4];
   cv::Mat prev[3], prev_clean;
   std::string prev_sequence;
   double seconds = 0;
@@ -107,6 +155,7 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
     if (s->sequence != prev_sequence) {
       denoiser.Reset();
       prev[0] = prev[1] = prev[2] = prev_clean = cv::Mat();
+      for (OracleAverage& o : oracle) o.Reset();
       prev_sequence = s->sequence;
     }
     const auto t0 = std::chrono::steady_clock::now();
@@ -130,6 +179,11 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
     if (auto it = truths.find(s->sequence); it != truths.end()) {
       clean = it->second->ReadCleanDepth(s->lq_frame);
       raw_c.Add(im.lq_depth_m, clean, mask);
+      for (int k = 0; k < 4; ++k) {
+        const cv::Mat o = oracle[k].Next(k < 2 ? pred[0] : im.lq_depth_m, clean);
+        o_t[k].Add(o, im.target_depth_m, mask);
+        o_c[k].Add(o, clean, mask);
+      }
     }
     for (int k = 0; k < 3; ++k) {
       t[k].Add(pred[k], im.target_depth_m, mask);
@@ -153,6 +207,11 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
   for (int k = 0; k < 3; ++k) {
     std::printf("%-22s %9.2f mm %9.2f mm %13.2f mm %13.2f mm %11.2f mm\n", names[k], t[k].MeanMm(),
                 c[k].MeanMm(), t_same[k].MeanMm(), c_same[k].MeanMm(), flicker[k].MeanMm());
+  }
+  const char* oracle_names[4] = {"oracle: U over 4", "oracle: U over 30", "oracle: raw over 4",
+                                 "oracle: raw over 30"};
+  for (int k = 0; k < 4; ++k) {
+    std::printf("%-22s %9.2f mm %9.2f mm\n", oracle_names[k], o_t[k].MeanMm(), o_c[k].MeanMm());
   }
   const auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
   std::printf(

@@ -115,6 +115,11 @@ check "info on simulated LQ" bash -c "'$BIN' --quiet info --json '$TMP/sim/seq00
 check "simulated LQ is 80x60 at ~30 fps" python3 -c "import json; d=json.load(open('$TMP/lq.json')); assert d['depth_camera']['width']==80 and abs(d['fps_nominal']-30)<1, d"
 expect_error "simulate no overwrite" "already exists; pass --force" simulate --preset tiny --out "$TMP/sim"
 expect_error "simulate bad preset" "--preset: unknown preset 'huge'" simulate --preset huge --out "$TMP/sim3"
+expect_error "simulate bad lq-noise key" '--lq-noise: unknown LQ noise parameter "white"' simulate --preset tiny --lq-noise '{"white": 1}' --out "$TMP/sim3"
+expect_error "simulate lq-noise out of range" 'lowfreq_temporal_share: must be in \[0, 1\], got 1.5' simulate --preset tiny --lq-noise '{"lowfreq_temporal_share": 1.5}' --out "$TMP/sim3"
+check "simulate bad lq-noise leaves no folder" test ! -e "$TMP/sim3"
+check "simulate --lq-noise from a truth.json" "$BIN" --quiet simulate --preset tiny --seconds 0.3 --seed 4 --lq-noise "$TMP/sim/seq000/truth.json" --out "$TMP/sim4" >/dev/null
+check "simulate --lq-noise recorded" python3 -c "import json; a=json.load(open('$TMP/sim/seq000/truth.json'))['lq']['noise']; b=json.load(open('$TMP/sim4/seq000/truth.json'))['lq']['noise']; assert a==b, (a,b)"
 check "no output after refusal" test ! -e "$TMP/sim3"
 
 # align: a short default-preset pair (the tiny one has too few keypoints), then its outputs.

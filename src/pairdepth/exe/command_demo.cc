@@ -30,6 +30,9 @@ class DemoCommand : public Command {
     b.Add("train-minutes", &options_.train_minutes, "Training time, minutes; 0 = the preset's");
     b.Add("width", &options_.width, "UNet width; 0 = the preset's (8)");
     b.Add("eval-frames", &options_.eval_frames, "Test samples evaluated; 0 = the preset's");
+    b.Add("lq-noise", &options_.lq_noise,
+          "Simulated LQ depth noise: JSON object or file overriding the model's parameters "
+          "(pairdepth simulate --lq-noise)");
   }
   int Run() override {
     const DemoResult r = RunDemo(out_, options_);

@@ -33,10 +33,14 @@ class SimulateCommand : public Command {
     binder.Add("jitter-min-ms", &options_.jitter_min_ms, "Smallest timestamp jitter of a take");
     binder.Add("jitter-max-ms", &options_.jitter_max_ms, "Largest timestamp jitter of a take");
     binder.Add("drop-probability", &options_.drop_probability, "Share of frames dropped");
+    binder.Add("lq-noise", &lq_noise_,
+               "LQ depth noise model: JSON object or file overriding its parameters, or a "
+               "take's truth.json (docs/simulator.md#the-lq-noise-model)");
     binder.Add("preview", &options_.preview,
                "Write <seq>/preview.png: LQ colour, LQ depth, clean depth, HQ colour, HQ depth");
   }
   int Run() override {
+    options_.lq_noise = LoadLqNoise(lq_noise_);
     CheckOutputPathFree(out_, options_.force);
     const SimulateResult result = Simulate(out_, options_);
     for (const SimulatedSequence& s : result.sequences) {
@@ -51,7 +55,7 @@ class SimulateCommand : public Command {
   }
 
  private:
-  std::string out_;
+  std::string out_, lq_noise_;
   SimulateOptions options_;
 };
 

@@ -142,13 +142,19 @@ void DemoOptions::Check() const {
 }
 
 Json DemoPlan::ToJson() const {
+  Json sim{
+      {"sequences", simulate.sequences}, {"seconds", simulate.seconds}, {"seed", simulate.seed}};
+  // The noise model only when it is not the default, so that plans written before it was
+  // an option still resume.
+  if (LqNoiseToJson(simulate.lq_noise) != LqNoiseToJson(LqDepthNoiseOptions())) {
+    sim["lq_noise"] = LqNoiseToJson(simulate.lq_noise);
+  }
   return Json{
       {"format", kPlanFormat},
       {"version", kPlanVersion},
       {"preset", preset},
       {"seed", seed},
-      {"simulate",
-       {{"sequences", simulate.sequences}, {"seconds", simulate.seconds}, {"seed", simulate.seed}}},
+      {"simulate", sim},
       {"align",
        {{"frames", align.frames},
         {"rematch_iterations", align.rematch_iterations},
@@ -172,6 +178,7 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.simulate.sequences = options.sequences ? options.sequences : (tiny ? 3 : 6);
   p.simulate.seconds = options.seconds > 0 ? options.seconds : (tiny ? 4.0 : 10.0);
   p.simulate.preview = true;
+  p.simulate.lq_noise = LoadLqNoise(options.lq_noise);
   // Fewer frames than `pairdepth align`'s 128: a 10 s take aligns to about a millisecond
   // with 64 (docs/demo.md), in half the time. (Takes of 2 s are too short: the first two
   // seconds of seed 1's first take, the person turning on the spot in front of a floor and

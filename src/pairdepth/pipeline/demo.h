@@ -45,6 +45,9 @@ struct DemoOptions {
   double train_minutes = 0.0;  // training time limit
   int width = 0;               // UNet width
   int eval_frames = 0;         // test samples evaluated
+  // The simulated LQ sensor's noise model (--lq-noise: simulate's LoadLqNoise argument;
+  // "" = the simulator's defaults).
+  std::string lq_noise;
   bool force = false;  // start over in an existing demo folder (never a folder of other files)
   void Check() const;  // InputError naming the flag
 };

@@ -55,6 +55,16 @@ TEST(DemoPlan, PresetsAndOverrides) {
   // Different settings, different plans (a folder of one is not resumed with the other).
   EXPECT_NE(custom.ToJson(), tiny.ToJson());
   EXPECT_EQ(MakeDemoPlan(options).ToJson(), custom.ToJson());
+
+  // --lq-noise: into the simulation and the plan; the default noise leaves the plan as it
+  // was before the option existed (older demo folders resume).
+  EXPECT_FALSE(full.ToJson()["simulate"].contains("lq_noise"));
+  options.lq_noise = R"({"lowfreq_temporal_share": 1.0, "lowfreq_ratio": 1.2})";
+  const DemoPlan noisy = MakeDemoPlan(options);
+  EXPECT_EQ(noisy.simulate.lq_noise.lowfreq_temporal_share, 1.0);
+  EXPECT_EQ(noisy.simulate.lq_noise.lowfreq_ratio, 1.2);
+  EXPECT_EQ(noisy.ToJson()["simulate"]["lq_noise"]["lowfreq_ratio"], 1.2);
+  EXPECT_NE(noisy.ToJson(), custom.ToJson());
 }
 
 TEST(DemoPlan, BadOptionsNameTheFlag) {
@@ -72,6 +82,10 @@ TEST(DemoPlan, BadOptionsNameTheFlag) {
   o = DemoOptions();
   o.sequences = 2;
   EXPECT_NE(message(o).find("--sequences: need at least 3"), std::string::npos) << message(o);
+  o = DemoOptions();
+  o.lq_noise = R"({"white": 1})";
+  EXPECT_NE(message(o).find("--lq-noise: unknown LQ noise parameter \"white\""), std::string::npos)
+      << message(o);
   o = DemoOptions();
   o.seconds = -1;
   EXPECT_NE(message(o).find("--seconds"), std::string::npos) << message(o);

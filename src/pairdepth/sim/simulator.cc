@@ -2,12 +2,14 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <mutex>
 #include <opencv2/imgproc.hpp>
 #include <random>
+#include <type_traits>
 
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/recording.h"
@@ -97,27 +99,6 @@ std::vector<ClockFrame> ClockFramesFromJson(const JsonField& field) {
   return frames;
 }
 
-Json LqNoiseToJson(const LqDepthNoiseOptions& o) {
-  return {{"sigma0_m", o.sigma0_m},
-          {"sigma2_per_m", o.sigma2_per_m},
-          {"lowfreq_ratio", o.lowfreq_ratio},
-          {"lowfreq_cell_px", o.lowfreq_cell_px},
-          {"lowfreq_temporal_share", o.lowfreq_temporal_share},
-          {"baseline_m", o.baseline_m},
-          {"subpixel", o.subpixel},
-          {"disparity_offset_px", o.disparity_offset_px},
-          {"edge_jump_m", o.edge_jump_m},
-          {"shadow_band_px", o.shadow_band_px},
-          {"edge_dropout", o.edge_dropout},
-          {"dark_albedo", o.dark_albedo},
-          {"dark_dropout", o.dark_dropout},
-          {"grazing_cos", o.grazing_cos},
-          {"grazing_dropout", o.grazing_dropout},
-          {"range_falloff_m", o.range_falloff_m},
-          {"max_range_m", o.max_range_m},
-          {"min_range_m", o.min_range_m}};
-}
-
 Json HqNoiseToJson(const HqDepthNoiseOptions& o) {
   return {{"scale", o.scale},
           {"edge_jump_m", o.edge_jump_m},
@@ -163,6 +144,7 @@ struct SequencePlan {
 SequencePlan PlanSequence(const SimulateOptions& options, int k, double seconds,
                           const RigCameras& cameras) {
   SequencePlan plan;
+  plan.lq_noise = options.lq_noise;
   plan.name = "seq" + std::string(3 - std::min<size_t>(3, std::to_string(k).size()), '0') +
               std::to_string(k);
   plan.seed = DeriveSeed(options.seed, static_cast<uint64_t>(k));
@@ -198,8 +180,10 @@ SequencePlan PlanSequence(const SimulateOptions& options, int k, double seconds,
   // look as the real one, scaled down.
   const double pixel_scale = cameras.lq.width / 640.0;
   plan.lq_noise.lowfreq_cell_px = std::max(2.0, plan.lq_noise.lowfreq_cell_px * pixel_scale);
-  plan.lq_noise.shadow_band_px =
-      std::max(1, static_cast<int>(std::lround(plan.lq_noise.shadow_band_px * pixel_scale)));
+  if (plan.lq_noise.shadow_band_px > 0) {
+    plan.lq_noise.shadow_band_px =
+        std::max(1, static_cast<int>(std::lround(plan.lq_noise.shadow_band_px * pixel_scale)));
+  }
 
   std::mt19937_64 frames_rng(DeriveSeed(plan.seed, kStreamClock, 99));
   plan.lq_frames = SimulateClock(plan.lq_clock, &frames_rng);
@@ -352,7 +336,10 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
         {"epoch_s", plan.lq_clock.epoch_s},
         {"jitter_s", plan.lq_clock.jitter_s},
         {"drop_probability", plan.lq_clock.drop_probability},
-        {"noise", LqNoiseToJson(plan.lq_noise)},
+        // As --lq-noise takes it (pixel sizes of a 640-wide image), and the preset's scale
+        // of those sizes.
+        {"noise", LqNoiseToJson(options.lq_noise)},
+        {"noise_pixel_scale", cameras.lq.width / 640.0},
         {"color_sensor", ColorSensorToJson(plan.lq_color)},
         {"frames", ClockFramesToJson(lq_frames)}}},
       {"hq",
@@ -380,6 +367,85 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
 
 }  // namespace
 
+// The fields of LqDepthNoiseOptions by their JSON names (the one list both directions use).
+namespace {
+template <typename F>
+void ForEachLqNoiseField(LqDepthNoiseOptions* o, F&& f) {
+  f("sigma0_m", &o->sigma0_m);
+  f("sigma2_per_m", &o->sigma2_per_m);
+  f("lowfreq_ratio", &o->lowfreq_ratio);
+  f("lowfreq_cell_px", &o->lowfreq_cell_px);
+  f("lowfreq_temporal_share", &o->lowfreq_temporal_share);
+  f("baseline_m", &o->baseline_m);
+  f("subpixel", &o->subpixel);
+  f("disparity_offset_px", &o->disparity_offset_px);
+  f("edge_jump_m", &o->edge_jump_m);
+  f("shadow_band_px", &o->shadow_band_px);
+  f("edge_dropout", &o->edge_dropout);
+  f("dark_albedo", &o->dark_albedo);
+  f("dark_dropout", &o->dark_dropout);
+  f("grazing_cos", &o->grazing_cos);
+  f("grazing_dropout", &o->grazing_dropout);
+  f("range_falloff_m", &o->range_falloff_m);
+  f("max_range_m", &o->max_range_m);
+  f("min_range_m", &o->min_range_m);
+}
+}  // namespace
+
+Json LqNoiseToJson(const LqDepthNoiseOptions& options) {
+  LqDepthNoiseOptions o = options;
+  Json out = Json::object();
+  ForEachLqNoiseField(&o, [&](const char* key, auto* value) { out[key] = *value; });
+  return out;
+}
+
+LqDepthNoiseOptions LqNoiseFromJson(const Json& json, const std::string& name,
+                                    LqDepthNoiseOptions base) {
+  const JsonField root(name, &json);
+  if (!json.is_object()) root.Fail("LQ noise parameters must be a JSON object");
+  std::vector<std::string> keys;
+  ForEachLqNoiseField(&base, [&](const char* key, auto*) { keys.push_back(key); });
+  for (const auto& item : json.items()) {
+    if (std::find(keys.begin(), keys.end(), item.key()) == keys.end()) {
+      std::string expected;
+      for (const std::string& key : keys) expected += (expected.empty() ? "" : ", ") + key;
+      THROW_INPUT_ERROR << name << ": unknown LQ noise parameter \"" << item.key()
+                        << "\" (expected one of " << expected << ")";
+    }
+  }
+  ForEachLqNoiseField(&base, [&](const char* key, auto* value) {
+    if (!root.Has(key)) return;
+    if constexpr (std::is_same_v<std::remove_pointer_t<decltype(value)>, int>) {
+      const long long v = root[key].Integer();
+      if (v < 0 || v > 10000) root[key].Fail("must be in [0, 10000]");
+      *value = static_cast<int>(v);
+    } else {
+      *value = root[key].FiniteDouble();
+    }
+  });
+  try {
+    base.Check();
+  } catch (const InputError& e) {
+    THROW_INPUT_ERROR << name << ": " << e.what();
+  }
+  return base;
+}
+
+LqDepthNoiseOptions LoadLqNoise(const std::string& file_or_inline) {
+  const size_t start = file_or_inline.find_first_not_of(" \t\r\n");
+  if (start == std::string::npos) return {};
+  if (file_or_inline[start] == '{' || file_or_inline[start] == '[') {
+    return LqNoiseFromJson(ParseJson(file_or_inline, "--lq-noise"), "--lq-noise");
+  }
+  const Json json = ReadJsonFile(file_or_inline);
+  // A take's truth.json: the LQ sensor's noise block.
+  if (json.is_object() && json.contains("format") && json["format"] == kTruthFormat) {
+    const JsonField root(file_or_inline, &json);
+    return LqNoiseFromJson(root["lq"]["noise"].value(), file_or_inline + ": lq.noise");
+  }
+  return LqNoiseFromJson(json, file_or_inline);
+}
+
 void SimulateOptions::Check() const {
   if (preset != "default" && preset != "tiny") {
     THROW_INPUT_ERROR << "--preset: unknown preset '" << preset << "' (use default or tiny)";
@@ -404,6 +470,11 @@ void SimulateOptions::Check() const {
   }
   if (!(drop_probability >= 0 && drop_probability < 0.5)) {
     THROW_INPUT_ERROR << "--drop-probability: must be in [0, 0.5), got " << drop_probability;
+  }
+  try {
+    lq_noise.Check();
+  } catch (const InputError& e) {
+    THROW_INPUT_ERROR << "--lq-noise: " << e.what();
   }
 }
 

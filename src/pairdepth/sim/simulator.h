@@ -24,6 +24,8 @@
 #include "pairdepth/geometry/camera.h"
 #include "pairdepth/geometry/rigid3d.h"
 #include "pairdepth/sim/clock.h"
+#include "pairdepth/sim/noise.h"
+#include "pairdepth/util/json.h"
 
 namespace pairdepth {
 
@@ -43,8 +45,21 @@ struct SimulateOptions {
   double drop_probability = 0.01;  // share of frames each sensor drops
   bool preview = false;            // write preview.png per sequence
   bool force = false;              // replace an existing output folder
-  void Check() const;              // InputError naming the bad field
+  // The LQ depth sensor's noise model (--lq-noise); its pixel sizes (lowfreq_cell_px,
+  // shadow_band_px) are in pixels of a 640-wide image and scale with the preset.
+  LqDepthNoiseOptions lq_noise;
+  void Check() const;  // InputError naming the bad field
 };
+
+// The LQ noise model's parameters as JSON: the "noise" object of truth.json's "lq".
+Json LqNoiseToJson(const LqDepthNoiseOptions& options);
+// `base` with the keys of a JSON object overridden; an unknown key, a value that is not a
+// number or one out of its range is an InputError naming `name` and the key.
+LqDepthNoiseOptions LqNoiseFromJson(const Json& json, const std::string& name,
+                                    LqDepthNoiseOptions base = {});
+// --lq-noise: an inline JSON object ('{"lowfreq_temporal_share": 1}') or a JSON file with
+// such an object, or a simulated take's truth.json (its LQ noise is used); "" = the defaults.
+LqDepthNoiseOptions LoadLqNoise(const std::string& file_or_inline);
 
 // The cameras of a preset.
 struct RigCameras {

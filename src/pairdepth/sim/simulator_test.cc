@@ -214,6 +214,76 @@ TEST(Simulator, RefusesToOverwriteAndLeavesTheFolderAlone) {
   EXPECT_TRUE(fs::exists(dir / "sim" / "seq000" / "truth.json"));
 }
 
+// --lq-noise reaches the sensor: without white noise, low-frequency field and calibration
+// offset, what is left of the LQ error is the disparity rounding, at most half a level
+// (z^2 / (2 f b subpixel)); the defaults exceed that on most pixels. The parameters are
+// recorded in truth.json, which LoadLqNoise reads back.
+TEST(Simulator, LqNoiseOverridesReachTheSensorAndTheTruth) {
+  ScopedTempDir dir;
+  SimulateOptions options = TinyOptions(4);
+  options.seconds = 0.5;
+  options.lq_noise = LoadLqNoise(
+      R"({"sigma0_m": 0, "sigma2_per_m": 0, "lowfreq_ratio": 0, "disparity_offset_px": 0})");
+  Simulate(dir / "quiet", options);
+  Simulate(dir / "default", TinyOptions(4));
+  // The share of valid pixels whose error exceeds half a disparity level (plus float slack).
+  auto beyond_rounding = [](const fs::path& take) {
+    const SimulationTruth truth = ReadSimulationTruth(take);
+    const Recording lq = ReadNativeRecording(take / "lq");
+    const double fb_sub = lq.metadata().depth_camera.fx * 0.02 * 8.0;
+    size_t valid = 0, beyond = 0;
+    for (size_t i = 0; i < lq.NumFrames(); ++i) {
+      const cv::Mat noisy = lq.ReadDepthMeters(i), clean = truth.ReadCleanDepth(i);
+      for (int y = 0; y < noisy.rows; ++y) {
+        for (int x = 0; x < noisy.cols; ++x) {
+          const double n = noisy.at<float>(y, x), c = clean.at<float>(y, x);
+          if (n <= 0 || c <= 0) continue;
+          ++valid;
+          // The farther half level from the noisy depth's level k = f b subpixel / n, plus
+          // 1 mm for the recordings' PNG16 rounding.
+          if (std::abs(n - c) > fb_sub / (fb_sub / n - 0.5) - n + 1e-3) ++beyond;
+        }
+      }
+    }
+    EXPECT_GT(valid, 1000u);
+    return static_cast<double>(beyond) / std::max<size_t>(valid, 1);
+  };
+  EXPECT_LT(beyond_rounding(dir / "quiet" / "seq000"), 0.01);
+  EXPECT_GT(beyond_rounding(dir / "default" / "seq000"), 0.15);
+  const LqDepthNoiseOptions read = LoadLqNoise((dir / "quiet" / "seq000" / "truth.json").string());
+  EXPECT_EQ(read.sigma0_m, 0.0);
+  EXPECT_EQ(read.lowfreq_ratio, 0.0);
+  EXPECT_EQ(read.sigma2_per_m, 0.0);
+  EXPECT_EQ(read.lowfreq_temporal_share, LqDepthNoiseOptions().lowfreq_temporal_share);
+}
+
+TEST(Simulator, BadLqNoiseNamesTheParameter) {
+  ScopedTempDir dir;
+  auto message = [](const std::string& arg) {
+    return InputErrorMessage([&] { LoadLqNoise(arg); });
+  };
+  EXPECT_TRUE(
+      Contains(message(R"({"lowfreq_share": 1})"), "unknown LQ noise parameter \"lowfreq_share\""))
+      << message(R"({"lowfreq_share": 1})");
+  EXPECT_TRUE(Contains(message(R"({"lowfreq_temporal_share": 2})"), "lowfreq_temporal_share"));
+  EXPECT_TRUE(Contains(message(R"({"lowfreq_temporal_share": 2})"), "[0, 1]"));
+  EXPECT_TRUE(Contains(message(R"({"sigma0_m": "big"})"), "sigma0_m"));
+  EXPECT_TRUE(Contains(message(R"({"shadow_band_px": 2.5})"), "shadow_band_px"));
+  EXPECT_TRUE(Contains(message(R"([1, 2])"), "must be a JSON object")) << message("[1, 2]");
+  EXPECT_TRUE(Contains(message(R"({"sigma0_m": )"), "--lq-noise"));
+  EXPECT_TRUE(Contains(message((dir / "none.json").string()), "none.json"));
+  WriteTestFile(dir / "noise.json", R"({"grazing_dropout": -0.5})");
+  const std::string file_message = message((dir / "noise.json").string());
+  EXPECT_TRUE(Contains(file_message, "noise.json")) << file_message;
+  EXPECT_TRUE(Contains(file_message, "grazing_dropout")) << file_message;
+  // Empty: the defaults.
+  EXPECT_EQ(LqNoiseToJson(LoadLqNoise("")), LqNoiseToJson(LqDepthNoiseOptions()));
+  // And through the options' own check.
+  SimulateOptions options;
+  options.lq_noise.subpixel = 0;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "--lq-noise"));
+}
+
 TEST(SimulateOptions, CheckNamesTheFlag) {
   SimulateOptions options;
   options.preset = "huge";
