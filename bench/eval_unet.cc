@@ -18,12 +18,14 @@
 // through a recursive blend o_t = a U_t + (1 - a) o_t-1 on pixels where U moved by less
 // than tau (--blend-alpha 0.5, --blend-tau-mm 15).
 //
-// The last rows bound what any temporal filter of U's output can win. The oracle knows
-// clean depth c: o_t = c_t + mean_k (U_k - c_k) over the frames k of the last W (this one
-// included) where the pixel's clean depth is within 5 mm of c_t and U measured, i.e. U's
-// error averaged over time with perfect motion knowledge. Its RMSE is what is left of U's
-// error after everything that changes from frame to frame is averaged away (W = 4, the
-// paper's window, and W = 30); the same oracle on raw LQ shows the sensor's share.
+// The last rows bound what a per-pixel temporal filter of U's output can win. The oracle
+// knows clean depth c: o_t = c_t + mean_k (U_k - c_k) over the frames k of the last W (this
+// one included) where the pixel's clean depth is within 5 mm of c_t and U measured: U's
+// error averaged over time at the pixel, for as long as the pixel sees the same surface.
+// No filter that averages per pixel does better; only one that follows the surface across
+// pixels (motion compensation) can. W = 4 (the paper's window) and W = 30, with the share
+// of scored pixels that had more than one frame to average; the same oracle on raw LQ shows
+// the sensor's share.
 
 #include <torch/torch.h>
 
@@ -79,8 +81,9 @@ class OracleAverage {
   static constexpr float kSameSurfaceM = 0.005f;
   explicit OracleAverage(int window) : window_(window) {}
   void Reset() { errors_.clear(), cleans_.clear(); }
-  // The oracle's output for this frame (0 where p or c is 0).
-  cv::Mat Next(const cv::Mat& p, const cv::Mat& c) {
+  // The oracle's output for this frame (0 where p or c is 0). *averaged: the pixels that
+  // had more than one frame to average.
+  cv::Mat Next(const cv::Mat& p, const cv::Mat& c, cv::Mat* averaged) {
     const cv::Mat valid = (p > 0.0f) & (c > 0.0f);
     cv::Mat error = cv::Mat::zeros(p.size(), CV_32FC1);
     cv::subtract(p, c, error, valid);
@@ -101,6 +104,7 @@ class OracleAverage {
     cv::Mat mean;
     cv::divide(sum, cv::max(count, 1.0f), mean);
     cv::add(c, mean, out, valid);
+    *averaged = count > 1.5f;
     return out;
   }
 
@@ -147,6 +151,8 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
   OracleAverage oracle[4] = {OracleAverage(4), OracleAverage(30), OracleAverage(4),
                              OracleAverage(30)};
   Score o_t[4], o_c[4];
+  double averaged_share[4] = {0, 0, 0, 0};
+  int averaged_frames = 0;
   cv::Mat prev[3], prev_clean;
   std::string prev_sequence;
   double seconds = 0;
@@ -179,11 +185,15 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
     if (auto it = truths.find(s->sequence); it != truths.end()) {
       clean = it->second->ReadCleanDepth(s->lq_frame);
       raw_c.Add(im.lq_depth_m, clean, mask);
+      const int scored = cv::countNonZero(mask & (clean > 0.0f));
       for (int k = 0; k < 4; ++k) {
-        const cv::Mat o = oracle[k].Next(k < 2 ? pred[0] : im.lq_depth_m, clean);
+        cv::Mat averaged;
+        const cv::Mat o = oracle[k].Next(k < 2 ? pred[0] : im.lq_depth_m, clean, &averaged);
         o_t[k].Add(o, im.target_depth_m, mask);
         o_c[k].Add(o, clean, mask);
+        if (scored > 0) averaged_share[k] += cv::countNonZero(averaged & mask) / double(scored);
       }
+      if (scored > 0) ++averaged_frames;
     }
     for (int k = 0; k < 3; ++k) {
       t[k].Add(pred[k], im.target_depth_m, mask);
@@ -208,10 +218,12 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
     std::printf("%-22s %9.2f mm %9.2f mm %13.2f mm %13.2f mm %11.2f mm\n", names[k], t[k].MeanMm(),
                 c[k].MeanMm(), t_same[k].MeanMm(), c_same[k].MeanMm(), flicker[k].MeanMm());
   }
-  const char* oracle_names[4] = {"oracle: U over 4", "oracle: U over 30", "oracle: raw over 4",
-                                 "oracle: raw over 30"};
+  const char* oracle_names[4] = {"oracle: U, 4 frames", "oracle: U, 30 frames",
+                                 "oracle: raw, 4 frames", "oracle: raw, 30 frames"};
   for (int k = 0; k < 4; ++k) {
-    std::printf("%-22s %9.2f mm %9.2f mm\n", oracle_names[k], o_t[k].MeanMm(), o_c[k].MeanMm());
+    std::printf("%-22s %9.2f mm %9.2f mm   (%.0f%% of the pixels averaged over > 1 frame)\n",
+                oracle_names[k], o_t[k].MeanMm(), o_c[k].MeanMm(),
+                averaged_frames ? 100.0 * averaged_share[k] / averaged_frames : 0.0);
   }
   const auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
   std::printf(

@@ -64,8 +64,8 @@ void LoadModuleTree(torch::nn::Module& module, torch::serialize::InputArchive& a
                     const std::string& architecture) {
   std::set<std::string> expected;
   const auto fail = [&](const std::string& problem) {
-    THROW_INPUT_ERROR << file << ": " << problem
-                      << " (model.json's architecture: " << architecture << ")";
+    THROW_INPUT_ERROR << file << ": " << problem << " (model.json's architecture: " << architecture
+                      << ")";
   };
   const auto load_tensor = [&](const std::string& name, torch::Tensor& target, bool is_buffer) {
     expected.insert(name);
@@ -174,8 +174,8 @@ InputNormalization InputNormalizationFromJson(const JsonField& field) {
 namespace {
 
 ModelRecord WriteModelFolder(const fs::path& folder, const torch::nn::Module& module,
-                              const Json& architecture, const InputNormalization& normalization,
-                              const Json& training, const Json& metrics, bool overwrite) {
+                             const Json& architecture, const InputNormalization& normalization,
+                             const Json& training, const Json& metrics, bool overwrite) {
   std::error_code ec;
   if (fs::exists(folder, ec) && !fs::is_directory(folder, ec)) {
     THROW_INPUT_ERROR << folder.string() << " exists and is not a folder";
@@ -296,7 +296,8 @@ void LoadWeights(const fs::path& folder, const ModelRecord& record, torch::nn::M
 
 std::string TemporalArchitectureString(const TemporalUNetOptions& o) {
   std::ostringstream out;
-  out << "temporal, width " << o.width << ", levels " << o.levels;
+  out << "temporal, width " << o.width << ", levels " << o.levels
+      << (o.previous_inputs ? ", previous-frame inputs" : "");
   return out.str();
 }
 
@@ -307,8 +308,8 @@ ModelInfo SaveModel(const fs::path& folder, UNet& model, const Json& training, c
   THROW_CHECK(!model.is_empty());
   ModelInfo info;
   static_cast<ModelRecord&>(info) =
-      WriteModelFolder(folder, *model, UNetOptionsToJson(model->options()),
-                       model->normalization(), training, metrics, overwrite);
+      WriteModelFolder(folder, *model, UNetOptionsToJson(model->options()), model->normalization(),
+                       training, metrics, overwrite);
   info.architecture = model->options();
   return info;
 }
@@ -340,11 +341,9 @@ LoadedModel LoadModel(const fs::path& folder, const torch::Device& device) {
 }
 
 Json TemporalUNetOptionsToJson(const TemporalUNetOptions& options) {
-  return Json{{"type", kTemporalModelType},
-              {"input_channels", kTemporalInputChannels},
-              {"width", options.width},
-              {"levels", options.levels},
-              {"residual", options.residual}};
+  return Json{{"type", kTemporalModelType},   {"input_channels", options.InputChannels()},
+              {"width", options.width},       {"levels", options.levels},
+              {"residual", options.residual}, {"previous_inputs", options.previous_inputs}};
 }
 
 TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field) {
@@ -352,11 +351,15 @@ TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field) {
     field["type"].Fail("network type \"" + field["type"].String() + "\", expected \"" +
                        kTemporalModelType + "\" (the second-level temporal model)");
   }
-  if (field["input_channels"].Integer() != kTemporalInputChannels) {
-    field["input_channels"].Fail("must be " + std::to_string(kTemporalInputChannels) +
-                                 " (the UNet's 8 and the first-level prediction)");
-  }
   TemporalUNetOptions options;
+  // Written before channels 9-10 existed: without them.
+  options.previous_inputs = field.Has("previous_inputs") && BoolField(field["previous_inputs"]);
+  if (field["input_channels"].Integer() != options.InputChannels()) {
+    field["input_channels"].Fail(
+        "must be " + std::to_string(options.InputChannels()) +
+        (options.previous_inputs ? " (the UNet's 8, the first-level prediction and its two changes)"
+                                 : " (the UNet's 8 and the first-level prediction)"));
+  }
   const long long width = field["width"].PositiveInteger();
   if (width > 256) field["width"].Fail("must be at most 256, got " + std::to_string(width));
   options.width = static_cast<int>(width);

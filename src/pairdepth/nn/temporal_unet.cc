@@ -56,7 +56,8 @@ void TemporalUNetOptions::Check() const {
 }
 
 bool TemporalUNetOptions::operator==(const TemporalUNetOptions& other) const {
-  return width == other.width && levels == other.levels && residual == other.residual;
+  return width == other.width && levels == other.levels && residual == other.residual &&
+         previous_inputs == other.previous_inputs;
 }
 
 TemporalInput TemporalInput::To(const torch::Device& device) const {
@@ -72,6 +73,9 @@ size_t TemporalState::Bytes() const {
     if (s.h.defined()) bytes += s.h.numel() * s.h.element_size();
     if (s.c.defined()) bytes += s.c.numel() * s.c.element_size();
   }
+  for (const torch::Tensor* t : {&previous_first_level_m, &previous_output_m}) {
+    if (t->defined()) bytes += t->numel() * t->element_size();
+  }
   return bytes;
 }
 
@@ -81,7 +85,27 @@ TemporalState TemporalState::Detached() const {
     if (s.h.defined()) s.h = s.h.detach();
     if (s.c.defined()) s.c = s.c.detach();
   }
+  if (out.previous_first_level_m.defined()) {
+    out.previous_first_level_m = out.previous_first_level_m.detach();
+  }
+  if (out.previous_output_m.defined()) out.previous_output_m = out.previous_output_m.detach();
   return out;
+}
+
+torch::Tensor PreviousFrameChannels(const torch::Tensor& first_level_m,
+                                    const TemporalState& state) {
+  const torch::Tensor& base = first_level_m;
+  torch::Tensor change = torch::zeros_like(base), lag = torch::zeros_like(base);
+  if (state.previous_first_level_m.defined() && state.previous_output_m.defined() &&
+      state.previous_first_level_m.sizes() == base.sizes()) {
+    const torch::Tensor both = (base > 0) & (state.previous_first_level_m > 0);
+    change = torch::where(both, (base - state.previous_first_level_m) / kPreviousScaleM, change)
+                 .clamp(-1.0, 1.0);
+    lag = torch::where(both & (state.previous_output_m > 0),
+                       (state.previous_output_m - base) / kPreviousScaleM, lag)
+              .clamp(-1.0, 1.0);
+  }
+  return torch::cat({change, lag}, 1);
 }
 
 TemporalUNetImpl::TemporalUNetImpl(const TemporalUNetOptions& options,
@@ -96,7 +120,8 @@ TemporalUNetImpl::TemporalUNetImpl(const TemporalUNetOptions& options,
   };
   for (int l = 0; l <= levels; ++l) {
     // As in the UNet, every encoder level also sees the input pooled to its resolution.
-    const int64_t in = l == 0 ? kTemporalInputChannels : (w << (l - 1)) + kTemporalInputChannels;
+    const int64_t channels = options_.InputChannels();
+    const int64_t in = l == 0 ? channels : (w << (l - 1)) + channels;
     const std::string name = std::to_string(l);
     enc_conv_.push_back(register_module("enc_conv" + name, conv3(in, w << l)));
     enc_lstm_.push_back(register_module("enc_lstm" + name, ConvLstmCell(w << l, w << l)));
@@ -144,18 +169,21 @@ torch::Tensor TemporalUNetImpl::forward(const TemporalInput& input, TemporalStat
   torch::Tensor base;
   torch::Tensor x = AssembleInput(input, &base);
   const int64_t n = x.size(0);
-  Padding padding;
-  x = PadToMultiple(x, options_.PadMultiple(), &padding);
   const int levels = options_.levels;
   const size_t cells = static_cast<size_t>(2 * levels + 1);
-  if (state->cells.size() != cells || state->batch != n || state->height != x.size(2) ||
-      state->width != x.size(3)) {
+  const int64_t m = options_.PadMultiple();
+  const int64_t padded_h = (x.size(2) + m - 1) / m * m, padded_w = (x.size(3) + m - 1) / m * m;
+  if (state->cells.size() != cells || state->batch != n || state->height != padded_h ||
+      state->width != padded_w) {
     state->Reset();
     state->cells.resize(cells);
     state->batch = n;
-    state->height = x.size(2);
-    state->width = x.size(3);
+    state->height = padded_h;
+    state->width = padded_w;
   }
+  if (options_.previous_inputs) x = torch::cat({x, PreviousFrameChannels(base, *state)}, 1);
+  Padding padding;
+  x = PadToMultiple(x, m, &padding);
   std::vector<torch::Tensor> skips(levels);
   torch::Tensor pooled_input = x;
   ConvLstmState s = enc_lstm_[0]->forward(torch::relu(enc_conv_[0]->forward(x)), state->cells[0]);
@@ -180,8 +208,15 @@ torch::Tensor TemporalUNetImpl::forward(const TemporalInput& input, TemporalStat
   }
   const torch::Tensor out = CropPadding(head_->forward(features), padding);
   const double scale = normalization_.depth_scale_m;
-  if (options_.residual) return base + out * scale;
-  return out * scale + normalization_.depth_offset_m;
+  torch::Tensor depth =
+      options_.residual ? base + out * scale : out * scale + normalization_.depth_offset_m;
+  if (options_.previous_inputs) {
+    // Inputs of the next frame, not paths for its gradient (a window's loss reaches the
+    // earlier frames through the ConvLSTM states).
+    state->previous_first_level_m = base.detach();
+    state->previous_output_m = depth.detach();
+  }
+  return depth;
 }
 
 std::vector<torch::Tensor> TemporalUNetImpl::ForwardWindow(

@@ -4,9 +4,23 @@
 // decoder, run frame by frame with its recurrent state. It sees what the first-level UNet
 // sees plus that UNet's prediction, and refines the prediction using the frames before.
 //
-// Input channels, in this order (kTemporalInputChannels = 9):
+// Input channels, in this order (TemporalInputChannels(): 11, or 9 without
+// previous_inputs):
 //   0-7  the UNet's input (unet.h): colour, LQ depth (holes filled), validity, mask, XY
 //   8    the first-level prediction, normalised like the depth channel (holes filled)
+//   9    with previous_inputs: this frame's first-level prediction minus the previous
+//        frame's, and
+//   10   the previous output minus this frame's first-level prediction; both in units of
+//        kPreviousScaleM, clipped to +-1, 0 on a stream's first frame and where either
+//        depth is missing.
+// Why 9 and 10 (a departure from the paper, which feeds the first-level prediction only):
+// the frame-to-frame change a temporal model exploits is millimetres to centimetres, while
+// the normalised depth channel spans metres (offset 2 m, scale 1 m). From channel 8 alone
+// L must learn to difference its memory against the input at 1e-3 of the channel's range
+// through saturating gates; measured on takes whose low-frequency error is all new each
+// frame, it did not (validation 1.00 x the first level after 1000 steps). Given the
+// differences, a recursive filter - blend the previous output where the change is small -
+// is one ReLU layer away, and the ConvLSTM cells remain free to learn more than that.
 // Output: depth in metres [N,1,H,W]. With options.residual (the default) the network adds
 // a correction to the first-level prediction and its last layer starts at zero, so an
 // untrained model returns the first-level prediction unchanged: training starts from U.
@@ -29,7 +43,8 @@
 
 namespace pairdepth {
 
-inline constexpr int64_t kTemporalInputChannels = kUNetInputChannels + 1;
+inline constexpr int64_t kTemporalInputChannels = kUNetInputChannels + 1;  // without channels 9-10
+inline constexpr double kPreviousScaleM = 0.05;  // channels 9-10: 5 cm = 1, clipped
 
 struct ConvLstmState {
   torch::Tensor h, c;  // [N, hidden, H, W]; undefined = zeros
@@ -57,7 +72,11 @@ struct TemporalUNetOptions {
   int width = 8;         // channels at full resolution; level l has width * 2^l
   int levels = 3;        // downsamplings; inputs are padded to 2^levels
   bool residual = true;  // predict depth as first-level prediction + correction
-  void Check() const;    // InputError naming the bad field
+  // Channels 9-10 (above). model.json files written before this option existed read as
+  // false.
+  bool previous_inputs = true;
+  void Check() const;  // InputError naming the bad field
+  int64_t InputChannels() const { return kTemporalInputChannels + (previous_inputs ? 2 : 0); }
   bool operator==(const TemporalUNetOptions& other) const;
   int64_t PadMultiple() const { return int64_t{1} << levels; }
 };
@@ -73,6 +92,9 @@ struct TemporalInput {
 // then decoder levels L-1..0), at the padded size (height, width) it was made for.
 struct TemporalState {
   std::vector<ConvLstmState> cells;
+  // With previous_inputs: the previous frame's hole-filled first-level prediction and L's
+  // output for it, [N,1,H,W] metres, unpadded; undefined before the first frame.
+  torch::Tensor previous_first_level_m, previous_output_m;
   int64_t batch = 0, height = 0, width = 0;
   bool empty() const { return cells.empty(); }
   void Reset() { *this = TemporalState{}; }
@@ -81,6 +103,11 @@ struct TemporalState {
   // A copy detached from autograd (truncated back-propagation, tests).
   TemporalState Detached() const;
 };
+
+// Channels 9-10 for a frame whose hole-filled first-level prediction is `first_level_m`
+// [N,1,H,W], from the state's previous frame: [N,2,H,W], zeros when the state holds no
+// previous frame of that size.
+torch::Tensor PreviousFrameChannels(const torch::Tensor& first_level_m, const TemporalState& state);
 
 class TemporalUNetImpl : public torch::nn::Module {
  public:

@@ -150,6 +150,71 @@ TEST_F(TemporalUNetTest, GradientsReachEveryFrameOfTheWindow) {
   }
 }
 
+// Channels 9-10: the first-level prediction's change since the previous frame and the
+// previous output's lag behind it, in units of 5 cm, clipped, 0 without a previous frame.
+TEST_F(TemporalUNetTest, PreviousFrameChannelsAreTheChangesInFiveCentimetreUnits) {
+  TemporalUNetOptions o;
+  o.width = 3;
+  o.levels = 2;
+  EXPECT_EQ(o.InputChannels(), 11);
+  TemporalUNet model(o);
+  Perturb(model);
+  model->eval();
+  torch::NoGradGuard no_grad;
+  TemporalInput in = RandomFrame(1, 8, 8);
+  in.frame.mask = torch::ones({1, 1, 8, 8});
+  TemporalState state;
+  EXPECT_EQ(PreviousFrameChannels(in.first_level_m, state).abs().sum().item<double>(), 0.0);
+  const torch::Tensor out = model->forward(in, &state);
+  ASSERT_TRUE(state.previous_first_level_m.defined());
+  EXPECT_TRUE(torch::equal(state.previous_first_level_m, in.first_level_m));
+  EXPECT_TRUE(torch::equal(state.previous_output_m, out));
+  // The next frame: +1 cm everywhere, +20 cm (clipped) at one pixel, missing at another.
+  torch::Tensor next = in.first_level_m + 0.01;
+  next[0][0][2][3] += 0.19;
+  next[0][0][5][5] = 0.0;
+  const torch::Tensor c = PreviousFrameChannels(next, state);
+  ASSERT_EQ(c.sizes(), torch::IntArrayRef({1, 2, 8, 8}));
+  EXPECT_NEAR(c[0][0][0][0].item<double>(), 0.2, 1e-4);
+  EXPECT_NEAR(c[0][0][2][3].item<double>(), 1.0, 1e-6);
+  EXPECT_EQ(c[0][0][5][5].item<double>(), 0.0);
+  EXPECT_EQ(c[0][1][5][5].item<double>(), 0.0);
+  const double lag = ((out[0][0][1][1] - next[0][0][1][1]) / 0.05).clamp(-1, 1).item<double>();
+  EXPECT_NEAR(c[0][1][1][1].item<double>(), lag, 1e-4);
+  // The state's previous frame counts in its bytes and goes with a reset.
+  EXPECT_GE(state.Bytes(), 2u * 64u * sizeof(float));
+  state.Reset();
+  EXPECT_FALSE(state.previous_first_level_m.defined());
+  // Without the option the network has the paper's 9 input channels.
+  o.previous_inputs = false;
+  EXPECT_EQ(o.InputChannels(), 9);
+  TemporalUNet plain(o);
+  EXPECT_EQ(plain->named_parameters()["enc_conv0.weight"].size(1), 9);
+  EXPECT_EQ(model->named_parameters()["enc_conv0.weight"].size(1), 11);
+}
+
+// A model.json from before channels 9-10 (no "previous_inputs", 9 input channels) loads
+// as the model it was; 11 channels without the flag is refused.
+TEST_F(TemporalUNetTest, AModelJsonWithoutPreviousInputsReadsAsThePapersNine) {
+  ScopedTempDir dir;
+  TemporalUNetOptions o;
+  o.width = 3;
+  o.levels = 2;
+  o.previous_inputs = false;
+  TemporalUNet model(o);
+  SaveTemporalModel(dir.path() / "L", model, Json::object(), Json::object(), false);
+  Json json = ReadJsonFile(dir.path() / "L" / "model.json");
+  json["architecture"].erase("previous_inputs");
+  WriteJsonFile(dir.path() / "L" / "model.json", json, true);
+  const LoadedTemporalModel loaded = LoadTemporalModel(dir.path() / "L");
+  EXPECT_FALSE(loaded.info.architecture.previous_inputs);
+  json["architecture"]["input_channels"] = 11;
+  WriteJsonFile(dir.path() / "L" / "model.json", json, true);
+  const std::string message = InputErrorMessage([&] { LoadTemporalModel(dir.path() / "L"); });
+  EXPECT_NE(message.find("input_channels"), std::string::npos) << message;
+  EXPECT_NE(message.find("must be 9"), std::string::npos) << message;
+}
+
 TEST_F(TemporalUNetTest, ModelFolderRoundTripsAndRefusesTheOtherKind) {
   ScopedTempDir dir;
   TemporalUNetOptions o;
