@@ -34,6 +34,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -80,37 +81,33 @@ class OracleAverage {
  public:
   static constexpr float kSameSurfaceM = 0.005f;
   explicit OracleAverage(int window) : window_(window) {}
-  void Reset() { errors_.clear(), cleans_.clear(); }
+  void Reset() { past_.clear(); }
   // The oracle's output for this frame (0 where p or c is 0). *averaged: the pixels that
   // had more than one frame to average.
   cv::Mat Next(const cv::Mat& p, const cv::Mat& c, cv::Mat* averaged) {
-    const cv::Mat valid = (p > 0.0f) & (c > 0.0f);
-    cv::Mat error = cv::Mat::zeros(p.size(), CV_32FC1);
-    cv::subtract(p, c, error, valid);
-    errors_.push_back(error);
-    cleans_.push_back(c);
-    if (static_cast<int>(errors_.size()) > window_) {
-      errors_.erase(errors_.begin());
-      cleans_.erase(cleans_.begin());
-    }
+    Frame frame{cv::Mat::zeros(p.size(), CV_32FC1), c, (p > 0.0f) & (c > 0.0f)};
+    cv::subtract(p, c, frame.error, frame.valid);
+    past_.push_back(frame);
+    if (static_cast<int>(past_.size()) > window_) past_.pop_front();
     cv::Mat sum = cv::Mat::zeros(p.size(), CV_32FC1), count = sum.clone();
-    for (size_t k = 0; k < errors_.size(); ++k) {
-      cv::Mat use = (cleans_[k] > 0.0f) & (errors_[k] != 0.0f) & valid &
-                    (cv::abs(cleans_[k] - c) < kSameSurfaceM);
-      cv::add(sum, errors_[k], sum, use);
+    for (const Frame& k : past_) {
+      const cv::Mat use = k.valid & frame.valid & (cv::abs(k.clean - c) < kSameSurfaceM);
+      cv::add(sum, k.error, sum, use);
       cv::add(count, 1.0f, count, use);
     }
-    cv::Mat out = cv::Mat::zeros(p.size(), CV_32FC1);
-    cv::Mat mean;
+    cv::Mat mean, out = cv::Mat::zeros(p.size(), CV_32FC1);
     cv::divide(sum, cv::max(count, 1.0f), mean);
-    cv::add(c, mean, out, valid);
+    cv::add(c, mean, out, frame.valid);
     *averaged = count > 1.5f;
     return out;
   }
 
  private:
+  struct Frame {
+    cv::Mat error, clean, valid;  // p - c where valid; c; p > 0 and c > 0
+  };
   int window_;
-  std::vector<cv::Mat> errors_, cleans_;
+  std::deque<Frame> past_;
 };
 
 struct Flicker {

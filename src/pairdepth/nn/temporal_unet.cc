@@ -169,21 +169,20 @@ torch::Tensor TemporalUNetImpl::forward(const TemporalInput& input, TemporalStat
   torch::Tensor base;
   torch::Tensor x = AssembleInput(input, &base);
   const int64_t n = x.size(0);
+  // (Zeros when the state's previous frame has another batch or size.)
+  if (options_.previous_inputs) x = torch::cat({x, PreviousFrameChannels(base, *state)}, 1);
+  Padding padding;
+  x = PadToMultiple(x, options_.PadMultiple(), &padding);
   const int levels = options_.levels;
   const size_t cells = static_cast<size_t>(2 * levels + 1);
-  const int64_t m = options_.PadMultiple();
-  const int64_t padded_h = (x.size(2) + m - 1) / m * m, padded_w = (x.size(3) + m - 1) / m * m;
-  if (state->cells.size() != cells || state->batch != n || state->height != padded_h ||
-      state->width != padded_w) {
+  if (state->cells.size() != cells || state->batch != n || state->height != x.size(2) ||
+      state->width != x.size(3)) {
     state->Reset();
     state->cells.resize(cells);
     state->batch = n;
-    state->height = padded_h;
-    state->width = padded_w;
+    state->height = x.size(2);
+    state->width = x.size(3);
   }
-  if (options_.previous_inputs) x = torch::cat({x, PreviousFrameChannels(base, *state)}, 1);
-  Padding padding;
-  x = PadToMultiple(x, m, &padding);
   std::vector<torch::Tensor> skips(levels);
   torch::Tensor pooled_input = x;
   ConvLstmState s = enc_lstm_[0]->forward(torch::relu(enc_conv_[0]->forward(x)), state->cells[0]);
