@@ -1,6 +1,8 @@
 // Hot paths of warp/: the HQ (Kinect v2, 512x424) depth reprojected into a 640x480 LQ
 // depth camera 10 cm and 3 degrees away, as the ground-truth builder does for every pair,
-// and a 1920x1080 colour image resampled into that view. Single-threaded (the builder
+// and a 1920x1080 colour image resampled into that view; DIS optical flow between two
+// 640x480 LQ colour frames (the motion compensation of the temporal figures) per preset
+// and downscale, and a depth map warped by it. Single-threaded (the builder
 // parallelises over frames). Run e.g. ./build/bin/bench_warp --benchmark_min_time=0.5
 //
 // items/s (points/s) counts valid source pixels for the warps and target pixels with
@@ -12,10 +14,12 @@
 #include <cmath>
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "pairdepth/geometry/camera.h"
 #include "pairdepth/geometry/rigid3d.h"
 #include "pairdepth/util/parallel.h"
+#include "pairdepth/warp/optical_flow.h"
 #include "pairdepth/warp/warp.h"
 
 namespace pairdepth {
@@ -171,6 +175,47 @@ void BM_SampleColorIntoViewOneOff(benchmark::State& state) {
   SetNumThreads(0);
 }
 BENCHMARK(BM_SampleColorIntoViewOneOff)->Unit(benchmark::kMillisecond);
+
+// Two 640x480 frames of a textured scene, the second moved by (3, -2) px.
+std::pair<cv::Mat, cv::Mat> FlowFrames() {
+  cv::RNG rng(7);
+  cv::Mat noise(480, 640, CV_32FC3);
+  rng.fill(noise, cv::RNG::UNIFORM, 0.0, 255.0);
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 2.5);
+  cv::normalize(noise, noise, 0, 255, cv::NORM_MINMAX);
+  cv::Mat a, b;
+  noise.convertTo(a, CV_8UC3);
+  const cv::Mat m = (cv::Mat_<double>(2, 3) << 1, 0, 3, 0, 1, -2);
+  cv::warpAffine(a, b, m, a.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  return {a, b};
+}
+
+// Arg 0: DIS preset (0 ultrafast, 1 fast, 2 medium); arg 1: downscale.
+void BM_BackwardFlowVga(benchmark::State& state) {
+  SetNumThreads(1);
+  const auto [previous, current] = FlowFrames();
+  FlowOptions o;
+  o.preset = static_cast<int>(state.range(0));
+  o.downscale = static_cast<int>(state.range(1));
+  for (auto _ : state) benchmark::DoNotOptimize(BackwardFlow(previous, current, o));
+  state.SetItemsProcessed(state.iterations() * previous.total());
+  SetNumThreads(0);
+}
+BENCHMARK(BM_BackwardFlowVga)
+    ->Args({0, 2})
+    ->Args({1, 2})
+    ->Args({1, 1})
+    ->Args({2, 2})
+    ->Unit(benchmark::kMillisecond);
+
+void BM_WarpDepthByFlowVga(benchmark::State& state) {
+  const auto [previous, current] = FlowFrames();
+  const cv::Mat flow = BackwardFlow(previous, current);
+  cv::Mat depth(previous.size(), CV_32FC1, cv::Scalar(1.5f));
+  for (auto _ : state) benchmark::DoNotOptimize(WarpToCurrent(depth, flow));
+  state.SetItemsProcessed(state.iterations() * depth.total());
+}
+BENCHMARK(BM_WarpDepthByFlowVga)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace pairdepth

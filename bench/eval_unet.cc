@@ -25,7 +25,10 @@
 // No filter that averages per pixel does better; only one that follows the surface across
 // pixels (motion compensation) can. W = 4 (the paper's window) and W = 30, with the share
 // of scored pixels that had more than one frame to average; the same oracle on raw LQ shows
-// the sensor's share.
+// the sensor's share. The "flow-warped" rows are that motion-compensated oracle: before
+// each frame, the past frames are warped into it by the LQ colour's optical flow
+// (warp/optical_flow.h, DIS), so a pixel averages the surface point the flow followed.
+// A line on the scene's motion says how much of it the flow explains (see Motion).
 
 #include <torch/torch.h>
 
@@ -49,6 +52,7 @@
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
+#include "pairdepth/warp/optical_flow.h"
 
 namespace fs = std::filesystem;
 using namespace pairdepth;
@@ -72,9 +76,6 @@ struct Score {
   double Coverage() const { return coverage_frames ? coverage_sum / coverage_frames : 0.0; }
 };
 
-// Mean |(p - p_prev) - (c - c_prev)| over mask pixels where all four are valid and the
-// clean depth moved less than kStaticM (static or slowly moving surfaces: at a moving edge
-// clean depth jumps by the depth step, which no per-pixel filter follows), per frame.
 // U's (or raw's) error averaged over a window of frames with clean depth as the oracle (see
 // the top of the file). Feed frames in order; Reset() at a new sequence.
 class OracleAverage {
@@ -83,8 +84,18 @@ class OracleAverage {
   explicit OracleAverage(int window) : window_(window) {}
   void Reset() { past_.clear(); }
   // The oracle's output for this frame (0 where p or c is 0). *averaged: the pixels that
-  // had more than one frame to average.
-  cv::Mat Next(const cv::Mat& p, const cv::Mat& c, cv::Mat* averaged) {
+  // had more than one frame to average. With a backward flow from the previous frame
+  // (warp/optical_flow.h), the past frames are first warped into this one: the motion-
+  // compensated oracle follows a surface point across pixels as far as the flow does.
+  cv::Mat Next(const cv::Mat& p, const cv::Mat& c, cv::Mat* averaged,
+               const cv::Mat& flow = cv::Mat()) {
+    if (!flow.empty()) {
+      for (Frame& k : past_) {
+        k.error = WarpToCurrent(k.error, flow);
+        k.clean = WarpToCurrent(k.clean, flow);
+        k.valid = WarpToCurrent(k.valid, flow);
+      }
+    }
     Frame frame{cv::Mat::zeros(p.size(), CV_32FC1), c, (p > 0.0f) & (c > 0.0f)};
     cv::subtract(p, c, frame.error, frame.valid);
     past_.push_back(frame);
@@ -110,6 +121,37 @@ class OracleAverage {
   std::deque<Frame> past_;
 };
 
+// How the scene moves between consecutive frames, on mask pixels where both frames' clean
+// depth is valid: the optical flow's mean length, and the share of pixels whose clean depth
+// stays within OracleAverage::kSameSurfaceM, in place and after warping the previous frame
+// by the flow. What the flow cannot explain is motion along the ray (towards or away from
+// the camera), which no warp of the image undoes.
+struct Motion {
+  double flow_px = 0, same = 0, same_warped = 0;
+  int frames = 0;
+  void Add(const cv::Mat& flow, const cv::Mat& c, const cv::Mat& c_prev, const cv::Mat& mask) {
+    if (c.empty() || c_prev.empty()) return;
+    const cv::Mat warped = WarpToCurrent(c_prev, flow);
+    const cv::Mat both = mask & (c > 0.0f) & (c_prev > 0.0f);
+    const cv::Mat both_warped = mask & (c > 0.0f) & (warped > 0.0f);
+    const int n = cv::countNonZero(both), n_warped = cv::countNonZero(both_warped);
+    if (n == 0 || n_warped == 0) return;
+    std::vector<cv::Mat> xy;
+    cv::split(flow, xy);
+    cv::Mat length;
+    cv::magnitude(xy[0], xy[1], length);
+    flow_px += cv::mean(length, both)[0];
+    const float tol = OracleAverage::kSameSurfaceM;
+    same += cv::countNonZero(both & (cv::abs(c - c_prev) < tol)) / static_cast<double>(n);
+    same_warped +=
+        cv::countNonZero(both_warped & (cv::abs(c - warped) < tol)) / static_cast<double>(n_warped);
+    ++frames;
+  }
+};
+
+// Mean |(p - p_prev) - (c - c_prev)| over mask pixels where all four are valid and the
+// clean depth moved less than kStaticM (static or slowly moving surfaces: at a moving edge
+// clean depth jumps by the depth step, which no per-pixel filter follows), per frame.
 struct Flicker {
   static constexpr float kStaticM = 0.005f;
   double sum = 0;
@@ -144,11 +186,15 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
   // _same on raw's pixels.
   Score raw_t, raw_c, t[3], c[3], t_same[3], c_same[3];
   Flicker flicker[3];
-  // Oracles: [0] U over 4 frames, [1] U over 30, [2] raw over 4, [3] raw over 30.
-  OracleAverage oracle[4] = {OracleAverage(4), OracleAverage(30), OracleAverage(4),
-                             OracleAverage(30)};
-  Score o_t[4], o_c[4];
-  double averaged_share[4] = {0, 0, 0, 0};
+  // Oracles: [0] U over 4 frames, [1] U over 30, [2] raw over 4, [3] raw over 30; [4], [5]
+  // U over 4 and 30 frames, motion-compensated by the LQ colour's optical flow.
+  constexpr int kOracles = 6;
+  OracleAverage oracle[kOracles] = {OracleAverage(4),  OracleAverage(30), OracleAverage(4),
+                                    OracleAverage(30), OracleAverage(4),  OracleAverage(30)};
+  Score o_t[kOracles], o_c[kOracles];
+  double averaged_share[kOracles] = {0, 0, 0, 0, 0, 0};
+  cv::Mat prev_color;
+  Motion motion;
   int averaged_frames = 0;
   cv::Mat prev[3], prev_clean;
   std::string prev_sequence;
@@ -157,7 +203,7 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
     const SampleImages im = LoadSample(dataset, manifest, *s);
     if (s->sequence != prev_sequence) {
       denoiser.Reset();
-      prev[0] = prev[1] = prev[2] = prev_clean = cv::Mat();
+      prev[0] = prev[1] = prev[2] = prev_clean = prev_color = cv::Mat();
       for (OracleAverage& o : oracle) o.Reset();
       prev_sequence = s->sequence;
     }
@@ -183,9 +229,12 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
       clean = it->second->ReadCleanDepth(s->lq_frame);
       raw_c.Add(im.lq_depth_m, clean, mask);
       const int scored = cv::countNonZero(mask & (clean > 0.0f));
-      for (int k = 0; k < 4; ++k) {
+      const cv::Mat flow = prev_color.empty() ? cv::Mat() : BackwardFlow(prev_color, im.lq_color);
+      if (!flow.empty()) motion.Add(flow, clean, prev_clean, mask);
+      for (int k = 0; k < kOracles; ++k) {
         cv::Mat averaged;
-        const cv::Mat o = oracle[k].Next(k < 2 ? pred[0] : im.lq_depth_m, clean, &averaged);
+        const cv::Mat o = oracle[k].Next(k < 2 || k >= 4 ? pred[0] : im.lq_depth_m, clean,
+                                         &averaged, k >= 4 ? flow : cv::Mat());
         o_t[k].Add(o, im.target_depth_m, mask);
         o_c[k].Add(o, clean, mask);
         if (scored > 0) averaged_share[k] += cv::countNonZero(averaged & mask) / double(scored);
@@ -203,6 +252,7 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
       prev[k] = pred[k];
     }
     prev_clean = clean;
+    prev_color = im.lq_color;
   }
   std::printf("%zu frames of fold %s streamed through %s (%zu streams)\n", samples.size(),
               split.c_str(), stack.string().c_str(), denoiser.streams());
@@ -215,12 +265,23 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
     std::printf("%-22s %9.2f mm %9.2f mm %13.2f mm %13.2f mm %11.2f mm\n", names[k], t[k].MeanMm(),
                 c[k].MeanMm(), t_same[k].MeanMm(), c_same[k].MeanMm(), flicker[k].MeanMm());
   }
-  const char* oracle_names[4] = {"oracle: U, 4 frames", "oracle: U, 30 frames",
-                                 "oracle: raw, 4 frames", "oracle: raw, 30 frames"};
-  for (int k = 0; k < 4; ++k) {
-    std::printf("%-22s %9.2f mm %9.2f mm   (%.0f%% of the pixels averaged over > 1 frame)\n",
-                oracle_names[k], o_t[k].MeanMm(), o_c[k].MeanMm(),
-                averaged_frames ? 100.0 * averaged_share[k] / averaged_frames : 0.0);
+  const char* oracle_names[kOracles] = {"oracle: U, 4 frames",       "oracle: U, 30 frames",
+                                        "oracle: raw, 4 frames",     "oracle: raw, 30 frames",
+                                        "oracle: U, 4, flow-warped", "oracle: U, 30, flow-warped"};
+  for (int k = 0; k < kOracles; ++k) {
+    std::printf(
+        "%-26s %9.2f mm %9.2f mm   (%.3f x U; %.0f%% of the pixels averaged over > 1 frame)\n",
+        oracle_names[k], o_t[k].MeanMm(), o_c[k].MeanMm(),
+        k == 2 || k == 3 || t[0].MeanMm() == 0 ? 0.0 : o_t[k].MeanMm() / t[0].MeanMm(),
+        averaged_frames ? 100.0 * averaged_share[k] / averaged_frames : 0.0);
+  }
+  if (motion.frames > 0) {
+    std::printf(
+        "scene motion: optical flow %.2f px/frame on the mask; a pixel's clean depth stays "
+        "within %.0f mm to the next frame on %.0f%% of the mask, %.0f%% after warping by the "
+        "flow\n",
+        motion.flow_px / motion.frames, 1e3 * OracleAverage::kSameSurfaceM,
+        100.0 * motion.same / motion.frames, 100.0 * motion.same_warped / motion.frames);
   }
   const auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
   std::printf(
