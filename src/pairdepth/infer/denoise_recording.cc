@@ -15,6 +15,7 @@
 #include "pairdepth/io/recording_writer.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
+#include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 #include "pairdepth/util/strings.h"
@@ -251,6 +252,16 @@ DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recordi
                                        const fs::path& out, const DenoiseOptions& options) {
   denoiser.Reset();
   const size_t streams_before = denoiser.streams();
+  std::vector<double> steps;
+  const std::vector<double> times = in.Timestamps();
+  for (size_t i = 1; i < times.size(); ++i) steps.push_back(times[i] - times[i - 1]);
+  double interval = 0.0;
+  if (!steps.empty()) {
+    std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
+    interval = steps[steps.size() / 2];
+  }
+  const std::string rate = TemporalRateWarning(denoiser.trained_sample_interval_s(), interval);
+  if (!rate.empty()) spdlog::warn("{}: {}", in.root().string(), rate);
   const FrameFn denoise = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,
                               double timestamp_s, bool apply_mask) {
     return denoiser.Next(color, depth, mask, timestamp_s, apply_mask);
@@ -263,7 +274,9 @@ DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recordi
                     {"device", denoiser.device()},
                     {"temporal", true},
                     {"reset_gap_s", denoiser.reset_gap_s()},
-                    {"streams", denoiser.streams() - streams_before}};
+                    {"streams", denoiser.streams() - streams_before},
+                    {"sample_interval_s",
+                     {{"trained", denoiser.trained_sample_interval_s()}, {"recording", interval}}}};
       },
       in, out, options);
 }

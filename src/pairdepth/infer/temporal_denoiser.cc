@@ -5,6 +5,9 @@
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
+#include <iomanip>
+#include <sstream>
+
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/nn/temporal_unet.h"
 #include "pairdepth/nn/unet.h"
@@ -155,6 +158,28 @@ size_t TemporalDenoiser::frames_in_stream() const { return impl_->frames_in_stre
 size_t TemporalDenoiser::streams() const { return impl_->streams; }
 size_t TemporalDenoiser::StateBytes() const { return impl_->state.Bytes(); }
 double TemporalDenoiser::reset_gap_s() const { return impl_->reset_gap_s; }
+double TemporalDenoiser::trained_sample_interval_s() const {
+  const Json& t = impl_->second_info.training;
+  const Json* v = t.is_object() && t.contains("median_sample_interval_s")
+                      ? &t.at("median_sample_interval_s")
+                      : nullptr;
+  return v != nullptr && v->is_number() && v->get<double>() > 0 ? v->get<double>() : 0.0;
+}
+
+std::string TemporalRateWarning(double trained_interval_s, double recording_interval_s) {
+  if (!(trained_interval_s > 0.0) || !(recording_interval_s > 0.0)) return "";
+  const double ratio = recording_interval_s / trained_interval_s;
+  if (ratio >= 0.7 && ratio <= 1.4) return "";
+  std::ostringstream out;
+  out << std::fixed << std::setprecision(1) << "L was trained on frames "
+      << trained_interval_s * 1e3 << " ms apart, but this recording's are "
+      << recording_interval_s * 1e3 << " ms apart: L "
+      << (ratio < 1.0 ? "averages over a shorter time than it learnt to; retrain L on a "
+                        "dataset of every frame (build-dataset --frame-stride 1)"
+                      : "meets more motion between frames than it learnt to; retrain L on "
+                        "takes at this frame rate (or with a larger --frame-stride)");
+  return out.str();
+}
 const fs::path& TemporalDenoiser::stack_folder() const { return impl_->stack; }
 const MaskSettings& TemporalDenoiser::training_mask() const { return impl_->mask; }
 const std::string& TemporalDenoiser::device() const { return impl_->device_name; }

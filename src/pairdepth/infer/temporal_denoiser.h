@@ -63,6 +63,9 @@ class TemporalDenoiser {
   // Bytes of L's state now (flat over a stream of one frame size).
   size_t StateBytes() const;
   double reset_gap_s() const;
+  // The median time between L's training samples (MODELS/L/model.json
+  // training.median_sample_interval_s; 0 when the model does not record it).
+  double trained_sample_interval_s() const;
 
   const std::filesystem::path& stack_folder() const;
   // U's training mask (the stack's members share the dataset's).
@@ -78,8 +81,17 @@ class TemporalDenoiser {
   std::unique_ptr<Impl> impl_;
 };
 
+// A warning when a recording's median frame interval is far from the one L trained on
+// (outside [0.7, 1.4] x), else "". L learns how much to trust the frames before from how far
+// apart they were in training: one trained on every second frame (build-dataset
+// --frame-stride 2) and fed every frame averages over half the time it learnt to, and
+// measurably less well than one trained on every frame. 0 for either interval: "".
+std::string TemporalRateWarning(double trained_interval_s, double recording_interval_s);
+
 // DenoiseRecording (denoiser.h) with the full model: the frames in order through one
-// stream. denoise.json records "temporal": true, the reset gap and the number of streams.
+// stream. denoise.json records "temporal": true, the reset gap, the number of streams and
+// both sample intervals ("sample_interval_s": {"trained", "recording"}); a
+// TemporalRateWarning is logged.
 DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recording& in,
                                        const std::filesystem::path& out,
                                        const DenoiseOptions& options);

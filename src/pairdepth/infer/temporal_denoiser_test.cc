@@ -42,7 +42,8 @@ class TemporalDenoiserTest : public ::testing::Test {
   }
 
   // A stack of a (perturbed) UNet and a perturbed L that belong together.
-  fs::path MakeStack(const std::string& name, double max_step_gap_s = 0.1) {
+  fs::path MakeStack(const std::string& name, double max_step_gap_s = 0.1,
+                     double median_sample_interval_s = 1.0 / 30) {
     const fs::path stack = dir_.path() / name;
     UNetOptions uo;
     uo.width = 2;
@@ -58,10 +59,11 @@ class TemporalDenoiserTest : public ::testing::Test {
       for (auto& p : l->parameters()) p.add_(0.05 * torch::randn_like(p));
     }
     const ModelInfo ui = SaveModel(stack / "U", u, Json::object(), Json::object(), false);
-    SaveTemporalModel(
-        stack / "L", l,
-        Json{{"stack", {{"U_fnv1a64", ui.weights_fnv1a64}}}, {"max_step_gap_s", max_step_gap_s}},
-        Json::object(), false);
+    SaveTemporalModel(stack / "L", l,
+                      Json{{"stack", {{"U_fnv1a64", ui.weights_fnv1a64}}},
+                           {"max_step_gap_s", max_step_gap_s},
+                           {"median_sample_interval_s", median_sample_interval_s}},
+                      Json::object(), false);
     return stack;
   }
 
@@ -161,6 +163,23 @@ TEST_F(TemporalDenoiserTest, RecordingIsStreamedInOrder) {
   EXPECT_EQ(record["streams"], 1);
   EXPECT_EQ(record["model"]["L"]["weights_fnv1a64"],
             ReadTemporalModelInfo(stack / "L").weights_fnv1a64);
+  // The simulator's LQ runs at about 30 fps, as L "trained".
+  EXPECT_NEAR(record["sample_interval_s"]["trained"].get<double>(), 1.0 / 30, 1e-9);
+  EXPECT_NEAR(record["sample_interval_s"]["recording"].get<double>(), 1.0 / 30, 0.002);
+}
+
+TEST(TemporalRateWarning, WarnsOnlyWhenTheFrameRateIsFarFromLsTraining) {
+  EXPECT_EQ(TemporalRateWarning(1.0 / 30, 1.0 / 30), "");
+  EXPECT_EQ(TemporalRateWarning(1.0 / 30, 1.0 / 25), "");  // 1.2 x
+  EXPECT_EQ(TemporalRateWarning(0.0, 1.0 / 30), "");       // an L that does not say
+  EXPECT_EQ(TemporalRateWarning(1.0 / 30, 0.0), "");       // a one-frame recording
+  // Trained with --frame-stride 2, fed every frame: the message says so and what to do.
+  const std::string faster = TemporalRateWarning(2.0 / 30, 1.0 / 30);
+  EXPECT_NE(faster.find("66.7 ms apart"), std::string::npos) << faster;
+  EXPECT_NE(faster.find("33.3 ms apart"), std::string::npos) << faster;
+  EXPECT_NE(faster.find("--frame-stride 1"), std::string::npos) << faster;
+  const std::string slower = TemporalRateWarning(1.0 / 30, 1.0 / 15);
+  EXPECT_NE(slower.find("more motion"), std::string::npos) << slower;
 }
 
 TEST_F(TemporalDenoiserTest, RefusesStacksThatDoNotBelongTogether) {

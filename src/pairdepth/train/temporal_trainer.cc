@@ -269,6 +269,19 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
   const torch::Device device(o.device == "cuda" ? torch::kCUDA : torch::kCPU);
   const DatasetManifest manifest = ReadManifest(dataset_dir);
   const std::string manifest_file = (dataset_dir / "manifest.json").string();
+  const int stride = manifest.options.is_object() && manifest.options.contains("frame_stride") &&
+                             manifest.options.at("frame_stride").is_number_integer()
+                         ? manifest.options.at("frame_stride").get<int>()
+                         : 1;
+  if (stride > 1 && o.init.empty()) {
+    // Measured (docs/training.md): an L trained on every second frame and run on every
+    // frame stays 7 points of U's error behind one trained on every frame.
+    spdlog::warn(
+        "{}: the dataset keeps one LQ frame in {} (--frame-stride {}), so L learns from "
+        "frames {} times further apart than `denoise --temporal` feeds it; build the dataset "
+        "with --frame-stride 1 for the temporal model",
+        manifest_file, stride, stride, stride);
+  }
 
   // P1+P2 samples by sequence in time order; the end of each is validation.
   std::map<std::string, std::vector<const DatasetSample*>> by_sequence;
