@@ -269,11 +269,12 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
                                         "oracle: raw, 4 frames",     "oracle: raw, 30 frames",
                                         "oracle: U, 4, flow-warped", "oracle: U, 30, flow-warped"};
   for (int k = 0; k < kOracles; ++k) {
+    const bool raw = k == 2 || k == 3;  // compared with raw LQ, not U
+    const double base = raw ? raw_t.MeanMm() : t[0].MeanMm();
     std::printf(
-        "%-26s %9.2f mm %9.2f mm   (%.3f x U; %.0f%% of the pixels averaged over > 1 frame)\n",
-        oracle_names[k], o_t[k].MeanMm(), o_c[k].MeanMm(),
-        k == 2 || k == 3 || t[0].MeanMm() == 0 ? 0.0 : o_t[k].MeanMm() / t[0].MeanMm(),
-        averaged_frames ? 100.0 * averaged_share[k] / averaged_frames : 0.0);
+        "%-26s %9.2f mm %9.2f mm   (%.3f x %s; %.0f%% of the pixels averaged over > 1 frame)\n",
+        oracle_names[k], o_t[k].MeanMm(), o_c[k].MeanMm(), base > 0 ? o_t[k].MeanMm() / base : 0.0,
+        raw ? "raw" : "U", averaged_frames ? 100.0 * averaged_share[k] / averaged_frames : 0.0);
   }
   if (motion.frames > 0) {
     std::printf(

@@ -275,7 +275,7 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
                          : 1;
   if (stride > 1 && o.init.empty()) {
     // Measured (docs/training.md): an L trained on every second frame and run on every
-    // frame stays 7 points of U's error behind one trained on every frame.
+    // frame reaches 0.868 x U where one trained on every frame reaches 0.811 x.
     spdlog::warn(
         "{}: the dataset keeps one LQ frame in {} (--frame-stride {}), so L learns from "
         "frames {} times further apart than `denoise --temporal` feeds it; build the dataset "
