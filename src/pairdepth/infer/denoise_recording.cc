@@ -12,6 +12,7 @@
 #include "pairdepth/dataset/lq_view.h"
 #include "pairdepth/infer/denoiser.h"
 #include "pairdepth/infer/temporal_denoiser.h"
+#include "pairdepth/io/recording_stats.h"
 #include "pairdepth/io/recording_writer.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
@@ -252,14 +253,8 @@ DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recordi
                                        const fs::path& out, const DenoiseOptions& options) {
   denoiser.Reset();
   const size_t streams_before = denoiser.streams();
-  std::vector<double> steps;
-  const std::vector<double> times = in.Timestamps();
-  for (size_t i = 1; i < times.size(); ++i) steps.push_back(times[i] - times[i - 1]);
-  double interval = 0.0;
-  if (!steps.empty()) {
-    std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
-    interval = steps[steps.size() / 2];
-  }
+  // The recording's median frame interval (0 for one frame), as `pairdepth info` has it.
+  const double interval = ComputeTimingStats(in.Timestamps()).interval_median_ms * 1e-3;
   const std::string rate = TemporalRateWarning(denoiser.trained_sample_interval_s(), interval);
   if (!rate.empty()) spdlog::warn("{}: {}", in.root().string(), rate);
   const FrameFn denoise = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,

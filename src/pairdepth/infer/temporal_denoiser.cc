@@ -5,6 +5,7 @@
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <iomanip>
 #include <sstream>
 
@@ -40,6 +41,7 @@ struct TemporalDenoiser::Impl {
   MaskSettings mask;
   std::string first_json_fnv, second_json_fnv;
   double reset_gap_s = 0;
+  double trained_sample_interval_s = 0;  // 0: L's model.json does not say
   TemporalState state;
   bool has_last = false;
   double last_timestamp_s = 0;
@@ -100,6 +102,9 @@ TemporalDenoiser::TemporalDenoiser(const fs::path& stack, const TemporalDenoiser
   }
   m.reset_gap_s =
       options.reset_gap_s > 0 ? options.reset_gap_s : tf["max_step_gap_s"].PositiveDouble();
+  if (tf.Has("median_sample_interval_s")) {
+    m.trained_sample_interval_s = std::max(0.0, tf["median_sample_interval_s"].FiniteDouble());
+  }
   m.first_json_fnv = Fnv1a64Hex(ReadTextFile(stack / "U" / kModelJsonFile));
   m.second_json_fnv = Fnv1a64Hex(ReadTextFile(l_json));
   if (m.first_info.training.is_object() && m.first_info.training.contains("mask")) {
@@ -159,11 +164,7 @@ size_t TemporalDenoiser::streams() const { return impl_->streams; }
 size_t TemporalDenoiser::StateBytes() const { return impl_->state.Bytes(); }
 double TemporalDenoiser::reset_gap_s() const { return impl_->reset_gap_s; }
 double TemporalDenoiser::trained_sample_interval_s() const {
-  const Json& t = impl_->second_info.training;
-  const Json* v = t.is_object() && t.contains("median_sample_interval_s")
-                      ? &t.at("median_sample_interval_s")
-                      : nullptr;
-  return v != nullptr && v->is_number() && v->get<double>() > 0 ? v->get<double>() : 0.0;
+  return impl_->trained_sample_interval_s;
 }
 
 std::string TemporalRateWarning(double trained_interval_s, double recording_interval_s) {
