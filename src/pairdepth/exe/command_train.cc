@@ -64,6 +64,8 @@ class TrainCommand : public Command {
     b.Add("l-lr", &stack_.temporal.learning_rate, "L: Adam learning rate");
     b.Add("l-val-frames", &stack_.temporal.val_frames, "L: validation frames (streamed)");
     b.Add("window", &stack_.temporal.window, "L: frames per training window (the paper: 4)");
+    b.Add("l-chain", &stack_.temporal.chain,
+          "L: consecutive windows a training stream carries its state through (1 = the paper)");
     b.Add("max-step-gap-ms", &max_step_gap_ms_,
           "L: longest time between frames of a window, ms (0 = 2.5x the median sample interval)");
     b.Add("finetune-steps", &stack_.finetune_steps, "L: fine-tuning steps on close pairs (0 = none)");

@@ -1,5 +1,6 @@
 #include "pairdepth/nn/temporal_unet.h"
 
+#include <algorithm>
 #include <string>
 
 #include "pairdepth/util/check.h"
@@ -90,6 +91,27 @@ TemporalState TemporalState::Detached() const {
   }
   if (out.previous_output_m.defined()) out.previous_output_m = out.previous_output_m.detach();
   return out;
+}
+
+void TemporalState::ResetRows(const std::vector<bool>& reset) {
+  if (empty()) return;
+  if (static_cast<int64_t>(reset.size()) != batch) {
+    THROW_INPUT_ERROR << "ResetRows: " << reset.size() << " flags for a state of batch " << batch;
+  }
+  if (std::none_of(reset.begin(), reset.end(), [](bool r) { return r; })) return;
+  std::vector<float> keep(reset.size());
+  for (size_t i = 0; i < reset.size(); ++i) keep[i] = reset[i] ? 0.0f : 1.0f;
+  const torch::Tensor keep_cpu =
+      torch::from_blob(keep.data(), {batch, 1, 1, 1}, torch::kFloat32).clone();
+  auto apply = [&](torch::Tensor* t) {
+    if (t->defined()) *t = *t * keep_cpu.to(t->device(), t->scalar_type());
+  };
+  for (ConvLstmState& s : cells) {
+    apply(&s.h);
+    apply(&s.c);
+  }
+  apply(&previous_first_level_m);
+  apply(&previous_output_m);
 }
 
 torch::Tensor PreviousFrameChannels(const torch::Tensor& first_level_m,

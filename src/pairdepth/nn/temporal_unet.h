@@ -102,6 +102,11 @@ struct TemporalState {
   size_t Bytes() const;
   // A copy detached from autograd (truncated back-propagation, tests).
   TemporalState Detached() const;
+  // Zeroes the state of the batch rows where reset[row] is true, so those rows go on as from
+  // a fresh state (their previous-frame channels are 0, as on a stream's first frame) while
+  // the others keep theirs: training streams that restart at different times (issue 7).
+  // InputError when reset's size is not the state's batch; an empty state is left as it is.
+  void ResetRows(const std::vector<bool>& reset);
 };
 
 // Channels 9-10 for a frame whose hole-filled first-level prediction is `first_level_m`

@@ -131,6 +131,48 @@ TEST_F(TemporalUNetTest, StreamingEqualsTheWindowForwardAndUsesThePast) {
   EXPECT_GT((alone - batched[3]).abs().max().item<double>(), 1e-4);
 }
 
+// Training streams restart one row at a time (train/temporal_trainer.cc): a reset row must
+// go on exactly as a fresh state would, and the other rows exactly as if nothing happened.
+TEST_F(TemporalUNetTest, ResetRowsRestartsOnlyThoseRows) {
+  TemporalUNetOptions o;
+  o.width = 4;
+  o.levels = 2;
+  TemporalUNet model(o);
+  Perturb(model);
+  model->eval();
+  torch::NoGradGuard no_grad;
+  auto row = [](const TemporalInput& in, int64_t b) {
+    TemporalInput one;
+    one.frame.color = in.frame.color.slice(0, b, b + 1);
+    one.frame.depth_m = in.frame.depth_m.slice(0, b, b + 1);
+    one.frame.mask = in.frame.mask.slice(0, b, b + 1);
+    one.first_level_m = in.first_level_m.slice(0, b, b + 1);
+    return one;
+  };
+  std::vector<TemporalInput> frames;
+  for (int t = 0; t < 4; ++t) frames.push_back(RandomFrame(2, 19, 27));
+  TemporalState both, row0;
+  for (int t = 0; t < 3; ++t) {
+    model->forward(frames[t], &both);
+    model->forward(row(frames[t], 0), &row0);
+  }
+  both.ResetRows({false, true});
+  const torch::Tensor out = model->forward(frames[3], &both);
+  TemporalState fresh;
+  const torch::Tensor kept = model->forward(row(frames[3], 0), &row0);
+  const torch::Tensor restarted = model->forward(row(frames[3], 1), &fresh);
+  EXPECT_LT((out.slice(0, 0, 1) - kept).abs().max().item<double>(), 1e-5);
+  EXPECT_LT((out.slice(0, 1, 2) - restarted).abs().max().item<double>(), 1e-5);
+  // Without the reset, row 1 would have remembered its past.
+  TemporalState carried;
+  for (int t = 0; t < 3; ++t) model->forward(row(frames[t], 1), &carried);
+  EXPECT_GT((model->forward(row(frames[3], 1), &carried) - restarted).abs().max().item<double>(),
+            1e-4);
+  EXPECT_THROW(both.ResetRows({true}), InputError);
+  TemporalState empty;
+  EXPECT_NO_THROW(empty.ResetRows({true, false, true}));
+}
+
 TEST_F(TemporalUNetTest, GradientsReachEveryFrameOfTheWindow) {
   TemporalUNetOptions o;
   o.width = 3;

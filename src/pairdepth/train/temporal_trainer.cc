@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <map>
 #include <random>
 
@@ -28,6 +29,7 @@ namespace fs = std::filesystem;
 void TemporalTrainOptions::Check() const {
   architecture.Check();
   if (window < 1 || window > 64) THROW_INPUT_ERROR << "--window " << window << ": need 1..64";
+  if (chain < 1 || chain > 100000) THROW_INPUT_ERROR << "--l-chain " << chain << ": need 1..100000";
   if (!(max_step_gap_s >= 0.0)) THROW_INPUT_ERROR << "--max-step-gap-ms: need >= 0";
   if (!(max_pair_gap_s > 0.0)) THROW_INPUT_ERROR << "--finetune-max-gap-ms: need > 0";
   if (!(val_share >= 0.0 && val_share < 0.5))
@@ -51,23 +53,27 @@ void TemporalTrainOptions::Check() const {
 }
 
 Json TemporalTrainOptions::ToJson() const {
-  return {{"architecture", TemporalUNetOptionsToJson(architecture)},
-          {"window", window},
-          {"max_step_gap_s", max_step_gap_s},
-          {"max_pair_gap_s", std::isfinite(max_pair_gap_s) ? Json(max_pair_gap_s) : Json()},
-          {"val_share", val_share},
-          {"val_frames", val_frames},
-          {"crop", crop},
-          {"batch", batch},
-          {"focus_share", focus_share},
-          {"steps", steps},
-          {"steps_per_epoch", steps_per_epoch},
-          {"learning_rate", learning_rate},
-          {"plateau_factor", plateau_factor},
-          {"plateau_patience", plateau_patience},
-          {"min_learning_rate", min_learning_rate},
-          {"seed", seed},
-          {"init", init.empty() ? "" : fs::absolute(init).lexically_normal().string()}};
+  Json j = {{"architecture", TemporalUNetOptionsToJson(architecture)},
+            {"window", window},
+            {"max_step_gap_s", max_step_gap_s},
+            {"max_pair_gap_s", std::isfinite(max_pair_gap_s) ? Json(max_pair_gap_s) : Json()},
+            {"val_share", val_share},
+            {"val_frames", val_frames},
+            {"crop", crop},
+            {"batch", batch},
+            {"focus_share", focus_share},
+            {"steps", steps},
+            {"steps_per_epoch", steps_per_epoch},
+            {"learning_rate", learning_rate},
+            {"plateau_factor", plateau_factor},
+            {"plateau_patience", plateau_patience},
+            {"min_learning_rate", min_learning_rate},
+            {"seed", seed},
+            {"init", init.empty() ? "" : fs::absolute(init).lexically_normal().string()}};
+  // Written only when not 1, so a stack trained before the option existed is still "made
+  // with the same options" and its stages are skipped on a rerun.
+  if (chain != 1) j["chain"] = chain;
+  return j;
 }
 
 std::vector<TemporalWindow> MakeTemporalWindows(const std::vector<const DatasetSample*>& samples,
@@ -109,6 +115,57 @@ double MedianSampleInterval(const std::vector<const DatasetSample*>& samples) {
   return steps[steps.size() / 2];
 }
 
+TemporalStreams::TemporalStreams(const std::vector<const DatasetSample*>& samples,
+                                 const std::vector<TemporalWindow>& windows, int rows, int chain,
+                                 double max_step_gap_s, double max_pair_gap_s)
+    : windows_(windows), chain_(chain), rows_(static_cast<size_t>(std::max(0, rows))) {
+  THROW_CHECK(!windows.empty());
+  THROW_CHECK_GT(chain, 0);
+  const size_t n = samples.size();
+  continues_.assign(n, false);
+  scored_.assign(n, false);
+  for (size_t i = 0; i < n; ++i) {
+    scored_[i] = std::abs(samples[i]->dt_s) <= max_pair_gap_s;
+    if (i + 1 < n) {
+      const DatasetSample& a = *samples[i];
+      const DatasetSample& b = *samples[i + 1];
+      const double step = b.lq_timestamp_s - a.lq_timestamp_s;
+      continues_[i] = a.sequence == b.sequence && step > 0.0 && step <= max_step_gap_s;
+    }
+  }
+}
+
+bool TemporalStreams::Continues(size_t p) const {
+  const size_t length = window_length();
+  if (p == 0 || p + length > continues_.size()) return false;
+  for (size_t k = p - 1; k + 1 < p + length; ++k) {
+    if (!continues_[k]) return false;
+  }
+  return true;
+}
+
+TemporalStreams::Step TemporalStreams::Next(size_t row,
+                                            const std::function<uint64_t(uint64_t)>& draw) {
+  THROW_CHECK_LT(row, rows_.size());
+  Row& r = rows_[row];
+  Step out;
+  out.restarted = r.left <= 0 || !Continues(r.next);
+  if (out.restarted) {
+    const uint64_t pick = draw(windows_.size());
+    THROW_CHECK_LT(pick, windows_.size());
+    out.window = windows_[pick];
+    r.left = chain_;
+  } else {
+    for (size_t k = 0; k < window_length(); ++k) {
+      out.window.samples.push_back(r.next + k);
+      out.window.scored.push_back(scored_[r.next + k]);
+    }
+  }
+  r.next = out.window.samples.back() + 1;
+  --r.left;
+  return out;
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -120,45 +177,63 @@ struct WindowBatch {
   std::vector<torch::Tensor> scored;   // [B,1,1,1] 0/1 per step
 };
 
+// A training step's batch: the next window of every row of TemporalStreams, each row with
+// the crop it drew when its stream began.
 class WindowSampler {
  public:
-  WindowSampler(const SampleStore* store, const std::vector<TemporalWindow>* windows,
-                const TemporalTrainOptions& o, uint64_t seed)
-      : store_(store), windows_(windows), o_(o), rng_(seed) {}
+  WindowSampler(const SampleStore* store, const std::vector<const DatasetSample*>* samples,
+                const std::vector<TemporalWindow>* windows, const TemporalTrainOptions& o,
+                uint64_t seed)
+      : store_(store),
+        streams_(*samples, *windows, o.batch, o.chain, o.max_step_gap_s, o.max_pair_gap_s),
+        o_(o),
+        rng_(seed),
+        rows_(static_cast<size_t>(o.batch)) {}
 
-  WindowBatch Next(const torch::Device& device) {
-    const int length = static_cast<int>((*windows_)[0].samples.size());
+  // The next window of every row; restarted[b]: row b began a new stream (its state must
+  // start from zeros).
+  WindowBatch Next(const torch::Device& device, std::vector<bool>* restarted) {
+    const size_t length = streams_.window_length();
     std::vector<std::vector<torch::Tensor>> color(length), depth(length), mask(length),
         first(length), target(length), xy(length), scored(length);
-    for (int b = 0; b < o_.batch; ++b) {
-      const TemporalWindow& w = (*windows_)[Uniform(windows_->size())];
+    restarted->assign(rows_.size(), false);
+    for (size_t b = 0; b < rows_.size(); ++b) {
+      Row& row = rows_[b];
+      const TemporalStreams::Step next =
+          streams_.Next(b, [this](uint64_t n) { return Uniform(n); });
+      const bool restart = next.restarted;
+      const std::vector<size_t>& positions = next.window.samples;
+      const std::vector<bool>& scored_steps = next.window.scored;
+      (*restarted)[b] = restart;
       std::vector<SampleTensors> s;
-      for (size_t k : w.samples) s.push_back(store_->Get(k));
+      for (size_t k : positions) s.push_back(store_->Get(k));
       const int64_t h = s[0].depth_m.size(1), wd = s[0].depth_m.size(2);
       const int64_t ch = std::min<int64_t>(o_.crop, h), cw = std::min<int64_t>(o_.crop, wd);
-      int64_t y0 = static_cast<int64_t>(Uniform(h - ch + 1));
-      int64_t x0 = static_cast<int64_t>(Uniform(wd - cw + 1));
-      if (Unit() < o_.focus_share) {
-        // Centre on a pixel the loss sees in the window's last scored step.
-        size_t last = 0;
-        for (size_t k = 0; k < w.scored.size(); ++k) {
-          if (w.scored[k]) last = k;
+      if (restart) {
+        row.y0 = static_cast<int64_t>(Uniform(h - ch + 1));
+        row.x0 = static_cast<int64_t>(Uniform(wd - cw + 1));
+        if (Unit() < o_.focus_share) {
+          // Centre on a pixel the loss sees in the window's last scored step.
+          size_t last = 0;
+          for (size_t k = 0; k < scored_steps.size(); ++k) {
+            if (scored_steps[k]) last = k;
+          }
+          const torch::Tensor seen =
+              (s[last].target_m.gt(0) & s[last].mask.gt(0)).reshape({-1}).nonzero();
+          if (seen.size(0) > 0) {
+            const int64_t p = seen[static_cast<int64_t>(Uniform(seen.size(0)))].item<int64_t>();
+            row.y0 = std::clamp<int64_t>(p / wd - ch / 2, 0, h - ch);
+            row.x0 = std::clamp<int64_t>(p % wd - cw / 2, 0, wd - cw);
+          }
         }
-        const torch::Tensor seen =
-            (s[last].target_m.gt(0) & s[last].mask.gt(0)).reshape({-1}).nonzero();
-        if (seen.size(0) > 0) {
-          const int64_t p = seen[static_cast<int64_t>(Uniform(seen.size(0)))].item<int64_t>();
-          y0 = std::clamp<int64_t>(p / wd - ch / 2, 0, h - ch);
-          x0 = std::clamp<int64_t>(p % wd - cw / 2, 0, wd - cw);
-        }
+        row.flip = Unit() < 0.5;
       }
-      const bool flip = Unit() < 0.5;
       auto crop = [&](const torch::Tensor& t) {
-        torch::Tensor c = t.slice(1, y0, y0 + ch).slice(2, x0, x0 + cw);
-        return flip ? c.flip({2}) : c;
+        torch::Tensor c = t.slice(1, row.y0, row.y0 + ch).slice(2, row.x0, row.x0 + cw);
+        return row.flip ? c.flip({2}) : c;
       };
-      const torch::Tensor grid = MeshGrid(ch, cw, h, wd, y0, x0).squeeze(0);
-      for (int t = 0; t < length; ++t) {
+      const torch::Tensor grid = MeshGrid(ch, cw, h, wd, row.y0, row.x0).squeeze(0);
+      for (size_t t = 0; t < length; ++t) {
         THROW_CHECK_MSG(s[t].first_level_m.defined(), "sample without a first-level prediction");
         color[t].push_back(crop(s[t].color).to(torch::kFloat32).div(255.0));
         depth[t].push_back(crop(s[t].depth_m));
@@ -166,11 +241,11 @@ class WindowSampler {
         first[t].push_back(crop(s[t].first_level_m));
         target[t].push_back(crop(s[t].target_m));
         xy[t].push_back(grid);
-        scored[t].push_back(torch::full({1, 1, 1}, w.scored[t] ? 1.0f : 0.0f));
+        scored[t].push_back(torch::full({1, 1, 1}, scored_steps[t] ? 1.0f : 0.0f));
       }
     }
     WindowBatch batch;
-    for (int t = 0; t < length; ++t) {
+    for (size_t t = 0; t < length; ++t) {
       TemporalInput in;
       in.frame.color = torch::stack(color[t]);
       in.frame.depth_m = torch::stack(depth[t]);
@@ -185,12 +260,17 @@ class WindowSampler {
   }
 
  private:
+  struct Row {  // a row's crop, kept while its stream lasts
+    int64_t y0 = 0, x0 = 0;
+    bool flip = false;
+  };
   uint64_t Uniform(uint64_t n) { return n <= 1 ? 0 : rng_() % n; }
   double Unit() { return static_cast<double>(rng_() >> 11) * 0x1.0p-53; }
   const SampleStore* store_;
-  const std::vector<TemporalWindow>* windows_;
+  TemporalStreams streams_;
   TemporalTrainOptions o_;
   std::mt19937_64 rng_;
+  std::vector<Row> rows_;
 };
 
 struct Validation {
@@ -388,7 +468,7 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
   model->to(device);
   model->train();
   torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(o.learning_rate));
-  WindowSampler sampler(&train_store, &windows, o, o.seed ^ 0x6a09e667f3bcc909ull);
+  WindowSampler sampler(&train_store, &train_samples, &windows, o, o.seed ^ 0x6a09e667f3bcc909ull);
 
   const Json training = {{"dataset", fs::absolute(dataset_dir).lexically_normal().string()},
                          {"stack", {{"U_fnv1a64", u_fnv1a64}}},
@@ -423,10 +503,17 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
   {
     ProgressBar bar("train L", static_cast<size_t>(o.steps), "steps");
     if (o.time_limit_s > 0) bar.SetTimeLimit(o.time_limit_s);
+    TemporalState carried;  // each row's state at the end of its last window, detached
     while (step < o.steps) {
-      const WindowBatch batch = sampler.Next(device);
+      std::vector<bool> restarted;
+      const WindowBatch batch = sampler.Next(device, &restarted);
       adam.zero_grad();
-      TemporalState state;
+      TemporalState state = std::move(carried);
+      if (std::all_of(restarted.begin(), restarted.end(), [](bool r) { return r; })) {
+        state.Reset();
+      } else {
+        state.ResetRows(restarted);
+      }
       torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
       int scored_steps = 0;
       for (size_t t = 0; t < batch.steps.size(); ++t) {
@@ -436,7 +523,11 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
                MaskedL1Loss(pred, batch.targets[t], batch.steps[t].frame.mask * batch.scored[t]);
         ++scored_steps;
       }
-      loss = loss / std::max(1, scored_steps);
+      carried = o.chain > 1 ? state.Detached() : TemporalState{};
+      // A batch of continued windows may have no scored step (fine-tuning): the streams
+      // move on, but there is nothing to learn from.
+      if (scored_steps == 0) continue;
+      loss = loss / scored_steps;
       loss.backward();
       adam.step();
       loss_sum += loss.item<double>();

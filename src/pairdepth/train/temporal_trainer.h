@@ -9,10 +9,16 @@
 // on the pairs whose time gap is at most 5 ms (finetune stage): the windows stay the same
 // frames, but only steps with |dt_s| <= finetune_max_gap_s are scored.
 //
+// Departure from the paper: with `chain` > 1 a batch row runs through consecutive windows
+// carrying L's state (truncated back-propagation through time, TemporalStreams), so L
+// learns to use a memory longer than its window; measured in docs/training.md.
+//
 // Departure from the paper: L validates on the last val_share of every P1/P2 sequence (in
 // time), not on U(Ptest); Ptest stays untouched for the evaluation.
 
+#include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <limits>
 #include <string>
 #include <vector>
@@ -41,9 +47,47 @@ std::vector<TemporalWindow> MakeTemporalWindows(const std::vector<const DatasetS
 // The median LQ time between consecutive samples of one sequence (0 when there is none).
 double MedianSampleInterval(const std::vector<const DatasetSample*>& samples);
 
+// The windows of a training step's `rows` streams (truncated back-propagation through
+// time). A row starts at a window of `windows` drawn by `draw(n)` (a uniform index below
+// n: the caller's generator), then goes on through the windows that follow it without
+// overlap - the next `length` samples - for `chain` windows in all, as long as every step
+// stays within one sequence and `max_step_gap_s` (the rule of MakeTemporalWindows); then,
+// or at a break, it starts again. A continued window's steps are scored as
+// MakeTemporalWindows scores them (|dt_s| <= max_pair_gap_s), and may have none. Chain 1:
+// every window is a fresh draw.
+class TemporalStreams {
+ public:
+  TemporalStreams(const std::vector<const DatasetSample*>& samples,
+                  const std::vector<TemporalWindow>& windows, int rows, int chain,
+                  double max_step_gap_s, double max_pair_gap_s);
+  struct Step {
+    TemporalWindow window;
+    bool restarted = false;  // the row began a new stream: its state starts from zeros
+  };
+  Step Next(size_t row, const std::function<uint64_t(uint64_t)>& draw);
+  size_t window_length() const { return windows_[0].samples.size(); }
+
+ private:
+  struct Row {
+    size_t next = 0;  // first sample of the row's next window
+    int left = 0;     // windows its stream may still run through
+  };
+  bool Continues(size_t p) const;  // samples p .. p+length-1 follow p-1 unbroken
+  std::vector<TemporalWindow> windows_;
+  int chain_;
+  std::vector<Row> rows_;
+  std::vector<bool> continues_, scored_;  // per sample: the next one follows it; scored
+};
+
 struct TemporalTrainOptions {
   TemporalUNetOptions architecture;
-  int window = 4;               // frames per training window (the paper: 4)
+  int window = 4;  // frames per training window (the paper: 4)
+  // Windows each training stream runs through in a row, carrying L's state from one to the
+  // next (truncated back-propagation through time: the gradient stops at a window's start,
+  // the state does not), so L learns to use a memory longer than a window at a window's
+  // cost. 1: every window from a zero state (the paper). 8 (32 frames of history) gains 2
+  // points of U over 1, and 16 no more (docs/training.md).
+  int chain = 8;
   double max_step_gap_s = 0.0;  // 0: 2.5 × the median interval between samples
   // Pairs scored: |t_lq − (t_hq + Δ)| <= this (the dataset's own limit, 15 ms, by default;
   // the finetune stage passes 5 ms).

@@ -86,6 +86,95 @@ TEST(TemporalWindowsTest, FineTuningScoresOnlyPairsWithinFiveMilliseconds) {
   EXPECT_EQ(w[1].scored, (std::vector<bool>{false, true, false, true}));
 }
 
+// Truncated back-propagation through time (--l-chain): a row goes on through the windows
+// that follow its first without overlap, never across a drop or a sequence change, and
+// starts again after `chain` windows.
+TEST(TemporalStreamsTest, StreamsFollowTheirSequenceAndRestartAtBreaksAndAfterTheChain) {
+  const std::vector<DatasetSample> samples = Samples();
+  const auto p = Pointers(samples);
+  const double inf = std::numeric_limits<double>::infinity();
+  const double gap = 2.5 / 15.0;
+  // Windows of 2: A 0..4 gives [0,1] [1,2] [2,3] [3,4]; A 5..7 [5,6] [6,7]; B [8,9] [9,10]
+  // [10,11].
+  const std::vector<TemporalWindow> w = MakeTemporalWindows(p, 2, gap, inf);
+  ASSERT_EQ(w.size(), 9u);
+  std::vector<uint64_t> picks;
+  auto draw = [&picks](uint64_t n) {
+    EXPECT_EQ(n, 9u);
+    EXPECT_FALSE(picks.empty());
+    const uint64_t k = picks.empty() ? 0 : picks.front();
+    if (!picks.empty()) picks.erase(picks.begin());
+    return k;
+  };
+  using V = std::vector<size_t>;
+  {
+    TemporalStreams streams(p, w, 1, 3, gap, inf);
+    EXPECT_EQ(streams.window_length(), 2u);
+    picks = {0, 4, 6, 1};
+    const TemporalStreams::Step a = streams.Next(0, draw);  // drawn: [0,1]
+    EXPECT_TRUE(a.restarted);
+    EXPECT_EQ(a.window.samples, (V{0, 1}));
+    const TemporalStreams::Step b = streams.Next(0, draw);  // goes on: [2,3]
+    EXPECT_FALSE(b.restarted);
+    EXPECT_EQ(b.window.samples, (V{2, 3}));
+    EXPECT_EQ(b.window.scored, std::vector<bool>(2, true));
+    // [4,5] would span the 0.5 s drop: a new stream, drawn [5,6].
+    const TemporalStreams::Step c = streams.Next(0, draw);
+    EXPECT_TRUE(c.restarted);
+    EXPECT_EQ(c.window.samples, (V{5, 6}));
+    // [7,8] would run from A into B: drawn [8,9], then on to [10,11], then the end.
+    EXPECT_TRUE(streams.Next(0, draw).restarted);
+    const TemporalStreams::Step e = streams.Next(0, draw);
+    EXPECT_FALSE(e.restarted);
+    EXPECT_EQ(e.window.samples, (V{10, 11}));
+    const TemporalStreams::Step f = streams.Next(0, draw);
+    EXPECT_TRUE(f.restarted);
+    EXPECT_EQ(f.window.samples, (V{1, 2}));
+    EXPECT_TRUE(picks.empty());
+  }
+  {
+    // Windows of 1, chain 3, two rows: each row runs 3 windows, then draws again, and the
+    // rows do not move each other on.
+    const std::vector<TemporalWindow> w1 = MakeTemporalWindows(p, 1, gap, inf);
+    ASSERT_EQ(w1.size(), 12u);
+    TemporalStreams streams(p, w1, 2, 3, gap, inf);
+    std::vector<uint64_t> order = {0, 8, 1};
+    auto draw1 = [&order](uint64_t) {
+      const uint64_t k = order.front();
+      order.erase(order.begin());
+      return k;
+    };
+    EXPECT_EQ(streams.Next(0, draw1).window.samples, (V{0}));
+    EXPECT_EQ(streams.Next(1, draw1).window.samples, (V{8}));
+    EXPECT_EQ(streams.Next(0, draw1).window.samples, (V{1}));
+    EXPECT_EQ(streams.Next(0, draw1).window.samples, (V{2}));
+    EXPECT_EQ(streams.Next(1, draw1).window.samples, (V{9}));
+    const TemporalStreams::Step again = streams.Next(0, draw1);  // chain of 3 done
+    EXPECT_TRUE(again.restarted);
+    EXPECT_EQ(again.window.samples, (V{1}));
+    EXPECT_TRUE(order.empty());
+  }
+  {
+    // Fine-tuning: a continued window is scored pair by pair, and may have no scored step.
+    const std::vector<TemporalWindow> fw = MakeTemporalWindows(p, 2, gap, 0.005);
+    TemporalStreams streams(p, fw, 1, 4, gap, 0.005);
+    // Drawn windows all have a scored step; the first of them is [0,1] (dt 4, 12 ms).
+    picks.clear();
+    auto first = [](uint64_t) { return uint64_t{0}; };
+    const TemporalStreams::Step a = streams.Next(0, first);
+    EXPECT_EQ(a.window.samples, (V{0, 1}));
+    EXPECT_EQ(a.window.scored, (std::vector<bool>{true, false}));
+    const TemporalStreams::Step b = streams.Next(0, first);  // [2,3]: dt -3, 8 ms
+    EXPECT_FALSE(b.restarted);
+    EXPECT_EQ(b.window.scored, (std::vector<bool>{true, false}));
+  }
+  // The same with chain 1: every window is drawn.
+  TemporalStreams one(p, w, 1, 1, gap, inf);
+  picks = {0, 0};
+  EXPECT_TRUE(one.Next(0, draw).restarted);
+  EXPECT_TRUE(one.Next(0, draw).restarted);
+}
+
 class TemporalStackTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -199,6 +288,7 @@ TEST_F(TemporalStackTest, AllStagesMakeAStackThatStreamsAndRerunsSkipEverything)
 TEST_F(TemporalStackTest, LLearnsFromItsWindows) {
   // On one small dataset, more steps of L lower its training loss and its validation error
   // below the first level's: the windows, the crops and the loss are wired to the network.
+  // The same with streams of 3 windows carrying their state (--l-chain 3).
   const fs::path models = dir_->path() / "learn";
   StackOptions o = Small();
   TrainStack(Dataset(), models, TrainStage::kUNets, o);
@@ -206,25 +296,33 @@ TEST_F(TemporalStackTest, LLearnsFromItsWindows) {
   o.temporal.steps = 90;
   o.temporal.steps_per_epoch = 30;
   o.temporal.learning_rate = 3e-3;
-  TrainStack(Dataset(), models, TrainStage::kTemporal, o);
-  const std::string csv = ReadTextFile(models / "L-pretrain" / "training_log.csv");
-  std::vector<double> l1;
-  size_t pos = csv.find('\n') + 1;
-  while (pos < csv.size()) {
-    const size_t end = csv.find('\n', pos);
-    const std::string line = csv.substr(pos, end - pos);
-    const size_t a = line.find(',');
-    const size_t b = line.find(',', a + 1);
-    const size_t c = line.find(',', b + 1);
-    l1.push_back(std::stod(line.substr(b + 1, c - b - 1)));
-    pos = end + 1;
+  for (int chain : {1, 3}) {
+    SCOPED_TRACE("chain " + std::to_string(chain));
+    o.temporal.chain = chain;
+    o.force = chain > 1;
+    TrainStack(Dataset(), models, TrainStage::kTemporal, o);
+    const std::string csv = ReadTextFile(models / "L-pretrain" / "training_log.csv");
+    std::vector<double> l1;
+    size_t pos = csv.find('\n') + 1;
+    while (pos < csv.size()) {
+      const size_t end = csv.find('\n', pos);
+      const std::string line = csv.substr(pos, end - pos);
+      const size_t a = line.find(',');
+      const size_t b = line.find(',', a + 1);
+      const size_t c = line.find(',', b + 1);
+      l1.push_back(std::stod(line.substr(b + 1, c - b - 1)));
+      pos = end + 1;
+    }
+    ASSERT_EQ(l1.size(), 3u) << csv;
+    EXPECT_LT(l1.back(), l1.front()) << csv;
+    // The best validation beats the out-of-fold first level L started from.
+    const TemporalModelInfo l = ReadTemporalModelInfo(models / "L-pretrain");
+    EXPECT_LT(l.metrics["val_rmse_mm"].get<double>(),
+              l.metrics["first_level_val_rmse_mm"].get<double>());
+    // Chain 1 is written as before the option existed (old stacks still resume).
+    EXPECT_EQ(l.training["options"].contains("chain"), chain > 1);
+    if (chain > 1) EXPECT_EQ(l.training["options"]["chain"], chain);
   }
-  ASSERT_EQ(l1.size(), 3u) << csv;
-  EXPECT_LT(l1.back(), l1.front()) << csv;
-  // The best validation beats the out-of-fold first level L started from.
-  const TemporalModelInfo l = ReadTemporalModelInfo(models / "L-pretrain");
-  EXPECT_LT(l.metrics["val_rmse_mm"].get<double>(),
-            l.metrics["first_level_val_rmse_mm"].get<double>());
 }
 
 }  // namespace
