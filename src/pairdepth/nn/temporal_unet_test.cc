@@ -28,6 +28,16 @@ TemporalInput RandomFrame(int64_t n, int64_t h, int64_t w) {
   return in;
 }
 
+// Batch element b of a frame, as a batch of one.
+TemporalInput Row(const TemporalInput& in, int64_t b) {
+  TemporalInput one;
+  one.frame.color = in.frame.color.slice(0, b, b + 1);
+  one.frame.depth_m = in.frame.depth_m.slice(0, b, b + 1);
+  one.frame.mask = in.frame.mask.slice(0, b, b + 1);
+  one.first_level_m = in.first_level_m.slice(0, b, b + 1);
+  return one;
+}
+
 // Moves the head off its zero start and shakes every weight, so the network's output
 // depends on its state.
 void Perturb(TemporalUNet& model) {
@@ -110,12 +120,7 @@ TEST_F(TemporalUNetTest, StreamingEqualsTheWindowForwardAndUsesThePast) {
   for (int64_t b = 0; b < 2; ++b) {
     TemporalState state;
     for (int t = 0; t < 4; ++t) {
-      TemporalInput one;
-      one.frame.color = window[t].frame.color.slice(0, b, b + 1);
-      one.frame.depth_m = window[t].frame.depth_m.slice(0, b, b + 1);
-      one.frame.mask = window[t].frame.mask.slice(0, b, b + 1);
-      one.first_level_m = window[t].first_level_m.slice(0, b, b + 1);
-      const torch::Tensor streamed = model->forward(one, &state);
+      const torch::Tensor streamed = model->forward(Row(window[t], b), &state);
       const double diff = (streamed - batched[t].slice(0, b, b + 1)).abs().max().item<double>();
       EXPECT_LT(diff, 1e-5) << "batch " << b << " step " << t;
     }
@@ -141,32 +146,24 @@ TEST_F(TemporalUNetTest, ResetRowsRestartsOnlyThoseRows) {
   Perturb(model);
   model->eval();
   torch::NoGradGuard no_grad;
-  auto row = [](const TemporalInput& in, int64_t b) {
-    TemporalInput one;
-    one.frame.color = in.frame.color.slice(0, b, b + 1);
-    one.frame.depth_m = in.frame.depth_m.slice(0, b, b + 1);
-    one.frame.mask = in.frame.mask.slice(0, b, b + 1);
-    one.first_level_m = in.first_level_m.slice(0, b, b + 1);
-    return one;
-  };
   std::vector<TemporalInput> frames;
   for (int t = 0; t < 4; ++t) frames.push_back(RandomFrame(2, 19, 27));
   TemporalState both, row0;
   for (int t = 0; t < 3; ++t) {
     model->forward(frames[t], &both);
-    model->forward(row(frames[t], 0), &row0);
+    model->forward(Row(frames[t], 0), &row0);
   }
   both.ResetRows({false, true});
   const torch::Tensor out = model->forward(frames[3], &both);
   TemporalState fresh;
-  const torch::Tensor kept = model->forward(row(frames[3], 0), &row0);
-  const torch::Tensor restarted = model->forward(row(frames[3], 1), &fresh);
+  const torch::Tensor kept = model->forward(Row(frames[3], 0), &row0);
+  const torch::Tensor restarted = model->forward(Row(frames[3], 1), &fresh);
   EXPECT_LT((out.slice(0, 0, 1) - kept).abs().max().item<double>(), 1e-5);
   EXPECT_LT((out.slice(0, 1, 2) - restarted).abs().max().item<double>(), 1e-5);
   // Without the reset, row 1 would have remembered its past.
   TemporalState carried;
-  for (int t = 0; t < 3; ++t) model->forward(row(frames[t], 1), &carried);
-  EXPECT_GT((model->forward(row(frames[3], 1), &carried) - restarted).abs().max().item<double>(),
+  for (int t = 0; t < 3; ++t) model->forward(Row(frames[t], 1), &carried);
+  EXPECT_GT((model->forward(Row(frames[3], 1), &carried) - restarted).abs().max().item<double>(),
             1e-4);
   EXPECT_THROW(both.ResetRows({true}), InputError);
   TemporalState empty;
