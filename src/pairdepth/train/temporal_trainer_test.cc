@@ -321,7 +321,9 @@ TEST_F(TemporalStackTest, LLearnsFromItsWindows) {
               l.metrics["first_level_val_rmse_mm"].get<double>());
     // Chain 1 is written as before the option existed (old stacks still resume).
     EXPECT_EQ(l.training["options"].contains("chain"), chain > 1);
-    if (chain > 1) EXPECT_EQ(l.training["options"]["chain"], chain);
+    if (chain > 1) {
+      EXPECT_EQ(l.training["options"]["chain"], chain);
+    }
   }
 }
 
