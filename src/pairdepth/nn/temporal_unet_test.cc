@@ -45,6 +45,18 @@ void Perturb(TemporalUNet& model) {
   for (auto& p : model->parameters()) p.add_(0.05 * torch::randn_like(p));
 }
 
+// A width-4, 2-level L with perturbed weights in eval mode: small, and its output depends
+// on its state.
+TemporalUNet SmallStatefulModel() {
+  TemporalUNetOptions o;
+  o.width = 4;
+  o.levels = 2;
+  TemporalUNet model(o);
+  Perturb(model);
+  model->eval();
+  return model;
+}
+
 TEST_F(TemporalUNetTest, CellOutputAndStateShapes) {
   ConvLstmCell cell(5, 7);
   const torch::Tensor x = torch::rand({2, 5, 9, 11});
@@ -105,12 +117,7 @@ TEST_F(TemporalUNetTest, UntrainedModelReturnsTheFirstLevelPrediction) {
 }
 
 TEST_F(TemporalUNetTest, StreamingEqualsTheWindowForwardAndUsesThePast) {
-  TemporalUNetOptions o;
-  o.width = 4;
-  o.levels = 2;
-  TemporalUNet model(o);
-  Perturb(model);
-  model->eval();
+  TemporalUNet model = SmallStatefulModel();
   std::vector<TemporalInput> window;
   for (int t = 0; t < 4; ++t) window.push_back(RandomFrame(2, 21, 30));
   torch::NoGradGuard no_grad;
@@ -139,12 +146,7 @@ TEST_F(TemporalUNetTest, StreamingEqualsTheWindowForwardAndUsesThePast) {
 // Training streams restart one row at a time (train/temporal_trainer.cc): a reset row must
 // go on exactly as a fresh state would, and the other rows exactly as if nothing happened.
 TEST_F(TemporalUNetTest, ResetRowsRestartsOnlyThoseRows) {
-  TemporalUNetOptions o;
-  o.width = 4;
-  o.levels = 2;
-  TemporalUNet model(o);
-  Perturb(model);
-  model->eval();
+  TemporalUNet model = SmallStatefulModel();
   torch::NoGradGuard no_grad;
   std::vector<TemporalInput> frames;
   for (int t = 0; t < 4; ++t) frames.push_back(RandomFrame(2, 19, 27));
