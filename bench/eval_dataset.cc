@@ -54,11 +54,17 @@ int main(int argc, char** argv) {
   app.add_option("--work", work, "Folder of simulated pairs seedN/ (reused when present)");
   app.add_option("--threads", threads, "Worker threads (0 = all cores)");
   app.add_option("--splat-radius", splat, "The builder's --splat-radius");
-  std::string warp = "points";
+  std::string warp = "mesh";
   app.add_option("--warp", warp, "The builder's --warp: points or mesh");
   BuildDatasetOptions options;
   app.add_option("--hidden-tolerance", options.ground_truth.hidden_tolerance,
                  "The builder's --hidden-tolerance");
+  app.add_option("--occluder-clearance", options.ground_truth.occluder_clearance,
+                 "The builder's --occluder-clearance");
+  app.add_option("--hidden-gap-radius", options.ground_truth.hidden_gap_radius,
+                 "The builder's --hidden-gap-radius");
+  std::string scene = "default";
+  app.add_option("--scene", scene, "The simulator's --scene (default or gaps)");
   app.add_option("--hq-edge-jump", options.ground_truth.hq_edge_jump,
                  "The builder's --hq-edge-jump");
   double max_gap_ms = 15.0;
@@ -72,12 +78,14 @@ int main(int argc, char** argv) {
   std::vector<fs::path> seqs;
   for (int k = 0; k < seeds; ++k) {
     const int seed = first_seed + k;
-    const fs::path dir = fs::path(work) / ("seed" + std::to_string(seed));
+    const fs::path dir =
+        fs::path(work) / ((scene == "default" ? "" : scene + "-") + "seed" + std::to_string(seed));
     const fs::path seq = dir / "seq000";
     if (!fs::exists(seq / "truth.json")) {
       SimulateOptions sim;
       sim.seed = seed;
       sim.seconds = seconds;
+      sim.scene = scene;
       std::fprintf(stderr, "simulating seed %d...\n", seed);
       Simulate(dir, sim);
     }
@@ -101,20 +109,28 @@ int main(int argc, char** argv) {
   options.force = true;
   options.ground_truth.warp.splat_radius = splat;
   options.ground_truth.warp.method = ParseWarpMethod(warp);
-  const fs::path out_found = fs::path(work) / ("dataset-found-" + warp);
-  const fs::path out_true = fs::path(work) / ("dataset-true-" + warp);
+  const std::string tag = (scene == "default" ? "" : scene + "-") + warp;
+  const fs::path out_found = fs::path(work) / ("dataset-found-" + tag);
+  const fs::path out_true = fs::path(work) / ("dataset-true-" + tag);
   const BuildDatasetReport built = BuildDataset(found, out_found, options);
   const BuildDatasetReport built_true = BuildDataset(truth_pairs, out_true, options);
   const double rate = built.built / built.seconds;
 
   const HqDepthNoise hq_noise{HqDepthNoiseOptions{}};
   const auto sigma = [&](double z) { return hq_noise.AxialSigmaM(z); };
-  std::printf("%-6s %7s %8s | %-28s | %-28s\n", "", "", "", "found alignment", "true alignment");
-  std::printf("%-6s %7s %8s | %8s %8s %5s %5s | %8s %8s %5s %5s\n", "seed", "samples", "over gap",
-              "median", "bound", "ok %", "tgt %", "median", "bound", "ok %", "tgt %");
-  std::printf("%-6s %7s %8s | %8s %8s %5s %5s | %8s %8s %5s %5s\n", "", "", "", "RMSE mm", "mm", "",
-              "", "RMSE mm", "mm", "", "");
+  // Gross errors: target off the clean depth by more than 10 % of it, as a share of the
+  // pixels with both, over the whole frame and on the person.
+  std::printf("%-6s %7s %8s | %-44s | %-44s\n", "", "", "", "found alignment", "true alignment");
+  std::printf("%-6s %7s %8s | %7s %6s %4s %4s %6s %6s | %7s %6s %4s %4s %6s %6s\n", "seed",
+              "samples", "over gap", "median", "bound", "ok", "tgt", "gross", "gross", "median",
+              "bound", "ok", "tgt", "gross", "gross");
+  std::printf("%-6s %7s %8s | %7s %6s %4s %4s %6s %6s | %7s %6s %4s %4s %6s %6s\n", "", "", "",
+              "RMSE mm", "mm", "%", "%", "‰ all", "‰ pers", "RMSE mm", "mm", "%", "%", "‰ all",
+              "‰ pers");
   double med_found = 0, med_true = 0, ok_found = 0, ok_true = 0, tgt = 0, ok5_found = 0;
+  double gross_found = 0, gross_true = 0, gross_mask_found = 0, gross_mask_true = 0;
+  double gross_5ms_true = 0;
+  size_t compared_found = 0, compared_true = 0, compared_mask_found = 0, compared_mask_true = 0;
   for (int k = 0; k < seeds; ++k) {
     const SimulationTruth truth = ReadSimulationTruth(seqs[k]);
     const auto clean = [&](const DatasetSample& s) { return truth.ReadCleanDepth(s.lq_frame); };
@@ -129,23 +145,48 @@ int main(int argc, char** argv) {
     const DatasetManifest mf = subset(built.manifest), mt = subset(built_true.manifest);
     const TargetAccuracy af = MeasureTargetAccuracy(out_found, mf, clean, sigma);
     const TargetAccuracy at = MeasureTargetAccuracy(out_true, mt, clean, sigma);
-    std::printf("%-6d %7zu %8zu | %8.2f %8.2f %5.0f %5.0f | %8.2f %8.2f %5.0f %5.0f\n",
-                first_seed + k, mf.samples.size(), built.manifest.sequences[k].over_gap,
-                af.median_rmse_m * 1e3, af.median_bound_m * 1e3, 100 * af.share_within,
-                100 * af.valid_share, at.median_rmse_m * 1e3, at.median_bound_m * 1e3,
-                100 * at.share_within, 100 * at.valid_share);
+    std::printf(
+        "%-6d %7zu %8zu | %7.2f %6.2f %4.0f %4.0f %6.3f %6.3f | %7.2f %6.2f %4.0f %4.0f %6.3f "
+        "%6.3f\n",
+        first_seed + k, mf.samples.size(), built.manifest.sequences[k].over_gap,
+        af.median_rmse_m * 1e3, af.median_bound_m * 1e3, 100 * af.share_within,
+        100 * af.valid_share, 1e3 * af.gross_share, 1e3 * af.gross_share_mask,
+        at.median_rmse_m * 1e3, at.median_bound_m * 1e3, 100 * at.share_within,
+        100 * at.valid_share, 1e3 * at.gross_share, 1e3 * at.gross_share_mask);
     med_found += af.median_rmse_m / seeds;
     med_true += at.median_rmse_m / seeds;
     ok_found += af.share_within / seeds;
     ok_true += at.share_within / seeds;
     tgt += af.valid_share / seeds;
     ok5_found += af.share_within_5ms / seeds;
+    gross_found += af.gross_share * af.compared_pixels;
+    gross_true += at.gross_share * at.compared_pixels;
+    gross_5ms_true += at.gross_share_5ms / seeds;
+    gross_mask_found += af.gross_share_mask * af.compared_mask_pixels;
+    gross_mask_true += at.gross_share_mask * at.compared_mask_pixels;
+    compared_found += af.compared_pixels;
+    compared_true += at.compared_pixels;
+    compared_mask_found += af.compared_mask_pixels;
+    compared_mask_true += at.compared_mask_pixels;
   }
   std::printf(
       "mean over takes: median per-frame RMSE %.2f mm (true alignment %.2f mm); frames "
       "within bound %.0f %% (%.0f %%), of those within 5 ms of their HQ frame %.0f %%; person "
       "pixels with a target %.0f %%\n",
       med_found * 1e3, med_true * 1e3, 100 * ok_found, 100 * ok_true, 100 * ok5_found, 100 * tgt);
+  std::printf("the builder's check (target pixels > 30 %% off the LQ depth, no truth needed):");
+  for (const DatasetSequence& q : built.manifest.sequences) {
+    std::printf(" %s %.3f %%", q.name.c_str(), 100 * q.DisagreeingShare());
+  }
+  std::printf("\n");
+  std::printf(
+      "gross target errors (> 10 %% of the clean depth), pooled: %.4f %% of target pixels "
+      "(true alignment %.4f %%; %.4f %% of those of the frames within 5 ms of their HQ frame), "
+      "%.4f %% of the person's (%.4f %%)\n",
+      100 * gross_found / std::max<size_t>(1, compared_found),
+      100 * gross_true / std::max<size_t>(1, compared_true), 100 * gross_5ms_true,
+      100 * gross_mask_found / std::max<size_t>(1, compared_mask_found),
+      100 * gross_mask_true / std::max<size_t>(1, compared_mask_true));
   std::printf("builder: %zu samples in %.1f s, %.1f samples/s on %d threads\n", built.built,
               built.seconds, rate, GetNumThreads());
   return 0;

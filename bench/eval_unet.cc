@@ -59,21 +59,31 @@ using namespace pairdepth;
 
 namespace {
 
+// Per-frame RMSE, coverage and gross errors (off the reference by more than 10 % of its
+// depth: another surface, such as a background painted into the subject), pooled.
 struct Score {
   std::vector<std::optional<double>> rmse;
   double coverage_sum = 0;
   int coverage_frames = 0;
+  size_t scored = 0, gross = 0;
   void Add(const cv::Mat& pred, const cv::Mat& reference, const cv::Mat& mask) {
     size_t n = 0;
     rmse.push_back(FrameRmseM(pred, reference, mask, &n));
-    const int ref = cv::countNonZero((reference > 0.0f) & mask);
+    const cv::Mat referenced = (reference > 0.0f) & mask;
+    const int ref = cv::countNonZero(referenced);
     if (ref > 0) {
       coverage_sum += static_cast<double>(n) / ref;
       ++coverage_frames;
     }
+    cv::Mat error;
+    cv::absdiff(pred, reference, error);
+    const cv::Mat scored_pixels = referenced & (pred > 0.0f);
+    scored += static_cast<size_t>(cv::countNonZero(scored_pixels));
+    gross += static_cast<size_t>(cv::countNonZero(scored_pixels & (error > reference * 0.1)));
   }
   double MeanMm() const { return MeanFrameRmseM(rmse).value_or(0.0) * 1e3; }
   double Coverage() const { return coverage_frames ? coverage_sum / coverage_frames : 0.0; }
+  double GrossPercent() const { return scored ? 100.0 * gross / scored : 0.0; }
 };
 
 // U's (or raw's) error averaged over a window of frames with clean depth as the oracle (see
@@ -256,14 +266,15 @@ int EvalTemporal(const fs::path& dataset, const DatasetManifest& manifest,
   }
   std::printf("%zu frames of fold %s streamed through %s (%zu streams)\n", samples.size(),
               split.c_str(), stack.string().c_str(), denoiser.streams());
-  std::printf("%-22s %12s %12s %16s %16s %14s\n", "", "vs target", "vs clean", "raw's px, target",
-              "raw's px, clean", "flicker (clean)");
-  std::printf("%-22s %9.2f mm %9.2f mm %16s %16s %14s\n", "raw LQ", raw_t.MeanMm(), raw_c.MeanMm(),
-              "", "", "");
+  std::printf("%-22s %12s %12s %16s %16s %14s %13s\n", "", "vs target", "vs clean",
+              "raw's px, target", "raw's px, clean", "flicker (clean)", "gross, clean");
+  std::printf("%-22s %9.2f mm %9.2f mm %16s %16s %14s %12.2f%%\n", "raw LQ", raw_t.MeanMm(),
+              raw_c.MeanMm(), "", "", "", raw_c.GrossPercent());
   const char* names[3] = {"U", "U -> L (streaming)", "U, recursive blend"};
   for (int k = 0; k < 3; ++k) {
-    std::printf("%-22s %9.2f mm %9.2f mm %13.2f mm %13.2f mm %11.2f mm\n", names[k], t[k].MeanMm(),
-                c[k].MeanMm(), t_same[k].MeanMm(), c_same[k].MeanMm(), flicker[k].MeanMm());
+    std::printf("%-22s %9.2f mm %9.2f mm %13.2f mm %13.2f mm %11.2f mm %12.2f%%\n", names[k],
+                t[k].MeanMm(), c[k].MeanMm(), t_same[k].MeanMm(), c_same[k].MeanMm(),
+                flicker[k].MeanMm(), c[k].GrossPercent());
   }
   const char* oracle_names[kOracles] = {"oracle: U, 4 frames",       "oracle: U, 30 frames",
                                         "oracle: raw, 4 frames",     "oracle: raw, 30 frames",
@@ -319,6 +330,11 @@ int main(int argc, char** argv) {
   app.add_option("--split", split, "Fold to evaluate (P1, P2 or Ptest)");
   app.add_option("--frames", frames, "Evaluate at most this many frames, spread evenly (0 = all)");
   app.add_option("--threads", threads, "Threads (0 = all cores)");
+  bool person = false;
+  app.add_flag("--person", person,
+               "Score the single-frame model against clean depth on the simulator's person "
+               "mask (truth/mask) instead of the dataset's mask: the subject, whatever mask the "
+               "dataset was built with; the prediction is masked as denoise gives it");
   CLI11_PARSE(app, argc, argv);
   if (model_dir.empty() == temporal.empty()) {
     std::fprintf(stderr, "eval_unet: pass --model MODEL or --temporal MODELS\n");
@@ -365,8 +381,10 @@ int main(int argc, char** argv) {
       for (const DatasetSample* s : samples) {
         const SampleImages im = LoadSample(dataset, manifest, *s);
         const auto t0 = std::chrono::steady_clock::now();
+        // With --person the prediction is multiplied by the mask, as `pairdepth denoise`
+        // gives it, so that the person's pixels outside the model's mask count as unanswered.
         const cv::Mat pred = DepthTensorToMat(PredictDepth(
-            model.model, UNetInputFromMats(im.lq_color, im.lq_depth_m, im.mask), false));
+            model.model, UNetInputFromMats(im.lq_color, im.lq_depth_m, im.mask), person));
         infer_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         raw_t.Add(im.lq_depth_m, im.target_depth_m, im.mask);
         unet_t.Add(pred, im.target_depth_m, im.mask);
@@ -375,22 +393,26 @@ int main(int argc, char** argv) {
         auto it = truths.find(s->sequence);
         if (it != truths.end()) {
           const cv::Mat clean = it->second->ReadCleanDepth(s->lq_frame);
-          raw_c.Add(im.lq_depth_m, clean, im.mask);
-          unet_c.Add(pred, clean, im.mask);
-          unet_c_same.Add(pred, clean, measured);
+          const cv::Mat truth_mask = person ? it->second->ReadMask(s->lq_frame) > 127 : im.mask;
+          raw_c.Add(im.lq_depth_m, clean, truth_mask);
+          unet_c.Add(pred, clean, truth_mask);
+          unet_c_same.Add(pred, clean, truth_mask & (im.lq_depth_m > 0.0f));
         }
       }
-      std::printf("%zu frames of fold %s, model %s (width %d)\n", samples.size(), split.c_str(),
-                  model_dir.c_str(), model.info.architecture.width);
-      std::printf("%-22s %12s %10s %12s %10s\n", "", "vs target", "coverage", "vs clean",
-                  "coverage");
-      std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "raw LQ", raw_t.MeanMm(),
-                  100 * raw_t.Coverage(), raw_c.MeanMm(), 100 * raw_c.Coverage());
-      std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "UNet", unet_t.MeanMm(),
-                  100 * unet_t.Coverage(), unet_c.MeanMm(), 100 * unet_c.Coverage());
-      std::printf("%-22s %9.2f mm %9.0f%% %9.2f mm %9.0f%%\n", "UNet on raw's pixels",
-                  unet_t_same.MeanMm(), 100 * unet_t_same.Coverage(), unet_c_same.MeanMm(),
-                  100 * unet_c_same.Coverage());
+      std::printf("%zu frames of fold %s, model %s (width %d)%s\n", samples.size(), split.c_str(),
+                  model_dir.c_str(), model.info.architecture.width,
+                  person ? "; vs clean on the simulator's person mask" : "");
+      std::printf("%-22s %12s %10s %8s %12s %10s %8s\n", "", "vs target", "coverage", "gross",
+                  "vs clean", "coverage", "gross");
+      auto row = [](const char* name, const Score& t, const Score& c) {
+        std::printf("%-22s %9.2f mm %9.0f%% %7.2f%% %9.2f mm %9.0f%% %7.2f%%\n", name, t.MeanMm(),
+                    100 * t.Coverage(), t.GrossPercent(), c.MeanMm(), 100 * c.Coverage(),
+                    c.GrossPercent());
+      };
+      row("raw LQ", raw_t, raw_c);
+      row("UNet", unet_t, unet_c);
+      row("UNet on raw's pixels", unet_t_same, unet_c_same);
+      std::printf("gross: the share of scored pixels off by more than 10 %% of the depth\n");
       std::printf("UNet / raw: %.3f against targets, %.3f against clean depth (target <= 0.55)\n",
                   unet_t.MeanMm() / raw_t.MeanMm(),
                   raw_c.MeanMm() > 0 ? unet_c.MeanMm() / raw_c.MeanMm() : 0.0);

@@ -7,6 +7,7 @@ pairdepth_add_library(NAME dataset
 pairdepth_add_test(FOLDER dataset NAME masks_test SRCS masks_test.cc DEPS pairdepth_dataset)
 pairdepth_add_test(FOLDER dataset NAME folds_test SRCS folds_test.cc DEPS pairdepth_dataset)
 pairdepth_add_test(FOLDER dataset NAME builder_test SRCS builder_test.cc DEPS pairdepth_dataset pairdepth_sim)
+pairdepth_add_test(FOLDER dataset NAME ground_truth_test SRCS ground_truth_test.cc DEPS pairdepth_dataset pairdepth_sim)
 
 # The dataset as tensors for the trainer: the one part of dataset/ that links LibTorch.
 pairdepth_add_library(NAME dataset_torch SRCS torch_dataset.cc DEPS pairdepth_dataset torch)

@@ -31,6 +31,12 @@ void BuildDatasetOptions::Check() const {
   if (!(max_gap_s > 0.0 && max_gap_s <= 0.1)) {
     THROW_INPUT_ERROR << "max gap " << max_gap_s * 1e3 << " ms: need 0 < gap <= 100 ms";
   }
+  if (!(lq_gross_bound > 0.0 && lq_gross_bound <= 10.0)) {
+    THROW_INPUT_ERROR << "LQ gross bound " << lq_gross_bound << ": need 0 < bound <= 10";
+  }
+  if (!(warn_disagreeing_share >= 0.0 && warn_disagreeing_share <= 1.0)) {
+    THROW_INPUT_ERROR << "warning share " << warn_disagreeing_share << ": need 0..1";
+  }
   if (frame_stride < 1 || frame_stride > 1000) {
     THROW_INPUT_ERROR << "frame stride " << frame_stride << ": need 1..1000";
   }
@@ -47,11 +53,14 @@ Json BuildDatasetOptions::ToJson() const {
           {"mask_close_radius_px", range.close_radius_px},
           {"warp", WarpMethodName(ground_truth.warp.method)},
           {"hidden_tolerance", ground_truth.hidden_tolerance},
+          {"occluder_clearance", ground_truth.occluder_clearance},
+          {"hidden_gap_radius", ground_truth.hidden_gap_radius},
           {"splat_radius", ground_truth.warp.splat_radius},
           {"edge_tolerance", ground_truth.warp.edge_tolerance},
           {"hq_edge_jump", ground_truth.hq_edge_jump},
           {"see_through_radius", ground_truth.see_through_radius},
           {"see_through_tolerance", ground_truth.see_through_tolerance},
+          {"lq_gross_bound", lq_gross_bound},
           {"test_share", folds.test_share},
           {"seed", folds.seed}};
 }
@@ -187,6 +196,19 @@ DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, co
   WriteImage(root / s.mask, mask, true);
   WriteDepthMetersPng16(root / s.target_depth, target.depth_m, unit, true);  // last: see resume
 
+  // The target check: mask pixels with a target and an LQ depth, and those where the two
+  // differ by more than the gross bound x the LQ depth.
+  const float bound = static_cast<float>(options.lq_gross_bound);
+  for (int y = 0; y < mask.rows; ++y) {
+    const uint8_t* m = mask.ptr<uint8_t>(y);
+    const float* t = target.depth_m.ptr<float>(y);
+    const float* l = lq.depth_m.ptr<float>(y);
+    for (int x = 0; x < mask.cols; ++x) {
+      if (!m[x] || !(t[x] > 0.0f) || !(l[x] > 0.0f)) continue;
+      ++s.lq_compared_pixels;
+      s.lq_disagreeing_pixels += std::abs(t[x] - l[x]) > bound * l[x];
+    }
+  }
   const int in_mask = cv::countNonZero(mask);
   s.mask_share = MaskShare(mask);
   s.target_valid_share =
@@ -432,8 +454,20 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
   manifest.options = options.ToJson();
   for (const PreparedSequence& p : seqs) {
     manifest.sequences.push_back(p.info);
+    DatasetSequence& q = manifest.sequences.back();
     for (const FrameMatch& m : p.kept) {
       manifest.samples.push_back(done.at(SampleKey(p.info.name, m.lq)));
+      q.lq_compared_pixels += manifest.samples.back().lq_compared_pixels;
+      q.lq_disagreeing_pixels += manifest.samples.back().lq_disagreeing_pixels;
+    }
+    if (q.DisagreeingShare() > options.warn_disagreeing_share) {
+      spdlog::warn(
+          "build-dataset: {}: {:.2f} % of its target pixels are more than {:.0f} % off the LQ "
+          "depth (warning above {:.2f} %): targets of the wrong surface (background seen "
+          "through gaps, a subject that moved between the two captures, a bad alignment); "
+          "look at the --check sheet, try --max-gap-ms 5, check {}",
+          q.name, 100 * q.DisagreeingShare(), 100 * options.lq_gross_bound,
+          100 * options.warn_disagreeing_share, q.alignment_path);
     }
   }
   WriteJsonFile(partial / "manifest.json", ManifestToJson(manifest), true);

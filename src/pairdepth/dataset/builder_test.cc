@@ -318,12 +318,13 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
 
   BuildDatasetOptions options;
   options.mask_source = MaskSource::kFolder;
+  options.ground_truth.warp.method = WarpMethod::kPoints;  // the paper's warp first
   const BuildDatasetReport r = BuildDataset(pairs, dir.path() / "ds", options);
   ASSERT_TRUE(r.complete);
   ASSERT_GT(r.manifest.samples.size(), 10u);
   const TargetAccuracy sparse = MeasureTargets(dir.path() / "ds", r, truth);
   std::printf(
-      "default: median RMSE %.2f mm, %.0f %% of frames within HQ sigma + 2 mm, %.0f %% of "
+      "--warp points: median RMSE %.2f mm, %.0f %% of frames within HQ sigma + 2 mm, %.0f %% of "
       "the figure with a target\n",
       sparse.median_rmse_m * 1e3, 100 * sparse.share_within, 100 * sparse.valid_share);
   // Measured: 2.9 mm, 68 %, 30 % (the sparse 512x424 source leaves pin-holes).
@@ -370,6 +371,59 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
   const BuildDatasetReport plain = BuildDataset(pairs, dir.path() / "plain", options);
   const TargetAccuracy raw = MeasureTargets(dir.path() / "plain", plain, truth);
   EXPECT_GT(raw.median_rmse_m, 5 * sparse.median_rmse_m);
+}
+
+// The target check (no truth needed): on a take of the gaps scene (legs together, the far
+// wall inside the HQ's range), targets of the wrong surface disagree with the LQ depth; the
+// builder counts them per sample and per sequence, the manifest keeps the counts, the
+// contact sheet adds the worst sample, and the hidden-surface test leaves far fewer.
+TEST(BuilderSimulated, TargetCheckCountsTargetsOffTheLqDepth) {
+  SetProgressEnabled(false);
+  ScopedTempDir dir;
+  SimulateOptions sim;
+  sim.scene = "gaps";
+  sim.seed = 2;
+  sim.seconds = 1.5;
+  Simulate(dir.path() / "sim", sim);
+  const fs::path seq = dir.path() / "sim" / "seq000";
+  const SimulationTruth truth = ReadSimulationTruth(seq);
+  const Recording lq = ReadNativeRecording(seq / "lq");
+  const Recording hq = ReadNativeRecording(seq / "hq");
+  WriteJsonFile(seq / "alignment.json",
+                AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
+                                AlignOptions{}),
+                false);
+  const std::vector<DatasetPair> pairs = {{seq / "lq", seq / "hq", seq / "alignment.json", {}}};
+  BuildDatasetOptions before;  // the paper's points with the see-through test alone
+  before.ground_truth.warp.method = WarpMethod::kPoints;
+  before.ground_truth.hidden_tolerance = 0.0;
+  const BuildDatasetReport old_build = BuildDataset(pairs, dir.path() / "before", before);
+  const BuildDatasetReport built = BuildDataset(pairs, dir.path() / "ds", BuildDatasetOptions{});
+  const DatasetSequence& q_old = old_build.manifest.sequences[0];
+  const DatasetSequence& q = built.manifest.sequences[0];
+  std::printf("target pixels > 30 %% off the LQ: %.3f %% before, %.3f %% now\n",
+              100 * q_old.DisagreeingShare(), 100 * q.DisagreeingShare());
+  EXPECT_GT(q_old.lq_compared_pixels, 100000u);
+  EXPECT_GT(q_old.DisagreeingShare(), 0.0005);
+  EXPECT_LT(q.DisagreeingShare(), 0.3 * q_old.DisagreeingShare());
+  size_t compared = 0, disagreeing = 0;
+  for (const DatasetSample& s : old_build.manifest.samples) {
+    EXPECT_LE(s.lq_disagreeing_pixels, s.lq_compared_pixels);
+    compared += s.lq_compared_pixels;
+    disagreeing += s.lq_disagreeing_pixels;
+  }
+  EXPECT_EQ(compared, q_old.lq_compared_pixels);
+  EXPECT_EQ(disagreeing, q_old.lq_disagreeing_pixels);
+  // The manifest keeps them.
+  const DatasetManifest read = ReadManifest(dir.path() / "before");
+  EXPECT_EQ(read.sequences[0].lq_disagreeing_pixels, q_old.lq_disagreeing_pixels);
+  EXPECT_EQ(read.samples[3].lq_compared_pixels, old_build.manifest.samples[3].lq_compared_pixels);
+  // The contact sheet shows the sample with the most beside the spread ones: one row more.
+  const cv::Mat sheet = MakeDatasetContactSheet(dir.path() / "before", read, 2);
+  const cv::Mat two_rows = MakeDatasetContactSheet(dir.path() / "ds", built.manifest, 2);
+  if (q.lq_disagreeing_pixels == 0) {
+    EXPECT_GT(sheet.rows, two_rows.rows);
+  }
 }
 
 }  // namespace

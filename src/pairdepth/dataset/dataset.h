@@ -45,6 +45,12 @@ struct DatasetSample {
   std::string lq_color, lq_depth, target_depth, target_color, mask;
   double mask_share = 0;          // share of the frame in the mask
   double target_valid_share = 0;  // share of mask pixels with a target depth
+  // The target's check against the LQ depth (no truth needed): mask pixels with both a
+  // target and an LQ depth, and of them those where the two differ by more than the
+  // build's lq_gross_bound x the LQ depth -- far beyond any LQ noise, so nearly always a
+  // target of the wrong surface (background through a gap, a limb that moved between the
+  // two captures). 0 and 0 in datasets made before the check.
+  size_t lq_compared_pixels = 0, lq_disagreeing_pixels = 0;
   // The out-of-fold first-level prediction (train/stacking.h), relative to the dataset
   // folder, same encoding as lq_depth; "" when the sample has none. Both or neither.
   std::string first_level_depth;
@@ -62,6 +68,12 @@ struct DatasetSequence {
   size_t over_gap = 0;      // dropped by the time-gap filter
   PinholeCamera lq_camera;  // the LQ depth camera: the view of every image of the sample
   double depth_unit_m = 0.001;
+  // The samples' target checks summed (DatasetSample::lq_*_pixels).
+  size_t lq_compared_pixels = 0, lq_disagreeing_pixels = 0;
+  double DisagreeingShare() const {
+    return lq_compared_pixels ? static_cast<double>(lq_disagreeing_pixels) / lq_compared_pixels
+                              : 0.0;
+  }
 };
 
 struct DatasetManifest {
@@ -103,15 +115,37 @@ SampleImages LoadSample(const std::filesystem::path& dataset_dir, const DatasetM
 
 // --- Ground truth for one frame. ---
 
-struct GroundTruthOptions {
-  // method kPoints, splat_radius 0: the paper's sparse target. kMesh: a dense target exact
-  // at pixel centres, with the hidden-surface test below; splats and the see-through test
-  // (both pin-hole fixes) do not apply to it. warp.hidden_tolerance is set from
-  // hidden_tolerance.
+// The share of a sequence's target pixels disagreeing with its LQ depth (the target check,
+// DatasetSample::lq_disagreeing_pixels) above which build-dataset and eval warn. Measured
+// on the simulator's takes: 0.000-0.14 % once gaps are handled, 0.11-0.45 % before.
+inline constexpr double kTargetCheckWarnShare = 0.002;
+
+// The target warp of a default build: the HQ depth as a mesh (WarpMethod::kMesh).
+inline WarpOptions DefaultTargetWarp() {
   WarpOptions warp;
-  // --warp mesh: drop target pixels whose ray crosses space the HQ saw as behind a surface
-  // (WarpOptions::hidden_tolerance).
+  warp.method = WarpMethod::kMesh;
+  return warp;
+}
+
+struct GroundTruthOptions {
+  // method kMesh (the default): a dense target exact at pixel centres; splats and the
+  // see-through test (both pin-hole fixes) do not apply to it. kPoints, splat_radius 0:
+  // the paper's sparse target. Both take the hidden-surface test below:
+  // warp.hidden_tolerance, occluder_clearance and hidden_gap_radius are set from the
+  // fields here.
+  WarpOptions warp = DefaultTargetWarp();
+  // Drop target pixels whose LQ ray crosses space the HQ saw as behind a surface
+  // (WarpOptions::hidden_tolerance; 0 = off): the background the HQ sees past a
+  // silhouette or through a gap that the LQ's view of the pixel does not reach.
   double hidden_tolerance = 0.02;
+  // Where the ray is well in front of the pixel's own surface, a surface the HQ saw less
+  // than this (relative) behind the ray's point, or in front of it, hides the pixel
+  // (WarpOptions::occluder_clearance): a ray that grazes a rounded foreground.
+  double occluder_clearance = 0.01;
+  // HQ holes within this many pixels of valid depth count, for the test, as at the
+  // nearest of it (WarpOptions::hidden_gap_radius): time-of-flight sensors and
+  // --hq-edge-jump drop 2-4 pixels at a silhouette, flying pixels included.
+  int hidden_gap_radius = 4;
   // HQ pixels at depth jumps over this relative size are dropped before the warp
   // (time-of-flight flying pixels); 0 keeps them.
   double hq_edge_jump = 0.01;
@@ -166,7 +200,15 @@ struct BuildDatasetOptions {
   double max_gap_s =
       0.015;  // keep pairs with |t_lq − (t_hq + Δ)| <= this (paper: 15 ms, 5 ms to fine-tune)
   int frame_stride = 1;  // consider every n-th LQ frame (neighbouring frames are near-duplicates)
-  MaskSource mask_source = MaskSource::kNone;
+  // kRange (the default): what the LQ measures within [range.min_m, range.max_m], which
+  // inference makes from the LQ depth alone; kNone scores and trains on every pixel, also
+  // where the target reaches past the LQ's range (docs/dataset.md#masks---mask).
+  MaskSource mask_source = MaskSource::kRange;
+  // The target check (DatasetSample::lq_disagreeing_pixels): a target pixel disagrees with
+  // the LQ when they differ by more than this x the LQ depth; a sequence with more than
+  // warn_disagreeing_share of its compared pixels disagreeing is named in a warning.
+  double lq_gross_bound = 0.3;
+  double warn_disagreeing_share = kTargetCheckWarnShare;
   DepthRangeMaskOptions range;
   GroundTruthOptions ground_truth;
   FoldOptions folds;
@@ -201,7 +243,9 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs,
 std::vector<std::string> SequenceNames(const std::vector<DatasetPair>& pairs);
 
 // A contact sheet of `count` samples spread over the dataset, one row each:
-// LQ colour | LQ depth | target | |LQ − target| heat-map (with its colour bar).
+// LQ colour | LQ depth | target | |LQ − target| heat-map (with its colour bar), the
+// target pixels that disagree with the LQ (DatasetSample::lq_disagreeing_pixels) in
+// magenta; and when any sample has such pixels, one more row: the sample with the most.
 cv::Mat MakeDatasetContactSheet(const std::filesystem::path& dataset_dir,
                                 const DatasetManifest& manifest, int count = 4);
 

@@ -20,6 +20,13 @@ void GroundTruthOptions::Check() const {
     THROW_INPUT_ERROR << "hidden tolerance " << hidden_tolerance
                       << ": need 0 (off) <= tolerance < 0.5";
   }
+  if (!(occluder_clearance >= -hidden_tolerance && occluder_clearance <= 0.1)) {
+    THROW_INPUT_ERROR << "occluder clearance " << occluder_clearance
+                      << ": need -(hidden tolerance) .. 0.1";
+  }
+  if (hidden_gap_radius < 0 || hidden_gap_radius > 8) {
+    THROW_INPUT_ERROR << "hidden gap radius " << hidden_gap_radius << ": need 0..8";
+  }
   if (!(hq_edge_jump >= 0.0 && hq_edge_jump < 1.0)) {
     THROW_INPUT_ERROR << "HQ edge jump " << hq_edge_jump << ": need 0 (off) <= jump < 1";
   }
@@ -34,10 +41,12 @@ void GroundTruthOptions::Check() const {
 
 namespace {
 
-// The HQ-to-LQ warp's options: the hidden-surface test belongs to the mesh warp.
+// The HQ-to-LQ warp's options, with the hidden-surface test (for either warp).
 WarpOptions TargetWarpOptions(const GroundTruthOptions& options) {
   WarpOptions warp = options.warp;
-  warp.hidden_tolerance = warp.method == WarpMethod::kMesh ? options.hidden_tolerance : 0.0;
+  warp.hidden_tolerance = options.hidden_tolerance;
+  warp.occluder_clearance = options.occluder_clearance;
+  warp.hidden_gap_radius = options.hidden_gap_radius;
   return warp;
 }
 
@@ -74,7 +83,9 @@ GroundTruthMaker::Target GroundTruthMaker::Make(const cv::Mat& hq_depth_m,
   const cv::Mat hq_clean = options_.hq_edge_jump > 0.0
                                ? RemoveDepthEdges(hq_depth_m, options_.hq_edge_jump)
                                : hq_depth_m;
-  target.depth_m = hq_to_lq_.Warp(hq_clean, lq_from_hq_);
+  // The hidden-surface test reads the HQ depth as measured: the edge clean-up also drops
+  // steep slopes, and the test must see them as surfaces.
+  target.depth_m = hq_to_lq_.Warp(hq_clean, lq_from_hq_, &hq_depth_m);
   if (options_.see_through_radius > 0 && options_.warp.method == WarpMethod::kPoints) {
     target.depth_m = RemoveSeeThrough(target.depth_m, options_.see_through_tolerance,
                                       options_.see_through_radius);

@@ -62,6 +62,15 @@ DatasetSample ParseSampleJson(const JsonField& s, const fs::path& dataset_dir) {
   d.mask = RelativePathField(s["mask"], dataset_dir);
   d.mask_share = s["mask_share"].FiniteDouble();
   d.target_valid_share = s["target_valid_share"].FiniteDouble();
+  if (s.Has("lq_compared_pixels") || s.Has("lq_disagreeing_pixels")) {
+    const long long compared = s["lq_compared_pixels"].Integer();
+    const long long disagreeing = s["lq_disagreeing_pixels"].Integer();
+    if (compared < 0 || disagreeing < 0 || disagreeing > compared) {
+      s["lq_disagreeing_pixels"].Fail("need 0 <= lq_disagreeing_pixels <= lq_compared_pixels");
+    }
+    d.lq_compared_pixels = static_cast<size_t>(compared);
+    d.lq_disagreeing_pixels = static_cast<size_t>(disagreeing);
+  }
   const bool has_depth = s.Has("first_level_depth"), has_model = s.Has("first_level_model");
   if (has_depth != has_model) {
     s[has_depth ? "first_level_depth" : "first_level_model"].Fail(
@@ -91,7 +100,9 @@ Json SampleToJson(const DatasetSample& s) {
             {"target_color", s.target_color},
             {"mask", s.mask},
             {"mask_share", s.mask_share},
-            {"target_valid_share", s.target_valid_share}};
+            {"target_valid_share", s.target_valid_share},
+            {"lq_compared_pixels", s.lq_compared_pixels},
+            {"lq_disagreeing_pixels", s.lq_disagreeing_pixels}};
   THROW_CHECK_EQ(s.first_level_depth.empty(), s.first_level_model.empty());
   if (!s.first_level_depth.empty()) {
     j["first_level_depth"] = s.first_level_depth;
@@ -116,7 +127,11 @@ Json ManifestToJson(const DatasetManifest& m) {
                          {"samples", s.samples},
                          {"over_gap", s.over_gap},
                          {"lq_camera", CameraToJson(s.lq_camera)},
-                         {"depth_unit_m", s.depth_unit_m}});
+                         {"depth_unit_m", s.depth_unit_m},
+                         {"target_check",
+                          {{"lq_compared_pixels", s.lq_compared_pixels},
+                           {"lq_disagreeing_pixels", s.lq_disagreeing_pixels},
+                           {"disagreeing_share", s.DisagreeingShare()}}}});
     folds[FoldName(s.fold)].push_back(s.name);
   }
   Json samples = Json::array();
@@ -176,6 +191,7 @@ DatasetManifest ReadManifest(const fs::path& dataset_dir) {
     q.over_gap = static_cast<size_t>(s["over_gap"].Integer());
     q.lq_camera = ParseCameraJson(s["lq_camera"]);
     q.depth_unit_m = s["depth_unit_m"].PositiveDouble();
+    // (target_check is the samples' sum, recomputed below.)
     m.sequences.push_back(std::move(q));
   }
   const JsonField samples = f["samples"];
@@ -186,6 +202,11 @@ DatasetManifest ReadManifest(const fs::path& dataset_dir) {
     if (d.fold != m.Sequence(d.sequence).fold) s["fold"].Fail("differs from its sequence's fold");
     if (!d.first_level_depth.empty() && m.first_level.is_null()) {
       s["first_level_depth"].Fail("the manifest has no first_level section naming its models");
+    }
+    for (DatasetSequence& q : m.sequences) {
+      if (q.name != d.sequence) continue;
+      q.lq_compared_pixels += d.lq_compared_pixels;
+      q.lq_disagreeing_pixels += d.lq_disagreeing_pixels;
     }
     m.samples.push_back(std::move(d));
   }
@@ -226,10 +247,25 @@ cv::Mat MakeDatasetContactSheet(const fs::path& dir, const DatasetManifest& mani
   THROW_CHECK(!manifest.samples.empty());
   const size_t n = manifest.samples.size();
   const size_t shown = std::min<size_t>(static_cast<size_t>(count), n);
+  // Spread over the dataset (the middle of each of `shown` equal slices), then the sample
+  // whose target disagrees most with its LQ depth, if any does.
+  std::vector<const DatasetSample*> rows;
+  for (size_t k = 0; k < shown; ++k)
+    rows.push_back(&manifest.samples[(2 * k + 1) * n / (2 * shown)]);
+  const DatasetSample* worst = nullptr;
+  for (const DatasetSample& s : manifest.samples) {
+    if (s.lq_disagreeing_pixels > 0 &&
+        (worst == nullptr || s.lq_disagreeing_pixels > worst->lq_disagreeing_pixels)) {
+      worst = &s;
+    }
+  }
+  if (worst != nullptr) rows.push_back(worst);
+  const double bound = manifest.options.is_object() && manifest.options.contains("lq_gross_bound")
+                           ? manifest.options.at("lq_gross_bound").get<double>()
+                           : 0.3;
   std::vector<Tile> tiles;
-  for (size_t k = 0; k < shown; ++k) {
-    // Spread over the dataset: the middle of each of `shown` equal slices.
-    const DatasetSample& s = manifest.samples[(2 * k + 1) * n / (2 * shown)];
+  for (const DatasetSample* row : rows) {
+    const DatasetSample& s = *row;
     const SampleImages im = LoadSample(dir, manifest, s);
     // One depth range for both depth tiles: the 2nd–98th percentile of the target.
     std::vector<float> values;
@@ -257,10 +293,20 @@ cv::Mat MakeDatasetContactSheet(const fs::path& dir, const DatasetManifest& mani
       cv::Mat dim = masked_color * 0.35;
       dim.copyTo(masked_color, im.mask == 0);
     }
-    tiles.push_back({masked_color, label + gap});
+    tiles.push_back({masked_color, (row == worst ? "worst: " : "") + label + gap});
     tiles.push_back({ColorizeDepth(im.lq_depth_m, lo, hi), "LQ depth"});
     tiles.push_back({ColorizeDepth(im.target_depth_m, lo, hi), "target (HQ in LQ view)"});
-    tiles.push_back({ColorizeError(error, valid, 0.05, 1000.0, "mm"), "|LQ - target| (mask)"});
+    // The target check's pixels (off the LQ by more than the bound) in magenta.
+    cv::Mat heat = ColorizeError(error, valid, 0.05, 1000.0, "mm");
+    cv::Mat off = valid & (error > im.lq_depth_m * bound);
+    cv::Mat off_in_heat(heat.size(), CV_8UC1, cv::Scalar(0));
+    off.copyTo(off_in_heat(cv::Rect(0, 0, off.cols, off.rows)));
+    heat.setTo(cv::Scalar(255, 0, 255), off_in_heat);
+    char caption[96];
+    std::snprintf(
+        caption, sizeof caption, "|LQ-target|, >%.0f%% off: %.2f%%", 100 * bound,
+        s.lq_compared_pixels ? 100.0 * s.lq_disagreeing_pixels / s.lq_compared_pixels : 0.0);
+    tiles.push_back({heat, caption});
   }
   return MakeContactSheet(tiles, 4, 240);
 }

@@ -43,6 +43,15 @@ cv::Mat DepthRangeMask(const cv::Mat& depth_m, const DepthRangeMaskOptions& opti
   cv::Mat in_range;
   cv::inRange(depth_m, cv::Scalar(std::max(options.min_m, 1e-9)), cv::Scalar(options.max_m),
               in_range);
+  // Closed before the regions are found: an LQ sensor loses up to half the pixels of dark
+  // cloth and of oblique surfaces at random, and without the closing such a figure falls
+  // apart into specks, the largest of which is no figure at all.
+  if (options.close_radius_px > 0) {
+    const int r = options.close_radius_px;
+    const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1});
+    // (The default border neither grows nor erodes the region at the image's edges.)
+    cv::morphologyEx(in_range, in_range, cv::MORPH_CLOSE, kernel);
+  }
   cv::Mat labels, stats, centroids;
   const int count = cv::connectedComponentsWithStats(in_range, labels, stats, centroids, 8, CV_32S);
   cv::Mat mask = cv::Mat::zeros(depth_m.size(), CV_8UC1);
@@ -53,11 +62,6 @@ cv::Mat DepthRangeMask(const cv::Mat& depth_m, const DepthRangeMaskOptions& opti
       best = label;
   }
   mask = labels == best;
-  if (options.close_radius_px > 0) {
-    const int r = options.close_radius_px;
-    const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1});
-    cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, kernel, {-1, -1}, 1, cv::BORDER_CONSTANT, 0);
-  }
   // Fill enclosed holes: flood the background from a 1-pixel frame around the image; what
   // the flood does not reach and is not in the mask is a hole.
   cv::Mat framed;

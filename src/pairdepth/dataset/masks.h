@@ -12,7 +12,7 @@ namespace pairdepth {
 
 enum class MaskSource {
   kNone,    // every pixel is foreground
-  kRange,   // LQ depth within [min_m, max_m], largest connected region, holes filled
+  kRange,   // LQ depth within [min_m, max_m], closed, largest connected region, holes filled
   kFolder,  // one PNG per LQ frame from a user folder
 };
 MaskSource ParseMaskSource(const std::string& name);  // "none", "range", "folder"
@@ -27,9 +27,9 @@ struct DepthRangeMaskOptions {
   void Check() const;  // InputError naming the bad option
 };
 
-// CV_8UC1 255/0 of the depth's size: the largest 8-connected region of pixels with depth
-// in [min_m, max_m], morphologically closed and with enclosed holes filled. All 0 when no
-// pixel is in range.
+// CV_8UC1 255/0 of the depth's size: the pixels with depth in [min_m, max_m],
+// morphologically closed, then their largest 8-connected region with its enclosed holes
+// filled. All 0 when no pixel is in range.
 cv::Mat DepthRangeMask(const cv::Mat& depth_m, const DepthRangeMaskOptions& options);
 
 // Reads a user mask: a PNG or JPEG of `size` (grey, or colour converted to grey); pixels

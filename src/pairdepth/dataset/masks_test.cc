@@ -36,6 +36,24 @@ TEST(DepthRangeMask, KeepsTheLargestRegionAndFillsItsHoles) {
   EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "need 0 <= min < max"));
 }
 
+// Dark cloth: the LQ lost half the figure's pixels at random. The figure is still the
+// region found (closed before the regions are counted), not a solid blob a quarter its size.
+TEST(DepthRangeMask, AFigureWithHalfItsPixelsLostIsStillTheRegion) {
+  cv::Mat depth(60, 80, CV_32FC1, cv::Scalar(3.5f));
+  depth(cv::Rect(10, 10, 30, 40)).setTo(1.2f);  // the figure, 1200 px
+  cv::RNG rng(7);
+  for (int y = 10; y < 50; ++y) {
+    for (int x = 10; x < 40; ++x) {
+      if (rng.uniform(0.0, 1.0) < 0.5) depth.at<float>(y, x) = 0.0f;
+    }
+  }
+  depth(cv::Rect(55, 20, 15, 20)).setTo(1.0f);  // a solid blob in range, 300 px
+  const cv::Mat mask = DepthRangeMask(depth, DepthRangeMaskOptions{});
+  EXPECT_EQ(mask.at<uint8_t>(30, 25), 255);  // the figure
+  EXPECT_EQ(mask.at<uint8_t>(30, 60), 0);    // not the blob
+  EXPECT_NEAR(cv::countNonZero(mask(cv::Rect(10, 10, 30, 40))), 1200, 60);
+}
+
 TEST(MaskFiles, FoundByTheDepthFileNameAndChecked) {
   ScopedTempDir dir;
   cv::Mat mask(6, 8, CV_8UC1, cv::Scalar(0));

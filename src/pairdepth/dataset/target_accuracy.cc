@@ -12,10 +12,12 @@ namespace pairdepth {
 TargetAccuracy MeasureTargetAccuracy(
     const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
     const std::function<cv::Mat(const DatasetSample&)>& reference_depth_m,
-    const std::function<double(double)>& sigma_m, double slack_m, int min_pixels) {
+    const std::function<double(double)>& sigma_m, double slack_m, int min_pixels,
+    double gross_relative) {
   struct Frame {
     bool used = false;
     double rmse = 0, bound = 0, valid_share = 0, dt_s = 0;
+    size_t compared = 0, compared_mask = 0, gross = 0, gross_mask = 0;
   };
   std::vector<Frame> frames(manifest.samples.size());
   ParallelFor(0, frames.size(), [&](size_t k) {
@@ -25,11 +27,23 @@ TargetAccuracy MeasureTargetAccuracy(
     THROW_CHECK(reference.type() == CV_32FC1 && reference.size() == im.target_depth_m.size());
     double se = 0.0, bound_sq = 0.0;
     int n = 0, in_mask = 0, with_target = 0;
+    Frame& f = frames[k];
+    f.dt_s = s.dt_s;
+    const float gross = static_cast<float>(gross_relative);
     for (int y = 0; y < reference.rows; ++y) {
       const uint8_t* m = im.mask.ptr<uint8_t>(y);
       const float* t = im.target_depth_m.ptr<float>(y);
       const float* r = reference.ptr<float>(y);
       for (int x = 0; x < reference.cols; ++x) {
+        if (t[x] > 0.0f && r[x] > 0.0f) {
+          const bool off = std::abs(t[x] - r[x]) > gross * r[x];
+          ++f.compared;
+          f.gross += off;
+          if (m[x]) {
+            ++f.compared_mask;
+            f.gross_mask += off;
+          }
+        }
         if (!m[x]) continue;
         ++in_mask;
         if (t[x] <= 0.0f) continue;
@@ -43,15 +57,31 @@ TargetAccuracy MeasureTargetAccuracy(
       }
     }
     if (in_mask == 0 || n < min_pixels) return;
-    frames[k].used = true;
-    frames[k].rmse = std::sqrt(se / n);
-    frames[k].bound = std::sqrt(bound_sq / n) + slack_m;
-    frames[k].valid_share = static_cast<double>(with_target) / in_mask;
-    frames[k].dt_s = s.dt_s;
+    f.used = true;
+    f.rmse = std::sqrt(se / n);
+    f.bound = std::sqrt(bound_sq / n) + slack_m;
+    f.valid_share = static_cast<double>(with_target) / in_mask;
+    f.dt_s = s.dt_s;
   });
   TargetAccuracy a;
   std::vector<double> rmses, bounds;
   double valid = 0.0, within = 0.0;
+  size_t gross = 0, gross_mask = 0, gross_5ms = 0, compared_5ms = 0;
+  for (const Frame& f : frames) {
+    if (std::abs(f.dt_s) <= 0.005) {
+      gross_5ms += f.gross;
+      compared_5ms += f.compared;
+    }
+    a.compared_pixels += f.compared;
+    a.compared_mask_pixels += f.compared_mask;
+    gross += f.gross;
+    gross_mask += f.gross_mask;
+  }
+  if (a.compared_pixels > 0) a.gross_share = static_cast<double>(gross) / a.compared_pixels;
+  if (compared_5ms > 0) a.gross_share_5ms = static_cast<double>(gross_5ms) / compared_5ms;
+  if (a.compared_mask_pixels > 0) {
+    a.gross_share_mask = static_cast<double>(gross_mask) / a.compared_mask_pixels;
+  }
   for (const Frame& f : frames) {
     if (!f.used) continue;
     rmses.push_back(f.rmse);

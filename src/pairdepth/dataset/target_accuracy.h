@@ -22,14 +22,25 @@ struct TargetAccuracy {
   // set): the target is HQ depth from another instant, and a moving figure moves in it.
   size_t frames_5ms = 0;
   double share_within_5ms = 0;
+  // Gross errors, pooled over every sample: the share of the pixels with both a target and
+  // a reference depth (the whole frame, and within the mask) whose target is off by more
+  // than gross_relative x the reference depth -- background taken for the subject or the
+  // reverse, which the RMSE's median hides.
+  size_t compared_pixels = 0, compared_mask_pixels = 0;
+  double gross_share = 0, gross_share_mask = 0;
+  // gross_share over the samples within 5 ms of their HQ frame: what is left there is the
+  // builder's, not the motion of the scene between the two captures.
+  double gross_share_5ms = 0;
 };
 
 // For each sample: RMSE of target − reference over mask pixels where both are valid, and
 // the bound sqrt(mean sigma(z)^2) + slack_m over the same pixels (sigma: the HQ sensor's
-// noise at the reference depth). Frames with fewer than `min_pixels` are skipped.
+// noise at the reference depth). Frames with fewer than `min_pixels` are skipped from
+// those figures (not from the gross-error shares, which count every pixel).
 TargetAccuracy MeasureTargetAccuracy(
     const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
     const std::function<cv::Mat(const DatasetSample&)>& reference_depth_m,
-    const std::function<double(double)>& sigma_m, double slack_m = 0.002, int min_pixels = 100);
+    const std::function<double(double)>& sigma_m, double slack_m = 0.002, int min_pixels = 100,
+    double gross_relative = 0.1);
 
 }  // namespace pairdepth

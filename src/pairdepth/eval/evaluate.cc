@@ -5,6 +5,7 @@
 #include <chrono>
 #include <map>
 #include <optional>
+#include <set>
 
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
@@ -209,16 +210,19 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
   result.methods.resize(num_methods);
   std::vector<std::vector<std::optional<double>>> flicker(num_methods);
   std::vector<std::vector<size_t>> flicker_pixels(num_methods);
-  std::vector<std::vector<std::optional<double>>> common_rmse(num_methods,
-                                                              std::vector<std::optional<double>>(n));
-  std::vector<std::vector<size_t>> common_count(num_methods, std::vector<size_t>(n, 0));
+  std::vector<std::vector<std::optional<double>>> same_flicker(num_methods);
+  std::vector<std::vector<size_t>> same_flicker_pixels(num_methods);
+  std::vector<size_t> reference(n, 0), reference_without_lq(n, 0);
   for (size_t m = 0; m < num_methods; ++m) {
     result.methods[m].name = methods[m]->Name();
     result.methods[m].info = methods[m]->Info();
     result.methods[m].model_dir = methods[m]->ModelDir();
     result.methods[m].frames.resize(n);
+    result.methods[m].same_pixel_frames.resize(n);
     flicker[m].resize(n);
     flicker_pixels[m].resize(n, 0);
+    same_flicker[m].resize(n);
+    same_flicker_pixels[m].resize(n, 0);
   }
 
   std::optional<ProgressBar> progress;
@@ -227,6 +231,7 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
   // metrics; the previous chunk's last sample is kept for the flicker of the next one.
   const size_t chunk = std::max<size_t>(4, 2 * static_cast<size_t>(std::max(1, GetNumThreads())));
   SampleImages prev_images;
+  cv::Mat prev_common;
   std::vector<cv::Mat> prev_pred(num_methods);
   for (size_t c0 = 0; c0 < n; c0 += chunk) {
     const size_t c1 = std::min(n, c0 + chunk);
@@ -268,6 +273,10 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
       const SampleImages& im = images[i];
       common[i] = im.mask.empty() ? cv::Mat(im.target_depth_m.size(), CV_8UC1, cv::Scalar(255))
                                   : (im.mask != 0);
+      const cv::Mat referenced = common[i] & (im.target_depth_m > 0.0f);
+      reference[c0 + i] = static_cast<size_t>(cv::countNonZero(referenced));
+      reference_without_lq[c0 + i] =
+          static_cast<size_t>(cv::countNonZero(referenced & (im.lq_depth_m <= 0.0f)));
       for (size_t m = 0; m < num_methods; ++m) common[i] &= preds[m][i] > 0.0f;
     });
     ParallelFor(0, count * num_methods, [&](size_t job) {
@@ -276,16 +285,18 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
       const SampleImages& im = images[i];
       result.methods[m].frames[c0 + i] =
           ComputeFrameMetrics(preds[m][i], im.target_depth_m, im.mask, options.metrics);
-      const FrameMetrics same =
+      result.methods[m].same_pixel_frames[c0 + i] =
           ComputeFrameMetrics(preds[m][i], im.target_depth_m, common[i], options.metrics);
-      common_rmse[m][c0 + i] = same.rmse_m;
-      common_count[m][c0 + i] = same.pixels;
       if (!starts_run[c0 + i]) {
         const SampleImages& prev = i > 0 ? images[i - 1] : prev_images;
         const cv::Mat& prev_m = i > 0 ? preds[m][i - 1] : prev_pred[m];
         flicker[m][c0 + i] =
             FrameFlickerM(prev_m, preds[m][i], prev.target_depth_m, im.target_depth_m, prev.mask,
                           im.mask, options.metrics, &flicker_pixels[m][c0 + i]);
+        same_flicker[m][c0 + i] =
+            FrameFlickerM(prev_m, preds[m][i], prev.target_depth_m, im.target_depth_m,
+                          i > 0 ? common[i - 1] : prev_common, common[i], options.metrics,
+                          &same_flicker_pixels[m][c0 + i]);
       }
     });
 
@@ -298,6 +309,7 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
       result.visuals.push_back(std::move(visual));
     }
     prev_images = images.back();
+    prev_common = common.back();
     for (size_t m = 0; m < num_methods; ++m) prev_pred[m] = preds[m].back();
     if (progress) progress->Advance(count);
   }
@@ -307,17 +319,51 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
     result.methods[m].metrics = AggregateFrameMetrics(result.methods[m].frames, flicker[m],
                                                       flicker_pixels[m], options.metrics);
     MethodEvaluation& e = result.methods[m];
-    double sum = 0.0;
-    for (size_t i = 0; i < n; ++i) {
-      if (!common_rmse[m][i]) continue;
-      sum += *common_rmse[m][i];
-      ++e.common_frames;
-      e.common_pixels += common_count[m][i];
-    }
-    if (e.common_frames > 0) e.common_rmse_m = sum / static_cast<double>(e.common_frames);
+    e.same_pixels = AggregateFrameMetrics(e.same_pixel_frames, same_flicker[m],
+                                          same_flicker_pixels[m], options.metrics);
+    e.common_rmse_m = e.same_pixels.rmse_m;
+    e.common_frames = e.same_pixels.scored_frames;
+    e.common_pixels = e.same_pixels.pixels;
   }
+  for (size_t i = 0; i < n; ++i) {
+    result.reference_pixels += reference[i];
+    result.reference_without_lq += reference_without_lq[i];
+  }
+  result.warnings = EvaluationWarnings(result, manifest);
   result.elapsed_s = SecondsSince(start);
   return result;
+}
+
+std::vector<std::string> EvaluationWarnings(const EvaluationResult& result,
+                                            const DatasetManifest& manifest) {
+  std::vector<std::string> warnings;
+  char text[512];
+  const double without_lq = result.ReferenceWithoutLqShare();
+  if (without_lq > 0.5) {
+    std::snprintf(text, sizeof text,
+                  "%.0f %% of the scored target pixels have no LQ measurement (the target "
+                  "reaches where the LQ sees nothing: beyond its range, or its holes)%s: the "
+                  "scores over all target pixels are decided by how each method fills those "
+                  "holes; the same-pixel table (where the LQ measured) is the one to read",
+                  100 * without_lq,
+                  manifest.mask_source == "none"
+                      ? ", and the dataset has no subject mask (--mask none; build it with "
+                        "--mask range or --mask folder to score the subject)"
+                      : "");
+    warnings.push_back(text);
+  }
+  std::set<std::string> sequences;
+  for (const DatasetSample& s : result.samples) sequences.insert(s.sequence);
+  for (const DatasetSequence& q : manifest.sequences) {
+    if (!sequences.count(q.name) || q.DisagreeingShare() <= kTargetCheckWarnShare) continue;
+    std::snprintf(text, sizeof text,
+                  "%s: %.2f %% of its target pixels are far off the LQ depth (the dataset's "
+                  "target check): a method that matches the LQ is charged for targets of the "
+                  "wrong surface there",
+                  q.name.c_str(), 100 * q.DisagreeingShare());
+    warnings.push_back(text);
+  }
+  return warnings;
 }
 
 }  // namespace pairdepth

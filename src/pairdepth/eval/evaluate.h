@@ -95,14 +95,18 @@ struct MethodEvaluation {
   std::filesystem::path model_dir;
   AggregateMetrics metrics;
   std::vector<FrameMetrics> frames;  // one per evaluated sample
-  // The same-pixel comparison: per frame the RMSE over the pixels of R where every method
-  // gave a depth (so methods that fill holes and methods that keep them are scored on
-  // exactly the same pixels), averaged over the frames where that set is non-empty (the
-  // same frames for every method); nullopt when there are none.
+  // The same-pixel comparison, the headline: every metric over only the pixels of R where
+  // every evaluated method gave a depth -- with raw among the methods, the pixels the LQ
+  // measured -- so methods that fill holes and methods that keep them are scored on
+  // exactly the same pixels (and a network is not judged by the holes it fills where the
+  // LQ saw nothing). Flicker over pixels common to both frames of a pair.
+  AggregateMetrics same_pixels;
+  std::vector<FrameMetrics> same_pixel_frames;  // one per evaluated sample
+  // same_pixels' RMSE, scored frames and pixels (the names report.json has used).
   std::optional<double> common_rmse_m;
   size_t common_frames = 0;
   size_t common_pixels = 0;  // Σ over frames of the common pixels
-  double predict_s = 0.0;            // wall time spent in Predict
+  double predict_s = 0.0;    // wall time spent in Predict
 };
 
 // The images and every method's prediction for one sample, for the report's pictures.
@@ -120,6 +124,15 @@ struct EvaluationResult {
   std::vector<MethodEvaluation> methods;
   std::vector<VisualSample> visuals;
   MetricsOptions metrics_options;
+  // Reference pixels (target and mask) over all evaluated samples, and of them those where
+  // the LQ depth has no measurement: when most have none (a target reaching past the LQ's
+  // range, --mask none), the scores over all target pixels are decided by hole filling.
+  size_t reference_pixels = 0, reference_without_lq = 0;
+  double ReferenceWithoutLqShare() const {
+    return reference_pixels ? static_cast<double>(reference_without_lq) / reference_pixels : 0.0;
+  }
+  // What a reader must know before trusting the tables (EvaluationWarnings), in order.
+  std::vector<std::string> warnings;
   double load_s = 0.0;     // wall time reading samples
   double elapsed_s = 0.0;  // the whole evaluation
 };
@@ -128,8 +141,14 @@ struct EvaluationResult {
 // are read once and given to every method; concurrent methods run on several samples at
 // once, the others in sample order; Reset() is called on every method before each run of
 // consecutive frames. Flicker pairs are consecutive evaluated samples of one sequence whose
-// lq_frame differs by the dataset's frame stride (options.frame_stride, 1 when absent). A prediction of the wrong type or size, or with negative or
-// non-finite values, throws CheckError naming the method.
+// lq_frame differs by the dataset's frame stride (options.frame_stride, 1 when absent). A
+// prediction of the wrong type or size, or with negative or non-finite values, throws CheckError
+// naming the method. The warnings of an evaluation of `manifest`: most reference pixels without an
+// LQ measurement (scores over all target pixels decided by hole filling); a dataset without a
+// subject mask; targets that disagree with the LQ (the dataset's target check).
+std::vector<std::string> EvaluationWarnings(const EvaluationResult& result,
+                                            const DatasetManifest& manifest);
+
 EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
                           const std::vector<Fold>& folds, const std::vector<DepthMethod*>& methods,
                           const EvaluateOptions& options = {});

@@ -68,8 +68,8 @@ TEST(Evaluate, SamePixelRmseScoresEveryMethodOnThePixelsAllAnswered) {
   ScopedTempDir dir;
   const DatasetManifest manifest = WriteTestDataset(dir.path());
   std::unique_ptr<DepthMethod> raw = MakeRawMethod();
-  std::unique_ptr<DepthMethod> filler = MakeFunctionMethod(
-      "filler", [](const SampleImages& im, const DatasetSample&) {
+  std::unique_ptr<DepthMethod> filler =
+      MakeFunctionMethod("filler", [](const SampleImages& im, const DatasetSample&) {
         cv::Mat out = im.target_depth_m.clone();
         out.setTo(cv::Scalar(0.0), im.target_depth_m <= 0.0f);
         cv::Mat holes = (im.lq_depth_m <= 0.0f) & (im.target_depth_m > 0.0f);
@@ -89,6 +89,65 @@ TEST(Evaluate, SamePixelRmseScoresEveryMethodOnThePixelsAllAnswered) {
   }
   EXPECT_NEAR(*r.methods[0].common_rmse_m, 0.012, 1e-6);
   EXPECT_NEAR(*r.methods[1].common_rmse_m, 0.0, 1e-9);
+  // The same-pixel metrics are whole: MAE, bands, gross errors and flicker on those pixels.
+  EXPECT_NEAR(*r.methods[1].same_pixels.mae_m, 0.0, 1e-9);
+  EXPECT_EQ(r.methods[1].same_pixels.gross_pixels, 0u);
+  EXPECT_NEAR(*r.methods[0].same_pixels.flicker_m, 0.024, 1e-6);
+  EXPECT_NEAR(*r.methods[1].same_pixels.flicker_m, 0.0, 1e-9);
+}
+
+// A method that paints the far half of every frame (2.2 m) with the near one (1.2 m) has a
+// gross error there (off by more than 10 % of the depth), counted per method, pooled and
+// per distance bin; raw's 12 mm noise is not gross.
+TEST(Evaluate, GrossErrorsAreCountedPerMethodAndPerDistance) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  std::unique_ptr<DepthMethod> raw = MakeRawMethod();
+  std::unique_ptr<DepthMethod> painter =
+      MakeFunctionMethod("painter", [](const SampleImages& im, const DatasetSample&) {
+        cv::Mat out = im.target_depth_m.clone();
+        out.setTo(cv::Scalar(1.2), im.target_depth_m > 2.0f);
+        return out;
+      });
+  const EvaluationResult r =
+      Evaluate(dir.path(), manifest, {Fold::kTest}, {raw.get(), painter.get()}, Quiet());
+  EXPECT_EQ(r.methods[0].metrics.gross_pixels, 0u);
+  // Right half: columns 12..22 (the last has no target), rows 1..15: 165 a frame of 345.
+  EXPECT_EQ(r.methods[1].metrics.gross_pixels, 5u * 165u);
+  EXPECT_NEAR(r.methods[1].metrics.gross_share, 165.0 / 345.0, 1e-12);
+  bool far_bin = false;
+  for (const DistanceBin& bin : r.methods[1].metrics.distance_bins) {
+    if (bin.min_m == 2.0) {
+      far_bin = true;
+      EXPECT_EQ(bin.gross_pixels, bin.pixels);
+    } else {
+      EXPECT_EQ(bin.gross_pixels, 0u);
+    }
+  }
+  EXPECT_TRUE(far_bin);
+}
+
+// When most scored target pixels have no LQ measurement, the scores over all target
+// pixels are decided by hole filling: the evaluation says so, and more so without a mask.
+TEST(Evaluate, WarnsWhenMostTargetPixelsHaveNoLqMeasurement) {
+  ScopedTempDir dir;
+  DatasetManifest manifest = WriteTestDataset(dir.path());
+  std::unique_ptr<DepthMethod> raw = MakeRawMethod();
+  EXPECT_TRUE(Evaluate(dir.path(), manifest, {Fold::kTest}, {raw.get()}, Quiet()).warnings.empty());
+  // The LQ sees only the near half, and has its hole in the first column: of the 23
+  // columns with a target, 12 have no LQ depth.
+  for (const DatasetSample& s : manifest.samples) {
+    cv::Mat lq = ReadDepthMeters(dir.path() / s.lq_depth, testing_dataset::kUnitM);
+    lq.colRange(testing_dataset::kWidth / 2, testing_dataset::kWidth).setTo(0.0f);
+    WriteDepthMetersPng16(dir.path() / s.lq_depth, lq, testing_dataset::kUnitM, true);
+  }
+  manifest.mask_source = "none";
+  const EvaluationResult r = Evaluate(dir.path(), manifest, {Fold::kTest}, {raw.get()}, Quiet());
+  EXPECT_NEAR(r.ReferenceWithoutLqShare(), 12.0 / 23.0, 1e-9);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_TRUE(Contains(r.warnings[0], "52 % of the scored target pixels have no LQ measurement"))
+      << r.warnings[0];
+  EXPECT_TRUE(Contains(r.warnings[0], "--mask none")) << r.warnings[0];
 }
 
 // Records Reset() calls and the order of Predict calls.
@@ -213,6 +272,32 @@ TEST(Methods, TunedBilateralBeatsRawOnTheHeldOutSequence) {
       registry.Create("bf:{\"sigma_color_m\": 0.05, \"sigma_space_px\": 3}", context);
   EXPECT_FALSE(fixed->Info()["tuned"].get<bool>());
   EXPECT_EQ(fixed->Info()["params"]["sigma_color_m"].get<double>(), 0.05);
+}
+
+// A few target pixels of another surface (a wall 2 m behind, where the HQ saw through a
+// gap) decide a per-frame RMSE: tuned on every pixel, the search finds nothing much better
+// than raw; tuned on the pixels where the LQ and the target see one surface, it removes
+// the LQ's noise.
+TEST(Methods, TuningLeavesOutTargetsOfAnotherSurface) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  for (const DatasetSample& s : manifest.samples) {
+    cv::Mat target = ReadDepthMeters(dir.path() / s.target_depth, testing_dataset::kUnitM);
+    for (int y = 2; y < testing_dataset::kHeight; y += 5) target.at<float>(y, 5) = 4.2f;
+    WriteDepthMetersPng16(dir.path() / s.target_depth, target, testing_dataset::kUnitM, true);
+  }
+  MethodContext context = Context(dir.path(), manifest);
+  context.tuning.gross_bound = 0.0;
+  const Json every = TuneFilterMethod(FilterMethod::kBilateral, context)->Info();
+  context.tuning.gross_bound = 0.3;
+  const Json one_surface = TuneFilterMethod(FilterMethod::kBilateral, context)->Info();
+  const double every_ratio =
+      every["objective_mm"].get<double>() / every["raw_objective_mm"].get<double>();
+  const double one_ratio =
+      one_surface["objective_mm"].get<double>() / one_surface["raw_objective_mm"].get<double>();
+  EXPECT_GT(every_ratio, 0.9) << every.dump();
+  EXPECT_LT(one_ratio, 0.3) << one_surface.dump();
+  EXPECT_TRUE(Contains(one_surface["objective"].get<std::string>(), "within 30 %"));
 }
 
 TEST(Methods, TuningAtHalfScaleRescalesTheSpatialSigma) {

@@ -55,6 +55,9 @@ void FilterTuningOptions::Check() const {
   if (!(scale >= 0.0 && scale <= 1.0)) {
     THROW_INPUT_ERROR << "tune scale: must be in (0, 1] or 0 (automatic), got " << scale;
   }
+  if (!(gross_bound >= 0.0 && gross_bound <= 10.0)) {
+    THROW_INPUT_ERROR << "tune gross bound: must be in [0, 10] (0 = off), got " << gross_bound;
+  }
   if (auto_width_px < 16) {
     THROW_INPUT_ERROR << "tune auto width: must be >= 16 pixels, got " << auto_width_px;
   }
@@ -163,9 +166,10 @@ std::unique_ptr<DepthMethod> MakeFilterMethod(const FilterParams& params, Json i
 std::vector<ValidationFrame> LoadValidationFrames(const std::filesystem::path& dataset_dir,
                                                   const DatasetManifest& manifest,
                                                   const std::vector<const DatasetSample*>& samples,
-                                                  bool with_guide, int crop_margin_px,
-                                                  double scale) {
+                                                  bool with_guide, int crop_margin_px, double scale,
+                                                  double gross_bound) {
   THROW_CHECK(scale > 0.0 && scale <= 1.0);
+  THROW_CHECK(gross_bound >= 0.0);
   std::vector<ValidationFrame> frames(samples.size());
   ParallelFor(0, samples.size(), [&](size_t i) {
     const SampleImages im = LoadSample(dataset_dir, manifest, *samples[i]);
@@ -184,6 +188,14 @@ std::vector<ValidationFrame> LoadValidationFrames(const std::filesystem::path& d
     f.depth_m = im.lq_depth_m(roi).clone();
     f.target_m = im.target_depth_m(roi).clone();
     f.mask = im.mask.empty() ? cv::Mat() : im.mask(roi).clone();
+    if (gross_bound > 0.0) {
+      cv::Mat off;
+      cv::absdiff(f.depth_m, f.target_m, off);
+      const cv::Mat other_surface =
+          (f.depth_m > 0.0f) & (f.target_m > 0.0f) & (off > f.depth_m * gross_bound);
+      if (f.mask.empty()) f.mask = cv::Mat(f.depth_m.size(), CV_8UC1, cv::Scalar(255));
+      f.mask.setTo(0, other_surface);
+    }
     if (with_guide) f.guide = im.lq_color(roi).clone();
     if (scale < 1.0) {
       const cv::Size size(std::max(1, static_cast<int>(std::lround(roi.width * scale))),
@@ -213,9 +225,9 @@ std::unique_ptr<DepthMethod> TuneFilterMethod(FilterMethod method, const MethodC
   const std::vector<const DatasetSample*> samples = SpreadSamples(pool, context.tuning.frames);
   const double scale = ResolveTuneScale(
       context.tuning, context.manifest->Sequence(samples.front()->sequence).lq_camera.width);
-  const std::vector<ValidationFrame> frames =
-      LoadValidationFrames(context.dataset_dir, *context.manifest, samples,
-                           FilterMethodNeedsGuide(method), context.tuning.crop_margin_px, scale);
+  const std::vector<ValidationFrame> frames = LoadValidationFrames(
+      context.dataset_dir, *context.manifest, samples, FilterMethodNeedsGuide(method),
+      context.tuning.crop_margin_px, scale, context.tuning.gross_bound);
   FilterSearchOptions search;
   search.base.method = method;
   search.search = context.tuning.search;
@@ -231,15 +243,22 @@ std::unique_ptr<DepthMethod> TuneFilterMethod(FilterMethod method, const MethodC
   for (const DatasetSample* s : samples) used.push_back(SampleLabel(*s));
   size_t pixels = 0;
   for (const ValidationFrame& f : frames) pixels += f.depth_m.total();
-  Json info{{"tuned", true},
-            {"tune_folds", FoldsText(context.tune_folds)},
-            {"tune_samples", used},
-            {"tune_pixels_per_frame", frames.empty() ? 0 : pixels / frames.size()},
-            {"tune_scale", scale},
-            {"objective_mm", result.objective_m * 1e3},
-            {"raw_objective_mm", result.raw_objective_m * 1e3},
-            {"evaluations", result.trace.size()},
-            {"tune_s", result.elapsed_s}};
+  Json info{
+      {"tuned", true},
+      {"tune_folds", FoldsText(context.tune_folds)},
+      {"tune_samples", used},
+      {"tune_pixels_per_frame", frames.empty() ? 0 : pixels / frames.size()},
+      {"tune_scale", scale},
+      {"objective", context.tuning.gross_bound > 0.0
+                        ? "mean per-frame RMSE over the LQ's pixels whose target is within " +
+                              FormatDouble(100 * context.tuning.gross_bound) +
+                              " % of the LQ depth (pixels where the target is another surface left "
+                              "out)"
+                        : std::string("mean per-frame RMSE over the LQ's pixels with a target")},
+      {"objective_mm", result.objective_m * 1e3},
+      {"raw_objective_mm", result.raw_objective_m * 1e3},
+      {"evaluations", result.trace.size()},
+      {"tune_s", result.elapsed_s}};
   if (scale < 1.0) info["params_at_tune_scale"] = FilterParamsToJson(result.params);
   return MakeFilterMethod(params, std::move(info));
 }

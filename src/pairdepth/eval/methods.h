@@ -39,6 +39,13 @@ struct FilterTuningOptions {
   // 0 = automatic: min(1, auto_width_px / the LQ width of the first tuning sample).
   double scale = 0.0;
   int auto_width_px = 320;
+  // The objective leaves out the pixels where the LQ depth and the target differ by more
+  // than this x the LQ depth (0 = none left out): there the target is another surface than
+  // the LQ's (background through a gap, a limb that moved), no smoothing can bring the
+  // two together, and a handful of such pixels would decide the per-frame RMSE -- the
+  // search would then find "no filter" best. So the filters are tuned on the pixels where
+  // the LQ and the target see one surface, where the LQ's noise is what there is to remove.
+  double gross_bound = 0.3;
   SearchOptions search;
   bool progress = true;
   void Check() const;  // InputError naming the field
@@ -103,12 +110,13 @@ std::unique_ptr<DepthMethod> MakeRawMethod();
 std::unique_ptr<DepthMethod> MakeFilterMethod(const FilterParams& params, Json info = {});
 
 // The validation frames of `samples` (cropped, then resized by `scale`, as
-// FilterTuningOptions says) for the search.
+// FilterTuningOptions says) for the search; with gross_bound > 0 their masks leave out the
+// pixels where the LQ and the target differ by more than gross_bound x the LQ depth.
 std::vector<ValidationFrame> LoadValidationFrames(const std::filesystem::path& dataset_dir,
                                                   const DatasetManifest& manifest,
                                                   const std::vector<const DatasetSample*>& samples,
                                                   bool with_guide, int crop_margin_px,
-                                                  double scale = 1.0);
+                                                  double scale = 1.0, double gross_bound = 0.0);
 
 // The scale FilterTuningOptions::scale resolves to for frames `width` pixels wide.
 double ResolveTuneScale(const FilterTuningOptions& tuning, int width);

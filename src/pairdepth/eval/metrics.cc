@@ -37,6 +37,9 @@ void MetricsOptions::Check() const {
   if (!std::isfinite(distance_bin_m) || distance_bin_m <= 0) {
     THROW_INPUT_ERROR << "distance_bin_m: must be a positive number, got " << distance_bin_m;
   }
+  if (!(gross_relative > 0.0 && gross_relative < 10.0)) {
+    THROW_INPUT_ERROR << "gross_relative: must be in (0, 10), got " << gross_relative;
+  }
   if (!std::isfinite(static_threshold_m) || static_threshold_m <= 0) {
     THROW_INPUT_ERROR << "static_threshold_m: must be a positive number, got "
                       << static_threshold_m;
@@ -71,13 +74,17 @@ FrameMetrics ComputeFrameMetrics(const cv::Mat& pred_m, const cv::Mat& target_m,
       size_t band = 0;
       while (band < options.band_edges_mm.size() && e_mm >= options.band_edges_mm[band]) ++band;
       ++m.band_pixels[band];
+      const bool gross = e > options.gross_relative * t[x];
+      m.gross_pixels += gross;
       const size_t bin = static_cast<size_t>(t[x] / options.distance_bin_m);
       if (bin >= m.bin_pixels.size()) {
         m.bin_pixels.resize(bin + 1, 0);
         m.bin_sum_sq_m2.resize(bin + 1, 0.0);
+        m.bin_gross_pixels.resize(bin + 1, 0);
       }
       ++m.bin_pixels[bin];
       m.bin_sum_sq_m2[bin] += e * e;
+      m.bin_gross_pixels[bin] += gross;
     }
   }
   THROW_CHECK_EQ(errors.size(), m.pixels);
@@ -140,7 +147,7 @@ AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
   a.frames = frames.size();
   const size_t bands = options.band_edges_mm.size() + 1;
   std::vector<size_t> band_pixels(bands, 0);
-  std::vector<size_t> bin_pixels;
+  std::vector<size_t> bin_pixels, bin_gross;
   std::vector<double> bin_sum_sq;
   std::vector<std::optional<double>> rmse;
   double sum_mae = 0, sum_median = 0, sum_coverage = 0, sum_sq = 0;
@@ -161,13 +168,16 @@ AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
       sum_median += f.median_m;
     }
     for (size_t b = 0; b < bands; ++b) band_pixels[b] += f.band_pixels[b];
+    a.gross_pixels += f.gross_pixels;
     if (f.bin_pixels.size() > bin_pixels.size()) {
       bin_pixels.resize(f.bin_pixels.size(), 0);
       bin_sum_sq.resize(f.bin_pixels.size(), 0.0);
+      bin_gross.resize(f.bin_pixels.size(), 0);
     }
     for (size_t b = 0; b < f.bin_pixels.size(); ++b) {
       bin_pixels[b] += f.bin_pixels[b];
       bin_sum_sq[b] += f.bin_sum_sq_m2[b];
+      if (b < f.bin_gross_pixels.size()) bin_gross[b] += f.bin_gross_pixels[b];
     }
   }
   a.rmse_m = MeanFrameRmseM(rmse);
@@ -185,6 +195,7 @@ AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
     for (size_t b = 0; b < bands; ++b) {
       a.band_shares[b] = static_cast<double>(band_pixels[b]) / static_cast<double>(a.pixels);
     }
+    a.gross_share = static_cast<double>(a.gross_pixels) / static_cast<double>(a.pixels);
   }
   // Bins from the first to the last that holds a pixel.
   size_t first = 0;
@@ -194,6 +205,7 @@ AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
     bin.min_m = static_cast<double>(b) * options.distance_bin_m;
     bin.max_m = static_cast<double>(b + 1) * options.distance_bin_m;
     bin.pixels = bin_pixels[b];
+    bin.gross_pixels = bin_gross[b];
     if (bin.pixels > 0) bin.rmse_m = std::sqrt(bin_sum_sq[b] / static_cast<double>(bin.pixels));
     a.distance_bins.push_back(bin);
   }
@@ -221,7 +233,10 @@ Json AggregateMetricsToJson(const AggregateMetrics& a, const MetricsOptions& opt
     bins.push_back({{"min_m", bin.min_m},
                     {"max_m", bin.max_m},
                     {"pixels", bin.pixels},
-                    {"rmse_mm", OptionalMm(bin.rmse_m)}});
+                    {"rmse_mm", OptionalMm(bin.rmse_m)},
+                    {"gross_share", bin.pixels ? Json(static_cast<double>(bin.gross_pixels) /
+                                                      static_cast<double>(bin.pixels))
+                                               : Json(nullptr)}});
   }
   return Json{{"frames", a.frames},
               {"scored_frames", a.scored_frames},
@@ -234,6 +249,8 @@ Json AggregateMetricsToJson(const AggregateMetrics& a, const MetricsOptions& opt
               {"pooled_coverage", a.pooled_coverage},
               {"pooled_rmse_mm", OptionalMm(a.pooled_rmse_m)},
               {"bands", bands},
+              {"gross_pixels", a.gross_pixels},
+              {"gross_share", a.gross_share},
               {"distance_bins", bins},
               {"flicker_mm", OptionalMm(a.flicker_m)},
               {"flicker_pairs", a.flicker_pairs},

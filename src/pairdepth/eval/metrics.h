@@ -12,7 +12,9 @@
 //   e(p) = |P(p) − T(p)| over S, and
 //   RMSE = sqrt(mean e²) (filters/rmse.h FrameRmseM), MAE = mean e, median e,
 //   bands: the shares of S with e in [0, 10), [10, 20), [20, ∞) mm (edges configurable),
-//   by distance: per bin of T (0.5 m wide by default) the pixel count and Σe².
+//   gross errors: the pixels of S with e > gross_relative · T (10 %: the other surface,
+//   not noise -- a background painted into the subject, a hole filled with a wall),
+//   by distance: per bin of T (0.5 m wide by default) the pixel count, Σe² and gross count.
 // Across frames (AggregateFrameMetrics): RMSE, MAE, median and coverage are the mean of the
 // per-frame values over frames with |S| > 0 (the paper's "MSE (mm)" is this mean per-frame
 // RMSE); the bands, the distance-bin RMSE and the pooled RMSE pool the pixels of all frames.
@@ -43,6 +45,8 @@ struct MetricsOptions {
   double distance_bin_m = 0.5;
   // A pixel is static between two frames when the target moved by less than this, metres.
   double static_threshold_m = 0.005;
+  // A gross error: e > gross_relative x the target depth.
+  double gross_relative = 0.1;
 
   // Throws InputError naming the bad field.
   void Check() const;
@@ -57,10 +61,12 @@ struct FrameMetrics {
   std::optional<double> rmse_m;
   double mae_m = 0.0;
   double median_m = 0.0;
-  double sum_sq_m2 = 0.0;             // Σ e² (pooled RMSE)
-  std::vector<size_t> band_pixels;    // per band (band_edges_mm.size() + 1)
-  std::vector<size_t> bin_pixels;     // per distance bin, as many bins as the farthest needs
-  std::vector<double> bin_sum_sq_m2;  // per distance bin, Σ e²
+  double sum_sq_m2 = 0.0;                // Σ e² (pooled RMSE)
+  std::vector<size_t> band_pixels;       // per band (band_edges_mm.size() + 1)
+  size_t gross_pixels = 0;               // of S with e > gross_relative x target
+  std::vector<size_t> bin_pixels;        // per distance bin, as many bins as the farthest needs
+  std::vector<double> bin_sum_sq_m2;     // per distance bin, Σ e²
+  std::vector<size_t> bin_gross_pixels;  // per distance bin, gross errors
 };
 
 // Metrics of prediction `pred_m` against `target_m` on `mask` (see the top of the file).
@@ -80,6 +86,7 @@ struct DistanceBin {
   double min_m = 0.0, max_m = 0.0;  // [min_m, max_m) of target depth
   size_t pixels = 0;
   std::optional<double> rmse_m;  // pooled over the bin's pixels of every frame
+  size_t gross_pixels = 0;       // of them with a gross error
 };
 
 // A method's metrics over a set of frames.
@@ -96,6 +103,8 @@ struct AggregateMetrics {
   double pooled_coverage = 0.0;         // Σ|S| / Σ|R|
   std::optional<double> pooled_rmse_m;  // sqrt(Σ e² / Σ |S|)
   std::vector<double> band_shares;      // Σ band pixels / Σ |S|, per band
+  size_t gross_pixels = 0;              // Σ over frames
+  double gross_share = 0.0;             // Σ gross pixels / Σ |S|
   std::vector<DistanceBin> distance_bins;
   // Flicker: mean over consecutive pairs with |F| > 0.
   std::optional<double> flicker_m;
@@ -111,8 +120,9 @@ AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
 
 // {"frames", "scored_frames", "pixels", "reference_pixels", "rmse_mm", "mae_mm",
 //  "median_mm", "coverage", "pooled_coverage", "pooled_rmse_mm", "bands": [{"min_mm",
-//  "max_mm" (null = open), "share"}], "distance_bins": [{"min_m", "max_m", "pixels",
-//  "rmse_mm"}], "flicker_mm", "flicker_pairs", "flicker_pixels"}; absent values are null.
+//  "max_mm" (null = open), "share"}], "gross_pixels", "gross_share", "distance_bins":
+//  [{"min_m", "max_m", "pixels", "rmse_mm", "gross_share"}], "flicker_mm", "flicker_pairs",
+//  "flicker_pixels"}; absent values are null.
 Json AggregateMetricsToJson(const AggregateMetrics& metrics, const MetricsOptions& options);
 
 }  // namespace pairdepth

@@ -76,41 +76,67 @@ struct TextTable {
   std::vector<std::vector<std::string>> rows;
 };
 
-TextTable MethodTable(const EvaluationResult& result) {
+std::string GrossPercent(size_t gross, size_t pixels) {
+  return pixels ? Fixed(100.0 * static_cast<double>(gross) / static_cast<double>(pixels), 2) + " %"
+                : "—";
+}
+
+// The headline: every method on the same pixels (with raw: where the LQ measured).
+TextTable SamePixelTable(const EvaluationResult& result) {
   TextTable t;
   t.header = {"method", "RMSE (mm)", "× raw", "MAE (mm)", "median (mm)"};
   for (const std::string& label : BandLabels(result.metrics_options)) t.header.push_back(label);
-  for (const char* h : {"coverage", "same-pixel RMSE (mm)", "flicker (mm)", "frames"}) {
-    t.header.push_back(h);
-  }
+  for (const char* h : {"gross errors", "flicker (mm)", "frames", "pixels"}) t.header.push_back(h);
   for (size_t m = 0; m < result.methods.size(); ++m) {
     const MethodEvaluation& e = result.methods[m];
-    const AggregateMetrics& a = e.metrics;
-    const std::optional<double> ratio = RatioToRaw(result, m);
+    const AggregateMetrics& a = e.same_pixels;
+    const std::optional<double> ratio = CommonRatioToRaw(result, m);
     std::vector<std::string> row = {e.name, Mm(a.rmse_m), ratio ? Fixed(*ratio, 3) : "—",
                                     Mm(a.mae_m), Mm(a.median_m)};
     for (const double share : a.band_shares) row.push_back(Percent(share));
-    row.push_back(Fixed(a.coverage, 3));
-    row.push_back(Mm(e.common_rmse_m));
+    row.push_back(GrossPercent(a.gross_pixels, a.pixels));
     row.push_back(Mm(a.flicker_m));
     row.push_back(std::to_string(a.scored_frames));
+    row.push_back(std::to_string(a.pixels));
     t.rows.push_back(std::move(row));
   }
   return t;
 }
 
-TextTable DistanceTable(const EvaluationResult& result) {
+// Second: every method on all the target pixels of the mask it gave a depth for (a method
+// that fills holes is scored on more, and harder, pixels).
+TextTable MethodTable(const EvaluationResult& result) {
+  TextTable t;
+  t.header = {"method",       "RMSE (mm)", "× raw",        "MAE (mm)", "median (mm)",
+              "gross errors", "coverage",  "flicker (mm)", "frames"};
+  for (size_t m = 0; m < result.methods.size(); ++m) {
+    const MethodEvaluation& e = result.methods[m];
+    const AggregateMetrics& a = e.metrics;
+    const std::optional<double> ratio = RatioToRaw(result, m);
+    t.rows.push_back({e.name, Mm(a.rmse_m), ratio ? Fixed(*ratio, 3) : "—", Mm(a.mae_m),
+                      Mm(a.median_m), GrossPercent(a.gross_pixels, a.pixels), Fixed(a.coverage, 3),
+                      Mm(a.flicker_m), std::to_string(a.scored_frames)});
+  }
+  return t;
+}
+
+// RMSE and gross errors per bin of target depth, from the same-pixel or the own-pixel
+// metrics.
+TextTable DistanceTable(const EvaluationResult& result, bool same_pixels) {
   TextTable t;
   t.header = {"target depth"};
   const double width = result.metrics_options.distance_bin_m;
   std::map<long, std::vector<std::string>> cells;  // bin index -> one cell per method
   for (size_t m = 0; m < result.methods.size(); ++m) {
-    t.header.push_back(result.methods[m].name + " RMSE (mm)");
-    for (const DistanceBin& bin : result.methods[m].metrics.distance_bins) {
+    t.header.push_back(result.methods[m].name + " RMSE (mm), gross");
+    const AggregateMetrics& a =
+        same_pixels ? result.methods[m].same_pixels : result.methods[m].metrics;
+    for (const DistanceBin& bin : a.distance_bins) {
       std::vector<std::string>& row = cells[std::lround(bin.min_m / width)];
       row.resize(result.methods.size(), "—");
       if (bin.rmse_m) {
-        row[m] = Mm(bin.rmse_m, 1) + " (" + std::to_string(bin.pixels) + " px)";
+        row[m] = Mm(bin.rmse_m, 1) + ", " + GrossPercent(bin.gross_pixels, bin.pixels) + " (" +
+                 std::to_string(bin.pixels) + " px)";
       }
     }
   }
@@ -123,6 +149,15 @@ TextTable DistanceTable(const EvaluationResult& result) {
   }
   return t;
 }
+
+// The tables' titles: what each one scores.
+std::string SamePixelTitle(const EvaluationResult& result) {
+  return RawIndex(result)
+             ? "On the pixels the LQ measured (the same pixels for every method, in the mask)"
+             : "On the pixels every method gave a depth for (the same pixels, in the mask)";
+}
+constexpr const char* kAllPixelsTitle =
+    "On all target pixels in the mask, hole filling included (each method on its own pixels)";
 
 std::string ToMarkdown(const TextTable& t) {
   std::string out = "|";
@@ -371,11 +406,16 @@ std::vector<std::pair<std::string, std::string>> MetricDefinitions(const Metrics
        "per frame |S| / |R|, the share of reference pixels the method gave a depth for, then "
        "the mean over frames: a method that leaves holes is scored on fewer pixels, and this "
        "shows it"},
-      {"same-pixel RMSE (mm)",
-       "the RMSE over only the pixels of R where every evaluated method gave a depth, per "
-       "frame, then the mean over frames: every method is scored on exactly the same pixels "
-       "(a method that fills holes is not charged for the hard hole pixels that the others "
-       "leave unscored)"},
+      {"same pixels (the first table)",
+       "every metric over only the pixels of R where every evaluated method gave a depth -- "
+       "with raw among the methods, the pixels the LQ measured: every method is scored on "
+       "exactly the same pixels, where the LQ saw something to denoise, and a method that "
+       "fills holes is judged neither for nor by the holes it fills. The headline"},
+      {"gross errors",
+       "the share of the scored pixels (pooled over frames) with e > " +
+           FormatDouble(100 * o.gross_relative) +
+           " % of the target depth: another surface, not noise (a background painted into the "
+           "subject, a hole filled with a wall, a target of the wrong surface)"},
       {"flicker (mm)",
        "for each pair of consecutive samples of a sequence (LQ frame numbers differing by 1): "
        "the mean of |prediction_t(p) − prediction_t−1(p)| over the static pixels, where both "
@@ -383,9 +423,9 @@ std::vector<std::pair<std::string, std::string>> MetricDefinitions(const Metrics
        "less than " +
            FormatDouble(o.static_threshold_m * 1e3) +
            " mm; then the mean over pairs. Lower = steadier on surfaces that stood still"},
-      {"RMSE by distance",
-       "pooled over all frames: sqrt(mean of e²) over the scored pixels whose target depth "
-       "falls in each " +
+      {"by target depth",
+       "pooled over all frames: sqrt(mean of e²) and the gross-error share over the scored "
+       "pixels whose target depth falls in each " +
            FormatDouble(o.distance_bin_m) + " m bin"},
   };
 }
@@ -396,17 +436,18 @@ Json ReportToJson(const EvaluationResult& result, const ReportOptions& options) 
     const MethodEvaluation& e = result.methods[m];
     const std::optional<double> ratio = RatioToRaw(result, m);
     const std::optional<double> common_ratio = CommonRatioToRaw(result, m);
-    methods.push_back({{"name", e.name},
-                       {"info", e.info},
-                       {"model_dir", e.model_dir.string()},
-                       {"predict_s", e.predict_s},
-                       {"ratio_to_raw", ratio ? Json(*ratio) : Json(nullptr)},
-                       {"common_rmse_mm", e.common_rmse_m ? Json(*e.common_rmse_m * 1e3)
-                                                          : Json(nullptr)},
-                       {"common_ratio_to_raw", common_ratio ? Json(*common_ratio) : Json(nullptr)},
-                       {"common_frames", e.common_frames},
-                       {"common_pixels", e.common_pixels},
-                       {"metrics", AggregateMetricsToJson(e.metrics, result.metrics_options)}});
+    methods.push_back(
+        {{"name", e.name},
+         {"info", e.info},
+         {"model_dir", e.model_dir.string()},
+         {"predict_s", e.predict_s},
+         {"ratio_to_raw", ratio ? Json(*ratio) : Json(nullptr)},
+         {"common_rmse_mm", e.common_rmse_m ? Json(*e.common_rmse_m * 1e3) : Json(nullptr)},
+         {"common_ratio_to_raw", common_ratio ? Json(*common_ratio) : Json(nullptr)},
+         {"common_frames", e.common_frames},
+         {"common_pixels", e.common_pixels},
+         {"same_pixels", AggregateMetricsToJson(e.same_pixels, result.metrics_options)},
+         {"metrics", AggregateMetricsToJson(e.metrics, result.metrics_options)}});
   }
   std::vector<std::string> sequences;
   for (const DatasetSample& s : result.samples) {
@@ -430,16 +471,27 @@ Json ReportToJson(const EvaluationResult& result, const ReportOptions& options) 
               {"metrics_options",
                {{"band_edges_mm", mo.band_edges_mm},
                 {"distance_bin_m", mo.distance_bin_m},
-                {"static_threshold_m", mo.static_threshold_m}}},
+                {"static_threshold_m", mo.static_threshold_m},
+                {"gross_relative", mo.gross_relative}}},
               {"methods", methods},
+              {"reference_pixels", result.reference_pixels},
+              {"reference_without_lq_share", result.ReferenceWithoutLqShare()},
+              {"warnings", result.warnings},
               {"definitions", definitions},
               {"load_s", result.load_s},
               {"evaluate_s", result.elapsed_s}};
 }
 
 std::string MarkdownTables(const EvaluationResult& result) {
-  return ToMarkdown(MethodTable(result)) + "\nRMSE by target depth (pooled over frames):\n\n" +
-         ToMarkdown(DistanceTable(result));
+  std::string out;
+  for (const std::string& w : result.warnings) out += "**Warning:** " + w + ".\n\n";
+  out += SamePixelTitle(result) + ":\n\n" + ToMarkdown(SamePixelTable(result)) +
+         "\nBy target depth, same pixels (pooled over frames):\n\n" +
+         ToMarkdown(DistanceTable(result, true)) + "\n" + kAllPixelsTitle + ":\n\n" +
+         ToMarkdown(MethodTable(result)) +
+         "\nBy target depth, all target pixels in the mask (pooled over frames):\n\n" +
+         ToMarkdown(DistanceTable(result, false));
+  return out;
 }
 
 std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options) {
@@ -454,6 +506,7 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
           "table.grid td{border:none;padding:2px;vertical-align:top;text-align:center;"
           "font-size:12px}\n"
           "dt{font-weight:bold;margin-top:0.4em}pre{margin:0;font-size:12px;white-space:pre-wrap}\n"
+          "p.warning{background:#fff3cd;border:1px solid #e0c060;padding:6px 10px}\n"
           "</style></head><body>\n<h1>Depth evaluation</h1>\n";
   // The run.
   html << "<table>";
@@ -467,8 +520,15 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
   }
   html << "</table>\n";
 
-  html << "<h2>Methods</h2>\n" << ToHtml(MethodTable(result));
-  html << "<h2>RMSE by target depth</h2>\n" << ToHtml(DistanceTable(result));
+  for (const std::string& w : result.warnings) {
+    html << "<p class=\"warning\"><b>Warning:</b> " << HtmlEscape(w) << ".</p>\n";
+  }
+  html << "<h2>" << HtmlEscape(SamePixelTitle(result)) << "</h2>\n"
+       << ToHtml(SamePixelTable(result));
+  html << "<h3>By target depth, same pixels</h3>\n" << ToHtml(DistanceTable(result, true));
+  html << "<h2>" << HtmlEscape(kAllPixelsTitle) << "</h2>\n" << ToHtml(MethodTable(result));
+  html << "<h3>By target depth, all target pixels in the mask</h3>\n"
+       << ToHtml(DistanceTable(result, false));
   html << "<h2>Definitions</h2>\n<dl>\n";
   for (const auto& [term, text] : MetricDefinitions(result.metrics_options)) {
     html << "<dt>" << HtmlEscape(term) << "</dt><dd>" << HtmlEscape(text) << "</dd>\n";
@@ -488,7 +548,9 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
             "(one colour range per frame: the target's 2nd–98th percentile; black = no depth). "
             "Bottom row: the mask (darkened outside), each method's |depth − target| on the "
             "scored pixels (grey: not scored) on one shared scale of 0–"
-         << FormatDouble(error_max_mm) << " mm, and the target colour.</p>\n";
+         << FormatDouble(error_max_mm) << " mm, gross errors (off by more than "
+         << FormatDouble(100 * result.metrics_options.gross_relative)
+         << " % of the target depth) in magenta, and the target colour.</p>\n";
     const int h = options.tile_height;
     for (const VisualSample& v : result.visuals) {
       const SampleImages& im = v.images;
@@ -521,12 +583,22 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
             FrameRmseM(v.predictions_m[m], im.target_depth_m, im.mask);
         // The bar's labels are drawn at the map's size: scale the map first so they stay
         // legible.
-        cv::Mat error_big, valid_big;
+        // Gross errors (another surface) in magenta over the heat-map.
+        const cv::Mat gross =
+            valid & (error > im.target_depth_m * result.metrics_options.gross_relative);
+        const int gross_count = cv::countNonZero(gross), scored = cv::countNonZero(valid);
+        cv::Mat error_big, valid_big, gross_big;
         const cv::Size size(std::max(1, error.cols * h / error.rows), h);
         cv::resize(error, error_big, size, 0, 0, cv::INTER_NEAREST);
         cv::resize(valid, valid_big, size, 0, 0, cv::INTER_NEAREST);
-        cell(ColorizeError(error_big, valid_big, error_max_mm * 1e-3, 1e3, "mm"),
-             "|" + result.methods[m].name + " − target|, RMSE " + Mm(rmse, 1) + " mm");
+        cv::resize(gross, gross_big, size, 0, 0, cv::INTER_NEAREST);
+        cv::Mat heat = ColorizeError(error_big, valid_big, error_max_mm * 1e-3, 1e3, "mm");
+        cv::Mat gross_in_heat(heat.size(), CV_8UC1, cv::Scalar(0));
+        gross_big.copyTo(gross_in_heat(cv::Rect(0, 0, gross_big.cols, gross_big.rows)));
+        heat.setTo(cv::Scalar(255, 0, 255), gross_in_heat);
+        cell(heat, "|" + result.methods[m].name + " − target|, RMSE " + Mm(rmse, 1) +
+                       " mm, gross " +
+                       GrossPercent(static_cast<size_t>(gross_count), static_cast<size_t>(scored)));
       }
       cell(im.target_color, "target colour");
       html << "</tr></table>\n";

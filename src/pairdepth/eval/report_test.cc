@@ -61,19 +61,32 @@ class ReportTest : public ::testing::Test {
   EvaluationResult result_;
 };
 
-TEST_F(ReportTest, MarkdownHasOneRowPerMethodAndTheRatioToRaw) {
+TEST_F(ReportTest, HeadlineIsTheSamePixelTableThenAllTargetPixels) {
   const std::string md = MarkdownTables(result_);
+  // First the same pixels (where the LQ measured), then every target pixel of the mask.
+  const size_t same = md.find("On the pixels the LQ measured");
+  const size_t all = md.find("On all target pixels in the mask, hole filling included");
+  ASSERT_NE(same, std::string::npos) << md;
+  ASSERT_NE(all, std::string::npos) << md;
+  EXPECT_LT(same, all);
   EXPECT_TRUE(Contains(md,
                        "| method | RMSE (mm) | × raw | MAE (mm) | median (mm) | 0–10 mm | "
-                       "10–20 mm | ≥ 20 mm | coverage | same-pixel RMSE (mm) | flicker (mm) | "
-                       "frames |"))
+                       "10–20 mm | ≥ 20 mm | gross errors | flicker (mm) | frames | pixels |"))
       << md;
+  // raw: 12 mm everywhere on its 330 pixels a frame, no gross error, flickering by 24 mm.
   EXPECT_TRUE(Contains(md,
                        "| raw | 12.00 | 1.000 | 12.00 | 12.00 | 0.0 % | 100.0 % | 0.0 % | "
-                       "0.957 | 12.00 | 24.00 | 5 |"))
+                       "0.00 % | 24.00 | 5 | 1650 |"))
+      << md;
+  EXPECT_TRUE(Contains(md,
+                       "| method | RMSE (mm) | × raw | MAE (mm) | median (mm) | gross errors | "
+                       "coverage | flicker (mm) | frames |"))
+      << md;
+  EXPECT_TRUE(Contains(md, "| raw | 12.00 | 1.000 | 12.00 | 12.00 | 0.00 % | 0.957 | 24.00 | 5 |"))
       << md;
   EXPECT_TRUE(Contains(md, "| bf | ")) << md;
-  EXPECT_TRUE(Contains(md, "| 1.0–1.5 m | 12.0 (825 px) |")) << md;
+  EXPECT_TRUE(Contains(md, "| 1.0–1.5 m | 12.0, 0.00 % (825 px) |")) << md;
+  EXPECT_TRUE(result_.warnings.empty());
 }
 
 TEST_F(ReportTest, WritesSelfContainedFilesAndRefusesToOverwrite) {
@@ -100,6 +113,11 @@ TEST_F(ReportTest, WritesSelfContainedFilesAndRefusesToOverwrite) {
   EXPECT_EQ(json["methods"][0]["common_frames"].get<size_t>(), 5u);
   EXPECT_EQ(json["run"]["dataset"], "somewhere");
   EXPECT_TRUE(json["definitions"].contains("flicker (mm)"));
+  EXPECT_TRUE(json["definitions"].contains("gross errors"));
+  EXPECT_NEAR(json["methods"][0]["same_pixels"]["rmse_mm"].get<double>(), 12.0, 1e-3);
+  EXPECT_EQ(json["methods"][0]["same_pixels"]["gross_share"].get<double>(), 0.0);
+  EXPECT_NEAR(json["reference_without_lq_share"].get<double>(), 15.0 / 345.0, 1e-9);
+  EXPECT_TRUE(json["warnings"].empty());
 
   const std::string html = ReadTextFile(report / "report.html");
   EXPECT_FALSE(Contains(html, "http:") || Contains(html, "https:")) << "external reference";

@@ -145,7 +145,7 @@ expect_error "align bad option" "--features: unknown feature type 'surf'" align 
 # build-dataset: the aligned pair with the simulator's person masks; then a build killed
 # part-way and resumed must give the same bytes as one uninterrupted build.
 P="$TMP/pair/seq000"
-check "build-dataset" bash -c "'$BIN' --quiet build-dataset --pair '$P/lq' '$P/hq' '$TMP/alignment.json' --mask folder --mask-dir '$P/truth/mask' --out '$TMP/ds' --check '$TMP/ds.png' > '$TMP/ds.txt'"
+check "build-dataset" bash -c "'$BIN' --quiet build-dataset --pair '$P/lq' '$P/hq' '$TMP/alignment.json' --mask folder --mask-dir '$P/truth/mask' --warp points --out '$TMP/ds' --check '$TMP/ds.png' > '$TMP/ds.txt'"
 check "build-dataset prints the table" grep -q "^seq000 " "$TMP/ds.txt"
 check "build-dataset contact sheet" test -s "$TMP/ds.png"
 check "build-dataset manifest" python3 -c "
@@ -165,13 +165,21 @@ expect_error "build-dataset alignment of another pair" "was made for another pai
 expect_error "build-dataset masks without folders" "give one --mask-dir per --pair" build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --mask folder --out "$TMP/ds2"
 expect_error "build-dataset unknown warp" "--warp: unknown method 'splats' \\(points or mesh\\)" build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --warp splats --out "$TMP/ds2"
 check "no dataset after refusals" test ! -e "$TMP/ds2" -a ! -e "$TMP/ds2.partial"
-check "build-dataset --warp mesh" "$BIN" --quiet build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --mask folder --mask-dir "$P/truth/mask" --warp mesh --out "$TMP/ds-mesh"
+check "build-dataset defaults (mesh, mask range)" "$BIN" --quiet build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-mesh"
+check "the default dataset: mesh targets over the range mask, checked against the LQ" python3 -c "
+import json
+m = json.load(open('$TMP/ds-mesh/manifest.json'))
+assert m['options']['warp'] == 'mesh' and m['mask_source'] == 'range', m['options']
+assert m['options']['hidden_tolerance'] == 0.02 and m['options']['lq_gross_bound'] == 0.3, m['options']
+t = m['sequences'][0]['target_check']
+assert t['lq_compared_pixels'] > 100000 and t['disagreeing_share'] < 0.002, t
+assert all('lq_disagreeing_pixels' in s for s in m['samples'])
+"
+check "build-dataset --warp mesh" "$BIN" --quiet build-dataset --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --mask folder --mask-dir "$P/truth/mask" --out "$TMP/ds-mesh-person"
 check "mesh targets cover twice the figure" python3 -c "
 import json
 share = lambda d: (lambda m: sum(s['target_valid_share'] for s in m['samples']) / len(m['samples']))(json.load(open(d + '/manifest.json')))
-m = json.load(open('$TMP/ds-mesh/manifest.json'))
-assert m['options']['warp'] == 'mesh', m['options']
-assert share('$TMP/ds-mesh') > 2 * share('$TMP/ds'), (share('$TMP/ds-mesh'), share('$TMP/ds'))
+assert share('$TMP/ds-mesh-person') > 2 * share('$TMP/ds'), (share('$TMP/ds-mesh-person'), share('$TMP/ds'))
 "
 check "build-dataset uninterrupted" "$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-a" >/dev/null
 "$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-b" >/dev/null &
@@ -296,7 +304,12 @@ assert 1 <= raw['flicker_pairs'] == r['consecutive_pairs'] <= 7 and raw['flicker
 assert r['methods'][1]['ratio_to_raw'] < 1.0, r['methods'][1]['ratio_to_raw']
 info = r['methods'][1]['info']
 assert info['tuned'] and len(info['tune_samples']) == 2 and info['tune_scale'] == 0.5, info
+assert 'within 30 %' in info['objective'], info['objective']
+same = r['methods'][0]['same_pixels']
+assert abs(same['rmse_mm'] - r['methods'][0]['common_rmse_mm']) < 1e-9 and 0 <= same['gross_share'] < 0.01, same
+assert 0 <= r['reference_without_lq_share'] < 0.5 and r['warnings'] == [], r['warnings']
 "
+check "eval heads with the pixels the LQ measured" bash -c "grep -n 'On the pixels the LQ measured' '$TMP/eval.txt' | head -1 | grep -q '^[0-9]*:' && [ \$(grep -n 'On the pixels the LQ measured' '$TMP/eval.txt' | cut -d: -f1 | head -1) -lt \$(grep -n 'On all target pixels in the mask' '$TMP/eval.txt' | cut -d: -f1 | head -1) ]"
 check "eval HTML is self-contained" bash -c "! grep -Eq 'https?:' '$TMP/report/report.html' && grep -q 'data:image/png;base64,' '$TMP/report/report.html'"
 check "eval HTML has definitions and curves" bash -c "grep -q 'MSE (mm)' '$TMP/report/report.html' && grep -q 'Training curves' '$TMP/report/report.html'"
 check "eval Markdown table" grep -q "^| bf | " "$TMP/report/report.md"

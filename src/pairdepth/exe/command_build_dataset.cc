@@ -43,11 +43,11 @@ class BuildDatasetCommand : public Command {
     b.Add("mask-min", &options_.range.min_m, "--mask range: nearest depth, m");
     b.Add("mask-max", &options_.range.max_m, "--mask range: farthest depth, m");
     b.Add("warp", &warp_,
-          "HQ depth into the LQ view: points (the paper's z-buffered points) or mesh (a dense "
-          "target exact at pixel centres, with the hidden-surface test)");
+          "HQ depth into the LQ view: mesh (a dense target exact at pixel centres) or points "
+          "(the paper's z-buffered points, sparse)");
     b.Add("hidden-tolerance", &options_.ground_truth.hidden_tolerance,
-          "--warp mesh: drop targets whose ray passes this far (relative) behind an HQ surface "
-          "(0 = keep)");
+          "Drop targets whose LQ ray passes this far (relative) behind an HQ surface: the "
+          "background the HQ sees past a silhouette or through a gap (0 = keep)");
     b.Add("splat-radius", &options_.ground_truth.warp.splat_radius,
           "--warp points: splat HQ points over (2r+1)^2 LQ pixels to close pin-holes (0: sparse "
           "target)");
@@ -55,6 +55,16 @@ class BuildDatasetCommand : public Command {
           "Drop HQ pixels at relative depth jumps above this (flying pixels; 0 = keep)");
     b.Add("see-through-radius", &options_.ground_truth.see_through_radius,
           "--warp points: drop targets with a nearer surface within this many pixels (0 = keep)");
+    b.Add("hidden-gap-radius", &options_.ground_truth.hidden_gap_radius,
+          "Hidden-surface test: HQ holes within this many pixels of depth count as at its "
+          "nearest");
+    b.Add("occluder-clearance", &options_.ground_truth.occluder_clearance,
+          "Hidden-surface test: well in front of a target, a ray within this (relative) of an "
+          "HQ surface is blocked");
+    b.Add("lq-gross-bound", &options_.lq_gross_bound,
+          "Target check: a target pixel more than this x the LQ depth off it disagrees");
+    b.Add("warn-off-lq", &options_.warn_disagreeing_share,
+          "Warn about a sequence whose share of disagreeing target pixels is above this");
     b.Add("test-share", &options_.folds.test_share, "Share of sequences in Ptest");
     b.Add("seed", &seed_, "Seed of the fold assignment");
   }
@@ -83,8 +93,8 @@ class BuildDatasetCommand : public Command {
     const BuildDatasetReport r = BuildDataset(pairs, out_, options_);
     THROW_CHECK(r.complete);
     const DatasetManifest& m = r.manifest;
-    std::printf("%-16s %-6s %8s %8s %9s %10s\n", "sequence", "fold", "frames", "samples",
-                "over gap", "target %");
+    std::printf("%-16s %-6s %8s %8s %9s %10s %14s\n", "sequence", "fold", "frames", "samples",
+                "over gap", "target %", "off the LQ %");
     for (const DatasetSequence& s : m.sequences) {
       double share = 0.0;
       size_t n = 0;
@@ -94,9 +104,14 @@ class BuildDatasetCommand : public Command {
           ++n;
         }
       }
-      std::printf("%-16s %-6s %8zu %8zu %9zu %9.1f%%\n", s.name.c_str(), FoldName(s.fold).c_str(),
-                  s.lq_frames, s.samples, s.over_gap, n ? 100.0 * share / n : 0.0);
+      std::printf("%-16s %-6s %8zu %8zu %9zu %9.1f%% %13.3f%%\n", s.name.c_str(),
+                  FoldName(s.fold).c_str(), s.lq_frames, s.samples, s.over_gap,
+                  n ? 100.0 * share / n : 0.0, 100.0 * s.DisagreeingShare());
     }
+    std::printf(
+        "off the LQ: the share of target pixels (in the mask, where the LQ has depth) more "
+        "than %.0f %% off the LQ depth\n",
+        100 * options_.lq_gross_bound);
     std::printf(
         "%zu samples (%zu built, %zu from an interrupted build) in %.1f s, %.1f samples/s\n",
         m.samples.size(), r.built, r.resumed, r.seconds, r.seconds > 0 ? r.built / r.seconds : 0.0);
@@ -110,7 +125,7 @@ class BuildDatasetCommand : public Command {
 
  private:
   std::vector<std::string> pair_args_, mask_dirs_;
-  std::string out_, check_, mask_source_ = "none", warp_ = "points";
+  std::string out_, check_, mask_source_ = "range", warp_ = "mesh";
   double max_gap_ms_ = 15.0;
   long long seed_ = 0;
   bool force_ = false;

@@ -49,6 +49,11 @@ class EvalCommand : public Command {
           "Tune on frames resized by this factor (<= 1; spatial sigmas are rescaled for full "
           "resolution); 0 = to about --tune-width pixels wide, never enlarged");
     b.Add("tune-width", &tuning_.auto_width_px, "Frame width --tune-scale 0 tunes at, pixels");
+    b.Add("tune-gross-bound", &tuning_.gross_bound,
+          "Tune on the LQ pixels whose target is within this x the LQ depth (other surfaces "
+          "left out; 0 = every pixel)");
+    b.Add("gross-error", &options_.metrics.gross_relative,
+          "A gross error: off the target by more than this x its depth");
     b.Add("tune-max-evaluations", &tuning_.search.max_evaluations,
           "Budget of parameter sets per filter search (grid included)");
     b.Add("params-bf", &params_bf_, "BF parameters (inline JSON or a file): no tuning");

@@ -22,6 +22,9 @@ class SimulateCommand : public Command {
     app->add_flag("--force", options_.force, "Replace the output folder if it exists");
     OptionsBinder& binder = NewBinder(app);
     binder.Add("preset", &options_.preset, "default (real sensor resolutions) or tiny (~80x60)");
+    binder.Add("scene", &options_.scene,
+               "default, or gaps: legs together, arms against the torso, a slatted chair and "
+               "the far wall at ~4.2 m (inside the HQ's range, beyond the LQ's)");
     binder.Add("seed", &options_.seed, "Random seed; the same seed gives the same output");
     binder.Add("sequences", &options_.sequences, "Number of takes (people, rooms, rigs)");
     binder.Add("seconds", &options_.seconds, "Length of each take; 0 = the preset's (30 / 4)");

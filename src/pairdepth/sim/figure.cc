@@ -394,8 +394,18 @@ void FigureMotion::AddIdle(double duration, Gesture gesture, double sign) {
 }
 
 FigureMotion::FigureMotion(const WalkArea& area, const Eigen::Vector2d& home, double home_yaw,
-                           double turnaround_s, const FigureModel& model, Rng* rng)
+                           double turnaround_s, const FigureModel& model, Rng* rng,
+                           SceneOptions::Stance stance, Rng* stance_rng)
     : home_(home), home_yaw_(home_yaw), turnaround_s_(turnaround_s) {
+  if (stance == SceneOptions::Stance::kClose) {
+    THROW_CHECK_NOTNULL(stance_rng);
+    close_ = true;
+    // Hip adduction: the thighs meet at the knees (their capsules overlap there) and the
+    // shins stand 1-4 cm apart; the arms hang against the chest with 1-2 cm of air
+    // between the elbows and forearms and the waist (for an average build).
+    close_hip_adduct_ = stance_rng->Uniform(0.02, 0.04);
+    close_shoulder_abduct_ = stance_rng->Uniform(0.05, 0.09);
+  }
   cruise_speed_ = rng->Uniform(0.9, 1.25);
   // One gait cycle (two steps) covers about the distance the swinging legs reach.
   cycle_length_ = 4.0 * (model.thigh + model.shin) * std::sin(0.38) * 0.95;
@@ -521,6 +531,14 @@ FigureState FigureMotion::StateAt(double t) const {
     j.shoulder_flex[i] = 0.05 + arms_out * 0.1;
     j.elbow[i] = 0.15 + arms_out * 0.2;
     j.hip_abduct[i] = 0.03;
+    if (close_) {
+      // Legs together and arms down while standing; the walk's stance (amp = 1) as relaxed.
+      const double walking = std::min(1.0, amp);
+      j.shoulder_abduct[i] = Mix(close_shoulder_abduct_, 0.08, walking);
+      j.shoulder_flex[i] = Mix(0.02, 0.05, walking);
+      j.elbow[i] = Mix(0.06, 0.15, walking);
+      j.hip_abduct[i] = Mix(-close_hip_adduct_, 0.03, walking);
+    }
   }
   // Gait: legs, knees, ankles, arm swing and counter-rotation of the chest.
   const double sp = std::sin(phase);

@@ -28,6 +28,8 @@ void SceneOptions::Check() const {
                   "turnaround_s must be in [0, 600] s, got " << turnaround_s);
   THROW_CHECK_MSG(texture_size >= 64 && texture_size <= 4096,
                   "texture_size must be in [64, 4096], got " << texture_size);
+  THROW_CHECK_MSG(back_wall_m == 0.0 || (back_wall_m >= 3.0 && back_wall_m <= 10.0),
+                  "back_wall_m must be 0 (the room's depth) or in [3, 10] m, got " << back_wall_m);
 }
 
 namespace scene_internal {
@@ -43,7 +45,9 @@ enum Stream : uint64_t {
   kStreamMotion,
   kStreamFurniture,
   kStreamTextures,
-  kStreamLight
+  kStreamLight,
+  kStreamScenario,  // the options beyond the defaults (back wall, chair, stance): drawn
+                    // from their own stream, so the default scenes stay as they were
 };
 
 cv::Scalar PaintColor(Rng* rng, bool accent) {
@@ -269,6 +273,57 @@ std::array<double, 4> AddFurniture(SceneLayout* layout, const WallFrame& wf, int
   return {lo.x(), lo.z(), hi.x(), hi.z()};
 }
 
+// An office chair facing the camera (world -z), its seat centred over (x, z): four legs,
+// a seat, and a back of two uprights, a top and a bottom rail and vertical slats with
+// gaps of 1.2-3 cm between them, 6-10 cm above the seat. Returns its footprint
+// (x0, z0, x1, z1).
+std::array<double, 4> AddChair(SceneLayout* layout, double x, double z, const FurnitureTextures& ft,
+                               Rng* rng) {
+  const int first = static_cast<int>(layout->boxes.size());
+  const double w = rng->Uniform(0.42, 0.5), d = rng->Uniform(0.4, 0.46);
+  const double seat = rng->Uniform(0.44, 0.48), seat_thick = 0.04, leg = 0.03;
+  const double back_low = seat + rng->Uniform(0.1, 0.14), back_top = seat + rng->Uniform(0.42, 0.5);
+  const double back_thick = 0.025, upright = 0.035, rail = 0.05;
+  const FaceMaterial wood =
+      Metric(ft.wood, ft.wood_extent, ft.size, rng->Uniform(), rng->Uniform());
+  const FaceMaterial metal = Metric(ft.metal, 0.5, ft.size / 2);
+  auto box = [&](double x0, double x1, double y0, double y1, double z0, double z1,
+                 const FaceMaterial& m) {
+    StaticBox b;
+    b.lo = Eigen::Vector3f(static_cast<float>(x0), static_cast<float>(y0), static_cast<float>(z0));
+    b.hi = Eigen::Vector3f(static_cast<float>(x1), static_cast<float>(y1), static_cast<float>(z1));
+    b.faces.fill(m);
+    layout->boxes.push_back(b);
+  };
+  const double x0 = x - w / 2, x1 = x + w / 2, z0 = z - d / 2, z1 = z + d / 2;
+  for (const double lx : {x0 + 0.02, x1 - 0.02 - leg}) {
+    for (const double lz : {z0 + 0.02, z1 - 0.02 - leg}) {
+      box(lx, lx + leg, 0.0, seat - seat_thick, lz, lz + leg, metal);
+    }
+  }
+  box(x0, x1, seat - seat_thick, seat, z0, z1, wood);
+  // The back, at the seat's far edge: uprights from the seat up, the rails between them.
+  const double bz0 = z1 - back_thick;
+  box(x0, x0 + upright, seat, back_top, bz0, z1, wood);
+  box(x1 - upright, x1, seat, back_top, bz0, z1, wood);
+  box(x0 + upright, x1 - upright, back_top - rail, back_top, bz0, z1, wood);
+  box(x0 + upright, x1 - upright, back_low, back_low + rail, bz0, z1, wood);
+  const double inner = w - 2 * upright;
+  const double slat = rng->Uniform(0.025, 0.045);
+  const double gap_wanted = rng->Uniform(0.012, 0.03);
+  const int slats = std::max(1, static_cast<int>((inner - gap_wanted) / (slat + gap_wanted)));
+  const double gap = (inner - slats * slat) / (slats + 1);
+  for (int i = 0; i < slats; ++i) {
+    const double sx = x0 + upright + gap + i * (slat + gap);
+    box(sx, sx + slat, back_low + rail, back_top - rail, bz0 + 0.004, z1 - 0.004, wood);
+  }
+  BoxGroup g;
+  g.first = first;
+  g.count = static_cast<int>(layout->boxes.size()) - first;
+  layout->groups.push_back(g);
+  return {x0, z0, x1, z1};
+}
+
 }  // namespace
 
 SceneLayout RandomLayout(uint64_t seed, const SceneOptions& options) {
@@ -283,9 +338,16 @@ SceneLayout RandomLayout(uint64_t seed, const SceneOptions& options) {
   Rng tex_rng = root.Fork(kStreamTextures);
   Rng light_rng = root.Fork(kStreamLight);
 
+  Rng scenario_rng = root.Fork(kStreamScenario);
+
   const double W = options.room_size_m.x() * room_rng.Uniform(0.85, 1.15);
   const double H = options.room_size_m.y() * room_rng.Uniform(0.85, 1.15);
-  const double D = options.room_size_m.z() * room_rng.Uniform(0.85, 1.15);
+  double D = options.room_size_m.z() * room_rng.Uniform(0.85, 1.15);
+  // The camera's place on the floor: near the z = 0 wall (drawn here, first from its
+  // stream as always, because a given back wall sets the room's depth from it).
+  const double cam_x = W / 2 + cam_rng.Uniform(-0.1, 0.1) * W;
+  const double cam_z = cam_rng.Uniform(0.35, 0.6);
+  if (options.back_wall_m > 0.0) D = cam_z + options.back_wall_m * scenario_rng.Uniform(0.95, 1.05);
   layout.has_room = true;
   layout.room_size = Eigen::Vector3d(W, H, D);
   const int S = NearestPowerOfTwo(options.texture_size);  // the sampler wraps by bit masks
@@ -347,8 +409,6 @@ SceneLayout RandomLayout(uint64_t seed, const SceneOptions& options) {
   layout.figure = RandomFigureModel(&fig_rng, fig_tex, style.short_sleeves, S2);
 
   // The camera: near the z = 0 wall, looking into the room at the figure's area.
-  const double cam_x = W / 2 + cam_rng.Uniform(-0.1, 0.1) * W;
-  const double cam_z = cam_rng.Uniform(0.35, 0.6);
   const double cam_h = 1.2 + cam_rng.Uniform(-0.2, 0.2);
   const Eigen::Vector2d cam_xz(cam_x, cam_z);
   const Eigen::Vector2d target(W / 2 + cam_rng.Uniform(-0.25, 0.25), D * cam_rng.Uniform(0.5, 0.6));
@@ -470,6 +530,24 @@ SceneLayout RandomLayout(uint64_t seed, const SceneOptions& options) {
       break;
     }
   }
+  if (options.chair) {
+    // Beyond the figure's area (1.3-2.6 m), a little to one side, clear of the furniture.
+    const Eigen::Vector2d side(fwd.y(), -fwd.x());
+    for (int attempt = 0; attempt < 40; ++attempt) {
+      const double along = scenario_rng.Uniform(2.9, 3.4);
+      const double across =
+          (scenario_rng.Bernoulli(0.5) ? 1.0 : -1.0) * scenario_rng.Uniform(0.45, 0.8);
+      const Eigen::Vector2d c = cam_xz + fwd * along + side * across;
+      const std::array<double, 4> fp = {c.x() - 0.3, c.y() - 0.3, c.x() + 0.3, c.y() + 0.3};
+      bool ok = fp[0] > 0.1 && fp[2] < W - 0.1 && fp[3] < D - 0.15;
+      for (const auto& o : footprints) {
+        if (fp[0] < o[2] && o[0] < fp[2] && fp[1] < o[3] && o[1] < fp[3]) ok = false;
+      }
+      if (!ok) continue;
+      footprints.push_back(AddChair(&layout, c.x(), c.y(), ft, &scenario_rng));
+      break;
+    }
+  }
   area.obstacles = footprints;
 
   // The light: near the ceiling, between the camera and the figure.
@@ -481,8 +559,8 @@ SceneLayout RandomLayout(uint64_t seed, const SceneOptions& options) {
   // The motion: turnaround at home facing the camera, then free walking.
   const Eigen::Vector2d to_camera = cam_xz - home;
   const double home_yaw = std::atan2(to_camera.x(), to_camera.y());
-  layout.motion =
-      FigureMotion(area, home, home_yaw, options.turnaround_s, layout.figure, &motion_rng);
+  layout.motion = FigureMotion(area, home, home_yaw, options.turnaround_s, layout.figure,
+                               &motion_rng, options.stance, &scenario_rng);
   return layout;
 }
 

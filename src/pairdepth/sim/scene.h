@@ -57,6 +57,21 @@ struct SceneOptions {
   // Side of the square texture images (walls, floor, clothing), pixels. Larger = finer
   // texture detail for the HQ colour camera's 1920x1080, slower to generate.
   int texture_size = 1024;
+  // How the figure stands while it is not walking (pauses, gestures' rests and the
+  // turnaround). kRelaxed: feet apart, arms a little out from the body. kClose: legs
+  // together and arms against the torso, as people stand for a photo: gaps of a few
+  // millimetres to about 2 cm between the thighs, between the shins and between each arm
+  // and the torso (a few HQ pixels at 2 m), which the two cameras see through differently.
+  enum class Stance : uint8_t { kRelaxed, kClose };
+  Stance stance = Stance::kRelaxed;
+  // > 0: the far wall at this distance (metres, +-5 % per seed) in front of the camera,
+  // instead of where the room's depth puts it (5-8 m: beyond the HQ's range). At 3.9-4.5 m
+  // it is inside the HQ's range and beyond the LQ's, so the HQ alone sees it past every
+  // silhouette and through every gap. 0 = the room's depth; else in [3, 10].
+  double back_wall_m = 0.0;
+  // An office chair with a slatted back (gaps of 1-3 cm between the slats, and between
+  // the seat and the back) 2.9-3.4 m in front of the camera, beside the figure's area.
+  bool chair = false;
   void Check() const;
 };
 

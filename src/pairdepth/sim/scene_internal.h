@@ -229,8 +229,12 @@ struct WalkArea {
 class FigureMotion {
  public:
   FigureMotion() = default;
+  // `stance` kClose draws its joint angles from `stance_rng` (which may then not be null),
+  // so that the motion's own draws, and the default scenes, do not change.
   FigureMotion(const WalkArea& area, const Eigen::Vector2d& home, double home_yaw,
-               double turnaround_s, const FigureModel& model, Rng* rng);
+               double turnaround_s, const FigureModel& model, Rng* rng,
+               SceneOptions::Stance stance = SceneOptions::Stance::kRelaxed,
+               Rng* stance_rng = nullptr);
   FigureState StateAt(double t_s) const;
   double home_yaw() const { return home_yaw_; }
   double period_s() const { return period_s_; }
@@ -261,6 +265,10 @@ class FigureMotion {
   double turnaround_s_ = 0.0;
   double period_s_ = 1.0;  // of the plan after the turnaround
   double cruise_speed_ = 1.1, cycle_length_ = 1.3, arm_out_ = 0.3;
+  // The close stance (SceneOptions::Stance::kClose): the legs' adduction and the arms'
+  // abduction while standing (radians); close_ false for the relaxed stance.
+  bool close_ = false;
+  double close_hip_adduct_ = 0.0, close_shoulder_abduct_ = 0.0;
   std::array<double, 3> sway_freq_{{0.1, 0.1, 0.1}}, sway_phase_{{0.0, 0.0, 0.0}};
   // End of the turnaround (the state the plan starts from).
   Eigen::Vector2d start_p_ = Eigen::Vector2d::Zero();

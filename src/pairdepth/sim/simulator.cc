@@ -324,6 +324,7 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
       {"format", kTruthFormat},
       {"version", 1},
       {"sequence", plan.name},
+      {"scene", options.scene},
       {"seed", plan.seed},
       {"lq_device_seed", plan.lq_device_seed},
       {"time_offset_s", plan.time_offset_s},
@@ -450,6 +451,9 @@ void SimulateOptions::Check() const {
   if (preset != "default" && preset != "tiny") {
     THROW_INPUT_ERROR << "--preset: unknown preset '" << preset << "' (use default or tiny)";
   }
+  if (scene != "default" && scene != "gaps") {
+    THROW_INPUT_ERROR << "--scene: unknown scene '" << scene << "' (use default or gaps)";
+  }
   if (sequences < 1 || sequences > 1000) {
     THROW_INPUT_ERROR << "--sequences: must be between 1 and 1000, got " << sequences;
   }
@@ -476,6 +480,20 @@ void SimulateOptions::Check() const {
   } catch (const InputError& e) {
     THROW_INPUT_ERROR << "--lq-noise: " << e.what();
   }
+}
+
+SceneOptions SceneSettings(const std::string& scene, const std::string& preset, double seconds) {
+  SceneOptions options;
+  if (IsTiny(preset)) options.texture_size = 256;
+  options.turnaround_s = std::min(options.turnaround_s, 0.4 * seconds);
+  if (scene == "gaps") {
+    options.stance = SceneOptions::Stance::kClose;
+    options.back_wall_m = 4.2;
+    options.chair = true;
+  } else if (scene != "default") {
+    THROW_INPUT_ERROR << "--scene: unknown scene '" << scene << "' (use default or gaps)";
+  }
+  return options;
 }
 
 RigCameras PresetCameras(const std::string& preset) {
@@ -506,9 +524,7 @@ SimulateResult Simulate(const fs::path& out, const SimulateOptions& options) {
   const double seconds =
       options.seconds > 0 ? options.seconds : (IsTiny(options.preset) ? 4.0 : 30.0);
   const RigCameras cameras = PresetCameras(options.preset);
-  SceneOptions scene_options;
-  if (IsTiny(options.preset)) scene_options.texture_size = 256;
-  scene_options.turnaround_s = std::min(scene_options.turnaround_s, 0.4 * seconds);
+  const SceneOptions scene_options = SceneSettings(options.scene, options.preset, seconds);
 
   StagedDirectory staged(out, options.force);
   std::vector<SequencePlan> plans;
@@ -541,6 +557,7 @@ SimulateResult Simulate(const fs::path& out, const SimulateOptions& options) {
   const Json summary = {{"format", "pairdepth-simulation"},
                         {"version", 1},
                         {"preset", options.preset},
+                        {"scene", options.scene},
                         {"seed", options.seed},
                         {"seconds", seconds},
                         {"sequences", listing}};

@@ -25,15 +25,21 @@
 #include "pairdepth/geometry/rigid3d.h"
 #include "pairdepth/sim/clock.h"
 #include "pairdepth/sim/noise.h"
+#include "pairdepth/sim/scene.h"
 #include "pairdepth/util/json.h"
 
 namespace pairdepth {
 
 struct SimulateOptions {
   std::string preset = "default";  // "default" (real resolutions) or "tiny" (~80x60)
-  uint64_t seed = 1;               // everything is determined by the seed
-  int sequences = 1;               // takes, each with its own person, room, rig and clocks
-  double seconds = 0.0;            // length of each take; 0 = the preset's (30 s / 4 s)
+  // The world (SceneSettings): "default", or "gaps": the person stands with the legs
+  // together and the arms against the torso, an office chair with a slatted back stands
+  // beside the person's area, and the far wall is about 4.2 m away (inside the HQ's range,
+  // beyond the LQ's) -- the narrow gaps and silhouettes the HQ sees background through.
+  std::string scene = "default";
+  uint64_t seed = 1;     // everything is determined by the seed
+  int sequences = 1;     // takes, each with its own person, room, rig and clocks
+  double seconds = 0.0;  // length of each take; 0 = the preset's (30 s / 4 s)
   // Clock offset Δ: "random" draws it uniformly in [-max_offset_s, max_offset_s] per
   // sequence; a number (seconds) fixes it for every sequence, any magnitude.
   std::string time_offset = "random";
@@ -60,6 +66,9 @@ LqDepthNoiseOptions LqNoiseFromJson(const Json& json, const std::string& name,
 // --lq-noise: an inline JSON object ('{"lowfreq_temporal_share": 1}') or a JSON file with
 // such an object, or a simulated take's truth.json (its LQ noise is used); "" = the defaults.
 LqDepthNoiseOptions LoadLqNoise(const std::string& file_or_inline);
+
+// The scene options of a --scene name (InputError when unknown) for a preset's take.
+SceneOptions SceneSettings(const std::string& scene, const std::string& preset, double seconds);
 
 // The cameras of a preset.
 struct RigCameras {

@@ -40,6 +40,8 @@ inline std::filesystem::path BuildSimulatedTestDataset(const std::filesystem::pa
   }
   BuildDatasetOptions options;
   options.mask_source = MaskSource::kFolder;
+  // Dense, smooth targets from the point warp's splats (the tests were tuned on them).
+  options.ground_truth.warp.method = WarpMethod::kPoints;
   options.ground_truth.warp.splat_radius = 1;
   options.max_gap_s = 0.03;
   options.frame_stride = frame_stride;

@@ -369,7 +369,10 @@ void MeshWarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float
 // z (1 - tolerance) are moved into the source frame and looked up in the source depth
 // (`occupied`), in steps of under a source pixel (uniform in 1/s, the parametrisation in
 // which the ray's image in the source moves most evenly); the pixel is dropped at the first
-// point that lies over `tolerance` behind the source's surface there. Most rays pass
+// point that lies over `tolerance` behind the source's surface there, or, for points well
+// in front of the pixel's surface (s <= z (1 - occluder_zone)), that lies behind or less
+// than `occluder_clearance` in front of it: there a source surface near the ray's depth
+// is an occluder the ray passes through or grazes, not the pixel's own surface. Most rays pass
 // nowhere near a nearer surface, so the points go in chunks of kChunk: `nearest_around`
 // holds the nearest source depth within kAroundPx of each pixel (a chunk spans fewer
 // pixels than that), and a chunk is skipped whole when nothing around its first point is
@@ -382,7 +385,8 @@ template <bool kDistorted>
 void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
                       const cv::Mat& target_nearest_around, const float* ray_x, const float* ray_y,
                       const FloatTransform& source_from_target,
-                      const FloatProjection& source_projection, float tolerance, float near_m,
+                      const FloatProjection& source_projection, float tolerance,
+                      float occluder_clearance, float occluder_zone, float near_m,
                       cv::Mat* target_depth_m) {
   const int width = target_depth_m->cols, height = target_depth_m->rows;
   const float* r = source_from_target.r;
@@ -398,6 +402,7 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
     return true;
   };
   const float keep = 1.0f - tolerance;
+  const float occluder_keep = 1.0f + occluder_clearance;
   constexpr int kMaxSamples = 4096;
   ParallelFor(0, static_cast<size_t>(height), [&](size_t target_row) {
     float* depth = target_depth_m->ptr<float>(static_cast<int>(target_row));
@@ -430,6 +435,10 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
         *qy = s * dy + t[1];
         *qz = s * dz + t[2];
       };
+      // Points from this index on (nearer) are in the occluder zone, s <= z (1 - zone).
+      const float w_occluder = 1.0f / (z * (1.0f - occluder_zone));
+      const int first_occluder =
+          std::clamp(static_cast<int>(std::ceil((w_occluder - w_far) / w_step)), 0, samples);
       // Each point's pixel is tested with the depth of the point before it (farther): the
       // farthest the ray gets in the stretch that leads into that pixel, so that a surface
       // whose shadow the ray crosses for under a point spacing is still found.
@@ -440,8 +449,9 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
         point(std::max(first - 1, 0), &qx, &qy, &farthest_qz);
         point(first, &qx, &qy, &qz);
         int row = 0, col = 0;
+        const float chunk_keep = last >= first_occluder ? std::max(occluder_keep, keep) : keep;
         if (pixel_of(qx, qy, qz, &row, &col) &&
-            nearest_around.ptr<float>(row)[col] >= farthest_qz * keep) {
+            nearest_around.ptr<float>(row)[col] >= farthest_qz * chunk_keep) {
           continue;  // no source surface near enough to hide any point of the chunk
         }
         float previous_qz = farthest_qz;
@@ -451,7 +461,7 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
           previous_qz = qz;
           if (!pixel_of(qx, qy, qz, &row, &col)) continue;
           const float seen = occupied.ptr<float>(row)[col];
-          if (seen > 0.0f && seen < tested_qz * keep) {
+          if (seen > 0.0f && seen < tested_qz * (k >= first_occluder ? occluder_keep : keep)) {
             hidden = true;
             break;
           }
@@ -589,14 +599,24 @@ DepthWarper::DepthWarper(const PinholeCamera& source, const PinholeCamera& targe
                   "hidden_tolerance must be in [0, 1), got " << options_.hidden_tolerance);
   THROW_CHECK_MSG(options_.hidden_gap_radius >= 0 && options_.hidden_gap_radius <= 8,
                   "hidden_gap_radius must be in 0..8, got " << options_.hidden_gap_radius);
+  THROW_CHECK_MSG(std::isfinite(options_.occluder_clearance) &&
+                      options_.occluder_clearance >= -options_.hidden_tolerance &&
+                      options_.occluder_clearance <= 0.1,
+                  "occluder_clearance must be in [-hidden_tolerance, 0.1], got "
+                      << options_.occluder_clearance);
+  THROW_CHECK_MSG(std::isfinite(options_.occluder_zone) && options_.occluder_zone > 0.0 &&
+                      options_.occluder_zone < 1.0,
+                  "occluder_zone must be in (0, 1), got " << options_.occluder_zone);
   target_max_r2_ = MaxNormalizedRadius2(target_);
   source_max_r2_ = MaxNormalizedRadius2(source_);
   ComputeRays(source_, &ray_x_, &ray_y_);
   if (options_.hidden_tolerance > 0.0) ComputeRays(target_, &target_ray_x_, &target_ray_y_);
 }
 
-cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_from_source) const {
+cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_from_source,
+                          const cv::Mat* seen_depth_m) const {
   CheckDepthMap(source_depth_m, source_, "source_depth_m");
+  if (seen_depth_m != nullptr) CheckDepthMap(*seen_depth_m, source_, "seen_depth_m");
   // The z-buffer starts at +infinity (branch-free minimum); WarpImpl turns it into 0.
   cv::Mat out(target_.height, target_.width, CV_32FC1, cv::Scalar(kInfinity));
   const FloatTransform transform(target_from_source);
@@ -628,30 +648,37 @@ cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_f
                              tolerance, &out);
     }
   }
-  if (options_.hidden_tolerance > 0.0) RemoveHidden(source_depth_m, target_from_source, &out);
+  if (options_.hidden_tolerance > 0.0) {
+    RemoveHidden(source_depth_m, seen_depth_m, target_from_source, &out);
+  }
   return out;
 }
 
-void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& target_from_source,
-                               cv::Mat* target_depth_m) const {
-  // The nearest valid source depth within the gap radius of each pixel (FLT_MAX where
-  // none): it closes the gaps beside valid pixels, and its minimum is the frame's nearest.
+void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const cv::Mat* seen_depth_m,
+                               const Rigid3d& target_from_source, cv::Mat* target_depth_m) const {
+  // What the test takes as the surfaces the source saw (`occupied`, 0 = nothing): the
+  // source depth, its holes within the gap radius of valid pixels at the nearest of those
+  // (FLT_MAX where none), and with `seen_depth_m` the nearer of that and the measured depth.
   const int gap_radius = options_.hidden_gap_radius;
-  const cv::Mat no_holes = HolesAsFarthest(source_depth_m);
-  cv::Mat gaps_closed = MinFilter(no_holes, std::max(1, gap_radius));
-  // No source surface is nearer than the nearest source depth, so no ray point nearer than
-  // that (less the baseline, over the steepest ray's z component) can be behind one.
-  double nearest = 0.0;
-  cv::minMaxLoc(gaps_closed, &nearest);
-  if (nearest == std::numeric_limits<float>::max()) return;  // nothing vouches, nothing hides
-  cv::Mat occupied = source_depth_m;
+  cv::Mat occupied = HolesAsFarthest(source_depth_m);
   if (gap_radius > 0) {
-    gaps_closed.setTo(0.0f, gaps_closed == std::numeric_limits<float>::max());
-    occupied = source_depth_m.clone();
+    const cv::Mat gaps_closed = MinFilter(occupied, gap_radius);
     gaps_closed.copyTo(occupied, source_depth_m <= 0.0f);
   }
-  // (Closing the gaps adds nothing nearer than the valid pixels within the gap radius.)
-  const cv::Mat nearest_around = MinFilter(no_holes, kHiddenAroundPx + gap_radius);
+  if (seen_depth_m != nullptr) {
+    // (A flying pixel at a silhouette is farther than the gap's closing: the nearer wins.)
+    cv::Mat seen = HolesAsFarthest(*seen_depth_m);
+    seen.setTo(std::numeric_limits<float>::max(), seen != seen);  // NaN
+    occupied = cv::min(occupied, seen);
+  }
+  // No source surface is nearer than the nearest occupied depth, so no ray point nearer than
+  // that (less the baseline, over the steepest ray's z component) can be behind one; and
+  // the nearest around each pixel lets the march skip the stretches with nothing near.
+  double nearest = 0.0;
+  cv::minMaxLoc(occupied, &nearest);
+  if (nearest == std::numeric_limits<float>::max()) return;  // nothing vouches, nothing hides
+  const cv::Mat nearest_around = MinFilter(occupied, kHiddenAroundPx);
+  occupied.setTo(0.0f, occupied == std::numeric_limits<float>::max());
   const Rigid3d source_from_target = target_from_source.Inverse();
   const double baseline = source_from_target.translation.norm();
   const double near_m = std::max(0.01, (nearest - baseline) / 1.5);
@@ -667,14 +694,18 @@ void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& tar
   const FloatProjection projection(source_, source_max_r2_);
   const FloatTransform transform(source_from_target);
   const float tolerance = static_cast<float>(options_.hidden_tolerance);
+  const float occluder_clearance = static_cast<float>(options_.occluder_clearance);
+  const float occluder_zone = static_cast<float>(options_.occluder_zone);
   if (projection.distorted) {
     RemoveHiddenImpl<true>(occupied, nearest_around, target_nearest_around, target_ray_x_.data(),
                            target_ray_y_.data(), transform, projection, tolerance,
-                           static_cast<float>(near_m), target_depth_m);
+                           occluder_clearance, occluder_zone, static_cast<float>(near_m),
+                           target_depth_m);
   } else {
     RemoveHiddenImpl<false>(occupied, nearest_around, target_nearest_around, target_ray_x_.data(),
                             target_ray_y_.data(), transform, projection, tolerance,
-                            static_cast<float>(near_m), target_depth_m);
+                            occluder_clearance, occluder_zone, static_cast<float>(near_m),
+                            target_depth_m);
   }
 }
 

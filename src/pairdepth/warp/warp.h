@@ -50,6 +50,20 @@ struct WarpOptions {
   // pixels and sees the background past the edge, and that background lands on target
   // pixels that truly see the foreground. 0 = off.
   double hidden_tolerance = 0.0;
+  // The part of the ray well in front of the pixel's surface (nearer than
+  // (1 - occluder_zone) x its depth) is held to a stricter rule: there a source surface at
+  // the ray's depth is not the pixel's own surface but an occluder the ray passes through
+  // or grazes, so a ray point is hidden as soon as a surface the source saw lies less than
+  // `occluder_clearance` (relative) behind it, or anywhere in front of it. The case that
+  // matters: a target pixel on a rounded foreground's rim (a leg beside a narrow gap, an
+  // arm beside the torso) whose ray grazes the foreground -- which the source saw only
+  // short of its rim -- and goes on to a background the source saw past its own
+  // silhouette; the ray then lies at most millimetres behind the foreground's surface. It
+  // also drops background pixels whose ray passes within the clearance of a foreground
+  // (conservative). Used only when hidden_tolerance > 0; -hidden_tolerance <=
+  // occluder_clearance (at -hidden_tolerance the whole ray has one rule).
+  double occluder_clearance = 0.01;
+  double occluder_zone = 0.1;
   // For that test only, source pixels with no depth within this radius of valid ones count
   // as at the nearest of those depths: time-of-flight sensors drop the grazing pixels at a
   // silhouette (and RemoveDepthEdges drops both sides of an edge), so without this the
@@ -70,7 +84,14 @@ class DepthWarper {
   // source_depth_m: CV_32FC1 of the source camera's size (CheckError otherwise).
   // Returns CV_32FC1 of the target's size: the z-depth, in the target frame, of the
   // nearest source surface seen through each pixel; 0 where none.
-  cv::Mat Warp(const cv::Mat& source_depth_m, const Rigid3d& target_from_source) const;
+  // `seen_depth_m` (optional, CV_32FC1 of the source's size): the sensor's depth before
+  // clean-ups that drop valid pixels, which the hidden-surface test takes as surfaces too
+  // where `source_depth_m` has a hole (RemoveDepthEdges drops a steeply slanted surface
+  // along with the flying pixels at its silhouette; the test must still see that surface,
+  // or the background past it passes as unoccluded). Where both have depth, the nearer
+  // counts.
+  cv::Mat Warp(const cv::Mat& source_depth_m, const Rigid3d& target_from_source,
+               const cv::Mat* seen_depth_m = nullptr) const;
 
   // SampleColorIntoView with this warper's precomputed rays: the source is the view whose
   // depth is known (`source_depth_m`), the target the colour camera (`color` of the
@@ -85,9 +106,10 @@ class DepthWarper {
   const PinholeCamera& target() const { return target_; }
 
  private:
-  // WarpOptions::hidden_tolerance's test on the warped `target_depth_m`.
-  void RemoveHidden(const cv::Mat& source_depth_m, const Rigid3d& target_from_source,
-                    cv::Mat* target_depth_m) const;
+  // WarpOptions::hidden_tolerance's test on the warped `target_depth_m`; `seen_depth_m`
+  // as in Warp() (may be null).
+  void RemoveHidden(const cv::Mat& source_depth_m, const cv::Mat* seen_depth_m,
+                    const Rigid3d& target_from_source, cv::Mat* target_depth_m) const;
 
   PinholeCamera source_, target_;
   WarpOptions options_;

@@ -633,6 +633,152 @@ TEST(MeshWarpTest, HiddenTestDropsTheBackgroundSeenWhereTheSourceDroppedTheEdge)
   RecordProperty("correct_pixels_dropped", std::to_string(lost));
 }
 
+// Two legs (vertical cylinders of 6.5 cm radius) 1.9 m away with a narrow gap between
+// them, and a wall at 4.2 m, seen by a time-of-flight source: its grazing pixels dropped
+// (|cos| < 0.1), flying pixels (mixed depths) at 30 % of the edge pixels, 2 mm noise, 1 mm
+// steps, and RemoveDepthEdges as the dataset builder applies it. Depth by exact ray casting
+// in the source frame; `source_from_camera` places the camera rendered.
+struct LegsScene {
+  double gap_m = 0.01;
+  static constexpr double kRadius = 0.065, kDistance = 1.9, kWall = 4.2;
+  // The first hit of o + s d (s is the z-depth when d = R (x_n, y_n, 1)) and |cos| there.
+  bool Hit(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double* s_out,
+           double* cos_out) const {
+    double best = std::numeric_limits<double>::infinity(), cos_best = 1.0;
+    for (const double side : {-1.0, 1.0}) {
+      const double cx = side * (kRadius + gap_m / 2), cz = kDistance + kRadius;
+      const double ox = o.x() - cx, oz = o.z() - cz;
+      const double a = d.x() * d.x() + d.z() * d.z(), b = 2 * (ox * d.x() + oz * d.z());
+      const double disc = b * b - 4 * a * (ox * ox + oz * oz - kRadius * kRadius);
+      if (disc < 0) continue;
+      const double s = (-b - std::sqrt(disc)) / (2 * a);
+      if (s <= 0 || s >= best) continue;
+      best = s;
+      const Eigen::Vector3d p = o + s * d;
+      cos_best =
+          std::abs(Eigen::Vector3d(p.x() - cx, 0, p.z() - cz).normalized().dot(d.normalized()));
+    }
+    const double s_wall = (kWall - o.z()) / d.z();
+    if (d.z() > 0 && s_wall < best) {
+      best = s_wall;
+      cos_best = std::abs(d.normalized().z());
+    }
+    *s_out = best;
+    *cos_out = cos_best;
+    return std::isfinite(best);
+  }
+  cv::Mat Render(const PinholeCamera& camera, const Rigid3d& source_from_camera,
+                 bool time_of_flight, uint64_t seed = 1) const {
+    cv::Mat depth(camera.height, camera.width, CV_32FC1, cv::Scalar(0.0));
+    const Eigen::Matrix3d r = source_from_camera.rotation.toRotationMatrix();
+    for (int v = 0; v < camera.height; ++v) {
+      for (int u = 0; u < camera.width; ++u) {
+        double s = 0, c = 0;
+        if (Hit(source_from_camera.translation, r * camera.Unproject(Eigen::Vector2d(u, v), 1.0),
+                &s, &c) &&
+            (!time_of_flight || c >= 0.1)) {
+          depth.at<float>(v, u) = static_cast<float>(s);
+        }
+      }
+    }
+    if (!time_of_flight) return depth;
+    cv::RNG rng(seed);
+    cv::Mat noisy = depth.clone();
+    for (int v = 1; v + 1 < depth.rows; ++v) {
+      for (int u = 1; u + 1 < depth.cols; ++u) {
+        const float z = depth.at<float>(v, u);
+        if (z <= 0.0f) continue;
+        float other = 0.0f;
+        for (const auto& [dv, du] : {std::pair{0, -1}, {0, 1}, {-1, 0}, {1, 0}}) {
+          const float n = depth.at<float>(v + dv, u + du);
+          if (n > 0.0f && std::abs(n - z) > 0.05f) other = n;
+        }
+        float out = z + static_cast<float>(rng.gaussian(0.002));
+        if (other > 0.0f && rng.uniform(0.0, 1.0) < 0.3) {
+          out = z + static_cast<float>(rng.uniform(0.0, 1.0)) * (other - z);
+        }
+        noisy.at<float>(v, u) = std::round(out * 1000.0f) / 1000.0f;
+      }
+    }
+    return noisy;
+  }
+};
+
+TEST(MeshWarpTest, HiddenTestDropsTheWallSeenThroughANarrowGapBetweenRoundedLegs) {
+  // The case the board test does not cover: a rounded foreground. A target pixel just
+  // inside a leg's silhouette looks past the leg's flank, which the source dropped (grazing,
+  // flying pixels, the edge clean-up), and the wall the source sees beside the leg lands
+  // on it; its ray passes only a little behind the leg's surface. Before: the whole ray
+  // had the 2 % tolerance, gaps were closed over 2 pixels and the cleaned depth was the
+  // only evidence of surfaces.
+  const PinholeCamera source = KinectDepthCamera(), target = VgaCamera();
+  WarpOptions after = MeshOptions(0.02), before = MeshOptions(0.02);
+  before.occluder_clearance = -0.02;
+  before.hidden_gap_radius = 2;
+  WarpOptions points_after;
+  points_after.hidden_tolerance = 0.02;
+  points_after.hidden_gap_radius = after.hidden_gap_radius;
+  int gross_after = 0, gross_before = 0, gross_points = 0, gross_points_before = 0;
+  int leg_pixels = 0, leg_with_target = 0, leg_with_target_before = 0;
+  for (const double gap : {0.005, 0.01, 0.02}) {
+    for (const auto& [baseline, direction] :
+         std::vector<std::pair<double, double>>{{0.06, 30.0}, {0.1, 60.0}, {0.15, 210.0}}) {
+      LegsScene scene;
+      scene.gap_m = gap;
+      const double a = direction * kPi / 180.0;
+      const Rigid3d source_from_target(
+          Eigen::Quaterniond(
+              Eigen::AngleAxisd(3.0 * kPi / 180.0, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
+          Eigen::Vector3d(baseline * std::cos(a), baseline * std::sin(a), 0.0));
+      const Rigid3d target_from_source = source_from_target.Inverse();
+      const cv::Mat measured = scene.Render(source, Rigid3d(), true);
+      const cv::Mat cleaned = RemoveDepthEdges(measured, 0.01);
+      const cv::Mat truth = scene.Render(target, source_from_target, false);
+      auto gross = [&](const cv::Mat& warped) {
+        int n = 0;
+        for (int v = 0; v < truth.rows; ++v) {
+          for (int u = 0; u < truth.cols; ++u) {
+            const float w = warped.at<float>(v, u), t = truth.at<float>(v, u);
+            n += w > 0.0f && std::abs(w - t) > 0.1f * t;
+          }
+        }
+        return n;
+      };
+      const cv::Mat mesh =
+          DepthWarper(source, target, after).Warp(cleaned, target_from_source, &measured);
+      const cv::Mat mesh_before =
+          DepthWarper(source, target, before).Warp(cleaned, target_from_source);
+      gross_after += gross(mesh);
+      gross_before += gross(mesh_before);
+      gross_points += gross(RemoveSeeThrough(
+          DepthWarper(source, target, points_after).Warp(cleaned, target_from_source, &measured),
+          0.03, 3));
+      gross_points_before += gross(
+          RemoveSeeThrough(DepthWarper(source, target).Warp(cleaned, target_from_source), 0.03, 3));
+      for (int v = 0; v < truth.rows; ++v) {
+        for (int u = 0; u < truth.cols; ++u) {
+          if (truth.at<float>(v, u) >= 2.5f) continue;
+          ++leg_pixels;
+          leg_with_target += mesh.at<float>(v, u) > 0.0f;
+          leg_with_target_before += mesh_before.at<float>(v, u) > 0.0f;
+        }
+      }
+    }
+  }
+  std::printf("gross target pixels: mesh %d (before %d), points %d (before %d)\n", gross_after,
+              gross_before, gross_points, gross_points_before);
+  // Measured: mesh 3 (173 before), points 0 (71 before); the few left are rays exactly
+  // tangent to a leg's rim.
+  EXPECT_GT(gross_before, 100);
+  EXPECT_LT(gross_after, gross_before / 30);
+  EXPECT_GT(gross_points_before, 50);
+  EXPECT_LT(gross_points, gross_points_before / 30);
+  // The legs keep their targets: the test drops background, not the silhouette (measured:
+  // 78 % of the leg pixels have a target; the rest the source does not see).
+  EXPECT_GT(leg_with_target, 0.99 * leg_with_target_before);
+  EXPECT_GT(leg_with_target, 0.75 * leg_pixels);
+}
+
 TEST(MeshWarpTest, HiddenTestKeepsAnUnoccludedScene) {
   // A slanted plane seen from both cameras: nothing is hidden, nothing is dropped.
   const PinholeCamera source = KinectDepthCamera(), target = VgaCamera();

@@ -1,0 +1,163 @@
+// GroundTruthMaker against the simulator's clean depth at one instant: both sensors of a
+// rig rendered at the same time, so the only errors left are the builder's (no motion of
+// the scene between two captures, no alignment error).
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/core.hpp>
+#include <random>
+#include <vector>
+
+#include "pairdepth/dataset/dataset.h"
+#include "pairdepth/sim/noise.h"
+#include "pairdepth/sim/scene.h"
+#include "pairdepth/sim/simulator.h"
+
+namespace pairdepth {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// One instant of a rig: the HQ depth through its time-of-flight model (rounded to the
+// recordings' 1 mm), and the LQ view's clean depth and figure mask.
+struct Instant {
+  cv::Mat hq_depth_m, lq_clean_m, lq_mask;
+};
+
+Instant RenderInstant(const Scene& scene, const RigCameras& cameras, const Rigid3d& lq_from_hq,
+                      double t_s, uint64_t seed) {
+  const Rigid3d world_from_lq = scene.SuggestedWorldFromCamera();
+  RenderBuffers lq, hq;
+  scene.Render(t_s, cameras.lq, world_from_lq, &lq, kRenderDepth | kRenderObjectId);
+  scene.Render(t_s, cameras.hq_depth, world_from_lq * lq_from_hq, &hq,
+               kRenderDepth | kRenderCosIncidence);
+  std::mt19937_64 rng(seed);
+  Instant instant;
+  const cv::Mat noisy = HqDepthNoise(HqDepthNoiseOptions{}).Apply(hq, &rng);
+  noisy.convertTo(instant.hq_depth_m, CV_32FC1, 1000.0);
+  for (int y = 0; y < noisy.rows; ++y) {
+    float* row = instant.hq_depth_m.ptr<float>(y);
+    for (int x = 0; x < noisy.cols; ++x) row[x] = std::round(row[x]) * 1e-3f;
+  }
+  instant.lq_clean_m = lq.depth_m.clone();
+  instant.lq_mask = lq.object_id == kObjectFigure;
+  return instant;
+}
+
+// A rig: the HQ `baseline_m` from the LQ in the image-plane direction `direction_deg`
+// (0 = to the LQ's right, 90 = below it), turned by 2 degrees.
+Rigid3d Rig(double baseline_m, double direction_deg) {
+  const double a = direction_deg * kPi / 180.0;
+  const Rigid3d hq_from_lq(
+      Eigen::Quaterniond(Eigen::AngleAxisd(2.0 * kPi / 180.0,
+                                           Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
+      Eigen::Vector3d(baseline_m * std::cos(a), baseline_m * std::sin(a), 0.01));
+  return hq_from_lq.Inverse();
+}
+
+struct GrossCount {
+  size_t target = 0, gross = 0;        // pixels with a target and a clean depth; of them off
+  size_t person = 0, person_with = 0;  // the figure's pixels; of them with a target
+  double Share() const { return target ? static_cast<double>(gross) / target : 0.0; }
+  double Coverage() const { return person ? static_cast<double>(person_with) / person : 0.0; }
+  void Add(const cv::Mat& target_m, const Instant& instant) {
+    for (int y = 0; y < target_m.rows; ++y) {
+      const float* t = target_m.ptr<float>(y);
+      const float* c = instant.lq_clean_m.ptr<float>(y);
+      const uint8_t* m = instant.lq_mask.ptr<uint8_t>(y);
+      for (int x = 0; x < target_m.cols; ++x) {
+        if (m[x]) {
+          ++person;
+          person_with += t[x] > 0.0f;
+        }
+        if (!(t[x] > 0.0f && c[x] > 0.0f)) continue;
+        ++target;
+        gross += std::abs(t[x] - c[x]) > 0.1f * c[x];
+
+      }
+    }
+  }
+};
+
+// Gross target errors (off the clean depth by more than 10 % of it) over takes of the
+// gaps scene (legs together, arms against the torso, a slatted chair, the far wall at
+// 4.2 m inside the HQ's range), rigs of 6-15 cm in four directions, and instants standing
+// (turning round) and walking.
+struct GapsRun {
+  GrossCount points, mesh, points_before, mesh_before;
+};
+
+GapsRun RunGaps() {
+  const RigCameras cameras = PresetCameras("default");
+  RecordingMetadata lq, hq;
+  lq.depth_camera = lq.color_camera = cameras.lq;
+  hq.depth_camera = cameras.hq_depth;
+  hq.color_camera = cameras.hq_color;
+  hq.color_from_depth = cameras.hq_color_from_depth;
+  const cv::Mat hq_color(cameras.hq_color.height, cameras.hq_color.width, CV_8UC3,
+                         cv::Scalar::all(128));
+  GroundTruthOptions points, mesh;
+  mesh.warp.method = WarpMethod::kMesh;
+  // The builder before: the points warp had only the see-through test; the mesh's hidden
+  // test read the cleaned HQ depth, closed its gaps over 2 pixels and held one tolerance
+  // along the whole ray.
+  WarpOptions mesh_before;
+  mesh_before.method = WarpMethod::kMesh;
+  mesh_before.hidden_tolerance = 0.02;
+  mesh_before.occluder_clearance = -0.02;
+  mesh_before.hidden_gap_radius = 2;
+  const DepthWarper points_before_warper(cameras.hq_depth, cameras.lq, WarpOptions{});
+  const DepthWarper mesh_before_warper(cameras.hq_depth, cameras.lq, mesh_before);
+  GapsRun run;
+  SceneOptions scene_options = SceneSettings("gaps", "default", 10.0);
+  scene_options.texture_size = 64;  // depth only: no texture is read
+  uint64_t seed = 1;
+  for (const uint64_t scene_seed : {1u, 2u}) {
+    const Scene scene = Scene::Random(scene_seed, scene_options);
+    for (const auto& [baseline, direction] :
+         std::vector<std::pair<double, double>>{{0.06, 0.0}, {0.1, 60.0}, {0.15, 200.0},
+                                                {0.08, 300.0}}) {
+      const Rigid3d lq_from_hq = Rig(baseline, direction);
+      for (const double t : {1.0, 3.0, 5.0, 8.0}) {
+        const Instant instant = RenderInstant(scene, cameras, lq_from_hq, t, ++seed);
+        auto add = [&](const GroundTruthOptions& options, GrossCount* count) {
+          const GroundTruthMaker maker(lq, hq, lq_from_hq, options);
+          count->Add(maker.Make(instant.hq_depth_m, hq_color).depth_m, instant);
+        };
+        add(points, &run.points);
+        add(mesh, &run.mesh);
+        const cv::Mat hq_clean = RemoveDepthEdges(instant.hq_depth_m, 0.01);
+        run.points_before.Add(
+            RemoveSeeThrough(points_before_warper.Warp(hq_clean, lq_from_hq), 0.03, 3), instant);
+        run.mesh_before.Add(mesh_before_warper.Warp(hq_clean, lq_from_hq), instant);
+      }
+    }
+  }
+  return run;
+}
+
+TEST(GroundTruthGaps, BackgroundSeenThroughNarrowGapsIsDropped) {
+  const GapsRun run = RunGaps();
+  for (const auto& [name, count] : std::vector<std::pair<const char*, GrossCount>>{
+           {"points", run.points},
+           {"mesh", run.mesh},
+           {"points, before", run.points_before},
+           {"mesh, before", run.mesh_before}}) {
+    std::printf("%-15s gross %.4f %% of %zu target pixels, %.1f %% of the person with a target\n",
+                name, 100 * count.Share(), count.target, 100 * count.Coverage());
+  }
+  EXPECT_LE(run.points.Share(), 0.0005);
+  EXPECT_LE(run.mesh.Share(), 0.0005);
+  // The tests the fix replaced let through many times more.
+  EXPECT_GT(run.points_before.Share(), 5 * run.points.Share());
+  EXPECT_GT(run.mesh_before.Share(), 5 * run.mesh.Share());
+  // And the silhouette stays: the person keeps nearly all of its target.
+  EXPECT_GT(run.mesh.Coverage(), 0.95 * run.mesh_before.Coverage());
+  EXPECT_GT(run.points.Coverage(), 0.95 * run.points_before.Coverage());
+}
+
+}  // namespace
+}  // namespace pairdepth
