@@ -18,6 +18,7 @@
 
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/dataset/target_accuracy.h"
 #include "pairdepth/io/recording.h"
 #include "pairdepth/sim/noise.h"
@@ -29,19 +30,6 @@
 namespace fs = std::filesystem;
 using namespace pairdepth;
 
-namespace {
-
-void WriteTrueAlignment(const fs::path& seq, const fs::path& out) {
-  const SimulationTruth truth = ReadSimulationTruth(seq);
-  const Recording lq = ReadNativeRecording(seq / "lq");
-  const Recording hq = ReadNativeRecording(seq / "hq");
-  WriteJsonFile(out,
-                AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
-                                AlignOptions{}),
-                true);
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app("Accuracy and speed of pairdepth build-dataset on simulated pairs");

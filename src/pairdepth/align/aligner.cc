@@ -55,6 +55,14 @@ void AlignOptions::Check() const {
     fail("--min-confidence", "must be in [0, 1)");
   if (!(max_time_offset_std_s > 0.0)) fail("--max-offset-std", "must be > 0");
   if (min_moving < 1) fail("--min-moving", "must be at least 1");
+  if (!(hq_frame_jitter_s >= 0.0) || hq_frame_jitter_s > 0.1)
+    fail("--hq-frame-jitter", "must be in [0, 0.1] s");
+  if (time_offset_given && !std::isfinite(time_offset_s)) fail("--time-offset", "must be finite");
+  if (!(max_gap_s > 0.0) || max_gap_s > 1.0) fail("--max-gap-ms", "must be in (0, 1000] ms");
+  if (spread_groups < 0 || spread_groups == 1 || spread_groups == 2 || spread_groups > 64)
+    fail("--spread-groups", "must be 0 (off) or 3 to 64");
+  if (!(max_rotation_std_deg > 0.0)) fail("--max-rotation-std", "must be > 0");
+  if (!(max_translation_std_m > 0.0)) fail("--max-translation-std", "must be > 0");
 }
 
 namespace {
@@ -64,6 +72,8 @@ constexpr double kCurveTruncationPx = 10.0;
 // A correspondence whose HQ point moves more than this between the bracketing HQ frames is
 // a wrong match (a person moves < 3 m/s: 10 cm in a 33 ms frame period).
 constexpr double kMaxPointMotionM = 0.15;
+// The inliers required per LQ frame used, at most (AlignOptions::min_inliers over the take).
+constexpr size_t kMinInliersPerFrame = 20;
 // Points that move at least this much carry information about Δ.
 constexpr double kMovingPointM = 0.005;
 
@@ -235,7 +245,34 @@ struct AlignContext {
   std::map<size_t, Features> lq_features;  // by LQ frame
   std::map<size_t, HqFrameData> hq_data;   // by HQ frame
   std::map<std::pair<size_t, size_t>, std::vector<std::pair<int, int>>> matches;
+  int lq_width = 0, lq_height = 0;  // LQ colour image, for the spread's image tiles
+  std::map<size_t, int> lq_block;    // block of each used LQ frame, for the spread
 };
+
+// The HQ frames LQ frame i is paired with at Δ: the two whose timestamps bracket it
+// (hq0 != hq1, the point interpolated between them). With Δ given, only frames with an HQ
+// frame within max_gap_s count, and one without a bracket (a still pair; the ends of a
+// take) pairs with that nearest frame alone (hq0 == hq1).
+bool PairAt(const AlignContext& ctx, size_t i, double time_offset_s, FrameBracket* b) {
+  const double t = ctx.lq_times[i];
+  if (!ctx.options.time_offset_given) return BracketFrame(ctx.hq_times, t, time_offset_s, b);
+  const auto it = std::lower_bound(ctx.hq_times.begin(), ctx.hq_times.end(), t - time_offset_s);
+  size_t nearest = 0;
+  double gap = std::numeric_limits<double>::infinity();
+  for (auto c : {it, it == ctx.hq_times.begin() ? it : it - 1}) {
+    if (c == ctx.hq_times.end()) continue;
+    const double g = std::abs(t - time_offset_s - *c);
+    if (g < gap) {
+      gap = g;
+      nearest = static_cast<size_t>(c - ctx.hq_times.begin());
+    }
+  }
+  if (!(gap <= ctx.options.max_gap_s)) return false;
+  if (BracketFrame(ctx.hq_times, t, time_offset_s, b)) return true;
+  b->hq0 = b->hq1 = nearest;
+  b->alpha = 0.0;
+  return true;
+}
 
 // The correspondence of LQ keypoint `pixel` of frame i with the surface point p0 at HQ
 // frame j0 and p1 at j1.
@@ -248,8 +285,11 @@ Correspondence MakeTriple(const AlignContext& ctx, size_t i, size_t j0, size_t j
   c.hq_point1 = p1;
   c.lq_time_s = ctx.lq_times[i];
   c.hq_time0_s = ctx.hq_times[j0];
-  c.hq_time1_s = ctx.hq_times[j1];
+  // One HQ frame (p0 == p1): any later time keeps α finite.
+  c.hq_time1_s = j1 == j0 ? ctx.hq_times[j0] + 1.0 : ctx.hq_times[j1];
   c.frame = static_cast<int>(i);
+  c.hq_frame0 = static_cast<int>(j0);
+  c.hq_frame1 = static_cast<int>(j1);
   return c;
 }
 
@@ -262,6 +302,12 @@ void AppendTriples(const AlignContext& ctx, size_t i, size_t j0, size_t j1,
   const Features& f_lq = ctx.lq_features.at(i);
   const Features& f0 = ctx.hq_data.at(j0).features;
   const Features& f1 = ctx.hq_data.at(j1).features;
+  if (j0 == j1) {
+    for (const auto& [a, b] : m0->second) {
+      out->push_back(MakeTriple(ctx, i, j0, j1, f_lq.pixels[a], f0.points[b], f0.points[b]));
+    }
+    return;
+  }
   std::map<int, int> second;
   for (const auto& [a, b] : m1->second) second[a] = b;
   for (const auto& [a, b0] : m0->second) {
@@ -278,7 +324,7 @@ std::vector<Correspondence> DirectTriples(const AlignContext& ctx, double time_o
   std::vector<Correspondence> out;
   for (size_t i : ctx.lq_used) {
     FrameBracket b;
-    if (!BracketFrame(ctx.hq_times, ctx.lq_times[i], time_offset_s, &b)) continue;
+    if (!PairAt(ctx, i, time_offset_s, &b)) continue;
     AppendTriples(ctx, i, b.hq0, b.hq1, &out);
   }
   return out;
@@ -375,8 +421,8 @@ std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const Dept
   std::map<size_t, WarpedView> views;
   for (size_t i : ctx.lq_used) {
     FrameBracket b;
-    if (BracketFrame(ctx.hq_times, ctx.lq_times[i], time_offset_s, &b) &&
-        ctx.hq_data.count(b.hq0) && ctx.hq_data.count(b.hq1)) {
+    if (PairAt(ctx, i, time_offset_s, &b) && ctx.hq_data.count(b.hq0) &&
+        ctx.hq_data.count(b.hq1)) {
       views[b.hq0];
       views[b.hq1];
     }
@@ -394,8 +440,17 @@ std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const Dept
   ParallelFor(0, ctx.lq_used.size(), [&](size_t u) {
     const size_t i = ctx.lq_used[u];
     FrameBracket b;
-    if (BracketFrame(ctx.hq_times, ctx.lq_times[i], time_offset_s, &b) && views.count(b.hq0) &&
-        views.count(b.hq1)) {
+    if (PairAt(ctx, i, time_offset_s, &b) && views.count(b.hq0) && views.count(b.hq1) &&
+        b.hq0 == b.hq1) {
+      // One HQ frame: its point at both ends.
+      const Features& f_lq = ctx.lq_features.at(i);
+      const WarpedView& v = views.at(b.hq0);
+      for (const auto& [a, k] :
+           MatchFeaturesNear(f_lq, v.features, radius_px, ctx.options.features)) {
+        per_frame[u].push_back(MakeTriple(ctx, i, b.hq0, b.hq1, f_lq.pixels[a],
+                                          v.features.points[k], v.features.points[k]));
+      }
+    } else if (PairAt(ctx, i, time_offset_s, &b) && views.count(b.hq0) && views.count(b.hq1)) {
       const Features& f_lq = ctx.lq_features.at(i);
       const WarpedView& v0 = views.at(b.hq0);
       const WarpedView& v1 = views.at(b.hq1);
@@ -482,8 +537,9 @@ std::string DescribeRecording(const Recording& r) { return r.root().string(); }
 }  // namespace
 
 AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
-                                const AlignOptions& options) {
-  options.Check();
+                                const AlignOptions& requested) {
+  requested.Check();
+  AlignOptions options = requested;
   RetainFreedMemory();  // a third of the CPU time went to page faults without it
   const StageTimer start;
   AlignmentResult result;
@@ -512,16 +568,44 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
     if (!problem.empty()) {
       THROW_INPUT_ERROR << DescribeRecording(*rec) << ": " << name << " recording: " << problem;
     }
-    if (times->size() < 3) {
+    if (times->size() < 3 && !options.time_offset_given) {
       THROW_INPUT_ERROR << DescribeRecording(*rec) << ": " << name << " recording has "
-                        << times->size() << " frames; alignment needs at least 3";
+                        << times->size()
+                        << " frames; finding the clock offset needs at least 3 (a still pair "
+                           "aligns with --time-offset 0)";
     }
   }
   result.lq_first_timestamp_s = ctx.lq_times.front();
   result.hq_first_timestamp_s = ctx.hq_times.front();
 
+  if (options.time_offset_given) {
+    // Every LQ frame with an HQ frame within the gap counts; none is an error.
+    size_t paired = 0;
+    for (const FrameMatch& m : MatchFrames(ctx.lq_times, ctx.hq_times, options.time_offset_s)) {
+      paired += std::abs(m.dt_s) <= options.max_gap_s;
+    }
+    // A still pair (fewer paired frames than a block): its matches come from a frame or
+    // two, so features are taken at twice the width (the cost is a few frames' worth).
+    if (paired > 0 && paired < static_cast<size_t>(options.block_length)) {
+      options.feature_width *= 2;
+      spdlog::info("align: {} paired frames (a still pair): features at {} pixels wide", paired,
+                   options.feature_width);
+    }
+    if (paired == 0) {
+      THROW_INPUT_ERROR << "--time-offset " << FormatDouble(options.time_offset_s)
+                        << " s pairs no LQ frame with an HQ frame within "
+                        << FormatDouble(options.max_gap_s * 1e3) << " ms: LQ "
+                        << DescribeRecording(lq) << " covers "
+                        << FormatDouble(ctx.lq_times.front()) << " to "
+                        << FormatDouble(ctx.lq_times.back()) << " s, HQ "
+                        << DescribeRecording(hq) << " covers "
+                        << FormatDouble(ctx.hq_times.front()) << " to "
+                        << FormatDouble(ctx.hq_times.back())
+                        << " s (t_lq = t_hq + Δ; raise --max-gap-ms or check the offset)";
+    }
+  }
   // Any overlap at all within the allowed offsets?
-  {
+  if (!options.time_offset_given) {
     double best = 0.0;
     for (double o = options.time_offset_guess_s - options.max_offset_s;
          o <= options.time_offset_guess_s + options.max_offset_s + 1e-12;
@@ -546,14 +630,17 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   ctx.projection.color_from_depth = lq_meta.color_from_depth;
   ctx.lq_reduction = ReductionFor(lq_meta.color_camera.width, options.feature_width);
   ctx.hq_reduction = ReductionFor(hq_meta.color_camera.width, options.feature_width);
+  ctx.lq_width = lq_meta.color_camera.width;
+  ctx.lq_height = lq_meta.color_camera.height;
 
   // 1. Motion signals, and the cross-correlation pre-search for wide offset ranges.
   StageTimer t;
   const std::vector<cv::Mat> lq_small = ReadSmallFrames(lq, "motion (LQ)");
   const MotionSignal lq_motion = ComputeMotion(lq, lq_small);
-  double centre = options.time_offset_guess_s;
-  double window = std::min(options.search_window_s, options.max_offset_s);
-  if (options.max_offset_s > options.search_window_s) {
+  double centre = options.time_offset_given ? options.time_offset_s : options.time_offset_guess_s;
+  double window =
+      options.time_offset_given ? 0.0 : std::min(options.search_window_s, options.max_offset_s);
+  if (!options.time_offset_given && options.max_offset_s > options.search_window_s) {
     const std::vector<cv::Mat> hq_small = ReadSmallFrames(hq, "motion (HQ)");
     const MotionSignal hq_motion = ComputeMotion(hq, hq_small);
     const auto [lag, peak] =
@@ -587,7 +674,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
     std::vector<double> gaps;
     for (size_t j = 1; j < ctx.hq_times.size(); ++j)
       gaps.push_back(ctx.hq_times[j] - ctx.hq_times[j - 1]);
-    hq_period = Quantile(gaps, 0.5);
+    hq_period = gaps.empty() ? options.max_gap_s : Quantile(gaps, 0.5);
   }
   // The HQ-clock interval any Δ in the window may pair LQ frame i with.
   auto hq_window = [&](size_t i) {
@@ -596,18 +683,34 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   };
   std::vector<size_t> usable;  // LQ frames whose whole search window has HQ frames
   for (size_t i = 0; i < ctx.lq_times.size(); ++i) {
+    if (options.time_offset_given) {
+      FrameBracket b;
+      if (PairAt(ctx, i, centre, &b)) usable.push_back(i);
+      continue;
+    }
     const auto [a, b] = hq_window(i);
     if (a >= ctx.hq_times.front() && b <= ctx.hq_times.back()) usable.push_back(i);
   }
-  if (usable.size() < static_cast<size_t>(options.block_length)) {
+  if (options.time_offset_given && usable.size() < static_cast<size_t>(options.block_length)) {
+    // A few paired frames (still pairs): use them all, one block.
+    for (size_t k = 0; k < usable.size(); k += options.stride) {
+      ctx.lq_used.push_back(usable[k]);
+      ctx.lq_block[usable[k]] = 0;
+    }
+  } else if (usable.size() < static_cast<size_t>(options.block_length)) {
     THROW_INPUT_ERROR << "the recordings overlap in time for only " << usable.size()
                       << " LQ frames at offsets near " << FormatDouble(centre)
                       << " s; alignment needs at least " << options.block_length;
   }
   std::vector<double> lq_motion_per_frame(ctx.lq_times.size(), 0.0);
   for (size_t i = 1; i < ctx.lq_times.size(); ++i) lq_motion_per_frame[i] = lq_motion.values[i - 1];
-  if (options.frames == 0) {
-    for (size_t k = 0; k < usable.size(); k += options.stride) ctx.lq_used.push_back(usable[k]);
+  if (!ctx.lq_used.empty()) {
+    // Chosen above.
+  } else if (options.frames == 0) {
+    for (size_t k = 0; k < usable.size(); k += options.stride) {
+      ctx.lq_used.push_back(usable[k]);
+      ctx.lq_block[usable[k]] = static_cast<int>(ctx.lq_used.size() - 1) / options.block_length;
+    }
   } else {
     const int block_span = (options.block_length - 1) * options.stride + 1;
     const int blocks =
@@ -617,8 +720,10 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
       const size_t seg_begin = n * b / blocks, seg_end = n * (b + 1) / blocks;
       if (seg_end <= seg_begin + block_span - 1) {
         // A short segment: take what there is.
-        for (size_t k = seg_begin; k < seg_end; k += options.stride)
+        for (size_t k = seg_begin; k < seg_end; k += options.stride) {
           ctx.lq_used.push_back(usable[k]);
+          ctx.lq_block.emplace(usable[k], b);
+        }
         continue;
       }
       size_t best_start = seg_begin;
@@ -634,6 +739,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
       }
       for (int k = 0; k < options.block_length; ++k) {
         ctx.lq_used.push_back(usable[best_start + k * options.stride]);
+        ctx.lq_block.emplace(usable[best_start + k * options.stride], b);
       }
     }
   }
@@ -643,6 +749,14 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   // HQ frames any candidate Δ may pair with them.
   std::set<size_t> hq_needed;
   for (size_t i : ctx.lq_used) {
+    if (options.time_offset_given) {
+      FrameBracket b;
+      if (PairAt(ctx, i, centre, &b)) {
+        hq_needed.insert(b.hq0);
+        hq_needed.insert(b.hq1);
+      }
+      continue;
+    }
     const auto [a, b] = hq_window(i);
     auto it = std::lower_bound(ctx.hq_times.begin(), ctx.hq_times.end(), a);
     if (it != ctx.hq_times.begin()) --it;
@@ -744,8 +858,12 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
 
   // 5. Robust start at the window's centre: nearest-frame matches, RANSAC PnP.
   t = StageTimer();
-  Rigid3d lq_from_hq;
-  {
+  // --min-inliers, but no more than kMinInliersPerFrame per LQ frame used (a still pair
+  // has one frame; whether its extrinsic is determined is the σ test's to say).
+  const int min_inliers = static_cast<int>(std::min<size_t>(
+      options.min_inliers, kMinInliersPerFrame * ctx.lq_used.size()));
+  Rigid3d lq_from_hq = options.extrinsic;
+  if (!options.extrinsic_given) {
     std::vector<Correspondence> pooled;
     for (const FrameMatch& m : MatchFrames(ctx.lq_times, ctx.hq_times, centre)) {
       if (!ctx.lq_features.count(m.lq)) continue;
@@ -759,13 +877,16 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
       }
     }
     RansacResult ransac;
+    // The start needs a quarter of the inliers required at the end: a still pair has one
+    // frame of direct matches, and re-matching finds the rest.
     if (!EstimateExtrinsicRansac(pooled, ctx.projection, options.inlier_threshold_px,
-                                 options.min_inliers, &ransac)) {
+                                 std::max(12, min_inliers / 4), &ransac)) {
       throw AlignmentRefused(
           "cannot fix the extrinsic: only " + std::to_string(pooled.size()) +
           " keypoint matches between LQ and HQ colour over " + std::to_string(ctx.lq_used.size()) +
-          " frames, and fewer than --min-inliers " + std::to_string(options.min_inliers) +
-          " agree on one rig pose. Are the cameras looking at the same textured scene, is HQ "
+          " frames, and fewer than " + std::to_string(std::max(12, min_inliers / 4)) +
+          " (a quarter of the " + std::to_string(min_inliers) +
+          " inliers required, --min-inliers) agree on one rig pose. Are the cameras looking at the same textured scene, is HQ "
           "depth valid where the keypoints are, and is the scene lit?");
     }
     std::vector<Correspondence> inliers;
@@ -782,18 +903,24 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
 
   // 6. Coarse Δ from the loss curve, then joint refinement.
   t = StageTimer();
-  const double coarse_step = std::max(options.curve_step_s, 0.001);
-  std::vector<LossCurvePoint> curve =
-      ComputeLossCurve(ctx, lq_from_hq, centre, window, coarse_step);
-  double offset = std::min_element(curve.begin(), curve.end(), [](const auto& a, const auto& b) {
-                    return a.loss_px < b.loss_px;
-                  })->time_offset_s;
+  double offset = centre;
+  if (!options.time_offset_given) {
+    const double coarse_step = std::max(options.curve_step_s, 0.001);
+    const std::vector<LossCurvePoint> curve =
+        ComputeLossCurve(ctx, lq_from_hq, centre, window, coarse_step);
+    offset = std::min_element(curve.begin(), curve.end(), [](const auto& a, const auto& b) {
+               return a.loss_px < b.loss_px;
+             })->time_offset_s;
+  }
   RefineOptions refine;
   refine.robust_scale_px = options.robust_scale_px;
   refine.compute_covariance = false;
   refine.frame_time_jitter_s = options.frame_jitter_s;
+  refine.hq_frame_time_jitter_s = options.hq_frame_jitter_s;
+  refine.refine_time_offset = !options.time_offset_given;
+  refine.refine_extrinsic = !options.extrinsic_given;
   RefineResult solution;
-  for (int round = 0; round < 4; ++round) {
+  for (int round = 0; round < (options.time_offset_given ? 1 : 4); ++round) {
     const std::vector<Correspondence> triples = Inliers(DirectTriples(ctx, offset), ctx.projection,
                                                         lq_from_hq, offset, 3 * kCurveTruncationPx);
     solution = RefineExtrinsic(triples, ctx.projection, lq_from_hq, offset, refine);
@@ -817,6 +944,14 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
         RematchedTriples(ctx, hq_to_lq, lq_from_hq, offset, radius);
     rematch_wall_s += rematch_timer.WallSeconds();
     rematch_cpu_s += rematch_timer.CpuSeconds();
+    // Re-matching that finds far fewer correspondences than the current set (tiny images,
+    // where the eroded reprojected view leaves little) must not replace it: a solve on a
+    // handful of points goes anywhere.
+    if (rematched.size() < std::max<size_t>(min_inliers, final_set.size() / 2)) {
+      spdlog::info("align: re-match {} found only {} correspondences (have {}); keeping those",
+                   it + 1, rematched.size(), final_set.size());
+      break;
+    }
     const Rigid3d before = lq_from_hq;
     const double offset_before = offset;
     solution = RefineExtrinsic(rematched, ctx.projection, lq_from_hq, offset, refine);
@@ -837,8 +972,57 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   solution = RefineExtrinsic(final_set, ctx.projection, lq_from_hq, offset, refine);
   lq_from_hq = solution.lq_from_hq;
   offset = solution.time_offset_s;
-  const bool solution_covariance_ok = solution.covariance_ok;
-  result.time_offset_std_s = solution.time_offset_std_s;
+  const bool solution_covariance_ok =
+      solution.covariance_ok || (options.time_offset_given && options.extrinsic_given);
+  result.covariance_time_offset_std_s = solution.time_offset_std_s;
+  result.covariance_rotation_std_deg = solution.rotation_std_deg;
+  result.covariance_translation_std_m = solution.translation_std_m;
+  result.rotation_translation_correlation = solution.rotation_translation_correlation;
+  // The spread with groups of correspondences left out: image tiles (3 × 3), and frame
+  // blocks (merged to spread_groups) when the take has at least 4.
+  if (options.spread_groups > 0 && !final_set.empty()) {
+    // Blocks renumbered 0..blocks-1 in order.
+    std::map<int, int> renumber;
+    for (const auto& [frame, block] : ctx.lq_block) renumber.emplace(block, 0);
+    int blocks = 0;
+    for (auto& [block, index] : renumber) index = blocks++;
+    const int groups = std::min(options.spread_groups, blocks);
+    TakeCorrespondences take;
+    take.projection = ctx.projection;
+    take.time_offset_s = offset;
+    take.refine_time_offset = refine.refine_time_offset;
+    RigRefineResult rig;
+    rig.lq_from_hq = lq_from_hq;
+    rig.time_offset_s = {offset};
+    auto measure = [&](bool by_blocks, AlignmentResult::Spread* out) {
+      take.correspondences = final_set;
+      for (Correspondence& c : take.correspondences) {
+        if (by_blocks) {
+          c.group = renumber.at(ctx.lq_block.at(static_cast<size_t>(c.frame))) * groups / blocks;
+        } else {
+          const int tx = std::clamp(static_cast<int>(3 * c.lq_pixel.x() / ctx.lq_width), 0, 2);
+          const int ty = std::clamp(static_cast<int>(3 * c.lq_pixel.y() / ctx.lq_height), 0, 2);
+          c.group = ty * 3 + tx;
+        }
+      }
+      const SolutionSpread spread = JackknifeSpread({take}, rig, refine);
+      out->groups = spread.groups;
+      out->time_offset_std_s = spread.time_offset_std_s[0];
+      out->rotation_std_deg = spread.rotation_std_deg;
+      out->translation_std_m = spread.translation_std_m;
+    };
+    const StageTimer spread_timer;
+    measure(false, &result.spread_tiles);
+    if (blocks >= 4) measure(true, &result.spread_blocks);
+    spdlog::info("align: spread over {} image tiles and {} frame-block groups took {:.2f} s",
+                 result.spread_tiles.groups, result.spread_blocks.groups,
+                 spread_timer.WallSeconds());
+  }
+  const AlignmentResult::Spread& tiles = result.spread_tiles;
+  const AlignmentResult::Spread& blocks = result.spread_blocks;
+  result.time_offset_std_s = std::max({result.covariance_time_offset_std_s,
+                                       tiles.time_offset_std_s, blocks.time_offset_std_s});
+  if (options.time_offset_given) result.time_offset_std_s = 0.0;
   // Reported apart: warping HQ colour into the LQ view, detecting and matching there
   // ("re-matching"), and the Ceres solves between ("refinement").
   record_stage("re-matching", rematch_wall_s, rematch_cpu_s);
@@ -846,8 +1030,8 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
 
   // 8. The reported curve (direct matches, final extrinsic) and the verdicts.
   t = StageTimer();
-  result.loss_curve = ComputeLossCurve(ctx, lq_from_hq, centre, window, options.curve_step_s);
-  {
+  if (!options.time_offset_given) {
+    result.loss_curve = ComputeLossCurve(ctx, lq_from_hq, centre, window, options.curve_step_s);
     double at_best = std::numeric_limits<double>::max();
     std::vector<double> far;
     for (const LossCurvePoint& p : result.loss_curve) {
@@ -864,10 +1048,30 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
     result.confidence = far_loss > 0 ? std::clamp(1.0 - at_best / far_loss, 0.0, 1.0) : 0.0;
   }
   result.time_offset_s = offset;
+  result.time_offset_source = options.time_offset_given ? "given" : "estimated";
   result.lq_from_hq = lq_from_hq;
-  result.rotation_std_deg = solution.rotation_std_deg;
-  result.translation_std_m = solution.translation_std_m;
+  if (options.extrinsic_given) {
+    result.extrinsic_source = options.extrinsic_source.empty() ? "given" : options.extrinsic_source;
+    result.rotation_std_deg = options.extrinsic_rotation_std_deg;
+    result.translation_std_m = options.extrinsic_translation_std_m;
+  } else {
+    result.rotation_std_deg = std::max(
+        {result.covariance_rotation_std_deg, tiles.rotation_std_deg, blocks.rotation_std_deg});
+    result.translation_std_m = std::max({result.covariance_translation_std_m,
+                                         tiles.translation_std_m, blocks.translation_std_m});
+  }
   result.moving_correspondences = CountMoving(final_set);
+  {
+    std::vector<double> depths;
+    for (const Correspondence& c : final_set) {
+      depths.push_back((lq_from_hq * c.PointAt(offset)).z());
+    }
+    result.inlier_depth_median_m = Quantile(depths, 0.5);
+    result.inlier_depth_p10_m = Quantile(depths, 0.1);
+    result.inlier_depth_p90_m = Quantile(depths, 0.9);
+  }
+  result.final_correspondences = final_set;
+  result.projection = ctx.projection;
 
   std::vector<double> errors;
   std::map<size_t, std::vector<double>> per_frame;
@@ -885,7 +1089,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
     AlignedFrame f;
     f.lq = i;
     FrameBracket b;
-    if (BracketFrame(ctx.hq_times, ctx.lq_times[i], offset, &b)) {
+    if (PairAt(ctx, i, offset, &b)) {
       f.hq0 = b.hq0;
       f.hq1 = b.hq1;
       f.alpha = b.alpha;
@@ -904,11 +1108,42 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   stage("statistics", t);
   record_stage("total", start.WallSeconds(), start.CpuSeconds());
 
-  if (result.inliers < options.min_inliers) {
+  if (result.inliers < min_inliers) {
     throw AlignmentRefused("cannot fix the extrinsic: " + std::to_string(result.inliers) +
-                           " inlier correspondences after refinement, fewer than --min-inliers " +
-                           std::to_string(options.min_inliers));
+                           " inlier correspondences after refinement, fewer than the " +
+                           std::to_string(min_inliers) + " required (--min-inliers " +
+                           std::to_string(options.min_inliers) + ", at most " +
+                           std::to_string(kMinInliersPerFrame) + " per LQ frame used)");
   }
+  if (!options.extrinsic_given && (result.rotation_std_deg > options.max_rotation_std_deg ||
+                                   result.translation_std_m > options.max_translation_std_m)) {
+    char what[1024];
+    std::snprintf(what, sizeof(what),
+                  "the extrinsic is not determined: its 1-sigma uncertainty is %.3f deg and "
+                  "%.1f mm (--max-rotation-std %.2f deg, --max-translation-std-mm %.0f; the "
+                  "covariance says %.3f deg and %.1f mm; the solutions with each of %d image "
+                  "tiles left out spread %.3f deg and %.1f mm, with each of %d groups of frame "
+                  "blocks %.3f deg and %.1f mm; rotation and translation correlate %.3f). The "
+                  "%d inlier points lie at %.2f-%.2f m (10-90 %%) from the LQ camera: rotation "
+                  "and translation trade off when the matched points are nearly planar or "
+                  "cover little of the image. Record texture at several depths across the view "
+                  "(room walls, furniture within the HQ range), or give a known rig with "
+                  "--extrinsic",
+                  result.rotation_std_deg, result.translation_std_m * 1e3,
+                  options.max_rotation_std_deg, options.max_translation_std_m * 1e3,
+                  result.covariance_rotation_std_deg, result.covariance_translation_std_m * 1e3,
+                  tiles.groups, tiles.rotation_std_deg, tiles.translation_std_m * 1e3,
+                  blocks.groups, blocks.rotation_std_deg, blocks.translation_std_m * 1e3,
+                  result.rotation_translation_correlation, result.inliers,
+                  result.inlier_depth_p10_m, result.inlier_depth_p90_m);
+    if (!options.keep_undetermined) {
+      throw AlignmentRefused(std::string(what) + " (--keep-undetermined writes it, flagged)");
+    }
+    result.extrinsic_determined = false;
+    result.warnings.push_back(what);
+    spdlog::warn("align: {}", what);
+  }
+  if (options.time_offset_given) return result;
   const double frame_ms = hq_period * 1e3;
   if (result.moving_correspondences < options.min_moving ||
       result.confidence < options.min_confidence || !solution_covariance_ok ||

@@ -21,14 +21,25 @@
 //     estimate and re-matched (guided by position; a keypoint matched in only one of the
 //     two bracketing HQ views is found in the other by Lucas–Kanade tracking, same sensor
 //     on both sides), then everything is refined again, until the estimate stops changing.
-//  6. The pair is refused, with the reason, when too few matches agree (the extrinsic is
-//     not fixed) or the loss does not single out Δ (a static scene).
+//  6. Uncertainty: both clocks' frames carry a timestamp error in the joint solve; σ is
+//     the largest of the Gauss–Newton covariance's and the spreads of the solution with
+//     each image tile (3 × 3) or group of frame blocks left out (the covariance takes
+//     every residual as independent and misses a near-planar point set's ambiguity).
+//  7. The pair is refused, with the reason, when too few matches agree (the extrinsic is
+//     not fixed), σ of the extrinsic exceeds its bounds (not determined), or the loss
+//     does not single out Δ (a static scene).
+//
+// With Δ given (time_offset_given: synchronised sensors, still pairs) steps 1 and 4 are
+// skipped and every LQ frame with an HQ frame within max_gap_s counts; with the extrinsic
+// given, step 3's RANSAC is skipped and only Δ is solved. rig.h solves one extrinsic over
+// many takes.
 
 #include <filesystem>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "pairdepth/align/extrinsic.h"
 #include "pairdepth/align/features.h"
 #include "pairdepth/geometry/rigid3d.h"
 #include "pairdepth/io/recording.h"
@@ -58,7 +69,31 @@ struct AlignOptions {
   double min_confidence = 0.01;      // refuse when the curve singles out Δ less clearly
   double max_time_offset_std_s = 0.003;  // refuse when Δ's 1-σ uncertainty is larger
   int min_moving = 30;  // refuse with fewer inlier correspondences on moving surfaces
-  void Check() const;   // InputError naming the bad option
+  // The HQ clock's frames get a timestamp error with this prior σ too (0 = exact).
+  double hq_frame_jitter_s = 0.002;
+  // A clock offset known from elsewhere (synchronised sensors, still pairs: 0, a Δ found
+  // on an earlier take): only the extrinsic is solved, Δ's σ is 0, and every LQ frame with
+  // an HQ frame within max_gap_s of it at that Δ counts (one frame each is a still pair).
+  bool time_offset_given = false;
+  double time_offset_s = 0.0;
+  double max_gap_s = 0.015;
+  // A known lq_from_hq (an earlier alignment or rig.json): only Δ is solved.
+  bool extrinsic_given = false;
+  Rigid3d extrinsic;
+  double extrinsic_rotation_std_deg = 0.0, extrinsic_translation_std_m = 0.0;
+  std::string extrinsic_source;  // the file it came from
+  // Honest uncertainty: the solution is re-solved with each group of the correspondences
+  // left out in turn -- the image's 3 × 3 tiles (how much the geometry rests on one
+  // region), and up to this many groups of frame blocks (how much it rests on one
+  // stretch of time) -- and the larger spread is reported when it exceeds the
+  // covariance's σ (0 = off, covariance only).
+  int spread_groups = 8;
+  // The extrinsic is not determined (refused, or written flagged with keep_undetermined)
+  // when its 1-σ uncertainty exceeds these.
+  double max_rotation_std_deg = 0.5;
+  double max_translation_std_m = 0.02;
+  bool keep_undetermined = false;
+  void Check() const;  // InputError naming the bad option
 };
 
 struct LossCurvePoint {
@@ -78,10 +113,26 @@ struct AlignedFrame {
 
 struct AlignmentResult {
   double time_offset_s = 0.0;
-  double time_offset_std_s = 0.0;
+  double time_offset_std_s = 0.0;  // the larger of the covariance's and the spread's
+  std::string time_offset_source = "estimated";  // or "given"
   Rigid3d lq_from_hq;
-  double rotation_std_deg = 0.0;
+  double rotation_std_deg = 0.0;   // the larger of the covariance's and the spread's
   double translation_std_m = 0.0;
+  std::string extrinsic_source = "estimated";  // or the file of a given extrinsic
+  // The two estimates of the 1-σ uncertainties: the Gauss–Newton covariance (every
+  // residual independent) and the leave-one-group-out spread (0 groups: not measured).
+  double covariance_time_offset_std_s = 0.0;
+  double covariance_rotation_std_deg = 0.0, covariance_translation_std_m = 0.0;
+  double rotation_translation_correlation = 0.0;  // canonical, from the covariance
+  struct Spread {
+    int groups = 0;  // groups left out in turn (0: not measured)
+    double time_offset_std_s = 0.0, rotation_std_deg = 0.0, translation_std_m = 0.0;
+  };
+  Spread spread_blocks, spread_tiles;
+  // Depth of the inlier points in the LQ camera: median and the 10–90 % range (m).
+  double inlier_depth_median_m = 0.0, inlier_depth_p10_m = 0.0, inlier_depth_p90_m = 0.0;
+  bool extrinsic_determined = true;  // false only when written with keep_undetermined
+  std::vector<std::string> warnings;
   double confidence = 0.0;  // 1 − loss(Δ) / loss a frame period or more away, in [0, 1]
   std::vector<LossCurvePoint> loss_curve;  // loss (eq. 3, interpolated) over the window
   bool presearch_used = false;
@@ -98,6 +149,10 @@ struct AlignmentResult {
   std::string lq_path, hq_path;
   size_t lq_frames = 0, hq_frames = 0;
   double lq_first_timestamp_s = 0.0, hq_first_timestamp_s = 0.0;
+  // Not written: the final inlier correspondences and the LQ projection (for a joint rig
+  // solve over takes).
+  std::vector<Correspondence> final_correspondences;
+  LqProjection projection;
 };
 
 // Aligns the pair. Throws InputError for unusable input (empty recordings, no overlap in
@@ -123,6 +178,8 @@ inline constexpr const char* kAlignmentFormatName = "pairdepth-alignment";
 Json AlignmentToJson(const AlignmentResult& result, const AlignOptions& options);
 // Reads alignment.json (InputError naming the file and field when malformed).
 AlignmentResult ReadAlignment(const std::filesystem::path& path);
+// The lq_from_hq (and its σ) of an alignment.json or a rig.json, for --extrinsic.
+void ReadKnownExtrinsic(const std::filesystem::path& path, AlignOptions* options);
 
 // Loss-curve plot (PNG-ready BGR image) with the chosen Δ marked.
 cv::Mat PlotLossCurve(const AlignmentResult& result);

@@ -27,6 +27,17 @@ AlignmentResult KnownAlignment(const Recording& lq, const Recording& hq, double 
   return a;
 }
 
+namespace {
+
+Json SpreadToJson(const AlignmentResult::Spread& s) {
+  return {{"groups", s.groups},
+          {"time_offset_s", s.time_offset_std_s},
+          {"rotation_deg", s.rotation_std_deg},
+          {"translation_m", s.translation_std_m}};
+}
+
+}  // namespace
+
 Json AlignmentToJson(const AlignmentResult& r, const AlignOptions& o) {
   Json curve = Json::array();
   for (const LossCurvePoint& p : r.loss_curve) {
@@ -53,10 +64,27 @@ Json AlignmentToJson(const AlignmentResult& r, const AlignOptions& o) {
       {"version", 1},
       {"time_offset_s", r.time_offset_s},
       {"time_offset_std_s", r.time_offset_std_s},
+      {"time_offset_source", r.time_offset_source},
       {"lq_from_hq", Rigid3dToJson(r.lq_from_hq)},
       {"lq_from_hq_std",
        {{"rotation_deg", r.rotation_std_deg}, {"translation_m", r.translation_std_m}}},
-      {"confidence", r.confidence},
+      {"extrinsic_source", r.extrinsic_source},
+      {"extrinsic_determined", r.extrinsic_determined},
+      {"warnings", r.warnings},
+      {"uncertainty",
+       {{"covariance",
+         {{"time_offset_s", r.covariance_time_offset_std_s},
+          {"rotation_deg", r.covariance_rotation_std_deg},
+          {"translation_m", r.covariance_translation_std_m},
+          {"rotation_translation_correlation", r.rotation_translation_correlation}}},
+        {"spread",
+         {{"frame_blocks", SpreadToJson(r.spread_blocks)},
+          {"image_tiles", SpreadToJson(r.spread_tiles)}}}}},
+      {"inlier_depth_m",
+       {{"median", r.inlier_depth_median_m},
+        {"p10", r.inlier_depth_p10_m},
+        {"p90", r.inlier_depth_p90_m}}},
+      {"confidence", r.time_offset_source == "given" ? Json(nullptr) : Json(r.confidence)},
       {"loss_curve", curve},
       {"residuals",
        {{"median_px", r.median_px},
@@ -101,7 +129,14 @@ Json AlignmentToJson(const AlignmentResult& r, const AlignOptions& o) {
         {"min_inliers", o.min_inliers},
         {"min_moving", o.min_moving},
         {"min_confidence", o.min_confidence},
-        {"max_offset_std_s", o.max_time_offset_std_s}}},
+        {"max_offset_std_s", o.max_time_offset_std_s},
+        {"hq_frame_jitter_s", o.hq_frame_jitter_s},
+        {"time_offset_given", o.time_offset_given},
+        {"max_gap_s", o.max_gap_s},
+        {"spread_groups", o.spread_groups},
+        {"max_rotation_std_deg", o.max_rotation_std_deg},
+        {"max_translation_std_m", o.max_translation_std_m},
+        {"keep_undetermined", o.keep_undetermined}}},
       {"timing_s", timing},
       {"cpu_timing_s", cpu_timing},
   };
@@ -118,7 +153,27 @@ AlignmentResult ReadAlignment(const std::filesystem::path& path) {
   r.time_offset_s = f["time_offset_s"].FiniteDouble();
   r.lq_from_hq = ParseRigid3dJson(f["lq_from_hq"]);
   if (f.Has("time_offset_std_s")) r.time_offset_std_s = f["time_offset_std_s"].FiniteDouble();
-  if (f.Has("confidence")) r.confidence = f["confidence"].FiniteDouble();
+  if (f.Has("confidence") && !f["confidence"].value().is_null())
+    r.confidence = f["confidence"].FiniteDouble();
+  if (f.Has("time_offset_source")) {
+    r.time_offset_source = f["time_offset_source"].String();
+    if (r.time_offset_source != "given" && r.time_offset_source != "estimated")
+      f["time_offset_source"].Fail("expected \"given\" or \"estimated\"");
+  }
+  if (f.Has("lq_from_hq_std")) {
+    r.rotation_std_deg = f["lq_from_hq_std"]["rotation_deg"].FiniteDouble();
+    r.translation_std_m = f["lq_from_hq_std"]["translation_m"].FiniteDouble();
+  }
+  if (f.Has("extrinsic_source")) r.extrinsic_source = f["extrinsic_source"].String();
+  if (f.Has("extrinsic_determined")) {
+    if (!f["extrinsic_determined"].value().is_boolean())
+      f["extrinsic_determined"].Fail("expected true or false");
+    r.extrinsic_determined = f["extrinsic_determined"].value().get<bool>();
+  }
+  if (f.Has("warnings")) {
+    for (size_t i = 0; i < f["warnings"].ArraySize(); ++i)
+      r.warnings.push_back(f["warnings"][i].String());
+  }
   if (f.Has("loss_curve")) {
     const JsonField curve = f["loss_curve"];
     for (size_t i = 0; i < curve.ArraySize(); ++i) {
@@ -157,6 +212,32 @@ AlignmentResult ReadAlignment(const std::filesystem::path& path) {
     r.hq_first_timestamp_s = rec["hq"]["first_timestamp_s"].FiniteDouble();
   }
   return r;
+}
+
+void ReadKnownExtrinsic(const std::filesystem::path& path, AlignOptions* options) {
+  const Json root = ReadJsonFile(path);
+  const JsonField f(path.string(), &root);
+  const std::string format = f["format"].String();
+  if (format != kAlignmentFormatName && format != "pairdepth-rig") {
+    f["format"].Fail(std::string("expected \"") + kAlignmentFormatName +
+                     "\" or \"pairdepth-rig\" (an alignment.json or a rig.json)");
+  }
+  if (f["version"].Integer() != 1) f["version"].Fail("unsupported version (expected 1)");
+  if (f.Has("extrinsic_determined") && f["extrinsic_determined"].value().is_boolean() &&
+      !f["extrinsic_determined"].value().get<bool>()) {
+    f["extrinsic_determined"].Fail(
+        "this alignment's extrinsic is flagged as not determined; it cannot serve as a known "
+        "rig");
+  }
+  options->extrinsic = ParseRigid3dJson(f["lq_from_hq"]);
+  options->extrinsic_given = true;
+  options->extrinsic_source = path.string();
+  options->extrinsic_rotation_std_deg = 0.0;
+  options->extrinsic_translation_std_m = 0.0;
+  if (f.Has("lq_from_hq_std")) {
+    options->extrinsic_rotation_std_deg = f["lq_from_hq_std"]["rotation_deg"].FiniteDouble();
+    options->extrinsic_translation_std_m = f["lq_from_hq_std"]["translation_m"].FiniteDouble();
+  }
 }
 
 cv::Mat PlotLossCurve(const AlignmentResult& result) {

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 
@@ -186,6 +187,148 @@ TEST_F(AlignerTest, RejectsEmptyHqDepthAndBadTimelines) {
   EXPECT_TRUE(Contains(timeline, "frame 4: timestamp")) << timeline;
 }
 
+TEST_F(AlignerTest, AGivenClockOffsetSolvesTheRigAlone) {
+  AlignOptions options = FastOptions();
+  options.time_offset_given = true;
+  options.time_offset_s = truth_->time_offset_s;
+  const AlignmentResult r = AlignRecordings(Lq(), Hq(), options);
+  EXPECT_EQ(r.time_offset_s, truth_->time_offset_s);
+  EXPECT_EQ(r.time_offset_std_s, 0.0);
+  EXPECT_EQ(r.time_offset_source, "given");
+  EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, truth_->lq_from_hq), 0.1);
+  EXPECT_LT(TranslationDifferenceM(r.lq_from_hq, truth_->lq_from_hq), 0.005);
+  EXPECT_GT(r.inliers, 500);
+  EXPECT_TRUE(r.loss_curve.empty());
+  EXPECT_GT(r.rotation_std_deg, 0.0);
+  const Json json = AlignmentToJson(r, options);
+  EXPECT_EQ(json["time_offset_source"], "given");
+  EXPECT_TRUE(json["confidence"].is_null());
+  ScopedTempDir out;
+  WriteJsonFile(out / "alignment.json", json, false);
+  const AlignmentResult back = ReadAlignment(out / "alignment.json");
+  EXPECT_EQ(back.time_offset_source, "given");
+  EXPECT_DOUBLE_EQ(back.time_offset_s, truth_->time_offset_s);
+  EXPECT_TRUE(back.extrinsic_determined);
+}
+
+TEST_F(AlignerTest, AGivenOffsetOutsideTheOverlapIsRefusedWithOneLine) {
+  AlignOptions options = FastOptions();
+  options.time_offset_given = true;
+  options.time_offset_s = 100.0;
+  const std::string message = InputErrorMessage([&] { AlignRecordings(Lq(), Hq(), options); });
+  EXPECT_TRUE(Contains(message, "--time-offset 100 s pairs no LQ frame")) << message;
+  EXPECT_TRUE(Contains(message, "within 15 ms")) << message;
+  EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+}
+
+TEST_F(AlignerTest, AKnownExtrinsicEstimatesTheClockOffsetOnly) {
+  AlignOptions options = FastOptions();
+  options.extrinsic_given = true;
+  options.extrinsic = truth_->lq_from_hq;
+  options.extrinsic_source = "rig.json";
+  const AlignmentResult r = AlignRecordings(Lq(), Hq(), options);
+  EXPECT_NEAR(r.time_offset_s, truth_->time_offset_s, 0.002);
+  EXPECT_EQ(r.time_offset_source, "estimated");
+  EXPECT_EQ(r.extrinsic_source, "rig.json");
+  EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, truth_->lq_from_hq), 1e-9);
+  EXPECT_LT(TranslationDifferenceM(r.lq_from_hq, truth_->lq_from_hq), 1e-12);
+  EXPECT_GT(r.time_offset_std_s, 0.0);
+}
+
+TEST_F(AlignerTest, SigmaIncludesTheSpreadOfTheSolutionAndCoversTheError) {
+  AlignOptions options = FastOptions();
+  options.frames = 40;  // 5 blocks: the spread is over frame blocks too
+  const AlignmentResult r = AlignRecordings(Lq(), Hq(), options);
+  EXPECT_EQ(r.spread_blocks.groups, 5);
+  EXPECT_GE(r.spread_tiles.groups, 5);
+  EXPECT_GT(r.spread_blocks.rotation_std_deg, 0.0);
+  EXPECT_GT(r.spread_tiles.rotation_std_deg, 0.0);
+  EXPECT_GE(r.rotation_std_deg, r.covariance_rotation_std_deg);
+  EXPECT_GE(r.rotation_std_deg, r.spread_blocks.rotation_std_deg);
+  EXPECT_GE(r.rotation_std_deg, r.spread_tiles.rotation_std_deg);
+  EXPECT_GE(r.time_offset_std_s, r.covariance_time_offset_std_s);
+  EXPECT_GT(r.rotation_translation_correlation, 0.0);
+  EXPECT_LE(r.rotation_translation_correlation, 1.0);
+  // Honest: the errors lie within 3σ.
+  EXPECT_LT(std::abs(r.time_offset_s - truth_->time_offset_s), 3 * r.time_offset_std_s);
+  EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, truth_->lq_from_hq), 3 * r.rotation_std_deg);
+  EXPECT_LT(TranslationDifferenceM(r.lq_from_hq, truth_->lq_from_hq), 3 * r.translation_std_m);
+}
+
+// Issue 8's take: the tiny preset's first 2 s (the person turning on the spot, the wall
+// beyond the HQ's range), which once aligned 3.3° and 141 mm off reporting ±0.04°.
+TEST(AlignDegenerate, ANearPlanarTakeIsRefusedAsNotDetermined) {
+  SetProgressEnabled(false);
+  ScopedTempDir dir;
+  SimulateOptions sim;
+  sim.preset = "tiny";
+  sim.seed = 1;
+  sim.seconds = 2.0;
+  Simulate(dir / "sim", sim);
+  const fs::path seq = dir / "sim" / "seq000";
+  const Recording lq = ReadNativeRecording(seq / "lq"), hq = ReadNativeRecording(seq / "hq");
+  try {
+    AlignRecordings(lq, hq, AlignOptions());
+    FAIL() << "the degenerate take was aligned";
+  } catch (const AlignmentRefused& e) {
+    EXPECT_TRUE(Contains(e.what(), "cannot fix the extrinsic")) << e.what();
+  }
+  AlignOptions options;
+  options.min_inliers = 20;
+  try {
+    AlignRecordings(lq, hq, options);
+    FAIL() << "the degenerate take was aligned";
+  } catch (const AlignmentRefused& e) {
+    EXPECT_TRUE(Contains(e.what(), "the extrinsic is not determined")) << e.what();
+  }
+  // Written with the flag and the reason when asked to.
+  options.keep_undetermined = true;
+  options.min_moving = 1;
+  options.min_confidence = 0.0;
+  options.max_time_offset_std_s = 1.0;
+  const AlignmentResult r = AlignRecordings(lq, hq, options);
+  EXPECT_FALSE(r.extrinsic_determined);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_TRUE(Contains(r.warnings[0], "not determined")) << r.warnings[0];
+  EXPECT_GT(r.rotation_std_deg, 0.5);
+  EXPECT_FALSE(AlignmentToJson(r, options)["extrinsic_determined"].get<bool>());
+}
+
+// One LQ and one HQ frame of the same instant (a still pair), simulated.
+TEST(AlignStill, ASingleFramePairAlignsWithAGivenOffset) {
+  SetProgressEnabled(false);
+  ScopedTempDir dir;
+  SimulateOptions sim;
+  sim.seed = 3;
+  sim.seconds = 10.0;
+  sim.still = true;
+  sim.time_offset = "0";
+  Simulate(dir / "sim", sim);
+  const fs::path seq = dir / "sim" / "seq000";
+  const SimulationTruth truth = ReadSimulationTruth(seq);
+  const Recording lq = ReadNativeRecording(seq / "lq"), hq = ReadNativeRecording(seq / "hq");
+  ASSERT_EQ(lq.NumFrames(), 1u);
+  ASSERT_EQ(hq.NumFrames(), 1u);
+  // Without Δ the pair cannot be aligned, and the message says how.
+  const std::string message = InputErrorMessage([&] { AlignRecordings(lq, hq, AlignOptions()); });
+  EXPECT_TRUE(Contains(message, "--time-offset 0")) << message;
+  AlignOptions options;
+  options.time_offset_given = true;
+  options.time_offset_s = 0.0;
+  const AlignmentResult r = AlignRecordings(lq, hq, options);
+  EXPECT_EQ(r.frames.size(), 1u);
+  EXPECT_EQ(r.frames[0].hq0, 0u);
+  EXPECT_EQ(r.frames[0].hq1, 0u);
+  EXPECT_EQ(r.spread_blocks.groups, 0);  // one frame: no blocks
+  EXPECT_GE(r.spread_tiles.groups, 3);
+  const double er = RotationDifferenceDeg(r.lq_from_hq, truth.lq_from_hq);
+  const double et = TranslationDifferenceM(r.lq_from_hq, truth.lq_from_hq);
+  EXPECT_LT(er, 0.15);
+  EXPECT_LT(et, 0.005);
+  EXPECT_LT(er, 3 * r.rotation_std_deg);
+  EXPECT_LT(et, 3 * r.translation_std_m);
+}
+
 TEST(AlignOptions, RejectsBadValues) {
   AlignOptions options;
   options.max_offset_s = -1;
@@ -196,6 +339,13 @@ TEST(AlignOptions, RejectsBadValues) {
   options = AlignOptions();
   options.features.type = "brisk";
   EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "unknown feature type"));
+  options = AlignOptions();
+  options.spread_groups = 2;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "--spread-groups"));
+  options = AlignOptions();
+  options.time_offset_given = true;
+  options.time_offset_s = std::nan("");
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "--time-offset"));
 }
 
 TEST(ReadAlignment, NamesTheFileAndField) {

@@ -1,11 +1,15 @@
 #include "pairdepth/align/extrinsic.h"
 
 #include <ceres/ceres.h>
+#include <glog/logging.h>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
+#include <mutex>
+#include <Eigen/Eigenvalues>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
@@ -46,13 +50,37 @@ struct ReprojectionCost {
     return (*this)(q, t, offset, &zero, residual);
   }
 
-  // With the frame's own time error.
+  // With the LQ frame's own time error.
   template <typename T>
   bool operator()(const T* q, const T* t, const T* offset, const T* frame_error,
                   T* residual) const {
+    const T zero(0.0);
+    return Evaluate(q, t, offset, frame_error, &zero, &zero, residual);
+  }
+
+  // With the HQ frames' time errors: (HQ frame 0's, HQ frame 1's), or (LQ frame's,
+  // HQ frame 0's, HQ frame 1's).
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* offset, const T* e_a, const T* e_b,
+                  T* residual) const {
+    const T zero(0.0);
+    return Evaluate(q, t, offset, &zero, e_a, e_b, residual);
+  }
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* offset, const T* e_lq, const T* e_hq0,
+                  const T* e_hq1, T* residual) const {
+    return Evaluate(q, t, offset, e_lq, e_hq0, e_hq1, residual);
+  }
+
+  // Each timestamp is the true instant plus its error: the LQ instant t_lq − e_lq is
+  // placed between the HQ instants t_hq0 − e_hq0 and t_hq1 − e_hq1.
+  template <typename T>
+  bool Evaluate(const T* q, const T* t, const T* offset, const T* e_lq, const T* e_hq0,
+                const T* e_hq1, T* residual) const {
     const Eigen::Map<const Eigen::Quaternion<T>> rotation(q);
-    const T alpha = (T(c.lq_time_s) - offset[0] - frame_error[0] - T(c.hq_time0_s)) /
-                    T(c.hq_time1_s - c.hq_time0_s);
+    const T h0 = T(c.hq_time0_s) - e_hq0[0];
+    const T h1 = T(c.hq_time1_s) - e_hq1[0];
+    const T alpha = (T(c.lq_time_s) - offset[0] - e_lq[0] - h0) / (h1 - h0);
     const Eigen::Matrix<T, 3, 1> p0 = c.hq_point0.cast<T>();
     const Eigen::Matrix<T, 3, 1> p = p0 + alpha * (c.hq_point1.cast<T>() - p0);
     const Eigen::Matrix<T, 3, 1> in_lq = rotation * p + Eigen::Map<const Eigen::Matrix<T, 3, 1>>(t);
@@ -150,15 +178,64 @@ bool EstimateExtrinsicRansac(const std::vector<Correspondence>& correspondences,
 RefineResult RefineExtrinsic(const std::vector<Correspondence>& correspondences,
                              const LqProjection& lq, const Rigid3d& initial_lq_from_hq,
                              double initial_time_offset_s, const RefineOptions& options) {
-  THROW_CHECK_GT(options.robust_scale_px, 0.0);
+  TakeCorrespondences take;
+  take.correspondences = correspondences;
+  take.projection = lq;
+  take.time_offset_s = initial_time_offset_s;
+  take.refine_time_offset = options.refine_time_offset;
+  const RigRefineResult rig = RefineRig({take}, initial_lq_from_hq, options);
   RefineResult result;
+  result.lq_from_hq = rig.lq_from_hq;
+  result.time_offset_s = rig.time_offset_s[0];
+  result.time_offset_std_s = rig.time_offset_std_s[0];
+  result.rotation_std_deg = rig.rotation_std_deg;
+  result.translation_std_m = rig.translation_std_m;
+  result.covariance_ok = rig.covariance_ok;
+  result.rotation_translation_correlation = rig.rotation_translation_correlation;
+  result.iterations = rig.iterations;
+  result.initial_cost = rig.initial_cost;
+  result.final_cost = rig.final_cost;
+  return result;
+}
+
+namespace {
+
+// Largest canonical correlation of the two 3-vectors of a 6×6 covariance [A B; B' C]:
+// sqrt of the largest eigenvalue of A^-1/2 B C^-1 B' A^-1/2.
+double CanonicalCorrelation(const Eigen::Matrix<double, 6, 6>& cov) {
+  const Eigen::Matrix3d a = cov.topLeftCorner<3, 3>();
+  const Eigen::Matrix3d b = cov.topRightCorner<3, 3>();
+  const Eigen::Matrix3d c = cov.bottomRightCorner<3, 3>();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ea(a);
+  if (ea.eigenvalues().minCoeff() <= 0.0) return 1.0;
+  const Eigen::Matrix3d a_inv_sqrt = ea.operatorInverseSqrt();
+  const Eigen::LDLT<Eigen::Matrix3d> c_ldlt(c);
+  if (c_ldlt.info() != Eigen::Success) return 1.0;
+  const Eigen::Matrix3d m = a_inv_sqrt * b * c_ldlt.solve(b.transpose()) * a_inv_sqrt;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> em(0.5 * (m + m.transpose()));
+  return std::sqrt(std::clamp(em.eigenvalues().maxCoeff(), 0.0, 1.0));
+}
+
+}  // namespace
+
+RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
+                          const Rigid3d& initial_lq_from_hq, const RefineOptions& options) {
+  THROW_CHECK_GT(options.robust_scale_px, 0.0);
+  THROW_CHECK(!takes.empty());
+  RouteCeresLogging();
+  RigRefineResult result;
   result.lq_from_hq = initial_lq_from_hq;
-  result.time_offset_s = initial_time_offset_s;
-  if (correspondences.empty()) return result;
+  for (const TakeCorrespondences& take : takes) {
+    result.time_offset_s.push_back(take.time_offset_s);
+    result.time_offset_std_s.push_back(0.0);
+  }
+  size_t total = 0;
+  for (const TakeCorrespondences& take : takes) total += take.correspondences.size();
+  if (total == 0) return result;
 
   Eigen::Quaterniond q = initial_lq_from_hq.rotation.normalized();
   Eigen::Vector3d t = initial_lq_from_hq.translation;
-  double offset = initial_time_offset_s;
+  std::vector<double> offsets = result.time_offset_s;
 
   ceres::Problem::Options problem_options;
   problem_options.cost_function_ownership = ceres::TAKE_OWNERSHIP;
@@ -166,35 +243,73 @@ RefineResult RefineExtrinsic(const std::vector<Correspondence>& correspondences,
   ceres::Problem problem(problem_options);
   ceres::CauchyLoss loss(1.0);  // residuals are already divided by the robust scale
   const double inv_scale = 1.0 / options.robust_scale_px;
-  const bool per_frame = options.frame_time_jitter_s > 0.0 && options.refine_time_offset;
-  std::map<int, double> frame_errors;  // stable addresses for Ceres
-  for (const Correspondence& c : correspondences) {
-    if (per_frame) {
-      double* error = &frame_errors[c.frame];
-      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1>(
-          new ReprojectionCost(c, lq, inv_scale));
-      problem.AddResidualBlock(cost, &loss, q.coeffs().data(), t.data(), &offset, error);
-    } else {
-      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1>(
-          new ReprojectionCost(c, lq, inv_scale));
-      problem.AddResidualBlock(cost, &loss, q.coeffs().data(), t.data(), &offset);
+  // Stable addresses for Ceres: a time error per (take, LQ frame) and per (take, HQ frame).
+  std::map<std::pair<size_t, int>, double> lq_errors, hq_errors;
+  std::vector<bool> take_refines(takes.size(), false);
+  for (size_t k = 0; k < takes.size(); ++k) {
+    const TakeCorrespondences& take = takes[k];
+    const bool refine_offset = options.refine_time_offset && take.refine_time_offset;
+    take_refines[k] = refine_offset && !take.correspondences.empty();
+    const bool per_frame = options.frame_time_jitter_s > 0.0 && refine_offset;
+    const bool per_hq_frame = options.hq_frame_time_jitter_s > 0.0 && refine_offset;
+    for (const Correspondence& c : take.correspondences) {
+      auto* functor = new ReprojectionCost(c, take.projection, inv_scale);
+      const bool hq_errors_here = per_hq_frame && c.hq_frame0 >= 0 && c.hq_frame1 >= 0 &&
+                                  c.hq_frame0 != c.hq_frame1;
+      if (hq_errors_here) {
+        double* e_lq = per_frame ? &lq_errors[{k, c.frame}] : nullptr;
+        double* e0 = &hq_errors[{k, c.hq_frame0}];
+        double* e1 = &hq_errors[{k, c.hq_frame1}];
+        if (e_lq != nullptr) {
+          problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1, 1, 1>(functor),
+              &loss, q.coeffs().data(), t.data(), &offsets[k], e_lq, e0, e1);
+        } else {
+          problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1, 1>(functor), &loss,
+              q.coeffs().data(), t.data(), &offsets[k], e0, e1);
+        }
+      } else if (per_frame) {
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1>(functor), &loss,
+            q.coeffs().data(), t.data(), &offsets[k], &lq_errors[{k, c.frame}]);
+      } else {
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1>(functor), &loss,
+            q.coeffs().data(), t.data(), &offsets[k]);
+      }
+    }
+    if (!take.correspondences.empty() && !refine_offset) {
+      problem.SetParameterBlockConstant(&offsets[k]);
     }
   }
-  for (auto& [frame, error] : frame_errors) {
-    (void)frame;
+  for (auto& [key, error] : lq_errors) {
+    (void)key;
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FrameTimePrior, 1, 1>(
                                  new FrameTimePrior{1.0 / options.frame_time_jitter_s}),
                              nullptr, &error);
   }
+  for (auto& [key, error] : hq_errors) {
+    (void)key;
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FrameTimePrior, 1, 1>(
+                                 new FrameTimePrior{1.0 / options.hq_frame_time_jitter_s}),
+                             nullptr, &error);
+  }
   problem.SetManifold(q.coeffs().data(), new ceres::EigenQuaternionManifold);
-  if (!options.refine_time_offset) problem.SetParameterBlockConstant(&offset);
+  if (!options.refine_extrinsic) {
+    problem.SetParameterBlockConstant(q.coeffs().data());
+    problem.SetParameterBlockConstant(t.data());
+  }
+  const bool any_offset = std::find(take_refines.begin(), take_refines.end(), true) !=
+                          take_refines.end();
+  if (!options.refine_extrinsic && !any_offset) return result;  // nothing to solve
 
   ceres::Solver::Options solver_options;
-  // Every residual touches 7–9 of the 8 + frames parameters, so the Jacobian is sparse:
-  // the normal equations J'J cost ~64 flops per residual, where DENSE_QR factored the
-  // dense (2 × correspondences) × (8 + frames) Jacobian, ~3 GFLOP per iteration for the
-  // 46 000 correspondences of a well-textured pair (its solves took 36 of that pair's
-  // 110 CPU seconds; now 4).
+  // Every residual touches 7–11 of the 7 + takes + frames parameters, so the Jacobian is
+  // sparse: the normal equations J'J cost ~64 flops per residual, where DENSE_QR factored
+  // the dense (2 × correspondences) × (8 + frames) Jacobian, ~3 GFLOP per iteration for
+  // the 46 000 correspondences of a well-textured pair (its solves took 36 of that pair's
+  // 110 CPU seconds; then 4).
 #if defined(CERES_NO_SPARSE)
   solver_options.linear_solver_type = ceres::DENSE_QR;
 #else
@@ -209,7 +324,7 @@ RefineResult RefineExtrinsic(const std::vector<Correspondence>& correspondences,
   ceres::Solve(solver_options, &problem, &summary);
 
   result.lq_from_hq = Rigid3d(q, t);
-  result.time_offset_s = offset;
+  result.time_offset_s = offsets;
   result.iterations = static_cast<int>(summary.iterations.size());
   result.initial_cost = summary.initial_cost;
   result.final_cost = summary.final_cost;
@@ -218,10 +333,13 @@ RefineResult RefineExtrinsic(const std::vector<Correspondence>& correspondences,
     // Residuals were scaled by 1/robust_scale, i.e. assumed σ = robust_scale px; rescale
     // by the spread actually seen (1.4826 · median absolute residual of the inliers).
     std::vector<double> errors;
-    errors.reserve(correspondences.size());
-    for (const Correspondence& c : correspondences) {
-      const double e = ReprojectionErrorPx(c, lq, result.lq_from_hq, offset);
-      if (e < 3.0 * options.robust_scale_px) errors.push_back(e);
+    errors.reserve(total);
+    for (size_t k = 0; k < takes.size(); ++k) {
+      for (const Correspondence& c : takes[k].correspondences) {
+        const double e =
+            ReprojectionErrorPx(c, takes[k].projection, result.lq_from_hq, offsets[k]);
+        if (e < 3.0 * options.robust_scale_px) errors.push_back(e);
+      }
     }
     const double sigma_px = std::max(1e-3, 1.4826 * Median(errors) / std::sqrt(2.0));
     const double variance_scale = (sigma_px * sigma_px) * inv_scale * inv_scale;
@@ -238,27 +356,147 @@ RefineResult RefineExtrinsic(const std::vector<Correspondence>& correspondences,
 #endif
     covariance_options.num_threads = std::max(1, GetNumThreads());
     ceres::Covariance covariance(covariance_options);
-    std::vector<std::pair<const double*, const double*>> blocks = {
-        {q.coeffs().data(), q.coeffs().data()}, {t.data(), t.data()}};
-    if (options.refine_time_offset) blocks.emplace_back(&offset, &offset);
+    std::vector<std::pair<const double*, const double*>> blocks;
+    if (options.refine_extrinsic) {
+      blocks = {{q.coeffs().data(), q.coeffs().data()},
+                {t.data(), t.data()},
+                {q.coeffs().data(), t.data()}};
+    }
+    for (size_t k = 0; k < takes.size(); ++k) {
+      if (take_refines[k]) blocks.emplace_back(&offsets[k], &offsets[k]);
+    }
     if (covariance.Compute(blocks, &problem)) {
-      double qq[3 * 3], tt[3 * 3], oo = 0.0;
-      covariance.GetCovarianceBlockInTangentSpace(q.coeffs().data(), q.coeffs().data(), qq);
-      covariance.GetCovarianceBlock(t.data(), t.data(), tt);
-      if (options.refine_time_offset) covariance.GetCovarianceBlock(&offset, &offset, &oo);
-      // Ceres's quaternion manifold: x ⊞ δ = [cos|δ|, sin|δ| δ/|δ|] ⊗ x, a rotation by
-      // 2|δ|, so the angle's σ is twice the tangent's.
-      const double rotation_var = qq[0] + qq[4] + qq[8];
-      result.rotation_std_deg =
-          2.0 * std::sqrt(std::max(0.0, rotation_var * variance_scale)) * 180.0 / M_PI;
-      result.translation_std_m = std::sqrt(std::max(0.0, (tt[0] + tt[4] + tt[8]) * variance_scale));
-      // With per-frame time errors the offset's variance is dominated by their priors,
-      // which are in seconds, not pixels: no pixel rescaling then.
-      result.time_offset_std_s = std::sqrt(std::max(0.0, oo * (per_frame ? 1.0 : variance_scale)));
+      if (options.refine_extrinsic) {
+        double qq[3 * 3], tt[3 * 3], qt[3 * 3];
+        covariance.GetCovarianceBlockInTangentSpace(q.coeffs().data(), q.coeffs().data(), qq);
+        covariance.GetCovarianceBlock(t.data(), t.data(), tt);
+        covariance.GetCovarianceBlockInTangentSpace(q.coeffs().data(), t.data(), qt);
+        // Ceres's quaternion manifold: x ⊞ δ = [cos|δ|, sin|δ| δ/|δ|] ⊗ x, a rotation by
+        // 2|δ|, so the rotation vector is twice the tangent.
+        Eigen::Matrix<double, 6, 6> cov;
+        const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> mqq(qq), mtt(tt),
+            mqt(qt);
+        cov.topLeftCorner<3, 3>() = 4.0 * mqq;
+        cov.topRightCorner<3, 3>() = 2.0 * mqt;
+        cov.bottomLeftCorner<3, 3>() = 2.0 * mqt.transpose();
+        cov.bottomRightCorner<3, 3>() = mtt;
+        cov *= variance_scale;
+        result.rotation_std_deg =
+            std::sqrt(std::max(0.0, cov.topLeftCorner<3, 3>().trace())) * 180.0 / M_PI;
+        result.translation_std_m = std::sqrt(std::max(0.0, cov.bottomRightCorner<3, 3>().trace()));
+        result.rotation_translation_correlation = CanonicalCorrelation(cov);
+      }
+      for (size_t k = 0; k < takes.size(); ++k) {
+        if (!take_refines[k]) continue;
+        double oo = 0.0;
+        covariance.GetCovarianceBlock(&offsets[k], &offsets[k], &oo);
+        // With per-frame time errors the offset's variance is dominated by their priors,
+        // which are in seconds, not pixels: no pixel rescaling then.
+        const bool per_frame =
+            options.frame_time_jitter_s > 0.0 || options.hq_frame_time_jitter_s > 0.0;
+        result.time_offset_std_s[k] = std::sqrt(std::max(0.0, oo * (per_frame ? 1.0 : variance_scale)));
+      }
       result.covariance_ok = true;
     }
   }
   return result;
+}
+
+SolutionSpread JackknifeSpread(const std::vector<TakeCorrespondences>& takes,
+                               const RigRefineResult& solution, const RefineOptions& options) {
+  SolutionSpread spread;
+  spread.time_offset_std_s.assign(takes.size(), 0.0);
+  std::map<int, size_t> sizes;
+  for (const TakeCorrespondences& take : takes) {
+    for (const Correspondence& c : take.correspondences) {
+      if (c.group >= 0) ++sizes[c.group];
+    }
+  }
+  std::vector<int> groups;
+  for (const auto& [g, n] : sizes) {
+    if (n > 0) groups.push_back(g);
+  }
+  if (groups.size() < 3) return spread;
+  RefineOptions sub = options;
+  sub.compute_covariance = false;
+  sub.max_iterations = std::min(options.max_iterations, 30);
+  std::vector<Eigen::Vector3d> rotations(groups.size()), translations(groups.size());
+  std::vector<std::vector<double>> offsets(groups.size());
+  for (size_t gi = 0; gi < groups.size(); ++gi) {
+    std::vector<TakeCorrespondences> rest = takes;
+    for (size_t k = 0; k < rest.size(); ++k) {
+      auto& cs = rest[k].correspondences;
+      cs.erase(std::remove_if(cs.begin(), cs.end(),
+                              [&](const Correspondence& c) { return c.group == groups[gi]; }),
+               cs.end());
+      rest[k].time_offset_s = solution.time_offset_s[k];
+    }
+    const RigRefineResult r = RefineRig(rest, solution.lq_from_hq, sub);
+    // Rotation vector of r · solution⁻¹ (degrees) and the translation difference.
+    const Eigen::AngleAxisd d(r.lq_from_hq.rotation * solution.lq_from_hq.rotation.inverse());
+    rotations[gi] = d.axis() * d.angle() * 180.0 / M_PI;
+    translations[gi] = r.lq_from_hq.translation - solution.lq_from_hq.translation;
+    offsets[gi] = r.time_offset_s;
+    spread.group_ids.push_back(groups[gi]);
+    spread.rotation_deg.push_back(rotations[gi].norm());
+    spread.translation_m.push_back(translations[gi].norm());
+    spread.solutions.push_back(r);
+  }
+  const double g = static_cast<double>(groups.size());
+  Eigen::Vector3d mean_r = Eigen::Vector3d::Zero(), mean_t = Eigen::Vector3d::Zero();
+  for (size_t gi = 0; gi < groups.size(); ++gi) {
+    mean_r += rotations[gi] / g;
+    mean_t += translations[gi] / g;
+  }
+  double var_r = 0.0, var_t = 0.0;
+  for (size_t gi = 0; gi < groups.size(); ++gi) {
+    var_r += (rotations[gi] - mean_r).squaredNorm();
+    var_t += (translations[gi] - mean_t).squaredNorm();
+  }
+  spread.groups = static_cast<int>(groups.size());
+  spread.rotation_std_deg = std::sqrt((g - 1.0) / g * var_r);
+  spread.translation_std_m = std::sqrt((g - 1.0) / g * var_t);
+  for (size_t k = 0; k < takes.size(); ++k) {
+    // Only the groups that hold correspondences of this take move its Δ.
+    double mean = 0.0;
+    for (size_t gi = 0; gi < groups.size(); ++gi) mean += offsets[gi][k] / g;
+    double var = 0.0;
+    for (size_t gi = 0; gi < groups.size(); ++gi) var += std::pow(offsets[gi][k] - mean, 2);
+    spread.time_offset_std_s[k] = std::sqrt((g - 1.0) / g * var);
+  }
+  return spread;
+}
+
+namespace {
+
+// glog messages (Ceres's) as spdlog debug lines.
+class SpdlogSink : public google::LogSink {
+ public:
+  void send(google::LogSeverity severity, const char* /*full_filename*/,
+            const char* base_filename, int line, const google::LogMessageTime& /*time*/,
+            const char* message, size_t message_len) override {
+    spdlog::debug("ceres ({}:{}, severity {}): {}", base_filename, line, static_cast<int>(severity),
+                  std::string(message, message_len));
+  }
+};
+
+}  // namespace
+
+void RouteCeresLogging() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    if (!google::IsGoogleLoggingInitialized()) google::InitGoogleLogging("pairdepth");
+    // No log files, nothing on stderr but a fatal error; every message to the sink.
+    for (google::LogSeverity s : {google::GLOG_INFO, google::GLOG_WARNING, google::GLOG_ERROR,
+                                  google::GLOG_FATAL}) {
+      google::SetLogDestination(s, "");
+    }
+    FLAGS_logtostderr = false;
+    FLAGS_alsologtostderr = false;
+    FLAGS_stderrthreshold = google::GLOG_FATAL;
+    static SpdlogSink sink;
+    google::AddLogSink(&sink);
+  });
 }
 
 }  // namespace pairdepth

@@ -26,6 +26,11 @@ struct Correspondence {
   double lq_time_s = 0.0;                               // LQ clock
   double hq_time0_s = 0.0, hq_time1_s = 1.0;            // HQ clock, t_hq1 > t_hq0
   int frame = 0;                                        // caller's frame id, for statistics
+  // The HQ frames of hq_point0 / hq_point1 (-1 = none): with RefineOptions::
+  // hq_frame_time_jitter_s each gets its own timestamp error, as LQ frames do.
+  int hq_frame0 = -1, hq_frame1 = -1;
+  // Which group JackknifeSpread leaves out with this correspondence (-1 = never).
+  int group = -1;
 
   // A correspondence with one HQ observation (no motion model: Δ has no effect on it).
   static Correspondence Static(const Eigen::Vector2d& lq_pixel, const Eigen::Vector3d& hq_point,
@@ -60,11 +65,16 @@ bool EstimateExtrinsicRansac(const std::vector<Correspondence>& correspondences,
 struct RefineOptions {
   double robust_scale_px = 2.0;    // Cauchy kernel scale
   bool refine_time_offset = true;  // solve Δ too (needs moving points)
+  bool refine_extrinsic = true;    // false: lq_from_hq is known (held fixed), only Δ is solved
   // Timestamp noise of one frame (seconds; 0 = none). Each frame (Correspondence::frame)
   // then gets its own time error δ_f with a zero-mean prior of this σ, so that Δ is the
   // offset of the clocks, not of the few frames with the most moving points: every
   // timestamp is off by its jitter, and a frame's many points cannot average that out.
   double frame_time_jitter_s = 0.0;
+  // The same for the HQ clock's frames (Correspondence::hq_frame0/1): both sensors stamp
+  // their frames with noise, and the interpolated HQ point's instant is off by the HQ
+  // frames' errors as much as the LQ frame's (0 = HQ timestamps exact).
+  double hq_frame_time_jitter_s = 0.0;
   int max_iterations = 100;
   bool compute_covariance = true;
 };
@@ -78,6 +88,10 @@ struct RefineResult {
   double rotation_std_deg = 0.0;
   double translation_std_m = 0.0;
   bool covariance_ok = false;
+  // Correlation of rotation and translation: the largest canonical correlation of the two
+  // 3-vectors under the covariance (1 = a rotation and a translation explain the data
+  // equally well, as for a near-planar point set seen from afar). 0 when not computed.
+  double rotation_translation_correlation = 0.0;
   int iterations = 0;
   double initial_cost = 0.0, final_cost = 0.0;
 };
@@ -85,5 +99,52 @@ struct RefineResult {
 RefineResult RefineExtrinsic(const std::vector<Correspondence>& correspondences,
                              const LqProjection& lq, const Rigid3d& initial_lq_from_hq,
                              double initial_time_offset_s, const RefineOptions& options);
+
+// One rig over several takes: the correspondences of each take with its own LQ projection
+// and clock offset, one shared lq_from_hq.
+struct TakeCorrespondences {
+  std::vector<Correspondence> correspondences;
+  LqProjection projection;
+  double time_offset_s = 0.0;      // start value (the value, when not refined)
+  bool refine_time_offset = true;  // and RefineOptions::refine_time_offset
+};
+
+struct RigRefineResult {
+  Rigid3d lq_from_hq;
+  std::vector<double> time_offset_s, time_offset_std_s;  // per take
+  double rotation_std_deg = 0.0, translation_std_m = 0.0;
+  double rotation_translation_correlation = 0.0;
+  bool covariance_ok = false;
+  int iterations = 0;
+  double initial_cost = 0.0, final_cost = 0.0;
+};
+
+// Jointly refines the shared extrinsic and each take's Δ (and per-frame time errors);
+// frame ids are per take. RefineExtrinsic is this with one take.
+RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
+                          const Rigid3d& initial_lq_from_hq, const RefineOptions& options);
+
+// The spread of the solution when each group of correspondences (Correspondence::group)
+// is left out in turn and the rest re-solved from `solution` (a jackknife): an
+// uncertainty that sees what the Gauss–Newton covariance cannot -- errors shared by the
+// correspondences of one group (a frame block's timing, a region's depth bias, a
+// near-planar subset that lets rotation and translation trade off), since the covariance
+// takes every residual as independent. σ² = (G − 1) / G · Σ_g |θ_g − θ̄|².
+struct SolutionSpread {
+  int groups = 0;  // groups left out (0: fewer than 3 with correspondences, not measured)
+  double rotation_std_deg = 0.0, translation_std_m = 0.0;
+  std::vector<double> time_offset_std_s;  // per take
+  // Of each left-out solution: the group, its rotation and translation distance from
+  // `solution` (degrees, metres).
+  std::vector<int> group_ids;
+  std::vector<double> rotation_deg, translation_m;
+  std::vector<RigRefineResult> solutions;  // each left-out solve
+};
+SolutionSpread JackknifeSpread(const std::vector<TakeCorrespondences>& takes,
+                               const RigRefineResult& solution, const RefineOptions& options);
+
+// Routes glog (Ceres's logger) into spdlog at debug level, once per process, so that a
+// run at the default level shows nothing from Ceres (RefineRig calls it).
+void RouteCeresLogging();
 
 }  // namespace pairdepth

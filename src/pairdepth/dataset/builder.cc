@@ -15,6 +15,8 @@
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/align/frame_matching.h"
 #include "pairdepth/dataset/dataset.h"
+
+#include <spdlog/spdlog.h>
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/readers.h"
 #include "pairdepth/util/check.h"
@@ -269,6 +271,13 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
     p.hq = OpenRecording(pair.hq, RecordingReaderOptions{});
     const AlignmentResult alignment = ReadAlignment(pair.alignment);
     CheckAlignmentBelongs(alignment, pair.alignment, p.lq, p.hq);
+    if (!alignment.extrinsic_determined) {
+      spdlog::warn(
+          "{}: this alignment's extrinsic is flagged as not determined (align "
+          "--keep-undetermined); its targets may be misregistered: {}",
+          pair.alignment.string(),
+          alignment.warnings.empty() ? std::string("no reason recorded") : alignment.warnings[0]);
+    }
     if (options.mask_source == MaskSource::kFolder) {
       if (pair.mask_dir.empty()) {
         THROW_INPUT_ERROR << "pair " << pair.lq.string()
@@ -353,6 +362,10 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
   partial += ".partial";
   const fs::path key_file = partial / "build.json";
   const fs::path log_file = partial / "progress.jsonl";
+  if (fs::is_directory(partial, ec) && fs::is_empty(partial, ec)) {
+    // Killed between creating the folder and writing its key: nothing is there.
+    fs::remove(partial, ec);
+  }
   if (fs::exists(partial, ec)) {
     bool same = false;
     if (fs::is_regular_file(key_file, ec)) {
@@ -371,8 +384,16 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
       fs::remove_all(partial);
     }
   }
-  fs::create_directories(partial);
-  if (!fs::exists(key_file, ec)) WriteJsonFile(key_file, key, true);
+  if (!fs::exists(partial, ec)) {
+    // The folder appears with its key or not at all (a kill in between leaves only
+    // PARTIAL.new, ours, removed here next time).
+    fs::path fresh = partial;
+    fresh += ".new";
+    fs::remove_all(fresh, ec);
+    fs::create_directories(fresh);
+    WriteJsonFile(fresh / "build.json", key, true);
+    fs::rename(fresh, partial);
+  }
   for (const PreparedSequence& p : seqs) {
     for (const char* kind : {"lq_color", "lq_depth", "target_depth", "target_color", "mask"}) {
       fs::create_directories(partial / p.info.name / kind);

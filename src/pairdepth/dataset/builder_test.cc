@@ -11,6 +11,7 @@
 
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/dataset/target_accuracy.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/recording_writer.h"
@@ -307,12 +308,7 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
   Simulate(dir.path() / "sim", sim);
   const fs::path seq = dir.path() / "sim" / "seq000";
   const SimulationTruth truth = ReadSimulationTruth(seq);
-  const Recording lq = ReadNativeRecording(seq / "lq");
-  const Recording hq = ReadNativeRecording(seq / "hq");
-  WriteJsonFile(seq / "alignment.json",
-                AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
-                                AlignOptions{}),
-                false);
+  WriteTrueAlignment(seq, {}, false);
   const std::vector<DatasetPair> pairs = {
       {seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"}};
 
@@ -387,12 +383,7 @@ TEST(BuilderSimulated, TargetCheckCountsTargetsOffTheLqDepth) {
   Simulate(dir.path() / "sim", sim);
   const fs::path seq = dir.path() / "sim" / "seq000";
   const SimulationTruth truth = ReadSimulationTruth(seq);
-  const Recording lq = ReadNativeRecording(seq / "lq");
-  const Recording hq = ReadNativeRecording(seq / "hq");
-  WriteJsonFile(seq / "alignment.json",
-                AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
-                                AlignOptions{}),
-                false);
+  WriteTrueAlignment(seq, {}, false);
   const std::vector<DatasetPair> pairs = {{seq / "lq", seq / "hq", seq / "alignment.json", {}}};
   BuildDatasetOptions before;  // the paper's points with the see-through test alone
   before.ground_truth.warp.method = WarpMethod::kPoints;

@@ -141,6 +141,52 @@ expect_error "align missing LQ" "nothing-here" align --lq "$TMP/nothing-here" --
 expect_error "align refuses a pair without keypoints" "cannot fix the extrinsic" align --lq "$TMP/sim/seq000/lq" --hq "$TMP/sim/seq000/hq" --out "$TMP/a3.json" --plot "$TMP/a3.png"
 check "no output after a refusal" test ! -e "$TMP/a3.json" -a ! -e "$TMP/a3.png"
 expect_error "align bad option" "--features: unknown feature type 'surf'" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/a4.json" --features surf
+# At the default log level stderr holds the project's own lines only (no glog/Ceres lines).
+check "align stderr: the project's lines only" bash -c "'$BIN' align --lq '$TMP/pair/seq000/lq' --hq '$TMP/pair/seq000/hq' --frames 24 --rematch-iterations 1 --out '$TMP/a5.json' 2>'$TMP/align.err' >/dev/null && test -s '$TMP/align.err' && ! grep -Ev '^\[[0-9]{2}:[0-9]{2}:[0-9]{2} [A-Z]\] ' '$TMP/align.err'"
+# Reader options reach align.
+expect_error "align reader options" "lq/rgb.txt: file does not exist" align --from tum --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/a6.json"
+# A known clock offset: only the extrinsic is solved, and build-dataset takes the result.
+DELTA=$(json_value "$TMP/pair/seq000/truth.json" time_offset_s)
+check "align --time-offset" bash -c "'$BIN' --quiet align --lq '$TMP/pair/seq000/lq' --hq '$TMP/pair/seq000/hq' --frames 24 --rematch-iterations 1 --time-offset '$DELTA' --out '$TMP/given.json' > '$TMP/given.txt'"
+check "align --time-offset prints it as given" grep -q "^Δ = .* ms (given" "$TMP/given.txt"
+check "align --time-offset writes the source and the rig" python3 -c "
+import json, math
+a = json.load(open('$TMP/given.json')); t = json.load(open('$TMP/pair/seq000/truth.json'))
+assert a['time_offset_source'] == 'given' and a['time_offset_std_s'] == 0 and a['time_offset_s'] == t['time_offset_s'], a['time_offset_source']
+assert a['confidence'] is None and a['loss_curve'] == [], a['confidence']
+assert math.dist(a['lq_from_hq']['translation_m'], t['lq_from_hq']['translation_m']) < 0.005
+assert a['extrinsic_determined'] is True and a['warnings'] == []
+"
+expect_error "align --time-offset outside the overlap" "--time-offset 500 s pairs no LQ frame with an HQ frame within 15 ms" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --time-offset 500 --out "$TMP/a7.json"
+expect_error "align --time-offset has no loss curve" "--plot: there is no loss curve" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --time-offset 0 --plot "$TMP/a7.png" --out "$TMP/a7.json"
+check "no output after the refusals" test ! -e "$TMP/a7.json" -a ! -e "$TMP/a6.json"
+# A known extrinsic: only Δ is solved.
+check "align --extrinsic" "$BIN" --quiet align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --frames 24 --rematch-iterations 1 --extrinsic "$TMP/given.json" --out "$TMP/known.json"
+check "align --extrinsic keeps it" python3 -c "
+import json
+a = json.load(open('$TMP/known.json')); g = json.load(open('$TMP/given.json')); t = json.load(open('$TMP/pair/seq000/truth.json'))
+assert a['lq_from_hq'] == g['lq_from_hq'] and a['extrinsic_source'].endswith('given.json'), a['extrinsic_source']
+assert a['time_offset_source'] == 'estimated' and abs(a['time_offset_s'] - t['time_offset_s']) < 0.003
+"
+expect_error "align --time-offset with --extrinsic" "nothing to estimate" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --time-offset 0 --extrinsic "$TMP/given.json" --out "$TMP/a8.json"
+# A still pair (one frame each, the same instant) aligns with --time-offset 0 and builds a dataset.
+check "simulate a still pair" "$BIN" --quiet simulate --seconds 10 --seed 3 --still --time-offset 0 --out "$TMP/still" >/dev/null
+expect_error "align a still pair without Δ" "finding the clock offset needs at least 3 \(a still pair aligns with --time-offset 0\)" align --lq "$TMP/still/seq000/lq" --hq "$TMP/still/seq000/hq" --out "$TMP/still.json"
+check "align a still pair" "$BIN" --quiet align --lq "$TMP/still/seq000/lq" --hq "$TMP/still/seq000/hq" --time-offset 0 --out "$TMP/still.json" >/dev/null
+check "build-dataset from a still pair" bash -c "'$BIN' --quiet build-dataset --pair '$TMP/still/seq000/lq' '$TMP/still/seq000/hq' '$TMP/still.json' --out '$TMP/still-ds' >/dev/null && python3 -c \"import json; m=json.load(open('$TMP/still-ds/manifest.json')); assert len(m['samples']) == 1, len(m['samples'])\""
+# One rig over two takes (here the same pair twice): rig.json and an alignment per take.
+check "align --pair --out-dir" bash -c "'$BIN' --quiet align --pair '$TMP/pair/seq000/lq' '$TMP/pair/seq000/hq' --pair '$TMP/pair/seq000/lq' '$TMP/pair/seq000/hq' --frames 24 --rematch-iterations 1 --out-dir '$TMP/rig' > '$TMP/rig.txt'"
+check "align --pair writes rig.json and the takes" python3 -c "
+import json
+r = json.load(open('$TMP/rig/rig.json'))
+assert r['format'] == 'pairdepth-rig' and r['joint_takes'] == 2, r['joint_takes']
+assert [t['alignment'] for t in r['takes']] == ['take00/alignment.json', 'take01/alignment.json'], r['takes']
+a = json.load(open('$TMP/rig/take00/alignment.json'))
+assert a['lq_from_hq'] == r['lq_from_hq'] and 'joint over 2 takes' in a['extrinsic_source']
+"
+check "align --pair prints the joint rig" grep -q "^joint lq_from_hq over 2 takes" "$TMP/rig.txt"
+expect_error "align --pair without --out-dir" "--pair: give --out-dir" align --pair "$TMP/pair/seq000/lq" "$TMP/pair/seq000/hq"
+expect_error "align --pair no overwrite" "rig.*already exists; pass --force" align --pair "$TMP/pair/seq000/lq" "$TMP/pair/seq000/hq" --out-dir "$TMP/rig"
 
 # build-dataset: the aligned pair with the simulator's person masks; then a build killed
 # part-way and resumed must give the same bytes as one uninterrupted build.

@@ -1,34 +1,91 @@
-// pairdepth align --lq DIR --hq DIR --out alignment.json: clock offset and rig extrinsic.
+// pairdepth align --lq DIR --hq DIR --out alignment.json: clock offset and rig extrinsic;
+// pairdepth align --pair LQ HQ [--pair ...] --out-dir DIR: one rig over many takes.
 
+#include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <set>
 
 #include "pairdepth/align/aligner.h"
+#include "pairdepth/align/rig.h"
 #include "pairdepth/exe/command.h"
 #include "pairdepth/io/image_io.h"
+#include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/json.h"
 
+namespace fs = std::filesystem;
+
 namespace pairdepth {
 namespace {
+
+void PrintAlignment(const AlignmentResult& r) {
+  const auto q = r.lq_from_hq.RotationXyzw();
+  const auto t = r.lq_from_hq.translation;
+  if (r.time_offset_source == "given") {
+    std::printf("Δ = %+.3f ms (given; t_lq = t_hq + Δ)\n", r.time_offset_s * 1e3);
+  } else {
+    std::printf("Δ = %+.3f ms ± %.3f ms (t_lq = t_hq + Δ), confidence %.2f\n",
+                r.time_offset_s * 1e3, r.time_offset_std_s * 1e3, r.confidence);
+  }
+  std::printf(
+      "lq_from_hq: rotation xyzw [%.6f %.6f %.6f %.6f] (%.3f° ± %.4f°), translation "
+      "[%.4f %.4f %.4f] m (± %.2f mm)%s\n",
+      q[0], q[1], q[2], q[3], 2.0 * std::acos(std::min(1.0, std::abs(q[3]))) * 180.0 / M_PI,
+      r.rotation_std_deg, t.x(), t.y(), t.z(), r.translation_std_m * 1e3,
+      r.extrinsic_source == "estimated" ? "" : (" (from " + r.extrinsic_source + ")").c_str());
+  std::printf(
+      "residuals: median %.2f px, 90%% %.2f px, %d inliers of %d correspondences over "
+      "%zu LQ frames (%d on moving surfaces)\n",
+      r.median_px, r.p90_px, r.inliers, r.correspondences, r.frames.size(),
+      r.moving_correspondences);
+  for (const std::string& w : r.warnings) std::printf("WARNING: %s\n", w.c_str());
+}
+
+void PrintTiming(const AlignmentResult& r) {
+  std::printf("time:");
+  for (size_t k = 0; k < r.stage_seconds.size(); ++k) {
+    std::printf(" %s %.1f s", r.stage_seconds[k].first.c_str(), r.stage_seconds[k].second);
+    if (k < r.stage_cpu_seconds.size()) std::printf(" (CPU %.1f s)", r.stage_cpu_seconds[k].second);
+    std::printf(";");
+  }
+  std::printf("\n");
+}
 
 class AlignCommand : public Command {
  public:
   std::string Name() const override { return "align"; }
   std::string Description() const override {
     return "Find the clock offset Δ (t_lq = t_hq + Δ) and the rig extrinsic lq_from_hq of an "
-           "unsynchronised LQ/HQ recording pair from the recordings themselves";
+           "LQ/HQ recording pair from the recordings themselves (--pair ... --out-dir: one rig "
+           "over many takes)";
   }
   void Register(CLI::App* app) override {
-    app->add_option("--lq", lq_, "LQ recording folder")->required();
-    app->add_option("--hq", hq_, "HQ recording folder (needs depth)")->required();
-    app->add_option("--out", out_, "alignment.json to write (refused if it exists, unless --force)")
-        ->required();
+    app->add_option("--lq", lq_, "LQ recording folder");
+    app->add_option("--hq", hq_, "HQ recording folder (needs depth)");
+    app->add_option("--out", out_, "alignment.json to write (refused if it exists, unless --force)");
+    app->add_option("--pair", pair_args_,
+                    "LQ and HQ recording of one take of the same rig (repeat per take; with "
+                    "--out-dir): one extrinsic solved jointly, a Δ per take")
+        ->type_size(2)
+        ->expected(1, 1000)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+    app->add_option("--out-dir", out_dir_,
+                    "With --pair: folder for rig.json and <take>/alignment.json per take");
     app->add_option("--plot", plot_, "Also write the loss curve over Δ as a PNG");
     app->add_option("--check", check_,
                     "Also write an overlay PNG: HQ depth edges reprojected onto LQ colour");
+    time_offset_option_ = app->add_option(
+        "--time-offset", given_offset_,
+        "The clock offset Δ in seconds when known (synchronised sensors, still pairs: 0): only "
+        "the extrinsic is solved");
+    app->add_option("--extrinsic", extrinsic_file_,
+                    "A known lq_from_hq (an alignment.json or rig.json): only Δ is solved");
+    app->add_option("--lq-intrinsics", lq_intrinsics_, "--intrinsics for the LQ recording only");
+    app->add_option("--hq-intrinsics", hq_intrinsics_, "--intrinsics for the HQ recording only");
     app->add_flag("--force", force_, "Replace existing output files");
     OptionsBinder& b = NewBinder(app);
+    AddRecordingReaderOptions(b, &reader_);
     b.Add("features", &options_.features.type, "Keypoints: sift (default), orb or akaze");
     b.Add("max-features", &options_.features.max_features, "Keypoints per frame; 0 = no limit");
     b.Add("ratio", &options_.features.ratio, "Lowe ratio test threshold");
@@ -50,7 +107,11 @@ class AlignCommand : public Command {
     b.Add("rematch-radius", &options_.rematch_radius_px, "Guided matching radius, LQ pixels");
     b.Add("robust-scale", &options_.robust_scale_px, "Cauchy kernel scale, pixels");
     b.Add("frame-jitter", &options_.frame_jitter_s,
-          "Prior sigma of each frame's timestamp error, seconds (0 = timestamps exact)");
+          "Prior sigma of each LQ frame's timestamp error, seconds (0 = timestamps exact)");
+    b.Add("hq-frame-jitter", &options_.hq_frame_jitter_s,
+          "Prior sigma of each HQ frame's timestamp error, seconds (0 = timestamps exact)");
+    b.Add("max-gap-ms", &max_gap_ms_,
+          "With --time-offset: LQ frames with an HQ frame within this many ms are used");
     b.Add("inlier-threshold", &options_.inlier_threshold_px, "RANSAC / inlier threshold, pixels");
     b.Add("min-inliers", &options_.min_inliers, "Refuse the pair below this many inliers");
     b.Add("min-moving", &options_.min_moving,
@@ -59,49 +120,161 @@ class AlignCommand : public Command {
           "Refuse when the loss curve singles out Δ less clearly than this");
     b.Add("max-offset-std", &options_.max_time_offset_std_s,
           "Refuse when Δ's 1-sigma uncertainty exceeds this, seconds");
+    b.Add("spread-groups", &options_.spread_groups,
+          "Groups of frame blocks left out in turn (as are the 3x3 image tiles) for the "
+          "solution's spread, the honest part of sigma (0 = no spread, covariance only)");
+    b.Add("max-rotation-std", &options_.max_rotation_std_deg,
+          "The extrinsic is not determined when its rotation sigma exceeds this, degrees");
+    b.Add("max-translation-std-mm", &max_translation_std_mm_,
+          "... or its translation sigma exceeds this, millimetres");
+    b.Add("keep-undetermined", &options_.keep_undetermined,
+          "Write an undetermined extrinsic, flagged and with the reason, instead of refusing");
+    b.Add("max-sigma", &max_sigma_,
+          "With --pair: a take whose extrinsic is this many sigma from the other takes' is "
+          "named (the rig moved) and left out of the joint solve");
   }
+
+  RecordingReaderOptions ReaderFor(const std::string& intrinsics) const {
+    RecordingReaderOptions r = reader_;
+    if (!intrinsics.empty()) r.intrinsics = intrinsics;
+    return r;
+  }
+
   int Run() override {
+    options_.max_gap_s = max_gap_ms_ * 1e-3;
+    options_.max_translation_std_m = max_translation_std_mm_ * 1e-3;
+    if (time_offset_option_->count() > 0) {
+      options_.time_offset_given = true;
+      options_.time_offset_s = given_offset_;
+    }
+    if (!extrinsic_file_.empty()) ReadKnownExtrinsic(extrinsic_file_, &options_);
+    if (options_.extrinsic_given && options_.time_offset_given) {
+      THROW_INPUT_ERROR << "--time-offset and --extrinsic: with both given there is nothing to "
+                           "estimate";
+    }
     options_.Check();
+    reader_.Check();
+    if (!pair_args_.empty()) return RunRig();
+    if (lq_.empty() || hq_.empty() || out_.empty()) {
+      THROW_INPUT_ERROR << "give --lq, --hq and --out (one take), or --pair LQ HQ per take with "
+                           "--out-dir (one rig over many takes)";
+    }
+    if (!out_dir_.empty()) THROW_INPUT_ERROR << "--out-dir goes with --pair (use --out for --lq/--hq)";
+    if (!plot_.empty() && options_.time_offset_given) {
+      THROW_INPUT_ERROR << "--plot: there is no loss curve over Δ when Δ is given (--time-offset)";
+    }
     // Refuse taken outputs before any work.
     CheckOutputPathFree(out_, force_);
     if (!plot_.empty()) CheckOutputPathFree(plot_, force_);
     if (!check_.empty()) CheckOutputPathFree(check_, force_);
-    const Recording lq = OpenRecording(lq_, RecordingReaderOptions{});
-    const Recording hq = OpenRecording(hq_, RecordingReaderOptions{});
+    const Recording lq = OpenRecording(lq_, ReaderFor(lq_intrinsics_));
+    const Recording hq = OpenRecording(hq_, ReaderFor(hq_intrinsics_));
     const AlignmentResult r = AlignRecordings(lq, hq, options_);
 
     if (!plot_.empty()) WriteImage(plot_, PlotLossCurve(r), force_);
     if (!check_.empty()) WriteImage(check_, MakeAlignmentOverlay(lq, hq, r), force_);
     WriteJsonFile(out_, AlignmentToJson(r, options_), force_);
+    PrintAlignment(r);
+    PrintTiming(r);
+    std::printf("wrote %s\n", out_.c_str());
+    return 0;
+  }
 
-    const auto q = r.lq_from_hq.RotationXyzw();
-    const auto t = r.lq_from_hq.translation;
-    std::printf("Δ = %+.3f ms ± %.3f ms (t_lq = t_hq + Δ), confidence %.2f\n",
-                r.time_offset_s * 1e3, r.time_offset_std_s * 1e3, r.confidence);
-    std::printf(
-        "lq_from_hq: rotation xyzw [%.6f %.6f %.6f %.6f] (%.3f° ± %.4f°), translation "
-        "[%.4f %.4f %.4f] m (± %.2f mm)\n",
-        q[0], q[1], q[2], q[3], 2.0 * std::acos(std::min(1.0, std::abs(q[3]))) * 180.0 / M_PI,
-        r.rotation_std_deg, t.x(), t.y(), t.z(), r.translation_std_m * 1e3);
-    std::printf(
-        "residuals: median %.2f px, 90%% %.2f px, %d inliers of %d correspondences over "
-        "%zu LQ frames (%d on moving surfaces)\n",
-        r.median_px, r.p90_px, r.inliers, r.correspondences, r.frames.size(),
-        r.moving_correspondences);
-    std::printf("time:");
-    for (size_t k = 0; k < r.stage_seconds.size(); ++k) {
-      std::printf(" %s %.1f s", r.stage_seconds[k].first.c_str(), r.stage_seconds[k].second);
-      if (k < r.stage_cpu_seconds.size())
-        std::printf(" (CPU %.1f s)", r.stage_cpu_seconds[k].second);
-      std::printf(";");
+  int RunRig() {
+    if (!lq_.empty() || !hq_.empty() || !out_.empty() || !plot_.empty()) {
+      THROW_INPUT_ERROR << "--pair goes with --out-dir (not --lq, --hq, --out or --plot)";
     }
-    std::printf("\nwrote %s\n", out_.c_str());
+    if (out_dir_.empty()) THROW_INPUT_ERROR << "--pair: give --out-dir for rig.json and the takes";
+    if (!(max_sigma_ > 0.0)) THROW_INPUT_ERROR << "--max-sigma: must be > 0";
+    THROW_CHECK_EQ(pair_args_.size() % 2, 0u);
+    // Refuse a taken output before any work; write into a staged folder.
+    CheckOutputPathFree(out_dir_, force_);
+    std::vector<Recording> recordings;
+    recordings.reserve(pair_args_.size());
+    for (size_t k = 0; k < pair_args_.size(); ++k) {
+      recordings.push_back(
+          OpenRecording(pair_args_[k], ReaderFor(k % 2 == 0 ? lq_intrinsics_ : hq_intrinsics_)));
+    }
+    // Take names: the LQ folder's name, or its parent's when those repeat (take1/lq,
+    // take2/lq), else numbered.
+    std::vector<std::string> names;
+    for (int level = 0; level < 2 && names.empty(); ++level) {
+      std::set<std::string> seen;
+      std::vector<std::string> candidate;
+      for (size_t k = 0; k < pair_args_.size(); k += 2) {
+        fs::path p = fs::absolute(pair_args_[k]).lexically_normal();
+        if (p.filename().empty()) p = p.parent_path();
+        const std::string name = (level == 0 ? p : p.parent_path()).filename().string();
+        if (name.empty() || !seen.insert(name).second) break;
+        candidate.push_back(name);
+      }
+      if (candidate.size() == pair_args_.size() / 2) names = candidate;
+    }
+    if (names.empty()) {
+      for (size_t k = 0; k < pair_args_.size() / 2; ++k) {
+        names.push_back((k < 10 ? "take0" : "take") + std::to_string(k));
+      }
+    }
+    std::vector<RigTake> takes;
+    for (size_t k = 0; k < names.size(); ++k) {
+      takes.push_back({&recordings[2 * k], &recordings[2 * k + 1], names[k]});
+    }
+    const RigResult rig = AlignRig(takes, options_, max_sigma_);
+
+    StagedDirectory staged(out_dir_, force_);
+    std::vector<std::string> files(takes.size());
+    for (size_t k = 0; k < takes.size(); ++k) {
+      if (!rig.takes[k].aligned) continue;
+      files[k] = names[k] + "/alignment.json";
+      fs::create_directories(staged.path() / names[k]);
+      const AlignmentResult a = RigTakeAlignment(rig, k);
+      WriteJsonFile(staged.path() / files[k], AlignmentToJson(a, options_), false);
+      if (!check_.empty()) {
+        WriteImage(staged.path() / names[k] / "check.png",
+                   MakeAlignmentOverlay(*takes[k].lq, *takes[k].hq, a), false);
+      }
+    }
+    WriteJsonFile(staged.path() / "rig.json", RigToJson(rig, files), false);
+    staged.Commit();
+
+    std::printf("%-16s %10s %10s %10s %10s %8s  %s\n", "take", "Δ (ms)", "own rot°", "own mm",
+                "from rest", "inliers", "status");
+    for (const RigTakeResult& t : rig.takes) {
+      if (!t.aligned) {
+        std::printf("%-16s %10s %10s %10s %10s %8s  refused\n", t.name.c_str(), "-", "-", "-",
+                    "-", "-");
+        continue;
+      }
+      std::printf("%-16s %+10.3f %10.4f %10.2f %9.1fσ %8d  %s\n", t.name.c_str(),
+                  (t.in_joint ? t.joint_time_offset_s : t.own.time_offset_s) * 1e3,
+                  t.own.rotation_std_deg, t.own.translation_std_m * 1e3, t.distance_sigma,
+                  t.own.inliers, t.in_joint ? "in the joint solve" : t.excluded_reason.c_str());
+    }
+    const auto q = rig.lq_from_hq.RotationXyzw();
+    const auto tr = rig.lq_from_hq.translation;
+    std::printf(
+        "joint lq_from_hq over %d takes: rotation xyzw [%.6f %.6f %.6f %.6f] (± %.4f°), "
+        "translation [%.4f %.4f %.4f] m (± %.2f mm)\n",
+        rig.JointTakes(), q[0], q[1], q[2], q[3], rig.rotation_std_deg, tr.x(), tr.y(), tr.z(),
+        rig.translation_std_m * 1e3);
+    for (const std::string& w : rig.warnings) std::printf("WARNING: %s\n", w.c_str());
+    std::printf("wrote %s (rig.json and %d alignments)\n", out_dir_.c_str(),
+                static_cast<int>(std::count_if(files.begin(), files.end(),
+                                               [](const std::string& f) { return !f.empty(); })));
     return 0;
   }
 
  private:
-  std::string lq_, hq_, out_, plot_, check_;
+  std::string lq_, hq_, out_, plot_, check_, out_dir_, extrinsic_file_;
+  std::string lq_intrinsics_, hq_intrinsics_;
+  std::vector<std::string> pair_args_;
+  CLI::Option* time_offset_option_ = nullptr;
+  double given_offset_ = 0.0;
+  double max_gap_ms_ = 15.0;
+  double max_translation_std_mm_ = 20.0;
+  double max_sigma_ = 3.0;
   bool force_ = false;
+  RecordingReaderOptions reader_;
   AlignOptions options_;
 };
 

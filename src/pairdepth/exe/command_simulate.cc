@@ -36,6 +36,14 @@ class SimulateCommand : public Command {
     binder.Add("jitter-min-ms", &options_.jitter_min_ms, "Smallest timestamp jitter of a take");
     binder.Add("jitter-max-ms", &options_.jitter_max_ms, "Largest timestamp jitter of a take");
     binder.Add("drop-probability", &options_.drop_probability, "Share of frames dropped");
+    binder.Add("rig", &options_.rig,
+               "random (each take its own rig) or shared (one rig for every take)");
+    binder.Add("rig-nudge-deg", &options_.rig_nudge_deg,
+               "Move each take's rig by a random rotation of up to this many degrees");
+    binder.Add("rig-nudge-mm", &rig_nudge_mm_,
+               "... and a random translation of up to this many millimetres");
+    binder.Add("still", &options_.still,
+               "Each take is one still capture: one LQ and one HQ frame of the same instant");
     binder.Add("lq-noise", &lq_noise_,
                "LQ depth noise model: JSON object or file overriding its parameters, or a "
                "take's truth.json (docs/simulator.md#the-lq-noise-model)");
@@ -44,6 +52,7 @@ class SimulateCommand : public Command {
   }
   int Run() override {
     options_.lq_noise = LoadLqNoise(lq_noise_);
+    options_.rig_nudge_m = rig_nudge_mm_ * 1e-3;
     CheckOutputPathFree(out_, options_.force);
     const SimulateResult result = Simulate(out_, options_);
     for (const SimulatedSequence& s : result.sequences) {
@@ -59,6 +68,7 @@ class SimulateCommand : public Command {
 
  private:
   std::string out_, lq_noise_;
+  double rig_nudge_mm_ = 0.0;
   SimulateOptions options_;
 };
 

@@ -151,6 +151,26 @@ SequencePlan PlanSequence(const SimulateOptions& options, int k, double seconds,
   plan.lq_device_seed = DeriveSeed(options.seed, kLqDeviceStream);
   std::mt19937_64 rig_rng(DeriveSeed(plan.seed, kStreamRig));
   plan.lq_from_hq = RandomLqFromHq(&rig_rng);
+  if (options.rig == "shared") {
+    // Drawn from the seed alone, then nudged from the take's own stream (the draws above
+    // and below stay as they were, so a take's clocks and scene do not change).
+    std::mt19937_64 shared_rng(DeriveSeed(options.seed, kStreamRig, 1));
+    plan.lq_from_hq = RandomLqFromHq(&shared_rng);
+  }
+  if (options.rig_nudge_deg > 0.0 || options.rig_nudge_m > 0.0) {
+    std::mt19937_64 nudge_rng(DeriveSeed(plan.seed, kStreamRig, 2));
+    auto direction = [&]() {
+      std::normal_distribution<double> n(0.0, 1.0);
+      Eigen::Vector3d v(n(nudge_rng), n(nudge_rng), n(nudge_rng));
+      return Eigen::Vector3d(v.normalized());
+    };
+    const Eigen::Vector3d axis = direction();
+    const double angle = Uniform(&nudge_rng, 0.0, options.rig_nudge_deg) * M_PI / 180.0;
+    const Eigen::Vector3d shift = direction() * Uniform(&nudge_rng, 0.0, options.rig_nudge_m);
+    plan.lq_from_hq = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)),
+                              shift) *
+                      plan.lq_from_hq;
+  }
   plan.time_offset_s = options.time_offset == "random"
                            ? Uniform(&rig_rng, -options.max_offset_s, options.max_offset_s)
                            : ParseFiniteDouble(options.time_offset, "--time-offset");
@@ -185,10 +205,21 @@ SequencePlan PlanSequence(const SimulateOptions& options, int k, double seconds,
         std::max(1, static_cast<int>(std::lround(plan.lq_noise.shadow_band_px * pixel_scale)));
   }
 
+  if (options.still) {
+    // One capture of each sensor at the same instant, in the take's motion.
+    std::mt19937_64 still_rng(DeriveSeed(plan.seed, kStreamClock, 5));
+    const double t = Uniform(&still_rng, 0.25, 0.9) * seconds;
+    for (SensorClockOptions* c : {&plan.lq_clock, &plan.hq_clock}) {
+      c->start_s = t;
+      c->stop_s = t + 0.5 / c->fps;
+      c->jitter_s = 0.0;
+      c->drop_probability = 0.0;
+    }
+  }
   std::mt19937_64 frames_rng(DeriveSeed(plan.seed, kStreamClock, 99));
   plan.lq_frames = SimulateClock(plan.lq_clock, &frames_rng);
   plan.hq_frames = SimulateClock(plan.hq_clock, &frames_rng);
-  if (plan.lq_frames.size() < 2 || plan.hq_frames.size() < 2) {
+  if (!options.still && (plan.lq_frames.size() < 2 || plan.hq_frames.size() < 2)) {
     THROW_INPUT_ERROR << "--seconds: " << seconds
                       << " s is too short: each sensor needs at least 2 frames";
   }
@@ -325,6 +356,8 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
       {"version", 1},
       {"sequence", plan.name},
       {"scene", options.scene},
+      {"rig", options.rig},
+      {"still", options.still},
       {"seed", plan.seed},
       {"lq_device_seed", plan.lq_device_seed},
       {"time_offset_s", plan.time_offset_s},
@@ -474,6 +507,15 @@ void SimulateOptions::Check() const {
   }
   if (!(drop_probability >= 0 && drop_probability < 0.5)) {
     THROW_INPUT_ERROR << "--drop-probability: must be in [0, 0.5), got " << drop_probability;
+  }
+  if (rig != "random" && rig != "shared") {
+    THROW_INPUT_ERROR << "--rig: unknown rig '" << rig << "' (use random or shared)";
+  }
+  if (!(rig_nudge_deg >= 0 && rig_nudge_deg <= 10)) {
+    THROW_INPUT_ERROR << "--rig-nudge-deg: must be in [0, 10], got " << rig_nudge_deg;
+  }
+  if (!(rig_nudge_m >= 0 && rig_nudge_m <= 0.1)) {
+    THROW_INPUT_ERROR << "--rig-nudge-mm: must be in [0, 100], got " << rig_nudge_m * 1e3;
   }
   try {
     lq_noise.Check();

@@ -49,6 +49,15 @@ struct SimulateOptions {
   double jitter_min_ms = 1.0;  // timestamp jitter per take, drawn in [min, max]
   double jitter_max_ms = 3.0;
   double drop_probability = 0.01;  // share of frames each sensor drops
+  // The rig: "random" (each take its own, drawn from its seed) or "shared" (one rig, drawn
+  // from the seed, for every take: one rig over many takes), moved per take by a random
+  // rotation of up to rig_nudge_deg and a translation of up to rig_nudge_m.
+  std::string rig = "random";
+  double rig_nudge_deg = 0.0;
+  double rig_nudge_m = 0.0;
+  // Each take is one still capture: one LQ and one HQ frame of the same instant (no
+  // jitter, nothing dropped), somewhere in the take's motion.
+  bool still = false;
   bool preview = false;            // write preview.png per sequence
   bool force = false;              // replace an existing output folder
   // The LQ depth sensor's noise model (--lq-noise); its pixel sizes (lowfreq_cell_px,

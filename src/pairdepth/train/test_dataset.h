@@ -8,6 +8,7 @@
 
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/files.h"
 
@@ -29,13 +30,7 @@ inline std::filesystem::path BuildSimulatedTestDataset(const std::filesystem::pa
     char name[16];
     std::snprintf(name, sizeof name, "seq%03d", k);
     const fs::path seq = root / "sim" / name;
-    const SimulationTruth truth = ReadSimulationTruth(seq);
-    const Recording lq = ReadNativeRecording(seq / "lq");
-    const Recording hq = ReadNativeRecording(seq / "hq");
-    WriteJsonFile(seq / "alignment.json",
-                  AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
-                                  AlignOptions{}),
-                  true);
+    WriteTrueAlignment(seq);
     pairs.push_back({seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"});
   }
   BuildDatasetOptions options;

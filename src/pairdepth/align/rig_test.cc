@@ -1,0 +1,92 @@
+// One rig over many takes: the joint solve and the take whose rig was moved.
+
+#include "pairdepth/align/rig.h"
+
+#include <gtest/gtest.h>
+
+#include "pairdepth/geometry/rigid3d.h"
+#include "pairdepth/sim/simulator.h"
+#include "pairdepth/util/logging.h"
+#include "pairdepth/util/testing.h"
+
+namespace fs = std::filesystem;
+
+namespace pairdepth {
+namespace {
+
+TEST(AlignRig, SolvesOneRigOverTakesAndNamesTheTakeWhoseRigMoved) {
+  SetProgressEnabled(false);
+  ScopedTempDir dir;
+  SimulateOptions sim;
+  sim.seed = 21;
+  sim.seconds = 4.0;  // 2 s takes are the turnaround alone: near-planar, undetermined
+  sim.sequences = 2;
+  sim.rig = "shared";
+  Simulate(dir / "same", sim);
+  SimulateOptions other = sim;  // another rig: the same take's rig moved by centimetres
+  other.seed = 22;
+  other.sequences = 1;
+  other.rig = "random";
+  Simulate(dir / "moved", other);
+  const SimulationTruth truth = ReadSimulationTruth(dir / "same" / "seq000");
+  const SimulationTruth moved_truth = ReadSimulationTruth(dir / "moved" / "seq000");
+  ASSERT_GT(RotationDifferenceDeg(truth.lq_from_hq, moved_truth.lq_from_hq) +
+                1e2 * TranslationDifferenceM(truth.lq_from_hq, moved_truth.lq_from_hq),
+            0.5);
+
+  std::vector<Recording> recordings;
+  for (const fs::path& seq :
+       {dir / "same" / "seq000", dir / "moved" / "seq000", dir / "same" / "seq001"}) {
+    recordings.push_back(ReadNativeRecording(seq / "lq"));
+    recordings.push_back(ReadNativeRecording(seq / "hq"));
+  }
+  const std::vector<RigTake> takes = {{&recordings[0], &recordings[1], "monday"},
+                                      {&recordings[2], &recordings[3], "tuesday"},
+                                      {&recordings[4], &recordings[5], "wednesday"}};
+  AlignOptions options;
+  options.frames = 48;
+  options.rematch_iterations = 1;
+  const RigResult rig = AlignRig(takes, options);
+  ASSERT_EQ(rig.takes.size(), 3u);
+  EXPECT_TRUE(rig.takes[0].in_joint);
+  EXPECT_FALSE(rig.takes[1].in_joint);
+  EXPECT_TRUE(rig.takes[2].in_joint);
+  EXPECT_GT(rig.takes[1].distance_sigma, 3.0);
+  EXPECT_TRUE(Contains(rig.takes[1].excluded_reason, "the rig moved"))
+      << rig.takes[1].excluded_reason;
+  ASSERT_FALSE(rig.warnings.empty());
+  EXPECT_TRUE(Contains(rig.warnings[0], "tuesday")) << rig.warnings[0];
+  EXPECT_EQ(rig.JointTakes(), 2);
+  // Within 3σ of the truth, and σ small enough to call the rig determined.
+  EXPECT_LT(RotationDifferenceDeg(rig.lq_from_hq, truth.lq_from_hq), 3 * rig.rotation_std_deg);
+  EXPECT_LT(TranslationDifferenceM(rig.lq_from_hq, truth.lq_from_hq),
+            3 * rig.translation_std_m);
+  EXPECT_TRUE(rig.determined);
+  EXPECT_LT(rig.rotation_std_deg, options.max_rotation_std_deg);
+  EXPECT_LT(rig.translation_std_m, options.max_translation_std_m);
+  // Each take's Δ from the joint solve.
+  EXPECT_NEAR(rig.takes[0].joint_time_offset_s, truth.time_offset_s, 0.003);
+
+  // The alignments: the joint rig for the members, its own solution for the moved take.
+  const AlignmentResult a0 = RigTakeAlignment(rig, 0);
+  EXPECT_LT(RotationDifferenceDeg(a0.lq_from_hq, rig.lq_from_hq), 1e-12);
+  EXPECT_TRUE(Contains(a0.extrinsic_source, "joint over 2 takes")) << a0.extrinsic_source;
+  const AlignmentResult a1 = RigTakeAlignment(rig, 1);
+  EXPECT_LT(RotationDifferenceDeg(a1.lq_from_hq, moved_truth.lq_from_hq), 0.2);
+  ASSERT_FALSE(a1.warnings.empty());
+  EXPECT_TRUE(Contains(a1.warnings.back(), "not in the joint rig solve")) << a1.warnings.back();
+
+  // rig.json serves as a known extrinsic.
+  ScopedTempDir out;
+  WriteJsonFile(out / "rig.json", RigToJson(rig, {"monday/alignment.json", "tuesday/alignment.json",
+                                                  "wednesday/alignment.json"}),
+                false);
+  AlignOptions known;
+  ReadKnownExtrinsic(out / "rig.json", &known);
+  EXPECT_TRUE(known.extrinsic_given);
+  EXPECT_LT(RotationDifferenceDeg(known.extrinsic, rig.lq_from_hq), 1e-9);
+  EXPECT_NEAR(known.extrinsic_rotation_std_deg, rig.rotation_std_deg, 1e-12);
+}
+
+}  // namespace
+}  // namespace pairdepth
