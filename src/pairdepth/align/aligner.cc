@@ -1160,7 +1160,9 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
         ". The scene looks static over the frames used: record someone moving in view of both "
         "cameras (one frame is " +
         FormatDouble(std::round(frame_ms * 10) / 10) +
-        " ms, and a static scene looks the same at every offset).");
+        " ms, and a static scene looks the same at every offset). If the sensors are "
+        "synchronised, or these are still captures, give the offset: --time-offset 0 (the "
+        "extrinsic is solved alone).");
   }
   return result;
 }
