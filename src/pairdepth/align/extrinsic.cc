@@ -250,8 +250,13 @@ RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
     const TakeCorrespondences& take = takes[k];
     const bool refine_offset = options.refine_time_offset && take.refine_time_offset;
     take_refines[k] = refine_offset && !take.correspondences.empty();
-    const bool per_frame = options.frame_time_jitter_s > 0.0 && refine_offset;
-    const bool per_hq_frame = options.hq_frame_time_jitter_s > 0.0 && refine_offset;
+    // Frames' timestamp errors whether or not Δ is solved: with Δ given (synchronised
+    // sensors) each frame is still stamped with noise, and moving points must not pull
+    // the extrinsic to absorb it. Nothing needs them when neither Δ nor the extrinsic is
+    // solved.
+    const bool timing = refine_offset || options.refine_extrinsic;
+    const bool per_frame = options.frame_time_jitter_s > 0.0 && timing;
+    const bool per_hq_frame = options.hq_frame_time_jitter_s > 0.0 && timing;
     for (const Correspondence& c : take.correspondences) {
       auto* functor = new ReprojectionCost(c, take.projection, inv_scale);
       const bool hq_errors_here = per_hq_frame && c.hq_frame0 >= 0 && c.hq_frame1 >= 0 &&
