@@ -440,8 +440,9 @@ std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const Dept
   ParallelFor(0, ctx.lq_used.size(), [&](size_t u) {
     const size_t i = ctx.lq_used[u];
     FrameBracket b;
-    if (PairAt(ctx, i, time_offset_s, &b) && views.count(b.hq0) && views.count(b.hq1) &&
-        b.hq0 == b.hq1) {
+    const bool paired =
+        PairAt(ctx, i, time_offset_s, &b) && views.count(b.hq0) && views.count(b.hq1);
+    if (paired && b.hq0 == b.hq1) {
       // One HQ frame: its point at both ends.
       const Features& f_lq = ctx.lq_features.at(i);
       const WarpedView& v = views.at(b.hq0);
@@ -450,7 +451,7 @@ std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const Dept
         per_frame[u].push_back(MakeTriple(ctx, i, b.hq0, b.hq1, f_lq.pixels[a],
                                           v.features.points[k], v.features.points[k]));
       }
-    } else if (PairAt(ctx, i, time_offset_s, &b) && views.count(b.hq0) && views.count(b.hq1)) {
+    } else if (paired) {
       const Features& f_lq = ctx.lq_features.at(i);
       const WarpedView& v0 = views.at(b.hq0);
       const WarpedView& v1 = views.at(b.hq1);
@@ -1000,9 +1001,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
         if (by_blocks) {
           c.group = renumber.at(ctx.lq_block.at(static_cast<size_t>(c.frame))) * groups / blocks;
         } else {
-          const int tx = std::clamp(static_cast<int>(3 * c.lq_pixel.x() / ctx.lq_width), 0, 2);
-          const int ty = std::clamp(static_cast<int>(3 * c.lq_pixel.y() / ctx.lq_height), 0, 2);
-          c.group = ty * 3 + tx;
+          c.group = ImageTile3x3(c.lq_pixel, ctx.lq_width, ctx.lq_height);
         }
       }
       const SolutionSpread spread = JackknifeSpread({take}, rig, refine);

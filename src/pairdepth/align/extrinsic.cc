@@ -407,6 +407,12 @@ RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
   return result;
 }
 
+int ImageTile3x3(const Eigen::Vector2d& pixel, int width, int height) {
+  const int tx = std::clamp(static_cast<int>(3 * pixel.x() / width), 0, 2);
+  const int ty = std::clamp(static_cast<int>(3 * pixel.y() / height), 0, 2);
+  return ty * 3 + tx;
+}
+
 SolutionSpread JackknifeSpread(const std::vector<TakeCorrespondences>& takes,
                                const RigRefineResult& solution, const RefineOptions& options) {
   SolutionSpread spread;

@@ -140,6 +140,10 @@ struct SolutionSpread {
   std::vector<double> rotation_deg, translation_m;
   std::vector<RigRefineResult> solutions;  // each left-out solve
 };
+// Which of the 3 × 3 tiles of a width × height image holds `pixel` (0..8, row-major): the
+// groups of JackknifeSpread's image-tile spread.
+int ImageTile3x3(const Eigen::Vector2d& pixel, int width, int height);
+
 SolutionSpread JackknifeSpread(const std::vector<TakeCorrespondences>& takes,
                                const RigRefineResult& solution, const RefineOptions& options);
 

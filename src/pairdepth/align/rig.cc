@@ -119,9 +119,7 @@ RigResult AlignRig(const std::vector<RigTake>& takes, const AlignOptions& option
         const int w = t.own.projection.color_camera.width;
         const int h = t.own.projection.color_camera.height;
         for (Correspondence& c : tiled[m].correspondences) {
-          const int tx = std::clamp(static_cast<int>(3 * c.lq_pixel.x() / w), 0, 2);
-          const int ty = std::clamp(static_cast<int>(3 * c.lq_pixel.y() / h), 0, 2);
-          c.group = ty * 3 + tx;
+          c.group = ImageTile3x3(c.lq_pixel, w, h);
         }
       }
       const SolutionSpread tiles = JackknifeSpread(tiled, joint, refine);
