@@ -49,6 +49,13 @@ find_package(CLI11 REQUIRED)
 # LibTorch (Debian's libtorch-dev, CPU). Only nn/, train/ and infer/ link it (target `torch`,
 # an imported target, so its headers are SYSTEM includes and our -Werror does not apply).
 find_package(Torch REQUIRED)
+# FFmpeg's libraries (Debian libavformat-dev, libavcodec-dev, libswscale-dev) for Matroska
+# (Azure Kinect / Orbbec) and MP4 (Stray Scanner) recordings; only io/ links them.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil libswscale)
+# ROS 1's rosbag_storage and sensor_msgs (Debian librosbag-storage-dev, libsensor-msgs-dev)
+# for .bag recordings; only io/ links them (cmake/Rosbag.cmake says why not pkg-config).
+include(cmake/Rosbag.cmake)
 
 if(PAIRDEPTH_BUILD_TESTS)
   find_package(GTest REQUIRED)

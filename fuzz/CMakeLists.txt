@@ -43,6 +43,10 @@ pairdepth_add_fuzzer(fuzz_frames_csv)
 pairdepth_add_fuzzer(fuzz_recording_json)
 pairdepth_add_fuzzer(fuzz_tum_list)
 pairdepth_add_fuzzer(fuzz_intrinsics_json)
+pairdepth_add_fuzzer(fuzz_k4a_calibration)
+pairdepth_add_fuzzer(fuzz_topic_selection)
 
 add_custom_target(pairdepth_fuzzers
-  DEPENDS fuzz_frames_csv fuzz_recording_json fuzz_tum_list fuzz_intrinsics_json)
+  DEPENDS fuzz_frames_csv fuzz_recording_json fuzz_tum_list fuzz_intrinsics_json
+          fuzz_k4a_calibration
+          fuzz_topic_selection)

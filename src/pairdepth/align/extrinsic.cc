@@ -91,7 +91,8 @@ struct ReprojectionCost {
       return true;
     }
     T xd, yd;
-    DistortNormalized(lq.color_camera.distortion.data(), x.x() / x.z(), x.y() / x.z(), &xd, &yd);
+    DistortWithModel(lq.color_camera.distortion_model, lq.color_camera.distortion.data(),
+                     x.x() / x.z(), x.y() / x.z(), &xd, &yd);
     residual[0] =
         (T(lq.color_camera.fx) * xd + T(lq.color_camera.cx) - T(c.lq_pixel.x())) * T(inv_scale);
     residual[1] =
@@ -142,13 +143,24 @@ bool EstimateExtrinsicRansac(const std::vector<Correspondence>& correspondences,
   std::vector<cv::Point2d> image;
   object.reserve(correspondences.size());
   image.reserve(correspondences.size());
+  const PinholeCamera& cam = lq.color_camera;
+  // OpenCV takes the forward model (5 or 8 coefficients); for the models it lacks the
+  // pixels are undistorted here and OpenCV sees an ideal pinhole.
+  const bool inverse = !cam.IsOpenCvModel();
   for (const Correspondence& c : correspondences) {
     object.emplace_back(c.hq_point0.x(), c.hq_point0.y(), c.hq_point0.z());
-    image.emplace_back(c.lq_pixel.x(), c.lq_pixel.y());
+    if (inverse) {
+      const Eigen::Vector2d n =
+          cam.Undistort(Eigen::Vector2d((c.lq_pixel.x() - cam.cx) / cam.fx,
+                                        (c.lq_pixel.y() - cam.cy) / cam.fy));
+      image.emplace_back(cam.fx * n.x() + cam.cx, cam.fy * n.y() + cam.cy);
+    } else {
+      image.emplace_back(c.lq_pixel.x(), c.lq_pixel.y());
+    }
   }
-  const PinholeCamera& cam = lq.color_camera;
   const cv::Matx33d k(cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
-  const std::vector<double> distortion(cam.distortion.begin(), cam.distortion.end());
+  const std::vector<double> distortion =
+      inverse ? std::vector<double>(5, 0.0) : cam.OpenCvDistortion();
   cv::Mat rvec, tvec;
   std::vector<int> inliers;
   const bool ok =

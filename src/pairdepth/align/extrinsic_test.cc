@@ -19,13 +19,14 @@ struct Scene {
 // Points 1–5 m in front of the HQ camera; `moving_share` of them move at ~1 m/s. LQ frames
 // at 30 Hz, HQ frames at 29.7 Hz; each LQ keypoint sees the point at its own instant.
 Scene MakeScene(int frames, int points_per_frame, double moving_share, double outlier_share,
-                double pixel_noise, uint32_t seed) {
+                double pixel_noise, uint32_t seed, const PinholeCamera* lq_camera = nullptr) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   std::normal_distribution<double> n(0.0, 1.0);
   Scene s;
   s.lq.color_camera = PinholeCamera::FromIntrinsics(640, 480, 593.7, 593.7, 319.5, 239.5);
   s.lq.color_camera.distortion = {0.012, -0.025, 0.0, 0.0, 0.0};
+  if (lq_camera) s.lq.color_camera = *lq_camera;
   s.lq.color_from_depth = Rigid3d();
   s.lq_from_hq = Rigid3d(
       Eigen::Quaterniond(Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.3, 1, 0.2).normalized())),
@@ -81,6 +82,32 @@ TEST(RefineExtrinsic, RecoversRotationTranslationAndSubMillisecondOffset) {
   EXPECT_GT(r.time_offset_std_s, 0.0);
   EXPECT_LT(r.rotation_std_deg, 0.01);
   EXPECT_LT(r.translation_std_m, 0.001);
+}
+
+TEST(RefineExtrinsic, RecoversTheRigThroughTheDevicesDistortionModels) {
+  // The LQ colour camera as real devices describe it: Azure Kinect's 8-coefficient rational
+  // polynomial, and a RealSense stream's inverse Brown–Conrady (the Ceres functor inverts
+  // the polynomial; RANSAC sees undistorted pixels).
+  PinholeCamera rational = PinholeCamera::FromIntrinsics(640, 480, 593.7, 593.7, 319.5, 239.5);
+  rational.distortion = {0.5195, -2.7039, 0.00066, -0.00019, 1.6346, 0.3980, -2.5277, 1.5627};
+  PinholeCamera inverse = rational;
+  inverse.distortion = {0.12, -0.21, 0.0009, -0.0004, 0.08, 0.0, 0.0, 0.0};
+  inverse.distortion_model = DistortionModel::kInverseBrownConrady;
+  PinholeCamera modified = rational;
+  modified.distortion = {-0.0553, 0.0650, 0.004, 0.009, -0.0207, 0.0, 0.0, 0.0};
+  modified.distortion_model = DistortionModel::kModifiedBrownConrady;
+  for (const PinholeCamera& camera : {rational, inverse, modified}) {
+    SCOPED_TRACE(::testing::Message() << camera);
+    const Scene s = MakeScene(20, 150, 0.3, 0.15, 0.3, 7, &camera);
+    RansacResult ransac;
+    ASSERT_TRUE(EstimateExtrinsicRansac(s.correspondences, s.lq, 3.0, 100, &ransac));
+    EXPECT_LT(RotationDifferenceDeg(ransac.lq_from_hq, s.lq_from_hq), 0.2);
+    const RefineResult r =
+        RefineExtrinsic(s.correspondences, s.lq, ransac.lq_from_hq, s.offset + 0.008, {});
+    EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, s.lq_from_hq), 0.01);
+    EXPECT_LT(TranslationDifferenceM(r.lq_from_hq, s.lq_from_hq), 0.001);
+    EXPECT_NEAR(r.time_offset_s, s.offset, 3e-4);
+  }
 }
 
 TEST(RefineExtrinsic, KeepsTheOffsetWhenToldTo) {

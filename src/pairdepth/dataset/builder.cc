@@ -150,7 +150,7 @@ DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, co
       mask = DepthRangeMask(lq.depth_m, options.range);
       break;
     case MaskSource::kFolder: {
-      const fs::path depth_file = p.lq.DepthPath(match.lq);
+      const fs::path depth_file = p.lq.DepthFileName(match.lq);
       const fs::path file = FindMaskFile(p.mask_dir, depth_file);
       if (file.empty()) {
         THROW_INPUT_ERROR << p.mask_dir.string() << ": no mask for LQ frame "
@@ -173,9 +173,11 @@ DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, co
   s.hq_index = p.hq.frames()[match.hq].index;
   s.lq_timestamp_s = p.lq.frames()[match.lq].timestamp_s;
   s.dt_s = match.dt_s;
-  const fs::path color_source = p.lq.ColorPath(match.lq);
+  // Frame files are copied byte for byte; a container's frames are encoded as PNG.
+  const bool has_files = p.lq.HasFrameFiles();
+  const fs::path color_source = has_files ? p.lq.ColorPath(match.lq) : fs::path();
   const std::string color_ext = Extension(color_source);
-  const bool copy_color = !p.maker->LqColorNeedsResampling() &&
+  const bool copy_color = has_files && !p.maker->LqColorNeedsResampling() &&
                           (color_ext == ".png" || color_ext == ".jpg" || color_ext == ".jpeg");
   s.lq_color = seq + "/lq_color/" + stem + (copy_color ? color_ext : ".png");
   s.lq_depth = seq + "/lq_depth/" + stem + ".png";
@@ -188,9 +190,9 @@ DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, co
   } else {
     WriteImage(root / s.lq_color, p.maker->LqColorInDepthView(lq.color, lq.depth_m), true);
   }
-  const fs::path depth_source = p.lq.DepthPath(match.lq);
-  if (p.lq.source_format() == "native" && Extension(depth_source) == ".png") {
-    CopyFile(depth_source, root / s.lq_depth);  // already uint16 in the LQ unit
+  if (has_files && p.lq.source_format() == "native" &&
+      Extension(p.lq.DepthPath(match.lq)) == ".png") {
+    CopyFile(p.lq.DepthPath(match.lq), root / s.lq_depth);  // already uint16 in the LQ unit
   } else {
     WriteDepthMetersPng16(root / s.lq_depth, lq.depth_m, unit, true);
   }
@@ -304,7 +306,7 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
       // Every kept frame's mask must exist: fail now, on the first one missing, rather
       // than part-way through a parallel build.
       for (const FrameMatch& m : p.kept) {
-        const fs::path depth_file = p.lq.DepthPath(m.lq);
+        const fs::path depth_file = p.lq.DepthFileName(m.lq);
         if (FindMaskFile(p.mask_dir, depth_file).empty()) {
           THROW_INPUT_ERROR << p.mask_dir.string() << ": no mask for LQ frame "
                             << p.lq.frames()[m.lq].index << " (expected "

@@ -61,8 +61,8 @@ class AlignCommand : public Command {
            "over many takes)";
   }
   void Register(CLI::App* app) override {
-    app->add_option("--lq", lq_, "LQ recording folder");
-    app->add_option("--hq", hq_, "HQ recording folder (needs depth)");
+    app->add_option("--lq", lq_, "LQ recording (a folder, or an .mkv / .bag file)");
+    app->add_option("--hq", hq_, "HQ recording (a folder, or an .mkv / .bag file)");
     app->add_option("--out", out_, "alignment.json to write (refused if it exists, unless --force)");
     app->add_option("--pair", pair_args_,
                     "LQ and HQ recording of one take of the same rig (repeat per take; with "

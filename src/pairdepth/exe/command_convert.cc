@@ -15,11 +15,11 @@ class ConvertCommand : public Command {
  public:
   std::string Name() const override { return "convert"; }
   std::string Description() const override {
-    return "Convert a TUM RGB-D or Open3D folder (or a native recording) into a native "
-           "pairdepth recording";
+    return "Convert a recording (a TUM RGB-D, Open3D or Stray Scanner folder, an Azure Kinect / "
+           "Orbbec .mkv, a ROS 1 .bag, or a native recording) into a native pairdepth recording";
   }
   void Register(CLI::App* app) override {
-    app->add_option("input", input_, "Input recording folder")->required();
+    app->add_option("input", input_, "Input recording: a folder, or an .mkv / .bag file")->required();
     app->add_option("output", output_, "Output folder (must not exist unless --force)")->required();
     app->add_flag("--force", force_, "Replace the output folder if it exists");
     AddRecordingReaderOptions(NewBinder(app), &reader_);

@@ -33,7 +33,7 @@ class DenoiseCommand : public Command {
     app->add_flag("--temporal", temporal_,
                   "Stream the frames through the stack's U and then its temporal model L, "
                   "carrying L's state from frame to frame");
-    app->add_option("--in", in_, "Input recording folder (the LQ sensor the model was trained on)")
+    app->add_option("--in", in_, "Input recording (a folder, or an .mkv / .bag file) of the LQ sensor the model was trained on")
         ->required();
     app->add_option("--out", out_, "Output native recording folder (refused if it exists)")
         ->required();

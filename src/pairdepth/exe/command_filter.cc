@@ -28,7 +28,7 @@ class FilterCommand : public Command {
            "colour-guided joint bilateral (jbf) or rolling guidance (rgf); holes stay holes";
   }
   void Register(CLI::App* app) override {
-    app->add_option("--in", in_, "Input recording folder")->required();
+    app->add_option("--in", in_, "Input recording (a folder, or an .mkv / .bag file)")->required();
     app->add_option("--out", out_, "Output native recording folder (refused if it exists)")
         ->required();
     app->add_flag("--force", force_, "Replace the output folder if it exists");
@@ -65,13 +65,7 @@ class FilterCommand : public Command {
 
     // Colour files are copied unchanged when they share one extension the writer takes;
     // otherwise the decoded colour is written as PNG (lossless either way).
-    std::string color_extension;
-    for (size_t i = 0; i < recording.NumFrames(); ++i) {
-      std::string ext = ToLower(recording.ColorPath(i).extension().string());
-      if (ext == ".jpeg") ext = ".jpg";
-      if (i == 0) color_extension = ext;
-      if (ext != color_extension) color_extension.clear();
-    }
+    const std::string color_extension = CopyableColorExtension(recording);
     const bool copy_color = color_extension == ".png" || color_extension == ".jpg";
     RecordingWriter writer(out_, meta,
                            RecordingWriterOptions{force_, copy_color ? color_extension : ".png"});

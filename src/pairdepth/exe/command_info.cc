@@ -16,7 +16,8 @@ class InfoCommand : public Command {
            "frames) and depth statistics";
   }
   void Register(CLI::App* app) override {
-    app->add_option("recording", path_, "Recording folder (native, TUM or Open3D layout)")
+    app->add_option("recording", path_, "Recording: a folder (native, TUM, Open3D, Stray Scanner) or a file (Azure Kinect / Orbbec "
+                   ".mkv, ROS 1 .bag)")
         ->required();
     app->add_flag("--json", json_, "Print JSON instead of text");
     OptionsBinder& binder = NewBinder(app);

@@ -3,7 +3,8 @@
 namespace pairdepth {
 
 void AddRecordingReaderOptions(OptionsBinder& binder, RecordingReaderOptions* options) {
-  binder.Add("from", &options->format, "Input layout: auto (detect), native, tum or open3d");
+  binder.Add("from", &options->format, "Input layout: auto (detect), native, tum, open3d, k4a (Azure Kinect / Orbbec .mkv), "
+             "rosbag (ROS 1 .bag) or stray (Stray Scanner folder)");
   binder.Add("intrinsics", &options->intrinsics,
              "Camera JSON for TUM/Open3D input (our camera object or an Open3D "
              "PinholeCameraIntrinsic)");
@@ -16,6 +17,10 @@ void AddRecordingReaderOptions(OptionsBinder& binder, RecordingReaderOptions* op
              "TUM: largest colour/depth time difference of a pair, seconds");
   binder.Add("fps", &options->fps, "Open3D folders: frame rate giving timestamps i / fps");
   binder.Add("sensor", &options->sensor, "Sensor name to record (default: the format's)");
+  binder.Add("depth-topic", &options->depth_topic,
+             "ROS bags: the depth image topic (default: found when unambiguous)");
+  binder.Add("color-topic", &options->color_topic,
+             "ROS bags: the colour image topic (default: found when unambiguous)");
 }
 
 }  // namespace pairdepth

@@ -9,6 +9,31 @@
 
 namespace pairdepth {
 
+std::string DistortionModelName(DistortionModel model) {
+  switch (model) {
+    case DistortionModel::kBrownConrady:
+      return "brown_conrady";
+    case DistortionModel::kModifiedBrownConrady:
+      return "modified_brown_conrady";
+    case DistortionModel::kInverseBrownConrady:
+      return "inverse_brown_conrady";
+  }
+  return "unknown";
+}
+
+bool ParseDistortionModel(const std::string& name, DistortionModel* model) {
+  if (name == "brown_conrady") {
+    *model = DistortionModel::kBrownConrady;
+  } else if (name == "modified_brown_conrady") {
+    *model = DistortionModel::kModifiedBrownConrady;
+  } else if (name == "inverse_brown_conrady") {
+    *model = DistortionModel::kInverseBrownConrady;
+  } else {
+    return false;
+  }
+  return true;
+}
+
 PinholeCamera PinholeCamera::FromIntrinsics(int width, int height, double fx, double fy, double cx,
                                             double cy) {
   PinholeCamera camera;
@@ -20,6 +45,70 @@ PinholeCamera PinholeCamera::FromIntrinsics(int width, int height, double fx, do
   camera.cy = cy;
   return camera;
 }
+
+namespace {
+
+// Newton's method on Distort(p) = distorted for the forward model, with its analytic
+// Jacobian: radial = N(r²) / D(r²) (D = 1 exactly for the 5-coefficient model). It converges
+// quadratically where OpenCV's fixed-point iteration needs many steps.
+Eigen::Vector2d UndistortBrownConrady(const std::array<double, kNumDistortion>& d,
+                                  const Eigen::Vector2d& distorted) {
+  const double k1 = d[0], k2 = d[1], p1 = d[2], p2 = d[3], k3 = d[4], k4 = d[5], k5 = d[6],
+               k6 = d[7];
+  Eigen::Vector2d p = distorted;
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    const double x = p.x(), y = p.y();
+    const double r2 = x * x + y * y;
+    const double n = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    const double dn = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
+    const double den = 1.0 + r2 * (k4 + r2 * (k5 + r2 * k6));
+    const double dden = k4 + r2 * (2.0 * k5 + 3.0 * k6 * r2);
+    if (!(std::abs(den) > 1e-12)) break;
+    const double radial = n / den;
+    const double d_radial_d_r2 = (dn * den - n * dden) / (den * den);
+    Eigen::Vector2d value;
+    DistortNormalized(d.data(), x, y, &value.x(), &value.y());
+    const Eigen::Vector2d residual = value - distorted;
+    Eigen::Matrix2d jacobian;
+    jacobian(0, 0) = radial + 2.0 * x * x * d_radial_d_r2 + 2.0 * p1 * y + 6.0 * p2 * x;
+    jacobian(0, 1) = 2.0 * x * y * d_radial_d_r2 + 2.0 * p1 * x + 2.0 * p2 * y;
+    jacobian(1, 0) = jacobian(0, 1);
+    jacobian(1, 1) = radial + 2.0 * y * y * d_radial_d_r2 + 6.0 * p1 * y + 2.0 * p2 * x;
+    const double det = jacobian.determinant();
+    if (!(std::abs(det) > 1e-12)) break;
+    const Eigen::Vector2d step = jacobian.inverse() * residual;
+    p -= step;
+    if (step.squaredNorm() < 1e-28) break;
+  }
+  return p;
+}
+
+// Newton's method on DistortModified(p) = distorted, with a central-difference Jacobian
+// (the modified model's analytic one is long and used only on a few real devices).
+Eigen::Vector2d UndistortModified(const std::array<double, kNumDistortion>& d,
+                                  const Eigen::Vector2d& distorted) {
+  auto f = [&](const Eigen::Vector2d& p) {
+    Eigen::Vector2d out;
+    DistortModified(d.data(), p.x(), p.y(), &out.x(), &out.y());
+    return out;
+  };
+  Eigen::Vector2d p = distorted;
+  constexpr double kH = 1e-7;
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    const Eigen::Vector2d residual = f(p) - distorted;
+    Eigen::Matrix2d jacobian;
+    jacobian.col(0) = (f(p + Eigen::Vector2d(kH, 0)) - f(p - Eigen::Vector2d(kH, 0))) / (2 * kH);
+    jacobian.col(1) = (f(p + Eigen::Vector2d(0, kH)) - f(p - Eigen::Vector2d(0, kH))) / (2 * kH);
+    const double det = jacobian.determinant();
+    if (!(std::abs(det) > 1e-12)) break;
+    const Eigen::Vector2d step = jacobian.inverse() * residual;
+    p -= step;
+    if (step.squaredNorm() < 1e-28) break;
+  }
+  return p;
+}
+
+}  // namespace
 
 std::string PinholeCamera::Validate() const {
   std::ostringstream out;
@@ -54,6 +143,22 @@ bool PinholeCamera::HasDistortion() const {
   return false;
 }
 
+bool PinholeCamera::IsRational() const {
+  return distortion[5] != 0.0 || distortion[6] != 0.0 || distortion[7] != 0.0;
+}
+
+bool PinholeCamera::IsOpenCvModel() const {
+  return distortion_model == DistortionModel::kBrownConrady ||
+         (distortion_model == DistortionModel::kModifiedBrownConrady && distortion[2] == 0.0 &&
+          distortion[3] == 0.0);
+}
+
+std::vector<double> PinholeCamera::OpenCvDistortion() const {
+  THROW_CHECK_MSG(IsOpenCvModel(), "OpenCV has no " << DistortionModelName(distortion_model)
+                                                    << " model with these coefficients");
+  return std::vector<double>(distortion.begin(), distortion.begin() + (IsRational() ? 8 : 5));
+}
+
 Eigen::Matrix3d PinholeCamera::K() const {
   Eigen::Matrix3d k;
   k << fx, 0, cx, 0, fy, cy, 0, 0, 1;
@@ -62,35 +167,24 @@ Eigen::Matrix3d PinholeCamera::K() const {
 
 Eigen::Vector2d PinholeCamera::Distort(const Eigen::Vector2d& normalized) const {
   Eigen::Vector2d out;
-  DistortNormalized(distortion.data(), normalized.x(), normalized.y(), &out.x(), &out.y());
+  if (!HasDistortion()) return normalized;
+  DistortWithModel(distortion_model, distortion.data(), normalized.x(), normalized.y(), &out.x(),
+                   &out.y());
   return out;
 }
 
 Eigen::Vector2d PinholeCamera::Undistort(const Eigen::Vector2d& distorted) const {
   if (!HasDistortion()) return distorted;
-  const double k1 = distortion[0], k2 = distortion[1], p1 = distortion[2], p2 = distortion[3],
-               k3 = distortion[4];
-  // Newton's method on f(p) = Distort(p) - distorted with the analytic Jacobian; it
-  // converges quadratically where OpenCV's fixed-point iteration needs many steps.
-  Eigen::Vector2d p = distorted;
-  for (int iteration = 0; iteration < 50; ++iteration) {
-    const double x = p.x(), y = p.y();
-    const double r2 = x * x + y * y;
-    const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-    const double d_radial_d_r2 = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
-    const Eigen::Vector2d residual = Distort(p) - distorted;
-    Eigen::Matrix2d jacobian;
-    jacobian(0, 0) = radial + 2.0 * x * x * d_radial_d_r2 + 2.0 * p1 * y + 6.0 * p2 * x;
-    jacobian(0, 1) = 2.0 * x * y * d_radial_d_r2 + 2.0 * p1 * x + 2.0 * p2 * y;
-    jacobian(1, 0) = 2.0 * x * y * d_radial_d_r2 + 2.0 * p1 * x + 2.0 * p2 * y;
-    jacobian(1, 1) = radial + 2.0 * y * y * d_radial_d_r2 + 6.0 * p1 * y + 2.0 * p2 * x;
-    const double det = jacobian.determinant();
-    if (!(std::abs(det) > 1e-12)) break;  // Outside the lens model's invertible region.
-    const Eigen::Vector2d step = jacobian.inverse() * residual;
-    p -= step;
-    if (step.squaredNorm() < 1e-28) break;
+  if (distortion_model == DistortionModel::kInverseBrownConrady) {
+    // The polynomial itself maps distorted -> undistorted.
+    Eigen::Vector2d out;
+    DistortNormalized(distortion.data(), distorted.x(), distorted.y(), &out.x(), &out.y());
+    return out;
   }
-  return p;
+  if (distortion_model == DistortionModel::kModifiedBrownConrady) {
+    return UndistortModified(distortion, distorted);
+  }
+  return UndistortBrownConrady(distortion, distorted);
 }
 
 bool PinholeCamera::ProjectUndistorted(const Eigen::Vector3d& point_in_camera,
@@ -144,7 +238,8 @@ PinholeCamera PinholeCamera::Rescaled(int new_width, int new_height) const {
 
 bool PinholeCamera::operator==(const PinholeCamera& other) const {
   return width == other.width && height == other.height && fx == other.fx && fy == other.fy &&
-         cx == other.cx && cy == other.cy && distortion == other.distortion;
+         cx == other.cx && cy == other.cy && distortion == other.distortion &&
+         (distortion_model == other.distortion_model || !HasDistortion());
 }
 
 std::ostream& operator<<(std::ostream& out, const PinholeCamera& camera) {
@@ -154,6 +249,13 @@ std::ostream& operator<<(std::ostream& out, const PinholeCamera& camera) {
     out << " k1=" << camera.distortion[0] << " k2=" << camera.distortion[1]
         << " p1=" << camera.distortion[2] << " p2=" << camera.distortion[3]
         << " k3=" << camera.distortion[4];
+    if (camera.IsRational()) {
+      out << " k4=" << camera.distortion[5] << " k5=" << camera.distortion[6]
+          << " k6=" << camera.distortion[7];
+    }
+    if (camera.distortion_model != DistortionModel::kBrownConrady) {
+      out << " (" << DistortionModelName(camera.distortion_model) << ")";
+    }
   }
   return out;
 }

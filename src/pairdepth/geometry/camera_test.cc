@@ -32,6 +32,33 @@ PinholeCamera WideAngleCamera() {
   return camera;
 }
 
+// Azure Kinect's colour camera at 1080p: the rational model, with the coefficients of a
+// factory calibration (k4..k6 nearly cancel k1..k3 at the edge).
+PinholeCamera AzureKinectColorCamera() {
+  PinholeCamera camera =
+      PinholeCamera::FromIntrinsics(1920, 1080, 913.52, 913.31, 956.12, 549.63);
+  camera.distortion = {0.5195, -2.7039, 0.00066, -0.00019, 1.6346, 0.3980, -2.5277, 1.5627};
+  return camera;
+}
+
+// A RealSense D4xx colour stream that reports "Inverse Brown Conrady": the polynomial maps
+// distorted to undistorted coordinates.
+PinholeCamera RealSenseInverseCamera() {
+  PinholeCamera camera = PinholeCamera::FromIntrinsics(640, 480, 615.9, 616.1, 321.4, 238.7);
+  camera.distortion = {0.12, -0.21, 0.0009, -0.0004, 0.08, 0.0, 0.0, 0.0};
+  camera.distortion_model = DistortionModel::kInverseBrownConrady;
+  return camera;
+}
+
+// A RealSense D455 colour stream as librealsense projects it: "Modified Brown Conrady" (or,
+// since librealsense 2.45, "Inverse Brown Conrady"), with its small tangential terms.
+PinholeCamera RealSenseModifiedCamera() {
+  PinholeCamera camera = PinholeCamera::FromIntrinsics(1280, 720, 640.2, 639.4, 652.1, 361.8);
+  camera.distortion = {-0.0553, 0.0650, 0.0004, 0.0009, -0.0207, 0.0, 0.0, 0.0};
+  camera.distortion_model = DistortionModel::kModifiedBrownConrady;
+  return camera;
+}
+
 // Pixels on a grid that spans the whole image, edges included: u from -0.5 to
 // width - 0.5 in `steps` steps, v likewise.
 std::vector<Eigen::Vector2d> PixelGrid(const PinholeCamera& camera, int steps) {
@@ -165,8 +192,86 @@ TEST(PinholeCameraTest, UnprojectUndoesDistortion) {
   EXPECT_LT(with.y(), without.y());
 }
 
+TEST(PinholeCameraTest, ProjectUnprojectRoundTripRationalAndInverseModels) {
+  ExpectRoundTripOverImage(AzureKinectColorCamera(), 1e-6);
+  ExpectRoundTripOverImage(RealSenseInverseCamera(), 1e-6);
+  ExpectRoundTripOverImage(RealSenseModifiedCamera(), 1e-6);
+}
+
+TEST(PinholeCameraTest, ModifiedModelIsLibrealsenseProjection) {
+  // rs2_project_point_to_pixel for RS2_DISTORTION_MODIFIED_BROWN_CONRADY, written out in
+  // float as librealsense does, on a point near the corner.
+  const PinholeCamera camera = RealSenseModifiedCamera();
+  const double x = 0.9, y = -0.5;
+  const double* c = camera.distortion.data();
+  const double r2 = x * x + y * y;
+  const double f = 1 + c[0] * r2 + c[1] * r2 * r2 + c[4] * r2 * r2 * r2;
+  const double xf = x * f, yf = y * f;
+  const double dx = xf + 2 * c[2] * xf * yf + c[3] * (r2 + 2 * xf * xf);
+  const double dy = yf + 2 * c[3] * xf * yf + c[2] * (r2 + 2 * yf * yf);
+  Eigen::Vector2d pixel;
+  ASSERT_TRUE(camera.Project(Eigen::Vector3d(x, y, 1.0), &pixel));
+  EXPECT_NEAR(pixel.x(), dx * camera.fx + camera.cx, 1e-9);
+  EXPECT_NEAR(pixel.y(), dy * camera.fy + camera.cy, 1e-9);
+  // It is not OpenCV's model (the tangential terms act elsewhere) unless p1 = p2 = 0.
+  EXPECT_FALSE(camera.IsOpenCvModel());
+  PinholeCamera opencv = camera;
+  opencv.distortion_model = DistortionModel::kBrownConrady;
+  Eigen::Vector2d other;
+  ASSERT_TRUE(opencv.Project(Eigen::Vector3d(x, y, 1.0), &other));
+  // 0.016 px on this lens's small tangential terms: not OpenCV's function, though close.
+  EXPECT_GT((pixel - other).norm(), 0.01);
+  PinholeCamera radial_only = camera;
+  radial_only.distortion[2] = radial_only.distortion[3] = 0.0;
+  EXPECT_TRUE(radial_only.IsOpenCvModel());
+  EXPECT_EQ(radial_only.OpenCvDistortion().size(), 5u);
+}
+
+TEST(PinholeCameraTest, InverseModelUndistortsByThePolynomial) {
+  // Undistort of the inverse model is the polynomial itself; Distort inverts it.
+  const PinholeCamera camera = RealSenseInverseCamera();
+  PinholeCamera forward = camera;
+  forward.distortion_model = DistortionModel::kBrownConrady;
+  double largest_shift = 0.0;
+  for (const Eigen::Vector2d& distorted : DistortedNormalizedGrid(camera, 32)) {
+    const Eigen::Vector2d undistorted = camera.Undistort(distorted);
+    ASSERT_EQ(undistorted, forward.Distort(distorted));
+    const Eigen::Vector2d back = camera.Distort(undistorted);
+    ASSERT_NEAR(back.x(), distorted.x(), 1e-12);
+    ASSERT_NEAR(back.y(), distorted.y(), 1e-12);
+    largest_shift = std::max(largest_shift, (undistorted - distorted).norm() * camera.fx);
+  }
+  // The model matters: the corners move by about 8 px.
+  EXPECT_GT(largest_shift, 5.0);
+  // Read as the forward model, the same numbers project elsewhere.
+  Eigen::Vector2d a, b;
+  const Eigen::Vector3d corner_point = camera.Unproject(Eigen::Vector2d(0.0, 0.0), 1.0);
+  ASSERT_TRUE(camera.Project(corner_point, &a));
+  ASSERT_TRUE(forward.Project(corner_point, &b));
+  EXPECT_NEAR(a.x(), 0.0, 1e-9);
+  EXPECT_GT((a - b).norm(), 10.0);  // 15 px: misreading the model is not a rounding error
+}
+
+TEST(PinholeCameraTest, InverseModelTemplatedProjectionIsSmooth) {
+  // The templated projection (what the aligner's Ceres functor runs) through the inverse
+  // model: equal to Distort, and smooth (its slope is the inverse Jacobian's, near 1).
+  const PinholeCamera camera = RealSenseInverseCamera();
+  const double x = 0.31, y = -0.22, h = 1e-6;
+  double xd, yd, xp, yp, xm, ym;
+  DistortWithModel(camera.distortion_model, camera.distortion.data(), x, y, &xd, &yd);
+  DistortWithModel(camera.distortion_model, camera.distortion.data(), x + h, y, &xp, &yp);
+  DistortWithModel(camera.distortion_model, camera.distortion.data(), x - h, y, &xm, &ym);
+  const Eigen::Vector2d check = camera.Distort(Eigen::Vector2d(x, y));
+  EXPECT_NEAR(xd, check.x(), 1e-12);
+  EXPECT_NEAR(yd, check.y(), 1e-12);
+  const double dxd_dx = (xp - xm) / (2 * h);
+  EXPECT_GT(dxd_dx, 0.5);
+  EXPECT_LT(dxd_dx, 1.5);
+}
+
 TEST(PinholeCameraTest, DistortUndistortRoundTrip) {
-  for (const PinholeCamera& camera : {KinectLikeCamera(), WideAngleCamera()}) {
+  for (const PinholeCamera& camera :
+       {KinectLikeCamera(), WideAngleCamera(), AzureKinectColorCamera()}) {
     for (const Eigen::Vector2d& distorted : DistortedNormalizedGrid(camera, 64)) {
       // Undistort then Distort.
       const Eigen::Vector2d undistorted = camera.Undistort(distorted);
@@ -192,7 +297,9 @@ TEST(PinholeCameraTest, UndistortWithoutDistortionIsIdentity) {
 // Our Distort + K must be OpenCV's projection model, so calibrations drop in unchanged.
 TEST(PinholeCameraTest, ProjectMatchesOpenCvProjectPoints) {
   const std::vector<std::pair<std::string, PinholeCamera>> cameras = {
-      {"kinect", KinectLikeCamera()}, {"wide", WideAngleCamera()}};
+      {"kinect", KinectLikeCamera()},
+      {"wide", WideAngleCamera()},
+      {"azure_kinect_rational8", AzureKinectColorCamera()}};
   for (const auto& [name, camera] : cameras) {
     std::vector<cv::Point3d> object_points;
     std::vector<Eigen::Vector3d> points;
@@ -209,7 +316,10 @@ TEST(PinholeCameraTest, ProjectMatchesOpenCvProjectPoints) {
     for (int r = 0; r < 3; ++r) {
       for (int c = 0; c < 3; ++c) k_mat.at<double>(r, c) = k(r, c);
     }
-    const cv::Mat dist_coeffs(1, 5, CV_64F, const_cast<double*>(camera.distortion.data()));
+    std::vector<double> coefficients = camera.OpenCvDistortion();
+    ASSERT_EQ(coefficients.size(), camera.IsRational() ? 8u : 5u);
+    const cv::Mat dist_coeffs(1, static_cast<int>(coefficients.size()), CV_64F,
+                              coefficients.data());
     std::vector<cv::Point2d> image_points;
     cv::projectPoints(object_points, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), k_mat, dist_coeffs,
                       image_points);

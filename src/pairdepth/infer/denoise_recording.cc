@@ -66,7 +66,7 @@ struct Slot {
 };
 
 fs::path MaskFileOrThrow(const fs::path& mask_dir, const Recording& in, size_t i) {
-  const fs::path depth_file = in.DepthPath(i);
+  const fs::path depth_file = in.DepthFileName(i);
   const fs::path file = FindMaskFile(mask_dir, depth_file);
   if (file.empty()) {
     THROW_INPUT_ERROR << mask_dir.string() << ": no mask for frame " << in.frames()[i].index
@@ -125,14 +125,9 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
   const LqColorRegistration color_view(meta);
 
   // Colour files are copied unchanged when they share one extension the writer takes;
-  // otherwise the decoded colour is written as PNG (lossless either way).
-  std::string color_extension;
-  for (size_t i = 0; i < in.NumFrames(); ++i) {
-    std::string ext = ToLower(in.ColorPath(i).extension().string());
-    if (ext == ".jpeg") ext = ".jpg";
-    if (i == 0) color_extension = ext;
-    if (ext != color_extension) color_extension.clear();
-  }
+  // otherwise (and for a container file's frames) the decoded colour is written as PNG
+  // (lossless either way).
+  const std::string color_extension = CopyableColorExtension(in);
   const bool copy_color = color_extension == ".png" || color_extension == ".jpg";
   RecordingWriter writer(
       out, meta, RecordingWriterOptions{options.force, copy_color ? color_extension : ".png"});

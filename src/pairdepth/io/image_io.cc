@@ -26,29 +26,58 @@ std::string DescribeType(const cv::Mat& image) {
 }
 
 // Reads the file, checks it is complete, decodes it with `flags`.
-cv::Mat ReadAndDecode(const fs::path& path, int flags) {
-  const std::string ext = Extension(path);
-  if (ext != ".png" && ext != ".jpg" && ext != ".jpeg") {
-    THROW_INPUT_ERROR << path.string() << ": unsupported image type '" << ext
-                      << "' (expected .png, .jpg or .jpeg)";
-  }
-  const std::string bytes = ReadTextFile(path, 512u << 20);
+// Decodes a complete PNG/JPEG held in memory; `where` names it in messages.
+cv::Mat DecodeBytes(const std::string& bytes, const std::string& ext, const std::string& where,
+                    int flags) {
   if (bytes.empty()) {
-    THROW_INPUT_ERROR << path.string() << ": file is empty";
+    THROW_INPUT_ERROR << where << ": file is empty";
   }
   const std::string problem = CheckImageFileComplete(bytes, ext);
   if (!problem.empty()) {
-    THROW_INPUT_ERROR << path.string() << ": " << problem;
+    THROW_INPUT_ERROR << where << ": " << problem;
   }
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   cv::Mat image;
   try {
     image = cv::imdecode(buffer, flags);
   } catch (const cv::Exception& error) {
-    THROW_INPUT_ERROR << path.string() << ": cannot decode image (" << error.err << ")";
+    THROW_INPUT_ERROR << where << ": cannot decode image (" << error.err << ")";
   }
   if (image.empty()) {
-    THROW_INPUT_ERROR << path.string() << ": corrupt or unreadable image";
+    THROW_INPUT_ERROR << where << ": corrupt or unreadable image";
+  }
+  return image;
+}
+
+cv::Mat ReadAndDecode(const fs::path& path, int flags) {
+  const std::string ext = Extension(path);
+  if (ext != ".png" && ext != ".jpg" && ext != ".jpeg") {
+    THROW_INPUT_ERROR << path.string() << ": unsupported image type '" << ext
+                      << "' (expected .png, .jpg or .jpeg)";
+  }
+  return DecodeBytes(ReadTextFile(path, 512u << 20), ext, path.string(), flags);
+}
+
+// 8-bit BGR from what imdecode gave (16-bit scaled down, grey and BGRA converted).
+cv::Mat ToColor8(cv::Mat image, const std::string& where) {
+  if (image.depth() == CV_16U) {
+    image.convertTo(image, CV_8U, 1.0 / 257.0);
+  } else if (image.depth() != CV_8U) {
+    THROW_INPUT_ERROR << where << ": colour image is " << DescribeType(image)
+                      << "; expected 8-bit";
+  }
+  switch (image.channels()) {
+    case 1:
+      cv::cvtColor(image, image, cv::COLOR_GRAY2BGR);
+      break;
+    case 3:
+      break;
+    case 4:
+      cv::cvtColor(image, image, cv::COLOR_BGRA2BGR);
+      break;
+    default:
+      THROW_INPUT_ERROR << where << ": colour image has " << image.channels()
+                        << " channels; expected 1, 3 or 4";
   }
   return image;
 }
@@ -108,27 +137,12 @@ cv::Mat ReadDepthMeters(const fs::path& path, double depth_unit_m) {
 }
 
 cv::Mat ReadColorImage(const fs::path& path) {
-  cv::Mat image = ReadAndDecode(path, cv::IMREAD_UNCHANGED);
-  if (image.depth() == CV_16U) {
-    image.convertTo(image, CV_8U, 1.0 / 257.0);
-  } else if (image.depth() != CV_8U) {
-    THROW_INPUT_ERROR << path.string() << ": colour image is " << DescribeType(image)
-                      << "; expected 8-bit";
-  }
-  switch (image.channels()) {
-    case 1:
-      cv::cvtColor(image, image, cv::COLOR_GRAY2BGR);
-      break;
-    case 3:
-      break;
-    case 4:
-      cv::cvtColor(image, image, cv::COLOR_BGRA2BGR);
-      break;
-    default:
-      THROW_INPUT_ERROR << path.string() << ": colour image has " << image.channels()
-                        << " channels; expected 1, 3 or 4";
-  }
-  return image;
+  return ToColor8(ReadAndDecode(path, cv::IMREAD_UNCHANGED), path.string());
+}
+
+cv::Mat DecodeColorImage(const std::string& bytes, const std::string& extension,
+                         const std::string& where) {
+  return ToColor8(DecodeBytes(bytes, ToLower(extension), where, cv::IMREAD_UNCHANGED), where);
 }
 
 cv::Mat ReadGrayImage(const fs::path& path, int reduction) {

@@ -38,6 +38,12 @@ void WriteDepthPng16(const std::filesystem::path& path, const cv::Mat& depth_uni
 void WriteDepthMetersPng16(const std::filesystem::path& path, const cv::Mat& depth_m,
                            double depth_unit_m, bool overwrite);
 
+// ReadColorImage of an image file held in memory (a container's JPEG frame), decoded the
+// same way (so a frame read from the container equals it read after `convert`).
+// `extension` ".png", ".jpg" or ".jpeg"; `where` names it in messages.
+cv::Mat DecodeColorImage(const std::string& bytes, const std::string& extension,
+                         const std::string& where);
+
 // Writes a CV_8UC3/CV_8UC1 image as PNG or JPEG (chosen by extension), atomically
 // (temp + rename; no fsync, see WriteFileAtomic).
 void WriteImage(const std::filesystem::path& path, const cv::Mat& image, bool overwrite);

@@ -4,11 +4,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <iomanip>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "pairdepth/io/image_io.h"
+#include "pairdepth/io/k4a_reader.h"
+#include "pairdepth/io/rosbag_reader.h"
+#include "pairdepth/io/stray_reader.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/strings.h"
@@ -18,9 +22,10 @@ namespace fs = std::filesystem;
 namespace pairdepth {
 
 void RecordingReaderOptions::Check() const {
-  if (format != "auto" && format != "native" && format != "tum" && format != "open3d") {
+  if (format != "auto" && format != "native" && format != "tum" && format != "open3d" &&
+      format != "k4a" && format != "rosbag" && format != "stray") {
     THROW_INPUT_ERROR << "--from: unknown format '" << format
-                      << "' (use auto, native, tum or open3d)";
+                      << "' (use auto, native, tum, open3d, k4a, rosbag or stray)";
   }
   if (tum_preset != "auto" && tum_preset != "fr1" && tum_preset != "fr2" && tum_preset != "fr3" &&
       tum_preset != "ros") {
@@ -48,17 +53,43 @@ std::string RecordingFormatName(RecordingFormat format) {
       return "tum";
     case RecordingFormat::kOpen3d:
       return "open3d";
+    case RecordingFormat::kK4a:
+      return "k4a";
+    case RecordingFormat::kRosbag:
+      return "rosbag";
+    case RecordingFormat::kStray:
+      return "stray";
   }
   return "unknown";
 }
 
+namespace {
+
+// The first bytes of a file ("" when it cannot be read).
+std::string FileMagic(const fs::path& path, size_t n) {
+  std::ifstream in(path, std::ios::binary);
+  std::string out(n, '\0');
+  in.read(out.data(), static_cast<std::streamsize>(n));
+  out.resize(static_cast<size_t>(std::max<std::streamsize>(in.gcount(), 0)));
+  return out;
+}
+
+}  // namespace
+
 RecordingFormat DetectRecordingFormat(const fs::path& folder) {
   std::error_code ec;
   if (!fs::exists(folder, ec)) {
-    THROW_INPUT_ERROR << folder.string() << ": no such folder";
+    THROW_INPUT_ERROR << folder.string() << ": no such file or folder";
   }
   if (!fs::is_directory(folder, ec)) {
-    THROW_INPUT_ERROR << folder.string() << ": not a folder (a recording is a folder)";
+    const std::string magic = FileMagic(folder, 13);
+    if (magic.size() >= 4 && magic.compare(0, 4, "\x1A\x45\xDF\xA3") == 0) {
+      return RecordingFormat::kK4a;
+    }
+    if (magic == "#ROSBAG V2.0\n") return RecordingFormat::kRosbag;
+    THROW_INPUT_ERROR << folder.string()
+                      << ": not a recording file (looked for a Matroska .mkv of Azure Kinect / "
+                         "Orbbec [k4a] or a ROS 1 bag [rosbag]; other recordings are folders)";
   }
   if (fs::exists(folder / "recording.json", ec)) return RecordingFormat::kNative;
   if (fs::exists(folder / "rgb.txt", ec) && fs::exists(folder / "depth.txt", ec)) {
@@ -67,9 +98,13 @@ RecordingFormat DetectRecordingFormat(const fs::path& folder) {
   if (fs::is_directory(folder / "color", ec) && fs::is_directory(folder / "depth", ec)) {
     return RecordingFormat::kOpen3d;
   }
+  if (fs::exists(folder / "rgb.mp4", ec) && fs::is_directory(folder / "depth", ec)) {
+    return RecordingFormat::kStray;
+  }
   THROW_INPUT_ERROR << folder.string()
                     << ": not a recording (looked for recording.json [native], rgb.txt + "
-                       "depth.txt [TUM], or color/ + depth/ folders [Open3D])";
+                       "depth.txt [TUM], color/ + depth/ folders [Open3D], or rgb.mp4 + depth/ "
+                       "[Stray Scanner])";
 }
 
 Recording OpenRecording(const fs::path& folder, const RecordingReaderOptions& options) {
@@ -81,8 +116,14 @@ Recording OpenRecording(const fs::path& folder, const RecordingReaderOptions& op
     format = RecordingFormat::kNative;
   } else if (options.format == "tum") {
     format = RecordingFormat::kTum;
-  } else {
+  } else if (options.format == "open3d") {
     format = RecordingFormat::kOpen3d;
+  } else if (options.format == "k4a") {
+    format = RecordingFormat::kK4a;
+  } else if (options.format == "rosbag") {
+    format = RecordingFormat::kRosbag;
+  } else {
+    format = RecordingFormat::kStray;
   }
   switch (format) {
     case RecordingFormat::kNative:
@@ -91,6 +132,12 @@ Recording OpenRecording(const fs::path& folder, const RecordingReaderOptions& op
       return ReadTumRecording(folder, options);
     case RecordingFormat::kOpen3d:
       return ReadOpen3dRecording(folder, options);
+    case RecordingFormat::kK4a:
+      return ReadK4aRecording(folder, options);
+    case RecordingFormat::kRosbag:
+      return ReadRosbagRecording(folder, options);
+    case RecordingFormat::kStray:
+      return ReadStrayRecording(folder, options);
   }
   THROW_CHECK(false);
 }

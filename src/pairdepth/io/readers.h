@@ -11,6 +11,10 @@
 // Open3D folder (Open3D's RGBD test data, the Redwood/ReconstructionSystem layout): color/
 // and depth/ image folders, a PinholeCameraIntrinsic JSON, optional rgbd.match
 // ("depth/x.png color/x.jpg" lines). No timestamps: frame i is at i / fps.
+//
+// Container files of real devices (their own headers): k4a_reader.h (Azure Kinect /
+// Orbbec Femto .mkv, FFmpeg), rosbag_reader.h (ROS 1 bags: RealSense .bag, iai_kinect2),
+// stray_reader.h (Stray Scanner's iPhone export folder).
 
 #include <filesystem>
 #include <string>
@@ -22,7 +26,7 @@
 namespace pairdepth {
 
 struct RecordingReaderOptions {
-  // Folder layout: auto (detected), native, tum or open3d.
+  // Layout: auto (detected), native, tum, open3d, k4a, rosbag or stray.
   std::string format = "auto";
   // Camera JSON overriding the format's calibration (TUM, Open3D): either our camera
   // object {"width","height","fx","fy","cx","cy","distortion"} or an Open3D
@@ -39,20 +43,25 @@ struct RecordingReaderOptions {
   double fps = 30.0;
   // Sensor name to record; empty = the format's default.
   std::string sensor;
+  // ROS bags: the depth and colour topics; empty = found automatically when unambiguous
+  // (the error lists the candidates otherwise).
+  std::string depth_topic;
+  std::string color_topic;
 
   // Throws InputError naming the first bad field.
   void Check() const;
 };
 
-enum class RecordingFormat { kNative, kTum, kOpen3d };
+enum class RecordingFormat { kNative, kTum, kOpen3d, kK4a, kRosbag, kStray };
 std::string RecordingFormatName(RecordingFormat format);
 
-// Detects the layout of `folder` from its files (recording.json -> native; rgb.txt and
-// depth.txt -> TUM; color/ and depth/ folders -> Open3D). Throws InputError saying what
-// was looked for when none fits.
-RecordingFormat DetectRecordingFormat(const std::filesystem::path& folder);
+// Detects the layout of `path`. A folder: recording.json -> native; rgb.txt and depth.txt
+// -> TUM; color/ and depth/ folders -> Open3D; rgb.mp4 and depth/ -> Stray Scanner. A file:
+// Matroska (EBML magic) -> k4a; a ROS bag ("#ROSBAG V2.0") -> rosbag. Throws InputError
+// saying what was looked for when none fits.
+RecordingFormat DetectRecordingFormat(const std::filesystem::path& path);
 
-// Opens a recording of any supported layout.
+// Opens a recording of any supported layout (a folder or a container file).
 Recording OpenRecording(const std::filesystem::path& folder,
                         const RecordingReaderOptions& options = {});
 

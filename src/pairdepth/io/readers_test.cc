@@ -485,7 +485,18 @@ TEST(DetectRecordingFormatTest, MissingFolderOrAFile) {
   EXPECT_TRUE(Contains(missing, (dir / "nope").string())) << missing;
   WriteTestFile(dir / "file", "x");
   const std::string file = InputErrorMessage([&] { DetectRecordingFormat(dir / "file"); });
-  EXPECT_TRUE(Contains(file, "not a folder")) << file;
+  EXPECT_TRUE(Contains(file, "not a recording file")) << file;
+  EXPECT_TRUE(Contains(file, "Matroska")) << file;
+  EXPECT_TRUE(Contains(file, "ROS 1 bag")) << file;
+  // Container files are told apart by their first bytes, whatever their name.
+  WriteTestFile(dir / "take.dat", std::string("\x1A\x45\xDF\xA3", 4) + "rest");
+  EXPECT_EQ(DetectRecordingFormat(dir / "take.dat"), RecordingFormat::kK4a);
+  WriteTestFile(dir / "take.bin", "#ROSBAG V2.0\nrest");
+  EXPECT_EQ(DetectRecordingFormat(dir / "take.bin"), RecordingFormat::kRosbag);
+  // A Stray Scanner export: rgb.mp4 beside depth/.
+  WriteTestFile(dir / "stray" / "rgb.mp4", "x");
+  fs::create_directories(dir / "stray" / "depth");
+  EXPECT_EQ(DetectRecordingFormat(dir / "stray"), RecordingFormat::kStray);
 }
 
 TEST(OpenRecordingTest, ForcedTumFormatOnAnOpen3dFolder) {

@@ -1,10 +1,13 @@
 #include "pairdepth/io/recording.h"
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <iomanip>
 #include <limits>
 #include <sstream>
+
+#include <opencv2/imgproc.hpp>
 
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/util/check.h"
@@ -14,6 +17,10 @@
 namespace fs = std::filesystem;
 
 namespace pairdepth {
+
+std::vector<uint8_t> FrameSource::ReadEncodedColor(size_t) const {
+  THROW_CHECK_MSG(false, "this container's colour frames are raw pixels, not image files");
+}
 
 bool RecordingMetadata::IsRegistered() const {
   return depth_camera == color_camera &&
@@ -28,6 +35,16 @@ Recording::Recording(fs::path root, RecordingMetadata metadata, std::vector<Fram
       frames_(std::move(frames)),
       source_format_(std::move(source_format)) {}
 
+Recording::Recording(fs::path root, RecordingMetadata metadata, std::vector<FrameEntry> frames,
+                     std::string source_format, std::shared_ptr<const FrameSource> source)
+    : root_(std::move(root)),
+      metadata_(std::move(metadata)),
+      frames_(std::move(frames)),
+      source_format_(std::move(source_format)),
+      source_(std::move(source)) {
+  THROW_CHECK_MSG(source_ != nullptr, "a container recording needs its frame source");
+}
+
 std::vector<double> Recording::Timestamps() const {
   std::vector<double> out;
   out.reserve(frames_.size());
@@ -41,15 +58,43 @@ double Recording::DurationS() const {
 
 fs::path Recording::ColorPath(size_t i) const {
   THROW_CHECK_LT(i, frames_.size());
+  THROW_CHECK_MSG(HasFrameFiles(), root_.string() << " is a container file: frames have no files");
   return root_ / frames_[i].color;
+}
+
+fs::path Recording::DepthFileName(size_t i) const {
+  THROW_CHECK_LT(i, frames_.size());
+  if (HasFrameFiles()) return DepthPath(i).filename();
+  char name[32];
+  std::snprintf(name, sizeof name, "%06zu.png", i);
+  return name;
 }
 
 fs::path Recording::DepthPath(size_t i) const {
   THROW_CHECK_LT(i, frames_.size());
+  THROW_CHECK_MSG(HasFrameFiles(), root_.string() << " is a container file: frames have no files");
   return root_ / frames_[i].depth;
 }
 
+// A decoded container frame of the wrong size or type is the reader's bug, or a file
+// whose frames change size mid-stream: say which.
+static void CheckDecoded(const cv::Mat& image, int type, const PinholeCamera& camera,
+                         const fs::path& file, const FrameEntry& entry, const char* what) {
+  if (image.type() != type || image.cols != camera.width || image.rows != camera.height) {
+    THROW_INPUT_ERROR << file.string() << ": " << what << " frame " << entry.index << " ("
+                      << (what[0] == 'd' ? entry.depth : entry.color) << ") decodes to "
+                      << image.cols << "x" << image.rows << " but the recording's " << what
+                      << " camera is " << camera.width << "x" << camera.height;
+  }
+}
+
 cv::Mat Recording::ReadDepthMeters(size_t i) const {
+  if (source_) {
+    THROW_CHECK_LT(i, frames_.size());
+    cv::Mat depth_m = source_->ReadDepthMeters(i);
+    CheckDecoded(depth_m, CV_32FC1, metadata_.depth_camera, root_, frames_[i], "depth");
+    return depth_m;
+  }
   const fs::path path = DepthPath(i);
   cv::Mat depth_m = pairdepth::ReadDepthMeters(path, metadata_.depth_unit_m);
   const PinholeCamera& camera = metadata_.depth_camera;
@@ -62,6 +107,20 @@ cv::Mat Recording::ReadDepthMeters(size_t i) const {
 }
 
 cv::Mat Recording::ReadGray(size_t i, int reduction) const {
+  if (source_) {
+    THROW_CHECK_MSG(reduction == 1 || reduction == 2 || reduction == 4 || reduction == 8,
+                    "reduction must be 1, 2, 4 or 8");
+    cv::Mat gray;
+    cv::cvtColor(ReadColor(i), gray, cv::COLOR_BGR2GRAY);
+    if (reduction == 1) return gray;
+    const PinholeCamera& camera = metadata_.color_camera;
+    cv::Mat reduced;
+    cv::resize(gray, reduced,
+               cv::Size((camera.width + reduction - 1) / reduction,
+                        (camera.height + reduction - 1) / reduction),
+               0, 0, cv::INTER_AREA);
+    return reduced;
+  }
   const fs::path path = ColorPath(i);
   cv::Mat gray = ReadGrayImage(path, reduction);
   const PinholeCamera& camera = metadata_.color_camera;
@@ -76,6 +135,12 @@ cv::Mat Recording::ReadGray(size_t i, int reduction) const {
 }
 
 cv::Mat Recording::ReadColor(size_t i) const {
+  if (source_) {
+    THROW_CHECK_LT(i, frames_.size());
+    cv::Mat color = source_->ReadColor(i);
+    CheckDecoded(color, CV_8UC3, metadata_.color_camera, root_, frames_[i], "colour");
+    return color;
+  }
   const fs::path path = ColorPath(i);
   cv::Mat color = ReadColorImage(path);
   const PinholeCamera& camera = metadata_.color_camera;
@@ -114,20 +179,39 @@ PinholeCamera ParseCameraJson(const JsonField& field) {
   camera.cx = field["cx"].FiniteDouble();
   camera.cy = field["cy"].FiniteDouble();
   if (field.Has("distortion")) {
-    const std::vector<double> d = field["distortion"].FiniteDoubleArray(5);
+    const JsonField d_field = field["distortion"];
+    const size_t n = d_field.value().is_array() ? d_field.value().size() : 0;
+    if (d_field.value().is_array() && n != 5 && n != 8) {
+      d_field.Fail("must hold 5 numbers (k1 k2 p1 p2 k3) or 8 (k1 k2 p1 p2 k3 k4 k5 k6), got " +
+                   std::to_string(n));
+    }
+    const std::vector<double> d = d_field.FiniteDoubleArray(n == 8 ? 8 : 5);
     std::copy(d.begin(), d.end(), camera.distortion.begin());
+  }
+  if (field.Has("distortion_model")) {
+    const std::string name = field["distortion_model"].String();
+    if (!ParseDistortionModel(name, &camera.distortion_model)) {
+      field["distortion_model"].Fail("must be \"brown_conrady\" or \"inverse_brown_conrady\", got \"" +
+                                     name + "\"");
+    }
   }
   return camera;
 }
 
 Json CameraToJson(const PinholeCamera& camera) {
-  return Json{{"width", camera.width},
-              {"height", camera.height},
-              {"fx", camera.fx},
-              {"fy", camera.fy},
-              {"cx", camera.cx},
-              {"cy", camera.cy},
-              {"distortion", camera.distortion}};
+  const size_t n = camera.IsRational() ? 8 : 5;
+  Json out{{"width", camera.width},
+           {"height", camera.height},
+           {"fx", camera.fx},
+           {"fy", camera.fy},
+           {"cx", camera.cx},
+           {"cy", camera.cy},
+           {"distortion",
+            std::vector<double>(camera.distortion.begin(), camera.distortion.begin() + n)}};
+  if (camera.distortion_model != DistortionModel::kBrownConrady) {
+    out["distortion_model"] = DistortionModelName(camera.distortion_model);
+  }
+  return out;
 }
 
 Rigid3d ParseRigid3dJson(const JsonField& field) {

@@ -2,10 +2,19 @@
 // A recording: one sensor, one take. Metadata (the two cameras, color_from_depth, depth
 // unit) plus a list of frames with timestamps; frames are read lazily, one at a time.
 //
-// The same Recording is produced by every reader (native, TUM RGB-D, Open3D folder); only
-// the native format can be written. All depth returned here is float metres, 0 = missing.
+// The same Recording is produced by every reader (native, TUM RGB-D, Open3D folder, and the
+// container files of real devices: Azure Kinect / Orbbec .mkv, ROS 1 bags, Stray Scanner);
+// only the native format can be written. All depth returned here is float metres,
+// 0 = missing.
+//
+// Folder formats keep each frame in its own files (FrameEntry's paths). Container formats
+// keep them inside one file: their reader gives the Recording a FrameSource that decodes
+// frame i on demand, and HasFrameFiles() is false (ColorPath/DepthPath must not be used;
+// commands that copy frame files byte for byte re-encode the decoded frame instead).
 
 #include <filesystem>
+#include <cstdint>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -37,6 +46,28 @@ struct FrameEntry {
   size_t source_line = 0;  // line in the file it was read from (0: not from a file)
 };
 
+// Decodes the frames of a container file by index. Implementations must be safe to call
+// from several threads at once (the aligner and the dataset builder read in parallel) and
+// throw InputError naming the file, the track or topic, the frame and the problem.
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  // Depth of frame i: CV_32FC1 metres (0 = missing) of the depth camera's size.
+  virtual cv::Mat ReadDepthMeters(size_t i) const = 0;
+  // Colour of frame i: CV_8UC3 BGR of the colour camera's size.
+  virtual cv::Mat ReadColor(size_t i) const = 0;
+  // Lines for `pairdepth info`: the tracks or topics used, the modes, where the
+  // calibration came from (e.g. "calibration: calibration.json attachment, NFOV_UNBINNED").
+  virtual std::vector<std::string> Describe() const { return {}; }
+  // When every colour frame is stored as a complete image file of a type a native
+  // recording keeps (".jpg": MJPEG tracks, JPEG-compressed topics), its extension, and
+  // ReadEncodedColor returns frame i's bytes: `convert` then copies them byte for byte
+  // instead of re-encoding (no loss, and 1080p PNG encoding is what limits its speed).
+  // Empty (the default) when colour is raw pixels.
+  virtual std::string EncodedColorExtension() const { return ""; }
+  virtual std::vector<uint8_t> ReadEncodedColor(size_t i) const;
+};
+
 struct RgbdFrame {
   long long index = 0;
   double timestamp_s = 0.0;
@@ -51,6 +82,10 @@ class Recording {
   // the recording came from for messages ("native recording /data/take1").
   Recording(std::filesystem::path root, RecordingMetadata metadata, std::vector<FrameEntry> frames,
             std::string source_format);
+  // A container recording: `root` is the file itself; frames are decoded by `source`.
+  // FrameEntry's color/depth strings only label the frame in messages.
+  Recording(std::filesystem::path root, RecordingMetadata metadata, std::vector<FrameEntry> frames,
+            std::string source_format, std::shared_ptr<const FrameSource> source);
 
   const std::filesystem::path& root() const { return root_; }
   const RecordingMetadata& metadata() const { return metadata_; }
@@ -60,7 +95,18 @@ class Recording {
   std::vector<double> Timestamps() const;
   double DurationS() const;
 
-  // Absolute paths of a frame's files.
+  // Whether each frame is a pair of files (folder formats) rather than decoded from a
+  // container file (FrameSource).
+  bool HasFrameFiles() const { return source_ == nullptr; }
+  // The container's decoder (null for folder formats).
+  const FrameSource* frame_source() const { return source_.get(); }
+
+  // The depth frame's file name, for finding files beside it (masks named like the
+  // depth): the depth file's name, or "NNNNNN.png" (the frame's slot, as `convert` names
+  // it) for a container recording.
+  std::filesystem::path DepthFileName(size_t i) const;
+
+  // Absolute paths of a frame's files. CheckError for a container recording.
   std::filesystem::path ColorPath(size_t i) const;
   std::filesystem::path DepthPath(size_t i) const;
 
@@ -79,6 +125,7 @@ class Recording {
   RecordingMetadata metadata_;
   std::vector<FrameEntry> frames_;
   std::string source_format_;
+  std::shared_ptr<const FrameSource> source_;
 };
 
 // --- The native format (DESIGN.md): recording.json + frames.csv + color/ + depth/. ---
@@ -92,7 +139,9 @@ inline constexpr int kRecordingFormatVersion = 1;
 RecordingMetadata ParseRecordingJson(const std::string& text, const std::string& name);
 Json RecordingMetadataToJson(const RecordingMetadata& metadata);
 
-// Camera <-> JSON object {"width","height","fx","fy","cx","cy","distortion":[5]}.
+// Camera <-> JSON object {"width","height","fx","fy","cx","cy","distortion":[5 or 8]}
+// (+ "distortion_model": "inverse_brown_conrady" for the inverse model; written only then,
+// and 8 coefficients only when k4..k6 are used, so older files read and write unchanged).
 PinholeCamera ParseCameraJson(const JsonField& field);
 Json CameraToJson(const PinholeCamera& camera);
 // Rigid3d <-> {"rotation_xyzw": [4], "translation_m": [3]}.

@@ -144,8 +144,11 @@ Json RecordingInfoToJson(const Recording& recording, const RecordingStats& stats
   const RecordingMetadata& m = recording.metadata();
   const TimingStats& t = stats.timing;
   const DepthStats& d = stats.depth;
+  Json container = nullptr;
+  if (const FrameSource* source = recording.frame_source()) container = source->Describe();
   return Json{
       {"path", recording.root().string()},
+      {"container", container},
       {"format", recording.source_format()},
       {"sensor", m.sensor},
       {"depth_camera", CameraToJson(m.depth_camera)},
@@ -181,6 +184,11 @@ std::string RecordingInfoToText(const Recording& recording, const RecordingStats
   char line[256];
   out << "recording     " << recording.root().string() << " (" << recording.source_format()
       << ")\n";
+  if (const FrameSource* source = recording.frame_source()) {
+    for (const std::string& described : source->Describe()) {
+      out << "              " << described << "\n";
+    }
+  }
   out << "sensor        " << (m.sensor.empty() ? "(not named)" : m.sensor) << "\n";
   out << "depth camera  " << m.depth_camera << "\n";
   out << "colour camera " << m.color_camera << (m.IsRegistered() ? "  (registered to depth)" : "")

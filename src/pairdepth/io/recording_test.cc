@@ -229,6 +229,45 @@ TEST(ParseRecordingJsonTest, NotAnObject) {
   EXPECT_TRUE(Contains(message, "object")) << message;
 }
 
+TEST(ParseRecordingJsonTest, EightCoefficientsAndTheInverseModel) {
+  // Azure Kinect's rational model (8) and a RealSense stream's inverse Brown–Conrady.
+  std::string text = ReplaceOnce(kGoodJson, "[0.1, -0.2, 0.001, -0.002, 0.05]",
+                                 "[0.52, -2.7, 0.0007, -0.0002, 1.63, 0.4, -2.53, 1.56]");
+  text = ReplaceOnce(text, R"("cy": 539.5)",
+                     R"("cy": 539.5, "distortion": [0.12, -0.21, 0.0009, -0.0004, 0.08],
+                        "distortion_model": "inverse_brown_conrady")");
+  const RecordingMetadata m = ParseRecordingJson(text, kName);
+  EXPECT_TRUE(m.depth_camera.IsRational());
+  EXPECT_EQ(m.depth_camera.distortion[7], 1.56);
+  EXPECT_EQ(m.depth_camera.distortion_model, DistortionModel::kBrownConrady);
+  EXPECT_EQ(m.color_camera.distortion_model, DistortionModel::kInverseBrownConrady);
+  EXPECT_FALSE(m.color_camera.IsRational());
+  // Written back: 8 numbers where used, the model only where it is not the forward one.
+  const Json json = RecordingMetadataToJson(m);
+  EXPECT_EQ(json["depth_camera"]["distortion"].size(), 8u);
+  EXPECT_FALSE(json["depth_camera"].contains("distortion_model"));
+  EXPECT_EQ(json["color_camera"]["distortion"].size(), 5u);
+  EXPECT_EQ(json["color_camera"]["distortion_model"], "inverse_brown_conrady");
+  const RecordingMetadata back = ParseRecordingJson(json.dump(2), "written.json");
+  EXPECT_EQ(back.depth_camera, m.depth_camera);
+  EXPECT_EQ(back.color_camera, m.color_camera);
+}
+
+TEST(ParseRecordingJsonTest, UnknownDistortionModelNamesTheField) {
+  const std::string text = ReplaceOnce(kGoodJson, R"("cy": 539.5)",
+                                       R"("cy": 539.5, "distortion_model": "kannala_brandt")");
+  const std::string message = InputErrorMessage([&] { ParseRecordingJson(text, kName); });
+  EXPECT_TRUE(Contains(message, "color_camera.distortion_model")) << message;
+  EXPECT_TRUE(Contains(message, "kannala_brandt")) << message;
+}
+
+TEST(RecordingMetadataToJsonTest, FiveCoefficientFilesWriteBackUnchanged) {
+  // Files from before the 8-coefficient model: 5 numbers in, 5 out, no model field.
+  const Json json = RecordingMetadataToJson(ParseRecordingJson(kGoodJson, kName));
+  EXPECT_EQ(json["depth_camera"]["distortion"].size(), 5u);
+  EXPECT_FALSE(json["depth_camera"].contains("distortion_model"));
+}
+
 TEST(RecordingMetadataToJsonTest, RoundTrip) {
   const RecordingMetadata m = ParseRecordingJson(kGoodJson, kName);
   const Json json = RecordingMetadataToJson(m);
@@ -744,6 +783,83 @@ TEST(ReadNativeRecordingTest, TruncatedDepthPng) {
   const std::string message = InputErrorMessage([&] { rec.ReadFrame(1); });
   EXPECT_TRUE(Contains(message, depth.string())) << message;
   EXPECT_TRUE(Contains(message, "truncated")) << message;
+}
+
+}  // namespace
+}  // namespace pairdepth
+
+namespace pairdepth {
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Container recordings (a FrameSource decodes frame i; no files per frame)
+
+// Frames made on the fly: depth (i + 1) mm everywhere, colour (i, 2i, 3i).
+class SyntheticSource : public FrameSource {
+ public:
+  SyntheticSource(int width, int height) : width_(width), height_(height) {}
+  cv::Mat ReadDepthMeters(size_t i) const override {
+    return cv::Mat(height_, width_, CV_32FC1, cv::Scalar(0.001f * static_cast<float>(i + 1)));
+  }
+  cv::Mat ReadColor(size_t i) const override {
+    const double v = static_cast<double>(i);
+    return cv::Mat(height_, width_, CV_8UC3, cv::Scalar(v, 2 * v, 3 * v));
+  }
+  std::vector<std::string> Describe() const override { return {"synthetic: 2 tracks"}; }
+  int width_, height_;
+};
+
+Recording SyntheticContainer(int decoded_width) {
+  RecordingMetadata meta;
+  meta.depth_camera = PinholeCamera::FromIntrinsics(8, 6, 10.0, 10.0, 3.5, 2.5);
+  meta.color_camera = meta.depth_camera;
+  std::vector<FrameEntry> frames;
+  for (int i = 0; i < 3; ++i) {
+    FrameEntry f;
+    f.index = 10 + i;
+    f.timestamp_s = 0.5 + i / 30.0;
+    f.color = "COLOR#" + std::to_string(i);
+    f.depth = "DEPTH#" + std::to_string(i);
+    frames.push_back(f);
+  }
+  return Recording("/data/take.mkv", meta, frames, "k4a",
+                   std::make_shared<SyntheticSource>(decoded_width, 6));
+}
+
+TEST(ContainerRecordingTest, FramesComeFromTheSource) {
+  const Recording r = SyntheticContainer(8);
+  EXPECT_FALSE(r.HasFrameFiles());
+  ASSERT_NE(r.frame_source(), nullptr);
+  const RgbdFrame frame = r.ReadFrame(2);
+  EXPECT_EQ(frame.index, 12);
+  EXPECT_FLOAT_EQ(frame.depth_m.at<float>(0, 0), 0.003f);
+  EXPECT_EQ(frame.color.at<cv::Vec3b>(0, 0), cv::Vec3b(2, 4, 6));
+  EXPECT_EQ(r.ReadGray(2, 2).size(), cv::Size(4, 3));
+  // Masks beside a container are named by frame slot, as `convert` names its files.
+  EXPECT_EQ(r.DepthFileName(1).string(), "000001.png");
+  EXPECT_THROW(r.ColorPath(0), CheckError);
+  EXPECT_EQ(CopyableColorExtension(r), "");
+}
+
+TEST(ContainerRecordingTest, ADecodedFrameOfAnotherSizeNamesTheFileAndFrame) {
+  const Recording r = SyntheticContainer(9);
+  const std::string message = InputErrorMessage([&] { r.ReadDepthMeters(1); });
+  EXPECT_TRUE(Contains(message, "/data/take.mkv")) << message;
+  EXPECT_TRUE(Contains(message, "DEPTH#1")) << message;
+  EXPECT_TRUE(Contains(message, "9x6")) << message;
+}
+
+TEST(ContainerRecordingTest, WriteNativeRecordingDecodesEveryFrame) {
+  ScopedTempDir tmp;
+  const Recording r = SyntheticContainer(8);
+  EXPECT_EQ(WriteNativeRecording(r, tmp.path() / "out", RecordingWriterOptions{}), 3u);
+  const Recording back = ReadNativeRecording(tmp.path() / "out");
+  ASSERT_EQ(back.NumFrames(), 3u);
+  EXPECT_EQ(back.frames()[1].index, 11);
+  EXPECT_DOUBLE_EQ(back.frames()[1].timestamp_s, r.frames()[1].timestamp_s);
+  EXPECT_FLOAT_EQ(back.ReadDepthMeters(1).at<float>(3, 3), 0.002f);
+  EXPECT_EQ(back.ReadColor(1).at<cv::Vec3b>(3, 3), cv::Vec3b(1, 2, 3));
+  EXPECT_TRUE(back.HasFrameFiles());
 }
 
 }  // namespace

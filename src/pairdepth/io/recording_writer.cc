@@ -6,6 +6,7 @@
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/progress.h"
+#include "pairdepth/util/parallel.h"
 #include "pairdepth/util/strings.h"
 
 namespace fs = std::filesystem;
@@ -133,14 +134,18 @@ void RecordingWriter::WriteFrame(size_t i, const cv::Mat& color, const cv::Mat& 
   written_[i] = 1;  // distinct i per thread: no two threads touch one element
 }
 
-void RecordingWriter::WriteFrameCopyingColor(size_t i, const fs::path& color_file,
-                                             const cv::Mat& depth_m) {
+void RecordingWriter::CheckSlotAndDepth(size_t i, const cv::Mat& depth_m) const {
   THROW_CHECK(declared_ && !finished_);
   THROW_CHECK_LT(i, frames_.size());
   THROW_CHECK(!written_[i]);
   THROW_CHECK_EQ(depth_m.type(), CV_32FC1);
   THROW_CHECK_EQ(depth_m.cols, metadata_.depth_camera.width);
   THROW_CHECK_EQ(depth_m.rows, metadata_.depth_camera.height);
+}
+
+void RecordingWriter::WriteFrameCopyingColor(size_t i, const fs::path& color_file,
+                                             const cv::Mat& depth_m) {
+  CheckSlotAndDepth(i, depth_m);
   std::string color_ext = ToLower(color_file.extension().string());
   if (color_ext == ".jpeg") color_ext = ".jpg";
   THROW_CHECK_EQ(color_ext, options_.color_extension);
@@ -150,6 +155,16 @@ void RecordingWriter::WriteFrameCopyingColor(size_t i, const fs::path& color_fil
     THROW_INPUT_ERROR << staged_->final_path().string() << ": cannot copy " << color_file.string()
                       << " (" << ec.message() << ")";
   }
+  WriteDepthMetersPng16(staged_->path() / frames_[i].depth, depth_m, metadata_.depth_unit_m,
+                        /*overwrite=*/false);
+  written_[i] = 1;
+}
+
+void RecordingWriter::WriteFrameWithEncodedColor(size_t i, const std::vector<uint8_t>& color_bytes,
+                                                 const cv::Mat& depth_m) {
+  CheckSlotAndDepth(i, depth_m);
+  WriteFileAtomic(staged_->path() / frames_[i].color,
+                  std::string(color_bytes.begin(), color_bytes.end()), /*overwrite=*/false);
   WriteDepthMetersPng16(staged_->path() / frames_[i].depth, depth_m, metadata_.depth_unit_m,
                         /*overwrite=*/false);
   written_[i] = 1;
@@ -167,13 +182,50 @@ void RecordingWriter::Finish() {
   finished_ = true;
 }
 
+std::string CopyableColorExtension(const Recording& recording) {
+  if (!recording.HasFrameFiles()) return "";
+  std::string color_extension;
+  for (size_t i = 0; i < recording.NumFrames(); ++i) {
+    std::string ext = ToLower(recording.ColorPath(i).extension().string());
+    if (ext == ".jpeg") ext = ".jpg";
+    if (i == 0) color_extension = ext;
+    if (ext != color_extension) return "";
+  }
+  return color_extension == ".png" || color_extension == ".jpg" ? color_extension : "";
+}
+
 size_t WriteNativeRecording(const Recording& recording, const fs::path& out_folder,
                             const RecordingWriterOptions& options) {
   if (recording.NumFrames() == 0) {
     THROW_INPUT_ERROR << recording.root().string() << ": the recording has no frames";
   }
-  RecordingWriter writer(out_folder, recording.metadata(), options);
   ProgressBar progress("convert", recording.NumFrames(), "frames");
+  if (!recording.HasFrameFiles()) {
+    // A container file: decode in parallel (the source serialises its demuxer; decoding
+    // and PNG encoding run on every core), write in any order. JPEG colour frames are
+    // copied as they are (after a full decode checks them), so nothing is lost.
+    const std::string encoded = recording.frame_source()->EncodedColorExtension();
+    RecordingWriterOptions container_options = options;
+    if (!encoded.empty()) container_options.color_extension = encoded;
+    RecordingWriter writer(out_folder, recording.metadata(), container_options);
+    std::vector<long long> indices;
+    for (const FrameEntry& f : recording.frames()) indices.push_back(f.index);
+    writer.DeclareFrames(recording.Timestamps(), indices);
+    ParallelFor(0, recording.NumFrames(), [&](size_t i) {
+      const RgbdFrame frame = recording.ReadFrame(i);
+      if (encoded.empty()) {
+        writer.WriteFrame(i, frame.color, frame.depth_m);
+      } else {
+        writer.WriteFrameWithEncodedColor(i, recording.frame_source()->ReadEncodedColor(i),
+                                          frame.depth_m);
+      }
+      progress.Advance();
+    });
+    progress.Finish();
+    writer.Finish();
+    return writer.NumFrames();
+  }
+  RecordingWriter writer(out_folder, recording.metadata(), options);
   for (size_t i = 0; i < recording.NumFrames(); ++i) {
     writer.AddFrameFiles(recording.frames()[i].timestamp_s, recording.ColorPath(i),
                          recording.DepthPath(i));

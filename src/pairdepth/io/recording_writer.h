@@ -48,6 +48,12 @@ class RecordingWriter {
   void WriteFrameCopyingColor(size_t i, const std::filesystem::path& color_file,
                               const cv::Mat& depth_m);
 
+  // WriteFrame with the colour given as an encoded image file's bytes (a container's JPEG
+  // frame), written unchanged; the caller has decoded and checked them. The writer's
+  // color_extension must be that file type's.
+  void WriteFrameWithEncodedColor(size_t i, const std::vector<uint8_t>& color_bytes,
+                                  const cv::Mat& depth_m);
+
   size_t NumFrames() const { return frames_.size(); }
   // The staging folder (valid until Finish), for writing extra files beside the frames.
   const std::filesystem::path& staging_path() const { return staged_->path(); }
@@ -57,6 +63,8 @@ class RecordingWriter {
 
  private:
   void CheckTimestamp(double timestamp_s) const;
+  // A declared, unwritten slot i and a depth image of the depth camera's size (CheckError).
+  void CheckSlotAndDepth(size_t i, const cv::Mat& depth_m) const;
   // The entry of the next frame slot: files color/NNNNNN<ext> and depth/NNNNNN.png.
   FrameEntry NextEntry(long long index, double timestamp_s,
                        const std::string& color_extension) const;
@@ -76,7 +84,14 @@ class RecordingWriter {
 // recording's frames (the simulator's truth) use the same names.
 std::string FrameFileStem(size_t slot);
 
-// Writes `recording` (any source format) as a native recording, copying the frame files.
+// The colour extension (".png" or ".jpg") shared by every colour file of `recording`, so
+// that a command changing only the depth copies the colour files byte for byte; empty when
+// they differ, are of another type, or the frames come from a container file (the decoded
+// colour is then written as PNG).
+std::string CopyableColorExtension(const Recording& recording);
+
+// Writes `recording` (any source format) as a native recording, copying the frame files
+// (a container file's frames are decoded and written: depth PNG16, colour PNG).
 // Shows progress. Returns the number of frames written.
 size_t WriteNativeRecording(const Recording& recording, const std::filesystem::path& out_folder,
                             const RecordingWriterOptions& options);

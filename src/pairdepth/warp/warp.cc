@@ -80,17 +80,35 @@ float MaxNormalizedRadius2(const PinholeCamera& camera) {
   }
   // 12% in radius for the tangential terms and Newton's tolerance.
   double limit_r2 = 1.25 * max_r2;
-  // Stop where the radial map r -> r * (1 + k1 r^2 + k2 r^4 + k3 r^6) stops increasing.
-  const double k1 = camera.distortion[0], k2 = camera.distortion[1], k3 = camera.distortion[4];
+  // Stop where the radial map r -> r * radial(r^2) stops increasing (forward model; the
+  // inverse model's forward map is the inverse of a polynomial, monotonic where defined).
+  const auto& d = camera.distortion;
   const double limit_r = std::sqrt(limit_r2);
   constexpr int kSteps = 2000;
-  for (int i = 1; i <= kSteps; ++i) {
-    const double r = limit_r * i / kSteps;
-    const double r2 = r * r;
-    const double slope = 1.0 + r2 * (3.0 * k1 + r2 * (5.0 * k2 + r2 * 7.0 * k3));
-    if (!(slope > 0.0)) {
-      limit_r2 = r2;
-      break;
+  if (camera.distortion_model != DistortionModel::kInverseBrownConrady && !camera.IsRational()) {
+    const double k1 = d[0], k2 = d[1], k3 = d[4];
+    for (int i = 1; i <= kSteps; ++i) {
+      const double r = limit_r * i / kSteps;
+      const double r2 = r * r;
+      const double slope = 1.0 + r2 * (3.0 * k1 + r2 * (5.0 * k2 + r2 * 7.0 * k3));
+      if (!(slope > 0.0)) {
+        limit_r2 = r2;
+        break;
+      }
+    }
+  } else if (camera.distortion_model == DistortionModel::kBrownConrady) {
+    // The rational model: the same test on the map's value, step by step.
+    double previous = 0.0;
+    for (int i = 1; i <= kSteps; ++i) {
+      const double r = limit_r * i / kSteps;
+      const double r2 = r * r;
+      const double value = r * (1.0 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))) /
+                           (1.0 + r2 * (d[5] + r2 * (d[6] + r2 * d[7])));
+      if (!(value > previous)) {
+        limit_r2 = r2;
+        break;
+      }
+      previous = value;
     }
   }
   return static_cast<float>(limit_r2);
@@ -99,11 +117,18 @@ float MaxNormalizedRadius2(const PinholeCamera& camera) {
 // A camera's projection in float, for the hot loops.
 struct FloatProjection {
   float fx, fy, cx, cy;
-  float k1, k2, p1, p2, k3;
+  float k1, k2, p1, p2, k3, k4, k5, k6;
   float max_r2;
   float u_max, v_max;  // width - 0.5, height - 0.5
   int width, height;
   bool distorted;
+  // librealsense's modified model: tangential terms on the radially distorted point.
+  bool modified;
+  // The inverse Brown–Conrady model: the polynomial maps distorted ->
+  // undistorted, so projection solves poly(p_d) = p by fixed-point steps
+  // p_d <- p - (poly(p_d) - p_d), which converge for a real lens's small displacement.
+  bool inverse;
+  static constexpr int kInverseSteps = 8;
 
   FloatProjection(const PinholeCamera& camera, float max_normalized_r2)
       : fx(static_cast<float>(camera.fx)),
@@ -115,12 +140,27 @@ struct FloatProjection {
         p1(static_cast<float>(camera.distortion[2])),
         p2(static_cast<float>(camera.distortion[3])),
         k3(static_cast<float>(camera.distortion[4])),
+        k4(static_cast<float>(camera.distortion[5])),
+        k5(static_cast<float>(camera.distortion[6])),
+        k6(static_cast<float>(camera.distortion[7])),
         max_r2(max_normalized_r2),
         u_max(static_cast<float>(camera.width) - 0.5f),
         v_max(static_cast<float>(camera.height) - 0.5f),
         width(camera.width),
         height(camera.height),
-        distorted(camera.HasDistortion()) {}
+        distorted(camera.HasDistortion()),
+        modified(camera.distortion_model == DistortionModel::kModifiedBrownConrady),
+        inverse(camera.distortion_model == DistortionModel::kInverseBrownConrady) {}
+
+  // The polynomial's displacement of a normalised point, (x, y) -> poly(x, y) - (x, y).
+  void Displacement(float xn, float yn, float* dx, float* dy) const {
+    const float rr = xn * xn + yn * yn;
+    const float radial = (1.0f + rr * (k1 + rr * (k2 + rr * k3))) /
+                         (1.0f + rr * (k4 + rr * (k5 + rr * k6)));
+    const float xy = xn * yn;
+    *dx = xn * (radial - 1.0f) + 2.0f * p1 * xy + p2 * (rr + 2.0f * xn * xn);
+    *dy = yn * (radial - 1.0f) + p1 * (rr + 2.0f * yn * yn) + 2.0f * p2 * xy;
+  }
 
   // The continuous pixel (u, v) of a point in this camera's frame, and whether it has one:
   // false when the point is not in front (z <= kMinDepthM, or NaN) or, with kDistorted,
@@ -134,7 +174,28 @@ struct FloatProjection {
     if (kDistorted) {
       const float rr = xn * xn + yn * yn;
       ok &= rr <= max_r2;
-      const float radial = 1.0f + rr * (k1 + rr * (k2 + rr * k3));
+      if (modified) {
+        const float radial = 1.0f + rr * (k1 + rr * (k2 + rr * k3));
+        const float xr = xn * radial, yr = yn * radial;
+        *u = fx * (xr + 2.0f * p1 * xr * yr + p2 * (rr + 2.0f * xr * xr)) + cx;
+        *v = fy * (yr + 2.0f * p2 * xr * yr + p1 * (rr + 2.0f * yr * yr)) + cy;
+        return ok;
+      }
+      if (inverse) {
+        float xd = xn, yd = yn;
+        for (int step = 0; step < kInverseSteps; ++step) {
+          float dx, dy;
+          Displacement(xd, yd, &dx, &dy);
+          xd = xn - dx;
+          yd = yn - dy;
+        }
+        *u = fx * xd + cx;
+        *v = fy * yd + cy;
+        return ok;
+      }
+      // k4..k6 = 0 divides by exactly 1 (the 5-parameter model, bit for bit).
+      const float radial = (1.0f + rr * (k1 + rr * (k2 + rr * k3))) /
+                           (1.0f + rr * (k4 + rr * (k5 + rr * k6)));
       const float xy = xn * yn;
       const float xd = xn * radial + 2.0f * p1 * xy + p2 * (rr + 2.0f * xn * xn);
       const float yd = yn * radial + p1 * (rr + 2.0f * yn * yn) + 2.0f * p2 * xy;

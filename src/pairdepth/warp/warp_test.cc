@@ -284,11 +284,11 @@ TEST(DepthWarperTest, DistortedToUndistortedMatchesProjectUnproject) {
   RecordProperty("differing_pixels", std::to_string(differ));
 }
 
-TEST(DepthWarperTest, KinectIntoVgaMatchesDoubleReference) {
-  // The real use: a distorted 512x424 HQ depth into a distorted 640x480 LQ view, 10 cm
-  // and 3 degrees apart, on a scene with a depth edge (a box in front of a slanted wall).
+// The warp of a distorted 512x424 HQ depth into `target`, 10 cm and 3 degrees apart, on a
+// scene with a depth edge (a box in front of a slanted wall), against the double reference.
+// Returns the pixels where both have depth and agree, and those where they do not.
+std::pair<int, int> CompareWithDoubleReference(const PinholeCamera& target) {
   const PinholeCamera source = KinectDepthCamera();
-  const PinholeCamera target = VgaCamera();
   cv::Mat depth = PlaneDepth(source, Eigen::Vector3d(0.3, 0.0, 1.0).normalized(), 2.5);
   depth(cv::Rect(180, 120, 120, 140)).setTo(1.2f);
   const Rigid3d target_from_source(
@@ -309,9 +309,32 @@ TEST(DepthWarperTest, KinectIntoVgaMatchesDoubleReference) {
       }
     }
   }
+  return {both, differ};
+}
+
+TEST(DepthWarperTest, KinectIntoVgaMatchesDoubleReference) {
+  const auto [both, differ] = CompareWithDoubleReference(VgaCamera());
   EXPECT_GT(both, 100000);
   EXPECT_LE(differ, both / 2000);
   RecordProperty("differing_pixels", std::to_string(differ));
+}
+
+TEST(DepthWarperTest, RationalAndInverseTargetsMatchDoubleReference) {
+  // The device models of issue 19: Azure Kinect's 8-coefficient rational polynomial, and a
+  // RealSense stream's inverse Brown–Conrady (projection inverts the polynomial).
+  PinholeCamera rational = VgaCamera();
+  rational.distortion = {0.5195, -2.7039, 0.00066, -0.00019, 1.6346, 0.3980, -2.5277, 1.5627};
+  PinholeCamera inverse = VgaCamera();
+  inverse.distortion = {0.12, -0.21, 0.0009, -0.0004, 0.08, 0.0, 0.0, 0.0};
+  inverse.distortion_model = DistortionModel::kInverseBrownConrady;
+  PinholeCamera modified = VgaCamera();
+  modified.distortion = {-0.0553, 0.0650, 0.004, 0.009, -0.0207, 0.0, 0.0, 0.0};
+  modified.distortion_model = DistortionModel::kModifiedBrownConrady;
+  for (const PinholeCamera& target : {rational, inverse, modified}) {
+    const auto [both, differ] = CompareWithDoubleReference(target);
+    EXPECT_GT(both, 100000) << target;
+    EXPECT_LE(differ, both / 2000) << target;
+  }
 }
 
 // Source (512x424, f = 365.5) is sparser than the target (640x480, f = 593.7): each source
