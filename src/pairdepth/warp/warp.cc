@@ -45,6 +45,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 #include <opencv2/imgproc.hpp>
 
 #include "pairdepth/util/check.h"
@@ -114,6 +115,10 @@ float MaxNormalizedRadius2(const PinholeCamera& camera) {
   return static_cast<float>(limit_r2);
 }
 
+// The lens a projection's hot loop is compiled for: none, OpenCV's 5 coefficients (the
+// simulator's and most calibrations; vectorised), or the other models (branching).
+constexpr int kLensNone = 0, kLensForward = 1, kLensOther = 2;
+
 // A camera's projection in float, for the hot loops.
 struct FloatProjection {
   float fx, fy, cx, cy;
@@ -163,25 +168,27 @@ struct FloatProjection {
   }
 
   // The continuous pixel (u, v) of a point in this camera's frame, and whether it has one:
-  // false when the point is not in front (z <= kMinDepthM, or NaN) or, with kDistorted,
+  // false when the point is not in front (z <= kMinDepthM, or NaN) or, with a lens,
   // beyond the lens model's field of view (max_r2). Not clipped to the image. Branch-free
-  // (for a rejected point u and v are garbage), so that ProjectRow's loop vectorises.
-  template <bool kDistorted>
+  // for kLensNone and kLensForward (for a rejected point u and v are garbage), so that
+  // ProjectRow's loop vectorises; kLensOther (the rational, modified and inverse models of
+  // a few devices) branches on the model.
+  template <int kLens>
   bool Project(float qx, float qy, float qz, float* u, float* v) const {
     bool ok = qz > kMinDepthM;
     const float inv_z = 1.0f / qz;
     float xn = qx * inv_z, yn = qy * inv_z;
-    if (kDistorted) {
+    if (kLens != kLensNone) {
       const float rr = xn * xn + yn * yn;
       ok &= rr <= max_r2;
-      if (modified) {
+      if (kLens == kLensOther && modified) {
         const float radial = 1.0f + rr * (k1 + rr * (k2 + rr * k3));
         const float xr = xn * radial, yr = yn * radial;
         *u = fx * (xr + 2.0f * p1 * xr * yr + p2 * (rr + 2.0f * xr * xr)) + cx;
         *v = fy * (yr + 2.0f * p2 * xr * yr + p1 * (rr + 2.0f * yr * yr)) + cy;
         return ok;
       }
-      if (inverse) {
+      if (kLens == kLensOther && inverse) {
         float xd = xn, yd = yn;
         for (int step = 0; step < kInverseSteps; ++step) {
           float dx, dy;
@@ -193,9 +200,8 @@ struct FloatProjection {
         *v = fy * yd + cy;
         return ok;
       }
-      // k4..k6 = 0 divides by exactly 1 (the 5-parameter model, bit for bit).
-      const float radial = (1.0f + rr * (k1 + rr * (k2 + rr * k3))) /
-                           (1.0f + rr * (k4 + rr * (k5 + rr * k6)));
+      float radial = 1.0f + rr * (k1 + rr * (k2 + rr * k3));
+      if (kLens == kLensOther) radial /= 1.0f + rr * (k4 + rr * (k5 + rr * k6));  // rational
       const float xy = xn * yn;
       const float xd = xn * radial + 2.0f * p1 * xy + p2 * (rr + 2.0f * xn * xn);
       const float yd = yn * radial + p1 * (rr + 2.0f * yn * yn) + 2.0f * p2 * xy;
@@ -207,11 +213,33 @@ struct FloatProjection {
     return ok;
   }
 
+  // Which Project<kLens> this camera needs.
+  int Lens() const {
+    if (!distorted) return kLensNone;
+    return modified || inverse || k4 != 0.0f || k5 != 0.0f || k6 != 0.0f ? kLensOther
+                                                                         : kLensForward;
+  }
+
   // The pixel that contains an in-image continuous coordinate (u in [-0.5, width - 0.5)).
   static int PixelIndex(float u, int size) {
     return std::min(static_cast<int>(u + 0.5f), size - 1);  // u + 0.5 >= 0: cast = floor
   }
 };
+
+// Calls f(std::integral_constant<int, lens>) for the projection's lens.
+template <typename F>
+void DispatchLens(const FloatProjection& projection, F&& f) {
+  switch (projection.Lens()) {
+    case kLensNone:
+      f(std::integral_constant<int, kLensNone>());
+      break;
+    case kLensForward:
+      f(std::integral_constant<int, kLensForward>());
+      break;
+    default:
+      f(std::integral_constant<int, kLensOther>());
+  }
+}
 
 struct FloatTransform {
   float r[9];
@@ -232,8 +260,8 @@ constexpr float kOffImage = -1e30f;
 // the compiler vectorises it: u[i], v[i] the continuous target pixel and z[i] the depth in
 // the target frame, or u[i] = kOffImage when the depth is invalid (0, negative, NaN,
 // infinite), the point is at or behind the target, outside its lens model's field of view
-// (kDistorted), or off the image (u in [-0.5, width - 0.5), v likewise).
-template <bool kDistorted, bool kClip = true>
+// (kLens), or off the image (u in [-0.5, width - 0.5), v likewise).
+template <int kLens, bool kClip = true>
 void ProjectRow(const float* __restrict depth, const float* __restrict ray_x,
                 const float* __restrict ray_y, int count, const FloatTransform& transform,
                 const FloatProjection& projection, float* __restrict out_u, float* __restrict out_v,
@@ -251,7 +279,7 @@ void ProjectRow(const float* __restrict depth, const float* __restrict ray_x,
     const float qz = r6 * px + r7 * py + r8 * d + t2;
     float u, v;
     bool ok = (d > 0.0f) & (d <= std::numeric_limits<float>::max()) &
-              projection.Project<kDistorted>(qx, qy, qz, &u, &v);
+              projection.Project<kLens>(qx, qy, qz, &u, &v);
     // Comparisons written so that NaN fails. Without kClip (the mesh warp: a triangle may
     // reach into the image from a corner outside it) only non-finite pixels are dropped.
     if (kClip) {
@@ -285,7 +313,7 @@ void CheckDepthMap(const cv::Mat& depth_m, const PinholeCamera& camera, const ch
 }
 
 // The forward warp; kSplat adds the footprint buffers.
-template <bool kDistorted, bool kSplat>
+template <int kLens, bool kSplat>
 void WarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float* ray_y,
               const FloatTransform& transform, const FloatProjection& projection, int radius,
               float edge_tolerance, cv::Mat* out) {
@@ -306,7 +334,7 @@ void WarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float* ra
   const int source_width = source_depth_m.cols;
   RowBuffers row(source_width);
   for (int sv = 0; sv < source_depth_m.rows; ++sv) {
-    ProjectRow<kDistorted>(source_depth_m.ptr<float>(sv),
+    ProjectRow<kLens>(source_depth_m.ptr<float>(sv),
                            ray_x + static_cast<size_t>(sv) * source_width,
                            ray_y + static_cast<size_t>(sv) * source_width, source_width, transform,
                            projection, row.u.data(), row.v.data(), row.z.data());
@@ -393,7 +421,7 @@ inline void RasterTriangle(float u0, float v0, float z0, float u1, float v1, flo
 // The mesh warp: two source rows at a time through ProjectRow (unclipped, so that
 // triangles with a corner off the image still cover the pixels they reach), then the two
 // triangles of every 2x2 block. Single-threaded like the point warp.
-template <bool kDistorted>
+template <int kLens>
 void MeshWarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float* ray_y,
                   const FloatTransform& transform, const FloatProjection& projection,
                   float edge_tolerance, cv::Mat* out) {
@@ -403,7 +431,7 @@ void MeshWarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float
   RowBuffers upper(source_width), lower(source_width);
   auto project = [&](int sv, RowBuffers* row) {
     const size_t offset = static_cast<size_t>(sv) * source_width;
-    ProjectRow<kDistorted, false>(source_depth_m.ptr<float>(sv), ray_x + offset, ray_y + offset,
+    ProjectRow<kLens, false>(source_depth_m.ptr<float>(sv), ray_x + offset, ray_y + offset,
                                   source_width, transform, projection, row->u.data(), row->v.data(),
                                   row->z.data());
   };
@@ -442,7 +470,7 @@ void MeshWarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float
 constexpr int kHiddenChunk = 8;
 constexpr int kHiddenAroundPx = 8;
 
-template <bool kDistorted>
+template <int kLens>
 void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
                       const cv::Mat& target_nearest_around, const float* ray_x, const float* ray_y,
                       const FloatTransform& source_from_target,
@@ -456,7 +484,7 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
   // The source pixel (row, column) that contains it, or false off the image.
   auto pixel_of = [&](float x, float y, float z, int* row, int* col) {
     float u, v;
-    if (!p.template Project<kDistorted>(x, y, z, &u, &v)) return false;
+    if (!p.template Project<kLens>(x, y, z, &u, &v)) return false;
     if (!(u >= -0.5f && u < p.u_max && v >= -0.5f && v < p.v_max)) return false;
     *col = FloatProjection::PixelIndex(u, p.width);
     *row = FloatProjection::PixelIndex(v, p.height);
@@ -481,9 +509,9 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
       int samples = kMaxSamples;
       // The ray's image in the source, from its far to its near end (false: behind the
       // source or outside its lens model; the march then takes the most points).
-      if (p.template Project<kDistorted>(far_m * dx + t[0], far_m * dy + t[1], far_m * dz + t[2],
+      if (p.template Project<kLens>(far_m * dx + t[0], far_m * dy + t[1], far_m * dz + t[2],
                                          &u_far, &v_far) &&
-          p.template Project<kDistorted>(near_m * dx + t[0], near_m * dy + t[1], near_m * dz + t[2],
+          p.template Project<kLens>(near_m * dx + t[0], near_m * dy + t[1], near_m * dz + t[2],
                                          &u_near, &v_near)) {
         // 1.5 points per pixel of the ray's image, plus one for the rounding of its ends.
         const float length = std::hypot(u_far - u_near, v_far - v_near) + 2.0f;
@@ -574,7 +602,7 @@ void SampleColorRow(const float* __restrict row_u, const float* __restrict row_v
   }
 }
 
-template <int kChannels, bool kDistorted>
+template <int kChannels, int kLens>
 void SampleColorImpl(const cv::Mat& view_depth_m, const float* ray_x, const float* ray_y,
                      const FloatTransform& transform, const FloatProjection& projection,
                      const cv::Mat& color, const cv::Mat* color_view_depth_m,
@@ -592,7 +620,7 @@ void SampleColorImpl(const cv::Mat& view_depth_m, const float* ray_x, const floa
     const int last = std::min(first + kRowsPerTask, height);
     for (int v = first; v < last; ++v) {
       const size_t offset = static_cast<size_t>(v) * width;
-      ProjectRow<kDistorted>(view_depth_m.ptr<float>(v), ray_x + offset, ray_y + offset, width,
+      ProjectRow<kLens>(view_depth_m.ptr<float>(v), ray_x + offset, ray_y + offset, width,
                              transform, projection, row.u.data(), row.v.data(), row.z.data());
       SampleColorRow<kChannels>(row.u.data(), row.v.data(), row.z.data(), width, color.data,
                                 color.step[0], color.cols, color.rows, seen_data, seen_step,
@@ -685,29 +713,20 @@ cv::Mat DepthWarper::Warp(const cv::Mat& source_depth_m, const Rigid3d& target_f
   const int radius = options_.splat_radius;
   const float tolerance = static_cast<float>(options_.edge_tolerance);
   if (options_.method == WarpMethod::kMesh) {
-    if (projection.distorted) {
-      MeshWarpImpl<true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
-                         tolerance, &out);
-    } else {
-      MeshWarpImpl<false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
-                          tolerance, &out);
-    }
-  } else if (projection.distorted) {
-    if (radius > 0) {
-      WarpImpl<true, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
-                           radius, tolerance, &out);
-    } else {
-      WarpImpl<true, false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection, 0,
-                            tolerance, &out);
-    }
+    DispatchLens(projection, [&](auto lens) {
+      MeshWarpImpl<decltype(lens)::value>(source_depth_m, ray_x_.data(), ray_y_.data(), transform,
+                                          projection, tolerance, &out);
+    });
   } else {
-    if (radius > 0) {
-      WarpImpl<false, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
-                            radius, tolerance, &out);
-    } else {
-      WarpImpl<false, false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection, 0,
-                             tolerance, &out);
-    }
+    DispatchLens(projection, [&](auto lens) {
+      if (radius > 0) {
+        WarpImpl<decltype(lens)::value, true>(source_depth_m, ray_x_.data(), ray_y_.data(),
+                                              transform, projection, radius, tolerance, &out);
+      } else {
+        WarpImpl<decltype(lens)::value, false>(source_depth_m, ray_x_.data(), ray_y_.data(),
+                                               transform, projection, 0, tolerance, &out);
+      }
+    });
   }
   if (options_.hidden_tolerance > 0.0) {
     RemoveHidden(source_depth_m, seen_depth_m, target_from_source, &out);
@@ -757,17 +776,12 @@ void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const cv::Mat* see
   const float tolerance = static_cast<float>(options_.hidden_tolerance);
   const float occluder_clearance = static_cast<float>(options_.occluder_clearance);
   const float occluder_zone = static_cast<float>(options_.occluder_zone);
-  if (projection.distorted) {
-    RemoveHiddenImpl<true>(occupied, nearest_around, target_nearest_around, target_ray_x_.data(),
-                           target_ray_y_.data(), transform, projection, tolerance,
-                           occluder_clearance, occluder_zone, static_cast<float>(near_m),
-                           target_depth_m);
-  } else {
-    RemoveHiddenImpl<false>(occupied, nearest_around, target_nearest_around, target_ray_x_.data(),
-                            target_ray_y_.data(), transform, projection, tolerance,
-                            occluder_clearance, occluder_zone, static_cast<float>(near_m),
-                            target_depth_m);
-  }
+  DispatchLens(projection, [&](auto lens) {
+    RemoveHiddenImpl<decltype(lens)::value>(
+        occupied, nearest_around, target_nearest_around, target_ray_x_.data(),
+        target_ray_y_.data(), transform, projection, tolerance, occluder_clearance,
+        occluder_zone, static_cast<float>(near_m), target_depth_m);
+  });
 }
 
 cv::Mat DepthWarper::SampleColor(const cv::Mat& source_depth_m, const cv::Mat& color,
@@ -789,23 +803,17 @@ cv::Mat DepthWarper::SampleColor(const cv::Mat& source_depth_m, const cv::Mat& c
   const FloatTransform transform(target_from_source);
   const FloatProjection projection(target_, target_max_r2_);
   const float tolerance = static_cast<float>(occlusion_tolerance);
-  if (color.channels() == 3) {
-    if (projection.distorted) {
-      SampleColorImpl<3, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
-                               color, color_view_depth_m, tolerance, &out);
+  DispatchLens(projection, [&](auto lens) {
+    if (color.channels() == 3) {
+      SampleColorImpl<3, decltype(lens)::value>(source_depth_m, ray_x_.data(), ray_y_.data(),
+                                                transform, projection, color, color_view_depth_m,
+                                                tolerance, &out);
     } else {
-      SampleColorImpl<3, false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
-                                color, color_view_depth_m, tolerance, &out);
+      SampleColorImpl<1, decltype(lens)::value>(source_depth_m, ray_x_.data(), ray_y_.data(),
+                                                transform, projection, color, color_view_depth_m,
+                                                tolerance, &out);
     }
-  } else {
-    if (projection.distorted) {
-      SampleColorImpl<1, true>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
-                               color, color_view_depth_m, tolerance, &out);
-    } else {
-      SampleColorImpl<1, false>(source_depth_m, ray_x_.data(), ray_y_.data(), transform, projection,
-                                color, color_view_depth_m, tolerance, &out);
-    }
-  }
+  });
   return out;
 }
 
