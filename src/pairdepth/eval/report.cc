@@ -494,60 +494,185 @@ std::string MarkdownTables(const EvaluationResult& result) {
   return out;
 }
 
+namespace {
+
+// The method's kind from its name ("rgf", "unet:/models/u" -> "unet").
+std::string BaseName(const std::string& method) { return method.substr(0, method.find(':')); }
+bool IsFilter(const std::string& method) {
+  const std::string base = BaseName(method);
+  return base == "bf" || base == "jbf" || base == "rgf";
+}
+
+// The verdict in one sentence, on the headline (same-pixel) scores: the best method, its
+// RMSE, its ratio to raw and to the best filter, the split and the frames.
+std::string VerdictSentence(const EvaluationResult& result) {
+  std::optional<size_t> best, best_filter;
+  for (size_t m = 0; m < result.methods.size(); ++m) {
+    const auto& rmse = result.methods[m].common_rmse_m;
+    if (!rmse) continue;
+    if (!best || *rmse < *result.methods[*best].common_rmse_m) best = m;
+    if (IsFilter(result.methods[m].name) &&
+        (!best_filter || *rmse < *result.methods[*best_filter].common_rmse_m)) {
+      best_filter = m;
+    }
+  }
+  std::ostringstream out;
+  if (!best) return "No method was scored on these samples.";
+  const MethodEvaluation& b = result.methods[*best];
+  out << "Best: <b>" << HtmlEscape(b.name) << "</b> at " << Mm(b.common_rmse_m, 1)
+      << " mm RMSE";
+  const std::optional<double> to_raw = CommonRatioToRaw(result, *best);
+  if (to_raw && b.name != "raw") out << ", " << Fixed(*to_raw, 2) << "× raw";
+  if (best_filter && *best_filter != *best) {
+    const MethodEvaluation& f = result.methods[*best_filter];
+    out << " and " << Fixed(*b.common_rmse_m / *f.common_rmse_m, 2) << "× the best tuned filter ("
+        << HtmlEscape(f.name) << ", " << Mm(f.common_rmse_m, 1) << " mm)";
+  } else if (best_filter) {
+    out << " (the best tuned filter)";
+  }
+  out << ", on the " << HtmlEscape(FoldsText(result.folds)) << " split, " << b.common_frames
+      << " frames, on the pixels " << (RawIndex(result) ? "the LQ measured" : "every method gave")
+      << " (the same for every method).";
+  // Flicker: say so when the best method flickers more than a filter.
+  if (best_filter && b.same_pixels.flicker_m &&
+      result.methods[*best_filter].same_pixels.flicker_m &&
+      *b.same_pixels.flicker_m > *result.methods[*best_filter].same_pixels.flicker_m) {
+    out << " It flickers more than " << HtmlEscape(result.methods[*best_filter].name) << " ("
+        << Mm(b.same_pixels.flicker_m, 1) << " against "
+        << Mm(result.methods[*best_filter].same_pixels.flicker_m, 1)
+        << " mm between consecutive frames).";
+  }
+  return out.str();
+}
+
+// RMSE per method as an inline SVG bar chart: the same pixels (dark) and each method's
+// own pixels (light), scaled to the largest; width follows the page.
+std::string RmseBarChartSvg(const EvaluationResult& result) {
+  double largest = 0.0;
+  for (const MethodEvaluation& m : result.methods) {
+    if (m.common_rmse_m) largest = std::max(largest, *m.common_rmse_m);
+    if (m.metrics.rmse_m) largest = std::max(largest, *m.metrics.rmse_m);
+  }
+  if (!(largest > 0.0)) return "";
+  const int label_w = 150, bar_h = 14, gap = 10, width = 900, plot_w = width - label_w - 90;
+  const int row_h = 2 * bar_h + gap;
+  const int height = static_cast<int>(result.methods.size()) * row_h + 30;
+  std::ostringstream svg;
+  svg << "<svg class=\"chart\" viewBox=\"0 0 " << width << " " << height
+      << "\" role=\"img\" aria-label=\"RMSE per method\" font-family=\"sans-serif\" "
+         "font-size=\"12\">\n";
+  for (size_t i = 0; i < result.methods.size(); ++i) {
+    const MethodEvaluation& m = result.methods[i];
+    const int y = static_cast<int>(i) * row_h;
+    svg << "<text x=\"" << label_w - 8 << "\" y=\"" << y + bar_h + 4
+        << "\" text-anchor=\"end\">" << HtmlEscape(m.name.size() > 22 ? m.name.substr(0, 21) + "…"
+                                                                      : m.name)
+        << "</text>\n";
+    const std::pair<const std::optional<double>*, const char*> bars[] = {
+        {&m.common_rmse_m, "#2b6cb0"}, {&m.metrics.rmse_m, "#9ec5ea"}};
+    for (int k = 0; k < 2; ++k) {
+      const std::optional<double>& v = *bars[k].first;
+      if (!v) continue;
+      const int w = std::max(1, static_cast<int>(std::lround(plot_w * *v / largest)));
+      svg << "<rect x=\"" << label_w << "\" y=\"" << y + k * bar_h << "\" width=\"" << w
+          << "\" height=\"" << bar_h - 2 << "\" fill=\"" << bars[k].second << "\"/>"
+          << "<text x=\"" << label_w + w + 4 << "\" y=\"" << y + k * bar_h + bar_h - 3 << "\">"
+          << Mm(v, 1) << "</text>\n";
+    }
+  }
+  const int legend_y = static_cast<int>(result.methods.size()) * row_h + 12;
+  svg << "<rect x=\"" << label_w << "\" y=\"" << legend_y << "\" width=\"12\" height=\"12\" "
+      << "fill=\"#2b6cb0\"/><text x=\"" << label_w + 16 << "\" y=\"" << legend_y + 11
+      << "\">RMSE (mm), same pixels</text><rect x=\"" << label_w + 210 << "\" y=\"" << legend_y
+      << "\" width=\"12\" height=\"12\" fill=\"#9ec5ea\"/><text x=\"" << label_w + 226
+      << "\" y=\"" << legend_y + 11 << "\">RMSE (mm), each method's own pixels</text>\n</svg>\n";
+  return svg.str();
+}
+
+// A JSON value as readable HTML: objects and arrays of objects as key/value tables (nested),
+// arrays of numbers or strings as one comma-separated line.
+void JsonAsHtml(const Json& value, std::ostringstream& html) {
+  if (value.is_object()) {
+    html << "<table class=\"kv\">";
+    for (const auto& [key, item] : value.items()) {
+      html << "<tr><th>" << HtmlEscape(key) << "</th><td>";
+      JsonAsHtml(item, html);
+      html << "</td></tr>";
+    }
+    html << "</table>";
+  } else if (value.is_array()) {
+    const bool scalars = std::all_of(value.begin(), value.end(),
+                                     [](const Json& v) { return !v.is_structured(); });
+    if (scalars) {
+      for (size_t i = 0; i < value.size(); ++i) {
+        if (i) html << ", ";
+        JsonAsHtml(value[i], html);
+      }
+    } else {
+      html << "<table class=\"kv\">";
+      for (size_t i = 0; i < value.size(); ++i) {
+        html << "<tr><th>" << i << "</th><td>";
+        JsonAsHtml(value[i], html);
+        html << "</td></tr>";
+      }
+      html << "</table>";
+    }
+  } else if (value.is_string()) {
+    html << HtmlEscape(value.get<std::string>());
+  } else {
+    html << HtmlEscape(value.dump());
+  }
+}
+
+}  // namespace
+
 std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options) {
   std::ostringstream html;
   html << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+          "<meta name=\"viewport\" content=\"width=device-width\">"
           "<title>pairdepth evaluation</title>\n<style>\n"
-          "body{font-family:sans-serif;margin:1.5em;color:#222;max-width:1600px}\n"
+          "body{font-family:sans-serif;margin:1.2em;color:#222;max-width:1500px}\n"
           "table{border-collapse:collapse;margin:0.5em 0 1.2em}\n"
           "th,td{border:1px solid #ccc;padding:3px 8px}\n"
           "table.num td{text-align:right}table.num td:first-child{text-align:left}\n"
           "th{background:#f0f0f0}\n"
+          ".scroll{overflow-x:auto;max-width:100%}\n"
+          "p.verdict{font-size:1.15em;background:#eef5fb;border-left:4px solid #2b6cb0;"
+          "padding:8px 12px}\n"
+          "svg.chart{width:100%;max-width:900px;height:auto;display:block;margin:0.5em 0}\n"
+          "table.grid{width:100%;table-layout:fixed;border-collapse:collapse}\n"
           "table.grid td{border:none;padding:2px;vertical-align:top;text-align:center;"
-          "font-size:12px}\n"
-          "dt{font-weight:bold;margin-top:0.4em}pre{margin:0;font-size:12px;white-space:pre-wrap}\n"
+          "font-size:11px;overflow-wrap:anywhere}\n"
+          "table.grid td.bar{width:6%}\n"
+          "table.grid img{width:100%;height:auto;display:block}\n"
+          "table.kv{margin:0.2em 0}table.kv th{text-align:left;font-weight:normal;"
+          "background:#f7f7f7}\n"
+          "details{margin:0.6em 0}summary{font-weight:bold;cursor:pointer;font-size:1.1em}\n"
+          "dt{font-weight:bold;margin-top:0.4em}\n"
           "p.warning{background:#fff3cd;border:1px solid #e0c060;padding:6px 10px}\n"
           "</style></head><body>\n<h1>Depth evaluation</h1>\n";
-  // The run.
-  html << "<table>";
-  html << "<tr><th>split</th><td>" << HtmlEscape(FoldsText(result.folds)) << "</td></tr>";
-  html << "<tr><th>samples</th><td>" << result.samples.size() << " evaluated of "
-       << result.split_samples << " in the split; " << result.consecutive_pairs
-       << " consecutive pairs for flicker</td></tr>";
-  for (const auto& [key, value] : options.run.items()) {
-    html << "<tr><th>" << HtmlEscape(key) << "</th><td>"
-         << HtmlEscape(value.is_string() ? value.get<std::string>() : value.dump()) << "</td></tr>";
-  }
-  html << "</table>\n";
-
+  // The verdict and the chart come first: what a person opens the page for.
+  html << "<p class=\"verdict\" id=\"verdict\">" << VerdictSentence(result) << "</p>\n";
+  html << RmseBarChartSvg(result);
   for (const std::string& w : result.warnings) {
     html << "<p class=\"warning\"><b>Warning:</b> " << HtmlEscape(w) << ".</p>\n";
   }
-  html << "<h2>" << HtmlEscape(SamePixelTitle(result)) << "</h2>\n"
-       << ToHtml(SamePixelTable(result));
-  html << "<h3>By target depth, same pixels</h3>\n" << ToHtml(DistanceTable(result, true));
-  html << "<h2>" << HtmlEscape(kAllPixelsTitle) << "</h2>\n" << ToHtml(MethodTable(result));
-  html << "<h3>By target depth, all target pixels in the mask</h3>\n"
-       << ToHtml(DistanceTable(result, false));
-  html << "<h2>Definitions</h2>\n<dl>\n";
-  for (const auto& [term, text] : MetricDefinitions(result.metrics_options)) {
-    html << "<dt>" << HtmlEscape(term) << "</dt><dd>" << HtmlEscape(text) << "</dd>\n";
-  }
-  html << "</dl>\n<h2>Method details</h2>\n<table><tr><th>method</th><th>details</th>"
-          "<th>predict time</th></tr>\n";
-  for (const MethodEvaluation& m : result.methods) {
-    html << "<tr><td>" << HtmlEscape(m.name) << "</td><td><pre>" << HtmlEscape(m.info.dump(1))
-         << "</pre></td><td>" << Fixed(m.predict_s, 2) << " s</td></tr>\n";
-  }
-  html << "</table>\n";
+  html << "<h2>" << HtmlEscape(SamePixelTitle(result)) << "</h2>\n<div class=\"scroll\">"
+       << ToHtml(SamePixelTable(result)) << "</div>";
+  html << "<h2>" << HtmlEscape(kAllPixelsTitle) << "</h2>\n<div class=\"scroll\">"
+       << ToHtml(MethodTable(result)) << "</div>";
+  html << "<h3>By target depth, same pixels</h3>\n<div class=\"scroll\">"
+       << ToHtml(DistanceTable(result, true)) << "</div>";
+  html << "<h3>By target depth, all target pixels in the mask</h3>\n<div class=\"scroll\">"
+       << ToHtml(DistanceTable(result, false)) << "</div>";
 
-  // Frames.
+  // Frames: one row of depths, one of errors; the grid takes the page's width.
   if (!result.visuals.empty()) {
     const double error_max_mm = ErrorScaleMm(result, options);
     html << "<h2>Frames</h2>\n<p>Top row: LQ colour, each method's depth and the target "
-            "(one colour range per frame: the target's 2nd–98th percentile; black = no depth). "
-            "Bottom row: the mask (darkened outside), each method's |depth − target| on the "
-            "scored pixels (grey: not scored) on one shared scale of 0–"
+            "(one colour range per frame: the target's 2nd–98th percentile, its bar at the "
+            "end; black = no depth). Bottom row: the mask (darkened outside), each method's "
+            "|depth − target| on the scored pixels (grey: not scored) on one shared scale of 0–"
          << FormatDouble(error_max_mm) << " mm, gross errors (off by more than "
          << FormatDouble(100 * result.metrics_options.gross_relative)
          << " % of the target depth) in magenta, and the target colour.</p>\n";
@@ -559,15 +684,24 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
       std::snprintf(title, sizeof title, "%s, LQ frame %lld (dt %+.1f ms)",
                     v.sample.sequence.c_str(), v.sample.lq_index, v.sample.dt_s * 1e3);
       html << "<h3>" << HtmlEscape(title) << "</h3>\n<table class=\"grid\"><tr>";
-      auto cell = [&](const cv::Mat& image, const std::string& caption) {
-        html << "<td>" << HtmlEscape(caption) << "<br><img alt=\"" << HtmlEscape(caption)
-             << "\" src=\"" << PngDataUri(ScaleToHeight(image, h)) << "\"></td>";
+      auto cell = [&](const cv::Mat& image, const std::string& caption,
+                      const char* css = nullptr) {
+        html << "<td" << (css ? std::string(" class=\"") + css + "\"" : std::string()) << ">"
+             << HtmlEscape(caption) << "<br><img alt=\"" << HtmlEscape(caption) << "\" src=\""
+             << PngDataUri(ScaleToHeight(image, h)) << "\"></td>";
       };
       cell(im.lq_color, "LQ colour");
       for (size_t m = 0; m < result.methods.size(); ++m) {
         cell(ColorizeDepth(v.predictions_m[m], lo, hi), result.methods[m].name);
       }
       cell(ColorizeDepth(im.target_depth_m, lo, hi), "target");
+      char top[32], bottom[32];
+      std::snprintf(top, sizeof top, "%.2f m", hi);
+      std::snprintf(bottom, sizeof bottom, "%.2f m", lo);
+      // About 3:4 so that, in its narrow column, the bar is as tall as the depth tiles.
+      cell(ColorBar(h, std::max(12, h / 12), cv::COLORMAP_TURBO, top, bottom,
+                    std::max(48, 3 * h / 4 - std::max(12, h / 12) - 6)),
+           "depth", "bar");
       html << "</tr>\n<tr>";
       cv::Mat masked = im.lq_color.clone();
       if (!im.mask.empty()) {
@@ -582,8 +716,7 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
         const std::optional<double> rmse =
             FrameRmseM(v.predictions_m[m], im.target_depth_m, im.mask);
         // The bar's labels are drawn at the map's size: scale the map first so they stay
-        // legible.
-        // Gross errors (another surface) in magenta over the heat-map.
+        // legible. Gross errors (another surface) in magenta over the heat-map.
         const cv::Mat gross =
             valid & (error > im.target_depth_m * result.metrics_options.gross_relative);
         const int gross_count = cv::countNonZero(gross), scored = cv::countNonZero(valid);
@@ -601,7 +734,7 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
                        GrossPercent(static_cast<size_t>(gross_count), static_cast<size_t>(scored)));
       }
       cell(im.target_color, "target colour");
-      html << "</tr></table>\n";
+      html << "<td class=\"bar\"></td></tr></table>\n";
     }
   }
 
@@ -618,10 +751,34 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
       continue;
     }
     const TrainingLog log = ReadTrainingLog(csv);
-    html << "<p><img alt=\"training curves\" src=\""
+    html << "<p><img style=\"max-width:100%;height:auto\" alt=\"training curves\" src=\""
          << PngDataUri(PlotTrainingLog(log, dir.filename().string())) << "\"></p>\n";
   }
-  html << "</body></html>\n";
+
+  // The details, collapsed: the run's settings, the methods' tuned parameters, the terms.
+  html << "<h2>Details</h2>\n<details><summary>Run settings</summary>\n<table class=\"kv\">"
+       << "<tr><th>split</th><td>" << HtmlEscape(FoldsText(result.folds)) << "</td></tr>"
+       << "<tr><th>samples</th><td>" << result.samples.size() << " evaluated of "
+       << result.split_samples << " in the split; " << result.consecutive_pairs
+       << " consecutive pairs for flicker</td></tr>";
+  for (const auto& [key, value] : options.run.items()) {
+    html << "<tr><th>" << HtmlEscape(key) << "</th><td>";
+    JsonAsHtml(value, html);
+    html << "</td></tr>";
+  }
+  html << "</table></details>\n<details><summary>Methods: tuned parameters and "
+          "details</summary>\n<table><tr><th>method</th><th>details</th><th>predict time</th>"
+          "</tr>\n";
+  for (const MethodEvaluation& m : result.methods) {
+    html << "<tr><td>" << HtmlEscape(m.name) << "</td><td>";
+    JsonAsHtml(m.info, html);
+    html << "</td><td>" << Fixed(m.predict_s, 2) << " s</td></tr>\n";
+  }
+  html << "</table></details>\n<details><summary>Definitions</summary>\n<dl>\n";
+  for (const auto& [term, text] : MetricDefinitions(result.metrics_options)) {
+    html << "<dt>" << HtmlEscape(term) << "</dt><dd>" << HtmlEscape(text) << "</dd>\n";
+  }
+  html << "</dl></details>\n</body></html>\n";
   return html.str();
 }
 

@@ -122,14 +122,33 @@ TEST_F(ReportTest, WritesSelfContainedFilesAndRefusesToOverwrite) {
   const std::string html = ReadTextFile(report / "report.html");
   EXPECT_FALSE(Contains(html, "http:") || Contains(html, "https:")) << "external reference";
   EXPECT_FALSE(Contains(html, "src=\"/") || Contains(html, "src=\"."));
-  // 2 frames × (colour, 2 methods, target, mask, 2 errors, target colour) + 1 curve.
+  // 2 frames × (colour, 2 methods, target, depth bar, mask, 2 errors, target colour) + 1
+  // curve.
   size_t images = 0;
   for (size_t at = html.find("data:image/png;base64,"); at != std::string::npos;
        at = html.find("data:image/png;base64,", at + 1)) {
     ++images;
   }
-  EXPECT_EQ(images, 2u * 8u + 1u);
+  EXPECT_EQ(images, 2u * 9u + 1u);
   EXPECT_TRUE(Contains(html, "Training curves"));
+  // What a person reads first: the verdict sentence, then the chart, then the tables; the
+  // run settings last, collapsed, as key/value tables rather than a JSON blob.
+  const size_t verdict = html.find("<p class=\"verdict\"");
+  const size_t chart = html.find("<svg class=\"chart\"");
+  const size_t table = html.find("<table");
+  const size_t details = html.find("<details><summary>Run settings");
+  ASSERT_NE(verdict, std::string::npos);
+  ASSERT_NE(chart, std::string::npos);
+  ASSERT_NE(details, std::string::npos);
+  EXPECT_LT(verdict, chart);
+  EXPECT_LT(chart, table);
+  EXPECT_GT(details, html.find("Training curves"));
+  const std::string sentence = html.substr(verdict, html.find("</p>", verdict) - verdict);
+  EXPECT_TRUE(Contains(sentence, "× raw")) << sentence;
+  EXPECT_TRUE(Contains(sentence, "Ptest")) << sentence;
+  EXPECT_TRUE(Contains(sentence, "5 frames")) << sentence;
+  EXPECT_TRUE(Contains(html, "<th>dataset</th><td>somewhere</td>"));
+  EXPECT_FALSE(Contains(html, "{&quot;")) << "a JSON blob in the page";
   EXPECT_TRUE(Contains(html, "the paper&#39;s") || Contains(html, "the paper's"));
   const std::string csv = ReadTextFile(report / "per_frame.csv");
   EXPECT_TRUE(Contains(csv, "b,4,4,raw,345,330,0.9565,12.000,12.000,12.000\n")) << csv;

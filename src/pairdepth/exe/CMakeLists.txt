@@ -20,8 +20,11 @@ if(PAIRDEPTH_BUILD_TESTS)
                    ${PROJECT_SOURCE_DIR})
   set_tests_properties(exe/cli_test PROPERTIES LABELS "exe")
   # pairdepth demo --preset tiny, end to end (about 2.5 minutes on 2 cores).
+  # Its report is then opened in headless Chromium; the first screen is kept as
+  # build/test-artifacts/report_first_screen.png.
   add_test(NAME exe/demo_test
-           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/demo_test.sh $<TARGET_FILE:pairdepth>)
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/demo_test.sh $<TARGET_FILE:pairdepth>
+                   ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/test-artifacts)
   set_tests_properties(exe/demo_test PROPERTIES LABELS "exe;slow" TIMEOUT 900)
 endif()
 # pairdepth train (LibTorch)

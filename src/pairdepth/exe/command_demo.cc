@@ -46,6 +46,11 @@ class DemoCommand : public Command {
       std::printf("UNet vs tuned %-3s: %.3f × its RMSE, %.3f × on the same pixels (%s)\n",
                   name.c_str(), ratio, same, ratio < 1.0 && same < 1.0 ? "better" : "NOT better");
     }
+    std::printf("seed %llu; output digests (FNV-1a):", static_cast<unsigned long long>(r.seed));
+    for (const auto& [stage, digest] : r.digests) {
+      std::printf(" %s %s", stage.c_str(), digest.c_str());
+    }
+    std::printf("\n");
     std::printf("demo finished in %.1f min%s\nwrote %s\n", r.seconds / 60.0,
                 r.resumed ? " (resumed)" : "",
                 (std::filesystem::path(out_) / "report" / "report.html").c_str());

@@ -1,10 +1,15 @@
 #!/usr/bin/env bash
 # End-to-end test of `pairdepth demo --preset tiny` (what CI runs of the demo): the whole
 # pipeline on three simulated 4 s takes; the report exists and the UNet beats raw LQ depth;
-# a rerun resumes (finds every stage done); other settings in the same folder are refused.
-# Usage: demo_test.sh PAIRDEPTH_BINARY
+# a rerun resumes (finds every stage done); other settings in the same folder are refused;
+# the report, opened in headless Chromium at 1280x800, fits the window, shows the verdict
+# and the chart in the first screen and decodes every image (the screenshot is kept in
+# ARTIFACT_DIR).
+# Usage: demo_test.sh PAIRDEPTH_BINARY SOURCE_DIR ARTIFACT_DIR
 set -uo pipefail
 BIN="$1"
+SOURCE="$2"
+ARTIFACTS="$3"
 TMP="$(mktemp -d)"
 trap 'rm -rf "$TMP"' EXIT
 fail=0
@@ -44,6 +49,9 @@ for a in d['alignments']:
     assert a['time_offset_error_ms'] < 3.0, a
     assert a['translation_error_mm'] < 20.0 and a['rotation_error_deg'] < 0.5, a
 "
+mkdir -p "$ARTIFACTS"
+check "report in a real browser" "$SOURCE/scripts/check_report_in_browser" \
+  "$TMP/demo/report/report.html" "$ARTIFACTS/report_first_screen.png" --width 1280 --height 800
 check "demo rerun resumes" bash -c "'$BIN' demo --preset tiny --out '$TMP/demo' > '$TMP/demo2.txt' 2>&1 && grep -q '^resuming the demo' '$TMP/demo2.txt' && grep -q '(aligned before)' '$TMP/demo2.txt' && grep -q '^| unet |' '$TMP/demo2.txt'"
 check "demo refuses other settings" bash -c "! '$BIN' demo --preset tiny --seed 2 --out '$TMP/demo' > '$TMP/demo3.txt' 2>&1 && grep -q 'holds a demo run with other settings' '$TMP/demo3.txt'"
 mkdir -p "$TMP/mine" && echo precious > "$TMP/mine/notes.txt"

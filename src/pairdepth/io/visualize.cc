@@ -32,30 +32,37 @@ cv::Mat ColorizeError(const cv::Mat& error, const cv::Mat& valid, double max_val
   cv::Mat map;
   cv::applyColorMap(scaled, map, cv::COLORMAP_INFERNO);
   map.setTo(cv::Scalar::all(128), valid == 0);
-  // The bar: a vertical ramp (max at the top) with the two end labels.
-  const int bar_width = std::max(12, error.cols / 40);
-  const int label_width = std::max(48, error.cols / 9);
-  cv::Mat ramp(error.rows, 1, CV_8UC1);
-  for (int y = 0; y < error.rows; ++y) {
-    ramp.at<uint8_t>(y, 0) =
-        static_cast<uint8_t>(std::lround(255.0 * (error.rows - 1 - y) / std::max(1, error.rows - 1)));
-  }
-  cv::Mat bar;
-  cv::applyColorMap(cv::repeat(ramp, 1, bar_width), bar, cv::COLORMAP_INFERNO);
-  cv::Mat panel(error.rows, bar_width + label_width + 6, CV_8UC3, cv::Scalar(32, 32, 32));
-  bar.copyTo(panel(cv::Rect(4, 0, bar_width, error.rows)));
-  const double font = std::max(0.35, error.rows / 900.0);
   char top[64], bottom[64];
   std::snprintf(top, sizeof top, "%g %s", max_value * label_scale, unit.c_str());
   std::snprintf(bottom, sizeof bottom, "0 %s", unit.c_str());
-  const int text_x = bar_width + 8;
-  cv::putText(panel, top, cv::Point(text_x, static_cast<int>(14 * font / 0.35)),
-              cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(240, 240, 240), 1, cv::LINE_AA);
-  cv::putText(panel, bottom, cv::Point(text_x, error.rows - 4), cv::FONT_HERSHEY_SIMPLEX, font,
-              cv::Scalar(240, 240, 240), 1, cv::LINE_AA);
+  const cv::Mat panel = ColorBar(error.rows, std::max(12, error.cols / 40), cv::COLORMAP_INFERNO,
+                                 top, bottom, std::max(48, error.cols / 9));
   cv::Mat out;
   cv::hconcat(map, panel, out);
   return out;
+}
+
+cv::Mat ColorBar(int height, int bar_width, int colormap, const std::string& top_label,
+                 const std::string& bottom_label, int label_width) {
+  THROW_CHECK_GT(height, 1);
+  THROW_CHECK_GT(bar_width, 0);
+  // A vertical ramp (max at the top) with the two end labels.
+  cv::Mat ramp(height, 1, CV_8UC1);
+  for (int y = 0; y < height; ++y) {
+    ramp.at<uint8_t>(y, 0) =
+        static_cast<uint8_t>(std::lround(255.0 * (height - 1 - y) / std::max(1, height - 1)));
+  }
+  cv::Mat bar;
+  cv::applyColorMap(cv::repeat(ramp, 1, bar_width), bar, colormap);
+  cv::Mat panel(height, bar_width + label_width + 6, CV_8UC3, cv::Scalar(32, 32, 32));
+  bar.copyTo(panel(cv::Rect(4, 0, bar_width, height)));
+  const double font = std::max(0.35, height / 900.0);
+  const int text_x = bar_width + 8;
+  cv::putText(panel, top_label, cv::Point(text_x, static_cast<int>(14 * font / 0.35)),
+              cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(240, 240, 240), 1, cv::LINE_AA);
+  cv::putText(panel, bottom_label, cv::Point(text_x, height - 4), cv::FONT_HERSHEY_SIMPLEX, font,
+              cv::Scalar(240, 240, 240), 1, cv::LINE_AA);
+  return panel;
 }
 
 cv::Mat MakeContactSheet(const std::vector<Tile>& tiles, int columns, int tile_height) {

@@ -19,6 +19,13 @@ cv::Mat ColorizeDepth(const cv::Mat& depth_m, double min_m, double max_m);
 cv::Mat ColorizeError(const cv::Mat& error, const cv::Mat& valid, double max_value,
                       double label_scale, const std::string& unit);
 
+// A vertical colour bar of OpenCV colour map `colormap` (cv::COLORMAP_TURBO for
+// ColorizeDepth's colours, INFERNO for the errors), `height` pixels high and `bar_width`
+// wide, highest value at the top, with the two labels beside it ("2.5 m" / "0.8 m") in a
+// dark panel `label_width` wide. CV_8UC3.
+cv::Mat ColorBar(int height, int bar_width, int colormap, const std::string& top_label,
+                 const std::string& bottom_label, int label_width = 48);
+
 // A picture with a caption strip above it.
 struct Tile {
   cv::Mat image;  // CV_8UC3 (or CV_8UC1, converted)

@@ -103,16 +103,6 @@ void LoadModuleTree(torch::nn::Module& module, torch::serialize::InputArchive& a
 
 }  // namespace
 
-std::string Fnv1a64Hex(const std::string& bytes) {
-  uint64_t hash = 14695981039346656037ull;
-  for (const char c : bytes) {
-    hash ^= static_cast<uint8_t>(c);
-    hash *= 1099511628211ull;
-  }
-  char text[17];
-  std::snprintf(text, sizeof(text), "%016llx", static_cast<unsigned long long>(hash));
-  return text;
-}
 
 Json UNetOptionsToJson(const UNetOptions& options) {
   return Json{{"type", "unet"},

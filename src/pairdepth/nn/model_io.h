@@ -17,6 +17,8 @@
 #include <filesystem>
 #include <string>
 
+#include "pairdepth/util/digest.h"
+
 #include "pairdepth/nn/temporal_unet.h"
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/util/json.h"
@@ -94,7 +96,5 @@ LoadedTemporalModel LoadTemporalModel(const std::filesystem::path& folder,
 Json TemporalUNetOptionsToJson(const TemporalUNetOptions& options);
 TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field);
 
-// The FNV-1a 64-bit hash of `bytes` as 16 lower-case hex digits.
-std::string Fnv1a64Hex(const std::string& bytes);
 
 }  // namespace pairdepth

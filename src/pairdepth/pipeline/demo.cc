@@ -15,6 +15,7 @@
 #include "pairdepth/io/readers.h"
 #include "pairdepth/pipeline/evaluation.h"
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/digest.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/progress.h"
 
@@ -228,6 +229,60 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   return p;
 }
 
+namespace {
+
+// A JSON file's text without its wall-clock fields (so a digest compares results, not
+// timings).
+std::string WithoutTimings(const std::string& bytes) {
+  Json json = Json::parse(bytes);
+  for (const char* key : {"timing", "cpu_timing", "seconds", "stage_seconds"}) json.erase(key);
+  return json.dump();
+}
+
+bool EndsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() &&
+         text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+}  // namespace
+
+std::vector<std::pair<std::string, std::string>> StageDigests(const fs::path& sim_dir,
+                                                              const fs::path& dataset_dir,
+                                                              const fs::path& model_dir,
+                                                              const fs::path& denoised_dir,
+                                                              const fs::path& report_dir) {
+  const auto is_alignment = [](const std::string& r) {
+    return fs::path(r).filename().string().rfind("alignment", 0) == 0;
+  };
+  std::vector<std::pair<std::string, std::string>> out;
+  out.push_back({"simulate", DigestFolder(sim_dir, [&](const std::string& r) {
+                   return !is_alignment(r);
+                 })});
+  out.push_back({"align", DigestFolder(
+                              sim_dir,
+                              [](const std::string& r) { return EndsWith(r, "/alignment.json"); },
+                              [](const std::string&, std::string b) { return WithoutTimings(b); })});
+  out.push_back({"build-dataset", DigestFolder(dataset_dir, [](const std::string& r) {
+                   return r != "build.json";
+                 })});
+  out.push_back({"train", DigestFolder(model_dir, [](const std::string& r) {
+                   return r == "weights.pt";
+                 })});
+  out.push_back({"denoise", DigestFolder(denoised_dir, [](const std::string& r) {
+                   return !EndsWith(r, "denoise.json");
+                 })});
+  out.push_back({"eval", DigestFolder(report_dir, [](const std::string& r) {
+                   return r == "per_frame.csv";
+                 })});
+  return out;
+}
+
+Json DigestsToJson(const std::vector<std::pair<std::string, std::string>>& digests) {
+  Json out = Json::object();
+  for (const auto& [stage, digest] : digests) out[stage] = digest;
+  return out;
+}
+
 DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
   const DemoPlan plan = MakeDemoPlan(options);
   const Json plan_json = plan.ToJson();
@@ -425,6 +480,8 @@ DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
     if (own) result.unet_to_filter.push_back({f, *unet / *own});
     if (same) result.unet_to_filter_same_pixels.push_back({f, *unet_same / *same});
   }
+  result.seed = plan.seed;
+  result.digests = StageDigests(sim_dir, dataset_dir, model_dir, out / "denoised", report_dir);
   result.seconds = display.Elapsed();
 
   Json alignments = Json::array();
@@ -454,6 +511,8 @@ DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
                      {"unet_to_raw", result.unet_to_raw},
                      {"unet_to_filter", to_filter},
                      {"unet_to_filter_same_pixels", to_filter_same},
+                     {"seed", result.seed},
+                     {"digests", DigestsToJson(result.digests)},
                      {"report", (report_dir / "report.html").string()}},
                 true);
   return result;

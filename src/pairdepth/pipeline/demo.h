@@ -91,7 +91,20 @@ struct DemoResult {
   // pixels every method answered (below 1 = the UNet is better).
   std::vector<std::pair<std::string, double>> unet_to_filter, unet_to_filter_same_pixels;
   double seconds = 0;
+  uint64_t seed = 0;
+  // Per stage, the FNV-1a digest of its output (simulate: the recordings and truth; align:
+  // the alignment.json files without timings; build-dataset: every sample file and the
+  // manifest; train: the weights; denoise: the denoised recording; eval: the per-frame
+  // scores), so that two runs can be compared in one look.
+  std::vector<std::pair<std::string, std::string>> digests;
 };
+
+// The digests of DemoResult::digests, of a demo folder's stage outputs.
+std::vector<std::pair<std::string, std::string>> StageDigests(
+    const std::filesystem::path& sim_dir, const std::filesystem::path& dataset_dir,
+    const std::filesystem::path& model_dir, const std::filesystem::path& denoised_dir,
+    const std::filesystem::path& report_dir);
+Json DigestsToJson(const std::vector<std::pair<std::string, std::string>>& digests);
 
 // Runs (or resumes) the demo in `out`. `out` may not exist, or be a demo folder made with
 // the same plan (resumed); with options.force an existing demo folder is emptied first.

@@ -1,5 +1,5 @@
 pairdepth_add_library(NAME util
-  SRCS check.cc files.cc json.cc logging.cc memory.cc options.cc parallel.cc progress.cc strings.cc
+  SRCS check.cc digest.cc files.cc json.cc logging.cc memory.cc options.cc parallel.cc progress.cc strings.cc
   DEPS opencv_core nlohmann_json::nlohmann_json spdlog::spdlog CLI11::CLI11 Threads::Threads)
 
 if(PAIRDEPTH_BUILD_TESTS)
@@ -11,6 +11,7 @@ if(PAIRDEPTH_BUILD_TESTS)
 
   pairdepth_add_test(FOLDER util NAME strings_test SRCS strings_test.cc DEPS pairdepth_util)
   pairdepth_add_test(FOLDER util NAME files_test SRCS files_test.cc DEPS pairdepth_util)
+  pairdepth_add_test(FOLDER util NAME digest_test SRCS digest_test.cc DEPS pairdepth_util)
   pairdepth_add_test(FOLDER util NAME json_test SRCS json_test.cc DEPS pairdepth_util)
   pairdepth_add_test(FOLDER util NAME options_test SRCS options_test.cc DEPS pairdepth_util)
   pairdepth_add_test(FOLDER util NAME progress_test SRCS progress_test.cc DEPS pairdepth_util)
