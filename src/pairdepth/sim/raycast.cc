@@ -1314,15 +1314,10 @@ void RenderTile(const TileContext& ctx, int tx, int ty) {
 }
 
 // Allocates like cv::Mat::create, but never writes into memory the caller still shares
-// (a shallow copy of a previous frame's buffer stays intact), and clears the buffer: some
-// pixels are not written by every render, and a reused per-thread buffer then carried
-// the previous frame's values (or, reallocated, whatever the heap held), so the second and
-// later takes of one `simulate` differed from run to run (issue 24; the first take, in
-// fresh zeroed pages, did not).
+// (a shallow copy of a previous frame's buffer stays intact).
 void PrepareBuffer(cv::Mat* m, int rows, int cols, int type) {
   if (m->u != nullptr && m->u->refcount > 1) m->release();
   m->create(rows, cols, type);
-  m->setTo(0);
 }
 
 }  // namespace

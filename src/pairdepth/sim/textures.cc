@@ -736,7 +736,10 @@ Mat DrawFloor(const TextureSpec& spec, Rng* rng) {
       for (int i = 0; i < along; ++i) {
         const Scalar c = Jitter(base, 0.14, rng);
         const int x0 = (offset + i * n / along) % n;
-        const int len = n / along;
+        // Plank i spans [i n / along, (i + 1) n / along): together they cover the row.
+        // (n / along each left n % along texels a row unpainted when along did not divide
+        // n: uninitialised memory, so later takes differed from run to run; issue 24.)
+        const int len = (i + 1) * n / along - i * n / along;
         for (int y = y0; y < y1; ++y) {
           cv::Vec3b* row = img.ptr<cv::Vec3b>(y);
           const float* g = grain.ptr<float>(y);
