@@ -4,6 +4,11 @@ pairdepth_add_library(NAME io
   DEPS pairdepth_geometry pairdepth_util opencv_core opencv_imgproc opencv_imgcodecs)
 # FFmpeg and ROS stay private to io/: no header of io/ includes theirs.
 target_link_libraries(pairdepth_io PRIVATE PkgConfig::FFMPEG pairdepth::rosbag)
+# rosbag's headers pull in pluginlib, whose std::regex makes GCC 12 report a false
+# -Wmaybe-uninitialized inside libstdc++ (<bits/std_function.h>) under -fsanitize=address
+# at -O2; SYSTEM includes do not silence warnings from instantiated templates.
+set_source_files_properties(rosbag_reader.cc rosbag_reader_test.cc PROPERTIES
+                            COMPILE_OPTIONS "-Wno-maybe-uninitialized")
 
 pairdepth_add_test(FOLDER io NAME image_io_test SRCS image_io_test.cc DEPS pairdepth_io LABELS reader)
 pairdepth_add_test(FOLDER io NAME recording_test SRCS recording_test.cc DEPS pairdepth_io LABELS reader)
