@@ -48,6 +48,16 @@ PinholeCamera PinholeCamera::FromIntrinsics(int width, int height, double fx, do
 
 namespace {
 
+// One Newton step p -= J⁻¹ r. False when J is singular (outside the lens model's
+// invertible region; p unchanged) or the step was below 1e-14 (converged).
+bool NewtonStep(const Eigen::Matrix2d& jacobian, const Eigen::Vector2d& residual,
+                Eigen::Vector2d* p) {
+  if (!(std::abs(jacobian.determinant()) > 1e-12)) return false;
+  const Eigen::Vector2d step = jacobian.inverse() * residual;
+  *p -= step;
+  return step.squaredNorm() >= 1e-28;
+}
+
 // Newton's method on Distort(p) = distorted for the forward model, with its analytic
 // Jacobian: radial = N(r²) / D(r²) (D = 1 exactly for the 5-coefficient model). It converges
 // quadratically where OpenCV's fixed-point iteration needs many steps.
@@ -74,11 +84,7 @@ Eigen::Vector2d UndistortBrownConrady(const std::array<double, kNumDistortion>& 
     jacobian(0, 1) = 2.0 * x * y * d_radial_d_r2 + 2.0 * p1 * x + 2.0 * p2 * y;
     jacobian(1, 0) = jacobian(0, 1);
     jacobian(1, 1) = radial + 2.0 * y * y * d_radial_d_r2 + 6.0 * p1 * y + 2.0 * p2 * x;
-    const double det = jacobian.determinant();
-    if (!(std::abs(det) > 1e-12)) break;
-    const Eigen::Vector2d step = jacobian.inverse() * residual;
-    p -= step;
-    if (step.squaredNorm() < 1e-28) break;
+    if (!NewtonStep(jacobian, residual, &p)) break;
   }
   return p;
 }
@@ -99,11 +105,7 @@ Eigen::Vector2d UndistortModified(const std::array<double, kNumDistortion>& d,
     Eigen::Matrix2d jacobian;
     jacobian.col(0) = (f(p + Eigen::Vector2d(kH, 0)) - f(p - Eigen::Vector2d(kH, 0))) / (2 * kH);
     jacobian.col(1) = (f(p + Eigen::Vector2d(0, kH)) - f(p - Eigen::Vector2d(0, kH))) / (2 * kH);
-    const double det = jacobian.determinant();
-    if (!(std::abs(det) > 1e-12)) break;
-    const Eigen::Vector2d step = jacobian.inverse() * residual;
-    p -= step;
-    if (step.squaredNorm() < 1e-28) break;
+    if (!NewtonStep(jacobian, residual, &p)) break;
   }
   return p;
 }

@@ -310,26 +310,24 @@ PinholeCamera CameraFromCameraInfo(const CameraInfoFields& info, bool rectified,
   PinholeCamera camera;
   camera.width = static_cast<int>(info.width);
   camera.height = static_cast<int>(info.height);
+  // fx, cx, fy, cy of a row-major matrix with rows `stride` long (K: 3, P: 4).
+  const auto take_intrinsics = [&](const auto& m, size_t stride, const char* zero_problem,
+                                   const char* name) {
+    if (m[0] == 0.0 && m[stride + 1] == 0.0) THROW_INPUT_ERROR << where << ": " << zero_problem;
+    if (m[1] != 0.0) THROW_INPUT_ERROR << where << ": " << name << " has a skew term, not supported";
+    camera.fx = m[0];
+    camera.cx = m[2];
+    camera.fy = m[stride + 1];
+    camera.cy = m[stride + 2];
+  };
   if (rectified) {
-    if (info.p[0] == 0.0 && info.p[5] == 0.0) {
-      THROW_INPUT_ERROR << where << ": the image is rectified but the projection matrix P is "
-                        << "zero (uncalibrated camera); pass --intrinsics";
-    }
-    if (info.p[1] != 0.0) THROW_INPUT_ERROR << where << ": P has a skew term, not supported";
-    camera.fx = info.p[0];
-    camera.cx = info.p[2];
-    camera.fy = info.p[5];
-    camera.cy = info.p[6];
+    take_intrinsics(info.p, 4,
+                    "the image is rectified but the projection matrix P is zero (uncalibrated "
+                    "camera); pass --intrinsics",
+                    "P");
   } else {
-    if (info.k[0] == 0.0 && info.k[4] == 0.0) {
-      THROW_INPUT_ERROR << where << ": the camera matrix K is zero (uncalibrated camera); pass "
-                        << "--intrinsics";
-    }
-    if (info.k[1] != 0.0) THROW_INPUT_ERROR << where << ": K has a skew term, not supported";
-    camera.fx = info.k[0];
-    camera.cx = info.k[2];
-    camera.fy = info.k[4];
-    camera.cy = info.k[5];
+    take_intrinsics(info.k, 3,
+                    "the camera matrix K is zero (uncalibrated camera); pass --intrinsics", "K");
     const std::string& model = info.distortion_model;
     const std::string lower = Lower(model);
     const auto& d = info.d;
