@@ -29,11 +29,21 @@ AlignmentResult KnownAlignment(const Recording& lq, const Recording& hq, double 
 
 namespace {
 
+// An uncertainty to 6 significant digits. The Gauss–Newton covariance's σs differ between
+// runs with more than one thread in their last one or two of 17 digits (the solution does
+// not; measured: 0.0349180519715551 against …55064), and a σ is itself an estimate good to
+// a few per cent: written rounded, alignment.json is byte-identical across runs.
+double Sigma(double value) {
+  if (!std::isfinite(value) || value == 0.0) return value;
+  const double scale = std::pow(10.0, 5 - std::floor(std::log10(std::abs(value))));
+  return std::round(value * scale) / scale;
+}
+
 Json SpreadToJson(const AlignmentResult::Spread& s) {
   return {{"groups", s.groups},
-          {"time_offset_s", s.time_offset_std_s},
-          {"rotation_deg", s.rotation_std_deg},
-          {"translation_m", s.translation_std_m}};
+          {"time_offset_s", Sigma(s.time_offset_std_s)},
+          {"rotation_deg", Sigma(s.rotation_std_deg)},
+          {"translation_m", Sigma(s.translation_std_m)}};
 }
 
 }  // namespace
@@ -63,20 +73,20 @@ Json AlignmentToJson(const AlignmentResult& r, const AlignOptions& o) {
       {"format", kAlignmentFormatName},
       {"version", 1},
       {"time_offset_s", r.time_offset_s},
-      {"time_offset_std_s", r.time_offset_std_s},
+      {"time_offset_std_s", Sigma(r.time_offset_std_s)},
       {"time_offset_source", r.time_offset_source},
       {"lq_from_hq", Rigid3dToJson(r.lq_from_hq)},
       {"lq_from_hq_std",
-       {{"rotation_deg", r.rotation_std_deg}, {"translation_m", r.translation_std_m}}},
+       {{"rotation_deg", Sigma(r.rotation_std_deg)}, {"translation_m", Sigma(r.translation_std_m)}}},
       {"extrinsic_source", r.extrinsic_source},
       {"extrinsic_determined", r.extrinsic_determined},
       {"warnings", r.warnings},
       {"uncertainty",
        {{"covariance",
-         {{"time_offset_s", r.covariance_time_offset_std_s},
-          {"rotation_deg", r.covariance_rotation_std_deg},
-          {"translation_m", r.covariance_translation_std_m},
-          {"rotation_translation_correlation", r.rotation_translation_correlation}}},
+         {{"time_offset_s", Sigma(r.covariance_time_offset_std_s)},
+          {"rotation_deg", Sigma(r.covariance_rotation_std_deg)},
+          {"translation_m", Sigma(r.covariance_translation_std_m)},
+          {"rotation_translation_correlation", Sigma(r.rotation_translation_correlation)}}},
         {"spread",
          {{"frame_blocks", SpreadToJson(r.spread_blocks)},
           {"image_tiles", SpreadToJson(r.spread_tiles)}}}}},

@@ -14,8 +14,9 @@ class DemoCommand : public Command {
   std::string Name() const override { return "demo"; }
   std::string Description() const override {
     return "Run the whole pipeline on simulated LQ/HQ pairs: simulate → align → build-dataset "
-           "→ train → denoise → eval, then print the table and the report's path (about 16 "
-           "min on a 2-core CPU; --preset tiny: about 2.5 min). Rerun to resume after a stop";
+           "→ train → denoise → eval, then print the table and the report's path (about 15 "
+           "min on a 2-core CPU; --preset tiny: about 3 min; --temporal adds the two-level model). "
+           "Rerun to resume after a stop";
   }
   void Register(CLI::App* app) override {
     app->add_option("--out", out_, "Demo folder (created; a rerun of the same demo resumes it)")
@@ -23,11 +24,20 @@ class DemoCommand : public Command {
     app->add_flag("--force", options_.force, "Start over in an existing demo folder");
     OptionsBinder& b = NewBinder(app);
     b.Add("preset", &options_.preset,
-          "default (6 takes of 10 s, ~16 min) or tiny (3 takes of 4 s, ~2.5 min)");
+          "default (6 takes of 10 s, ~15 min) or tiny (3 takes of 4 s, ~3 min)");
     b.Add("seed", &options_.seed, "Seed of the simulation, the folds and the training");
     b.Add("sequences", &options_.sequences, "Simulated takes (>= 3); 0 = the preset's");
     b.Add("seconds", &options_.seconds, "Length of each take, s; 0 = the preset's");
-    b.Add("train-minutes", &options_.train_minutes, "Training time, minutes; 0 = the preset's");
+    b.Add("train-steps", &options_.train_steps,
+          "UNet training steps (each UNet's, with --temporal); 0 = the preset's (1800; tiny "
+          "160)");
+    b.Add("train-minutes", &options_.train_minutes,
+          "Train for this time instead of a number of steps (the model then depends on the "
+          "machine's speed: not reproducible); 0 = by steps");
+    app->add_flag("--temporal", options_.temporal,
+                  "Train the paper's whole two-level model (U1, U2, U, out-of-fold predictions, "
+                  "the temporal L) and evaluate the stack U → L beside the UNet (about 40 min "
+                  "on a 2-core CPU; tiny: about 5 min)");
     b.Add("width", &options_.width, "UNet width; 0 = the preset's (8)");
     b.Add("eval-frames", &options_.eval_frames, "Test samples evaluated; 0 = the preset's");
     b.Add("lq-noise", &options_.lq_noise,
@@ -45,6 +55,19 @@ class DemoCommand : public Command {
           k < r.unet_to_filter_same_pixels.size() ? r.unet_to_filter_same_pixels[k].second : 0.0;
       std::printf("UNet vs tuned %-3s: %.3f × its RMSE, %.3f × on the same pixels (%s)\n",
                   name.c_str(), ratio, same, ratio < 1.0 && same < 1.0 ? "better" : "NOT better");
+    }
+    if (!r.flicker_mm.empty()) {
+      std::printf("flicker on static pixels (mm):");
+      for (const auto& [name, mm] : r.flicker_mm) std::printf(" %s %.2f", name.c_str(), mm);
+      std::printf("\n");
+    }
+    if (r.temporal) {
+      std::printf("stack U → L vs the UNet: %.3f × its RMSE, %.3f × on the same pixels (%s); "
+                  "flicker %.2f mm against the UNet's %.2f mm\n",
+                  r.temporal_to_unet, r.temporal_to_unet_same_pixels,
+                  r.temporal_to_unet < 1.0 && r.temporal_to_unet_same_pixels < 1.0 ? "better"
+                                                                                  : "NOT better",
+                  r.temporal_flicker_mm, r.unet_flicker_mm);
     }
     std::printf("seed %llu; output digests (FNV-1a):", static_cast<unsigned long long>(r.seed));
     for (const auto& [stage, digest] : r.digests) {

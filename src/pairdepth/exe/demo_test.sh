@@ -4,7 +4,9 @@
 # a rerun resumes (finds every stage done); other settings in the same folder are refused;
 # the report, opened in headless Chromium at 1280x800, fits the window, shows the verdict
 # and the chart in the first screen and decodes every image (the screenshot is kept in
-# ARTIFACT_DIR).
+# ARTIFACT_DIR); `--temporal` (with few steps) trains the stack and scores U → L beside
+# the UNet, and its simulation, alignments and dataset, made again in another folder,
+# have the first run's digests (reproducible).
 # Usage: demo_test.sh PAIRDEPTH_BINARY SOURCE_DIR ARTIFACT_DIR
 set -uo pipefail
 BIN="$1"
@@ -56,4 +58,23 @@ check "demo rerun resumes" bash -c "'$BIN' demo --preset tiny --out '$TMP/demo' 
 check "demo refuses other settings" bash -c "! '$BIN' demo --preset tiny --seed 2 --out '$TMP/demo' > '$TMP/demo3.txt' 2>&1 && grep -q 'holds a demo run with other settings' '$TMP/demo3.txt'"
 mkdir -p "$TMP/mine" && echo precious > "$TMP/mine/notes.txt"
 check "demo never empties a user folder" bash -c "! '$BIN' demo --preset tiny --force --out '$TMP/mine' > '$TMP/demo4.txt' 2>&1 && grep -q 'is not a demo folder' '$TMP/demo4.txt' && test -s '$TMP/mine/notes.txt'"
+start=$(date +%s)
+check "demo --preset tiny --temporal" bash -c "'$BIN' demo --preset tiny --temporal --train-steps 20 --eval-frames 6 --out '$TMP/temporal' > '$TMP/temporal.txt' 2> '$TMP/temporal.err'"
+echo "   (took $(( $(date +%s) - start )) s)"
+check "temporal demo prints the stack's verdict" grep -q "^stack U → L vs the UNet: [0-9.]* × its RMSE" "$TMP/temporal.txt"
+check "temporal demo: the stack, scored beside the UNet; the same first stages as the first run" python3 -c "
+import json, re
+d = json.load(open('$TMP/temporal/demo.json'))
+r = json.load(open('$TMP/temporal/report/report.json'))
+names = [m['name'] for m in r['methods']]
+assert names == ['raw', 'bf', 'jbf', 'rgf', 'unet', 'temporal'], names
+t = d['temporal']
+assert 0.5 < t['temporal_to_unet'] < 1.5 and t['temporal_flicker_mm'] > 0, t
+for member in ['U1', 'U2', 'U', 'L']:
+    open('$TMP/temporal/models/' + member + '/model.json')
+first = json.load(open('$TMP/demo/demo.json'))['digests']
+for stage in ['simulate', 'align', 'build-dataset']:
+    assert d['digests'][stage] == first[stage], (stage, d['digests'][stage], first[stage])
+assert d['digests']['train'] != first['train']  # other steps, other weights
+"
 exit $fail

@@ -28,7 +28,7 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kPlanFile = "demo-plan.json";
 constexpr const char* kPlanFormat = "pairdepth-demo-plan";
 // Bumped whenever the stages change what they write, so an old folder is not resumed.
-constexpr int kPlanVersion = 1;
+constexpr int kPlanVersion = 2;
 
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -138,6 +138,13 @@ void DemoOptions::Check() const {
   if (!(train_minutes >= 0.0) || train_minutes > 24 * 60) {
     THROW_INPUT_ERROR << "--train-minutes: need 0 (the preset's) or a positive time";
   }
+  if (train_steps < 0 || train_steps > 10000000) {
+    THROW_INPUT_ERROR << "--train-steps: need 0 (the preset's) or a positive number of steps";
+  }
+  if (train_steps > 0 && train_minutes > 0) {
+    THROW_INPUT_ERROR << "--train-steps and --train-minutes: give one (a number of steps, or a "
+                         "time limit)";
+  }
   if (width < 0 || width > 128) THROW_INPUT_ERROR << "--width: need 0 (the preset's) to 128";
   if (eval_frames < 0) THROW_INPUT_ERROR << "--eval-frames: need >= 0";
 }
@@ -150,7 +157,9 @@ Json DemoPlan::ToJson() const {
   if (LqNoiseToJson(simulate.lq_noise) != LqNoiseToJson(LqDepthNoiseOptions())) {
     sim["lq_noise"] = LqNoiseToJson(simulate.lq_noise);
   }
-  return Json{
+  Json train_json = train.ToJson();
+  if (train.time_limit_s > 0) train_json["time_limit_s"] = train.time_limit_s;
+  Json plan{
       {"format", kPlanFormat},
       {"version", kPlanVersion},
       {"preset", preset},
@@ -161,8 +170,15 @@ Json DemoPlan::ToJson() const {
         {"rematch_iterations", align.rematch_iterations},
         {"max_offset_s", align.max_offset_s}}},
       {"dataset", dataset.ToJson()},
-      {"train", train.ToJson()},
+      {"train", train_json},
       {"eval", {{"frames", eval_frames}, {"tune_frames", tune_frames}, {"baselines", baselines}}}};
+  if (temporal) {
+    plan["temporal"] = {{"L", stack.temporal.ToJson()},
+                        {"finetune_steps", stack.finetune_steps},
+                        {"finetune_max_gap_s", stack.finetune_max_gap_s},
+                        {"finetune_learning_rate", stack.finetune_learning_rate}};
+  }
+  return plan;
 }
 
 DemoPlan MakeDemoPlan(const DemoOptions& options) {
@@ -194,18 +210,40 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.dataset.frame_stride = 2;
   p.dataset.folds.seed = options.seed;
   p.train.architecture.width = options.width ? options.width : 8;
-  if (tiny && options.train_minutes == 0) {
-    // A fixed number of steps, not a time: the tiny demo is CI's end-to-end test, and its
-    // result must not depend on how loaded the machine is (about 45 s on 2 cores).
-    p.train.steps = 160;
+  // A number of steps, not a time, so that the model (and all after it) does not depend on
+  // how loaded the machine is: the same options and --threads give the same weights. The
+  // default's 1800 steps are what 6.5 minutes gave on the 2-core development machine (4.7
+  // steps/s); the tiny demo is CI's end-to-end test (about 45 s on 2 cores).
+  if (options.train_minutes > 0) {
+    p.train.time_limit_s = 60.0 * options.train_minutes;
+    p.train.steps = 10000000;  // the time limit ends the run
   } else {
-    p.train.time_limit_s = 60.0 * (options.train_minutes > 0 ? options.train_minutes : 6.5);
-    p.train.steps = 1000000;  // the time limit ends the run
+    p.train.steps = options.train_steps ? options.train_steps : (tiny ? 160 : 1800);
   }
   p.train.steps_per_epoch = tiny ? 20 : 50;
   p.train.val_frames = tiny ? 4 : 8;
   p.train.seed = options.seed;
   p.train.cache_bytes = size_t{4} << 30;
+  p.temporal = options.temporal;
+  if (p.temporal) {
+    // The stack of docs/training.md's measurements ("What a temporal model can win"):
+    // three UNets of the demo's (U1 on P1, U2 on P2, U on P1+P2), then L and its
+    // fine-tuning on pairs within 5 ms, all by steps.
+    p.stack.unet = p.train;
+    p.stack.temporal.steps = tiny ? 40 : 1000;
+    p.stack.temporal.steps_per_epoch = tiny ? 20 : 50;
+    p.stack.temporal.val_frames = tiny ? 4 : 16;
+    p.stack.temporal.seed = options.seed;
+    p.stack.temporal.cache_bytes = p.train.cache_bytes;
+    p.stack.finetune_steps = tiny ? 20 : 300;
+    if (p.train.time_limit_s > 0) {
+      // --train-minutes with the stack: the time for each first-level member; L gets twice
+      // that, its fine-tuning half.
+      p.stack.temporal.steps = p.stack.finetune_steps = 10000000;
+      p.stack.temporal.time_limit_s = 2.0 * p.train.time_limit_s;
+      p.stack.finetune_time_limit_s = 0.5 * p.train.time_limit_s;
+    }
+  }
   // The tuned RGF dominates the evaluation's time (it tunes to up to 16 iterations of a
   // joint bilateral filter: 7-12 s per 640x480 frame on 2 cores), hence 24 frames.
   p.eval_frames = options.eval_frames ? options.eval_frames : (tiny ? 12 : 24);
@@ -216,13 +254,24 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   const double take_s = p.simulate.seconds;
   const int n = p.simulate.sequences;
   const double lq_frames = take_s * 30.0;
+  const double unet_s =
+      p.train.time_limit_s > 0 ? p.train.time_limit_s : (tiny ? 0.28 : 0.215) * p.train.steps + 10.0;
+  double train_s = unet_s + 5.0;
+  if (p.temporal) {
+    const double l_s = p.stack.temporal.time_limit_s > 0
+                           ? p.stack.temporal.time_limit_s + p.stack.finetune_time_limit_s
+                           : 0.6 * (p.stack.temporal.steps + p.stack.finetune_steps);
+    // Three UNets, the out-of-fold predictions of P1+P2 (as a denoise of their samples), L.
+    train_s = 3.0 * unet_s + n * lq_frames / p.dataset.frame_stride * 0.1 + l_s + 15.0;
+  }
   p.estimate_s = {
       {"simulate", 1.5 * take_s * n + 2.0},
       {"align", n * (2.0 + 0.17 * std::min<double>(p.align.frames, lq_frames))},
       {"build-dataset", n * lq_frames / p.dataset.frame_stride / 15.0 + 2.0},
-      {"train", (p.train.time_limit_s > 0 ? p.train.time_limit_s : 0.28 * p.train.steps) + 15.0},
+      {"train", train_s},
       {"denoise", lq_frames * 0.12 + 3.0},
-      {"eval", p.eval_frames * (tiny ? 1.7 : 12.0) + 5.0 * p.tune_frames + 5.0},
+      {"eval", p.eval_frames * (tiny ? 1.7 : 12.0) * (p.temporal ? 1.05 : 1.0) +
+                   5.0 * p.tune_frames + 5.0},
   };
   p.estimate_fixed.assign(p.estimate_s.size(), false);
   p.estimate_fixed[3] = p.train.time_limit_s > 0;
@@ -231,12 +280,33 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
 
 namespace {
 
-// A JSON file's text without its wall-clock fields (so a digest compares results, not
-// timings).
-std::string WithoutTimings(const std::string& bytes) {
+// A JSON file's text without its wall-clock fields and with `root` (the demo folder) cut
+// from the paths it records, so that a digest compares results, not timings or where the
+// demo ran.
+// For the dataset's manifest also without what the stack's predict stage adds to it (the
+// first-level section and each sample's prediction), which is the train stage's output.
+std::string Portable(const std::string& bytes, const std::string& root, bool manifest = false) {
   Json json = Json::parse(bytes);
-  for (const char* key : {"timing", "cpu_timing", "seconds", "stage_seconds"}) json.erase(key);
-  return json.dump();
+  for (const char* key : {"timing", "cpu_timing", "timing_s", "cpu_timing_s", "seconds",
+                          "stage_seconds"}) {
+    json.erase(key);
+  }
+  if (manifest) {
+    json.erase("first_level");
+    if (json.contains("samples") && json["samples"].is_array()) {
+      for (Json& sample : json["samples"]) {
+        sample.erase("first_level_model");
+        sample.erase("first_level_depth");
+      }
+    }
+  }
+  std::string text = json.dump();
+  if (root.empty()) return text;
+  const std::string prefix = root + "/";
+  for (size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at)) {
+    text.erase(at, prefix.size());
+  }
+  return text;
 }
 
 bool EndsWith(const std::string& text, const std::string& suffix) {
@@ -258,15 +328,25 @@ std::vector<std::pair<std::string, std::string>> StageDigests(const fs::path& si
   out.push_back({"simulate", DigestFolder(sim_dir, [&](const std::string& r) {
                    return !is_alignment(r);
                  })});
+  const std::string root = sim_dir.parent_path().string();
   out.push_back({"align", DigestFolder(
                               sim_dir,
                               [](const std::string& r) { return EndsWith(r, "/alignment.json"); },
-                              [](const std::string&, std::string b) { return WithoutTimings(b); })});
-  out.push_back({"build-dataset", DigestFolder(dataset_dir, [](const std::string& r) {
-                   return r != "build.json";
-                 })});
+                              [&](const std::string&, std::string b) { return Portable(b, root); })});
+  // The samples as built (a stack's first-level predictions, written into the dataset by
+  // its predict stage, are left out).
+  out.push_back({"build-dataset",
+                 DigestFolder(
+                     dataset_dir,
+                     [](const std::string& r) {
+                       return r != "build.json" && r.find("/first_level/") == std::string::npos;
+                     },
+                     [&](const std::string& r, std::string b) {
+                       return r == "manifest.json" ? Portable(b, root, true) : b;
+                     })});
+  // The weights (of every model of a stack: U1/weights.pt, …).
   out.push_back({"train", DigestFolder(model_dir, [](const std::string& r) {
-                   return r == "weights.pt";
+                   return r == "weights.pt" || EndsWith(r, "/weights.pt");
                  })});
   out.push_back({"denoise", DigestFolder(denoised_dir, [](const std::string& r) {
                    return !EndsWith(r, "denoise.json");
@@ -283,72 +363,84 @@ Json DigestsToJson(const std::vector<std::pair<std::string, std::string>>& diges
   return out;
 }
 
-DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
-  const DemoPlan plan = MakeDemoPlan(options);
-  const Json plan_json = plan.ToJson();
-  const fs::path plan_path = out / kPlanFile;
+namespace {
 
-  // The output folder: new, or a demo folder of the same plan (resume), or with --force a
-  // demo folder to start over in. Anything else is refused before any work.
-  DemoResult result;
-  result.out = out;
+// The demo folder's layout.
+struct DemoPaths {
+  fs::path out, plan, sim, dataset, models, model, denoised, report;
+  explicit DemoPaths(const fs::path& root, bool temporal)
+      : out(root),
+        plan(root / kPlanFile),
+        sim(root / "sim"),
+        dataset(root / "dataset"),
+        // With the stack, the UNet is its U (trained on the same P1+P2 with the same options).
+        models(root / "models"),
+        model(temporal ? root / "models" / "U" : root / "model"),
+        denoised(root / "denoised"),
+        report(root / "report") {}
+};
+
+// A new folder, a demo folder of the same plan (returns true: resume), or with --force a
+// demo folder emptied to start over in. Anything else is refused before any work.
+bool PrepareDemoFolder(const DemoPaths& paths, const Json& plan_json, bool force) {
+  bool resumed = false;
   std::error_code ec;
-  if (fs::exists(out)) {
-    if (!fs::is_directory(out)) THROW_INPUT_ERROR << out << ": exists and is not a folder";
-    const bool empty = fs::is_empty(out, ec);
-    const bool is_demo = fs::exists(plan_path);
+  if (fs::exists(paths.out)) {
+    if (!fs::is_directory(paths.out)) THROW_INPUT_ERROR << paths.out << ": exists and is not a folder";
+    const bool empty = fs::is_empty(paths.out, ec);
+    const bool is_demo = fs::exists(paths.plan);
     if (!empty && !is_demo) {
-      THROW_INPUT_ERROR << out << ": exists and is not a demo folder (no " << kPlanFile
+      THROW_INPUT_ERROR << paths.out << ": exists and is not a demo folder (no " << kPlanFile
                         << "); choose another --out";
     }
-    if (is_demo && !options.force) {
+    if (is_demo && !force) {
       Json old;
       try {
-        old = ReadJsonFile(plan_path);
+        old = ReadJsonFile(paths.plan);
       } catch (const InputError&) {
         old = Json();
       }
       if (old != plan_json) {
-        THROW_INPUT_ERROR << out << ": holds a demo run with other settings (" << plan_path.string()
+        THROW_INPUT_ERROR << paths.out << ": holds a demo run with other settings ("
+                          << paths.plan.string()
                           << "); pass --force to start over, or choose another --out";
       }
-      result.resumed = true;
+      resumed = true;
     }
-    if (is_demo && options.force) {
-      for (const auto& entry : fs::directory_iterator(out)) fs::remove_all(entry.path());
+    if (is_demo && force) {
+      for (const auto& entry : fs::directory_iterator(paths.out)) fs::remove_all(entry.path());
     }
   }
-  fs::create_directories(out);
-  if (!result.resumed) WriteJsonFile(plan_path, plan_json, true);
-  if (result.resumed) std::printf("resuming the demo in %s\n", out.string().c_str());
+  fs::create_directories(paths.out);
+  if (!resumed) WriteJsonFile(paths.plan, plan_json, true);
+  if (resumed) std::printf("resuming the demo in %s\n", paths.out.string().c_str());
+  return resumed;
+}
 
-  StageDisplay display(plan.estimate_s, plan.estimate_fixed);
-  const fs::path sim_dir = out / "sim";
-  const fs::path dataset_dir = out / "dataset";
-  const fs::path model_dir = out / "model";
-  const fs::path report_dir = out / "report";
-
-  // 1. Simulate.
-  display.Begin(0, "simulate " + std::to_string(plan.simulate.sequences) + " LQ/HQ takes of " +
-                       Duration(plan.simulate.seconds) + " (" + sim_dir.string() + ")");
-  bool ran = !fs::exists(sim_dir / "simulation.json");
-  if (ran) {
-    const SimulateResult sim = Simulate(sim_dir, plan.simulate);
-    std::printf("%zu frames in %.1f s\n", sim.frames_written, sim.elapsed_s);
-  }
-  result.stage_s.push_back({"simulate", display.End(ran)});
+std::vector<std::string> SequenceNames(int sequences) {
   std::vector<std::string> names;
-  for (int k = 0; k < plan.simulate.sequences; ++k) {
+  for (int k = 0; k < sequences; ++k) {
     char name[16];
     std::snprintf(name, sizeof(name), "seq%03d", k);
     names.push_back(name);
   }
+  return names;
+}
 
-  // 2. Align every pair; compare with the simulator's truth.
-  display.Begin(1, "align each pair: clock offset Δ and rig extrinsic from the recordings");
+// Stage 1. Returns whether it ran (false: found finished).
+bool SimulateStage(const DemoPlan& plan, const DemoPaths& paths) {
+  if (fs::exists(paths.sim / "simulation.json")) return false;
+  const SimulateResult sim = Simulate(paths.sim, plan.simulate);
+  std::printf("%zu frames in %.1f s\n", sim.frames_written, sim.elapsed_s);
+  return true;
+}
+
+// Stage 2: each pair aligned (or read back) and compared with the simulator's truth.
+bool AlignStage(const DemoPlan& plan, const DemoPaths& paths,
+                const std::vector<std::string>& names, std::vector<DemoAlignment>* alignments) {
   bool any_aligned = false;
   for (const std::string& name : names) {
-    const fs::path seq = sim_dir / name;
+    const fs::path seq = paths.sim / name;
     const fs::path alignment_path = seq / "alignment.json";
     DemoAlignment a;
     a.sequence = name;
@@ -381,109 +473,153 @@ DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
         a.translation_error_mm,
         a.seconds > 0 ? (", " + Duration(a.seconds)).c_str() : " (aligned before)");
     std::fflush(stdout);
-    result.alignments.push_back(a);
+    alignments->push_back(a);
   }
-  result.stage_s.push_back({"align", display.End(any_aligned)});
+  return any_aligned;
+}
 
-  // 3. The dataset.
-  display.Begin(
-      2, "build the dataset: HQ depth reprojected into the LQ view (" + dataset_dir.string() + ")");
-  ran = !fs::exists(dataset_dir / "manifest.json");
+// Stage 3. Sets the first test take's name.
+bool DatasetStage(const DemoPlan& plan, const DemoPaths& paths,
+                  const std::vector<std::string>& names, std::string* test_sequence) {
+  const bool ran = !fs::exists(paths.dataset / "manifest.json");
   if (ran) {
     std::vector<DatasetPair> pairs;
     for (const std::string& name : names) {
-      const fs::path seq = sim_dir / name;
+      const fs::path seq = paths.sim / name;
       pairs.push_back({seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"});
     }
-    const BuildDatasetReport r = BuildDataset(pairs, dataset_dir, plan.dataset);
+    const BuildDatasetReport r = BuildDataset(pairs, paths.dataset, plan.dataset);
     THROW_CHECK(r.complete);
-    WriteImage(out / "dataset-check.png", MakeDatasetContactSheet(dataset_dir, r.manifest), true);
+    WriteImage(paths.out / "dataset-check.png",
+               MakeDatasetContactSheet(paths.dataset, r.manifest), true);
     std::printf("%zu samples (%zu resumed) in %.1f s\n", r.manifest.samples.size(), r.resumed,
                 r.seconds);
   }
-  const DatasetManifest manifest = ReadManifest(dataset_dir);
-  std::string test_sequence;
+  const DatasetManifest manifest = ReadManifest(paths.dataset);
   std::map<Fold, std::vector<std::string>> by_fold;
+  test_sequence->clear();
   for (const DatasetSequence& s : manifest.sequences) {
     by_fold[s.fold].push_back(s.name);
-    if (s.fold == Fold::kTest && test_sequence.empty()) test_sequence = s.name;
+    if (s.fold == Fold::kTest && test_sequence->empty()) *test_sequence = s.name;
   }
   for (const auto& [fold, seqs] : by_fold) {
     std::string list;
     for (const std::string& s : seqs) list += (list.empty() ? "" : ", ") + s;
     std::printf("%s: %s\n", FoldName(fold).c_str(), list.c_str());
   }
-  THROW_CHECK(!test_sequence.empty());
-  result.stage_s.push_back({"build-dataset", display.End(ran)});
+  THROW_CHECK(!test_sequence->empty());
+  return ran;
+}
 
-  // 4. Train.
-  display.Begin(
-      3, "train the UNet on P1+P2 " +
-             (plan.train.time_limit_s > 0 ? "for " + Duration(plan.train.time_limit_s)
-                                          : "for " + std::to_string(plan.train.steps) + " steps") +
-             " (" + model_dir.string() + ")");
-  ran = !fs::exists(model_dir / "model.json");
-  if (ran) {
+std::string TrainStageTitle(const DemoPlan& plan, const DemoPaths& paths) {
+  const std::string length = plan.train.time_limit_s > 0
+                                 ? "for " + Duration(plan.train.time_limit_s)
+                                 : "for " + std::to_string(plan.train.steps) + " steps";
+  if (!plan.temporal) {
+    return "train the UNet on P1+P2 " + length + " (" + paths.model.string() + ")";
+  }
+  return "train the stack: UNets U1 (P1), U2 (P2), U (P1+P2) " + length +
+         " each, their out-of-fold predictions, then L (" + paths.models.string() + ")";
+}
+
+// Stage 4: the UNet, or with `temporal` the whole stack (resumable either way).
+bool TrainModelsStage(const DemoPlan& plan, const DemoPaths& paths) {
+  if (!plan.temporal) {
+    if (fs::exists(paths.model / "model.json")) return false;
     TrainOptions train = plan.train;
-    train.resume = fs::exists(fs::path(model_dir.string() + ".partial"));
-    const TrainReport r = TrainUNet(dataset_dir, model_dir, train);
+    train.resume = fs::exists(fs::path(paths.model.string() + ".partial"));
+    const TrainReport r = TrainUNet(paths.dataset, paths.model, train);
     THROW_CHECK(r.complete);
     std::printf("%d steps in %.1f s (%.1f crops/s); best validation RMSE %.2f mm (epoch %d)\n",
                 r.steps, r.seconds, r.samples_per_s, r.best_val_rmse_mm, r.best_epoch);
+    return true;
   }
-  result.stage_s.push_back({"train", display.End(ran)});
+  if (fs::exists(paths.models / "L" / "model.json")) return false;
+  // TrainStack skips (and resumes) the members already trained with the same options.
+  const StackReport r = TrainStack(paths.dataset, paths.models, TrainStage::kAll, plan.stack);
+  std::printf("first level: %zu UNets trained (%zu found trained) in %.1f s; L: %d + %d "
+              "fine-tuning steps, best validation RMSE %.2f mm (the out-of-fold first level "
+              "%.2f mm)\n",
+              r.first_level.trained.size(), r.first_level.skipped.size(), r.first_level.seconds,
+              r.temporal.steps, r.finetune.steps,
+              r.finetune_trained ? r.finetune.best_val_rmse_mm : r.temporal.best_val_rmse_mm,
+              r.temporal.first_level_val_rmse_mm);
+  return true;
+}
 
-  // 5. Denoise a held-out take, as a user would their own recording.
-  const fs::path denoised_dir = out / "denoised" / test_sequence;
-  display.Begin(4, "denoise the test take " + test_sequence + " (" + denoised_dir.string() + ")");
-  ran = !fs::exists(denoised_dir);
-  if (ran) {
-    fs::create_directories(denoised_dir.parent_path());
-    DenoiseOptions d;
-    d.model = model_dir;
-    d.mask_dir = sim_dir / test_sequence / "truth" / "mask";
-    const Recording lq = OpenRecording(sim_dir / test_sequence / "lq", RecordingReaderOptions{});
-    const DenoiseReport r = DenoiseRecording(lq, denoised_dir, d);
-    std::printf("%zu frames in %.1f s (%.2f frames/s)\n", r.frames, r.seconds, r.frames_per_s);
-  }
-  result.stage_s.push_back({"denoise", display.End(ran)});
+// Stage 5: the first test take denoised by the UNet, as a user would their own recording.
+// (With the stack too: L learnt on the dataset's every second frame, and a recording at
+// its full rate is not what it was trained for; the evaluation streams the test fold.)
+bool DenoiseStage(const DemoPaths& paths, const std::string& test_sequence) {
+  const fs::path denoised_dir = paths.denoised / test_sequence;
+  if (fs::exists(denoised_dir)) return false;
+  fs::create_directories(denoised_dir.parent_path());
+  DenoiseOptions d;
+  d.model = paths.model;
+  d.mask_dir = paths.sim / test_sequence / "truth" / "mask";
+  const Recording lq = OpenRecording(paths.sim / test_sequence / "lq", RecordingReaderOptions{});
+  const DenoiseReport r = DenoiseRecording(lq, denoised_dir, d);
+  std::printf("%zu frames in %.1f s (%.2f frames/s)\n", r.frames, r.seconds, r.frames_per_s);
+  return true;
+}
 
-  // 6. Evaluate on Ptest and write the report.
-  display.Begin(5, "evaluate raw, BF, JBF, RGF (tuned on P1+P2) and the UNet on Ptest (" +
-                       report_dir.string() + ")");
-  ran = !fs::exists(report_dir / "report.json");
-  if (ran) {
-    EvaluationRunOptions e;
-    e.dataset = dataset_dir;
-    e.out = report_dir;
-    e.methods = plan.baselines;
-    e.methods.push_back("unet:" + model_dir.string());
-    e.evaluate.max_frames = static_cast<size_t>(plan.eval_frames);
-    e.tuning.frames = static_cast<size_t>(plan.tune_frames);
-    e.report.run = Json{{"demo", plan_json}};
-    RunEvaluation(e);
-  }
-  result.stage_s.push_back({"eval", display.End(ran)});
+std::string EvalStageTitle(const DemoPlan& plan, const DemoPaths& paths) {
+  return std::string("evaluate raw, BF, JBF, RGF (tuned on P1+P2) and the UNet") +
+         (plan.temporal ? " and the stack U → L" : "") + " on Ptest (" + paths.report.string() +
+         ")";
+}
 
-  // The summary, from the report as written (the same whether this run made it or not).
-  result.report = ReadJsonFile(report_dir / "report.json");
-  result.tables = TablesOfReportMd(report_dir / "report.md");
-  const auto raw = MethodRmse(result.report, "raw", "rmse_mm");
-  const auto unet = MethodRmse(result.report, "unet", "rmse_mm");
-  const auto unet_same = MethodRmse(result.report, "unet", "common_rmse_mm");
+// Stage 6: raw, the tuned filters and the model(s) on Ptest; the report.
+bool EvalStage(const DemoPlan& plan, const DemoPaths& paths, const Json& plan_json) {
+  if (fs::exists(paths.report / "report.json")) return false;
+  EvaluationRunOptions e;
+  e.dataset = paths.dataset;
+  e.out = paths.report;
+  e.methods = plan.baselines;
+  e.methods.push_back("unet:" + paths.model.string());
+  if (plan.temporal) e.methods.push_back("temporal:" + paths.models.string());
+  e.evaluate.max_frames = static_cast<size_t>(plan.eval_frames);
+  e.tuning.frames = static_cast<size_t>(plan.tune_frames);
+  e.report.run = Json{{"demo", plan_json}};
+  RunEvaluation(e);
+  return true;
+}
+
+// The ratios of DemoResult, from the report as written (the same whether this run made it
+// or not).
+void SummariseReport(const DemoPlan& plan, const DemoPaths& paths, DemoResult* result) {
+  result->report = ReadJsonFile(paths.report / "report.json");
+  result->tables = TablesOfReportMd(paths.report / "report.md");
+  const Json& report = result->report;
+  const auto raw = MethodRmse(report, "raw", "rmse_mm");
+  const auto unet = MethodRmse(report, "unet", "rmse_mm");
+  const auto unet_same = MethodRmse(report, "unet", "common_rmse_mm");
   THROW_CHECK(raw && unet && unet_same);
-  result.unet_to_raw = *unet / *raw;
+  result->unet_to_raw = *unet / *raw;
   for (const std::string& f : plan.baselines) {
     if (f == "raw") continue;
-    const auto own = MethodRmse(result.report, f, "rmse_mm");
-    const auto same = MethodRmse(result.report, f, "common_rmse_mm");
-    if (own) result.unet_to_filter.push_back({f, *unet / *own});
-    if (same) result.unet_to_filter_same_pixels.push_back({f, *unet_same / *same});
+    const auto own = MethodRmse(report, f, "rmse_mm");
+    const auto same = MethodRmse(report, f, "common_rmse_mm");
+    if (own) result->unet_to_filter.push_back({f, *unet / *own});
+    if (same) result->unet_to_filter_same_pixels.push_back({f, *unet_same / *same});
   }
-  result.seed = plan.seed;
-  result.digests = StageDigests(sim_dir, dataset_dir, model_dir, out / "denoised", report_dir);
-  result.seconds = display.Elapsed();
+  for (const Json& m : report.at("methods")) {
+    const Json& f = m.at("metrics").at("flicker_mm");
+    if (f.is_number()) result->flicker_mm.push_back({m.at("name").get<std::string>(), f.get<double>()});
+  }
+  result->temporal = plan.temporal;
+  if (plan.temporal) {
+    const auto l = MethodRmse(report, "temporal", "rmse_mm");
+    const auto l_same = MethodRmse(report, "temporal", "common_rmse_mm");
+    THROW_CHECK(l && l_same);
+    result->temporal_to_unet = *l / *unet;
+    result->temporal_to_unet_same_pixels = *l_same / *unet_same;
+    result->unet_flicker_mm = MethodRmse(report, "unet", "flicker_mm").value_or(0.0);
+    result->temporal_flicker_mm = MethodRmse(report, "temporal", "flicker_mm").value_or(0.0);
+  }
+}
 
+void WriteDemoJson(const DemoPaths& paths, const Json& plan_json, const DemoResult& result) {
   Json alignments = Json::array();
   for (const DemoAlignment& a : result.alignments) {
     alignments.push_back(
@@ -500,21 +636,64 @@ DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
   Json to_filter = Json::object(), to_filter_same = Json::object();
   for (const auto& [f, r] : result.unet_to_filter) to_filter[f] = r;
   for (const auto& [f, r] : result.unet_to_filter_same_pixels) to_filter_same[f] = r;
-  WriteJsonFile(out / "demo.json",
-                Json{{"format", "pairdepth-demo"},
-                     {"version", 1},
-                     {"plan", plan_json},
-                     {"resumed", result.resumed},
-                     {"stage_s", stages},
-                     {"seconds", result.seconds},
-                     {"alignments", alignments},
-                     {"unet_to_raw", result.unet_to_raw},
-                     {"unet_to_filter", to_filter},
-                     {"unet_to_filter_same_pixels", to_filter_same},
-                     {"seed", result.seed},
-                     {"digests", DigestsToJson(result.digests)},
-                     {"report", (report_dir / "report.html").string()}},
-                true);
+  Json summary{{"format", "pairdepth-demo"},
+               {"version", 1},
+               {"plan", plan_json},
+               {"resumed", result.resumed},
+               {"stage_s", stages},
+               {"seconds", result.seconds},
+               {"alignments", alignments},
+               {"unet_to_raw", result.unet_to_raw},
+               {"unet_to_filter", to_filter},
+               {"unet_to_filter_same_pixels", to_filter_same},
+               {"seed", result.seed},
+               {"digests", DigestsToJson(result.digests)},
+               {"report", (paths.report / "report.html").string()}};
+  if (result.temporal) {
+    summary["temporal"] = {{"temporal_to_unet", result.temporal_to_unet},
+                           {"temporal_to_unet_same_pixels", result.temporal_to_unet_same_pixels},
+                           {"unet_flicker_mm", result.unet_flicker_mm},
+                           {"temporal_flicker_mm", result.temporal_flicker_mm}};
+  }
+  WriteJsonFile(paths.out / "demo.json", summary, true);
+}
+
+}  // namespace
+
+DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
+  const DemoPlan plan = MakeDemoPlan(options);
+  const Json plan_json = plan.ToJson();
+  const DemoPaths paths(out, plan.temporal);
+  DemoResult result;
+  result.out = out;
+  result.resumed = PrepareDemoFolder(paths, plan_json, options.force);
+
+  StageDisplay display(plan.estimate_s, plan.estimate_fixed);
+  const std::vector<std::string> names = SequenceNames(plan.simulate.sequences);
+  display.Begin(0, "simulate " + std::to_string(plan.simulate.sequences) + " LQ/HQ takes of " +
+                       Duration(plan.simulate.seconds) + " (" + paths.sim.string() + ")");
+  result.stage_s.push_back({"simulate", display.End(SimulateStage(plan, paths))});
+  display.Begin(1, "align each pair: clock offset Δ and rig extrinsic from the recordings");
+  result.stage_s.push_back({"align", display.End(AlignStage(plan, paths, names, &result.alignments))});
+  display.Begin(2, "build the dataset: HQ depth reprojected into the LQ view (" +
+                       paths.dataset.string() + ")");
+  std::string test_sequence;
+  result.stage_s.push_back(
+      {"build-dataset", display.End(DatasetStage(plan, paths, names, &test_sequence))});
+  display.Begin(3, TrainStageTitle(plan, paths));
+  result.stage_s.push_back({"train", display.End(TrainModelsStage(plan, paths))});
+  display.Begin(4, "denoise the test take " + test_sequence + " (" +
+                       (paths.denoised / test_sequence).string() + ")");
+  result.stage_s.push_back({"denoise", display.End(DenoiseStage(paths, test_sequence))});
+  display.Begin(5, EvalStageTitle(plan, paths));
+  result.stage_s.push_back({"eval", display.End(EvalStage(plan, paths, plan_json))});
+
+  SummariseReport(plan, paths, &result);
+  result.seed = plan.seed;
+  result.digests = StageDigests(paths.sim, paths.dataset, plan.temporal ? paths.models : paths.model,
+                                paths.denoised, paths.report);
+  result.seconds = display.Elapsed();
+  WriteDemoJson(paths, plan_json, result);
   return result;
 }
 

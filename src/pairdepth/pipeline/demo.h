@@ -4,14 +4,22 @@
 // extrinsic, compared with the simulator's truth) → build the dataset (HQ depth
 // reprojected into the LQ view, the simulator's person masks standing in for a
 // segmentation network, folds P1/P2/Ptest) → train the UNet → denoise a held-out take →
-// evaluate raw, the tuned filters and the UNet on Ptest → the report.
+// evaluate raw, the tuned filters and the UNet on Ptest → the report. With `temporal` the
+// train stage trains the paper's whole two-level model instead (U1, U2, U, the out-of-fold
+// predictions, L; train/stages.h) and the evaluation scores the stack U → L beside U, so
+// the report shows what L does to the error and the flicker (a longer run).
+//
+// Every stage trains and evaluates a fixed amount of work (steps, frames), never "as much
+// as fits in a time", so the same options and --threads give byte-identical outputs
+// (docs/demo.md, "Reproducible"); --train-minutes is the exception, and says so.
 //
 // OUT/ holds every stage's output under the names the commands would give it:
 //   demo-plan.json   the resolved settings (a rerun with the same settings resumes)
 //   sim/             the simulated takes (pairdepth simulate), with per take
 //                    alignment.json, alignment-loss.png, alignment-check.png
 //   dataset/         the dataset (pairdepth build-dataset), dataset-check.png beside it
-//   model/           the UNet (pairdepth train)
+//   model/           the UNet (pairdepth train); with `temporal` models/ instead, the
+//                    stack (pairdepth train --stage all), whose U is the UNet
 //   denoised/<seq>/  the first test take's LQ recording denoised (pairdepth denoise)
 //   report/          report.html, report.md, report.json, per_frame.csv (pairdepth eval)
 //   demo.json        the summary: stage times, alignment errors, the ratios to raw
@@ -29,20 +37,23 @@
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/sim/simulator.h"
+#include "pairdepth/train/stages.h"
 #include "pairdepth/train/trainer.h"
 #include "pairdepth/util/json.h"
 
 namespace pairdepth {
 
 struct DemoOptions {
-  // "default": 6 takes of 10 s at the real sensor resolutions, about 16 minutes on a
-  // 2-core CPU; "tiny": 3 takes of 4 s and a short training, about 2.5 minutes (CI).
+  // "default": 6 takes of 10 s at the real sensor resolutions, about 15 minutes on a
+  // 2-core CPU; "tiny": 3 takes of 4 s and a short training, about 3 minutes (CI).
   std::string preset = "default";
   uint64_t seed = 1;
   // Overrides of the preset; 0 = the preset's value.
   int sequences = 0;           // simulated takes (>= 3: Ptest needs one)
   double seconds = 0.0;        // length of each take
-  double train_minutes = 0.0;  // training time limit
+  int train_steps = 0;         // UNet optimiser steps (each member's, with `temporal`)
+  double train_minutes = 0.0;  // a training time limit instead of steps (not reproducible)
+  bool temporal = false;       // train and evaluate the stack U → L too (a longer run)
   int width = 0;               // UNet width
   int eval_frames = 0;         // test samples evaluated
   // The simulated LQ sensor's noise model (--lq-noise: simulate's LoadLqNoise argument;
@@ -59,7 +70,9 @@ struct DemoPlan {
   SimulateOptions simulate;
   AlignOptions align;
   BuildDatasetOptions dataset;
-  TrainOptions train;
+  TrainOptions train;  // the UNet's (with `temporal`: every first-level member's)
+  bool temporal = false;
+  StackOptions stack;  // with `temporal`: the stack (stack.unet is `train`)
   int eval_frames = 0;
   int tune_frames = 0;
   std::vector<std::string> baselines;  // evaluated besides the UNet
@@ -87,6 +100,14 @@ struct DemoResult {
   Json report;                                          // report/report.json
   std::string tables;                                   // the report's tables as Markdown
   double unet_to_raw = 0;  // ratios of the mean per-frame RMSE on Ptest
+  // With `temporal`: the stack's RMSE over the UNet's (own pixels, and the pixels every
+  // method answered), and both flickers (mm; report.json's "flicker (mm)").
+  // Every method's flicker (mm, on static pixels; report.json's metrics.flicker_mm), in the
+  // report's order: the single-frame UNet flickers more than the filters on these takes.
+  std::vector<std::pair<std::string, double>> flicker_mm;
+  bool temporal = false;
+  double temporal_to_unet = 0, temporal_to_unet_same_pixels = 0;
+  double unet_flicker_mm = 0, temporal_flicker_mm = 0;
   // Per baseline filter: unet RMSE / filter RMSE, on each method's own pixels and on the
   // pixels every method answered (below 1 = the UNet is better).
   std::vector<std::pair<std::string, double>> unet_to_filter, unet_to_filter_same_pixels;

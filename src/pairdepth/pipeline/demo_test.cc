@@ -22,7 +22,12 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_EQ(full.simulate.preset, "default");
   EXPECT_EQ(full.dataset.mask_source, MaskSource::kFolder);
   EXPECT_EQ(full.dataset.ground_truth.warp.method, WarpMethod::kMesh);  // the denser target
-  EXPECT_DOUBLE_EQ(full.train.time_limit_s, 6.5 * 60.0);
+  // Steps, not a time: the same options give the same model however loaded the machine is.
+  EXPECT_EQ(full.train.time_limit_s, 0.0);
+  EXPECT_EQ(full.train.steps, 1800);
+  EXPECT_FALSE(full.ToJson()["train"].contains("time_limit_s"));
+  EXPECT_FALSE(full.temporal);
+  EXPECT_FALSE(full.ToJson().contains("temporal"));
   EXPECT_EQ(full.eval_frames, 24);
   // The estimates add up to the "about 16 minutes" the docs promise (measured 15.8).
   double total = 0;
@@ -50,11 +55,35 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_EQ(custom.simulate.sequences, 4);
   EXPECT_DOUBLE_EQ(custom.simulate.seconds, 3.0);
   EXPECT_DOUBLE_EQ(custom.train.time_limit_s, 120.0);
+  EXPECT_DOUBLE_EQ(custom.ToJson()["train"]["time_limit_s"].get<double>(), 120.0);
   EXPECT_EQ(custom.train.architecture.width, 12);
   EXPECT_EQ(custom.eval_frames, 9);
   // Different settings, different plans (a folder of one is not resumed with the other).
   EXPECT_NE(custom.ToJson(), tiny.ToJson());
   EXPECT_EQ(MakeDemoPlan(options).ToJson(), custom.ToJson());
+
+  // --train-steps; --temporal: the stack, its UNets trained as the demo's, L by steps too,
+  // and a longer estimate.
+  DemoOptions steps;
+  steps.train_steps = 900;
+  const DemoPlan single = MakeDemoPlan(steps);
+  EXPECT_EQ(single.train.steps, 900);
+  double single_total = 0;
+  for (const auto& [stage, seconds] : single.estimate_s) single_total += seconds;
+  steps.temporal = true;
+  const DemoPlan stack = MakeDemoPlan(steps);
+  EXPECT_TRUE(stack.temporal);
+  EXPECT_EQ(stack.stack.unet.steps, 900);
+  EXPECT_EQ(stack.stack.temporal.steps, 1000);
+  EXPECT_EQ(stack.stack.finetune_steps, 300);
+  EXPECT_EQ(stack.stack.temporal.time_limit_s, 0.0);
+  EXPECT_EQ(stack.stack.temporal.seed, 1u);
+  EXPECT_TRUE(stack.ToJson().contains("temporal"));
+  EXPECT_EQ(stack.ToJson()["temporal"]["L"]["steps"], 1000);
+  double stack_total = 0;
+  for (const auto& [stage, seconds] : stack.estimate_s) stack_total += seconds;
+  // Three UNets instead of one, and L.
+  EXPECT_GT(stack_total, single_total + 2 * 0.2 * 900);
 
   // --lq-noise: into the simulation and the plan; the default noise leaves the plan as it
   // was before the option existed (older demo folders resume).
@@ -92,6 +121,64 @@ TEST(DemoPlan, BadOptionsNameTheFlag) {
   o = DemoOptions();
   o.train_minutes = std::nan("");
   EXPECT_NE(message(o).find("--train-minutes"), std::string::npos) << message(o);
+  o = DemoOptions();
+  o.train_steps = -5;
+  EXPECT_NE(message(o).find("--train-steps"), std::string::npos) << message(o);
+  o.train_steps = 100;
+  o.train_minutes = 2;
+  EXPECT_NE(message(o).find("give one"), std::string::npos) << message(o);
+}
+
+// Two runs in different folders, with different timings, give the same digests; a changed
+// result changes its stage's digest and no other.
+TEST(StageDigests, CompareResultsNotTimingsOrFolders) {
+  ScopedTempDir dir;
+  auto make = [&](const std::string& name, double time_offset_s, double seconds,
+                  bool stack = false) {
+    const fs::path root = dir.path() / name;
+    fs::create_directories(root / "sim" / "seq000" / "lq");
+    fs::create_directories(root / "dataset");
+    fs::create_directories(root / "model");
+    fs::create_directories(root / "denoised" / "seq000");
+    fs::create_directories(root / "report");
+    std::ofstream(root / "sim" / "seq000" / "lq" / "depth.png") << "depth";
+    WriteJsonFile(root / "sim" / "seq000" / "alignment.json",
+                  Json{{"time_offset_s", time_offset_s},
+                       {"timing_s", {{"total", seconds}}},
+                       {"cpu_timing_s", {{"total", 2 * seconds}}},
+                       {"recordings", {{"lq", {{"path", (root / "sim/seq000/lq").string()}}}}}},
+                  false);
+    Json manifest{{"pairs", {{{"lq", (root / "sim/seq000/lq").string()}}}},
+                  {"samples", {{{"lq_depth", "seq000/lq_depth/000000.png"}}}}};
+    if (stack) {
+      // What the stack's predict stage adds to the dataset.
+      manifest["first_level"] = {{"models", Json::object()}};
+      manifest["samples"][0]["first_level_depth"] = "seq000/first_level/000000.png";
+      manifest["samples"][0]["first_level_model"] = "U1";
+      fs::create_directories(root / "dataset" / "seq000" / "first_level");
+      std::ofstream(root / "dataset" / "seq000" / "first_level" / "000000.png") << "prediction";
+    }
+    WriteJsonFile(root / "dataset" / "manifest.json", manifest, false);
+    WriteJsonFile(root / "dataset" / "build.json", Json{{"seconds", seconds}}, false);
+    std::ofstream(root / "model" / "weights.pt") << "weights";
+    std::ofstream(root / "report" / "per_frame.csv") << "frame,rmse\n0,1\n";
+    return StageDigests(root / "sim", root / "dataset", root / "model", root / "denoised",
+                        root / "report");
+  };
+  const auto a = make("a", 0.021, 4.2);
+  const auto b = make("somewhere-else", 0.021, 5.7);
+  ASSERT_EQ(a.size(), 6u);
+  EXPECT_EQ(a, b);
+  // A stack's first-level predictions in the dataset are not the dataset's.
+  EXPECT_EQ(make("stack", 0.021, 4.2, true), a);
+  const auto c = make("c", 0.022, 4.2);
+  for (size_t k = 0; k < a.size(); ++k) {
+    if (a[k].first == "align") {
+      EXPECT_NE(a[k].second, c[k].second);
+    } else {
+      EXPECT_EQ(a[k].second, c[k].second) << a[k].first;
+    }
+  }
 }
 
 std::string RunMessage(const fs::path& out, const DemoOptions& options) {
