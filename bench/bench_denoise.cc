@@ -31,33 +31,18 @@
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
+#include "pairdepth/util/timer.h"
+#include "bench_util.h"
 
 namespace {
 
+using pairdepth::SecondsSince;
+using pairdepth::bench::LoadAverage;
+using pairdepth::bench::PeakRssMiB;
+using pairdepth::bench::UpperMedian;
+
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-std::string LoadAverage() {
-  std::ifstream in("/proc/loadavg");
-  std::string one, five;
-  in >> one >> five;
-  return one + " " + five;
-}
-
-double PeakRssMiB() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_maxrss / 1024.0;  // Linux reports KiB
-}
-
-double Median(std::vector<double> values) {
-  std::sort(values.begin(), values.end());
-  return values[values.size() / 2];
-}
 
 // Removes the scratch folder on every exit path.
 struct ScratchDir {
@@ -130,23 +115,23 @@ int main(int argc, char** argv) {
     for (int round = 0; round < frames; ++round) {
       auto start = Clock::now();
       torch::mm(a, b);
-      matmul.push_back(2.0 * n * n * n / Seconds(start) * 1e-9);
+      matmul.push_back(2.0 * n * n * n / SecondsSince(start) * 1e-9);
       start = Clock::now();
       denoiser.Denoise(color, depth, mask, true);
-      fast.push_back(Seconds(start));
+      fast.push_back(SecondsSince(start));
       fast_ratio.push_back(gflop / fast.back() / matmul.back());
       start = Clock::now();
       nchw.Denoise(color, depth, mask, true);
-      slow.push_back(Seconds(start));
+      slow.push_back(SecondsSince(start));
       slow_ratio.push_back(gflop / slow.back() / matmul.back());
     }
     std::printf("  %-36s %10s %9s %18s\n", "Denoiser::Denoise 640x480", "ms/frame", "GFLOP/s",
                 "vs matmul (median)");
     std::printf("  %-36s %10.1f %9.1f %17.0f%%\n", "channels-last (pairdepth denoise)",
-                Median(fast) * 1e3, gflop / Median(fast), 100.0 * Median(fast_ratio));
-    std::printf("  %-36s %10.1f %9.1f %17.0f%%\n", "NCHW", Median(slow) * 1e3, gflop / Median(slow),
-                100.0 * Median(slow_ratio));
-    std::printf("  matmul 2048^2 in the same rounds: median %.1f GFLOP/s\n", Median(matmul));
+                UpperMedian(fast) * 1e3, gflop / UpperMedian(fast), 100.0 * UpperMedian(fast_ratio));
+    std::printf("  %-36s %10.1f %9.1f %17.0f%%\n", "NCHW", UpperMedian(slow) * 1e3, gflop / UpperMedian(slow),
+                100.0 * UpperMedian(slow_ratio));
+    std::printf("  matmul 2048^2 in the same rounds: median %.1f GFLOP/s\n", UpperMedian(matmul));
 
     if (seconds > 0.0) {
       pairdepth::SimulateOptions sim;
@@ -158,7 +143,7 @@ int main(int argc, char** argv) {
           pairdepth::ReadNativeRecording(scratch.path / "sim" / "seq000" / "lq");
       std::printf("\nsimulated a %.1f s default take (%zu LQ frames %dx%d) in %.1f s\n", seconds,
                   lq.NumFrames(), lq.metadata().depth_camera.width,
-                  lq.metadata().depth_camera.height, Seconds(sim_start));
+                  lq.metadata().depth_camera.height, SecondsSince(sim_start));
       pairdepth::DenoiseOptions run;
       run.mask = "range";
       const pairdepth::DenoiseReport report =

@@ -28,33 +28,18 @@
 #include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/util/files.h"
+#include "pairdepth/util/timer.h"
+#include "bench_util.h"
 
 namespace {
 
+using pairdepth::SecondsSince;
+using pairdepth::bench::LoadAverage;
+using pairdepth::bench::PeakRssMiB;
+using pairdepth::bench::UpperMedian;
+
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-double PeakRssMiB() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_maxrss / 1024.0;
-}
-
-std::string LoadAverage() {
-  std::ifstream in("/proc/loadavg");
-  std::string one, five;
-  in >> one >> five;
-  return one + " " + five;
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
 
 }  // namespace
 
@@ -125,12 +110,12 @@ int main(int argc, char** argv) {
     const cv::Mat& d = depths[i % 4];
     Clock::time_point t0 = Clock::now();
     single.Denoise(c, d, mask, true);
-    u_times.push_back(Seconds(t0));
+    u_times.push_back(SecondsSince(t0));
     t0 = Clock::now();
     streaming.Next(c, d, mask, i / 30.0, true);
-    ul_times.push_back(Seconds(t0));
+    ul_times.push_back(SecondsSince(t0));
   }
-  const double u_ms = 1e3 * Median(u_times), ul_ms = 1e3 * Median(ul_times);
+  const double u_ms = 1e3 * UpperMedian(u_times), ul_ms = 1e3 * UpperMedian(ul_times);
   const double u_gflop = single.ForwardFlops(height, width) / 1e9;
   const double ul_gflop = streaming.ForwardFlops(height, width) / 1e9;
   std::printf("bench_temporal: %dx%d, %d frames, %d threads, load average %s\n", width, height,

@@ -23,49 +23,21 @@
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/util/memory.h"
+#include "pairdepth/util/timer.h"
+#include "bench_util.h"
 
 namespace {
+
+using pairdepth::SecondsSince;
+using pairdepth::bench::LoadAverage;
+using pairdepth::bench::PeakRssMiB;
+using pairdepth::bench::MedianSeconds;
+using pairdepth::bench::UpperMedian;
 
 using Clock = std::chrono::steady_clock;
 using pairdepth::UNet;
 using pairdepth::UNetInput;
 using pairdepth::UNetOptions;
-
-double Seconds(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-std::string LoadAverage() {
-  std::ifstream in("/proc/loadavg");
-  std::string one, five;
-  in >> one >> five;
-  return one + " " + five;
-}
-
-double PeakRssMiB() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_maxrss / 1024.0;  // Linux reports KiB
-}
-
-double Median(std::vector<double> values) {
-  std::sort(values.begin(), values.end());
-  return values[values.size() / 2];
-}
-
-// Median of `reps` timings of fn() after one warm-up call, in seconds.
-template <typename Fn>
-double MedianSeconds(int reps, Fn&& fn) {
-  fn();
-  std::vector<double> times;
-  for (int i = 0; i < reps; ++i) {
-    const auto start = Clock::now();
-    fn();
-    times.push_back(Seconds(start));
-  }
-  std::sort(times.begin(), times.end());
-  return times[times.size() / 2];
-}
 
 double MatmulGflops(int reps) {
   const int64_t n = 2048;
@@ -160,22 +132,22 @@ int main(int argc, char** argv) {
   for (int round = 0; round < frames; ++round) {
     auto start = Clock::now();
     torch::mm(a, b);
-    const double matmul = 2.0 * n * n * n / Seconds(start) * 1e-9;
+    const double matmul = 2.0 * n * n * n / SecondsSince(start) * 1e-9;
     matmul_rates.push_back(matmul);
     for (auto& v : variants) {
       start = Clock::now();
       v.run();
-      v.seconds.push_back(Seconds(start));
+      v.seconds.push_back(SecondsSince(start));
       v.ratios.push_back(gflop / v.seconds.back() / matmul);
     }
   }
   std::printf("  %-30s %10s %9s %18s\n", "variant", "ms/frame", "GFLOP/s", "vs matmul (median)");
   for (auto& v : variants) {
-    const double s = Median(v.seconds);
+    const double s = UpperMedian(v.seconds);
     std::printf("  %-30s %10.1f %9.1f %17.0f%%\n", v.name, s * 1e3, gflop / s,
-                100.0 * Median(v.ratios));
+                100.0 * UpperMedian(v.ratios));
   }
-  std::printf("  matmul 2048^2 in the same rounds: median %.1f GFLOP/s\n", Median(matmul_rates));
+  std::printf("  matmul 2048^2 in the same rounds: median %.1f GFLOP/s\n", UpperMedian(matmul_rates));
 
   if (!sweep.empty()) {
     std::printf(
@@ -219,7 +191,7 @@ int main(int argc, char** argv) {
       const double s = MedianSeconds(reps, infer);
       const double train_nhwc = train_rate();
       std::printf("  %5d %9.2f %9.1f %9.1f %9.1f %7.0f%% %9.1f %9.1f\n", w, g, s_nchw * 1e3,
-                  s * 1e3, g / s, 100.0 * g / s / Median(matmul_rates), train_nchw, train_nhwc);
+                  s * 1e3, g / s, 100.0 * g / s / UpperMedian(matmul_rates), train_nchw, train_nhwc);
     }
   }
   std::printf("\npeak resident memory: %.0f MiB\n", PeakRssMiB());

@@ -27,23 +27,16 @@
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
+#include "pairdepth/util/stats.h"
+#include "pairdepth/util/timer.h"
 
 namespace fs = std::filesystem;
 using namespace pairdepth;
 
 namespace {
 
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty()
-             ? 0.0
-             : (v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]));
-}
 double Worst(const std::vector<double>& v) {
   return v.empty() ? 0.0 : *std::max_element(v.begin(), v.end());
-}
-double Seconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
 double Ratio(double error, double sigma) { return sigma > 0 ? error / sigma : 0.0; }
 
@@ -175,8 +168,7 @@ int main(int argc, char** argv) {
     std::vector<Recording> recordings;
     std::vector<SimulationTruth> truths;
     for (int k = 0; k < n; ++k) {
-      char name[16];
-      std::snprintf(name, sizeof(name), "seq%03d", k);
+      const std::string name = SimulatedSequenceName(k);
       truths.push_back(ReadSimulationTruth(folder / name));
       recordings.push_back(ReadNativeRecording(folder / name / "lq"));
       recordings.push_back(ReadNativeRecording(folder / name / "hq"));
@@ -193,7 +185,7 @@ int main(int argc, char** argv) {
       const auto start = std::chrono::steady_clock::now();
       try {
         const AlignmentResult r = AlignRecordings(recordings[2 * k], recordings[2 * k + 1], o);
-        const double s = Seconds(start);
+        const double s = SecondsSince(start);
         PrintRow(truths[k].folder.filename().string(), r, truths[k], s);
         alone.Add(r, truths[k], s);
       } catch (const AlignmentRefused& e) {
@@ -207,7 +199,7 @@ int main(int argc, char** argv) {
     if (!still_mode) {
       const auto start = std::chrono::steady_clock::now();
       const RigResult rig = AlignRig(takes, o);
-      const double s = Seconds(start);
+      const double s = SecondsSince(start);
       const double er = RotationDifferenceDeg(rig.lq_from_hq, truths[0].lq_from_hq);
       const double et = TranslationDifferenceM(rig.lq_from_hq, truths[0].lq_from_hq);
       std::vector<double> dt;
@@ -244,7 +236,7 @@ int main(int argc, char** argv) {
     auto start = std::chrono::steady_clock::now();
     try {
       const AlignmentResult r = AlignRecordings(lq, hq, align);
-      const double s = Seconds(start);
+      const double s = SecondsSince(start);
       PrintRow(name, r, truth, s);
       full.Add(r, truth, s);
     } catch (const AlignmentRefused& e) {
@@ -258,7 +250,7 @@ int main(int argc, char** argv) {
       start = std::chrono::steady_clock::now();
       try {
         const AlignmentResult r = AlignRecordings(lq, hq, o);
-        const double s = Seconds(start);
+        const double s = SecondsSince(start);
         PrintRow(name + "/Δ", r, truth, s);
         given.Add(r, truth, s);
       } catch (const AlignmentRefused& e) {

@@ -22,7 +22,9 @@
 #include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
+#include "pairdepth/util/stats.h"
 #include "pairdepth/util/strings.h"
+#include "pairdepth/util/timer.h"
 #include "pairdepth/warp/warp.h"
 
 namespace fs = std::filesystem;
@@ -77,29 +79,10 @@ constexpr size_t kMinInliersPerFrame = 20;
 // Points that move at least this much carry information about Δ.
 constexpr double kMovingPointM = 0.005;
 
-double Seconds(Clock::time_point since) {
-  return std::chrono::duration<double>(Clock::now() - since).count();
-}
-
-// Wall and process CPU time (all threads) since construction.
-struct StageTimer {
-  Clock::time_point wall = Clock::now();
-  std::clock_t cpu = std::clock();
-  double WallSeconds() const { return Seconds(wall); }
-  double CpuSeconds() const { return static_cast<double>(std::clock() - cpu) / CLOCKS_PER_SEC; }
-};
-
 int ReductionFor(int width, int feature_width) {
   int reduction = 1;
   while (reduction < 8 && width / (reduction * 2) >= feature_width) reduction *= 2;
   return reduction;
-}
-
-double Quantile(std::vector<double> values, double q) {
-  if (values.empty()) return 0.0;
-  const size_t k = std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1) + 0.5));
-  std::nth_element(values.begin(), values.begin() + k, values.end());
-  return values[k];
 }
 
 // Depth at a sub-pixel position by bilinear interpolation, refused near depth edges

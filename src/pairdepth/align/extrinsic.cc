@@ -15,6 +15,7 @@
 
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
+#include "pairdepth/util/stats.h"
 
 namespace pairdepth {
 
@@ -114,13 +115,6 @@ struct FrameTimePrior {
   }
   double inv_sigma;
 };
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
-}
 
 }  // namespace
 
@@ -358,7 +352,7 @@ RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
         if (e < 3.0 * options.robust_scale_px) errors.push_back(e);
       }
     }
-    const double sigma_px = std::max(1e-3, 1.4826 * Median(errors) / std::sqrt(2.0));
+    const double sigma_px = std::max(1e-3, 1.4826 * Quantile(errors, 0.5) / std::sqrt(2.0));
     const double variance_scale = (sigma_px * sigma_px) * inv_scale * inv_scale;
     ceres::Covariance::Options covariance_options;
     // Rank-deficient (e.g. Δ when nothing moves) fails instead of returning a

@@ -11,15 +11,12 @@
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 #include "pairdepth/util/strings.h"
+#include "pairdepth/util/timer.h"
 
 namespace pairdepth {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 class FunctionMethod : public DepthMethod {
  public:

@@ -45,8 +45,15 @@ class TrainCommand : public Command {
     b.Add("crop", &options_.crop, "Crop side, pixels");
     b.Add("focus-share", &options_.focus_share, "Share of crops centred on pixels the loss sees");
     b.Add("lr", &options_.learning_rate, "Adam learning rate");
+    b.Add("min-lr", &options_.min_learning_rate,
+          "Lowest learning rate: the plateau reductions stop there; the cosine schedule ends there");
     b.Add("plateau-factor", &options_.plateau_factor, "Learning-rate factor on a plateau");
     b.Add("plateau-patience", &options_.plateau_patience, "Epochs without improvement first");
+    b.Add("lr-schedule", &options_.lr_schedule,
+          "UNet learning-rate schedule: plateau (reduce on a plateau) or cosine (half a cosine "
+          "from --lr to --min-lr over --steps)");
+    b.Add("warmup-steps", &options_.warmup_steps,
+          "UNet: raise the learning rate linearly to --lr over this many first steps (0 = none)");
     b.Add("val-share", &options_.val_share, "Share of each training sequence held out (its end)");
     b.Add("val-frames", &options_.val_frames, "Validation frames per epoch (whole frames)");
     b.Add("checkpoint-every", &options_.checkpoint_every, "Steps between checkpoints");

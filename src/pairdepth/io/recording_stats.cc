@@ -9,28 +9,9 @@
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
+#include "pairdepth/util/stats.h"
 
 namespace pairdepth {
-namespace {
-
-double Median(std::vector<double> values) {
-  THROW_CHECK(!values.empty());
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  if (values.size() % 2 == 1) return values[mid];
-  const double upper = values[mid];
-  const double lower = *std::max_element(values.begin(), values.begin() + mid);
-  return 0.5 * (lower + upper);
-}
-
-// Value at quantile q in [0, 1] of a vector (reorders it).
-float Quantile(std::vector<float>* values, double q) {
-  const size_t k = static_cast<size_t>(std::llround(q * (values->size() - 1)));
-  std::nth_element(values->begin(), values->begin() + k, values->end());
-  return (*values)[k];
-}
-
-}  // namespace
 
 void RecordingStatsOptions::Check() const {
   if (sample_frames < 0) {
@@ -130,9 +111,9 @@ RecordingStats ComputeRecordingStats(const Recording& recording,
   if (!depths.empty()) {
     stats.depth.min_m = min_m;
     stats.depth.max_m = max_m;
-    stats.depth.p05_m = Quantile(&depths, 0.05);
-    stats.depth.median_m = Quantile(&depths, 0.5);
-    stats.depth.p95_m = Quantile(&depths, 0.95);
+    stats.depth.p05_m = QuantileInPlace(&depths, 0.05);
+    stats.depth.median_m = QuantileInPlace(&depths, 0.5);
+    stats.depth.p95_m = QuantileInPlace(&depths, 0.95);
   }
   return stats;
 }

@@ -18,6 +18,7 @@
 #include "pairdepth/util/digest.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/progress.h"
+#include "pairdepth/util/timer.h"
 
 namespace pairdepth {
 namespace {
@@ -29,21 +30,6 @@ constexpr const char* kPlanFile = "demo-plan.json";
 constexpr const char* kPlanFormat = "pairdepth-demo-plan";
 // Bumped whenever the stages change what they write, so an old folder is not resumed.
 constexpr int kPlanVersion = 2;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-std::string Duration(double seconds) {
-  const long long s = std::llround(std::max(0.0, seconds));
-  char text[32];
-  if (s >= 60) {
-    std::snprintf(text, sizeof(text), "%lldm%02llds", s / 60, s % 60);
-  } else {
-    std::snprintf(text, sizeof(text), "%llds", s);
-  }
-  return text;
-}
 
 // The one display across stages: a header line per stage with the time so far and an
 // estimate of the time left (the plan's estimates, scaled by how the finished stages
@@ -66,7 +52,7 @@ class StageDisplay {
       planned_left += estimate_s_[k].second * (fixed_[k] ? 1.0 : scale);
     }
     std::printf("\n== [%zu/%zu] %s — %s elapsed, about %s left\n", index + 1, estimate_s_.size(),
-                what.c_str(), Duration(elapsed).c_str(), Duration(planned_left).c_str());
+                what.c_str(), FormatDuration(elapsed).c_str(), FormatDuration(planned_left).c_str());
     std::fflush(stdout);
     prefix_.reset();
     prefix_.emplace("[" + std::to_string(index + 1) + "/" + std::to_string(estimate_s_.size()) +
@@ -96,10 +82,6 @@ class StageDisplay {
   double ran_actual_s_ = 0, ran_planned_s_ = 0;
   std::optional<ScopedProgressPrefix> prefix_;
 };
-
-double RotationAngleDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
-  return a.angularDistance(b) * 180.0 / M_PI;
-}
 
 // The Markdown tables of report.md (everything before its definitions).
 std::string TablesOfReportMd(const fs::path& report_md) {
@@ -220,6 +202,14 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   } else {
     p.train.steps = options.train_steps ? options.train_steps : (tiny ? 160 : 1800);
   }
+  // Half a cosine after a warm-up of a ninth of the run (200 of 1800 steps), not the
+  // plateau rule: with it demo seed 3's UNet never left its start (the identity: 10.7 mm
+  // validation RMSE from the first epoch to the last, the rate halved down to 1e-5 meanwhile)
+  // and scored 1.69 × the best filter; warmed up and annealed it learns, and seeds 1 and 2
+  // end lower too (docs/demo.md).
+  p.train.lr_schedule = "cosine";
+  p.train.warmup_steps = p.train.time_limit_s > 0 ? 0 : p.train.steps / 9;
+  if (p.train.time_limit_s > 0) p.train.lr_schedule = "plateau";  // a cosine needs its length
   p.train.steps_per_epoch = tiny ? 20 : 50;
   p.train.val_frames = tiny ? 4 : 8;
   p.train.seed = options.seed;
@@ -419,11 +409,7 @@ bool PrepareDemoFolder(const DemoPaths& paths, const Json& plan_json, bool force
 
 std::vector<std::string> SequenceNames(int sequences) {
   std::vector<std::string> names;
-  for (int k = 0; k < sequences; ++k) {
-    char name[16];
-    std::snprintf(name, sizeof(name), "seq%03d", k);
-    names.push_back(name);
-  }
+  for (int k = 0; k < sequences; ++k) names.push_back(SimulatedSequenceName(k));
   return names;
 }
 
@@ -462,7 +448,7 @@ bool AlignStage(const DemoPlan& plan, const DemoPaths& paths,
     const SimulationTruth truth = ReadSimulationTruth(seq);
     a.time_offset_ms = found.time_offset_s * 1e3;
     a.true_time_offset_ms = truth.time_offset_s * 1e3;
-    a.rotation_error_deg = RotationAngleDeg(found.lq_from_hq.rotation, truth.lq_from_hq.rotation);
+    a.rotation_error_deg = RotationDifferenceDeg(found.lq_from_hq, truth.lq_from_hq);
     a.translation_error_mm =
         (found.lq_from_hq.translation - truth.lq_from_hq.translation).norm() * 1e3;
     std::printf(
@@ -471,7 +457,7 @@ bool AlignStage(const DemoPlan& plan, const DemoPaths& paths,
         name.c_str(), a.time_offset_ms, a.true_time_offset_ms,
         std::abs(a.time_offset_ms - a.true_time_offset_ms), a.rotation_error_deg,
         a.translation_error_mm,
-        a.seconds > 0 ? (", " + Duration(a.seconds)).c_str() : " (aligned before)");
+        a.seconds > 0 ? (", " + FormatDuration(a.seconds)).c_str() : " (aligned before)");
     std::fflush(stdout);
     alignments->push_back(a);
   }
@@ -513,7 +499,7 @@ bool DatasetStage(const DemoPlan& plan, const DemoPaths& paths,
 
 std::string TrainStageTitle(const DemoPlan& plan, const DemoPaths& paths) {
   const std::string length = plan.train.time_limit_s > 0
-                                 ? "for " + Duration(plan.train.time_limit_s)
+                                 ? "for " + FormatDuration(plan.train.time_limit_s)
                                  : "for " + std::to_string(plan.train.steps) + " steps";
   if (!plan.temporal) {
     return "train the UNet on P1+P2 " + length + " (" + paths.model.string() + ")";
@@ -532,6 +518,7 @@ bool TrainModelsStage(const DemoPlan& plan, const DemoPaths& paths) {
     THROW_CHECK(r.complete);
     std::printf("%d steps in %.1f s (%.1f crops/s); best validation RMSE %.2f mm (epoch %d)\n",
                 r.steps, r.seconds, r.samples_per_s, r.best_val_rmse_mm, r.best_epoch);
+    if (!r.warning.empty()) std::printf("WARNING: %s\n", r.warning.c_str());
     return true;
   }
   if (fs::exists(paths.models / "L" / "model.json")) return false;
@@ -671,7 +658,7 @@ DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
   StageDisplay display(plan.estimate_s, plan.estimate_fixed);
   const std::vector<std::string> names = SequenceNames(plan.simulate.sequences);
   display.Begin(0, "simulate " + std::to_string(plan.simulate.sequences) + " LQ/HQ takes of " +
-                       Duration(plan.simulate.seconds) + " (" + paths.sim.string() + ")");
+                       FormatDuration(plan.simulate.seconds) + " (" + paths.sim.string() + ")");
   result.stage_s.push_back({"simulate", display.End(SimulateStage(plan, paths))});
   display.Begin(1, "align each pair: clock offset Δ and rig extrinsic from the recordings");
   result.stage_s.push_back({"align", display.End(AlignStage(plan, paths, names, &result.alignments))});

@@ -25,6 +25,8 @@ TEST(DemoPlan, PresetsAndOverrides) {
   // Steps, not a time: the same options give the same model however loaded the machine is.
   EXPECT_EQ(full.train.time_limit_s, 0.0);
   EXPECT_EQ(full.train.steps, 1800);
+  EXPECT_EQ(full.train.lr_schedule, "cosine");  // warmed up: the plateau rule stalled seed 3
+  EXPECT_EQ(full.train.warmup_steps, 200);
   EXPECT_FALSE(full.ToJson()["train"].contains("time_limit_s"));
   EXPECT_FALSE(full.temporal);
   EXPECT_FALSE(full.ToJson().contains("temporal"));
@@ -55,6 +57,7 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_EQ(custom.simulate.sequences, 4);
   EXPECT_DOUBLE_EQ(custom.simulate.seconds, 3.0);
   EXPECT_DOUBLE_EQ(custom.train.time_limit_s, 120.0);
+  EXPECT_EQ(custom.train.lr_schedule, "plateau");  // a time limit: no known length to anneal over
   EXPECT_DOUBLE_EQ(custom.ToJson()["train"]["time_limit_s"].get<double>(), 120.0);
   EXPECT_EQ(custom.train.architecture.width, 12);
   EXPECT_EQ(custom.eval_frames, 9);

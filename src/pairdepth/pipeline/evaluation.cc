@@ -8,16 +8,13 @@
 #include "pairdepth/pipeline/model_methods.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
+#include "pairdepth/util/timer.h"
 
 namespace pairdepth {
 namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 }  // namespace
 

@@ -145,8 +145,7 @@ SequencePlan PlanSequence(const SimulateOptions& options, int k, double seconds,
                           const RigCameras& cameras) {
   SequencePlan plan;
   plan.lq_noise = options.lq_noise;
-  plan.name = "seq" + std::string(3 - std::min<size_t>(3, std::to_string(k).size()), '0') +
-              std::to_string(k);
+  plan.name = SimulatedSequenceName(k);
   plan.seed = DeriveSeed(options.seed, static_cast<uint64_t>(k));
   plan.lq_device_seed = DeriveSeed(options.seed, kLqDeviceStream);
   std::mt19937_64 rig_rng(DeriveSeed(plan.seed, kStreamRig));
@@ -639,6 +638,11 @@ cv::Mat SimulationTruth::ReadMask(size_t i) const {
   cv::Mat gray;
   cv::cvtColor(color, gray, cv::COLOR_BGR2GRAY);
   return gray;
+}
+
+std::string SimulatedSequenceName(int k) {
+  const std::string digits = std::to_string(k);
+  return "seq" + std::string(3 - std::min<size_t>(3, digits.size()), '0') + digits;
 }
 
 }  // namespace pairdepth

@@ -107,6 +107,9 @@ struct SimulateResult {
 // complete). Shows progress.
 SimulateResult Simulate(const std::filesystem::path& out, const SimulateOptions& options);
 
+// The folder name of take k under the output folder: seq000, seq001, … (at least 3 digits).
+std::string SimulatedSequenceName(int k);
+
 // truth.json, read back (for tests and evaluation programs; never for the pipeline).
 struct SimulationTruth {
   std::filesystem::path folder;  // the sequence folder

@@ -17,6 +17,7 @@
 #include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
+#include "pairdepth/util/timer.h"
 
 namespace pairdepth {
 
@@ -83,10 +84,6 @@ cv::Mat PredictionToUnits(const cv::Mat& depth_m, double depth_unit_m) {
     }
   }
   return units;
-}
-
-double SecondsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
 }  // namespace

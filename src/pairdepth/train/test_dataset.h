@@ -27,9 +27,7 @@ inline std::filesystem::path BuildSimulatedTestDataset(const std::filesystem::pa
   Simulate(root / "sim", sim);
   std::vector<DatasetPair> pairs;
   for (int k = 0; k < sequences; ++k) {
-    char name[16];
-    std::snprintf(name, sizeof name, "seq%03d", k);
-    const fs::path seq = root / "sim" / name;
+    const fs::path seq = root / "sim" / SimulatedSequenceName(k);
     WriteTrueAlignment(seq);
     pairs.push_back({seq / "lq", seq / "hq", seq / "alignment.json", seq / "truth" / "mask"});
   }

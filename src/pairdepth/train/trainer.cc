@@ -45,6 +45,10 @@ void TrainOptions::Check() const {
   if (!(learning_rate > 0.0) || !(min_learning_rate > 0.0)) THROW_INPUT_ERROR << "--lr: need > 0";
   if (!(plateau_factor > 0.0 && plateau_factor < 1.0)) THROW_INPUT_ERROR << "--plateau-factor: need 0 < f < 1";
   if (plateau_patience < 0) THROW_INPUT_ERROR << "--plateau-patience: need >= 0";
+  if (warmup_steps < 0) THROW_INPUT_ERROR << "--warmup-steps: need >= 0";
+  if (lr_schedule != "plateau" && lr_schedule != "cosine") {
+    THROW_INPUT_ERROR << "--lr-schedule '" << lr_schedule << "': expected plateau or cosine";
+  }
   if (!(time_limit_s >= 0.0)) THROW_INPUT_ERROR << "--time-limit: need >= 0";
   if (device != "cpu" && device != "cuda") {
     THROW_INPUT_ERROR << "--device '" << device << "': expected cpu or cuda";
@@ -54,7 +58,7 @@ void TrainOptions::Check() const {
 Json TrainOptions::ToJson() const {
   Json fold_names = Json::array();
   for (Fold f : folds) fold_names.push_back(FoldName(f));
-  return {{"architecture", UNetOptionsToJson(architecture)},
+  Json j = {{"architecture", UNetOptionsToJson(architecture)},
           {"folds", fold_names},
           {"val_share", val_share},
           {"val_frames", val_frames},
@@ -68,6 +72,24 @@ Json TrainOptions::ToJson() const {
           {"plateau_patience", plateau_patience},
           {"min_learning_rate", min_learning_rate},
           {"seed", seed}};
+  // Only when not the plateau default, so models and runs made before the option existed
+  // keep their keys (a stack's members are recognised by them).
+  if (lr_schedule != "plateau") j["lr_schedule"] = lr_schedule;
+  if (warmup_steps > 0) j["warmup_steps"] = warmup_steps;
+  return j;
+}
+
+std::string NotLearningWarning(const std::vector<EpochLog>& log, double best_val_rmse_mm) {
+  if (log.size() < 3 || !(log.front().val_rmse_mm > 0.0)) return "";
+  if (best_val_rmse_mm < 0.95 * log.front().val_rmse_mm) return "";
+  char text[512];
+  std::snprintf(text, sizeof text,
+                "the model did not learn: its best validation RMSE (%.2f mm) is within 5 %% of "
+                "the first epoch's (%.2f mm) after %d steps, so it stayed near its start (the "
+                "identity on hole-filled LQ depth); retrain with --warmup-steps 200 or a lower "
+                "--lr (e.g. 3e-4)",
+                best_val_rmse_mm, log.front().val_rmse_mm, log.back().step);
+  return text;
 }
 
 std::string TrainingLogCsv(const std::vector<EpochLog>& log) {
@@ -382,7 +404,22 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
     ProgressBar bar("train", static_cast<size_t>(o.steps), "steps");
     if (o.time_limit_s > 0) bar.SetTimeLimit(std::max(1.0, o.time_limit_s - st.seconds));
     if (st.step > 0) bar.Advance(static_cast<size_t>(st.step));
+    const bool cosine = o.lr_schedule == "cosine";
     while (st.step < o.steps) {
+      // The schedule is a function of the step, so a resumed run continues it exactly.
+      const bool warming = st.step < o.warmup_steps;
+      if (cosine || warming) {
+        double rate = st.learning_rate;
+        if (cosine) {
+          // Half a cosine over the run.
+          const double phase = M_PI * static_cast<double>(st.step) / static_cast<double>(o.steps);
+          rate = o.min_learning_rate +
+                 (o.learning_rate - o.min_learning_rate) * 0.5 * (1.0 + std::cos(phase));
+        }
+        if (warming) rate = o.learning_rate * (st.step + 1) / static_cast<double>(o.warmup_steps);
+        st.learning_rate = rate;
+        SetLearningRate(adam, st.learning_rate);
+      }
       const CropBatch batch = sampler.Next();
       const UNetInput in = ToInput(batch, device);
       adam.zero_grad();
@@ -418,7 +455,7 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
           SaveModel(partial, model, training,
                     {{"val_rmse_mm", v.rmse_mm}, {"val_mae_mm", v.mae_mm}, {"epoch", e.epoch}, {"step", e.step}},
                     true);
-        } else if (++st.bad_epochs > o.plateau_patience) {
+        } else if (++st.bad_epochs > o.plateau_patience && !cosine && st.step >= o.warmup_steps) {
           st.learning_rate = std::max(o.min_learning_rate, st.learning_rate * o.plateau_factor);
           SetLearningRate(adam, st.learning_rate);
           st.bad_epochs = 0;
@@ -441,15 +478,19 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
   const double rate = (st.step - first_step) * o.batch /
                       std::max(1e-9, std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count());
   LoadedModel best = LoadModel(partial, torch::kCPU);
-  SaveModel(partial, best.model, training,
-            {{"val_rmse_mm", st.best_val},
-             {"val_mae_mm", st.best_mae},
-             {"best_epoch", st.best_epoch},
-             {"epochs", st.log.size()},
-             {"steps", st.step},
-             {"train_seconds", seconds},
-             {"samples_per_s", rate}},
-            true);
+  report.warning = NotLearningWarning(st.log, st.best_val);
+  Json metrics = {{"val_rmse_mm", st.best_val},
+                  {"val_mae_mm", st.best_mae},
+                  {"best_epoch", st.best_epoch},
+                  {"epochs", st.log.size()},
+                  {"steps", st.step},
+                  {"train_seconds", seconds},
+                  {"samples_per_s", rate}};
+  if (!report.warning.empty()) {
+    spdlog::warn("train: {}", report.warning);
+    metrics["warning"] = report.warning;
+  }
+  SaveModel(partial, best.model, training, metrics, true);
   WriteFileAtomic(partial / "training_log.csv", TrainingLogCsv(st.log), true, false);
   WriteImage(partial / "loss.png", PlotTraining(st.log), true);
   fs::remove_all(ckpt);

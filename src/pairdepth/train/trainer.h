@@ -39,6 +39,16 @@ struct TrainOptions {
   double plateau_factor = 0.5;  // reduce-on-plateau: multiply the rate by this...
   int plateau_patience = 2;     // ...after this many epochs without a better validation
   double min_learning_rate = 1e-5;
+  // "plateau": reduce-on-plateau as above. "cosine": the rate follows half a cosine from
+  // learning_rate at step 0 to min_learning_rate at the last step (steps, not a time,
+  // end such a run), with no plateau reductions; a fixed budget of steps ends lower.
+  std::string lr_schedule = "plateau";
+  // The rate rises linearly from learning_rate / warmup_steps to learning_rate over the
+  // first warmup_steps steps, under either schedule (no plateau reduction before its end).
+  // The residual UNet starts as the identity (a zero head), and Adam's first full-size
+  // steps at 1e-3 can leave it there for the whole run (a demo seed did: 1800 steps at the
+  // identity's error).
+  int warmup_steps = 0;
   int checkpoint_every = 100;   // steps
   uint64_t seed = 0;
   std::string device = "cpu";   // "cpu" or "cuda"
@@ -64,7 +74,15 @@ struct TrainReport {
   int best_epoch = 0;
   std::vector<EpochLog> log;
   size_t train_samples = 0, val_samples = 0, cached_samples = 0;
+  // Not empty when the run did not learn: the best validation RMSE is within 5 % of the
+  // first epoch's over at least 3 epochs (the residual UNet stayed at its start, the
+  // identity on hole-filled depth). Also logged as a warning and in model.json's
+  // metrics.warning.
+  std::string warning;
 };
+
+// The warning of TrainReport::warning for a log and its best validation RMSE ("" = learned).
+std::string NotLearningWarning(const std::vector<EpochLog>& log, double best_val_rmse_mm);
 
 TrainReport TrainUNet(const std::filesystem::path& dataset_dir, const std::filesystem::path& out,
                       const TrainOptions& options);

@@ -4,6 +4,8 @@
 #include "pairdepth/train/trainer.h"
 
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <torch/torch.h>
 
 #include "pairdepth/align/aligner.h"
@@ -111,6 +113,70 @@ TEST_F(TrainerTest, ResumedRunEqualsAnUninterruptedOne) {
   other.learning_rate = 1e-2;
   EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), dir_->path() / "c", other); }),
                        "is a run with another dataset or options"));
+}
+
+// --lr-schedule cosine: the rate of the step that ends each epoch is half a cosine from
+// --lr to --min-lr over the run, with no plateau reductions; resumed, the same weights.
+TEST_F(TrainerTest, CosineScheduleFollowsTheStepsAndResumesExactly) {
+  TrainOptions o = Small();
+  o.lr_schedule = "cosine";
+  o.min_learning_rate = 1e-4;
+  const fs::path a = dir_->path() / "cos-a", b = dir_->path() / "cos-b";
+  const TrainReport r = TrainUNet(Dataset(), a, o);
+  ASSERT_EQ(r.log.size(), 3u);
+  for (const EpochLog& e : r.log) {
+    // The rate set before step e.step (0-based step e.step - 1).
+    const double expected =
+        o.min_learning_rate + (o.learning_rate - o.min_learning_rate) * 0.5 *
+                                  (1.0 + std::cos(M_PI * (e.step - 1) / o.steps));
+    EXPECT_NEAR(e.learning_rate, expected, 1e-12) << "epoch " << e.epoch;
+  }
+  EXPECT_LT(r.log.back().learning_rate, 0.05 * o.learning_rate);
+  EXPECT_EQ(o.ToJson()["lr_schedule"], "cosine");
+  EXPECT_FALSE(Small().ToJson().contains("lr_schedule"));  // the default keeps old keys
+
+  TrainOptions stopped = o;
+  stopped.stop_after_step = [](int step) { return step == 7; };
+  TrainUNet(Dataset(), b, stopped);
+  TrainOptions resume = o;
+  resume.resume = true;
+  ASSERT_TRUE(TrainUNet(Dataset(), b, resume).complete);
+  EXPECT_EQ(ReadTextFile(a / "weights.pt"), ReadTextFile(b / "weights.pt"));
+
+  // --warmup-steps: linear up to --lr, then the schedule (here the plateau one).
+  TrainOptions warm = Small();
+  warm.warmup_steps = 6;
+  const TrainReport w = TrainUNet(Dataset(), dir_->path() / "warm", warm);
+  ASSERT_EQ(w.log.size(), 3u);
+  EXPECT_NEAR(w.log[0].learning_rate, warm.learning_rate * 4 / 6, 1e-12);  // step 4 of 6
+  EXPECT_NEAR(w.log[1].learning_rate, warm.learning_rate, 1e-12);
+  EXPECT_EQ(warm.ToJson()["warmup_steps"], 6);
+
+  TrainOptions bad = Small();
+  bad.lr_schedule = "step";
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { bad.Check(); }), "--lr-schedule 'step'"));
+}
+
+// A run whose validation never moves from its start is named (demo seed 3's log: 10.78 mm
+// in the first epoch, 10.70 mm at best after 1800 steps); one that learns is not.
+TEST(NotLearningWarning, NamesARunThatStayedAtItsStart) {
+  auto log = [](std::vector<double> val) {
+    std::vector<EpochLog> out;
+    for (size_t k = 0; k < val.size(); ++k) {
+      EpochLog e;
+      e.epoch = static_cast<int>(k) + 1;
+      e.step = 50 * e.epoch;
+      e.val_rmse_mm = val[k];
+      out.push_back(e);
+    }
+    return out;
+  };
+  const std::string stuck = NotLearningWarning(log({10.78, 10.84, 10.79, 10.70}), 10.70);
+  EXPECT_TRUE(Contains(stuck, "did not learn")) << stuck;
+  EXPECT_TRUE(Contains(stuck, "10.70 mm")) << stuck;
+  EXPECT_TRUE(Contains(stuck, "--warmup-steps")) << stuck;
+  EXPECT_EQ(NotLearningWarning(log({9.70, 6.16, 4.92}), 4.92), "");
+  EXPECT_EQ(NotLearningWarning(log({9.70, 9.69}), 9.69), "");  // too short to say
 }
 
 TEST_F(TrainerTest, BadInputFailsClearly) {

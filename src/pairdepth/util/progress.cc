@@ -13,20 +13,6 @@
 namespace pairdepth {
 namespace {
 
-std::string FormatDuration(double seconds) {
-  if (!std::isfinite(seconds) || seconds < 0) return "?";
-  const long long total = static_cast<long long>(std::llround(seconds));
-  char buffer[32];
-  if (total >= 3600) {
-    std::snprintf(buffer, sizeof(buffer), "%lldh%02lldm", total / 3600, (total / 60) % 60);
-  } else if (total >= 60) {
-    std::snprintf(buffer, sizeof(buffer), "%lldm%02llds", total / 60, total % 60);
-  } else {
-    std::snprintf(buffer, sizeof(buffer), "%llds", total);
-  }
-  return buffer;
-}
-
 std::mutex& PrefixMutex() {
   static std::mutex mutex;
   return mutex;
@@ -40,6 +26,20 @@ constexpr double kPlainReportInterval_s = 5.0;
 constexpr double kTtyReportInterval_s = 0.1;
 
 }  // namespace
+
+std::string FormatDuration(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "?";
+  const long long total = static_cast<long long>(std::llround(seconds));
+  char buffer[32];
+  if (total >= 3600) {
+    std::snprintf(buffer, sizeof(buffer), "%lldh%02lldm", total / 3600, (total / 60) % 60);
+  } else if (total >= 60) {
+    std::snprintf(buffer, sizeof(buffer), "%lldm%02llds", total / 60, total % 60);
+  } else {
+    std::snprintf(buffer, sizeof(buffer), "%llds", total);
+  }
+  return buffer;
+}
 
 ProgressBar::ProgressBar(std::string label, size_t total, std::string unit)
     : label_(std::move(label)),

@@ -64,4 +64,7 @@ class ScopedProgressPrefix {
 // The prefix now in force ("" outside any ScopedProgressPrefix).
 std::string ProgressPrefix();
 
+// A duration as a person reads it: "42s", "3m05s", "2h14m" ("?" when negative or not finite).
+std::string FormatDuration(double seconds);
+
 }  // namespace pairdepth
