@@ -205,7 +205,7 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   // Half a cosine after a warm-up of a ninth of the run (200 of 1800 steps), not the
   // plateau rule: with it demo seed 3's UNet never left its start (the identity: 10.7 mm
   // validation RMSE from the first epoch to the last, the rate halved down to 1e-5 meanwhile)
-  // and scored 1.69 × the best filter; warmed up and annealed it learns, and seeds 1 and 2
+  // and scored 1.71 × the best filter; warmed up and annealed it learns, and seeds 1 and 2
   // end lower too (docs/demo.md).
   p.train.lr_schedule = "cosine";
   p.train.warmup_steps = p.train.time_limit_s > 0 ? 0 : p.train.steps / 9;
