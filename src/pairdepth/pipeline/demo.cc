@@ -292,9 +292,14 @@ std::string Portable(const std::string& bytes, const std::string& root, bool man
   }
   std::string text = json.dump();
   if (root.empty()) return text;
-  const std::string prefix = root + "/";
-  for (size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at)) {
-    text.erase(at, prefix.size());
+  // The folder as given and as an absolute path (the manifest records absolute paths, so a
+  // demo run with a relative --out would otherwise keep its parent in the digest).
+  for (const std::string& form :
+       {fs::absolute(root).lexically_normal().string(), root}) {
+    const std::string prefix = form + "/";
+    for (size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at)) {
+      text.erase(at, prefix.size());
+    }
   }
   return text;
 }

@@ -161,6 +161,8 @@ TEST(StageDigests, CompareResultsNotTimingsOrFolders) {
       fs::create_directories(root / "dataset" / "seq000" / "first_level");
       std::ofstream(root / "dataset" / "seq000" / "first_level" / "000000.png") << "prediction";
     }
+    // The manifest records absolute paths; the demo folder may be given relative.
+    manifest["sequences"] = {{{"lq", fs::absolute(root / "sim/seq000/lq").string()}}};
     WriteJsonFile(root / "dataset" / "manifest.json", manifest, false);
     WriteJsonFile(root / "dataset" / "build.json", Json{{"seconds", seconds}}, false);
     std::ofstream(root / "model" / "weights.pt") << "weights";
