@@ -101,7 +101,7 @@ std::vector<const DatasetSample*> SelectSamples(const DatasetManifest& manifest,
 }
 
 std::vector<const DatasetSample*> CapContiguous(const std::vector<const DatasetSample*>& samples,
-                                                size_t max_samples) {
+                                                size_t max_samples, size_t run_samples) {
   if (max_samples == 0 || samples.size() <= max_samples) return samples;
   // Group by sequence, in order of first appearance.
   std::vector<std::string> names;
@@ -139,9 +139,18 @@ std::vector<const DatasetSample*> CapContiguous(const std::vector<const DatasetS
   std::vector<const DatasetSample*> out;
   for (size_t k = 0; k < names.size(); ++k) {
     const std::vector<const DatasetSample*>& group = groups[names[k]];
-    const size_t first = (group.size() - alloc[k]) / 2;
-    out.insert(out.end(), group.begin() + static_cast<std::ptrdiff_t>(first),
-               group.begin() + static_cast<std::ptrdiff_t>(first + alloc[k]));
+    // alloc[k] samples as `runs` runs of (nearly) equal length, each in the middle of its
+    // own equal slice of the sequence: the runs cover the take from end to end.
+    const size_t runs =
+        run_samples == 0 || alloc[k] == 0 ? 1 : (alloc[k] + run_samples - 1) / run_samples;
+    for (size_t r = 0; r < runs; ++r) {
+      const size_t length = alloc[k] / runs + (r < alloc[k] % runs ? 1 : 0);
+      const size_t slice_begin = r * group.size() / runs;
+      const size_t slice_end = (r + 1) * group.size() / runs;
+      const size_t first = slice_begin + (slice_end - slice_begin - length) / 2;
+      out.insert(out.end(), group.begin() + static_cast<std::ptrdiff_t>(first),
+                 group.begin() + static_cast<std::ptrdiff_t>(first + length));
+    }
   }
   return out;
 }
@@ -180,7 +189,7 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
   for (const DepthMethod* m : methods) THROW_CHECK_NOTNULL(m);
   const Clock::time_point start = Clock::now();
   const std::vector<const DatasetSample*> split = SelectSamples(manifest, folds);
-  const std::vector<const DatasetSample*> samples = CapContiguous(split, options.max_frames);
+  const std::vector<const DatasetSample*> samples = CapContiguous(split, options.max_frames, options.run_frames);
   const size_t n = samples.size();
   const size_t num_methods = methods.size();
 

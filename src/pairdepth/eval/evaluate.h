@@ -66,9 +66,12 @@ std::vector<const DatasetSample*> SelectSamples(const DatasetManifest& manifest,
 // At most `max_samples` of `samples` (0 = all), as contiguous runs so that consecutive
 // frames stay consecutive (flicker and temporal methods need them): the budget is shared
 // among sequences in proportion to their sample counts (at least one each while the budget
-// lasts), and each sequence gives a run from its middle.
+// lasts). With run_samples = 0 each sequence gives one run from its middle; otherwise its
+// share is cut into runs of at most run_samples, each from the middle of an equal slice of
+// the sequence, so the evaluated frames cover the whole take (a subject that walks away
+// for the middle of a take does not decide its score).
 std::vector<const DatasetSample*> CapContiguous(const std::vector<const DatasetSample*>& samples,
-                                                size_t max_samples);
+                                                size_t max_samples, size_t run_samples = 0);
 
 // `count` samples spread evenly over `samples` (the middle of each of `count` equal slices);
 // all of them when there are no more than `count`.
@@ -81,6 +84,9 @@ struct EvaluateOptions {
   MetricsOptions metrics;
   // Cap on evaluated samples (CapContiguous); 0 = every sample of the split.
   size_t max_frames = 0;
+  // Under a cap, the runs of consecutive samples it takes are at most this long and
+  // spread over each sequence (CapContiguous); 0 = one run from each sequence's middle.
+  size_t run_frames = 8;
   // Samples whose images and predictions are kept for the report's pictures (spread over
   // the evaluated samples).
   size_t visual_frames = 4;

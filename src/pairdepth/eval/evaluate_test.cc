@@ -7,6 +7,8 @@
 
 #include "pairdepth/eval/methods.h"
 #include "pairdepth/eval/test_dataset.h"
+#include "pairdepth/filters/filters.h"
+#include "pairdepth/filters/rmse.h"
 #include "pairdepth/util/testing.h"
 
 namespace pairdepth {
@@ -378,6 +380,94 @@ TEST(Methods, CropKeepsEveryScoredPixel) {
   params.bf.sigma_color_m = 0.05;
   EXPECT_NEAR(*FilterObjectiveM(full, params), *FilterObjectiveM(crop, params), 1e-7);
   EXPECT_LT(*FilterObjectiveM(crop, params), 0.006);
+}
+
+// Evaluated filters run on the scored region grown by a few kernel radii: the same answer
+// on every scored pixel as the whole frame (exact for BF and JBF, whose kernels lie inside;
+// RGF's passes reach one radius further each, and 2 radii keep it within a micrometre or
+// so), and 0 outside the region.
+TEST(Methods, FiltersOnTheScoredRegionMatchTheWholeFrame) {
+  const int w = 120, h = 90;
+  SampleImages im;
+  im.lq_depth_m.create(h, w, CV_32FC1);
+  im.target_depth_m.create(h, w, CV_32FC1);
+  im.lq_color.create(h, w, CV_8UC3);
+  im.mask = cv::Mat::zeros(h, w, CV_8UC1);
+  const cv::Rect person(45, 20, 30, 50);
+  im.mask(person).setTo(255);
+  cv::RNG rng(7);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const bool in = person.contains(cv::Point(x, y));
+      const float truth = in ? 1.5f + 0.002f * static_cast<float>(x - 45) : 2.6f;  // a slope
+      im.target_depth_m.at<float>(y, x) = truth;
+      im.lq_depth_m.at<float>(y, x) =
+          (x + y) % 23 == 0 ? 0.0f : truth + static_cast<float>(rng.gaussian(0.015));
+      im.lq_color.at<cv::Vec3b>(y, x) = in ? cv::Vec3b(40, 90, 200) : cv::Vec3b(120, 120, 120);
+    }
+  }
+  const DatasetSample sample;
+  FilterParams bf, jbf, rgf;
+  bf.method = FilterMethod::kBilateral;
+  bf.bf.sigma_color_m = 0.05;
+  bf.bf.sigma_space_px = 4.0;
+  jbf.method = FilterMethod::kJointBilateral;
+  jbf.jbf.sigma_color = 30.0;
+  jbf.jbf.sigma_space_px = 4.0;
+  rgf.method = FilterMethod::kRollingGuidance;
+  rgf.rgf.sigma_color_m = 0.04;
+  rgf.rgf.sigma_space_px = 5.0;
+  rgf.rgf.iterations = 6;
+  EXPECT_EQ(FilterKernelRadiusPx(bf), 6);  // OpenCV's round(1.5 sigma)
+  EXPECT_EQ(FilterKernelRadiusPx(rgf), 8);
+  EXPECT_EQ(ScoredRegion(im, 10), cv::Rect(35, 10, 50, 70));
+  EXPECT_EQ(ScoredRegion(im, 100), cv::Rect(0, 0, w, h));  // clipped to the frame
+  for (const FilterParams& params : {bf, jbf, rgf}) {
+    const std::string name = FilterMethodName(params.method);
+    const cv::Mat whole = FilterDepth(im.lq_depth_m, im.lq_color, params);
+    std::unique_ptr<DepthMethod> region = MakeFilterMethod(params, {}, 2);
+    const cv::Mat out = region->Predict(im, sample);
+    const cv::Rect roi = ScoredRegion(im, 2 * FilterKernelRadiusPx(params));
+    EXPECT_EQ(cv::countNonZero(out), cv::countNonZero(out(roi))) << name;  // 0 outside
+    cv::Mat diff;
+    cv::absdiff(out, whole, diff);
+    double worst = 0.0;
+    cv::minMaxLoc(diff, nullptr, &worst, nullptr, nullptr, im.mask);
+    EXPECT_LT(worst, params.method == FilterMethod::kRollingGuidance ? 2e-6 : 1e-6) << name;
+    const std::optional<double> rmse_whole = FrameRmseM(whole, im.target_depth_m, im.mask);
+    EXPECT_LT(*rmse_whole, 0.006) << name;  // the filter does its job: 15 mm of noise is gone
+    EXPECT_NEAR(*FrameRmseM(out, im.target_depth_m, im.mask), *rmse_whole, 1e-7) << name;
+    EXPECT_TRUE(Contains(region->Info()["region"].get<std::string>(), "2 kernel radii")) << name;
+    // 0 radii: the whole frame.
+    EXPECT_EQ(cv::countNonZero(MakeFilterMethod(params, {}, 0)->Predict(im, sample) != whole), 0)
+        << name;
+  }
+}
+
+TEST(Evaluate, CapSpreadsShortRunsOverEachSequence) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  const std::vector<const DatasetSample*> all = manifest.SamplesIn(ParseSplit("all"));
+  std::vector<std::string> names;
+  for (const DatasetSample* s : CapContiguous(all, 8, 2)) {
+    names.push_back(s->sequence + std::to_string(s->lq_frame));
+  }
+  // a: 4 of its 6 as 2 runs, one in the middle of each half; b (frames 0 1 2 4 5): 4 of 5,
+  // runs from its slices [0, 2) and [2, 5).
+  EXPECT_EQ(names, (std::vector<std::string>{"a0", "a1", "a3", "a4", "b0", "b1", "b2", "b4"}));
+  EXPECT_EQ(CapContiguous(all, 8, 0).size(), 8u);
+  EXPECT_EQ(CapContiguous(all, 8, 0)[0]->lq_frame, 1u);  // one run from the middle of a
+
+  RecordingMethod recorder;
+  EvaluateOptions options = Quiet();
+  options.max_frames = 8;
+  options.run_frames = 2;
+  const EvaluationResult r =
+      Evaluate(dir.path(), manifest, ParseSplit("all"), {&recorder}, options);
+  EXPECT_EQ(r.samples.size(), 8u);
+  // Pairs a0-a1, a3-a4, b0-b1, b1-b2; b2-b4 is not consecutive (frame 3 is missing).
+  EXPECT_EQ(r.consecutive_pairs, 4u);
+  EXPECT_EQ(recorder.resets, (std::vector<size_t>{0, 2, 4, 7}));
 }
 
 }  // namespace

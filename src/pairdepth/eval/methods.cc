@@ -21,24 +21,43 @@ class RawMethod : public DepthMethod {
 
 class FilterDepthMethod : public DepthMethod {
  public:
-  FilterDepthMethod(const FilterParams& params, Json info)
-      : params_(params), info_(std::move(info)) {
+  FilterDepthMethod(const FilterParams& params, Json info, int region_radii)
+      : params_(params), info_(std::move(info)), region_radii_(region_radii) {
     params_.Check();
+    THROW_CHECK_GE(region_radii_, 0);
     if (info_.is_null()) info_ = Json::object();
     info_["params"] = FilterParamsToJson(params_);
+    if (region_radii_ > 0) {
+      info_["region"] = "the scored pixels' bounding box grown by " +
+                        std::to_string(region_radii_) + " kernel radii (" +
+                        std::to_string(MarginPx()) + " px)";
+    }
   }
   std::string Name() const override { return FilterMethodName(params_.method); }
   cv::Mat Predict(const SampleImages& images, const DatasetSample&) override {
-    return FilterDepth(images.lq_depth_m,
-                       FilterMethodNeedsGuide(params_.method) ? images.lq_color : cv::Mat(),
-                       params_);
+    if (region_radii_ == 0) return Filter(images, cv::Rect());
+    cv::Mat out = cv::Mat::zeros(images.lq_depth_m.size(), CV_32FC1);
+    const cv::Rect roi = ScoredRegion(images, MarginPx());
+    if (roi.area() > 0) Filter(images, roi).copyTo(out(roi));
+    return out;
   }
   bool Concurrent() const override { return true; }
   Json Info() const override { return info_; }
 
  private:
+  int MarginPx() const { return region_radii_ * FilterKernelRadiusPx(params_); }
+  // The filter of `roi` of the sample (an empty rect: the whole frame).
+  cv::Mat Filter(const SampleImages& images, const cv::Rect& roi) const {
+    const bool guided = FilterMethodNeedsGuide(params_.method);
+    if (roi.area() == 0) {
+      return FilterDepth(images.lq_depth_m, guided ? images.lq_color : cv::Mat(), params_);
+    }
+    return FilterDepth(images.lq_depth_m(roi), guided ? images.lq_color(roi) : cv::Mat(), params_);
+  }
+
   FilterParams params_;
   Json info_;
+  int region_radii_ = 0;
 };
 
 std::string SampleLabel(const DatasetSample& s) {
@@ -74,7 +93,8 @@ MethodRegistry::MethodRegistry() {
              [method, name](const std::string& argument, const MethodContext& context) {
                if (argument.empty()) return TuneFilterMethod(method, context);
                const FilterParams params = LoadFilterParams(argument, method);
-               return MakeFilterMethod(params, Json{{"tuned", false}, {"source", argument}});
+               return MakeFilterMethod(params, Json{{"tuned", false}, {"source", argument}},
+                                       context.filter_region_radii);
              });
   }
 }
@@ -159,8 +179,20 @@ std::vector<std::string> SplitMethodList(const std::string& list, const std::str
 
 std::unique_ptr<DepthMethod> MakeRawMethod() { return std::make_unique<RawMethod>(); }
 
-std::unique_ptr<DepthMethod> MakeFilterMethod(const FilterParams& params, Json info) {
-  return std::make_unique<FilterDepthMethod>(params, std::move(info));
+std::unique_ptr<DepthMethod> MakeFilterMethod(const FilterParams& params, Json info,
+                                              int region_radii) {
+  return std::make_unique<FilterDepthMethod>(params, std::move(info), region_radii);
+}
+
+cv::Rect ScoredRegion(const SampleImages& images, int margin_px) {
+  THROW_CHECK_GE(margin_px, 0);
+  cv::Mat scored = images.target_depth_m > 0.0f;
+  if (!images.mask.empty()) scored &= images.mask > 0;
+  const cv::Rect box = cv::boundingRect(scored);
+  if (box.area() == 0) return {};
+  const cv::Rect grown(box.x - margin_px, box.y - margin_px, box.width + 2 * margin_px,
+                       box.height + 2 * margin_px);
+  return grown & cv::Rect(0, 0, scored.cols, scored.rows);
 }
 
 std::vector<ValidationFrame> LoadValidationFrames(const std::filesystem::path& dataset_dir,
@@ -175,14 +207,8 @@ std::vector<ValidationFrame> LoadValidationFrames(const std::filesystem::path& d
     const SampleImages im = LoadSample(dataset_dir, manifest, *samples[i]);
     cv::Rect roi(0, 0, im.target_depth_m.cols, im.target_depth_m.rows);
     if (crop_margin_px > 0) {
-      cv::Mat scored = im.target_depth_m > 0.0f;
-      if (!im.mask.empty()) scored &= im.mask > 0;
-      const cv::Rect box = cv::boundingRect(scored);
-      if (box.area() > 0) {
-        const cv::Rect grown(box.x - crop_margin_px, box.y - crop_margin_px,
-                             box.width + 2 * crop_margin_px, box.height + 2 * crop_margin_px);
-        roi = grown & roi;
-      }
+      const cv::Rect scored = ScoredRegion(im, crop_margin_px);
+      if (scored.area() > 0) roi = scored;
     }
     ValidationFrame& f = frames[i];
     f.depth_m = im.lq_depth_m(roi).clone();
@@ -260,7 +286,7 @@ std::unique_ptr<DepthMethod> TuneFilterMethod(FilterMethod method, const MethodC
       {"evaluations", result.trace.size()},
       {"tune_s", result.elapsed_s}};
   if (scale < 1.0) info["params_at_tune_scale"] = FilterParamsToJson(result.params);
-  return MakeFilterMethod(params, std::move(info));
+  return MakeFilterMethod(params, std::move(info), context.filter_region_radii);
 }
 
 }  // namespace pairdepth

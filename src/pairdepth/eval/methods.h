@@ -51,6 +51,13 @@ struct FilterTuningOptions {
   void Check() const;  // InputError naming the field
 };
 
+// Evaluated filters run on the scored region grown by this many kernel radii. BF and JBF
+// outputs there equal the whole frame's from 1 radius on (a pixel's kernel lies inside);
+// an RGF pass widens the reach by one radius, and 2 radii keep its values on the scored
+// pixels within a micrometre of the whole frame's (per-frame RMSE equal to 0.001 mm on the
+// demo's frames, docs/eval.md) at a third of the time.
+inline constexpr int kDefaultFilterRegionRadii = 2;
+
 // What a factory gets besides its argument.
 struct MethodContext {
   std::filesystem::path dataset_dir;
@@ -58,6 +65,10 @@ struct MethodContext {
   // The folds tuning draws from (P1+P2 by default: the validation split).
   std::vector<Fold> tune_folds = {Fold::kP1, Fold::kP2};
   FilterTuningOptions tuning;
+  // The filters run on the bounding box of a sample's scored pixels (target > 0 in the
+  // mask) grown by this many of their kernel radii, not on the whole frame
+  // (MakeFilterMethod); 0 = whole frames.
+  int filter_region_radii = kDefaultFilterRegionRadii;
 };
 
 // Makes a method from the text after "name:" ("" when there is none).
@@ -106,8 +117,15 @@ std::vector<std::string> SplitMethodList(const std::string& list,
 std::unique_ptr<DepthMethod> MakeRawMethod();
 
 // A filter baseline with fixed parameters (the JBF guide is the sample's LQ colour, which
-// the dataset stores in the LQ depth view). `info` goes into the report.
-std::unique_ptr<DepthMethod> MakeFilterMethod(const FilterParams& params, Json info = {});
+// the dataset stores in the LQ depth view). `info` goes into the report. With
+// region_radii > 0 it filters only ScoredRegion(images, region_radii x its kernel radius)
+// and answers 0 outside it (so the report pictures it there only); 0 = whole frames.
+std::unique_ptr<DepthMethod> MakeFilterMethod(const FilterParams& params, Json info = {},
+                                              int region_radii = 0);
+
+// The bounding box of the sample's scored pixels (target > 0, in the mask when there is
+// one) grown by `margin_px` and clipped to the frame; an empty rect when nothing is scored.
+cv::Rect ScoredRegion(const SampleImages& images, int margin_px);
 
 // The validation frames of `samples` (cropped, then resized by `scale`, as
 // FilterTuningOptions says) for the search; with gross_bound > 0 their masks leave out the

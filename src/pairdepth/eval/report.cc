@@ -20,7 +20,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kTrainingLogName = "training_log.csv";
 
 std::string Fixed(double value, int decimals) {
   char text[64];
@@ -341,47 +340,6 @@ std::string Base64Encode(const std::string& bytes) {
   return out;
 }
 
-TrainingLog ReadTrainingLog(const fs::path& csv_path) {
-  const std::string text = ReadTextFile(csv_path);
-  const std::vector<std::string_view> lines = SplitLines(text);
-  const std::string name = csv_path.string();
-  if (lines.empty() || Trim(lines[0]).empty()) THROW_INPUT_ERROR << name << ": empty file";
-  const std::vector<std::string_view> header = Split(lines[0], ',');
-  TrainingLog log;
-  const std::pair<const char*, std::vector<double>*> columns[] = {
-      {"epoch", &log.epoch},           {"step", &log.step},
-      {"train_l1_m", &log.train_l1_m}, {"val_rmse_mm", &log.val_rmse_mm},
-      {"val_mae_mm", &log.val_mae_mm}, {"lr", &log.lr}};
-  std::vector<int> index;
-  for (const auto& [column, values] : columns) {
-    int found = -1;
-    for (size_t c = 0; c < header.size(); ++c) {
-      if (Trim(header[c]) == column) found = static_cast<int>(c);
-    }
-    if (found < 0) {
-      THROW_INPUT_ERROR << name << " line 1: no column '" << column
-                        << "' (expected epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr)";
-    }
-    index.push_back(found);
-  }
-  for (size_t l = 1; l < lines.size(); ++l) {
-    if (Trim(lines[l]).empty()) continue;
-    const std::vector<std::string_view> fields = Split(lines[l], ',');
-    if (fields.size() != header.size()) {
-      THROW_INPUT_ERROR << name << " line " << l + 1 << ": " << fields.size()
-                        << " fields, the header has " << header.size();
-    }
-    for (size_t c = 0; c < index.size(); ++c) {
-      const std::string_view field = Trim(fields[static_cast<size_t>(index[c])]);
-      columns[c].second->push_back(
-          field.empty() ? std::nan("")
-                        : ParseFiniteDouble(field, name + " line " + std::to_string(l + 1) +
-                                                       ", column " + columns[c].first));
-    }
-  }
-  return log;
-}
-
 std::vector<std::pair<std::string, std::string>> MetricDefinitions(const MetricsOptions& o) {
   const std::vector<std::string> bands = BandLabels(o);
   std::string band_text;
@@ -669,9 +627,15 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
   // Frames: one row of depths, one of errors; the grid takes the page's width.
   if (!result.visuals.empty()) {
     const double error_max_mm = ErrorScaleMm(result, options);
+    bool regional = false;
+    for (const MethodEvaluation& m : result.methods) regional |= m.info.contains("region");
     html << "<h2>Frames</h2>\n<p>Top row: LQ colour, each method's depth and the target "
             "(one colour range per frame: the target's 2nd–98th percentile, its bar at the "
-            "end; black = no depth). Bottom row: the mask (darkened outside), each method's "
+            "end; black = no depth"
+         << (regional ? "; the filters run on the scored pixels' box grown by a few kernel radii "
+                        "only, black outside it"
+                      : "")
+         << "). Bottom row: the mask (darkened outside), each method's "
             "|depth − target| on the scored pixels (grey: not scored) on one shared scale of 0–"
          << FormatDouble(error_max_mm) << " mm, gross errors (off by more than "
          << FormatDouble(100 * result.metrics_options.gross_relative)

@@ -15,6 +15,7 @@
 
 #include "pairdepth/eval/evaluate.h"
 #include "pairdepth/util/json.h"
+#include "pairdepth/util/training_log.h"
 
 namespace pairdepth {
 
@@ -31,15 +32,6 @@ struct ReportOptions {
   Json run = Json::object();
   void Check() const;  // InputError naming the field
 };
-
-// The trainer's log: MODEL/training_log.csv with the header
-// epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr (columns found by name; an empty field
-// is a missing value, NaN here).
-struct TrainingLog {
-  std::vector<double> epoch, step, train_l1_m, val_rmse_mm, val_mae_mm, lr;
-};
-// InputError "<file> line L, column C: ..." for a malformed file or a missing column.
-TrainingLog ReadTrainingLog(const std::filesystem::path& csv_path);
 
 // The report's figures as JSON ("format": "pairdepth-eval-report").
 Json ReportToJson(const EvaluationResult& result, const ReportOptions& options);

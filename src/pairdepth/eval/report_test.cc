@@ -22,26 +22,6 @@ TEST(Report, Base64MatchesRfc4648) {
   EXPECT_EQ(Base64Encode(std::string("\xff\xfe\x00", 3)), "//4A");
 }
 
-TEST(Report, ReadsTheTrainingLog) {
-  ScopedTempDir dir;
-  WriteTestFile(dir / "training_log.csv",
-                "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr\n"
-                "0,10,0.02,,,0.001\n"
-                "0,20,0.015,30.5,22.0,0.001\r\n");
-  const TrainingLog log = ReadTrainingLog(dir / "training_log.csv");
-  ASSERT_EQ(log.step.size(), 2u);
-  EXPECT_EQ(log.step[1], 20.0);
-  EXPECT_EQ(log.train_l1_m[0], 0.02);
-  EXPECT_TRUE(std::isnan(log.val_rmse_mm[0]));
-  EXPECT_EQ(log.val_rmse_mm[1], 30.5);
-  WriteTestFile(dir / "bad.csv", "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr\n0,x,1,2,3,4\n");
-  EXPECT_TRUE(Contains(InputErrorMessage([&] { ReadTrainingLog(dir / "bad.csv"); }),
-                       "bad.csv line 2, column step: "));
-  WriteTestFile(dir / "short.csv", "epoch,step\n");
-  EXPECT_TRUE(Contains(InputErrorMessage([&] { ReadTrainingLog(dir / "short.csv"); }),
-                       "short.csv line 1: no column 'train_l1_m'"));
-}
-
 class ReportTest : public ::testing::Test {
  protected:
   void SetUp() override {

@@ -39,6 +39,13 @@ class EvalCommand : public Command {
           "bf:PARAMS or --params-bf)");
     b.Add("frames", &options_.max_frames,
           "Cap on evaluated samples, as contiguous runs from every sequence (0 = all)");
+    b.Add("run-frames", &options_.run_frames,
+          "Under --frames, the longest run of consecutive samples: each sequence's share is "
+          "cut into runs spread over the whole take (0 = one run from its middle)");
+    b.Add("filter-region", &filter_region_radii_,
+          "The filters run on the scored pixels' bounding box grown by this many of their "
+          "kernel radii (exact for bf/jbf from 1; rgf, whose passes each reach one radius "
+          "further, within a micrometre at 2); 0 = whole frames");
     b.Add("tune-split", &tune_split_, "Folds the filter parameters are tuned on");
     b.Add("tune-frames", &tuning_.frames,
           "Validation samples the filter search uses, spread over the tuning folds");
@@ -80,6 +87,7 @@ class EvalCommand : public Command {
     options_.metrics.static_threshold_m = static_threshold_mm_ * 1e-3;
     run_options.evaluate = options_;
     run_options.tuning = tuning_;
+    run_options.filter_region_radii = filter_region_radii_;
     report_.model_dirs.assign(model_dirs_.begin(), model_dirs_.end());
     run_options.report = report_;
     std::vector<std::string> specs = SplitMethodList(methods_, "--methods");
@@ -120,6 +128,7 @@ class EvalCommand : public Command {
   std::string methods_ = "raw,bf,jbf,rgf";
   std::string params_bf_, params_jbf_, params_rgf_;
   double static_threshold_mm_ = 5.0;
+  int filter_region_radii_ = kDefaultFilterRegionRadii;
   EvaluateOptions options_;
   FilterTuningOptions tuning_;
   ReportOptions report_;

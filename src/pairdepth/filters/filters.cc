@@ -255,6 +255,27 @@ cv::Mat RollingGuidanceFilterDepth(const cv::Mat& depth_m, const RollingGuidance
   return out;
 }
 
+int FilterKernelRadiusPx(const FilterParams& params) {
+  int diameter = 0;
+  double sigma_space_px = 0.0;
+  switch (params.method) {
+    case FilterMethod::kBilateral:
+      diameter = params.bf.diameter;
+      sigma_space_px = params.bf.sigma_space_px;
+      break;
+    case FilterMethod::kJointBilateral:
+      diameter = params.jbf.diameter;
+      sigma_space_px = params.jbf.sigma_space_px;
+      break;
+    case FilterMethod::kRollingGuidance:
+      diameter = params.rgf.diameter;
+      sigma_space_px = params.rgf.sigma_space_px;
+      break;
+  }
+  // OpenCV's jointBilateralFilter: radius d / 2, or cvRound(1.5 sigma_space) for d <= 0.
+  return std::max(1, diameter > 0 ? diameter / 2 : cvRound(1.5 * sigma_space_px));
+}
+
 cv::Mat FilterDepth(const cv::Mat& depth_m, const cv::Mat& guide, const FilterParams& params) {
   params.Check();
   switch (params.method) {

@@ -99,6 +99,11 @@ cv::Mat JointBilateralFilterDepth(const cv::Mat& depth_m, const cv::Mat& guide,
 // Hole-aware rolling guidance filter of `depth_m`.
 cv::Mat RollingGuidanceFilterDepth(const cv::Mat& depth_m, const RollingGuidanceParams& params);
 
+// The kernel radius of one pass of the method, pixels (the Kernel rule above). A BF or JBF
+// output pixel depends on the input within this radius only; an RGF output of n iterations
+// on the input within n radii (each pass widens the guide's reach by one).
+int FilterKernelRadiusPx(const FilterParams& params);
+
 // Dispatches on params.method (after params.Check()); `guide` is used by JBF only and may
 // be empty for the others.
 cv::Mat FilterDepth(const cv::Mat& depth_m, const cv::Mat& guide, const FilterParams& params);

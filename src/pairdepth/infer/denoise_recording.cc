@@ -1,5 +1,5 @@
-// DenoiseRecording: every frame of a recording through a Denoiser into a native recording.
-// No LibTorch here (the Denoiser hides it).
+// DenoiseRecording and FilterRecording: every frame of a recording through a Denoiser (or a
+// classic filter) into a native recording. No LibTorch here (the Denoiser hides it).
 
 #include <algorithm>
 #include <chrono>
@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "pairdepth/dataset/lq_view.h"
+#include "pairdepth/filters/filters.h"
 #include "pairdepth/infer/denoiser.h"
 #include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/io/recording_stats.h"
@@ -99,16 +100,29 @@ DenoiseReport DenoiseRecording(const Recording& in, const fs::path& out,
 
 namespace {
 
-// One frame through the model: colour in the depth view, depth, mask, timestamp.
+// One frame through the model (or filter): colour in the depth view, depth, mask, timestamp.
 using FrameFn = std::function<cv::Mat(const cv::Mat& color_view, const cv::Mat& depth_m,
                                       const cv::Mat& mask, double timestamp_s, bool apply_mask)>;
 
-// The frame loop shared by single-frame and streaming inference: frames are handed to
-// `denoise` one at a time, in order. `provenance`, called after the last frame, gives
-// denoise.json's model fields.
-DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training_mask,
-                            const std::function<Json()>& provenance, const Recording& in,
-                            const fs::path& out, const DenoiseOptions& options) {
+// What the frame loop runs: the per-frame function and how to call it.
+struct FrameLoop {
+  std::string name;  // "denoise" or "filter": NAME.json beside the frames
+  std::string progress_label;
+  FrameFn fn;
+  // The function may run on several frames at once (a filter); else one frame at a time,
+  // in order (a network, a stream).
+  bool concurrent = false;
+  // Masks made as options.mask / the training mask say; without, the function gets an
+  // empty mask and NAME.json records none.
+  bool masks = true;
+  bool color_view = true;  // the function gets the colour in the depth view (else empty)
+  MaskSettings training_mask;
+  std::function<Json()> provenance;  // called after the last frame: NAME.json's own fields
+};
+
+// The frame loop shared by single-frame and streaming inference and the filters.
+DenoiseReport RunFrameLoop(const FrameLoop& loop, const Recording& in, const fs::path& out,
+                           const DenoiseOptions& options) {
   THROW_CHECK_GT(in.NumFrames(), size_t{0});
   std::error_code ec;
   if (fs::exists(out) && fs::equivalent(in.root(), out, ec)) {
@@ -116,8 +130,12 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
   }
   CheckOutputPathFree(out, options.force);
   DenoiseReport report;
-  report.mask = ResolveMaskSettings(training_mask, options.mask, options.mask_dir);
-  if (report.mask.source == MaskSource::kFolder) {
+  if (loop.masks) {
+    report.mask = ResolveMaskSettings(loop.training_mask, options.mask, options.mask_dir);
+  } else {
+    report.mask.source = MaskSource::kNone;
+  }
+  if (loop.masks && report.mask.source == MaskSource::kFolder) {
     // Every frame's mask must be there before the first minute of inference is spent.
     for (size_t i = 0; i < in.NumFrames(); ++i) MaskFileOrThrow(options.mask_dir, in, i);
   }
@@ -153,10 +171,14 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
       Slot& s = chunks[k][i - begin];
       RgbdFrame frame = in.ReadFrame(i);
       s.depth_m = frame.depth_m;
-      s.color_view = color_view.InDepthView(frame.color, frame.depth_m);
+      if (loop.color_view) s.color_view = color_view.InDepthView(frame.color, frame.depth_m);
       if (!copy_color) s.color = frame.color;
-      s.mask = MakeMask(report.mask, options.mask_dir, in, i, frame.depth_m);
-      mask_share[i] = MaskShare(s.mask);
+      if (loop.masks) {
+        s.mask = MakeMask(report.mask, options.mask_dir, in, i, frame.depth_m);
+        mask_share[i] = MaskShare(s.mask);
+      } else {
+        mask_share[i] = 1.0;
+      }
     });
   };
   const auto write_chunk = [&](size_t k) {
@@ -173,7 +195,7 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
     chunks[k].shrink_to_fit();
   };
 
-  ProgressBar progress("denoise", n, "frames");
+  ProgressBar progress(loop.progress_label, n, "frames");
   const auto start = std::chrono::steady_clock::now();
   read_chunk(0);
   for (size_t k = 0; k < num_chunks; ++k) {
@@ -182,19 +204,24 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
       if (k + 1 < num_chunks) read_chunk(k + 1);
     });
     try {
-      for (size_t j = 0; j < chunks[k].size(); ++j) {
+      const auto one = [&](size_t j) {
         Slot& s = chunks[k][j];
-        const auto inference_start = std::chrono::steady_clock::now();
-        s.denoised_m = denoise(s.color_view, s.depth_m, s.mask,
+        s.denoised_m = loop.fn(s.color_view, s.depth_m, s.mask,
                                in.frames()[k * chunk + j].timestamp_s, apply_mask);
-        report.inference_seconds +=
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - inference_start)
-                .count();
         s.denoised_m.setTo(0.0f, s.denoised_m > max_depth_m);
         valid_share[k * chunk + j] =
             static_cast<double>(cv::countNonZero(s.denoised_m > 0.0f)) / s.denoised_m.total();
         progress.Advance();
+      };
+      const auto inference_start = std::chrono::steady_clock::now();
+      if (loop.concurrent) {
+        ParallelFor(0, chunks[k].size(), one);
+      } else {
+        for (size_t j = 0; j < chunks[k].size(); ++j) one(j);
       }
+      report.inference_seconds +=
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - inference_start)
+              .count();
     } catch (...) {
       io.wait();  // the I/O thread uses this chunk's neighbours; let it stop first
       throw;
@@ -212,17 +239,19 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
   }
 
   // Provenance beside the frames: what made this recording.
-  Json mask = MaskSettingsToJson(report.mask);
-  if (report.mask.source == MaskSource::kFolder) {
-    mask["mask_dir"] = fs::absolute(options.mask_dir).lexically_normal().string();
-  }
-  Json record{{"format", "pairdepth-denoise"},
+  Json record{{"format", "pairdepth-" + loop.name},
               {"source", fs::absolute(in.root()).lexically_normal().string()},
-              {"mask", mask},
-              {"full_frame", options.full_frame},
               {"frames", n}};
-  record.update(provenance());
-  WriteJsonFile(writer.staging_path() / "denoise.json", record, false);
+  if (loop.masks) {
+    Json mask = MaskSettingsToJson(report.mask);
+    if (report.mask.source == MaskSource::kFolder) {
+      mask["mask_dir"] = fs::absolute(options.mask_dir).lexically_normal().string();
+    }
+    record["mask"] = mask;
+    record["full_frame"] = options.full_frame;
+  }
+  record.update(loop.provenance());
+  WriteJsonFile(writer.staging_path() / (loop.name + ".json"), record, false);
   writer.Finish();
   return report;
 }
@@ -231,17 +260,16 @@ DenoiseReport DenoiseFrames(const FrameFn& denoise, const MaskSettings& training
 
 DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in, const fs::path& out,
                                const DenoiseOptions& options) {
-  const FrameFn denoise = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,
-                              double, bool apply_mask) {
-    return denoiser.Denoise(color, depth, mask, apply_mask);
+  FrameLoop loop;
+  loop.name = loop.progress_label = "denoise";
+  loop.fn = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask, double,
+                bool apply_mask) { return denoiser.Denoise(color, depth, mask, apply_mask); };
+  loop.training_mask = denoiser.training_mask();
+  loop.provenance = [&] {
+    return Json{
+        {"model", denoiser.ModelSummary()}, {"device", denoiser.device()}, {"temporal", false}};
   };
-  return DenoiseFrames(
-      denoise, denoiser.training_mask(),
-      [&] {
-        return Json{
-            {"model", denoiser.ModelSummary()}, {"device", denoiser.device()}, {"temporal", false}};
-      },
-      in, out, options);
+  return RunFrameLoop(loop, in, out, options);
 }
 
 DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recording& in,
@@ -252,23 +280,44 @@ DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recordi
   const double interval = ComputeTimingStats(in.Timestamps()).interval_median_ms * 1e-3;
   const std::string rate = TemporalRateWarning(denoiser.trained_sample_interval_s(), interval);
   if (!rate.empty()) spdlog::warn("{}: {}", in.root().string(), rate);
-  const FrameFn denoise = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,
-                              double timestamp_s, bool apply_mask) {
+  FrameLoop loop;
+  loop.name = loop.progress_label = "denoise";
+  loop.fn = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,
+                double timestamp_s, bool apply_mask) {
     return denoiser.Next(color, depth, mask, timestamp_s, apply_mask);
   };
+  loop.training_mask = denoiser.training_mask();
   // Provenance after the loop: the number of streams is the denoiser's own count.
-  return DenoiseFrames(
-      denoise, denoiser.training_mask(),
-      [&] {
-        return Json{{"model", denoiser.ModelSummary()},
-                    {"device", denoiser.device()},
-                    {"temporal", true},
-                    {"reset_gap_s", denoiser.reset_gap_s()},
-                    {"streams", denoiser.streams() - streams_before},
-                    {"sample_interval_s",
-                     {{"trained", denoiser.trained_sample_interval_s()}, {"recording", interval}}}};
-      },
-      in, out, options);
+  loop.provenance = [&] {
+    return Json{{"model", denoiser.ModelSummary()},
+                {"device", denoiser.device()},
+                {"temporal", true},
+                {"reset_gap_s", denoiser.reset_gap_s()},
+                {"streams", denoiser.streams() - streams_before},
+                {"sample_interval_s",
+                 {{"trained", denoiser.trained_sample_interval_s()}, {"recording", interval}}}};
+  };
+  return RunFrameLoop(loop, in, out, options);
+}
+
+DenoiseReport FilterRecording(const Recording& in, const fs::path& out, const FilterParams& params,
+                              bool force) {
+  params.Check();
+  const bool guided = FilterMethodNeedsGuide(params.method);
+  FrameLoop loop;
+  loop.name = "filter";
+  loop.progress_label = "filter " + FilterMethodName(params.method);
+  loop.fn = [&](const cv::Mat& color_view, const cv::Mat& depth, const cv::Mat&, double, bool) {
+    return FilterDepth(depth, guided ? color_view : cv::Mat(), params);
+  };
+  loop.concurrent = true;
+  loop.masks = false;
+  loop.color_view = guided;
+  loop.provenance = [&] { return Json{{"params", FilterParamsToJson(params)}}; };
+  DenoiseOptions options;
+  options.full_frame = true;
+  options.force = force;
+  return RunFrameLoop(loop, in, out, options);
 }
 
 }  // namespace pairdepth

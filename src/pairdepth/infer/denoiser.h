@@ -16,6 +16,7 @@
 #include <string>
 
 #include "pairdepth/dataset/mask_settings.h"
+#include "pairdepth/filters/filters.h"
 #include "pairdepth/io/recording.h"
 #include "pairdepth/util/json.h"
 
@@ -107,5 +108,14 @@ DenoiseReport DenoiseRecording(const Recording& in, const std::filesystem::path&
 // The same with an already loaded denoiser (options.model and options.denoiser unused).
 DenoiseReport DenoiseRecording(const Denoiser& denoiser, const Recording& in,
                                const std::filesystem::path& out, const DenoiseOptions& options);
+
+// Filters every depth frame of `in` with a classic baseline (filters/FilterDepth: holes stay
+// holes) into the native recording `out`, in the layout DenoiseRecording writes (metadata,
+// timestamps, frame indices and colour files as they were; out/filter.json records the
+// source and the parameters), frames filtered in parallel. JBF's guide is the colour in
+// the depth view, as the dataset stores it and the evaluation's JBF sees it
+// (LqColorRegistration). Staged; an existing `out` is refused without `force`.
+DenoiseReport FilterRecording(const Recording& in, const std::filesystem::path& out,
+                              const FilterParams& params, bool force);
 
 }  // namespace pairdepth

@@ -455,5 +455,46 @@ TEST_F(DenoiserTest, UnregisteredColourIsResampledLikeTheDataset) {
   EXPECT_EQ(ReadFileBytes(result.ColorPath(3)), ReadFileBytes(hq.ColorPath(3)));
 }
 
+// `pairdepth filter`'s loop: every frame through the filter, the recording's layout kept,
+// the JBF guided by the colour in the depth view exactly as the dataset (and the
+// evaluation's JBF) sees it.
+TEST_F(DenoiserTest, FilterRecordingFiltersEveryFrameInTheRecordingsLayout) {
+  const Recording hq = ReadNativeRecording(SimHq());  // colour not registered to depth
+  FilterParams params;
+  params.method = FilterMethod::kJointBilateral;
+  params.jbf.sigma_color = 12.0;
+  params.jbf.sigma_space_px = 2.0;
+  const fs::path out = dir_ / "jbf";
+  const DenoiseReport report = FilterRecording(hq, out, params, false);
+  EXPECT_EQ(report.frames, hq.NumFrames());
+  EXPECT_GT(report.frames_per_s, 0.0);
+  const Recording result = ReadNativeRecording(out);
+  ASSERT_EQ(result.NumFrames(), hq.NumFrames());
+  EXPECT_EQ(ReadFileBytes(out / "frames.csv"), ReadFileBytes(SimHq() / "frames.csv"));
+  EXPECT_EQ(RecordingMetadataToJson(result.metadata()), RecordingMetadataToJson(hq.metadata()));
+  for (const size_t i : {size_t{0}, size_t{3}, hq.NumFrames() - 1}) {
+    const RgbdFrame frame = hq.ReadFrame(i);
+    const cv::Mat guide = LqColorInDepthView(hq.metadata(), frame.color, frame.depth_m);
+    const cv::Mat expected = FilterDepth(frame.depth_m, guide, params);
+    // As written: rounded to the recording's depth unit.
+    EXPECT_LE(MaxAbsDiff(result.ReadDepthMeters(i), expected),
+              0.5 * hq.metadata().depth_unit_m + 1e-6)
+        << i;
+    EXPECT_EQ(cv::countNonZero(result.ReadDepthMeters(i) > 0.0f),
+              cv::countNonZero(frame.depth_m > 0.0f))
+        << i;  // holes stay holes, measured pixels stay measured
+    EXPECT_EQ(ReadFileBytes(result.ColorPath(i)), ReadFileBytes(hq.ColorPath(i))) << i;
+    EXPECT_GT(MaxAbsDiff(result.ReadDepthMeters(i), frame.depth_m), 1e-3) << i;  // it filtered
+  }
+  const Json provenance = ReadJsonFile(out / "filter.json");
+  EXPECT_EQ(provenance["format"], "pairdepth-filter");
+  EXPECT_EQ(provenance["params"], FilterParamsToJson(params));
+  EXPECT_EQ(provenance["frames"], hq.NumFrames());
+  EXPECT_FALSE(provenance.contains("mask"));
+  const std::string message = InputErrorMessage([&] { FilterRecording(hq, out, params, false); });
+  EXPECT_TRUE(Contains(message, "already exists; pass --force")) << message;
+  EXPECT_EQ(FilterRecording(hq, out, params, true).frames, hq.NumFrames());
+}
+
 }  // namespace
 }  // namespace pairdepth

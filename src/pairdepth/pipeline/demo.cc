@@ -29,7 +29,7 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kPlanFile = "demo-plan.json";
 constexpr const char* kPlanFormat = "pairdepth-demo-plan";
 // Bumped whenever the stages change what they write, so an old folder is not resumed.
-constexpr int kPlanVersion = 2;
+constexpr int kPlanVersion = 3;
 
 // The one display across stages: a header line per stage with the time so far and an
 // estimate of the time left (the plan's estimates, scaled by how the finished stages
@@ -153,7 +153,12 @@ Json DemoPlan::ToJson() const {
         {"max_offset_s", align.max_offset_s}}},
       {"dataset", dataset.ToJson()},
       {"train", train_json},
-      {"eval", {{"frames", eval_frames}, {"tune_frames", tune_frames}, {"baselines", baselines}}}};
+      {"eval",
+       {{"frames", eval_frames},
+        {"run_frames", eval_run_frames},
+        {"filter_region_radii", filter_region_radii},
+        {"tune_frames", tune_frames},
+        {"baselines", baselines}}}};
   if (temporal) {
     plan["temporal"] = {{"L", stack.temporal.ToJson()},
                         {"finetune_steps", stack.finetune_steps},
@@ -174,11 +179,15 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   // keypoints to align, and the demo aligns for real.
   p.simulate.preset = "default";
   p.simulate.seed = options.seed;
-  p.simulate.sequences = options.sequences ? options.sequences : (tiny ? 3 : 6);
-  p.simulate.seconds = options.seconds > 0 ? options.seconds : (tiny ? 4.0 : 10.0);
+  // Ten takes of 6 s rather than six of 10 s, the same minute of frames: eight people and
+  // rooms to train on instead of five, and two test takes instead of one. With five, a test
+  // person unlike them decided the verdict (seed 3's UNet came out at 0.97 x the tuned RGF;
+  // 0.79 with ten takes, docs/demo.md). 6 s still align to about a millisecond.
+  p.simulate.sequences = options.sequences ? options.sequences : (tiny ? 3 : 10);
+  p.simulate.seconds = options.seconds > 0 ? options.seconds : (tiny ? 4.0 : 6.0);
   p.simulate.preview = true;
   p.simulate.lq_noise = LoadLqNoise(options.lq_noise);
-  // Fewer frames than `pairdepth align`'s 128: a 10 s take aligns to about a millisecond
+  // Fewer frames than `pairdepth align`'s 128: a 6-10 s take aligns to about a millisecond
   // with 64 (docs/demo.md), in half the time. (Takes of 2 s are too short: the first two
   // seconds of seed 1's first take, the person turning on the spot in front of a floor and
   // a wall out of the HQ's range, align 14 cm off; 4 s align to millimetres.)
@@ -235,8 +244,11 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
     }
   }
   // The tuned RGF dominates the evaluation's time (it tunes to up to 16 iterations of a
-  // joint bilateral filter: 7-12 s per 640x480 frame on 2 cores), hence 24 frames.
-  p.eval_frames = options.eval_frames ? options.eval_frames : (tiny ? 12 : 24);
+  // joint bilateral filter: 7-12 s per whole 640x480 frame on 2 cores, a third of that on
+  // the scored region the evaluation filters), hence 48 frames, as runs of 8 over the take.
+  p.eval_frames = options.eval_frames ? options.eval_frames : (tiny ? 12 : 48);
+  p.eval_run_frames = tiny ? 4 : 8;
+  p.filter_region_radii = kDefaultFilterRegionRadii;
   p.tune_frames = tiny ? 4 : 6;
   p.baselines = {"raw", "bf", "jbf", "rgf"};
 
@@ -260,7 +272,7 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
       {"build-dataset", n * lq_frames / p.dataset.frame_stride / 15.0 + 2.0},
       {"train", train_s},
       {"denoise", lq_frames * 0.12 + 3.0},
-      {"eval", p.eval_frames * (tiny ? 1.7 : 12.0) * (p.temporal ? 1.05 : 1.0) +
+      {"eval", p.eval_frames * (tiny ? 1.7 : 2.5) * (p.temporal ? 1.05 : 1.0) +
                    5.0 * p.tune_frames + 5.0},
   };
   p.estimate_fixed.assign(p.estimate_s.size(), false);
@@ -571,6 +583,8 @@ bool EvalStage(const DemoPlan& plan, const DemoPaths& paths, const Json& plan_js
   e.methods.push_back("unet:" + paths.model.string());
   if (plan.temporal) e.methods.push_back("temporal:" + paths.models.string());
   e.evaluate.max_frames = static_cast<size_t>(plan.eval_frames);
+  e.evaluate.run_frames = static_cast<size_t>(plan.eval_run_frames);
+  e.filter_region_radii = plan.filter_region_radii;
   e.tuning.frames = static_cast<size_t>(plan.tune_frames);
   e.report.run = Json{{"demo", plan_json}};
   RunEvaluation(e);

@@ -44,7 +44,7 @@
 namespace pairdepth {
 
 struct DemoOptions {
-  // "default": 6 takes of 10 s at the real sensor resolutions, about 15 minutes on a
+  // "default": 10 takes of 6 s at the real sensor resolutions, about 13 minutes on a
   // 2-core CPU; "tiny": 3 takes of 4 s and a short training, about 3 minutes (CI).
   std::string preset = "default";
   uint64_t seed = 1;
@@ -74,6 +74,12 @@ struct DemoPlan {
   bool temporal = false;
   StackOptions stack;  // with `temporal`: the stack (stack.unet is `train`)
   int eval_frames = 0;
+  // The evaluated samples come as runs of at most this many consecutive ones, spread over
+  // the test take (EvaluateOptions::run_frames).
+  int eval_run_frames = 0;
+  // The filters run on the scored region grown by this many kernel radii
+  // (MethodContext::filter_region_radii).
+  int filter_region_radii = 0;
   int tune_frames = 0;
   std::vector<std::string> baselines;  // evaluated besides the UNet
   // Expected seconds of each stage on a 2-core CPU, for the overall ETA, and whether the

@@ -17,8 +17,8 @@ namespace fs = std::filesystem;
 TEST(DemoPlan, PresetsAndOverrides) {
   DemoOptions options;
   const DemoPlan full = MakeDemoPlan(options);
-  EXPECT_EQ(full.simulate.sequences, 6);
-  EXPECT_DOUBLE_EQ(full.simulate.seconds, 10.0);
+  EXPECT_EQ(full.simulate.sequences, 10);  // more people to learn from than six takes gave
+  EXPECT_DOUBLE_EQ(full.simulate.seconds, 6.0);
   EXPECT_EQ(full.simulate.preset, "default");
   EXPECT_EQ(full.dataset.mask_source, MaskSource::kFolder);
   EXPECT_EQ(full.dataset.ground_truth.warp.method, WarpMethod::kMesh);  // the denser target
@@ -30,13 +30,18 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_FALSE(full.ToJson()["train"].contains("time_limit_s"));
   EXPECT_FALSE(full.temporal);
   EXPECT_FALSE(full.ToJson().contains("temporal"));
-  EXPECT_EQ(full.eval_frames, 24);
-  // The estimates add up to the "about 16 minutes" the docs promise (measured 15.8).
+  // 48 test samples as 6 runs of 8 over the take (one stretch of the take decided the
+  // verdict before), the filters on the scored region.
+  EXPECT_EQ(full.eval_frames, 48);
+  EXPECT_EQ(full.eval_run_frames, 8);
+  EXPECT_EQ(full.filter_region_radii, 2);
+  EXPECT_EQ(full.ToJson()["eval"]["run_frames"], 8);
+  // The estimates add up to the "about 13 minutes" the docs promise (measured 11.9-13.2).
   double total = 0;
   for (const auto& [stage, seconds] : full.estimate_s) total += seconds;
   EXPECT_EQ(full.estimate_s.size(), 6u);
-  EXPECT_GT(total, 8 * 60.0);
-  EXPECT_LT(total, 18 * 60.0);
+  EXPECT_GT(total, 10 * 60.0);
+  EXPECT_LT(total, 15 * 60.0);
 
   options.preset = "tiny";
   const DemoPlan tiny = MakeDemoPlan(options);

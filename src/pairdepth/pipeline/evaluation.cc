@@ -29,6 +29,10 @@ void EvaluationRunOptions::Check() const {
   ParseSplit(tune_split, "--tune-split");
   evaluate.Check();
   tuning.Check();
+  if (filter_region_radii < 0 || filter_region_radii > 64) {
+    THROW_INPUT_ERROR << "--filter-region: must be in [0, 64] kernel radii (0 = whole frames), got "
+                      << filter_region_radii;
+  }
   report.Check();
   if (methods.empty()) THROW_INPUT_ERROR << "--methods: give at least one method";
   const MethodRegistry registry = DefaultMethodRegistry();
@@ -52,6 +56,7 @@ EvaluationRun RunEvaluation(const EvaluationRunOptions& options) {
   context.manifest = &manifest;
   context.tune_folds = tune_folds;
   context.tuning = options.tuning;
+  context.filter_region_radii = options.filter_region_radii;
   std::vector<std::unique_ptr<DepthMethod>> methods;
   bool tuned_any = false;
   for (const std::string& spec : options.methods) {
@@ -101,6 +106,7 @@ EvaluationRun RunEvaluation(const EvaluationRunOptions& options) {
                          {"methods", options.methods},
                          {"tune_frames", options.tuning.frames},
                          {"frames_cap", options.evaluate.max_frames},
+                         {"filter_region_radii", options.filter_region_radii},
                          {"stage_s", stage_s}});
   if (!run.note.empty()) report.run["note"] = run.note;
   WriteReport(run.result, report, options.out, options.force);

@@ -25,6 +25,9 @@ struct EvaluationRunOptions {
   std::vector<std::string> methods = {"raw", "bf", "jbf", "rgf"};
   EvaluateOptions evaluate;
   FilterTuningOptions tuning;
+  // MethodContext::filter_region_radii: the filters run on the scored region grown by this
+  // many kernel radii (0 = whole frames).
+  int filter_region_radii = kDefaultFilterRegionRadii;
   ReportOptions report;  // report.run gets the run's settings and timings added
   // Checks the split names, the options and every method spec (InputError naming the
   // flag); the dataset and the output are checked by RunEvaluation before any work.

@@ -73,6 +73,7 @@ Json TemporalTrainOptions::ToJson() const {
   // Written only when not 1, so a stack trained before the option existed is still "made
   // with the same options" and its stages are skipped on a rerun.
   if (chain != 1) j["chain"] = chain;
+  if (flip) j["flip"] = true;  // written when on (the default before the option was off)
   return j;
 }
 
@@ -226,7 +227,7 @@ class WindowSampler {
             row.x0 = std::clamp<int64_t>(p % wd - cw / 2, 0, wd - cw);
           }
         }
-        row.flip = Unit() < 0.5;
+        row.flip = o_.flip && Unit() < 0.5;
       }
       auto crop = [&](const torch::Tensor& t) {
         torch::Tensor c = t.slice(1, row.y0, row.y0 + ch).slice(2, row.x0, row.x0 + cw);
@@ -425,7 +426,7 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
     partial += ".partial";
     if (fs::exists(partial, ec)) fs::remove_all(partial);
     SaveTemporalModel(partial, init.model, training, init.info.metrics, false);
-    for (const char* extra : {"training_log.csv", "loss.png"}) {
+    for (const char* extra : {kTrainingLogName, "loss.png"}) {
       if (fs::exists(o.init / extra, ec)) fs::copy_file(o.init / extra, partial / extra);
     }
     if (fs::exists(out, ec)) fs::remove_all(out);
@@ -567,7 +568,7 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
           }
           bad_epochs = 0;
         }
-        WriteFileAtomic(partial / "training_log.csv", TrainingLogCsv(log), true, false);
+        WriteFileAtomic(partial / kTrainingLogName, TrainingLogCsv(log), true, false);
         if (o.time_limit_s > 0 && elapsed() > o.time_limit_s) break;
       }
     }

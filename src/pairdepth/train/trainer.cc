@@ -76,6 +76,7 @@ Json TrainOptions::ToJson() const {
   // keep their keys (a stack's members are recognised by them).
   if (lr_schedule != "plateau") j["lr_schedule"] = lr_schedule;
   if (warmup_steps > 0) j["warmup_steps"] = warmup_steps;
+  if (flip) j["flip"] = true;
   return j;
 }
 
@@ -90,18 +91,6 @@ std::string NotLearningWarning(const std::vector<EpochLog>& log, double best_val
                 "--lr (e.g. 3e-4)",
                 best_val_rmse_mm, log.front().val_rmse_mm, log.back().step);
   return text;
-}
-
-std::string TrainingLogCsv(const std::vector<EpochLog>& log) {
-  std::ostringstream out;
-  out << "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr\n";
-  char line[256];
-  for (const EpochLog& e : log) {
-    std::snprintf(line, sizeof line, "%d,%d,%.9g,%.9g,%.9g,%.9g\n", e.epoch, e.step, e.train_l1_m,
-                  e.val_rmse_mm, e.val_mae_mm, e.learning_rate);
-    out << line;
-  }
-  return out.str();
 }
 
 namespace {
@@ -320,6 +309,7 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
   crops.crop = o.crop;
   crops.batch = o.batch;
   crops.focus_share = o.focus_share;
+  crops.flip = o.flip;
   CropSampler sampler(&train_store, crops, o.seed ^ 0x9e3779b97f4a7c15ull);
 
   RunState st;
@@ -460,7 +450,7 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
           SetLearningRate(adam, st.learning_rate);
           st.bad_epochs = 0;
         }
-        WriteFileAtomic(partial / "training_log.csv", TrainingLogCsv(st.log), true, false);
+        WriteFileAtomic(partial / kTrainingLogName, TrainingLogCsv(st.log), true, false);
         if (o.time_limit_s > 0 && elapsed() > o.time_limit_s) stop_now = true;
       }
       if (st.step % o.checkpoint_every == 0 || st.step == o.steps || stop_now) save_checkpoint(elapsed());
@@ -491,7 +481,7 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
     metrics["warning"] = report.warning;
   }
   SaveModel(partial, best.model, training, metrics, true);
-  WriteFileAtomic(partial / "training_log.csv", TrainingLogCsv(st.log), true, false);
+  WriteFileAtomic(partial / kTrainingLogName, TrainingLogCsv(st.log), true, false);
   WriteImage(partial / "loss.png", PlotTraining(st.log), true);
   fs::remove_all(ckpt);
   if (fs::exists(out, ec)) fs::remove_all(out);

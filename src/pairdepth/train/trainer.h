@@ -19,6 +19,7 @@
 #include "pairdepth/dataset/folds.h"
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/util/json.h"
+#include "pairdepth/util/training_log.h"
 
 namespace pairdepth {
 
@@ -32,6 +33,15 @@ struct TrainOptions {
   int crop = 128;
   int batch = 8;
   double focus_share = 0.8;
+  // Horizontal flips of the crops with probability 1/2. Off by default: a depth camera's
+  // errors are not mirror-symmetric (a structured-light projector's shadow falls on one
+  // side of every edge; a fixed-pattern error sits at fixed pixels, which is what the
+  // meshgrid input is there to learn), and a flipped crop puts them on the mirrored side
+  // while its meshgrid keeps the crop's true position; the paper does not flip either.
+  // (Measured on the demo's takes the effect is within one run's spread, either sign:
+  // docs/training.md.) Models trained before the option existed were trained with flips
+  // (their model.json has no "flip" key).
+  bool flip = false;
   int steps = 2000;            // total optimiser steps
   int steps_per_epoch = 100;   // validation, log and plateau check after each epoch
   double time_limit_s = 0.0;   // > 0: stop at the first epoch end past this
@@ -61,10 +71,6 @@ struct TrainOptions {
   Json ToJson() const;  // the options that shape the result
 };
 
-struct EpochLog {
-  int epoch = 0, step = 0;
-  double train_l1_m = 0, val_rmse_mm = 0, val_mae_mm = 0, learning_rate = 0;
-};
 
 struct TrainReport {
   bool complete = false;
@@ -87,7 +93,5 @@ std::string NotLearningWarning(const std::vector<EpochLog>& log, double best_val
 TrainReport TrainUNet(const std::filesystem::path& dataset_dir, const std::filesystem::path& out,
                       const TrainOptions& options);
 
-// The CSV beside the model: header "epoch,step,train_l1_m,val_rmse_mm,val_mae_mm,lr".
-std::string TrainingLogCsv(const std::vector<EpochLog>& log);
 
 }  // namespace pairdepth

@@ -10,6 +10,7 @@
 
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/files.h"
@@ -159,6 +160,41 @@ TEST_F(TrainerTest, CosineScheduleFollowsTheStepsAndResumesExactly) {
 
 // A run whose validation never moves from its start is named (demo seed 3's log: 10.78 mm
 // in the first epoch, 10.70 mm at best after 1800 steps); one that learns is not.
+// Crops keep the sensor's handedness unless flips are asked for: a depth camera's errors
+// are not mirror-symmetric (one-sided projector shadows, fixed-pattern error at fixed
+// pixels the meshgrid locates).
+TEST_F(TrainerTest, CropsAreNotFlippedUnlessAsked) {
+  EXPECT_FALSE(TrainOptions().flip);
+  EXPECT_FALSE(TrainOptions().ToJson().contains("flip"));  // as models made before the option
+  TrainOptions flipping;
+  flipping.flip = true;
+  EXPECT_EQ(flipping.ToJson()["flip"], true);
+
+  const DatasetManifest manifest = ReadManifest(Dataset());
+  std::vector<const DatasetSample*> samples;
+  for (const DatasetSample& s : manifest.samples) samples.push_back(&s);
+  const SampleStore store(Dataset(), &manifest, samples, 1ull << 30);
+  CropOptions options;
+  options.crop = 32;
+  options.batch = 16;
+  EXPECT_FALSE(options.flip);
+  CropSampler plain(&store, options, 5);
+  for (int k = 0; k < 4; ++k) {
+    for (const bool f : plain.Next().flipped) EXPECT_FALSE(f);
+  }
+  options.flip = true;
+  CropSampler mirrored(&store, options, 5);
+  size_t flipped = 0, total = 0;
+  for (int k = 0; k < 4; ++k) {
+    for (const bool f : mirrored.Next().flipped) {
+      flipped += f ? 1 : 0;
+      ++total;
+    }
+  }
+  EXPECT_GT(flipped, total / 4);  // about half: 1/2 each
+  EXPECT_LT(flipped, 3 * total / 4);
+}
+
 TEST(NotLearningWarning, NamesARunThatStayedAtItsStart) {
   auto log = [](std::vector<double> val) {
     std::vector<EpochLog> out;
