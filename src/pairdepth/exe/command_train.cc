@@ -34,10 +34,10 @@ class TrainCommand : public Command {
                     "finetune (L on pairs within 5 ms), all (the four in order; resumable)");
     app->add_flag("--resume", options_.resume, "Continue the unfinished run at OUT.partial");
     app->add_flag("--force", options_.force, "Replace an existing model / discard an unfinished run");
-    app->add_flag("--flip", flip_,
-                  "Flip training crops horizontally (U and L; off by default: a depth camera's "
-                  "errors are not mirror-symmetric, e.g. one-sided projector shadows and "
-                  "fixed-pattern error)");
+    app->add_flag("--no-flip", no_flip_,
+                  "No horizontal flips of the training crops (U and L): for a sensor whose "
+                  "errors are not mirror-symmetric (one-sided projector shadows, fixed-pattern "
+                  "error) and enough data to go without them");
     OptionsBinder& b = NewBinder(app);
     b.Add("folds", &folds_, "Folds to train on, comma-separated (P1, P2)");
     b.Add("width", &options_.architecture.width, "UNet channels at full resolution");
@@ -88,7 +88,7 @@ class TrainCommand : public Command {
     options_.folds.clear();
     for (std::string_view f : Split(folds_, ',')) options_.folds.push_back(ParseFoldName(std::string(Trim(f))));
     options_.time_limit_s = time_limit_min_ * 60.0;
-    options_.flip = flip_;
+    options_.flip = !no_flip_;
     options_.seed = static_cast<uint64_t>(seed_);
     if (!(cache_gb_ >= 0.0)) THROW_INPUT_ERROR << "--cache-gb: need >= 0";
     options_.cache_bytes = static_cast<size_t>(cache_gb_ * (1ull << 30));
@@ -156,7 +156,7 @@ class TrainCommand : public Command {
          finetune_time_limit_min_ = 0.0;
   std::string dataset_, out_, folds_ = "P1,P2";
   double time_limit_min_ = 0.0, cache_gb_ = 6.0;
-  bool flip_ = false;
+  bool no_flip_ = false;
   long long seed_ = 0;
   TrainOptions options_;
 };

@@ -217,6 +217,9 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   // and scored 1.71 × the best filter; warmed up and annealed it learns, and seeds 1 and 2
   // end lower too (docs/demo.md).
   p.train.lr_schedule = "cosine";
+  // Unflipped crops: the simulated LQ sensor's shadows fall on one side and its
+  // fixed-pattern error sits at fixed pixels (the three-seed figures of docs/demo.md).
+  p.train.flip = false;
   p.train.warmup_steps = p.train.time_limit_s > 0 ? 0 : p.train.steps / 9;
   if (p.train.time_limit_s > 0) p.train.lr_schedule = "plateau";  // a cosine needs its length
   p.train.steps_per_epoch = tiny ? 20 : 50;
@@ -233,6 +236,7 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
     p.stack.temporal.steps_per_epoch = tiny ? 20 : 50;
     p.stack.temporal.val_frames = tiny ? 4 : 16;
     p.stack.temporal.seed = options.seed;
+    p.stack.temporal.flip = false;  // as the UNet's
     p.stack.temporal.cache_bytes = p.train.cache_bytes;
     p.stack.finetune_steps = tiny ? 20 : 300;
     if (p.train.time_limit_s > 0) {

@@ -33,6 +33,8 @@ TEST(DemoPlan, PresetsAndOverrides) {
   // 48 test samples as 6 runs of 8 over the take (one stretch of the take decided the
   // verdict before), the filters on the scored region.
   EXPECT_EQ(full.eval_frames, 48);
+  EXPECT_FALSE(full.train.flip);  // the simulated sensor's errors are one-sided
+  EXPECT_EQ(full.ToJson()["train"]["flip"], false);
   EXPECT_EQ(full.eval_run_frames, 8);
   EXPECT_EQ(full.filter_region_radii, 2);
   EXPECT_EQ(full.ToJson()["eval"]["run_frames"], 8);

@@ -73,7 +73,7 @@ Json TemporalTrainOptions::ToJson() const {
   // Written only when not 1, so a stack trained before the option existed is still "made
   // with the same options" and its stages are skipped on a rerun.
   if (chain != 1) j["chain"] = chain;
-  if (flip) j["flip"] = true;  // written when on (the default before the option was off)
+  if (!flip) j["flip"] = false;  // only when off, as stacks made before the option
   return j;
 }
 
@@ -227,7 +227,8 @@ class WindowSampler {
             row.x0 = std::clamp<int64_t>(p % wd - cw / 2, 0, wd - cw);
           }
         }
-        row.flip = o_.flip && Unit() < 0.5;
+        const bool heads = Unit() < 0.5;  // drawn with flips off too: the same windows
+        row.flip = o_.flip && heads;
       }
       auto crop = [&](const torch::Tensor& t) {
         torch::Tensor c = t.slice(1, row.y0, row.y0 + ch).slice(2, row.x0, row.x0 + cw);

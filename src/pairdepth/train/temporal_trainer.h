@@ -97,8 +97,8 @@ struct TemporalTrainOptions {
   int crop = 96;
   int batch = 4;  // windows per step
   double focus_share = 0.8;
-  // Horizontal flips of the windows' crops (TrainOptions::flip: off by default).
-  bool flip = false;
+  // Horizontal flips of the windows' crops (TrainOptions::flip).
+  bool flip = true;
   int steps = 1000;
   int steps_per_epoch = 50;
   double time_limit_s = 0.0;

@@ -76,7 +76,7 @@ Json TrainOptions::ToJson() const {
   // keep their keys (a stack's members are recognised by them).
   if (lr_schedule != "plateau") j["lr_schedule"] = lr_schedule;
   if (warmup_steps > 0) j["warmup_steps"] = warmup_steps;
-  if (flip) j["flip"] = true;
+  if (!flip) j["flip"] = false;  // only when off, as models made before the option
   return j;
 }
 

@@ -33,15 +33,15 @@ struct TrainOptions {
   int crop = 128;
   int batch = 8;
   double focus_share = 0.8;
-  // Horizontal flips of the crops with probability 1/2. Off by default: a depth camera's
-  // errors are not mirror-symmetric (a structured-light projector's shadow falls on one
-  // side of every edge; a fixed-pattern error sits at fixed pixels, which is what the
-  // meshgrid input is there to learn), and a flipped crop puts them on the mirrored side
-  // while its meshgrid keeps the crop's true position; the paper does not flip either.
-  // (Measured on the demo's takes the effect is within one run's spread, either sign:
-  // docs/training.md.) Models trained before the option existed were trained with flips
-  // (their model.json has no "flip" key).
-  bool flip = false;
+  // Horizontal flips of the crops with probability 1/2 (`--no-flip` turns them off). A
+  // depth camera's errors are not mirror-symmetric (a structured-light projector's shadow
+  // falls on one side of every edge; a fixed-pattern error sits at fixed pixels, which the
+  // meshgrid input is there to locate), and a flipped crop puts them on the mirrored side
+  // while its meshgrid keeps the crop's true position; the paper does not flip. But on a
+  // small dataset flips double the variety: the tests' two 1 s takes do not learn without
+  // them. On the demo's takes the effect is within one run's spread, of either sign
+  // (docs/training.md); the demo trains without.
+  bool flip = true;
   int steps = 2000;            // total optimiser steps
   int steps_per_epoch = 100;   // validation, log and plateau check after each epoch
   double time_limit_s = 0.0;   // > 0: stop at the first epoch end past this

@@ -57,14 +57,19 @@ TEST_F(TrainerTest, LearnsAndWritesACompleteModelFolder) {
   o.steps_per_epoch = 40;
   o.learning_rate = 3e-3;
   o.checkpoint_every = 50;
+  // The demo's recipe: warmed up, then annealed.
+  o.lr_schedule = "cosine";
+  o.warmup_steps = 40;
   const fs::path out = dir_->path() / "model";
   const TrainReport r = TrainUNet(Dataset(), out, o);
   ASSERT_TRUE(r.complete);
   ASSERT_EQ(r.log.size(), 6u);
-  // The residual UNet starts as the identity on hole-filled depth: its first epoch's loss
-  // is the filled LQ error (measured 0.031 -> 0.026 m over 240 steps).
-  EXPECT_LT(r.log.back().train_l1_m, 0.9 * r.log.front().train_l1_m)
-      << r.log.front().train_l1_m << " -> " << r.log.back().train_l1_m;
+  // The residual UNet starts as the identity on hole-filled depth: its first epoch's
+  // validation is about the filled LQ error, and it learns away from it (measured 28.5 ->
+  // 25.2 mm over 240 steps; the train L1 of 40 steps of 4 crops is too noisy to judge by).
+  EXPECT_LT(r.best_val_rmse_mm, 0.95 * r.log.front().val_rmse_mm)
+      << r.log.front().val_rmse_mm << " -> " << r.best_val_rmse_mm;
+  EXPECT_TRUE(NotLearningWarning(r.log, r.best_val_rmse_mm).empty());
   EXPECT_GT(r.best_val_rmse_mm, 0.0);
   EXPECT_TRUE(fs::is_regular_file(out / "model.json"));
   EXPECT_TRUE(fs::is_regular_file(out / "weights.pt"));
@@ -160,15 +165,14 @@ TEST_F(TrainerTest, CosineScheduleFollowsTheStepsAndResumesExactly) {
 
 // A run whose validation never moves from its start is named (demo seed 3's log: 10.78 mm
 // in the first epoch, 10.70 mm at best after 1800 steps); one that learns is not.
-// Crops keep the sensor's handedness unless flips are asked for: a depth camera's errors
-// are not mirror-symmetric (one-sided projector shadows, fixed-pattern error at fixed
-// pixels the meshgrid locates).
-TEST_F(TrainerTest, CropsAreNotFlippedUnlessAsked) {
-  EXPECT_FALSE(TrainOptions().flip);
+// Crops are flipped unless turned off (a sensor whose errors are one-sided: projector
+// shadows, fixed-pattern error at fixed pixels the meshgrid locates).
+TEST_F(TrainerTest, CropsAreFlippedUnlessTurnedOff) {
+  EXPECT_TRUE(TrainOptions().flip);
   EXPECT_FALSE(TrainOptions().ToJson().contains("flip"));  // as models made before the option
-  TrainOptions flipping;
-  flipping.flip = true;
-  EXPECT_EQ(flipping.ToJson()["flip"], true);
+  TrainOptions unflipped;
+  unflipped.flip = false;
+  EXPECT_EQ(unflipped.ToJson()["flip"], false);
 
   const DatasetManifest manifest = ReadManifest(Dataset());
   std::vector<const DatasetSample*> samples;
@@ -177,12 +181,7 @@ TEST_F(TrainerTest, CropsAreNotFlippedUnlessAsked) {
   CropOptions options;
   options.crop = 32;
   options.batch = 16;
-  EXPECT_FALSE(options.flip);
-  CropSampler plain(&store, options, 5);
-  for (int k = 0; k < 4; ++k) {
-    for (const bool f : plain.Next().flipped) EXPECT_FALSE(f);
-  }
-  options.flip = true;
+  EXPECT_TRUE(options.flip);
   CropSampler mirrored(&store, options, 5);
   size_t flipped = 0, total = 0;
   for (int k = 0; k < 4; ++k) {
@@ -193,6 +192,11 @@ TEST_F(TrainerTest, CropsAreNotFlippedUnlessAsked) {
   }
   EXPECT_GT(flipped, total / 4);  // about half: 1/2 each
   EXPECT_LT(flipped, 3 * total / 4);
+  options.flip = false;
+  CropSampler plain(&store, options, 5);
+  for (int k = 0; k < 4; ++k) {
+    for (const bool f : plain.Next().flipped) EXPECT_FALSE(f);
+  }
 }
 
 TEST(NotLearningWarning, NamesARunThatStayedAtItsStart) {
