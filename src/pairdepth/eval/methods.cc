@@ -35,7 +35,9 @@ class FilterDepthMethod : public DepthMethod {
   }
   std::string Name() const override { return FilterMethodName(params_.method); }
   cv::Mat Predict(const SampleImages& images, const DatasetSample&) override {
-    if (region_radii_ == 0) return Filter(images, cv::Rect());
+    if (region_radii_ == 0) {
+      return Filter(images, cv::Rect(0, 0, images.lq_depth_m.cols, images.lq_depth_m.rows));
+    }
     cv::Mat out = cv::Mat::zeros(images.lq_depth_m.size(), CV_32FC1);
     const cv::Rect roi = ScoredRegion(images, MarginPx());
     if (roi.area() > 0) Filter(images, roi).copyTo(out(roi));
@@ -46,12 +48,9 @@ class FilterDepthMethod : public DepthMethod {
 
  private:
   int MarginPx() const { return region_radii_ * FilterKernelRadiusPx(params_); }
-  // The filter of `roi` of the sample (an empty rect: the whole frame).
+  // The filter of `roi` of the sample.
   cv::Mat Filter(const SampleImages& images, const cv::Rect& roi) const {
     const bool guided = FilterMethodNeedsGuide(params_.method);
-    if (roi.area() == 0) {
-      return FilterDepth(images.lq_depth_m, guided ? images.lq_color : cv::Mat(), params_);
-    }
     return FilterDepth(images.lq_depth_m(roi), guided ? images.lq_color(roi) : cv::Mat(), params_);
   }
 
