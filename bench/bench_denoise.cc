@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
   app.add_option("--device", device, "cpu or cuda")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
-  pairdepth::SetProgressEnabled(false);
+  pairdepth::bench::InitBenchProcess(0);
 
   try {
     torch::set_num_threads(threads);

@@ -57,6 +57,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_temporal: need --frames >= 2, --threads >= 1, sizes >= 16\n");
     return 2;
   }
+  pairdepth::bench::InitBenchProcess(0);
 
   // An untrained stack goes to a temporary folder, removed at exit.
   struct TempFolder {

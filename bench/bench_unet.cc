@@ -72,11 +72,11 @@ int main(int argc, char** argv) {
   app.add_option("--sweep", sweep, "comma-separated widths for the sweep (empty: none)");
   app.add_flag("--train,!--no-train", train, "measure training throughput in the sweep");
   app.add_flag("--glibc-default-malloc", default_malloc,
-               "leave glibc's malloc thresholds alone (pairdepth, Denoiser and the trainers set "
+               "leave glibc's malloc thresholds alone (InitProcess, which pairdepth calls, sets "
                "RetainFreedMemory); shows what the page faults of mmap'd activations cost");
   CLI11_PARSE(app, argc, argv);
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // show each figure as it is measured
-  if (!default_malloc) pairdepth::RetainFreedMemory();
+  pairdepth::bench::InitBenchProcess(0, !default_malloc);
 
   torch::set_num_threads(threads);
   torch::manual_seed(0);

@@ -9,10 +9,23 @@
 #include <utility>
 #include <vector>
 
+#include "pairdepth/util/process.h"
 #include "pairdepth/util/stats.h"
 #include "pairdepth/util/timer.h"
 
 namespace pairdepth::bench {
+
+// The process set-up of a bench or eval program (util/process.h): warnings only, no progress
+// bars, `threads` pool workers (0 = all cores), freed memory kept (as `pairdepth` does)
+// unless `retain_freed_memory` is false.
+inline void InitBenchProcess(int threads, bool retain_freed_memory = true) {
+  ProcessOptions process;
+  process.log_level = "warn";
+  process.quiet = true;
+  process.threads = threads;
+  process.retain_freed_memory = retain_freed_memory;
+  InitProcess(process);
+}
 
 // The 1- and 5-minute load averages ("1.02 0.98"): a figure taken on a busy machine says so.
 inline std::string LoadAverage() {

@@ -30,6 +30,8 @@
 #include "pairdepth/util/stats.h"
 #include "pairdepth/util/timer.h"
 
+#include "bench_util.h"
+
 namespace fs = std::filesystem;
 using namespace pairdepth;
 
@@ -138,9 +140,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "Worker threads (0 = all cores)");
   app.add_flag("--keep", keep, "Keep the simulated pairs for another run");
   CLI11_PARSE(app, argc, argv);
-  InitLogging("warn", true);
-  SetProgressEnabled(false);
-  SetNumThreads(threads);
+  bench::InitBenchProcess(threads);
   AlignOptions align;
   if (frames > 0) align.frames = frames;
 

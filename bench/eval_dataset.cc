@@ -27,6 +27,8 @@
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
 
+#include "bench_util.h"
+
 namespace fs = std::filesystem;
 using namespace pairdepth;
 
@@ -58,9 +60,7 @@ int main(int argc, char** argv) {
   double max_gap_ms = 15.0;
   app.add_option("--max-gap-ms", max_gap_ms, "The builder's --max-gap-ms");
   CLI11_PARSE(app, argc, argv);
-  InitLogging("warn", true);
-  SetProgressEnabled(false);
-  SetNumThreads(threads);
+  bench::InitBenchProcess(threads);
 
   std::vector<DatasetPair> found, truth_pairs;
   std::vector<fs::path> seqs;

@@ -23,6 +23,8 @@
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
 
+#include "bench_util.h"
+
 namespace fs = std::filesystem;
 using namespace pairdepth;
 
@@ -36,9 +38,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-evaluations", max_evaluations, "Search budget per method");
   app.add_option("--threads", threads, "Worker threads (0 = all cores)");
   CLI11_PARSE(app, argc, argv);
-  InitLogging("warn", true);
-  SetProgressEnabled(false);
-  SetNumThreads(threads);
+  bench::InitBenchProcess(threads);
   try {
     const Recording lq = ReadNativeRecording(fs::path(sim) / "lq");
     const fs::path truth_path = fs::path(sim) / "truth.json";

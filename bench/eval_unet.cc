@@ -50,9 +50,10 @@
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/logging.h"
-#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/warp/optical_flow.h"
+
+#include "bench_util.h"
 
 namespace fs = std::filesystem;
 using namespace pairdepth;
@@ -340,9 +341,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "eval_unet: pass --model MODEL or --temporal MODELS\n");
     return 2;
   }
-  InitLogging("warn", true);
-  SetNumThreads(threads);
-  RetainFreedMemory();  // as pairdepth does
+  bench::InitBenchProcess(threads);
   torch::set_num_threads(GetNumThreads());
 
   // Bad input (a missing dataset or model, a broken stack) is one line and exit code 1.

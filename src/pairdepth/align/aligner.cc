@@ -19,7 +19,6 @@
 #include "pairdepth/align/frame_matching.h"
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/util/check.h"
-#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 #include "pairdepth/util/stats.h"
@@ -524,7 +523,6 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
                                 const AlignOptions& requested) {
   requested.Check();
   AlignOptions options = requested;
-  RetainFreedMemory();  // a third of the CPU time went to page faults without it
   const StageTimer start;
   AlignmentResult result;
   auto record_stage = [&](const std::string& name, double wall_s, double cpu_s) {

@@ -32,7 +32,7 @@ AlignOptions FastOptions() {
 class AlignerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    SetProgressEnabled(false);
+    InitTestProcess();
     dir_ = new ScopedTempDir();
     SimulateOptions options;
     options.seed = 5;
@@ -258,7 +258,7 @@ TEST_F(AlignerTest, SigmaIncludesTheSpreadOfTheSolutionAndCoversTheError) {
 // Issue 8's take: the tiny preset's first 2 s (the person turning on the spot, the wall
 // beyond the HQ's range), which once aligned 3.3° and 141 mm off reporting ±0.04°.
 TEST(AlignDegenerate, ANearPlanarTakeIsRefusedAsNotDetermined) {
-  SetProgressEnabled(false);
+  InitTestProcess();
   ScopedTempDir dir;
   SimulateOptions sim;
   sim.preset = "tiny";
@@ -296,7 +296,7 @@ TEST(AlignDegenerate, ANearPlanarTakeIsRefusedAsNotDetermined) {
 
 // One LQ and one HQ frame of the same instant (a still pair), simulated.
 TEST(AlignStill, ASingleFramePairAlignsWithAGivenOffset) {
-  SetProgressEnabled(false);
+  InitTestProcess();
   ScopedTempDir dir;
   SimulateOptions sim;
   sim.seed = 3;

@@ -1,14 +1,12 @@
 #include "pairdepth/align/extrinsic.h"
 
 #include <ceres/ceres.h>
-#include <glog/logging.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
-#include <mutex>
 #include <Eigen/Eigenvalues>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
@@ -228,7 +226,6 @@ RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
                           const Rigid3d& initial_lq_from_hq, const RefineOptions& options) {
   THROW_CHECK_GT(options.robust_scale_px, 0.0);
   THROW_CHECK(!takes.empty());
-  RouteCeresLogging();
   RigRefineResult result;
   result.lq_from_hq = initial_lq_from_hq;
   for (const TakeCorrespondences& take : takes) {
@@ -482,38 +479,6 @@ SolutionSpread JackknifeSpread(const std::vector<TakeCorrespondences>& takes,
     spread.time_offset_std_s[k] = std::sqrt((g - 1.0) / g * var);
   }
   return spread;
-}
-
-namespace {
-
-// glog messages (Ceres's) as spdlog debug lines.
-class SpdlogSink : public google::LogSink {
- public:
-  void send(google::LogSeverity severity, const char* /*full_filename*/,
-            const char* base_filename, int line, const google::LogMessageTime& /*time*/,
-            const char* message, size_t message_len) override {
-    spdlog::debug("ceres ({}:{}, severity {}): {}", base_filename, line, static_cast<int>(severity),
-                  std::string(message, message_len));
-  }
-};
-
-}  // namespace
-
-void RouteCeresLogging() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    if (!google::IsGoogleLoggingInitialized()) google::InitGoogleLogging("pairdepth");
-    // No log files, nothing on stderr but a fatal error; every message to the sink.
-    for (google::LogSeverity s : {google::GLOG_INFO, google::GLOG_WARNING, google::GLOG_ERROR,
-                                  google::GLOG_FATAL}) {
-      google::SetLogDestination(s, "");
-    }
-    FLAGS_logtostderr = false;
-    FLAGS_alsologtostderr = false;
-    FLAGS_stderrthreshold = google::GLOG_FATAL;
-    static SpdlogSink sink;
-    google::AddLogSink(&sink);
-  });
 }
 
 }  // namespace pairdepth

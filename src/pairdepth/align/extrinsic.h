@@ -147,8 +147,5 @@ int ImageTile3x3(const Eigen::Vector2d& pixel, int width, int height);
 SolutionSpread JackknifeSpread(const std::vector<TakeCorrespondences>& takes,
                                const RigRefineResult& solution, const RefineOptions& options);
 
-// Routes glog (Ceres's logger) into spdlog at debug level, once per process, so that a
-// run at the default level shows nothing from Ceres (RefineRig calls it).
-void RouteCeresLogging();
 
 }  // namespace pairdepth

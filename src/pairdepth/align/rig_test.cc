@@ -15,7 +15,7 @@ namespace pairdepth {
 namespace {
 
 TEST(AlignRig, SolvesOneRigOverTakesAndNamesTheTakeWhoseRigMoved) {
-  SetProgressEnabled(false);
+  InitTestProcess();
   ScopedTempDir dir;
   SimulateOptions sim;
   sim.seed = 21;

@@ -47,7 +47,7 @@ cv::Mat HqDepth(const PinholeCamera& cam) {
 class BuilderTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    SetProgressEnabled(false);
+    InitTestProcess();
     root_ = dir_.path();
     RecordingMetadata lq;
     lq.sensor = "test LQ";
@@ -300,7 +300,7 @@ TargetAccuracy MeasureTargets(const fs::path& dataset, const BuildDatasetReport&
 // A simulated pair (default preset, 1 s) with its true alignment: the targets match the
 // simulator's clean depth within the HQ sensor's noise; the clean-ups matter.
 TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
-  SetProgressEnabled(false);
+  InitTestProcess();
   ScopedTempDir dir;
   SimulateOptions sim;
   sim.seed = 3;
@@ -374,7 +374,7 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
 // builder counts them per sample and per sequence, the manifest keeps the counts, the
 // contact sheet adds the worst sample, and the hidden-surface test leaves far fewer.
 TEST(BuilderSimulated, TargetCheckCountsTargetsOffTheLqDepth) {
-  SetProgressEnabled(false);
+  InitTestProcess();
   ScopedTempDir dir;
   SimulateOptions sim;
   sim.scene = "gaps";

@@ -1,5 +1,5 @@
 pairdepth_add_library(NAME eval
-  SRCS metrics.cc evaluate.cc methods.cc report.cc
+  SRCS metrics.cc evaluate.cc methods.cc report_tables.cc report.cc
   DEPS pairdepth_filters pairdepth_dataset pairdepth_io pairdepth_util
        opencv_core opencv_imgproc opencv_imgcodecs)
 

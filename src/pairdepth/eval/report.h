@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "pairdepth/eval/evaluate.h"
+#include "pairdepth/eval/report_tables.h"  // MarkdownTables, MetricDefinitions
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/training_log.h"
 
@@ -36,12 +37,7 @@ struct ReportOptions {
 // The report's figures as JSON ("format": "pairdepth-eval-report").
 Json ReportToJson(const EvaluationResult& result, const ReportOptions& options);
 
-// The Markdown tables: one row per method (RMSE mm, its ratio to raw, MAE, median, the
-// error bands, coverage, flicker, frames), then the RMSE by distance bin.
-std::string MarkdownTables(const EvaluationResult& result);
 
-// The metric definitions, as (term, definition) pairs, with the options' thresholds.
-std::vector<std::pair<std::string, std::string>> MetricDefinitions(const MetricsOptions& options);
 
 // The self-contained HTML page.
 std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options);
@@ -51,7 +47,5 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
 void WriteReport(const EvaluationResult& result, const ReportOptions& options,
                  const std::filesystem::path& report_dir, bool force);
 
-// Standard base64 (RFC 4648, with padding).
-std::string Base64Encode(const std::string& bytes);
 
 }  // namespace pairdepth

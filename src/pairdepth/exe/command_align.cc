@@ -31,7 +31,7 @@ void PrintAlignment(const AlignmentResult& r) {
   std::printf(
       "lq_from_hq: rotation xyzw [%.6f %.6f %.6f %.6f] (%.3f° ± %.4f°), translation "
       "[%.4f %.4f %.4f] m (± %.2f mm)%s\n",
-      q[0], q[1], q[2], q[3], 2.0 * std::acos(std::min(1.0, std::abs(q[3]))) * 180.0 / M_PI,
+      q[0], q[1], q[2], q[3], RotationDifferenceDeg(r.lq_from_hq, Rigid3d::Identity()),
       r.rotation_std_deg, t.x(), t.y(), t.z(), r.translation_std_m * 1e3,
       r.extrinsic_source == "estimated" ? "" : (" (from " + r.extrinsic_source + ")").c_str());
   std::printf(

@@ -1,8 +1,6 @@
 // pairdepth train --dataset DIR --out MODEL: the first-level UNet denoiser; with --stage,
 // the paper's two-level stack (U1, U2, U, out-of-fold predictions, the temporal model L).
 
-#include <torch/torch.h>
-
 #include <cstdio>
 #include <tuple>
 
@@ -92,7 +90,7 @@ class TrainCommand : public Command {
     options_.seed = static_cast<uint64_t>(seed_);
     if (!(cache_gb_ >= 0.0)) THROW_INPUT_ERROR << "--cache-gb: need >= 0";
     options_.cache_bytes = static_cast<size_t>(cache_gb_ * (1ull << 30));
-    torch::set_num_threads(GetNumThreads());
+    SetTrainingThreads(GetNumThreads());
     if (stage_ != "unet") return RunStack();
     const TrainReport r = TrainUNet(dataset_, out_, options_);
     THROW_CHECK(r.complete);

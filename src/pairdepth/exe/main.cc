@@ -11,9 +11,7 @@
 #include "pairdepth/exe/command.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/json.h"
-#include "pairdepth/util/logging.h"
-#include "pairdepth/util/memory.h"
-#include "pairdepth/util/parallel.h"
+#include "pairdepth/util/process.h"
 
 #ifndef PAIRDEPTH_VERSION
 #define PAIRDEPTH_VERSION "unknown"
@@ -71,9 +69,11 @@ int Main(int argc, char** argv) {
     return app.exit(error);
   }
 
-  InitLogging(log_level, quiet);
-  SetNumThreads(threads);
-  RetainFreedMemory();
+  ProcessOptions process;
+  process.log_level = log_level;
+  process.quiet = quiet;
+  process.threads = threads;
+  InitProcess(process);
 
   for (size_t i = 0; i < commands.size(); ++i) {
     if (!subcommands[i]->parsed()) continue;

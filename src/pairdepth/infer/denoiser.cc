@@ -11,7 +11,6 @@
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
-#include "pairdepth/util/memory.h"
 
 namespace pairdepth {
 
@@ -48,7 +47,6 @@ Denoiser::Denoiser(const fs::path& model_folder, const DenoiserOptions& options)
   Impl& m = *impl_;
   m.device = ParseDevice(options.device);  // before the (slower) load: fail fast
   m.device_name = options.device;
-  RetainFreedMemory();  // every forward pass allocates and frees 20-40 MB activations
   THROW_CHECK_GE(options.threads, 0);
   if (options.threads > 0) torch::set_num_threads(options.threads);
   // A stack folder (train --stage all) stands for its first-level U.

@@ -36,7 +36,7 @@ class DenoiserTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     torch::set_num_threads(1);
-    SetProgressEnabled(false);
+    InitTestProcess();
     sim_dir_ = new ScopedTempDir();
     SimulateOptions options;
     options.preset = "tiny";
@@ -96,11 +96,11 @@ class DenoiserTest : public ::testing::Test {
 
 ScopedTempDir* DenoiserTest::sim_dir_ = nullptr;
 
-// A forward pass at 640×480 allocates and frees 20–40 MB activations; with glibc's default
-// thresholds each one is a fresh mmap whose pages fault in again (bench_unet: 4× slower).
-// Constructing a Denoiser must keep freed memory for reuse, for library users as for the CLI.
-// Registered before the fixture's tests, so nothing in this process has set it yet.
-TEST(DenoiserMemoryTest, ConstructingADenoiserRetainsFreedMemory) {
+// A library leaves the process's settings alone (util/process.h): constructing a Denoiser
+// does not change glibc's malloc thresholds; InitProcess, which `pairdepth` and the bench
+// programs call, keeps freed memory (util/process_test.cc). Registered before the
+// fixture's tests, so nothing in this process has set it yet.
+TEST(DenoiserMemoryTest, ConstructingADenoiserLeavesTheAllocatorAlone) {
 #if !defined(__GLIBC__)
   GTEST_SKIP() << "the malloc thresholds are glibc's";
 #endif
@@ -119,13 +119,9 @@ TEST(DenoiserMemoryTest, ConstructingADenoiserRetainsFreedMemory) {
   UNet model(options);
   SaveModel(dir / "model", model, Json::object(), Json::object(), false);
   const Denoiser denoiser(dir / "model", DenoiserOptions{});
-  PageFaultsPerMallocCycle(kBytes, 1);  // the first use faults its pages in once
-  const double after = PageFaultsPerMallocCycle(kBytes, 5);
+  const double after = PageFaultsPerMallocCycle(kBytes, 2);
   ASSERT_GE(after, 0.0) << "allocation failed";
-  EXPECT_GT(before, 10000.0);
-  EXPECT_LT(after, 100.0) << "after constructing a Denoiser, a freed 48 MiB block still goes "
-                             "back to the kernel ("
-                          << before << " faults per cycle before)";
+  EXPECT_GT(after, 0.5 * before) << "constructing a Denoiser changed the process's allocator";
 }
 
 TEST_F(DenoiserTest, UntrainedResidualModelReturnsInputDepthOnTheMask) {

@@ -14,7 +14,6 @@
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
-#include "pairdepth/util/memory.h"
 
 namespace pairdepth {
 
@@ -52,7 +51,6 @@ TemporalDenoiser::TemporalDenoiser(const fs::path& stack, const TemporalDenoiser
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.stack = stack;
-  RetainFreedMemory();  // every forward pass allocates and frees 20-40 MB activations
   std::error_code ec;
   if (!fs::is_directory(stack, ec)) {
     THROW_INPUT_ERROR << stack.string() << ": model stack folder does not exist";

@@ -26,7 +26,7 @@ class TemporalDenoiserTest : public ::testing::Test {
  protected:
   void SetUp() override {
     torch::set_num_threads(1);
-    SetProgressEnabled(false);
+    InitTestProcess();
     torch::manual_seed(0);
     cv::RNG rng(5);
     for (int t = 0; t < 6; ++t) {

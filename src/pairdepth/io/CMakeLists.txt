@@ -1,5 +1,5 @@
 pairdepth_add_library(NAME io
-  SRCS image_io.cc recording.cc recording_writer.cc readers.cc recording_stats.cc visualize.cc
+  SRCS image_io.cc recording.cc recording_writer.cc readers.cc recording_stats.cc visualize.cc html.cc
        video.cc k4a_calibration.cc k4a_reader.cc rosbag_reader.cc stray_reader.cc
   DEPS pairdepth_geometry pairdepth_util opencv_core opencv_imgproc opencv_imgcodecs)
 # FFmpeg and ROS stay private to io/: no header of io/ includes theirs.
@@ -10,6 +10,7 @@ target_link_libraries(pairdepth_io PRIVATE PkgConfig::FFMPEG pairdepth::rosbag)
 set_source_files_properties(rosbag_reader.cc rosbag_reader_test.cc PROPERTIES
                             COMPILE_OPTIONS "-Wno-maybe-uninitialized")
 
+pairdepth_add_test(FOLDER io NAME html_test SRCS html_test.cc DEPS pairdepth_io)
 pairdepth_add_test(FOLDER io NAME image_io_test SRCS image_io_test.cc DEPS pairdepth_io LABELS reader)
 pairdepth_add_test(FOLDER io NAME recording_test SRCS recording_test.cc DEPS pairdepth_io LABELS reader)
 pairdepth_add_test(FOLDER io NAME readers_test SRCS readers_test.cc DEPS pairdepth_io LABELS reader)

@@ -43,7 +43,6 @@
 
 namespace pairdepth {
 
-inline constexpr int64_t kTemporalInputChannels = kUNetInputChannels + 1;  // without channels 9-10
 inline constexpr double kPreviousScaleM = 0.05;  // channels 9-10: 5 cm = 1, clipped
 
 struct ConvLstmState {
@@ -67,19 +66,6 @@ class ConvLstmCellImpl : public torch::nn::Module {
   int64_t hidden_;
 };
 TORCH_MODULE(ConvLstmCell);
-
-struct TemporalUNetOptions {
-  int width = 8;         // channels at full resolution; level l has width * 2^l
-  int levels = 3;        // downsamplings; inputs are padded to 2^levels
-  bool residual = true;  // predict depth as first-level prediction + correction
-  // Channels 9-10 (above). model.json files written before this option existed read as
-  // false.
-  bool previous_inputs = true;
-  void Check() const;  // InputError naming the bad field
-  int64_t InputChannels() const { return kTemporalInputChannels + (previous_inputs ? 2 : 0); }
-  bool operator==(const TemporalUNetOptions& other) const;
-  int64_t PadMultiple() const { return int64_t{1} << levels; }
-};
 
 // One frame: the first-level UNet's input and its prediction [N,1,H,W] metres.
 struct TemporalInput {

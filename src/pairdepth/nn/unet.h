@@ -25,14 +25,14 @@
 
 #include <torch/torch.h>
 
+#include "pairdepth/nn/network_options.h"
+
 #include <array>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
 namespace pairdepth {
-
-inline constexpr int64_t kUNetInputChannels = 8;
 
 // Fills the holes (0) of depth [N,1,H,W] by push–pull: the valid depth is averaged down a
 // pyramid of 2x2 blocks (weighted by validity) and each hole takes the value of the finest
@@ -45,31 +45,6 @@ torch::Tensor FillDepthHoles(const torch::Tensor& depth_m);
 // the person's silhouette is then filled with the person's depth, not a blend with the
 // wall behind it (a hole of a mask with no valid depth falls back to all valid depth).
 torch::Tensor FillDepthHolesWithinMask(const torch::Tensor& depth_m, const torch::Tensor& mask);
-
-// Maps raw inputs to the network's range. Stored with the model (model.json
-// "normalization"); a trainer may fit it to its data (depth mean/std, colour mean/std).
-struct InputNormalization {
-  double depth_offset_m = 2.0;                           // subtracted from depth, metres
-  double depth_scale_m = 1.0;                            // then divided by this, metres (> 0)
-  std::array<double, 3> color_mean = {0.5, 0.5, 0.5};    // RGB, of colour in [0, 1]
-  std::array<double, 3> color_std = {0.25, 0.25, 0.25};  // RGB, > 0
-  void Check() const;                                    // InputError naming the bad field
-  bool operator==(const InputNormalization& other) const;
-};
-
-struct UNetOptions {
-  int width = 16;          // channels at full resolution; level l has width * 2^l
-  int levels = 4;          // downsamplings (the paper: 4); inputs are padded to 2^levels
-  bool residual = true;    // predict depth as input depth + correction
-  bool batch_norm = true;  // BatchNorm after every 3×3 convolution
-  bool fill_holes = true;  // fill LQ holes (FillDepthHoles) before the network and the residual
-  // Fill holes inside the mask from the mask's own depth (FillDepthHolesWithinMask).
-  // model.json files written before this option existed read as false.
-  bool fill_within_mask = true;
-  void Check() const;      // InputError naming the bad field
-  bool operator==(const UNetOptions& other) const;
-  int64_t PadMultiple() const { return int64_t{1} << levels; }
-};
 
 // One frame or a batch: colour [N,3,H,W] RGB in [0,1], depth_m [N,1,H,W] metres (0 = hole),
 // mask [N,1,H,W] 0/1. `xy` is optional [N,2,H,W] (MeshGrid): leave it undefined when the

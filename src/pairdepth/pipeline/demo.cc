@@ -14,6 +14,7 @@
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/readers.h"
 #include "pairdepth/pipeline/evaluation.h"
+#include "pairdepth/sim/noise_json.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/digest.h"
 #include "pairdepth/util/files.h"

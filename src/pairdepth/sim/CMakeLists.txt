@@ -1,5 +1,5 @@
 pairdepth_add_library(NAME sim
-  SRCS scene.cc figure.cc textures.cc raycast.cc noise.cc clock.cc simulator.cc
+  SRCS scene.cc figure.cc textures.cc raycast.cc noise.cc noise_json.cc clock.cc simulator.cc
   DEPS pairdepth_io pairdepth_geometry pairdepth_util opencv_core opencv_imgproc)
 
 pairdepth_add_test(FOLDER sim NAME scene_test SRCS scene_test.cc DEPS pairdepth_sim opencv_features2d)

@@ -9,6 +9,8 @@
 #include <random>
 #include <vector>
 
+#include "pairdepth/sim/splitmix64.h"
+
 namespace pairdepth {
 
 struct SensorClockOptions {
@@ -31,8 +33,8 @@ struct ClockFrame {
 // reorder two frames is clamped 1 µs after the previous one).
 std::vector<ClockFrame> SimulateClock(const SensorClockOptions& options, std::mt19937_64* rng);
 
-// SplitMix64: derives independent, reproducible seeds (per sequence, stream, frame).
-uint64_t SplitMix64(uint64_t x);
+// A seed derived from `seed` and up to three indices (sequence, stream, frame) by
+// chained SplitMix64 (sim/splitmix64.h).
 uint64_t DeriveSeed(uint64_t seed, uint64_t a, uint64_t b = 0, uint64_t c = 0);
 
 }  // namespace pairdepth

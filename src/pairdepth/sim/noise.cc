@@ -44,6 +44,7 @@
 #include <xmmintrin.h>
 #endif
 
+#include "pairdepth/sim/splitmix64.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
 
@@ -55,18 +56,11 @@ constexpr double kPi = 3.14159265358979323846;
 // ---------------------------------------------------------------------------------------
 // Random numbers.
 
-// splitmix64's output function (Steele, Lea, Flood 2014): a bijective 64-bit mixer.
-inline uint64_t Mix64(uint64_t z) {
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-  return z ^ (z >> 31);
-}
-
 // Seeds of independent streams derived from one seed.
 constexpr uint64_t kStreamField = 1;
 constexpr uint64_t kStreamRows = 1000;  // + row index
 inline uint64_t StreamSeed(uint64_t seed, uint64_t stream) {
-  return Mix64(seed ^ Mix64(stream + 0x9E3779B97F4A7C15ULL));
+  return SplitMix64Mix(seed ^ SplitMix64(stream));
 }
 
 // Tables of the 128-layer ziggurat for the standard normal (Marsaglia & Tsang 2000, "The
@@ -131,10 +125,7 @@ const NormalQuantileTable& NormalQuantiles() {
 class RowRng {
  public:
   explicit RowRng(uint64_t seed) : state_(seed), zig_(&Ziggurat()) {}
-  uint64_t Next() {
-    state_ += 0x9E3779B97F4A7C15ULL;
-    return Mix64(state_);
-  }
+  uint64_t Next() { return SplitMix64Mix(state_ += kSplitMix64Gamma); }
   // Uniform in [0, 1).
   double Uniform() { return static_cast<double>(Next() >> 11) * 0x1.0p-53; }
   // Uniform in (0, 1).
@@ -193,8 +184,8 @@ class LaneRng {
   explicit LaneRng(uint64_t seed) {
     uint32_t words[16];
     for (int i = 0; i < 8; ++i) {
-      seed += 0x9E3779B97F4A7C15ULL;
-      const uint64_t z = Mix64(seed);
+      seed += kSplitMix64Gamma;
+      const uint64_t z = SplitMix64Mix(seed);
       words[2 * i] = static_cast<uint32_t>(z);
       words[2 * i + 1] = static_cast<uint32_t>(z >> 32);
     }

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "pairdepth/sim/scene.h"
+#include "pairdepth/sim/splitmix64.h"
 
 namespace pairdepth {
 namespace scene_internal {
@@ -21,19 +22,13 @@ namespace scene_internal {
 cv::Scalar Hsv(double h, double s, double v);
 
 // ---------------------------------------------------------------------------------------
-// Random numbers: splitmix64, the same sequence on every platform and standard library
-// (std::uniform_real_distribution is implementation-defined).
+// Random numbers: a splitmix64 stream (sim/splitmix64.h), with the draws the scene needs.
 class Rng {
  public:
   explicit Rng(uint64_t seed) : state_(seed) {}
-  uint64_t Next() {
-    uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
+  uint64_t Next() { return SplitMix64Mix(state_ += kSplitMix64Gamma); }
   // [0, 1)
-  double Uniform() { return static_cast<double>(Next() >> 11) * (1.0 / 9007199254740992.0); }
+  double Uniform() { return static_cast<double>(Next() >> 11) * 0x1.0p-53; }
   double Uniform(double lo, double hi) { return lo + (hi - lo) * Uniform(); }
   // [lo, hi], inclusive.
   int UniformInt(int lo, int hi) {

@@ -66,12 +66,6 @@ struct SimulateOptions {
   void Check() const;  // InputError naming the bad field
 };
 
-// The LQ noise model's parameters as JSON: the "noise" object of truth.json's "lq".
-Json LqNoiseToJson(const LqDepthNoiseOptions& options);
-// `base` with the keys of a JSON object overridden; an unknown key, a value that is not a
-// number or one out of its range is an InputError naming `name` and the key.
-LqDepthNoiseOptions LqNoiseFromJson(const Json& json, const std::string& name,
-                                    LqDepthNoiseOptions base = {});
 // --lq-noise: an inline JSON object ('{"lowfreq_temporal_share": 1}') or a JSON file with
 // such an object, or a simulated take's truth.json (its LQ noise is used); "" = the defaults.
 LqDepthNoiseOptions LoadLqNoise(const std::string& file_or_inline);

@@ -8,6 +8,7 @@
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/readers.h"
 #include "pairdepth/io/recording_stats.h"
+#include "pairdepth/sim/noise_json.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/testing.h"

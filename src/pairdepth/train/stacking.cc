@@ -11,10 +11,10 @@
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/nn/unet.h"
+#include "pairdepth/train/training_core.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/logging.h"
-#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 #include "pairdepth/util/timer.h"
@@ -160,15 +160,11 @@ FirstLevelReport TrainFirstLevel(const fs::path& dataset, const fs::path& models
 
 PredictReport PredictFirstLevel(const fs::path& dataset, const fs::path& models,
                                 const PredictOptions& options) {
-  RetainFreedMemory();  // every forward pass allocates and frees 20-40 MB activations
   const auto start = std::chrono::steady_clock::now();
   if (options.device != "cpu" && options.device != "cuda") {
     THROW_INPUT_ERROR << "--device '" << options.device << "': expected cpu or cuda";
   }
-  if (options.device == "cuda" && !torch::cuda::is_available()) {
-    THROW_INPUT_ERROR << "--device cuda: this LibTorch has no CUDA device available";
-  }
-  const torch::Device device(options.device == "cuda" ? torch::kCUDA : torch::kCPU);
+  const torch::Device device = TrainingDevice(options.device);
   const fs::path manifest_path = dataset / "manifest.json";
   DatasetManifest manifest = ReadManifest(dataset);
   std::error_code ec;

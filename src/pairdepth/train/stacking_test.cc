@@ -30,7 +30,7 @@ namespace {
 class StackingTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    SetProgressEnabled(false);
+    InitTestProcess();
     torch::set_num_threads(1);
     dir_ = new ScopedTempDir();
     // Frame stride 2: fewer, less redundant samples, a faster test.

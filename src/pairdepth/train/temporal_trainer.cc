@@ -16,10 +16,10 @@
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/train/trainer.h"
+#include "pairdepth/train/training_core.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
-#include "pairdepth/util/memory.h"
 #include "pairdepth/util/progress.h"
 
 namespace pairdepth {
@@ -340,15 +340,11 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
                                   const TemporalTrainOptions& options) {
   TemporalTrainOptions o = options;
   o.Check();
-  RetainFreedMemory();  // each step allocates and frees tens of MB of activations
   std::error_code ec;
   if (fs::exists(out, ec) && !o.force) {
     THROW_INPUT_ERROR << out.string() << " already exists; pass --force to replace it";
   }
-  if (o.device == "cuda" && !torch::cuda::is_available()) {
-    THROW_INPUT_ERROR << "--device cuda: this LibTorch has no CUDA device available";
-  }
-  const torch::Device device(o.device == "cuda" ? torch::kCUDA : torch::kCPU);
+  const torch::Device device = TrainingDevice(o.device);
   const DatasetManifest manifest = ReadManifest(dataset_dir);
   const std::string manifest_file = (dataset_dir / "manifest.json").string();
   const int stride = manifest.options.is_object() && manifest.options.contains("frame_stride") &&
@@ -379,21 +375,12 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
   const size_t sequences = std::max<size_t>(1, by_sequence.size());
   const size_t val_per_sequence =
       o.val_frames == 0 ? 0 : std::max<size_t>(1, static_cast<size_t>(o.val_frames) / sequences);
-  for (const DatasetSequence& seq : manifest.sequences) {
-    auto it = by_sequence.find(seq.name);
-    if (it == by_sequence.end()) continue;
-    std::vector<const DatasetSample*>& list = it->second;
-    std::sort(list.begin(), list.end(), [](const DatasetSample* a, const DatasetSample* b) {
-      return a->lq_frame < b->lq_frame;
-    });
-    size_t held = static_cast<size_t>(std::ceil(o.val_share * static_cast<double>(list.size())));
-    if (o.val_share == 0.0) held = 0;
-    held = std::min(held, list.size() > 1 ? list.size() - 1 : 0);
-    train_samples.insert(train_samples.end(), list.begin(), list.end() - held);
+  for (const SequenceSplit& split : SplitSequences(manifest, by_sequence, o.val_share)) {
+    train_samples.insert(train_samples.end(), split.train.begin(), split.train.end());
     // Validation: the first val_per_sequence of the held-out end, streamed in order.
-    const size_t take = std::min(held, val_per_sequence);
+    const size_t take = std::min(split.held.size(), val_per_sequence);
     for (size_t k = 0; k < take; ++k) {
-      val_samples.push_back(list[list.size() - held + k]);
+      val_samples.push_back(split.held[k]);
       val_starts.push_back(k == 0);
     }
   }
@@ -562,12 +549,9 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
                              {"epoch", e.epoch},
                              {"step", e.step}},
                             true);
-        } else if (++bad_epochs > o.plateau_patience) {
-          lr = std::max(o.min_learning_rate, lr * o.plateau_factor);
-          for (auto& group : adam.param_groups()) {
-            static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-          }
-          bad_epochs = 0;
+        } else if (PlateauRule{o.plateau_factor, o.plateau_patience, o.min_learning_rate}.Update(
+                       false, &bad_epochs, &lr)) {
+          SetLearningRate(adam, lr);
         }
         WriteFileAtomic(partial / kTrainingLogName, TrainingLogCsv(log), true, false);
         if (o.time_limit_s > 0 && elapsed() > o.time_limit_s) break;

@@ -24,7 +24,7 @@
 #include <vector>
 
 #include "pairdepth/dataset/dataset.h"
-#include "pairdepth/nn/temporal_unet.h"
+#include "pairdepth/nn/network_options.h"
 #include "pairdepth/util/json.h"
 
 namespace pairdepth {

@@ -178,7 +178,7 @@ TEST(TemporalStreamsTest, StreamsFollowTheirSequenceAndRestartAtBreaksAndAfterTh
 class TemporalStackTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    SetProgressEnabled(false);
+    InitTestProcess();
     torch::set_num_threads(2);
     dir_ = new ScopedTempDir();
     BuildSimulatedTestDataset(dir_->path(), 3, 1.2, 5, 1);

@@ -17,10 +17,10 @@
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/model_io.h"
+#include "pairdepth/train/training_core.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
-#include "pairdepth/util/memory.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 
@@ -80,6 +80,11 @@ Json TrainOptions::ToJson() const {
   return j;
 }
 
+void SetTrainingThreads(int threads) {
+  THROW_CHECK_GT(threads, 0);
+  torch::set_num_threads(threads);
+}
+
 std::string NotLearningWarning(const std::vector<EpochLog>& log, double best_val_rmse_mm) {
   if (log.size() < 3 || !(log.front().val_rmse_mm > 0.0)) return "";
   if (best_val_rmse_mm < 0.95 * log.front().val_rmse_mm) return "";
@@ -101,17 +106,9 @@ void SplitSamples(const DatasetManifest& m, const TrainOptions& o,
                   std::vector<const DatasetSample*>* train, std::vector<const DatasetSample*>* val) {
   std::map<std::string, std::vector<const DatasetSample*>> by_sequence;
   for (const DatasetSample* s : m.SamplesIn(o.folds)) by_sequence[s->sequence].push_back(s);
-  for (const DatasetSequence& seq : m.sequences) {
-    auto it = by_sequence.find(seq.name);
-    if (it == by_sequence.end()) continue;
-    std::vector<const DatasetSample*>& list = it->second;
-    std::sort(list.begin(), list.end(),
-              [](const DatasetSample* a, const DatasetSample* b) { return a->lq_frame < b->lq_frame; });
-    size_t held = static_cast<size_t>(std::ceil(o.val_share * static_cast<double>(list.size())));
-    if (o.val_share == 0.0) held = 0;
-    held = std::min(held, list.size() > 1 ? list.size() - 1 : 0);
-    train->insert(train->end(), list.begin(), list.end() - held);
-    val->insert(val->end(), list.end() - held, list.end());
+  for (const SequenceSplit& split : SplitSequences(m, by_sequence, o.val_share)) {
+    train->insert(train->end(), split.train.begin(), split.train.end());
+    val->insert(val->end(), split.held.begin(), split.held.end());
   }
 }
 
@@ -218,12 +215,6 @@ struct RunState {
   std::vector<EpochLog> log;
 };
 
-void SetLearningRate(torch::optim::Adam& adam, double lr) {
-  for (auto& group : adam.param_groups()) {
-    static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-  }
-}
-
 cv::Mat PlotTraining(const std::vector<EpochLog>& log) {
   PlotSeries train, val;
   train.label = "train L1 (mm)";
@@ -246,16 +237,12 @@ cv::Mat PlotTraining(const std::vector<EpochLog>& log) {
 
 TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const TrainOptions& o) {
   o.Check();
-  RetainFreedMemory();  // each step allocates and frees tens of MB of activations
   const auto start = std::chrono::steady_clock::now();
   std::error_code ec;
   if (fs::exists(out, ec) && !o.force) {
     THROW_INPUT_ERROR << out.string() << " already exists; pass --force to replace it";
   }
-  if (o.device == "cuda" && !torch::cuda::is_available()) {
-    THROW_INPUT_ERROR << "--device cuda: this LibTorch has no CUDA device available";
-  }
-  const torch::Device device(o.device == "cuda" ? torch::kCUDA : torch::kCPU);
+  const torch::Device device = TrainingDevice(o.device);
   const DatasetManifest manifest = ReadManifest(dataset_dir);
   std::vector<const DatasetSample*> train_samples, val_samples;
   SplitSamples(manifest, o, &train_samples, &val_samples);
@@ -445,10 +432,11 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
           SaveModel(partial, model, training,
                     {{"val_rmse_mm", v.rmse_mm}, {"val_mae_mm", v.mae_mm}, {"epoch", e.epoch}, {"step", e.step}},
                     true);
-        } else if (++st.bad_epochs > o.plateau_patience && !cosine && st.step >= o.warmup_steps) {
-          st.learning_rate = std::max(o.min_learning_rate, st.learning_rate * o.plateau_factor);
+        } else if (cosine || st.step < o.warmup_steps) {
+          ++st.bad_epochs;  // no reductions under the cosine or during the warm-up
+        } else if (PlateauRule{o.plateau_factor, o.plateau_patience, o.min_learning_rate}.Update(
+                       false, &st.bad_epochs, &st.learning_rate)) {
           SetLearningRate(adam, st.learning_rate);
-          st.bad_epochs = 0;
         }
         WriteFileAtomic(partial / kTrainingLogName, TrainingLogCsv(st.log), true, false);
         if (o.time_limit_s > 0 && elapsed() > o.time_limit_s) stop_now = true;

@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "pairdepth/dataset/folds.h"
-#include "pairdepth/nn/unet.h"
+#include "pairdepth/nn/network_options.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/training_log.h"
 
@@ -89,6 +89,10 @@ struct TrainReport {
 
 // The warning of TrainReport::warning for a log and its best validation RMSE ("" = learned).
 std::string NotLearningWarning(const std::vector<EpochLog>& log, double best_val_rmse_mm);
+
+// LibTorch's intra-op threads for the training calls of this process (TrainUNet,
+// TrainTemporal, TrainStack); results are bit-identical for the same count (docs/training.md).
+void SetTrainingThreads(int threads);
 
 TrainReport TrainUNet(const std::filesystem::path& dataset_dir, const std::filesystem::path& out,
                       const TrainOptions& options);

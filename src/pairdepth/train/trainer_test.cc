@@ -26,7 +26,7 @@ namespace {
 class TrainerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    SetProgressEnabled(false);
+    InitTestProcess();
     torch::set_num_threads(1);
     dir_ = new ScopedTempDir();
     BuildSimulatedTestDataset(dir_->path(), 2, 1.0, 2, 1);

@@ -11,7 +11,7 @@ namespace pairdepth {
 // CPU time of `pairdepth align` (4.2 million faults on one 30 s pair, 1.6 million with
 // this), and three quarters of a UNet forward pass at 640×480, whose 20–40 MB activations
 // were re-mapped every pass (bench_unet --glibc-default-malloc: 714 against 166 ms/frame).
-// The aligner, the Denoisers, the trainers and `pairdepth` call it. The peak memory is unchanged;
+// InitProcess (process.h) calls it; libraries do not. The peak memory is unchanged;
 // the process just stays at its peak until it exits. Idempotent and thread-safe; takes effect for
 // the allocations that follow it.
 void RetainFreedMemory();

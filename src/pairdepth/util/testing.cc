@@ -8,6 +8,9 @@
 #include <random>
 #include <sstream>
 
+#include "pairdepth/util/logging.h"
+#include "pairdepth/util/process.h"
+
 namespace fs = std::filesystem;
 
 namespace pairdepth {
@@ -57,6 +60,11 @@ fs::path TestDataDir() {
     return env;
   }
   return SourceDir() / ".." / "shared" / "data" / "real";
+}
+
+void InitTestProcess() {
+  InitProcess();
+  SetProgressEnabled(false);
 }
 
 ScopedTempDir::ScopedTempDir() {

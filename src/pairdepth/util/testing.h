@@ -47,6 +47,10 @@ double PageFaultsPerMallocCycle(size_t bytes, int cycles);
 // True when AddressSanitizer replaced malloc (glibc's thresholds then do not apply).
 bool MallocReplacedBySanitizer();
 
+// The process set-up of a test of code the CLI runs (util/process.h): InitProcess's
+// defaults (freed memory kept, glog off stderr) as `pairdepth` makes them, progress bars off.
+void InitTestProcess();
+
 inline bool Contains(const std::string& text, const std::string& part) {
   return text.find(part) != std::string::npos;
 }
