@@ -24,7 +24,7 @@ class DemoCommand : public Command {
     app->add_flag("--force", options_.force, "Start over in an existing demo folder");
     OptionsBinder& b = NewBinder(app);
     b.Add("preset", &options_.preset,
-          "default (10 takes of 6 s, ~13 min) or tiny (3 takes of 4 s, ~3 min)");
+          "default (10 takes of 6 s, ~14 min) or tiny (3 takes of 4 s, ~3 min)");
     b.Add("seed", &options_.seed, "Seed of the simulation, the folds and the training");
     b.Add("sequences", &options_.sequences, "Simulated takes (>= 3); 0 = the preset's");
     b.Add("seconds", &options_.seconds, "Length of each take, s; 0 = the preset's");

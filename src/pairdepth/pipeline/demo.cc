@@ -30,7 +30,7 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kPlanFile = "demo-plan.json";
 constexpr const char* kPlanFormat = "pairdepth-demo-plan";
 // Bumped whenever the stages change what they write, so an old folder is not resumed.
-constexpr int kPlanVersion = 3;
+constexpr int kPlanVersion = 4;
 
 // The one display across stages: a header line per stage with the time so far and an
 // estimate of the time left (the plan's estimates, scaled by how the finished stages
@@ -204,15 +204,18 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.train.architecture.width = options.width ? options.width : 8;
   // A number of steps, not a time, so that the model (and all after it) does not depend on
   // how loaded the machine is: the same options and --threads give the same weights. The
-  // default's 1800 steps are what 6.5 minutes gave on the 2-core development machine (4.7
-  // steps/s); the tiny demo is CI's end-to-end test (about 45 s on 2 cores).
+  // default's 2400 steps are what 8.5 minutes give on the 2-core development machine (4.7
+  // steps/s): the validation was still falling at 1800 (3000 steps scored 0.71 and 0.86 x
+  // the tuned RGF on seeds 3 and 2 against 0.84 and 0.87 at 1800), and capping RGF's
+  // iterations (filters/search.cc) paid for the time. The tiny demo is CI's end-to-end test
+  // (about 45 s on 2 cores).
   if (options.train_minutes > 0) {
     p.train.time_limit_s = 60.0 * options.train_minutes;
     p.train.steps = 10000000;  // the time limit ends the run
   } else {
-    p.train.steps = options.train_steps ? options.train_steps : (tiny ? 160 : 1800);
+    p.train.steps = options.train_steps ? options.train_steps : (tiny ? 160 : 2400);
   }
-  // Half a cosine after a warm-up of a ninth of the run (200 of 1800 steps), not the
+  // Half a cosine after a warm-up of a ninth of the run (266 of 2400 steps), not the
   // plateau rule: with it demo seed 3's UNet never left its start (the identity: 10.7 mm
   // validation RMSE from the first epoch to the last, the rate halved down to 1e-5 meanwhile)
   // and scored 1.71 × the best filter; warmed up and annealed it learns, and seeds 1 and 2
@@ -223,8 +226,11 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.train.flip = false;
   p.train.warmup_steps = p.train.time_limit_s > 0 ? 0 : p.train.steps / 9;
   if (p.train.time_limit_s > 0) p.train.lr_schedule = "plateau";  // a cosine needs its length
-  p.train.steps_per_epoch = tiny ? 20 : 50;
-  p.train.val_frames = tiny ? 4 : 8;
+  // The run keeps its best validated model, so the validation picks the model: on 8
+  // frames it picked epoch 19 or 20 of 36 (mid-run, at a high rate) on two of three seeds.
+  // 16 frames every 100 steps cost what 8 every 50 did.
+  p.train.steps_per_epoch = tiny ? 20 : 100;
+  p.train.val_frames = tiny ? 4 : 16;
   p.train.seed = options.seed;
   p.train.cache_bytes = size_t{4} << 30;
   p.temporal = options.temporal;
@@ -248,9 +254,9 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
       p.stack.finetune_time_limit_s = 0.5 * p.train.time_limit_s;
     }
   }
-  // The tuned RGF dominates the evaluation's time (it tunes to up to 16 iterations of a
-  // joint bilateral filter: 7-12 s per whole 640x480 frame on 2 cores, a third of that on
-  // the scored region the evaluation filters), hence 48 frames, as runs of 8 over the take.
+  // The tuned RGF dominates the evaluation's time (it tunes to up to 8 iterations of a
+  // joint bilateral filter: 0.3 s each per frame on the scored region the evaluation
+  // filters, 2 cores), hence 48 frames, as runs of 8 over the take.
   p.eval_frames = options.eval_frames ? options.eval_frames : (tiny ? 12 : 48);
   p.eval_run_frames = tiny ? 4 : 8;
   p.filter_region_radii = kDefaultFilterRegionRadii;
@@ -262,7 +268,7 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   const int n = p.simulate.sequences;
   const double lq_frames = take_s * 30.0;
   const double unet_s =
-      p.train.time_limit_s > 0 ? p.train.time_limit_s : (tiny ? 0.28 : 0.215) * p.train.steps + 10.0;
+      p.train.time_limit_s > 0 ? p.train.time_limit_s : (tiny ? 0.28 : 0.18) * p.train.steps + 10.0;
   double train_s = unet_s + 5.0;
   if (p.temporal) {
     const double l_s = p.stack.temporal.time_limit_s > 0
@@ -274,10 +280,10 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.estimate_s = {
       {"simulate", 1.5 * take_s * n + 2.0},
       {"align", n * (2.0 + 0.17 * std::min<double>(p.align.frames, lq_frames))},
-      {"build-dataset", n * lq_frames / p.dataset.frame_stride / 15.0 + 2.0},
+      {"build-dataset", n * lq_frames / p.dataset.frame_stride / (tiny ? 15.0 : 45.0) + 2.0},
       {"train", train_s},
       {"denoise", lq_frames * 0.12 + 3.0},
-      {"eval", p.eval_frames * (tiny ? 1.7 : 2.5) * (p.temporal ? 1.05 : 1.0) +
+      {"eval", p.eval_frames * (tiny ? 1.7 : 2.2) * (p.temporal ? 1.05 : 1.0) +
                    5.0 * p.tune_frames + 5.0},
   };
   p.estimate_fixed.assign(p.estimate_s.size(), false);

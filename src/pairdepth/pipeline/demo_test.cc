@@ -24,9 +24,10 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_EQ(full.dataset.ground_truth.warp.method, WarpMethod::kMesh);  // the denser target
   // Steps, not a time: the same options give the same model however loaded the machine is.
   EXPECT_EQ(full.train.time_limit_s, 0.0);
-  EXPECT_EQ(full.train.steps, 1800);
+  EXPECT_EQ(full.train.steps, 2400);
   EXPECT_EQ(full.train.lr_schedule, "cosine");  // warmed up: the plateau rule stalled seed 3
-  EXPECT_EQ(full.train.warmup_steps, 200);
+  EXPECT_EQ(full.train.warmup_steps, 266);
+  EXPECT_EQ(full.train.val_frames, 16);  // the validation picks the kept model
   EXPECT_FALSE(full.ToJson()["train"].contains("time_limit_s"));
   EXPECT_FALSE(full.temporal);
   EXPECT_FALSE(full.ToJson().contains("temporal"));
@@ -38,7 +39,7 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_EQ(full.eval_run_frames, 8);
   EXPECT_EQ(full.filter_region_radii, 2);
   EXPECT_EQ(full.ToJson()["eval"]["run_frames"], 8);
-  // The estimates add up to the "about 13 minutes" the docs promise (measured 11.9-13.2).
+  // The estimates add up to the "about 14 minutes" the docs promise (measured 13.7 on seed 2).
   double total = 0;
   for (const auto& [stage, seconds] : full.estimate_s) total += seconds;
   EXPECT_EQ(full.estimate_s.size(), 6u);
