@@ -11,10 +11,10 @@
 
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "pairdepth/eval/evaluate.h"
-#include "pairdepth/eval/report_tables.h"  // MarkdownTables, MetricDefinitions
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/training_log.h"
 
@@ -38,6 +38,13 @@ struct ReportOptions {
 Json ReportToJson(const EvaluationResult& result, const ReportOptions& options);
 
 
+
+// The Markdown tables: one row per method (RMSE mm, its ratio to raw, MAE, median, the
+// error bands, coverage, flicker, frames), then the RMSE by distance bin.
+std::string MarkdownTables(const EvaluationResult& result);
+
+// The metric definitions, as (term, definition) pairs, with the options' thresholds.
+std::vector<std::pair<std::string, std::string>> MetricDefinitions(const MetricsOptions& options);
 
 // The self-contained HTML page.
 std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options);

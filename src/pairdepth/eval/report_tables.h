@@ -1,7 +1,8 @@
 #pragma once
-// The evaluation report's text: its tables (every method on the same pixels, on its own
-// pixels, by target depth), the metric definitions, the one-sentence verdict, and the
-// number formats they share. report.cc lays them out as Markdown and HTML.
+// The evaluation report's text, internal to eval/: its tables (every method on the same
+// pixels, on its own pixels, by target depth), the one-sentence verdict, and the number
+// formats they share; report.cc lays them out as Markdown and HTML. (MarkdownTables and
+// MetricDefinitions, defined in report_tables.cc, are declared in report.h.)
 
 #include <optional>
 #include <string>
@@ -9,6 +10,7 @@
 #include <vector>
 
 #include "pairdepth/eval/evaluate.h"
+#include "pairdepth/eval/report.h"
 #include "pairdepth/io/html.h"
 
 namespace pairdepth {
@@ -37,13 +39,6 @@ TextTable DistanceTable(const EvaluationResult& result, bool same_pixels);
 // The titles of the same-pixel and the own-pixel tables.
 std::string SamePixelTitle(const EvaluationResult& result);
 extern const char* const kAllPixelsTitle;
-
-// The Markdown tables: one row per method (RMSE mm, its ratio to raw, MAE, median, the
-// error bands, coverage, flicker, frames), then the RMSE by distance bin.
-std::string MarkdownTables(const EvaluationResult& result);
-
-// The metric definitions, as (term, definition) pairs, with the options' thresholds.
-std::vector<std::pair<std::string, std::string>> MetricDefinitions(const MetricsOptions& options);
 
 // The verdict in one sentence of HTML, on the headline (same-pixel) scores: the best
 // method, its RMSE, its ratio to raw and to the best filter, the split and the frames, and
