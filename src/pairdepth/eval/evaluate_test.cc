@@ -323,6 +323,18 @@ TEST(Methods, TuningAtHalfScaleRescalesTheSpatialSigma) {
   EXPECT_EQ(info["params"]["sigma_color_m"], info["params_at_tune_scale"]["sigma_color_m"]);
 }
 
+// --rgf-max-iterations bounds the tuned RGF's iterations (grid and descent) and is checked.
+TEST(Methods, TunedRollingGuidanceKeepsItsIterationBound) {
+  ScopedTempDir dir;
+  const DatasetManifest manifest = WriteTestDataset(dir.path());
+  MethodContext context = Context(dir.path(), manifest);
+  context.tuning.rgf_max_iterations = 2;
+  const Json info = TuneFilterMethod(FilterMethod::kRollingGuidance, context)->Info();
+  EXPECT_LE(info["params"]["iterations"].get<int>(), 2) << info.dump();
+  context.tuning.rgf_max_iterations = 17;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { context.tuning.Check(); }), "--rgf-max-iterations"));
+}
+
 TEST(Methods, TuningOnAnEmptyFoldFailsClearly) {
   ScopedTempDir dir;
   const DatasetManifest manifest = WriteTestDataset(dir.path());

@@ -76,6 +76,9 @@ void FilterTuningOptions::Check() const {
   if (!(gross_bound >= 0.0 && gross_bound <= 10.0)) {
     THROW_INPUT_ERROR << "tune gross bound: must be in [0, 10] (0 = off), got " << gross_bound;
   }
+  if (rgf_max_iterations < 1 || rgf_max_iterations > 16) {
+    THROW_INPUT_ERROR << "--rgf-max-iterations: must be in [1, 16], got " << rgf_max_iterations;
+  }
   if (auto_width_px < 16) {
     THROW_INPUT_ERROR << "tune auto width: must be >= 16 pixels, got " << auto_width_px;
   }
@@ -255,6 +258,13 @@ std::unique_ptr<DepthMethod> TuneFilterMethod(FilterMethod method, const MethodC
       context.tuning.crop_margin_px, scale, context.tuning.gross_bound);
   FilterSearchOptions search;
   search.base.method = method;
+  search.space = DefaultFilterSearchSpace(method);
+  for (SearchDimension& d : search.space) {
+    if (method == FilterMethod::kRollingGuidance && d.key == "iterations") {
+      d.max_value = context.tuning.rgf_max_iterations;
+      for (double& g : d.grid) g = std::min(g, d.max_value);
+    }
+  }
   search.search = context.tuning.search;
   search.progress = context.tuning.progress;
   const FilterSearchResult result = SearchFilterParams(frames, search);

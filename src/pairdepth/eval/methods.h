@@ -46,6 +46,10 @@ struct FilterTuningOptions {
   // search would then find "no filter" best. So the filters are tuned on the pixels where
   // the LQ and the target see one surface, where the LQ's noise is what there is to remove.
   double gross_bound = 0.3;
+  // The descent keeps RGF's iterations at most this (1..16; the default space's bound).
+  // Each iteration is a full joint bilateral pass, so where the iteration has converged (the
+  // demo's simulated takes: 8) a lower bound halves RGF's cost at no loss.
+  int rgf_max_iterations = 16;
   SearchOptions search;
   bool progress = true;
   void Check() const;  // InputError naming the field

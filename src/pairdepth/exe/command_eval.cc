@@ -47,6 +47,9 @@ class EvalCommand : public Command {
           "kernel radii (exact for bf/jbf from 1; rgf, whose passes each reach one radius "
           "further, within a micrometre at 2); 0 = whole frames");
     b.Add("tune-split", &tune_split_, "Folds the filter parameters are tuned on");
+    b.Add("rgf-max-iterations", &tuning_.rgf_max_iterations,
+          "Tuned RGF: at most this many iterations (1-16); lower where the iteration is "
+          "known to converge sooner (the demo's simulated takes: 8)");
     b.Add("tune-frames", &tuning_.frames,
           "Validation samples the filter search uses, spread over the tuning folds");
     b.Add("tune-crop-margin", &tuning_.crop_margin_px,

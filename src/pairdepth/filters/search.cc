@@ -73,12 +73,10 @@ std::vector<SearchDimension> DefaultFilterSearchSpace(FilterMethod method) {
     case FilterMethod::kRollingGuidance:
       return {{"sigma_color_m", {0.005, 0.01, 0.02, 0.04, 0.08}, 1e-4, 2.0, false},
               space_px,
-              // At most 8: the rolling guidance converges (Zhang et al. 2014 use 4; OpenCV's
-              // default is 4). On demo seed 1's test frames at its tuned σ (34 mm, 13 px),
-              // 4 / 6 / 8 / 11 / 16 iterations gave 16.54 / 16.45 / 16.44 / 16.45 / 16.45 mm,
-              // yet the descent went on to 16 for gains under 0.01 mm on its tuning frames,
-              // which doubled the evaluation's cost (each iteration is a full JBF pass).
-              {"iterations", {1.0, 2.0, 4.0}, 1.0, 8.0, true}};
+              // Up to 16. On the simulator's takes the iteration has converged by 8, but on
+              // real depth it has not (docs/filters.md); FilterTuningOptions's
+              // rgf_max_iterations lowers the bound where it is measured to be converged.
+              {"iterations", {1.0, 2.0, 4.0}, 1.0, 16.0, true}};
   }
   return {};
 }

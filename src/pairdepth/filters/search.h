@@ -32,7 +32,7 @@ struct SearchDimension {
 //  bf:  sigma_color_m {2.5, 5, 10, 20, 40, 80, 160} mm × sigma_space_px {1, 2, 3.5, 6}
 //  jbf: sigma_color {4, 8, 16, 32, 64, 128} levels × sigma_space_px {1, 2, 3.5, 6}
 //  rgf: sigma_color_m {5, 10, 20, 40, 80} mm × sigma_space_px {1, 2, 3.5, 6} × iterations
-//       {1, 2, 4} (the descent keeps iterations ≤ 8: the iteration has converged there)
+//       {1, 2, 4} (the descent keeps iterations ≤ 16)
 // (the diameter is not searched: it follows sigma_space_px unless the base fixes it).
 std::vector<SearchDimension> DefaultFilterSearchSpace(FilterMethod method);
 

@@ -145,6 +145,27 @@ TEST(FilterSearch, RecoversAPlantedBilateralOptimum) {
   EXPECT_NEAR(*FilterObjectiveM(frames, r.params), r.objective_m, 1e-12);
 }
 
+// RGF's iterations stay in the space's bounds ([1, 16] by default; the evaluation lowers the
+// bound with --rgf-max-iterations): an objective that keeps falling by hair's breadths
+// drives the descent to the bound and not past it.
+TEST(FilterSearch, RollingGuidanceIterationsStopAtTheBound) {
+  const std::vector<SearchDimension> space = DefaultFilterSearchSpace(FilterMethod::kRollingGuidance);
+  ASSERT_EQ(space.size(), 3u);
+  EXPECT_EQ(space[2].key, "iterations");
+  EXPECT_TRUE(space[2].integer);
+  EXPECT_EQ(space[2].max_value, 16.0);
+  // Better with every iteration, best σ at 0.02 m and 2 px.
+  const auto objective = [](const std::vector<double>& v) {
+    return std::pow(std::log(v[0] / 0.02), 2) + std::pow(std::log(v[1] / 2.0), 2) - 1e-4 * v[2];
+  };
+  EXPECT_EQ(MinimizeGridThenDescent(space, objective).values[2], 16.0);
+  std::vector<SearchDimension> capped = space;
+  capped[2].max_value = 8.0;
+  const SearchResult r = MinimizeGridThenDescent(capped, objective);
+  EXPECT_EQ(r.values[2], 8.0);
+  for (const SearchEvaluation& e : r.trace) EXPECT_LE(e.values[2], 8.0);
+}
+
 TEST(FilterSearch, RecoversAPlantedRollingGuidanceOptimumWithIterationsOffTheGrid) {
   FilterParams planted;
   planted.method = FilterMethod::kRollingGuidance;

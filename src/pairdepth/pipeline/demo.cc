@@ -159,6 +159,7 @@ Json DemoPlan::ToJson() const {
         {"run_frames", eval_run_frames},
         {"filter_region_radii", filter_region_radii},
         {"tune_frames", tune_frames},
+        {"rgf_max_iterations", rgf_max_iterations},
         {"baselines", baselines}}}};
   if (temporal) {
     plan["temporal"] = {{"L", stack.temporal.ToJson()},
@@ -207,7 +208,7 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   // default's 2400 steps are what 8.5 minutes give on the 2-core development machine (4.7
   // steps/s): the validation was still falling at 1800 (3000 steps scored 0.71 and 0.86 x
   // the tuned RGF on seeds 3 and 2 against 0.84 and 0.87 at 1800), and capping RGF's
-  // iterations (filters/search.cc) paid for the time. The tiny demo is CI's end-to-end test
+  // iterations (rgf_max_iterations below) paid for the time. The tiny demo is CI's end-to-end test
   // (about 45 s on 2 cores).
   if (options.train_minutes > 0) {
     p.train.time_limit_s = 60.0 * options.train_minutes;
@@ -261,6 +262,11 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.eval_run_frames = tiny ? 4 : 8;
   p.filter_region_radii = kDefaultFilterRegionRadii;
   p.tune_frames = tiny ? 4 : 6;
+  // On these simulated takes the rolling guidance has converged by 8 iterations: on seed 1's
+  // test frames at its tuned σ (34 mm, 13 px) 4 / 6 / 8 / 11 / 16 gave 16.54 / 16.45 / 16.44
+  // / 16.45 / 16.45 mm, yet a descent allowed 16 went to 14-16 for gains under 0.01 mm on
+  // its tuning frames, at twice the cost. (Not so on real depth: docs/filters.md.)
+  p.rgf_max_iterations = 8;
   p.baselines = {"raw", "bf", "jbf", "rgf"};
 
   // Expected seconds on the 2-core development machine (docs/demo.md has the measured ones).
@@ -597,6 +603,7 @@ bool EvalStage(const DemoPlan& plan, const DemoPaths& paths, const Json& plan_js
   e.evaluate.run_frames = static_cast<size_t>(plan.eval_run_frames);
   e.filter_region_radii = plan.filter_region_radii;
   e.tuning.frames = static_cast<size_t>(plan.tune_frames);
+  e.tuning.rgf_max_iterations = plan.rgf_max_iterations;
   e.report.run = Json{{"demo", plan_json}};
   RunEvaluation(e);
   return true;

@@ -38,6 +38,8 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_EQ(full.ToJson()["train"]["flip"], false);
   EXPECT_EQ(full.eval_run_frames, 8);
   EXPECT_EQ(full.filter_region_radii, 2);
+  EXPECT_EQ(full.rgf_max_iterations, 8);  // converged there on the simulated takes
+  EXPECT_EQ(full.ToJson()["eval"]["rgf_max_iterations"], 8);
   EXPECT_EQ(full.ToJson()["eval"]["run_frames"], 8);
   // The estimates add up to the "about 14 minutes" the docs promise (measured 13.7 on seed 2).
   double total = 0;

@@ -105,6 +105,7 @@ EvaluationRun RunEvaluation(const EvaluationRunOptions& options) {
                          {"tune_split", FoldsText(tune_folds)},
                          {"methods", options.methods},
                          {"tune_frames", options.tuning.frames},
+                         {"rgf_max_iterations", options.tuning.rgf_max_iterations},
                          {"frames_cap", options.evaluate.max_frames},
                          {"filter_region_radii", options.filter_region_radii},
                          {"stage_s", stage_s}});
