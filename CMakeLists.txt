@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(pairdepth VERSION 0.1.0 LANGUAGES CXX)
 
 # pairdepth: self-supervised depth denoising from paired LQ/HQ RGB-D recordings.
-# One static library per folder under src/pairdepth/ (see DESIGN.md); dependencies
+# One static library per folder under src/pairdepth/ (see docs/design.md); dependencies
 # point downward: util -> geometry -> io -> ... -> exe.
 
 set(CMAKE_CXX_STANDARD 17)

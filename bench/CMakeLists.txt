@@ -26,7 +26,7 @@ add_executable(bench_unet bench_unet.cc)
 target_link_libraries(bench_unet PRIVATE pairdepth_nn CLI11::CLI11 pairdepth_warnings)
 # A trained UNet against raw LQ depth on a dataset's test fold (targets and simulated clean depth).
 add_executable(eval_unet eval_unet.cc)
-target_link_libraries(eval_unet PRIVATE pairdepth_infer pairdepth_nn pairdepth_dataset pairdepth_filters pairdepth_sim pairdepth_warp CLI11::CLI11 pairdepth_warnings)
+target_link_libraries(eval_unet PRIVATE pairdepth_infer pairdepth_nn pairdepth_dataset pairdepth_metrics pairdepth_sim pairdepth_warp CLI11::CLI11 pairdepth_warnings)
 
 # pairdepth denoise speed: Denoiser ms/frame next to a matmul, DenoiseRecording frames/s.
 add_executable(bench_denoise bench_denoise.cc)

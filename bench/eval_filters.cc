@@ -14,7 +14,7 @@
 #include <filesystem>
 #include <vector>
 
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/filters/search.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/recording.h"

@@ -1,5 +1,5 @@
 // Quality of a trained UNet on a dataset's test fold, against raw LQ depth: the issue's
-// figure. Per-frame RMSE (filters/rmse.h: on mask pixels where the reference and the
+// figure. Per-frame RMSE (metrics/depth_error.h: on mask pixels where the reference and the
 // prediction are valid), averaged over frames, against
 //   - the dataset's HQ-derived targets, and
 //   - the simulator's clean LQ-view depth (when the sequence is simulated: its LQ
@@ -44,7 +44,7 @@
 #include <optional>
 
 #include "pairdepth/dataset/dataset.h"
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/nn/unet.h"

@@ -8,7 +8,7 @@
 #include "pairdepth/eval/methods.h"
 #include "pairdepth/eval/test_dataset.h"
 #include "pairdepth/filters/filters.h"
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/util/testing.h"
 
 namespace pairdepth {

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/util/check.h"
 
 namespace pairdepth {

@@ -10,7 +10,7 @@
 //   coverage          |S| / |R|   — a method cannot look better by leaving holes unscored
 //                                  without this share showing it
 //   e(p) = |P(p) − T(p)| over S, and
-//   RMSE = sqrt(mean e²) (filters/rmse.h FrameRmseM), MAE = mean e, median e,
+//   RMSE = sqrt(mean e²) (metrics/depth_error.h FrameRmseM), MAE = mean e, median e,
 //   bands: the shares of S with e in [0, 10), [10, 20), [20, ∞) mm (edges configurable),
 //   gross errors: the pixels of S with e > gross_relative · T (10 %: the other surface,
 //   not noise -- a background painted into the subject, a hole filled with a wall),

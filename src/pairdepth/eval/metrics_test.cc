@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/util/testing.h"
 
 namespace pairdepth {

@@ -10,7 +10,7 @@
 #include <sstream>
 
 #include "pairdepth/eval/report_tables.h"
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/io/html.h"
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/util/check.h"

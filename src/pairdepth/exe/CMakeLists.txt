@@ -13,7 +13,7 @@ target_link_libraries(pairdepth PRIVATE pairdepth_infer)
 target_sources(pairdepth PRIVATE command_eval.cc command_demo.cc)
 target_link_libraries(pairdepth PRIVATE pairdepth_pipeline pairdepth_eval pairdepth_infer)
 
-# End-to-end tests of the command line (tests/cli_test.sh drives the built binary).
+# End-to-end tests of the command line (exe/cli_test.sh beside this file drives the built binary).
 if(PAIRDEPTH_BUILD_TESTS)
   add_test(NAME exe/cli_test
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:pairdepth>

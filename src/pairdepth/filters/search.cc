@@ -7,7 +7,7 @@
 #include <map>
 #include <memory>
 
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"

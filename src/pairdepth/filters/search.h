@@ -105,7 +105,7 @@ struct FilterSearchResult {
   double elapsed_s = 0.0;
 };
 
-// The mean over frames of FrameRmseM(filter(depth), target, mask) (filters/rmse.h),
+// The mean over frames of FrameRmseM(filter(depth), target, mask) (metrics/depth_error.h),
 // frames filtered in parallel (util/parallel.h); frames without a scored pixel are skipped;
 // nullopt when every frame is.
 std::optional<double> FilterObjectiveM(const std::vector<ValidationFrame>& frames,

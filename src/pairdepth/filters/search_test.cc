@@ -5,7 +5,7 @@
 #include <cmath>
 #include <set>
 
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/util/testing.h"
 
 namespace pairdepth {

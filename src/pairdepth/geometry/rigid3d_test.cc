@@ -136,6 +136,7 @@ TEST(Rigid3dTest, FromMatrixRejectsReflection) {
   EXPECT_THROW(Rigid3d::FromMatrix(m), CheckError);
   try {
     Rigid3d::FromMatrix(reflection);
+    ADD_FAILURE() << "a reflection was accepted";
   } catch (const CheckError& error) {
     EXPECT_NE(std::string(error.what()).find("reflection"), std::string::npos) << error.what();
   }
@@ -223,6 +224,7 @@ TEST(Rigid3dTest, RejectsNonFiniteInput) {
   EXPECT_THROW(Rigid3d::FromXyzw({0.0, 0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}), CheckError);
   try {
     Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(nan, 0.0, 0.0));
+    ADD_FAILURE() << "a NaN translation was accepted";
   } catch (const CheckError& error) {
     EXPECT_NE(std::string(error.what()).find("translation"), std::string::npos) << error.what();
   }

@@ -128,7 +128,7 @@ class Recording {
   std::shared_ptr<const FrameSource> source_;
 };
 
-// --- The native format (DESIGN.md): recording.json + frames.csv + color/ + depth/. ---
+// --- The native format (docs/formats.md): recording.json + frames.csv + color/ + depth/. ---
 
 inline constexpr const char* kRecordingFormatName = "pairdepth-recording";
 inline constexpr int kRecordingFormatVersion = 1;

@@ -1,5 +1,5 @@
 #pragma once
-// Writes a native recording (DESIGN.md) frame by frame. Everything goes into a staging
+// Writes a native recording (docs/formats.md) frame by frame. Everything goes into a staging
 // folder that becomes the output folder only on Finish(), so an interrupted write (an
 // exception, Ctrl-C) never leaves a half recording under the final name, and an existing
 // folder is replaced only with force, only once the new one is complete.

@@ -1,5 +1,5 @@
 #pragma once
-// The model folder (DESIGN.md "Model"; format in docs/formats.md):
+// The model folder (docs/design.md "Model"; format in docs/formats.md):
 //
 //   model/
 //     model.json   architecture (UNetOptions), input normalisation, the weights' size and

@@ -2,7 +2,7 @@
 // Simulated sensor clocks. A sensor tries to capture a frame every 1/fps seconds of world
 // time from start_s to stop_s, drops some, and stamps each kept frame with its own clock:
 // timestamp = epoch_s + capture_time + jitter. With the LQ epoch set to the HQ epoch
-// plus Δ, simultaneous captures satisfy t_lq = t_hq + Δ (DESIGN.md's convention) up to the
+// plus Δ, simultaneous captures satisfy t_lq = t_hq + Δ (docs/design.md's convention) up to the
 // jitter.
 
 #include <cstdint>

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "pairdepth/sim/noise_json.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/testing.h"
@@ -824,10 +825,23 @@ std::string CheckMessage(Options options, const std::function<void(Options*)>& s
   return InputErrorMessage([&] { options.Check(); });
 }
 
-TEST(NoiseOptionsTest, DefaultsAreValid) {
+// The defaults pass their own checks, and what truth.json records of an LQ model reads
+// back as the same model: every field survives, so --lq-noise overrides and a recorded
+// take's noise mean the same numbers.
+TEST(NoiseOptionsTest, DefaultsAreValidAndTheLqModelSurvivesItsJson) {
   EXPECT_NO_THROW(LqDepthNoiseOptions{}.Check());
   EXPECT_NO_THROW(HqDepthNoiseOptions{}.Check());
   EXPECT_NO_THROW(ColorSensorOptions{}.Check());
+  LqDepthNoiseOptions changed;
+  changed.sigma0_m = 0.0021;
+  changed.sigma2_per_m = 0.0047;
+  changed.shadow_band_px = 6;
+  changed.edge_dropout = 0.25;
+  const Json json = LqNoiseToJson(changed);
+  EXPECT_EQ(json.at("sigma0_m").get<double>(), 0.0021);
+  EXPECT_EQ(json.at("shadow_band_px").get<int>(), 6);
+  EXPECT_EQ(LqNoiseToJson(LqNoiseFromJson(json, "noise")), json);
+  EXPECT_NE(LqNoiseToJson(LqDepthNoiseOptions{}), json);
 }
 
 TEST(NoiseOptionsTest, LqCheckNamesTheBadField) {

@@ -10,7 +10,7 @@
 #include <random>
 
 #include "pairdepth/dataset/torch_dataset.h"
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/nn/losses.h"

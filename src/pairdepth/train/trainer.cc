@@ -12,7 +12,7 @@
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/dataset/mask_settings.h"
 #include "pairdepth/dataset/torch_dataset.h"
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/nn/losses.h"
@@ -151,7 +151,7 @@ struct Validation {
   double rmse_mm = 0, mae_mm = 0;
 };
 
-// Per-frame RMSE (filters/rmse.h, the evaluation's definition) and MAE over the same
+// Per-frame RMSE (metrics/depth_error.h, the evaluation's definition) and MAE over the same
 // pixels, averaged over frames, on whole validation frames.
 Validation Validate(UNet& model, const SampleStore& val, const std::vector<size_t>& frames,
                     const torch::Device& device) {

@@ -1,6 +1,9 @@
 #pragma once
-// The per-frame depth error that the filter search minimises and that evaluation reports
-// (averaged over frames, it is the paper's "MSE (mm)" of Table 1, there in millimetres).
+// The per-frame depth error: the one definition that the filter search minimises, the
+// trainers validate with and the evaluation reports (averaged over frames, it is the
+// paper's "MSE (mm)" of Table 1, there in millimetres). It lives below filters/, train/ and
+// eval/ so that each uses the same arithmetic without linking the others (train/ would
+// otherwise pull the filters' ximgproc for one metric).
 //
 // Depth is CV_32FC1 metres, 0 = no measurement.
 

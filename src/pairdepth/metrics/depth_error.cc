@@ -1,4 +1,4 @@
-#include "pairdepth/filters/rmse.h"
+#include "pairdepth/metrics/depth_error.h"
 
 #include <cmath>
 
