@@ -1,4 +1,4 @@
-add_executable(pairdepth main.cc options.cc command_info.cc command_convert.cc command_simulate.cc command_align.cc
+add_executable(pairdepth main.cc options.cc output.cc command_info.cc command_convert.cc command_simulate.cc command_align.cc
                command_build_dataset.cc)
 target_include_directories(pairdepth PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(pairdepth PRIVATE PAIRDEPTH_VERSION="${PROJECT_VERSION}")

@@ -2,13 +2,12 @@
 // pairdepth align --pair LQ HQ [--pair ...] --out-dir DIR: one rig over many takes.
 
 #include <cmath>
-#include <cstdio>
-#include <iostream>
 #include <set>
 
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/align/rig.h"
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
@@ -23,33 +22,33 @@ void PrintAlignment(const AlignmentResult& r) {
   const auto q = r.lq_from_hq.RotationXyzw();
   const auto t = r.lq_from_hq.translation;
   if (r.time_offset_source == "given") {
-    std::printf("Δ = %+.3f ms (given; t_lq = t_hq + Δ)\n", r.time_offset_s * 1e3);
+    Print("Δ = %+.3f ms (given; t_lq = t_hq + Δ)\n", r.time_offset_s * 1e3);
   } else {
-    std::printf("Δ = %+.3f ms ± %.3f ms (t_lq = t_hq + Δ), confidence %.2f\n",
-                r.time_offset_s * 1e3, r.time_offset_std_s * 1e3, r.confidence);
+    Print("Δ = %+.3f ms ± %.3f ms (t_lq = t_hq + Δ), confidence %.2f\n", r.time_offset_s * 1e3,
+          r.time_offset_std_s * 1e3, r.confidence);
   }
-  std::printf(
+  Print(
       "lq_from_hq: rotation xyzw [%.6f %.6f %.6f %.6f] (%.3f° ± %.4f°), translation "
       "[%.4f %.4f %.4f] m (± %.2f mm)%s\n",
       q[0], q[1], q[2], q[3], RotationDifferenceDeg(r.lq_from_hq, Rigid3d::Identity()),
       r.rotation_std_deg, t.x(), t.y(), t.z(), r.translation_std_m * 1e3,
       r.extrinsic_source == "estimated" ? "" : (" (from " + r.extrinsic_source + ")").c_str());
-  std::printf(
+  Print(
       "residuals: median %.2f px, 90%% %.2f px, %d inliers of %d correspondences over "
       "%zu LQ frames (%d on moving surfaces)\n",
       r.median_px, r.p90_px, r.inliers, r.correspondences, r.frames.size(),
       r.moving_correspondences);
-  for (const std::string& w : r.warnings) std::printf("WARNING: %s\n", w.c_str());
+  for (const std::string& w : r.warnings) Print("WARNING: %s\n", w.c_str());
 }
 
 void PrintTiming(const AlignmentResult& r) {
-  std::printf("time:");
+  Print("time:");
   for (size_t k = 0; k < r.stage_seconds.size(); ++k) {
-    std::printf(" %s %.1f s", r.stage_seconds[k].first.c_str(), r.stage_seconds[k].second);
-    if (k < r.stage_cpu_seconds.size()) std::printf(" (CPU %.1f s)", r.stage_cpu_seconds[k].second);
-    std::printf(";");
+    Print(" %s %.1f s", r.stage_seconds[k].first.c_str(), r.stage_seconds[k].second);
+    if (k < r.stage_cpu_seconds.size()) Print(" (CPU %.1f s)", r.stage_cpu_seconds[k].second);
+    Print(";");
   }
-  std::printf("\n");
+  Print("\n");
 }
 
 class AlignCommand : public Command {
@@ -63,7 +62,8 @@ class AlignCommand : public Command {
   void Register(CLI::App* app) override {
     app->add_option("--lq", lq_, "LQ recording (a folder, or an .mkv / .bag file)");
     app->add_option("--hq", hq_, "HQ recording (a folder, or an .mkv / .bag file)");
-    app->add_option("--out", out_, "alignment.json to write (refused if it exists, unless --force)");
+    app->add_option("--out", out_,
+                    "alignment.json to write (refused if it exists, unless --force)");
     app->add_option("--pair", pair_args_,
                     "LQ and HQ recording of one take of the same rig (repeat per take; with "
                     "--out-dir): one extrinsic solved jointly, a Δ per take")
@@ -159,7 +159,8 @@ class AlignCommand : public Command {
       THROW_INPUT_ERROR << "give --lq, --hq and --out (one take), or --pair LQ HQ per take with "
                            "--out-dir (one rig over many takes)";
     }
-    if (!out_dir_.empty()) THROW_INPUT_ERROR << "--out-dir goes with --pair (use --out for --lq/--hq)";
+    if (!out_dir_.empty())
+      THROW_INPUT_ERROR << "--out-dir goes with --pair (use --out for --lq/--hq)";
     if (!plot_.empty() && options_.time_offset_given) {
       THROW_INPUT_ERROR << "--plot: there is no loss curve over Δ when Δ is given (--time-offset)";
     }
@@ -176,7 +177,7 @@ class AlignCommand : public Command {
     WriteJsonFile(out_, AlignmentToJson(r, options_), force_);
     PrintAlignment(r);
     PrintTiming(r);
-    std::printf("wrote %s\n", out_.c_str());
+    Print("wrote %s\n", out_.c_str());
     return 0;
   }
 
@@ -237,30 +238,29 @@ class AlignCommand : public Command {
     WriteJsonFile(staged.path() / "rig.json", RigToJson(rig, files), false);
     staged.Commit();
 
-    std::printf("%-16s %10s %10s %10s %10s %8s  %s\n", "take", "Δ (ms)", "own rot°", "own mm",
-                "from rest", "inliers", "status");
+    Print("%-16s %10s %10s %10s %10s %8s  %s\n", "take", "Δ (ms)", "own rot°", "own mm",
+          "from rest", "inliers", "status");
     for (const RigTakeResult& t : rig.takes) {
       if (!t.aligned) {
-        std::printf("%-16s %10s %10s %10s %10s %8s  refused\n", t.name.c_str(), "-", "-", "-",
-                    "-", "-");
+        Print("%-16s %10s %10s %10s %10s %8s  refused\n", t.name.c_str(), "-", "-", "-", "-", "-");
         continue;
       }
-      std::printf("%-16s %+10.3f %10.4f %10.2f %9.1fσ %8d  %s\n", t.name.c_str(),
-                  (t.in_joint ? t.joint_time_offset_s : t.own.time_offset_s) * 1e3,
-                  t.own.rotation_std_deg, t.own.translation_std_m * 1e3, t.distance_sigma,
-                  t.own.inliers, t.in_joint ? "in the joint solve" : t.excluded_reason.c_str());
+      Print("%-16s %+10.3f %10.4f %10.2f %9.1fσ %8d  %s\n", t.name.c_str(),
+            (t.in_joint ? t.joint_time_offset_s : t.own.time_offset_s) * 1e3,
+            t.own.rotation_std_deg, t.own.translation_std_m * 1e3, t.distance_sigma, t.own.inliers,
+            t.in_joint ? "in the joint solve" : t.excluded_reason.c_str());
     }
     const auto q = rig.lq_from_hq.RotationXyzw();
     const auto tr = rig.lq_from_hq.translation;
-    std::printf(
+    Print(
         "joint lq_from_hq over %d takes: rotation xyzw [%.6f %.6f %.6f %.6f] (± %.4f°), "
         "translation [%.4f %.4f %.4f] m (± %.2f mm)\n",
         rig.JointTakes(), q[0], q[1], q[2], q[3], rig.rotation_std_deg, tr.x(), tr.y(), tr.z(),
         rig.translation_std_m * 1e3);
-    for (const std::string& w : rig.warnings) std::printf("WARNING: %s\n", w.c_str());
-    std::printf("wrote %s (rig.json and %d alignments)\n", out_dir_.c_str(),
-                static_cast<int>(std::count_if(files.begin(), files.end(),
-                                               [](const std::string& f) { return !f.empty(); })));
+    for (const std::string& w : rig.warnings) Print("WARNING: %s\n", w.c_str());
+    Print("wrote %s (rig.json and %d alignments)\n", out_dir_.c_str(),
+          static_cast<int>(std::count_if(files.begin(), files.end(),
+                                         [](const std::string& f) { return !f.empty(); })));
     return 0;
   }
 

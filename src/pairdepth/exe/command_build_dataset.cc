@@ -1,10 +1,9 @@
 // pairdepth build-dataset --pair LQ HQ ALIGNMENT [--pair ...] --out DATASET: ground truth
 // and folds for training.
 
-#include <cstdio>
-
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
@@ -93,8 +92,8 @@ class BuildDatasetCommand : public Command {
     const BuildDatasetReport r = BuildDataset(pairs, out_, options_);
     THROW_CHECK(r.complete);
     const DatasetManifest& m = r.manifest;
-    std::printf("%-16s %-6s %8s %8s %9s %10s %14s\n", "sequence", "fold", "frames", "samples",
-                "over gap", "target %", "off the LQ %");
+    Print("%-16s %-6s %8s %8s %9s %10s %14s\n", "sequence", "fold", "frames", "samples", "over gap",
+          "target %", "off the LQ %");
     for (const DatasetSequence& s : m.sequences) {
       double share = 0.0;
       size_t n = 0;
@@ -104,22 +103,22 @@ class BuildDatasetCommand : public Command {
           ++n;
         }
       }
-      std::printf("%-16s %-6s %8zu %8zu %9zu %9.1f%% %13.3f%%\n", s.name.c_str(),
-                  FoldName(s.fold).c_str(), s.lq_frames, s.samples, s.over_gap,
-                  n ? 100.0 * share / n : 0.0, 100.0 * s.DisagreeingShare());
+      Print("%-16s %-6s %8zu %8zu %9zu %9.1f%% %13.3f%%\n", s.name.c_str(),
+            FoldName(s.fold).c_str(), s.lq_frames, s.samples, s.over_gap,
+            n ? 100.0 * share / n : 0.0, 100.0 * s.DisagreeingShare());
     }
-    std::printf(
+    Print(
         "off the LQ: the share of target pixels (in the mask, where the LQ has depth) more "
         "than %.0f %% off the LQ depth\n",
         100 * options_.lq_gross_bound);
-    std::printf(
-        "%zu samples (%zu built, %zu from an interrupted build) in %.1f s, %.1f samples/s\n",
-        m.samples.size(), r.built, r.resumed, r.seconds, r.seconds > 0 ? r.built / r.seconds : 0.0);
+    Print("%zu samples (%zu built, %zu from an interrupted build) in %.1f s, %.1f samples/s\n",
+          m.samples.size(), r.built, r.resumed, r.seconds,
+          r.seconds > 0 ? r.built / r.seconds : 0.0);
     if (!check_.empty()) {
       WriteImage(check_, MakeDatasetContactSheet(out_, m), force_);
-      std::printf("wrote %s\n", check_.c_str());
+      Print("wrote %s\n", check_.c_str());
     }
-    std::printf("wrote %s\n", (std::filesystem::path(out_) / "manifest.json").c_str());
+    Print("wrote %s\n", (std::filesystem::path(out_) / "manifest.json").c_str());
     return 0;
   }
 

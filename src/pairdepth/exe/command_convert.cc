@@ -2,9 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
-#include <iostream>
-
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/io/recording_writer.h"
 #include "pairdepth/util/files.h"
 
@@ -19,7 +18,8 @@ class ConvertCommand : public Command {
            "Orbbec .mkv, a ROS 1 .bag, or a native recording) into a native pairdepth recording";
   }
   void Register(CLI::App* app) override {
-    app->add_option("input", input_, "Input recording: a folder, or an .mkv / .bag file")->required();
+    app->add_option("input", input_, "Input recording: a folder, or an .mkv / .bag file")
+        ->required();
     app->add_option("output", output_, "Output folder (must not exist unless --force)")->required();
     app->add_flag("--force", force_, "Replace the output folder if it exists");
     AddRecordingReaderOptions(NewBinder(app), &reader_);
@@ -36,8 +36,8 @@ class ConvertCommand : public Command {
     // Read back what was written, so a broken output is reported now, not later.
     const Recording written = ReadNativeRecording(output_);
     written.ReadFrame(0);
-    std::cout << "wrote " << output_ << ": " << frames << " frames, " << recording.metadata().sensor
-              << std::endl;
+    Print("wrote %s: %zu frames, %s\n", output_.c_str(), frames,
+          recording.metadata().sensor.c_str());
     return 0;
   }
 

@@ -1,9 +1,8 @@
 // pairdepth demo [--out DIR] [--preset tiny]: the whole pipeline on simulated pairs, end to
 // end (pipeline/demo.h), ending with the evaluation table and the report's path.
 
-#include <cstdio>
-
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/pipeline/demo.h"
 
 namespace pairdepth {
@@ -46,37 +45,38 @@ class DemoCommand : public Command {
   }
   int Run() override {
     const DemoResult r = RunDemo(out_, options_);
-    std::printf("\n%s", r.tables.c_str());
-    std::printf("UNet vs raw LQ depth: %.3f × the RMSE (%s)\n", r.unet_to_raw,
-                r.unet_to_raw < 1.0 ? "better" : "NOT better");
+    Print("\n%s", r.tables.c_str());
+    Print("UNet vs raw LQ depth: %.3f × the RMSE (%s)\n", r.unet_to_raw,
+          r.unet_to_raw < 1.0 ? "better" : "NOT better");
     for (size_t k = 0; k < r.unet_to_filter.size(); ++k) {
       const auto& [name, ratio] = r.unet_to_filter[k];
       const double same =
           k < r.unet_to_filter_same_pixels.size() ? r.unet_to_filter_same_pixels[k].second : 0.0;
-      std::printf("UNet vs tuned %-3s: %.3f × its RMSE, %.3f × on the same pixels (%s)\n",
-                  name.c_str(), ratio, same, ratio < 1.0 && same < 1.0 ? "better" : "NOT better");
+      Print("UNet vs tuned %-3s: %.3f × its RMSE, %.3f × on the same pixels (%s)\n", name.c_str(),
+            ratio, same, ratio < 1.0 && same < 1.0 ? "better" : "NOT better");
     }
     if (!r.flicker_mm.empty()) {
-      std::printf("flicker on static pixels (mm):");
-      for (const auto& [name, mm] : r.flicker_mm) std::printf(" %s %.2f", name.c_str(), mm);
-      std::printf("\n");
+      Print("flicker on static pixels (mm):");
+      for (const auto& [name, mm] : r.flicker_mm) Print(" %s %.2f", name.c_str(), mm);
+      Print("\n");
     }
     if (r.temporal) {
-      std::printf("stack U → L vs the UNet: %.3f × its RMSE, %.3f × on the same pixels (%s); "
-                  "flicker %.2f mm against the UNet's %.2f mm\n",
-                  r.temporal_to_unet, r.temporal_to_unet_same_pixels,
-                  r.temporal_to_unet < 1.0 && r.temporal_to_unet_same_pixels < 1.0 ? "better"
-                                                                                  : "NOT better",
-                  r.temporal_flicker_mm, r.unet_flicker_mm);
+      Print(
+          "stack U → L vs the UNet: %.3f × its RMSE, %.3f × on the same pixels (%s); "
+          "flicker %.2f mm against the UNet's %.2f mm\n",
+          r.temporal_to_unet, r.temporal_to_unet_same_pixels,
+          r.temporal_to_unet < 1.0 && r.temporal_to_unet_same_pixels < 1.0 ? "better"
+                                                                           : "NOT better",
+          r.temporal_flicker_mm, r.unet_flicker_mm);
     }
-    std::printf("seed %llu; output digests (FNV-1a):", static_cast<unsigned long long>(r.seed));
+    Print("seed %llu; output digests (FNV-1a):", static_cast<unsigned long long>(r.seed));
     for (const auto& [stage, digest] : r.digests) {
-      std::printf(" %s %s", stage.c_str(), digest.c_str());
+      Print(" %s %s", stage.c_str(), digest.c_str());
     }
-    std::printf("\n");
-    std::printf("demo finished in %.1f min%s\nwrote %s\n", r.seconds / 60.0,
-                r.resumed ? " (resumed)" : "",
-                (std::filesystem::path(out_) / "report" / "report.html").c_str());
+    Print("\n");
+    Print("demo finished in %.1f min%s\nwrote %s\n", r.seconds / 60.0,
+          r.resumed ? " (resumed)" : "",
+          (std::filesystem::path(out_) / "report" / "report.html").c_str());
     return 0;
   }
 

@@ -2,11 +2,11 @@
 // frame of a recording (single-frame inference, multiplied by the mask as in the paper);
 // with --temporal, a stack's U then L over the frames in order, carrying L's state.
 
-#include <cstdio>
 #include <filesystem>
 #include <memory>
 
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/infer/denoiser.h"
 #include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/util/check.h"
@@ -33,7 +33,9 @@ class DenoiseCommand : public Command {
     app->add_flag("--temporal", temporal_,
                   "Stream the frames through the stack's U and then its temporal model L, "
                   "carrying L's state from frame to frame");
-    app->add_option("--in", in_, "Input recording (a folder, or an .mkv / .bag file) of the LQ sensor the model was trained on")
+    app->add_option("--in", in_,
+                    "Input recording (a folder, or an .mkv / .bag file) of the LQ sensor the model "
+                    "was trained on")
         ->required();
     app->add_option("--out", out_, "Output native recording folder (refused if it exists)")
         ->required();
@@ -69,7 +71,7 @@ class DenoiseCommand : public Command {
     if (reset_gap_ms_ != 0.0) THROW_INPUT_ERROR << "--reset-gap-ms: only used with --temporal";
     const Denoiser denoiser(options_.model, options_.denoiser);
     const DenoiseReport report = DenoiseRecording(denoiser, recording, out_, options_);
-    std::printf(
+    Print(
         "denoised %zu frames with %s on %s in %.1f s (%.2f frames/s); mask %s%s, %.0f%% of "
         "pixels in it; %.0f%% of pixels with depth\nwrote %s\n",
         report.frames, model_.c_str(), denoiser.device().c_str(), report.seconds,
@@ -87,7 +89,7 @@ class DenoiseCommand : public Command {
     o.reset_gap_s = reset_gap_ms_ * 1e-3;
     TemporalDenoiser denoiser(model_, o);
     const DenoiseReport report = DenoiseRecordingTemporal(denoiser, recording, out_, options_);
-    std::printf(
+    Print(
         "denoised %zu frames with %s (U then L, streaming) on %s in %.1f s (%.2f frames/s); "
         "%zu stream(s) (state reset after gaps over %.0f ms); mask %s%s, %.0f%% of pixels in "
         "it; %.0f%% of pixels with depth\nwrote %s\n",

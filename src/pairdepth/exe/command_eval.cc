@@ -3,13 +3,13 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
 #include <filesystem>
 #include <memory>
 
 #include "pairdepth/eval/methods.h"
 #include "pairdepth/eval/report.h"
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/pipeline/evaluation.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/strings.h"
@@ -110,15 +110,14 @@ class EvalCommand : public Command {
     const EvaluationRun run = RunEvaluation(run_options);
     const EvaluationResult& result = run.result;
 
-    std::printf("\n%s: %zu samples of %zu (%s), %zu consecutive pairs\n\n%s\n", dataset_.c_str(),
-                result.samples.size(), run.split_samples, FoldsText(result.folds).c_str(),
-                result.consecutive_pairs, MarkdownTables(result).c_str());
-    std::printf("time:");
+    Print("\n%s: %zu samples of %zu (%s), %zu consecutive pairs\n\n%s\n", dataset_.c_str(),
+          result.samples.size(), run.split_samples, FoldsText(result.folds).c_str(),
+          result.consecutive_pairs, MarkdownTables(result).c_str());
+    Print("time:");
     for (size_t k = 0; k < run.stage_s.size(); ++k) {
-      std::printf("%s %s %.2f s", k ? "," : "", run.stage_s[k].first.c_str(),
-                  run.stage_s[k].second);
+      Print("%s %s %.2f s", k ? "," : "", run.stage_s[k].first.c_str(), run.stage_s[k].second);
     }
-    std::printf("\nwrote %s\n", (fs::path(out_) / "report.html").c_str());
+    Print("\nwrote %s\n", (fs::path(out_) / "report.html").c_str());
     return 0;
   }
 

@@ -1,11 +1,11 @@
 // pairdepth filter --method bf|jbf|rgf [--params JSON] --in REC --out REC: runs one of the
 // classic filter baselines over every depth frame of a recording.
 
-#include <cstdio>
 #include <filesystem>
 #include <memory>
 
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/filters/filters.h"
 #include "pairdepth/infer/denoiser.h"
 #include "pairdepth/util/files.h"
@@ -43,10 +43,9 @@ class FilterCommand : public Command {
     CheckOutputPathFree(out_, force_);  // before reading the input: fail fast
     const Recording recording = OpenRecording(in_, reader_options_);
     const DenoiseReport report = FilterRecording(recording, out_, params, force_);
-    std::printf("filtered %zu frames with %s %s in %.1f s (%.1f frames/s)\nwrote %s\n",
-                report.frames, FilterMethodName(method).c_str(),
-                FilterParamsToJson(params).dump().c_str(), report.seconds, report.frames_per_s,
-                out_.c_str());
+    Print("filtered %zu frames with %s %s in %.1f s (%.1f frames/s)\nwrote %s\n", report.frames,
+          FilterMethodName(method).c_str(), FilterParamsToJson(params).dump().c_str(),
+          report.seconds, report.frames_per_s, out_.c_str());
     return 0;
   }
 

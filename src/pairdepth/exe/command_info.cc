@@ -1,8 +1,7 @@
 // pairdepth info RECORDING: what a recording holds and how regular its timing is.
 
-#include <iostream>
-
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/io/recording_stats.h"
 
 namespace pairdepth {
@@ -16,8 +15,10 @@ class InfoCommand : public Command {
            "frames) and depth statistics";
   }
   void Register(CLI::App* app) override {
-    app->add_option("recording", path_, "Recording: a folder (native, TUM, Open3D, Stray Scanner) or a file (Azure Kinect / Orbbec "
-                   ".mkv, ROS 1 .bag)")
+    app->add_option("recording", path_,
+                    "Recording: a folder (native, TUM, Open3D, Stray Scanner) or a file (Azure "
+                    "Kinect / Orbbec "
+                    ".mkv, ROS 1 .bag)")
         ->required();
     app->add_flag("--json", json_, "Print JSON instead of text");
     OptionsBinder& binder = NewBinder(app);
@@ -31,9 +32,9 @@ class InfoCommand : public Command {
     const Recording recording = OpenRecording(path_, reader_);
     const RecordingStats stats = ComputeRecordingStats(recording, stats_);
     if (json_) {
-      std::cout << RecordingInfoToJson(recording, stats).dump(2) << std::endl;
+      PrintText(RecordingInfoToJson(recording, stats).dump(2), true);
     } else {
-      std::cout << RecordingInfoToText(recording, stats) << std::flush;
+      PrintText(RecordingInfoToText(recording, stats));
     }
     return 0;
   }

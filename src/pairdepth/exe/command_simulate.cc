@@ -1,9 +1,7 @@
 // pairdepth simulate --out DIR: synthetic LQ/HQ pairs with known truth.
 
-#include <cstdio>
-#include <iostream>
-
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/files.h"
 
@@ -56,13 +54,12 @@ class SimulateCommand : public Command {
     CheckOutputPathFree(out_, options_.force);
     const SimulateResult result = Simulate(out_, options_);
     for (const SimulatedSequence& s : result.sequences) {
-      std::printf("%s: %zu LQ + %zu HQ frames, Δ = %+.3f ms, baseline %.1f cm\n", s.name.c_str(),
-                  s.lq_frames, s.hq_frames, s.time_offset_s * 1e3,
-                  s.lq_from_hq.translation.norm() * 100.0);
+      Print("%s: %zu LQ + %zu HQ frames, Δ = %+.3f ms, baseline %.1f cm\n", s.name.c_str(),
+            s.lq_frames, s.hq_frames, s.time_offset_s * 1e3,
+            s.lq_from_hq.translation.norm() * 100.0);
     }
-    std::printf("wrote %s: %zu frames in %.1f s (%.1f frames/s)\n", out_.c_str(),
-                result.frames_written, result.elapsed_s,
-                result.frames_written / std::max(1e-9, result.elapsed_s));
+    Print("wrote %s: %zu frames in %.1f s (%.1f frames/s)\n", out_.c_str(), result.frames_written,
+          result.elapsed_s, result.frames_written / std::max(1e-9, result.elapsed_s));
     return 0;
   }
 

@@ -1,10 +1,10 @@
 // pairdepth train --dataset DIR --out MODEL: the first-level UNet denoiser; with --stage,
 // the paper's two-level stack (U1, U2, U, out-of-fold predictions, the temporal model L).
 
-#include <cstdio>
 #include <tuple>
 
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/train/stages.h"
 #include "pairdepth/train/trainer.h"
 #include "pairdepth/util/check.h"
@@ -25,13 +25,16 @@ class TrainCommand : public Command {
   }
   void Register(CLI::App* app) override {
     app->add_option("--dataset", dataset_, "Dataset folder (pairdepth build-dataset)")->required();
-    app->add_option("--out", out_, "Model folder to write (with --stage other than unet: the stack folder)")->required();
+    app->add_option("--out", out_,
+                    "Model folder to write (with --stage other than unet: the stack folder)")
+        ->required();
     app->add_option("--stage", stage_,
                     "unet (one UNet, the default), or a stage of the stack: unets (U1, U2, U), "
                     "predict (out-of-fold predictions into the dataset), temporal (L on them), "
                     "finetune (L on pairs within 5 ms), all (the four in order; resumable)");
     app->add_flag("--resume", options_.resume, "Continue the unfinished run at OUT.partial");
-    app->add_flag("--force", options_.force, "Replace an existing model / discard an unfinished run");
+    app->add_flag("--force", options_.force,
+                  "Replace an existing model / discard an unfinished run");
     app->add_flag("--no-flip", no_flip_,
                   "No horizontal flips of the training crops (U and L): for a sensor whose "
                   "errors are not mirror-symmetric (one-sided projector shadows, fixed-pattern "
@@ -47,8 +50,9 @@ class TrainCommand : public Command {
     b.Add("crop", &options_.crop, "Crop side, pixels");
     b.Add("focus-share", &options_.focus_share, "Share of crops centred on pixels the loss sees");
     b.Add("lr", &options_.learning_rate, "Adam learning rate");
-    b.Add("min-lr", &options_.min_learning_rate,
-          "Lowest learning rate: the plateau reductions stop there; the cosine schedule ends there");
+    b.Add(
+        "min-lr", &options_.min_learning_rate,
+        "Lowest learning rate: the plateau reductions stop there; the cosine schedule ends there");
     b.Add("plateau-factor", &options_.plateau_factor, "Learning-rate factor on a plateau");
     b.Add("plateau-patience", &options_.plateau_patience, "Epochs without improvement first");
     b.Add("lr-schedule", &options_.lr_schedule,
@@ -67,7 +71,8 @@ class TrainCommand : public Command {
     b.Add("l-levels", &stack_.temporal.architecture.levels, "L: downsamplings");
     b.Add("l-steps", &stack_.temporal.steps, "L: optimiser steps");
     b.Add("l-steps-per-epoch", &stack_.temporal.steps_per_epoch, "L: steps between validations");
-    b.Add("l-time-limit-min", &l_time_limit_min_, "L: stop at the first epoch end past this (0 = none)");
+    b.Add("l-time-limit-min", &l_time_limit_min_,
+          "L: stop at the first epoch end past this (0 = none)");
     b.Add("l-batch", &stack_.temporal.batch, "L: windows per step");
     b.Add("l-crop", &stack_.temporal.crop, "L: crop side, pixels");
     b.Add("l-lr", &stack_.temporal.learning_rate, "L: Adam learning rate");
@@ -77,14 +82,18 @@ class TrainCommand : public Command {
           "L: consecutive windows a training stream carries its state through (1 = the paper)");
     b.Add("max-step-gap-ms", &max_step_gap_ms_,
           "L: longest time between frames of a window, ms (0 = 2.5x the median sample interval)");
-    b.Add("finetune-steps", &stack_.finetune_steps, "L: fine-tuning steps on close pairs (0 = none)");
-    b.Add("finetune-max-gap-ms", &finetune_gap_ms_, "L: fine-tune on pairs within this time gap, ms");
+    b.Add("finetune-steps", &stack_.finetune_steps,
+          "L: fine-tuning steps on close pairs (0 = none)");
+    b.Add("finetune-max-gap-ms", &finetune_gap_ms_,
+          "L: fine-tune on pairs within this time gap, ms");
     b.Add("finetune-lr", &stack_.finetune_learning_rate, "L: fine-tuning learning rate");
-    b.Add("finetune-time-limit-min", &finetune_time_limit_min_, "L: fine-tuning time limit (0 = none)");
+    b.Add("finetune-time-limit-min", &finetune_time_limit_min_,
+          "L: fine-tuning time limit (0 = none)");
   }
   int Run() override {
     options_.folds.clear();
-    for (std::string_view f : Split(folds_, ',')) options_.folds.push_back(ParseFoldName(std::string(Trim(f))));
+    for (std::string_view f : Split(folds_, ','))
+      options_.folds.push_back(ParseFoldName(std::string(Trim(f))));
     options_.time_limit_s = time_limit_min_ * 60.0;
     options_.flip = !no_flip_;
     options_.seed = static_cast<uint64_t>(seed_);
@@ -94,13 +103,13 @@ class TrainCommand : public Command {
     if (stage_ != "unet") return RunStack();
     const TrainReport r = TrainUNet(dataset_, out_, options_);
     THROW_CHECK(r.complete);
-    std::printf("trained %d steps in %.1f s (%.1f crops/s) on %zu samples (%zu cached), "
-                "validated on %zu\n",
-                r.steps, r.seconds, r.samples_per_s, r.train_samples, r.cached_samples,
-                r.val_samples);
-    std::printf("best: epoch %d, validation RMSE %.2f mm, MAE %.2f mm\n", r.best_epoch,
-                r.best_val_rmse_mm, r.best_val_mae_mm);
-    std::printf("wrote %s (model.json, weights.pt, training_log.csv, loss.png)\n", out_.c_str());
+    Print(
+        "trained %d steps in %.1f s (%.1f crops/s) on %zu samples (%zu cached), "
+        "validated on %zu\n",
+        r.steps, r.seconds, r.samples_per_s, r.train_samples, r.cached_samples, r.val_samples);
+    Print("best: epoch %d, validation RMSE %.2f mm, MAE %.2f mm\n", r.best_epoch,
+          r.best_val_rmse_mm, r.best_val_mae_mm);
+    Print("wrote %s (model.json, weights.pt, training_log.csv, loss.png)\n", out_.c_str());
     return 0;
   }
 
@@ -123,28 +132,29 @@ class TrainCommand : public Command {
     stack_.finetune_time_limit_s = finetune_time_limit_min_ * 60.0;
     const StackReport r = TrainStack(dataset_, out_, stage, stack_);
     if (!r.first_level.trained.empty() || !r.first_level.skipped.empty()) {
-      std::printf("first level: trained %zu of U1/U2/U, %zu already done\n",
-                  r.first_level.trained.size(), r.first_level.skipped.size());
+      Print("first level: trained %zu of U1/U2/U, %zu already done\n", r.first_level.trained.size(),
+            r.first_level.skipped.size());
     }
     if (r.predict.predicted + r.predict.skipped > 0) {
-      std::printf("out-of-fold predictions: %zu written, %zu already there\n", r.predict.predicted,
-                  r.predict.skipped);
+      Print("out-of-fold predictions: %zu written, %zu already there\n", r.predict.predicted,
+            r.predict.skipped);
     }
     for (const auto& [trained, report, name] :
          {std::tuple<bool, const TemporalTrainReport*, const char*>{r.temporal_trained, &r.temporal,
                                                                     kStackLPretrain},
           {r.finetune_trained, &r.finetune, kStackL}}) {
       if (!trained || report->steps == 0) continue;
-      std::printf("%s: %d steps in %.1f s on %zu windows; validation RMSE %.2f mm vs the first "
-                  "level's %.2f mm (%.3fx)\n",
-                  name, report->steps, report->seconds, report->train_windows,
-                  report->best_val_rmse_mm, report->first_level_val_rmse_mm,
-                  report->first_level_val_rmse_mm > 0
-                      ? report->best_val_rmse_mm / report->first_level_val_rmse_mm
-                      : 0.0);
+      Print(
+          "%s: %d steps in %.1f s on %zu windows; validation RMSE %.2f mm vs the first "
+          "level's %.2f mm (%.3fx)\n",
+          name, report->steps, report->seconds, report->train_windows, report->best_val_rmse_mm,
+          report->first_level_val_rmse_mm,
+          report->first_level_val_rmse_mm > 0
+              ? report->best_val_rmse_mm / report->first_level_val_rmse_mm
+              : 0.0);
     }
-    std::printf("wrote %s (stack.json; U1, U2, U, L-pretrain, L as far as --stage %s goes)\n",
-                out_.c_str(), stage_.c_str());
+    Print("wrote %s (stack.json; U1, U2, U, L-pretrain, L as far as --stage %s goes)\n",
+          out_.c_str(), stage_.c_str());
     return 0;
   }
 

@@ -5,10 +5,10 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
-#include <iostream>
 #include <opencv2/core.hpp>
 
 #include "pairdepth/exe/command.h"
+#include "pairdepth/exe/output.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/process.h"
@@ -85,7 +85,7 @@ int Main(int argc, char** argv) {
     if (print_config) {
       Json section = Json::object();
       for (const auto& binder : command.binders()) section.update(binder->ToJson());
-      std::cout << Json{{command.Name(), section}}.dump(2) << std::endl;
+      PrintText(Json{{command.Name(), section}}.dump(2), true);
       return 0;
     }
     return command.Run();
