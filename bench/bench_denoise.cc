@@ -25,6 +25,8 @@
 #include <string>
 #include <vector>
 
+#include "bench_matmul.h"
+#include "bench_util.h"
 #include "pairdepth/infer/denoiser.h"
 #include "pairdepth/io/recording.h"
 #include "pairdepth/nn/model_io.h"
@@ -32,7 +34,6 @@
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/timer.h"
-#include "bench_util.h"
 
 namespace {
 
@@ -108,15 +109,12 @@ int main(int argc, char** argv) {
 
     denoiser.Denoise(color, depth, mask, true);  // warm-up (oneDNN primitive creation)
     nchw.Denoise(color, depth, mask, true);
-    const int64_t n = 2048;
-    const torch::Tensor a = torch::rand({n, n}), b = torch::rand({n, n});
-    torch::mm(a, b);
+    const pairdepth::bench::MatmulProbe matmul_probe;
+    matmul_probe.Gflops();  // warm-up
     std::vector<double> matmul, fast, slow, fast_ratio, slow_ratio;
     for (int round = 0; round < frames; ++round) {
+      matmul.push_back(matmul_probe.Gflops());
       auto start = Clock::now();
-      torch::mm(a, b);
-      matmul.push_back(2.0 * n * n * n / SecondsSince(start) * 1e-9);
-      start = Clock::now();
       denoiser.Denoise(color, depth, mask, true);
       fast.push_back(SecondsSince(start));
       fast_ratio.push_back(gflop / fast.back() / matmul.back());
@@ -128,9 +126,10 @@ int main(int argc, char** argv) {
     std::printf("  %-36s %10s %9s %18s\n", "Denoiser::Denoise 640x480", "ms/frame", "GFLOP/s",
                 "vs matmul (median)");
     std::printf("  %-36s %10.1f %9.1f %17.0f%%\n", "channels-last (pairdepth denoise)",
-                UpperMedian(fast) * 1e3, gflop / UpperMedian(fast), 100.0 * UpperMedian(fast_ratio));
-    std::printf("  %-36s %10.1f %9.1f %17.0f%%\n", "NCHW", UpperMedian(slow) * 1e3, gflop / UpperMedian(slow),
-                100.0 * UpperMedian(slow_ratio));
+                UpperMedian(fast) * 1e3, gflop / UpperMedian(fast),
+                100.0 * UpperMedian(fast_ratio));
+    std::printf("  %-36s %10.1f %9.1f %17.0f%%\n", "NCHW", UpperMedian(slow) * 1e3,
+                gflop / UpperMedian(slow), 100.0 * UpperMedian(slow_ratio));
     std::printf("  matmul 2048^2 in the same rounds: median %.1f GFLOP/s\n", UpperMedian(matmul));
 
     if (seconds > 0.0) {

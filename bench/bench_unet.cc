@@ -20,32 +20,26 @@
 #include <string>
 #include <vector>
 
+#include "bench_matmul.h"
+#include "bench_util.h"
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/util/memory.h"
 #include "pairdepth/util/timer.h"
-#include "bench_util.h"
 
 namespace {
 
 using pairdepth::SecondsSince;
 using pairdepth::bench::LoadAverage;
-using pairdepth::bench::PeakRssMiB;
+using pairdepth::bench::MatmulProbe;
 using pairdepth::bench::MedianSeconds;
+using pairdepth::bench::PeakRssMiB;
 using pairdepth::bench::UpperMedian;
 
 using Clock = std::chrono::steady_clock;
 using pairdepth::UNet;
 using pairdepth::UNetInput;
 using pairdepth::UNetOptions;
-
-double MatmulGflops(int reps) {
-  const int64_t n = 2048;
-  const torch::Tensor a = torch::rand({n, n}), b = torch::rand({n, n});
-  torch::Tensor c;
-  const double s = MedianSeconds(reps, [&] { c = torch::mm(a, b); });
-  return 2.0 * n * n * n / s * 1e-9;
-}
 
 UNetInput Frame(int64_t batch, int64_t h, int64_t w) {
   UNetInput input;
@@ -84,7 +78,8 @@ int main(int argc, char** argv) {
               LoadAverage().c_str(), static_cast<long long>(image_w),
               static_cast<long long>(image_h),
               default_malloc ? "glibc defaults" : "freed memory retained (RetainFreedMemory)");
-  const double matmul_before = MatmulGflops(3);
+  const MatmulProbe matmul_probe;
+  const double matmul_before = matmul_probe.MedianGflops(3);
   std::printf("matmul 2048^2 float: %.1f GFLOP/s\n", matmul_before);
 
   UNetOptions options;
@@ -126,16 +121,12 @@ int main(int argc, char** argv) {
   });
   add("PredictDepth (+ mask)", [&] { pairdepth::PredictDepth(model, input, true); });
   for (auto& v : variants) v.run();  // warm-up (oneDNN primitive creation)
-  const int64_t n = 2048;
-  const torch::Tensor a = torch::rand({n, n}), b = torch::rand({n, n});
   std::vector<double> matmul_rates;
   for (int round = 0; round < frames; ++round) {
-    auto start = Clock::now();
-    torch::mm(a, b);
-    const double matmul = 2.0 * n * n * n / SecondsSince(start) * 1e-9;
+    const double matmul = matmul_probe.Gflops();
     matmul_rates.push_back(matmul);
     for (auto& v : variants) {
-      start = Clock::now();
+      const auto start = Clock::now();
       v.run();
       v.seconds.push_back(SecondsSince(start));
       v.ratios.push_back(gflop / v.seconds.back() / matmul);
@@ -147,7 +138,8 @@ int main(int argc, char** argv) {
     std::printf("  %-30s %10.1f %9.1f %17.0f%%\n", v.name, s * 1e3, gflop / s,
                 100.0 * UpperMedian(v.ratios));
   }
-  std::printf("  matmul 2048^2 in the same rounds: median %.1f GFLOP/s\n", UpperMedian(matmul_rates));
+  std::printf("  matmul 2048^2 in the same rounds: median %.1f GFLOP/s\n",
+              UpperMedian(matmul_rates));
 
   if (!sweep.empty()) {
     std::printf(
@@ -191,7 +183,8 @@ int main(int argc, char** argv) {
       const double s = MedianSeconds(reps, infer);
       const double train_nhwc = train_rate();
       std::printf("  %5d %9.2f %9.1f %9.1f %9.1f %7.0f%% %9.1f %9.1f\n", w, g, s_nchw * 1e3,
-                  s * 1e3, g / s, 100.0 * g / s / UpperMedian(matmul_rates), train_nchw, train_nhwc);
+                  s * 1e3, g / s, 100.0 * g / s / UpperMedian(matmul_rates), train_nchw,
+                  train_nhwc);
     }
   }
   std::printf("\npeak resident memory: %.0f MiB\n", PeakRssMiB());

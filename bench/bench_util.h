@@ -1,6 +1,7 @@
 #pragma once
 // What the benchmark programs share: the machine's state beside their figures (load
-// average, peak memory) and the median of repeated timings. Header-only, torch-free.
+// average, peak memory) and the median of repeated timings. Header-only, torch-free (the
+// matmul reference of the inference benches is bench_matmul.h).
 
 #include <sys/resource.h>
 
