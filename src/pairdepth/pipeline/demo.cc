@@ -53,7 +53,8 @@ class StageDisplay {
       planned_left += estimate_s_[k].second * (fixed_[k] ? 1.0 : scale);
     }
     std::printf("\n== [%zu/%zu] %s — %s elapsed, about %s left\n", index + 1, estimate_s_.size(),
-                what.c_str(), FormatDuration(elapsed).c_str(), FormatDuration(planned_left).c_str());
+                what.c_str(), FormatDuration(elapsed).c_str(),
+                FormatDuration(planned_left).c_str());
     std::fflush(stdout);
     prefix_.reset();
     prefix_.emplace("[" + std::to_string(index + 1) + "/" + std::to_string(estimate_s_.size()) +
@@ -142,25 +143,24 @@ Json DemoPlan::ToJson() const {
   }
   Json train_json = train.ToJson();
   if (train.time_limit_s > 0) train_json["time_limit_s"] = train.time_limit_s;
-  Json plan{
-      {"format", kPlanFormat},
-      {"version", kPlanVersion},
-      {"preset", preset},
-      {"seed", seed},
-      {"simulate", sim},
-      {"align",
-       {{"frames", align.frames},
-        {"rematch_iterations", align.rematch_iterations},
-        {"max_offset_s", align.max_offset_s}}},
-      {"dataset", dataset.ToJson()},
-      {"train", train_json},
-      {"eval",
-       {{"frames", eval_frames},
-        {"run_frames", eval_run_frames},
-        {"filter_region_radii", filter_region_radii},
-        {"tune_frames", tune_frames},
-        {"rgf_max_iterations", rgf_max_iterations},
-        {"baselines", baselines}}}};
+  Json plan{{"format", kPlanFormat},
+            {"version", kPlanVersion},
+            {"preset", preset},
+            {"seed", seed},
+            {"simulate", sim},
+            {"align",
+             {{"frames", align.frames},
+              {"rematch_iterations", align.rematch_iterations},
+              {"max_offset_s", align.max_offset_s}}},
+            {"dataset", dataset.ToJson()},
+            {"train", train_json},
+            {"eval",
+             {{"frames", eval_frames},
+              {"run_frames", eval_run_frames},
+              {"filter_region_radii", filter_region_radii},
+              {"tune_frames", tune_frames},
+              {"rgf_max_iterations", rgf_max_iterations},
+              {"baselines", baselines}}}};
   if (temporal) {
     plan["temporal"] = {{"L", stack.temporal.ToJson()},
                         {"finetune_steps", stack.finetune_steps},
@@ -170,12 +170,11 @@ Json DemoPlan::ToJson() const {
   return plan;
 }
 
-DemoPlan MakeDemoPlan(const DemoOptions& options) {
-  options.Check();
-  const bool tiny = options.preset == "tiny";
-  DemoPlan p;
-  p.preset = options.preset;
-  p.seed = options.seed;
+namespace {
+
+// The takes: how many, how long, which sensors.
+void PlanSimulate(const DemoOptions& options, bool tiny, DemoPlan* plan) {
+  DemoPlan& p = *plan;
   // The simulator's default preset: the real sensor resolutions (LQ 640x480, Kinect v2-like
   // HQ). Even the tiny demo uses it: the simulator's tiny preset (80x60) has too few
   // keypoints to align, and the demo aligns for real.
@@ -189,12 +188,22 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.simulate.seconds = options.seconds > 0 ? options.seconds : (tiny ? 4.0 : 6.0);
   p.simulate.preview = true;
   p.simulate.lq_noise = LoadLqNoise(options.lq_noise);
+}
+
+// The alignment of each pair.
+void PlanAlign(bool tiny, DemoPlan* plan) {
+  DemoPlan& p = *plan;
   // Fewer frames than `pairdepth align`'s 128: a 6-10 s take aligns to about a millisecond
   // with 64 (docs/demo.md), in half the time. (Takes of 2 s are too short: the first two
   // seconds of seed 1's first take, the person turning on the spot in front of a floor and
   // a wall out of the HQ's range, align 14 cm off; 4 s align to millimetres.)
   p.align.frames = tiny ? 32 : 64;
   p.align.rematch_iterations = 2;
+}
+
+// The dataset: masks, warp, stride, folds.
+void PlanDataset(const DemoOptions& options, DemoPlan* plan) {
+  DemoPlan& p = *plan;
   // The simulator's person masks stand in for the segmentation network the paper used.
   p.dataset.mask_source = MaskSource::kFolder;
   // The mesh warp: a target exact at pixel centres on 70 % of the figure instead of 30 %,
@@ -202,6 +211,11 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.dataset.ground_truth.warp.method = WarpMethod::kMesh;
   p.dataset.frame_stride = 2;
   p.dataset.folds.seed = options.seed;
+}
+
+// The UNet's training, by steps (or a time limit).
+void PlanTraining(const DemoOptions& options, bool tiny, DemoPlan* plan) {
+  DemoPlan& p = *plan;
   p.train.architecture.width = options.width ? options.width : 8;
   // A number of steps, not a time, so that the model (and all after it) does not depend on
   // how loaded the machine is: the same options and --threads give the same weights. The
@@ -234,6 +248,11 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   p.train.val_frames = tiny ? 4 : 16;
   p.train.seed = options.seed;
   p.train.cache_bytes = size_t{4} << 30;
+}
+
+// The temporal stack (--temporal): U1, U2, U, then L and its fine-tuning.
+void PlanTemporal(const DemoOptions& options, bool tiny, DemoPlan* plan) {
+  DemoPlan& p = *plan;
   p.temporal = options.temporal;
   if (p.temporal) {
     // The stack of docs/training.md's measurements ("What a temporal model can win"):
@@ -255,6 +274,11 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
       p.stack.finetune_time_limit_s = 0.5 * p.train.time_limit_s;
     }
   }
+}
+
+// The evaluation: frames, the filters' tuning and bounds.
+void PlanEvaluation(const DemoOptions& options, bool tiny, DemoPlan* plan) {
+  DemoPlan& p = *plan;
   // The tuned RGF dominates the evaluation's time (it tunes to up to 8 iterations of a
   // joint bilateral filter: 0.3 s each per frame on the scored region the evaluation
   // filters, 2 cores), hence 48 frames, as runs of 8 over the take.
@@ -268,8 +292,12 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
   // its tuning frames, at twice the cost. (Not so on real depth: docs/filters.md.)
   p.rgf_max_iterations = 8;
   p.baselines = {"raw", "bf", "jbf", "rgf"};
+}
 
-  // Expected seconds on the 2-core development machine (docs/demo.md has the measured ones).
+// Expected seconds of each stage on the 2-core development machine (docs/demo.md has
+// the measured ones).
+void EstimateStageSeconds(bool tiny, DemoPlan* plan) {
+  DemoPlan& p = *plan;
   const double take_s = p.simulate.seconds;
   const int n = p.simulate.sequences;
   const double lq_frames = take_s * 30.0;
@@ -289,11 +317,28 @@ DemoPlan MakeDemoPlan(const DemoOptions& options) {
       {"build-dataset", n * lq_frames / p.dataset.frame_stride / (tiny ? 15.0 : 45.0) + 2.0},
       {"train", train_s},
       {"denoise", lq_frames * 0.12 + 3.0},
-      {"eval", p.eval_frames * (tiny ? 1.7 : 2.2) * (p.temporal ? 1.05 : 1.0) +
-                   5.0 * p.tune_frames + 5.0},
+      {"eval",
+       p.eval_frames * (tiny ? 1.7 : 2.2) * (p.temporal ? 1.05 : 1.0) + 5.0 * p.tune_frames + 5.0},
   };
   p.estimate_fixed.assign(p.estimate_s.size(), false);
   p.estimate_fixed[3] = p.train.time_limit_s > 0;
+}
+
+}  // namespace
+
+DemoPlan MakeDemoPlan(const DemoOptions& options) {
+  options.Check();
+  const bool tiny = options.preset == "tiny";
+  DemoPlan p;
+  p.preset = options.preset;
+  p.seed = options.seed;
+  PlanSimulate(options, tiny, &p);
+  PlanAlign(tiny, &p);
+  PlanDataset(options, &p);
+  PlanTraining(options, tiny, &p);
+  PlanTemporal(options, tiny, &p);
+  PlanEvaluation(options, tiny, &p);
+  EstimateStageSeconds(tiny, &p);
   return p;
 }
 
@@ -306,8 +351,8 @@ namespace {
 // first-level section and each sample's prediction), which is the train stage's output.
 std::string Portable(const std::string& bytes, const std::string& root, bool manifest = false) {
   Json json = Json::parse(bytes);
-  for (const char* key : {"timing", "cpu_timing", "timing_s", "cpu_timing_s", "seconds",
-                          "stage_seconds"}) {
+  for (const char* key :
+       {"timing", "cpu_timing", "timing_s", "cpu_timing_s", "seconds", "stage_seconds"}) {
     json.erase(key);
   }
   if (manifest) {
@@ -323,8 +368,7 @@ std::string Portable(const std::string& bytes, const std::string& root, bool man
   if (root.empty()) return text;
   // The folder as given and as an absolute path (the manifest records absolute paths, so a
   // demo run with a relative --out would otherwise keep its parent in the digest).
-  for (const std::string& form :
-       {fs::absolute(root).lexically_normal().string(), root}) {
+  for (const std::string& form : {fs::absolute(root).lexically_normal().string(), root}) {
     const std::string prefix = form + "/";
     for (size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at)) {
       text.erase(at, prefix.size());
@@ -349,25 +393,24 @@ std::vector<std::pair<std::string, std::string>> StageDigests(const fs::path& si
     return fs::path(r).filename().string().rfind("alignment", 0) == 0;
   };
   std::vector<std::pair<std::string, std::string>> out;
-  out.push_back({"simulate", DigestFolder(sim_dir, [&](const std::string& r) {
-                   return !is_alignment(r);
-                 })});
+  out.push_back(
+      {"simulate", DigestFolder(sim_dir, [&](const std::string& r) { return !is_alignment(r); })});
   const std::string root = sim_dir.parent_path().string();
-  out.push_back({"align", DigestFolder(
-                              sim_dir,
-                              [](const std::string& r) { return EndsWith(r, "/alignment.json"); },
-                              [&](const std::string&, std::string b) { return Portable(b, root); })});
+  out.push_back(
+      {"align", DigestFolder(
+                    sim_dir, [](const std::string& r) { return EndsWith(r, "/alignment.json"); },
+                    [&](const std::string&, std::string b) { return Portable(b, root); })});
   // The samples as built (a stack's first-level predictions, written into the dataset by
   // its predict stage, are left out).
-  out.push_back({"build-dataset",
-                 DigestFolder(
-                     dataset_dir,
-                     [](const std::string& r) {
-                       return r != "build.json" && r.find("/first_level/") == std::string::npos;
-                     },
-                     [&](const std::string& r, std::string b) {
-                       return r == "manifest.json" ? Portable(b, root, true) : b;
-                     })});
+  out.push_back({"build-dataset", DigestFolder(
+                                      dataset_dir,
+                                      [](const std::string& r) {
+                                        return r != "build.json" &&
+                                               r.find("/first_level/") == std::string::npos;
+                                      },
+                                      [&](const std::string& r, std::string b) {
+                                        return r == "manifest.json" ? Portable(b, root, true) : b;
+                                      })});
   // The weights (of every model of a stack: U1/weights.pt, …).
   out.push_back({"train", DigestFolder(model_dir, [](const std::string& r) {
                    return r == "weights.pt" || EndsWith(r, "/weights.pt");
@@ -375,9 +418,8 @@ std::vector<std::pair<std::string, std::string>> StageDigests(const fs::path& si
   out.push_back({"denoise", DigestFolder(denoised_dir, [](const std::string& r) {
                    return !EndsWith(r, "denoise.json");
                  })});
-  out.push_back({"eval", DigestFolder(report_dir, [](const std::string& r) {
-                   return r == "per_frame.csv";
-                 })});
+  out.push_back({"eval", DigestFolder(report_dir,
+                                      [](const std::string& r) { return r == "per_frame.csv"; })});
   return out;
 }
 
@@ -410,7 +452,8 @@ bool PrepareDemoFolder(const DemoPaths& paths, const Json& plan_json, bool force
   bool resumed = false;
   std::error_code ec;
   if (fs::exists(paths.out)) {
-    if (!fs::is_directory(paths.out)) THROW_INPUT_ERROR << paths.out << ": exists and is not a folder";
+    if (!fs::is_directory(paths.out))
+      THROW_INPUT_ERROR << paths.out << ": exists and is not a folder";
     const bool empty = fs::is_empty(paths.out, ec);
     const bool is_demo = fs::exists(paths.plan);
     if (!empty && !is_demo) {
@@ -456,8 +499,8 @@ bool SimulateStage(const DemoPlan& plan, const DemoPaths& paths) {
 }
 
 // Stage 2: each pair aligned (or read back) and compared with the simulator's truth.
-bool AlignStage(const DemoPlan& plan, const DemoPaths& paths,
-                const std::vector<std::string>& names, std::vector<DemoAlignment>* alignments) {
+bool AlignStage(const DemoPlan& plan, const DemoPaths& paths, const std::vector<std::string>& names,
+                std::vector<DemoAlignment>* alignments) {
   bool any_aligned = false;
   for (const std::string& name : names) {
     const fs::path seq = paths.sim / name;
@@ -510,8 +553,8 @@ bool DatasetStage(const DemoPlan& plan, const DemoPaths& paths,
     }
     const BuildDatasetReport r = BuildDataset(pairs, paths.dataset, plan.dataset);
     THROW_CHECK(r.complete);
-    WriteImage(paths.out / "dataset-check.png",
-               MakeDatasetContactSheet(paths.dataset, r.manifest), true);
+    WriteImage(paths.out / "dataset-check.png", MakeDatasetContactSheet(paths.dataset, r.manifest),
+               true);
     std::printf("%zu samples (%zu resumed) in %.1f s\n", r.manifest.samples.size(), r.resumed,
                 r.seconds);
   }
@@ -558,13 +601,14 @@ bool TrainModelsStage(const DemoPlan& plan, const DemoPaths& paths) {
   if (fs::exists(paths.models / "L" / "model.json")) return false;
   // TrainStack skips (and resumes) the members already trained with the same options.
   const StackReport r = TrainStack(paths.dataset, paths.models, TrainStage::kAll, plan.stack);
-  std::printf("first level: %zu UNets trained (%zu found trained) in %.1f s; L: %d + %d "
-              "fine-tuning steps, best validation RMSE %.2f mm (the out-of-fold first level "
-              "%.2f mm)\n",
-              r.first_level.trained.size(), r.first_level.skipped.size(), r.first_level.seconds,
-              r.temporal.steps, r.finetune.steps,
-              r.finetune_trained ? r.finetune.best_val_rmse_mm : r.temporal.best_val_rmse_mm,
-              r.temporal.first_level_val_rmse_mm);
+  std::printf(
+      "first level: %zu UNets trained (%zu found trained) in %.1f s; L: %d + %d "
+      "fine-tuning steps, best validation RMSE %.2f mm (the out-of-fold first level "
+      "%.2f mm)\n",
+      r.first_level.trained.size(), r.first_level.skipped.size(), r.first_level.seconds,
+      r.temporal.steps, r.finetune.steps,
+      r.finetune_trained ? r.finetune.best_val_rmse_mm : r.temporal.best_val_rmse_mm,
+      r.temporal.first_level_val_rmse_mm);
   return true;
 }
 
@@ -629,7 +673,8 @@ void SummariseReport(const DemoPlan& plan, const DemoPaths& paths, DemoResult* r
   }
   for (const Json& m : report.at("methods")) {
     const Json& f = m.at("metrics").at("flicker_mm");
-    if (f.is_number()) result->flicker_mm.push_back({m.at("name").get<std::string>(), f.get<double>()});
+    if (f.is_number())
+      result->flicker_mm.push_back({m.at("name").get<std::string>(), f.get<double>()});
   }
   result->temporal = plan.temporal;
   if (plan.temporal) {
@@ -698,7 +743,8 @@ DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
                        FormatDuration(plan.simulate.seconds) + " (" + paths.sim.string() + ")");
   result.stage_s.push_back({"simulate", display.End(SimulateStage(plan, paths))});
   display.Begin(1, "align each pair: clock offset Δ and rig extrinsic from the recordings");
-  result.stage_s.push_back({"align", display.End(AlignStage(plan, paths, names, &result.alignments))});
+  result.stage_s.push_back(
+      {"align", display.End(AlignStage(plan, paths, names, &result.alignments))});
   display.Begin(2, "build the dataset: HQ depth reprojected into the LQ view (" +
                        paths.dataset.string() + ")");
   std::string test_sequence;
@@ -714,8 +760,9 @@ DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
 
   SummariseReport(plan, paths, &result);
   result.seed = plan.seed;
-  result.digests = StageDigests(paths.sim, paths.dataset, plan.temporal ? paths.models : paths.model,
-                                paths.denoised, paths.report);
+  result.digests =
+      StageDigests(paths.sim, paths.dataset, plan.temporal ? paths.models : paths.model,
+                   paths.denoised, paths.report);
   result.seconds = display.Elapsed();
   WriteDemoJson(paths, plan_json, result);
   return result;
