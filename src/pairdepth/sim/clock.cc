@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "pairdepth/sim/distributions.h"
 #include "pairdepth/util/check.h"
 
 namespace pairdepth {
@@ -29,8 +30,8 @@ uint64_t DeriveSeed(uint64_t seed, uint64_t a, uint64_t b, uint64_t c) {
 
 std::vector<ClockFrame> SimulateClock(const SensorClockOptions& options, std::mt19937_64* rng) {
   options.Check();
-  std::normal_distribution<double> jitter(0.0, 1.0);
-  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  // One normal generator for the whole clock: it keeps the second number of each pair.
+  NormalDistribution jitter(0.0, 1.0);
   std::vector<ClockFrame> frames;
   const double period = 1.0 / options.fps;
   for (long long k = 0;; ++k) {
@@ -38,8 +39,8 @@ std::vector<ClockFrame> SimulateClock(const SensorClockOptions& options, std::mt
     if (capture > options.stop_s) break;
     // Draw both numbers for every frame so that the drop pattern and the jitter of the
     // kept frames do not depend on each other.
-    const double noise = options.jitter_s * jitter(*rng);
-    const bool dropped = uniform(*rng) < options.drop_probability;
+    const double noise = options.jitter_s * jitter.Draw(rng);
+    const bool dropped = UniformReal(rng, 0.0, 1.0) < options.drop_probability;
     if (dropped) continue;
     ClockFrame frame;
     frame.index = k;

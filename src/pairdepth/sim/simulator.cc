@@ -15,6 +15,7 @@
 #include "pairdepth/io/recording.h"
 #include "pairdepth/io/recording_writer.h"
 #include "pairdepth/io/visualize.h"
+#include "pairdepth/sim/distributions.h"
 #include "pairdepth/sim/noise.h"
 #include "pairdepth/sim/noise_json.h"
 #include "pairdepth/sim/scene.h"
@@ -29,6 +30,12 @@ namespace fs = std::filesystem;
 
 namespace pairdepth {
 namespace {
+
+// Random draws: every take's numbers come from std::mt19937_64 streams seeded by
+// DeriveSeed, through sim/distributions.h (the same numbers with any standard library).
+// Where one expression used to make several draws (the arguments of a constructor), the
+// draws are now separate statements in the order GCC evaluated them (right to left), so
+// the takes did not change and no longer depend on the compiler's order of evaluation.
 
 constexpr double kTruthDepthUnitM = 0.0002;  // 0.2 mm steps up to 13.1 m
 constexpr const char* kTruthFormat = "pairdepth-simulation-truth";
@@ -48,8 +55,228 @@ enum Stream : uint64_t {
 // DeriveSeed(seed, k) for small k; this constant is far from any take index).
 constexpr uint64_t kLqDeviceStream = 0x6c712d646576ull;  // "lq-dev"
 
-double Uniform(std::mt19937_64* rng, double lo, double hi) {
-  return std::uniform_real_distribution<double>(lo, hi)(*rng);
+// The depth range of the preview's colourised depth images (metres).
+constexpr double kPreviewDepthMinM = 0.3, kPreviewDepthMaxM = 5.0;
+
+bool IsTiny(const std::string& preset) { return preset == "tiny"; }
+
+// ---------------------------------------------------------------------------------------
+// Planning: everything a take needs but the scene, drawn from its seed (cheap, done for all
+// takes first so that the progress bar knows the number of frames).
+
+// A rig as people build them: the HQ sensor a few cm to 15 cm beside or above the LQ one,
+// turned by a few degrees.
+Rigid3d RandomLqFromHq(std::mt19937_64* rng) {
+  const double baseline = UniformReal(rng, 0.03, 0.15);
+  const double angle = UniformReal(rng, 0.0, 2.0 * M_PI);
+  const Eigen::Vector3d direction(std::cos(angle), std::sin(angle), UniformReal(rng, -0.2, 0.2));
+  const double axis_z = UniformReal(rng, -1, 1);  // z, y, x: see "Random draws" above
+  const double axis_y = UniformReal(rng, -1, 1);
+  const double axis_x = UniformReal(rng, -1, 1);
+  Eigen::Vector3d axis(axis_x, axis_y, axis_z);
+  if (axis.norm() < 1e-3) axis = Eigen::Vector3d::UnitY();
+  const double rotation_deg = UniformReal(rng, 1.0, 5.0);
+  return Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(rotation_deg * M_PI / 180.0, axis.normalized())),
+      baseline * direction.normalized());
+}
+
+// A uniformly random unit vector: three standard normal numbers (drawn z, y, x),
+// normalised. Each direction has a normal generator of its own (the second number of its
+// last pair is dropped with it).
+Eigen::Vector3d RandomDirection(std::mt19937_64* rng) {
+  NormalDistribution normal(0.0, 1.0);
+  const double z = normal.Draw(rng);
+  const double y = normal.Draw(rng);
+  const double x = normal.Draw(rng);
+  return Eigen::Vector3d(x, y, z).normalized();
+}
+
+// lq_from_hq moved by a rotation of up to max_deg about a random axis and a translation of
+// up to max_m in a random direction (--rig-nudge-deg, --rig-nudge-mm).
+Rigid3d NudgeRig(const Rigid3d& lq_from_hq, double max_deg, double max_m, std::mt19937_64* rng) {
+  const Eigen::Vector3d axis = RandomDirection(rng);
+  const double angle = UniformReal(rng, 0.0, max_deg) * M_PI / 180.0;
+  // The length before the direction (the order GCC evaluated `direction * length` in).
+  const double length = UniformReal(rng, 0.0, max_m);
+  const Eigen::Vector3d shift = RandomDirection(rng) * length;
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)), shift) * lq_from_hq;
+}
+
+// The take's rig (--rig, --rig-nudge-*). `rig_rng` is the take's rig stream, which goes on
+// to draw the clock offset.
+Rigid3d PlanLqFromHq(const SimulateOptions& options, uint64_t take_seed, std::mt19937_64* rig_rng) {
+  Rigid3d lq_from_hq = RandomLqFromHq(rig_rng);
+  if (options.rig == "shared") {
+    // Drawn from the seed alone, then nudged from the take's own stream (the take's draw
+    // above stays, so a take's clocks and scene do not change).
+    std::mt19937_64 shared_rng(DeriveSeed(options.seed, kStreamRig, 1));
+    lq_from_hq = RandomLqFromHq(&shared_rng);
+  }
+  if (options.rig_nudge_deg > 0.0 || options.rig_nudge_m > 0.0) {
+    std::mt19937_64 nudge_rng(DeriveSeed(take_seed, kStreamRig, 2));
+    lq_from_hq = NudgeRig(lq_from_hq, options.rig_nudge_deg, options.rig_nudge_m, &nudge_rng);
+  }
+  return lq_from_hq;
+}
+
+// The clock offset Δ (--time-offset, --max-offset).
+double PlanTimeOffset(const SimulateOptions& options, std::mt19937_64* rig_rng) {
+  return options.time_offset == "random"
+             ? UniformReal(rig_rng, -options.max_offset_s, options.max_offset_s)
+             : ParseFiniteDouble(options.time_offset, "--time-offset");
+}
+
+// The two sensors' clocks: rates perturbed and kept unequal, start and stop times a little
+// apart, the HQ epoch random and the LQ epoch Δ after it, jitter and drops; or, for
+// --still, one capture of each at the same random instant.
+void PlanClocks(const SimulateOptions& options, uint64_t take_seed, double seconds,
+                double time_offset_s, SensorClockOptions* lq_clock, SensorClockOptions* hq_clock) {
+  std::mt19937_64 clock_rng(DeriveSeed(take_seed, kStreamClock));
+  const double hq_epoch = UniformReal(&clock_rng, 100.0, 10000.0);
+  const double lq_fps = options.lq_fps * (1.0 + UniformReal(&clock_rng, -0.005, 0.005));
+  double hq_fps = options.hq_fps * (1.0 + UniformReal(&clock_rng, -0.005, 0.005));
+  // Keep the rates unequal (by at least 0.1%) so frame pairs drift against each other.
+  if (std::abs(hq_fps - lq_fps) < 0.001 * lq_fps) hq_fps = lq_fps * 1.002;
+  lq_clock->fps = lq_fps;
+  hq_clock->fps = hq_fps;
+  // Each sensor starts and stops up to 0.4 s (a tenth of a short take) apart.
+  const double margin = std::min(0.4, 0.1 * seconds);
+  lq_clock->start_s = UniformReal(&clock_rng, 0.0, margin);
+  hq_clock->start_s = UniformReal(&clock_rng, 0.0, margin);
+  lq_clock->stop_s = seconds - UniformReal(&clock_rng, 0.0, margin);
+  hq_clock->stop_s = seconds - UniformReal(&clock_rng, 0.0, margin);
+  hq_clock->epoch_s = hq_epoch;
+  lq_clock->epoch_s = hq_epoch + time_offset_s;
+  lq_clock->jitter_s = 1e-3 * UniformReal(&clock_rng, options.jitter_min_ms, options.jitter_max_ms);
+  hq_clock->jitter_s = 1e-3 * UniformReal(&clock_rng, options.jitter_min_ms, options.jitter_max_ms);
+  lq_clock->drop_probability = options.drop_probability;
+  hq_clock->drop_probability = options.drop_probability;
+
+  if (options.still) {
+    // One capture of each sensor at the same instant, in the take's motion.
+    std::mt19937_64 still_rng(DeriveSeed(take_seed, kStreamClock, 5));
+    const double t = UniformReal(&still_rng, 0.25, 0.9) * seconds;
+    for (SensorClockOptions* c : {lq_clock, hq_clock}) {
+      c->start_s = t;
+      c->stop_s = t + 0.5 / c->fps;
+      c->jitter_s = 0.0;
+      c->drop_probability = 0.0;
+    }
+  }
+}
+
+// The kept frames of each sensor (one stream for both, LQ first).
+void SimulateClocks(const SimulateOptions& options, uint64_t take_seed, double seconds,
+                    const SensorClockOptions& lq_clock, const SensorClockOptions& hq_clock,
+                    std::vector<ClockFrame>* lq_frames, std::vector<ClockFrame>* hq_frames) {
+  std::mt19937_64 frames_rng(DeriveSeed(take_seed, kStreamClock, 99));
+  *lq_frames = SimulateClock(lq_clock, &frames_rng);
+  *hq_frames = SimulateClock(hq_clock, &frames_rng);
+  if (!options.still && (lq_frames->size() < 2 || hq_frames->size() < 2)) {
+    THROW_INPUT_ERROR << "--seconds: " << seconds
+                      << " s is too short: each sensor needs at least 2 frames";
+  }
+}
+
+// The LQ noise model with its pixel-sized parameters (given for a 640-wide image) scaled
+// to the preset's resolution, so the tiny preset has the same look as the real one, scaled
+// down.
+LqDepthNoiseOptions ScaleLqNoiseToCamera(const LqDepthNoiseOptions& noise,
+                                         const PinholeCamera& lq_camera) {
+  LqDepthNoiseOptions scaled = noise;
+  const double pixel_scale = lq_camera.width / 640.0;
+  scaled.lowfreq_cell_px = std::max(2.0, scaled.lowfreq_cell_px * pixel_scale);
+  if (scaled.shadow_band_px > 0) {
+    scaled.shadow_band_px =
+        std::max(1, static_cast<int>(std::lround(scaled.shadow_band_px * pixel_scale)));
+  }
+  return scaled;
+}
+
+ColorSensorOptions RandomColorSensor(std::mt19937_64* rng, double exposure_lo, double exposure_hi) {
+  ColorSensorOptions options;
+  options.exposure = UniformReal(rng, exposure_lo, exposure_hi);
+  const double red_gain = UniformReal(rng, 0.85, 1.15);  // red, then blue: see "Random draws"
+  const double blue_gain = UniformReal(rng, 0.85, 1.15);
+  options.white_balance = cv::Vec3d(blue_gain, 1.0, red_gain);
+  options.read_noise_dn = UniformReal(rng, 1.0, 2.5);
+  options.shot_noise_dn = UniformReal(rng, 1.5, 3.0);
+  options.vignetting = UniformReal(rng, 0.05, 0.25);
+  return options;
+}
+
+// Everything one sequence needs, drawn from its seed.
+struct SequencePlan {
+  std::string name;
+  uint64_t seed = 0;
+  uint64_t lq_device_seed = 0;  // the LQ device's fixed pattern (the same for every take)
+  double time_offset_s = 0.0;
+  Rigid3d lq_from_hq;
+  SensorClockOptions lq_clock, hq_clock;
+  LqDepthNoiseOptions lq_noise;
+  HqDepthNoiseOptions hq_noise;
+  ColorSensorOptions lq_color, hq_color;
+  std::vector<ClockFrame> lq_frames, hq_frames;  // the kept frames of each sensor
+};
+
+// Take k's plan: its rig, clock offset, clocks and kept frames, noise models and colour
+// sensors.
+SequencePlan PlanSequence(const SimulateOptions& options, int k, double seconds,
+                          const RigCameras& cameras) {
+  SequencePlan plan;
+  plan.name = SimulatedSequenceName(k);
+  plan.seed = DeriveSeed(options.seed, static_cast<uint64_t>(k));
+  plan.lq_device_seed = DeriveSeed(options.seed, kLqDeviceStream);
+  std::mt19937_64 rig_rng(DeriveSeed(plan.seed, kStreamRig));
+  plan.lq_from_hq = PlanLqFromHq(options, plan.seed, &rig_rng);
+  plan.time_offset_s = PlanTimeOffset(options, &rig_rng);
+  PlanClocks(options, plan.seed, seconds, plan.time_offset_s, &plan.lq_clock, &plan.hq_clock);
+  plan.lq_noise = ScaleLqNoiseToCamera(options.lq_noise, cameras.lq);
+  SimulateClocks(options, plan.seed, seconds, plan.lq_clock, plan.hq_clock, &plan.lq_frames,
+                 &plan.hq_frames);
+  std::mt19937_64 sensor_rng(DeriveSeed(plan.seed, kStreamSensors));
+  plan.lq_color = RandomColorSensor(&sensor_rng, 0.9, 1.3);
+  plan.hq_color = RandomColorSensor(&sensor_rng, 0.8, 1.2);
+  return plan;
+}
+
+// ---------------------------------------------------------------------------------------
+// Recording one take: the scene, the writers, the LQ and HQ frames (rendered, made noisy
+// and written in parallel), truth.json and the preview.
+
+// Where the sensors are in the scene's world.
+struct RigPoses {
+  Rigid3d world_from_lq;        // the scene's suggested camera
+  Rigid3d world_from_hq;        // HQ depth camera
+  Rigid3d world_from_hq_color;  // HQ colour camera
+};
+
+RigPoses PlaceRig(const Scene& scene, const Rigid3d& lq_from_hq, const RigCameras& cameras) {
+  RigPoses poses;
+  poses.world_from_lq = scene.SuggestedWorldFromCamera();
+  poses.world_from_hq = poses.world_from_lq * lq_from_hq;
+  poses.world_from_hq_color = poses.world_from_hq * cameras.hq_color_from_depth.Inverse();
+  return poses;
+}
+
+RecordingMetadata LqRecordingMetadata(const RigCameras& cameras) {
+  RecordingMetadata meta;
+  meta.sensor = "simulated TrueDepth-like LQ (pairdepth simulate)";
+  meta.depth_camera = cameras.lq;
+  meta.color_camera = cameras.lq;
+  meta.depth_unit_m = 0.001;
+  return meta;
+}
+
+RecordingMetadata HqRecordingMetadata(const RigCameras& cameras) {
+  RecordingMetadata meta;
+  meta.sensor = "simulated Kinect v2-like HQ (pairdepth simulate)";
+  meta.depth_camera = cameras.hq_depth;
+  meta.color_camera = cameras.hq_color;
+  meta.color_from_depth = cameras.hq_color_from_depth;
+  meta.depth_unit_m = 0.001;
+  return meta;
 }
 
 // Declares a sensor's kept frames (timestamps and frame counters) to its writer.
@@ -63,20 +290,112 @@ void DeclareClockFrames(const std::vector<ClockFrame>& frames, RecordingWriter* 
   writer->DeclareFrames(times, indices);
 }
 
-bool IsTiny(const std::string& preset) { return preset == "tiny"; }
+// The sensor models of a take. One LQ device records every take of a run: its
+// fixed-pattern error comes from the run's seed, not the take's.
+struct SensorModels {
+  explicit SensorModels(const SequencePlan& plan, const RigCameras& cameras)
+      : lq_depth(plan.lq_noise, cameras.lq, plan.lq_device_seed),
+        hq_depth(plan.hq_noise),
+        lq_color(plan.lq_color),
+        hq_color(plan.hq_color) {}
+  LqDepthNoise lq_depth;
+  HqDepthNoise hq_depth;
+  ColorSensor lq_color, hq_color;
+};
 
-// A rig as people build them: the HQ sensor a few cm to 15 cm beside or above the LQ one,
-// turned by a few degrees.
-Rigid3d RandomLqFromHq(std::mt19937_64* rng) {
-  const double baseline = Uniform(rng, 0.03, 0.15);
-  const double angle = Uniform(rng, 0.0, 2.0 * M_PI);
-  const Eigen::Vector3d direction(std::cos(angle), std::sin(angle), Uniform(rng, -0.2, 0.2));
-  Eigen::Vector3d axis(Uniform(rng, -1, 1), Uniform(rng, -1, 1), Uniform(rng, -1, 1));
-  if (axis.norm() < 1e-3) axis = Eigen::Vector3d::UnitY();
-  const double rotation_deg = Uniform(rng, 1.0, 5.0);
-  return Rigid3d(
-      Eigen::Quaterniond(Eigen::AngleAxisd(rotation_deg * M_PI / 180.0, axis.normalized())),
-      baseline * direction.normalized());
+// The preview's rows: an LQ frame at 10%, 50% and 90% of the take and the HQ frame
+// nearest to it in capture time; the frame loops fill in the tiles.
+struct PreviewFrames {
+  std::mutex mutex;
+  std::vector<size_t> lq_slots;  // which LQ frames to show
+  std::vector<size_t> hq_slots;  // the HQ frame nearest in capture time to each
+  std::vector<std::vector<Tile>> rows;
+};
+
+void ChoosePreviewFrames(const std::vector<ClockFrame>& lq_frames,
+                         const std::vector<ClockFrame>& hq_frames, PreviewFrames* preview) {
+  for (double share : {0.1, 0.5, 0.9}) {
+    const size_t lq = static_cast<size_t>(share * (lq_frames.size() - 1));
+    size_t best = 0;
+    for (size_t j = 0; j < hq_frames.size(); ++j) {
+      if (std::abs(hq_frames[j].capture_time_s - lq_frames[lq].capture_time_s) <
+          std::abs(hq_frames[best].capture_time_s - lq_frames[lq].capture_time_s)) {
+        best = j;
+      }
+    }
+    preview->lq_slots.push_back(lq);
+    preview->hq_slots.push_back(best);
+  }
+  preview->rows.assign(preview->lq_slots.size(), std::vector<Tile>(5));
+}
+
+// Renders every LQ frame, adds the LQ sensor's depth and colour noise (one stream per
+// frame, from its frame counter) and writes it with its clean depth and figure mask
+// (truth/). Frames are independent given their seeds: they run in parallel (rendering
+// inside runs serially then, as nested parallel loops do).
+void RecordLqFrames(const Scene& scene, const SequencePlan& plan, const PinholeCamera& camera,
+                    const Rigid3d& world_from_lq, const SensorModels& sensors,
+                    const fs::path& folder, RecordingWriter* writer, PreviewFrames* preview,
+                    ProgressBar* progress) {
+  const std::vector<ClockFrame>& frames = plan.lq_frames;
+  ParallelFor(0, frames.size(), [&](size_t i) {
+    // Per-thread buffers: a 1080p render allocates ~50 MB, and page-faulting that in for
+    // every frame cost more kernel time than the encoding.
+    thread_local RenderBuffers clean;
+    scene.Render(frames[i].capture_time_s, camera, world_from_lq, &clean);
+    std::mt19937_64 rng(
+        DeriveSeed(plan.seed, kStreamLqFrame, static_cast<uint64_t>(frames[i].index)));
+    const cv::Mat depth = sensors.lq_depth.Apply(clean, &rng);
+    const cv::Mat color = sensors.lq_color.Apply(clean.color, &rng);
+    writer->WriteFrame(i, color, depth);
+    WriteDepthMetersPng16(folder / "truth" / "depth" / (FrameFileStem(i) + ".png"), clean.depth_m,
+                          kTruthDepthUnitM, false);
+    const cv::Mat mask = clean.object_id == kObjectFigure;
+    WriteImage(folder / "truth" / "mask" / (FrameFileStem(i) + ".png"), mask, false);
+    for (size_t r = 0; r < preview->lq_slots.size(); ++r) {
+      if (preview->lq_slots[r] != i) continue;
+      std::lock_guard<std::mutex> lock(preview->mutex);
+      char caption[64];
+      std::snprintf(caption, sizeof(caption), "LQ colour, t=%.2f s", frames[i].capture_time_s);
+      preview->rows[r][0] = {color, caption};
+      preview->rows[r][1] = {ColorizeDepth(depth, kPreviewDepthMinM, kPreviewDepthMaxM),
+                             "LQ depth"};
+      preview->rows[r][2] = {ColorizeDepth(clean.depth_m, kPreviewDepthMinM, kPreviewDepthMaxM),
+                             "clean depth (truth)"};
+    }
+    progress->Advance();
+  });
+}
+
+// Renders every HQ frame (depth and colour camera), adds the HQ sensor's noise (one stream
+// per frame) and writes it; in parallel as RecordLqFrames.
+void RecordHqFrames(const Scene& scene, const SequencePlan& plan, const RigCameras& cameras,
+                    const RigPoses& poses, const SensorModels& sensors, RecordingWriter* writer,
+                    PreviewFrames* preview, ProgressBar* progress) {
+  const std::vector<ClockFrame>& frames = plan.hq_frames;
+  ParallelFor(0, frames.size(), [&](size_t j) {
+    // Only what each sensor model reads: the ToF model the depth and incidence (no
+    // textures then), the colour camera the colour.
+    thread_local RenderBuffers clean_depth, clean_color;
+    scene.Render(frames[j].capture_time_s, cameras.hq_depth, poses.world_from_hq, &clean_depth,
+                 kRenderDepth | kRenderCosIncidence);
+    scene.Render(frames[j].capture_time_s, cameras.hq_color, poses.world_from_hq_color,
+                 &clean_color, kRenderColor);
+    std::mt19937_64 rng(
+        DeriveSeed(plan.seed, kStreamHqFrame, static_cast<uint64_t>(frames[j].index)));
+    const cv::Mat depth = sensors.hq_depth.Apply(clean_depth, &rng);
+    thread_local cv::Mat color;  // (Apply allocates anew while the preview holds it)
+    sensors.hq_color.Apply(clean_color.color, &rng, &color);
+    writer->WriteFrame(j, color, depth);
+    for (size_t r = 0; r < preview->hq_slots.size(); ++r) {
+      if (preview->hq_slots[r] != j) continue;
+      std::lock_guard<std::mutex> lock(preview->mutex);
+      preview->rows[r][3] = {color, "HQ colour"};
+      preview->rows[r][4] = {ColorizeDepth(depth, kPreviewDepthMinM, kPreviewDepthMaxM),
+                             "HQ depth"};
+    }
+    progress->Advance();
+  });
 }
 
 Json ClockFramesToJson(const std::vector<ClockFrame>& frames) {
@@ -100,240 +419,12 @@ std::vector<ClockFrame> ClockFramesFromJson(const JsonField& field) {
   return frames;
 }
 
-ColorSensorOptions RandomColorSensor(std::mt19937_64* rng, double exposure_lo, double exposure_hi) {
-  ColorSensorOptions options;
-  options.exposure = Uniform(rng, exposure_lo, exposure_hi);
-  options.white_balance = cv::Vec3d(Uniform(rng, 0.85, 1.15), 1.0, Uniform(rng, 0.85, 1.15));
-  options.read_noise_dn = Uniform(rng, 1.0, 2.5);
-  options.shot_noise_dn = Uniform(rng, 1.5, 3.0);
-  options.vignetting = Uniform(rng, 0.05, 0.25);
-  return options;
-}
-
-// Everything one sequence needs, drawn from its seed.
-struct SequencePlan {
-  std::string name;
-  uint64_t seed = 0;
-  uint64_t lq_device_seed = 0;  // the LQ device's fixed pattern (the same for every take)
-  double time_offset_s = 0.0;
-  Rigid3d lq_from_hq;
-  SensorClockOptions lq_clock, hq_clock;
-  LqDepthNoiseOptions lq_noise;
-  HqDepthNoiseOptions hq_noise;
-  ColorSensorOptions lq_color, hq_color;
-  std::vector<ClockFrame> lq_frames, hq_frames;  // the kept frames of each sensor
-};
-
-SequencePlan PlanSequence(const SimulateOptions& options, int k, double seconds,
-                          const RigCameras& cameras) {
-  SequencePlan plan;
-  plan.lq_noise = options.lq_noise;
-  plan.name = SimulatedSequenceName(k);
-  plan.seed = DeriveSeed(options.seed, static_cast<uint64_t>(k));
-  plan.lq_device_seed = DeriveSeed(options.seed, kLqDeviceStream);
-  std::mt19937_64 rig_rng(DeriveSeed(plan.seed, kStreamRig));
-  plan.lq_from_hq = RandomLqFromHq(&rig_rng);
-  if (options.rig == "shared") {
-    // Drawn from the seed alone, then nudged from the take's own stream (the draws above
-    // and below stay as they were, so a take's clocks and scene do not change).
-    std::mt19937_64 shared_rng(DeriveSeed(options.seed, kStreamRig, 1));
-    plan.lq_from_hq = RandomLqFromHq(&shared_rng);
-  }
-  if (options.rig_nudge_deg > 0.0 || options.rig_nudge_m > 0.0) {
-    std::mt19937_64 nudge_rng(DeriveSeed(plan.seed, kStreamRig, 2));
-    auto direction = [&]() {
-      std::normal_distribution<double> n(0.0, 1.0);
-      Eigen::Vector3d v(n(nudge_rng), n(nudge_rng), n(nudge_rng));
-      return Eigen::Vector3d(v.normalized());
-    };
-    const Eigen::Vector3d axis = direction();
-    const double angle = Uniform(&nudge_rng, 0.0, options.rig_nudge_deg) * M_PI / 180.0;
-    const Eigen::Vector3d shift = direction() * Uniform(&nudge_rng, 0.0, options.rig_nudge_m);
-    plan.lq_from_hq = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)),
-                              shift) *
-                      plan.lq_from_hq;
-  }
-  plan.time_offset_s = options.time_offset == "random"
-                           ? Uniform(&rig_rng, -options.max_offset_s, options.max_offset_s)
-                           : ParseFiniteDouble(options.time_offset, "--time-offset");
-
-  std::mt19937_64 clock_rng(DeriveSeed(plan.seed, kStreamClock));
-  const double hq_epoch = Uniform(&clock_rng, 100.0, 10000.0);
-  const double lq_fps = options.lq_fps * (1.0 + Uniform(&clock_rng, -0.005, 0.005));
-  double hq_fps = options.hq_fps * (1.0 + Uniform(&clock_rng, -0.005, 0.005));
-  // Keep the rates unequal (by at least 0.1%) so frame pairs drift against each other.
-  if (std::abs(hq_fps - lq_fps) < 0.001 * lq_fps) hq_fps = lq_fps * 1.002;
-  plan.lq_clock.fps = lq_fps;
-  plan.hq_clock.fps = hq_fps;
-  // Each sensor starts and stops up to 0.4 s (a tenth of a short take) apart.
-  const double margin = std::min(0.4, 0.1 * seconds);
-  plan.lq_clock.start_s = Uniform(&clock_rng, 0.0, margin);
-  plan.hq_clock.start_s = Uniform(&clock_rng, 0.0, margin);
-  plan.lq_clock.stop_s = seconds - Uniform(&clock_rng, 0.0, margin);
-  plan.hq_clock.stop_s = seconds - Uniform(&clock_rng, 0.0, margin);
-  plan.hq_clock.epoch_s = hq_epoch;
-  plan.lq_clock.epoch_s = hq_epoch + plan.time_offset_s;
-  plan.lq_clock.jitter_s = 1e-3 * Uniform(&clock_rng, options.jitter_min_ms, options.jitter_max_ms);
-  plan.hq_clock.jitter_s = 1e-3 * Uniform(&clock_rng, options.jitter_min_ms, options.jitter_max_ms);
-  plan.lq_clock.drop_probability = options.drop_probability;
-  plan.hq_clock.drop_probability = options.drop_probability;
-
-  // Pixel-sized noise parameters follow the resolution, so the tiny preset has the same
-  // look as the real one, scaled down.
-  const double pixel_scale = cameras.lq.width / 640.0;
-  plan.lq_noise.lowfreq_cell_px = std::max(2.0, plan.lq_noise.lowfreq_cell_px * pixel_scale);
-  if (plan.lq_noise.shadow_band_px > 0) {
-    plan.lq_noise.shadow_band_px =
-        std::max(1, static_cast<int>(std::lround(plan.lq_noise.shadow_band_px * pixel_scale)));
-  }
-
-  if (options.still) {
-    // One capture of each sensor at the same instant, in the take's motion.
-    std::mt19937_64 still_rng(DeriveSeed(plan.seed, kStreamClock, 5));
-    const double t = Uniform(&still_rng, 0.25, 0.9) * seconds;
-    for (SensorClockOptions* c : {&plan.lq_clock, &plan.hq_clock}) {
-      c->start_s = t;
-      c->stop_s = t + 0.5 / c->fps;
-      c->jitter_s = 0.0;
-      c->drop_probability = 0.0;
-    }
-  }
-  std::mt19937_64 frames_rng(DeriveSeed(plan.seed, kStreamClock, 99));
-  plan.lq_frames = SimulateClock(plan.lq_clock, &frames_rng);
-  plan.hq_frames = SimulateClock(plan.hq_clock, &frames_rng);
-  if (!options.still && (plan.lq_frames.size() < 2 || plan.hq_frames.size() < 2)) {
-    THROW_INPUT_ERROR << "--seconds: " << seconds
-                      << " s is too short: each sensor needs at least 2 frames";
-  }
-
-  std::mt19937_64 sensor_rng(DeriveSeed(plan.seed, kStreamSensors));
-  plan.lq_color = RandomColorSensor(&sensor_rng, 0.9, 1.3);
-  plan.hq_color = RandomColorSensor(&sensor_rng, 0.8, 1.2);
-  return plan;
-}
-
-struct PreviewFrames {
-  std::mutex mutex;
-  std::vector<size_t> lq_slots;  // which LQ frames to show
-  std::vector<size_t> hq_slots;  // the HQ frame nearest in capture time to each
-  std::vector<std::vector<Tile>> rows;
-};
-
-void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
-                      const RigCameras& cameras, const SceneOptions& scene_options,
-                      const fs::path& folder, ProgressBar* progress, SimulatedSequence* result) {
-  const Scene scene = Scene::Random(DeriveSeed(plan.seed, kStreamScene), scene_options);
-  const Rigid3d world_from_lq = scene.SuggestedWorldFromCamera();
-  const Rigid3d world_from_hq = world_from_lq * plan.lq_from_hq;
-  const Rigid3d world_from_hq_color = world_from_hq * cameras.hq_color_from_depth.Inverse();
-
-  const std::vector<ClockFrame>& lq_frames = plan.lq_frames;
-  const std::vector<ClockFrame>& hq_frames = plan.hq_frames;
-
-  RecordingMetadata lq_meta;
-  lq_meta.sensor = "simulated TrueDepth-like LQ (pairdepth simulate)";
-  lq_meta.depth_camera = cameras.lq;
-  lq_meta.color_camera = cameras.lq;
-  lq_meta.depth_unit_m = 0.001;
-  RecordingMetadata hq_meta;
-  hq_meta.sensor = "simulated Kinect v2-like HQ (pairdepth simulate)";
-  hq_meta.depth_camera = cameras.hq_depth;
-  hq_meta.color_camera = cameras.hq_color;
-  hq_meta.color_from_depth = cameras.hq_color_from_depth;
-  hq_meta.depth_unit_m = 0.001;
-
-  RecordingWriterOptions writer_options;
-  writer_options.color_extension = ".jpg";
-  RecordingWriter lq_writer(folder / "lq", lq_meta, writer_options);
-  RecordingWriter hq_writer(folder / "hq", hq_meta, writer_options);
-  DeclareClockFrames(lq_frames, &lq_writer);
-  DeclareClockFrames(hq_frames, &hq_writer);
-  fs::create_directories(folder / "truth" / "depth");
-  fs::create_directories(folder / "truth" / "mask");
-
-  // One LQ device records every take of a run: its fixed-pattern error comes from the run's
-  // seed, not the take's.
-  const LqDepthNoise lq_noise(plan.lq_noise, cameras.lq, plan.lq_device_seed);
-  const HqDepthNoise hq_noise(plan.hq_noise);
-  const ColorSensor lq_color(plan.lq_color);
-  const ColorSensor hq_color(plan.hq_color);
-
-  PreviewFrames preview;
-  if (options.preview) {
-    for (double share : {0.1, 0.5, 0.9}) {
-      const size_t lq = static_cast<size_t>(share * (lq_frames.size() - 1));
-      size_t best = 0;
-      for (size_t j = 0; j < hq_frames.size(); ++j) {
-        if (std::abs(hq_frames[j].capture_time_s - lq_frames[lq].capture_time_s) <
-            std::abs(hq_frames[best].capture_time_s - lq_frames[lq].capture_time_s)) {
-          best = j;
-        }
-      }
-      preview.lq_slots.push_back(lq);
-      preview.hq_slots.push_back(best);
-    }
-    preview.rows.assign(preview.lq_slots.size(), std::vector<Tile>(5));
-  }
-  const double depth_min = 0.3, depth_max = 5.0;
-
-  // Frames are independent given their seeds: render, add sensor noise and encode them
-  // in parallel (rendering inside runs serially then, as nested parallel loops do). The
-  // cameras' ray tables first, on all cores.
-  for (const PinholeCamera* camera : {&cameras.lq, &cameras.hq_depth, &cameras.hq_color}) {
-    Scene::PrepareCamera(*camera);
-  }
-  ParallelFor(0, lq_frames.size(), [&](size_t i) {
-    // Per-thread buffers: a 1080p render allocates ~50 MB, and page-faulting that in for
-    // every frame cost more kernel time than the encoding.
-    thread_local RenderBuffers clean;
-    scene.Render(lq_frames[i].capture_time_s, cameras.lq, world_from_lq, &clean);
-    std::mt19937_64 rng(
-        DeriveSeed(plan.seed, kStreamLqFrame, static_cast<uint64_t>(lq_frames[i].index)));
-    const cv::Mat depth = lq_noise.Apply(clean, &rng);
-    const cv::Mat color = lq_color.Apply(clean.color, &rng);
-    lq_writer.WriteFrame(i, color, depth);
-    WriteDepthMetersPng16(folder / "truth" / "depth" / (FrameFileStem(i) + ".png"), clean.depth_m,
-                          kTruthDepthUnitM, false);
-    const cv::Mat mask = clean.object_id == kObjectFigure;
-    WriteImage(folder / "truth" / "mask" / (FrameFileStem(i) + ".png"), mask, false);
-    for (size_t r = 0; r < preview.lq_slots.size(); ++r) {
-      if (preview.lq_slots[r] != i) continue;
-      std::lock_guard<std::mutex> lock(preview.mutex);
-      char caption[64];
-      std::snprintf(caption, sizeof(caption), "LQ colour, t=%.2f s", lq_frames[i].capture_time_s);
-      preview.rows[r][0] = {color, caption};
-      preview.rows[r][1] = {ColorizeDepth(depth, depth_min, depth_max), "LQ depth"};
-      preview.rows[r][2] = {ColorizeDepth(clean.depth_m, depth_min, depth_max),
-                            "clean depth (truth)"};
-    }
-    progress->Advance();
-  });
-  ParallelFor(0, hq_frames.size(), [&](size_t j) {
-    // Only what each sensor model reads: the ToF model the depth and incidence (no
-    // textures then), the colour camera the colour.
-    thread_local RenderBuffers clean_depth, clean_color;
-    scene.Render(hq_frames[j].capture_time_s, cameras.hq_depth, world_from_hq, &clean_depth,
-                 kRenderDepth | kRenderCosIncidence);
-    scene.Render(hq_frames[j].capture_time_s, cameras.hq_color, world_from_hq_color, &clean_color,
-                 kRenderColor);
-    std::mt19937_64 rng(
-        DeriveSeed(plan.seed, kStreamHqFrame, static_cast<uint64_t>(hq_frames[j].index)));
-    const cv::Mat depth = hq_noise.Apply(clean_depth, &rng);
-    thread_local cv::Mat color;  // (Apply allocates anew while the preview holds it)
-    hq_color.Apply(clean_color.color, &rng, &color);
-    hq_writer.WriteFrame(j, color, depth);
-    for (size_t r = 0; r < preview.hq_slots.size(); ++r) {
-      if (preview.hq_slots[r] != j) continue;
-      std::lock_guard<std::mutex> lock(preview.mutex);
-      preview.rows[r][3] = {color, "HQ colour"};
-      preview.rows[r][4] = {ColorizeDepth(depth, depth_min, depth_max), "HQ depth"};
-    }
-    progress->Advance();
-  });
-  lq_writer.Finish();
-  hq_writer.Finish();
-
-  Json truth = {
+// truth.json: what the take is (its options, seeds, rig, clock offset, where the LQ camera
+// is in the world, the figure's height) and each sensor's clock, noise and kept frames.
+Json SequenceTruthJson(const SimulateOptions& options, const SequencePlan& plan,
+                       const RigCameras& cameras, const Rigid3d& world_from_lq,
+                       double figure_height_m) {
+  return {
       {"format", kTruthFormat},
       {"version", 1},
       {"sequence", plan.name},
@@ -345,7 +436,7 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
       {"time_offset_s", plan.time_offset_s},
       {"lq_from_hq", Rigid3dToJson(plan.lq_from_hq)},
       {"world_from_lq", Rigid3dToJson(world_from_lq)},
-      {"figure_height_m", scene.FigureHeightM()},
+      {"figure_height_m", figure_height_m},
       {"truth_depth_unit_m", kTruthDepthUnitM},
       {"lq",
        {{"fps", plan.lq_clock.fps},
@@ -357,7 +448,7 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
         {"noise", LqNoiseToJson(options.lq_noise)},
         {"noise_pixel_scale", cameras.lq.width / 640.0},
         {"color_sensor", ColorSensorToJson(plan.lq_color)},
-        {"frames", ClockFramesToJson(lq_frames)}}},
+        {"frames", ClockFramesToJson(plan.lq_frames)}}},
       {"hq",
        {{"fps", plan.hq_clock.fps},
         {"epoch_s", plan.hq_clock.epoch_s},
@@ -365,20 +456,59 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
         {"drop_probability", plan.hq_clock.drop_probability},
         {"noise", HqNoiseToJson(plan.hq_noise)},
         {"color_sensor", ColorSensorToJson(plan.hq_color)},
-        {"frames", ClockFramesToJson(hq_frames)}}},
+        {"frames", ClockFramesToJson(plan.hq_frames)}}},
   };
-  WriteJsonFile(folder / "truth.json", truth, false);
-  if (options.preview) {
-    std::vector<Tile> tiles;
-    for (const auto& row : preview.rows) tiles.insert(tiles.end(), row.begin(), row.end());
-    const int tile_height = std::max(120, std::min(360, cameras.lq.height));
-    WriteImage(folder / "preview.png", MakeContactSheet(tiles, 5, tile_height), false);
+}
+
+// preview.png: the preview's rows, five tiles each.
+void WritePreview(const PreviewFrames& preview, const PinholeCamera& lq_camera,
+                  const fs::path& file) {
+  std::vector<Tile> tiles;
+  for (const auto& row : preview.rows) tiles.insert(tiles.end(), row.begin(), row.end());
+  const int tile_height = std::max(120, std::min(360, lq_camera.height));
+  WriteImage(file, MakeContactSheet(tiles, 5, tile_height), false);
+}
+
+// Records take `plan` into `folder`: lq/ and hq/ recordings, truth/ (clean depth and figure
+// mask of each LQ frame), truth.json and, with --preview, preview.png.
+void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
+                      const RigCameras& cameras, const SceneOptions& scene_options,
+                      const fs::path& folder, ProgressBar* progress, SimulatedSequence* result) {
+  const Scene scene = Scene::Random(DeriveSeed(plan.seed, kStreamScene), scene_options);
+  const RigPoses poses = PlaceRig(scene, plan.lq_from_hq, cameras);
+
+  RecordingWriterOptions writer_options;
+  writer_options.color_extension = ".jpg";
+  RecordingWriter lq_writer(folder / "lq", LqRecordingMetadata(cameras), writer_options);
+  RecordingWriter hq_writer(folder / "hq", HqRecordingMetadata(cameras), writer_options);
+  DeclareClockFrames(plan.lq_frames, &lq_writer);
+  DeclareClockFrames(plan.hq_frames, &hq_writer);
+  fs::create_directories(folder / "truth" / "depth");
+  fs::create_directories(folder / "truth" / "mask");
+
+  const SensorModels sensors(plan, cameras);
+  PreviewFrames preview;
+  if (options.preview) ChoosePreviewFrames(plan.lq_frames, plan.hq_frames, &preview);
+
+  // The cameras' ray tables first, on all cores (the frame loops render serially).
+  for (const PinholeCamera* camera : {&cameras.lq, &cameras.hq_depth, &cameras.hq_color}) {
+    Scene::PrepareCamera(*camera);
   }
+  RecordLqFrames(scene, plan, cameras.lq, poses.world_from_lq, sensors, folder, &lq_writer,
+                 &preview, progress);
+  RecordHqFrames(scene, plan, cameras, poses, sensors, &hq_writer, &preview, progress);
+  lq_writer.Finish();
+  hq_writer.Finish();
+
+  WriteJsonFile(
+      folder / "truth.json",
+      SequenceTruthJson(options, plan, cameras, poses.world_from_lq, scene.FigureHeightM()), false);
+  if (options.preview) WritePreview(preview, cameras.lq, folder / "preview.png");
   result->name = plan.name;
   result->time_offset_s = plan.time_offset_s;
   result->lq_from_hq = plan.lq_from_hq;
-  result->lq_frames = lq_frames.size();
-  result->hq_frames = hq_frames.size();
+  result->lq_frames = plan.lq_frames.size();
+  result->hq_frames = plan.hq_frames.size();
 }
 
 }  // namespace

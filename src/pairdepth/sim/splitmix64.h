@@ -1,8 +1,10 @@
 #pragma once
-// splitmix64 (Steele, Lea, Flood 2014, "Fast splittable pseudorandom number generators"),
-// the simulator's one source of randomness: the same numbers on every platform and
-// standard library (std::uniform_real_distribution is implementation-defined), so a seed
-// gives byte-identical recordings everywhere.
+// splitmix64 (Steele, Lea, Flood 2014, "Fast splittable pseudorandom number generators"):
+// the simulator's seeds (DeriveSeed) and the streams of its scene, textures and sensor
+// noise. Our own arithmetic, the same numbers on every platform and standard library (the
+// std:: distributions are implementation-defined; the take's std::mt19937_64 streams are
+// read through sim/distributions.h for the same reason), so a seed gives byte-identical
+// recordings everywhere.
 
 #include <cstdint>
 
