@@ -76,17 +76,14 @@ void MapCloth(PartDef* p, double extent_m, int texture_size, double along_sign =
   p->texel_m = static_cast<float>(extent_m / texture_size);
 }
 
-}  // namespace
-
-FigureModel RandomFigureModel(Rng* rng, const std::array<int, 6>& tex, bool short_sleeves,
-                              int texture_size) {
+// The figure's height (1.55-1.95 m), build and segment lengths: anthropometric
+// proportions (Drillis & Contini) with a little individual variation. No parts yet.
+FigureModel RandomFigureProportions(Rng* rng) {
   FigureModel m;
   const double h = rng->Uniform(1.55, 1.95);
   const double g = rng->Uniform(0.85, 1.25);  // girth
-  const double s = h / 1.75;
   m.height_m = h;
   m.girth = g;
-  // Anthropometric proportions (Drillis & Contini) with a little individual variation.
   const double leg = rng->Uniform(0.97, 1.03);
   const double arm = rng->Uniform(0.97, 1.03);
   const double shoulders = rng->Uniform(0.94, 1.06) * (0.9 + 0.1 * g);
@@ -106,11 +103,16 @@ FigureModel RandomFigureModel(Rng* rng, const std::array<int, 6>& tex, bool shor
   m.forearm = 0.146 * h * arm;
   m.hand = 0.108 * h * arm;
   m.foot_length = 0.152 * h;
+  return m;
+}
 
-  const int shirt = tex[0], chest = tex[1], trousers = tex[2], skin = tex[3], head = tex[4],
-            shoes = tex[5];
+// The trunk (pelvis and hips, abdomen and chest, shoulder girdle), neck and head.
+void AddTrunkAndHead(const std::array<int, 6>& tex, int texture_size, FigureModel* model) {
+  const FigureModel& m = *model;
+  const double h = m.height_m, g = m.girth, s = h / 1.75;
+  const int shirt = tex[0], chest = tex[1], trousers = tex[2], skin = tex[3], head = tex[4];
   const double ls = m.spine_length;
-  std::vector<PartDef>& parts = m.parts;
+  std::vector<PartDef>& parts = model->parts;
 
   // Pelvis and hips (trousers).
   {
@@ -166,6 +168,15 @@ FigureModel RandomFigureModel(Rng* rng, const std::array<int, 6>& tex, bool shor
     p.texel_m = static_cast<float>(2.0 * kPi * 0.09 * s / texture_size);
     parts.push_back(p);
   }
+}
+
+// The arms and hands (forearms in skin with short sleeves).
+void AddArms(const std::array<int, 6>& tex, bool short_sleeves, int texture_size,
+             FigureModel* model) {
+  const FigureModel& m = *model;
+  const double g = m.girth, s = m.height_m / 1.75;
+  const int shirt = tex[0], skin = tex[3];
+  std::vector<PartDef>& parts = model->parts;
   // Arms and hands.
   for (int side = 0; side < 2; ++side) {
     const int ua = side == 0 ? kUpperArmL : kUpperArmR;
@@ -185,6 +196,14 @@ FigureModel RandomFigureModel(Rng* rng, const std::array<int, 6>& tex, bool shor
     MapCloth(&hd, 0.3, texture_size);
     parts.push_back(hd);
   }
+}
+
+// The legs and feet.
+void AddLegs(const std::array<int, 6>& tex, int texture_size, FigureModel* model) {
+  const FigureModel& m = *model;
+  const double g = m.girth, s = m.height_m / 1.75;
+  const int trousers = tex[2], shoes = tex[5];
+  std::vector<PartDef>& parts = model->parts;
   // Legs and feet.
   for (int side = 0; side < 2; ++side) {
     const int th = side == 0 ? kThighL : kThighR;
@@ -208,6 +227,16 @@ FigureModel RandomFigureModel(Rng* rng, const std::array<int, 6>& tex, bool shor
     f.u_repeat = 1.0f;
     parts.push_back(f);
   }
+}
+
+}  // namespace
+
+FigureModel RandomFigureModel(Rng* rng, const std::array<int, 6>& tex, bool short_sleeves,
+                              int texture_size) {
+  FigureModel m = RandomFigureProportions(rng);
+  AddTrunkAndHead(tex, texture_size, &m);
+  AddArms(tex, short_sleeves, texture_size, &m);
+  AddLegs(tex, texture_size, &m);
   return m;
 }
 
@@ -445,20 +474,24 @@ FigureMotion::FigureMotion(const WalkArea& area, const Eigen::Vector2d& home, do
     const Eigen::Vector2d d = target - here;
     AddTurn(std::atan2(d.x(), d.y()));
     AddWalk(target);
-    // At the waypoint: walk on at once, pause, or stop for a gesture.
+    // At the waypoint: walk on at once, pause, or stop for a gesture. A gesture's sign,
+    // then its kind, then its duration are drawn: the order GCC evaluated the arguments
+    // of AddIdle in when it drew them, made explicit so that the motion does not depend on
+    // the compiler.
     const double r = rng->Uniform();
     if (r < 0.2) {
       AddTurn(face_camera(target) + rng->Uniform(-0.3, 0.3));
-      AddIdle(rng->Uniform(2.6, 3.4),
-              rng->Bernoulli(0.5) ? Gesture::kWaveLeft : Gesture::kWaveRight, 1.0);
+      const Gesture wave = rng->Bernoulli(0.5) ? Gesture::kWaveLeft : Gesture::kWaveRight;
+      AddIdle(rng->Uniform(2.6, 3.4), wave, 1.0);
     } else if (r < 0.35) {
       if (rng->Bernoulli(0.5)) AddTurn(face_camera(target) + rng->Uniform(-1.2, 1.2));
-      AddIdle(rng->Uniform(2.2, 3.0),
-              rng->Bernoulli(0.6) ? Gesture::kBendForward : Gesture::kBendSide,
-              rng->Bernoulli(0.5) ? 1.0 : -1.0);
+      const double sign = rng->Bernoulli(0.5) ? 1.0 : -1.0;
+      const Gesture bend = rng->Bernoulli(0.6) ? Gesture::kBendForward : Gesture::kBendSide;
+      AddIdle(rng->Uniform(2.2, 3.0), bend, sign);
     } else if (r < 0.45) {
       AddTurn(face_camera(target) + rng->Uniform(-0.5, 0.5));
-      AddIdle(rng->Uniform(1.8, 2.6), Gesture::kLook, rng->Bernoulli(0.5) ? 1.0 : -1.0);
+      const double sign = rng->Bernoulli(0.5) ? 1.0 : -1.0;
+      AddIdle(rng->Uniform(1.8, 2.6), Gesture::kLook, sign);
     } else if (r < 0.75) {
       AddIdle(rng->Uniform(0.3, 1.5), Gesture::kNone, 1.0);
     }
@@ -475,123 +508,138 @@ FigureMotion::FigureMotion(const WalkArea& area, const Eigen::Vector2d& home, do
   period_s_ = now();
 }
 
-FigureState FigureMotion::StateAt(double t) const {
-  t = std::max(t, 0.0);
-  FigureState st;
-  FigureJoints& j = st.joints;
-  double amp = 0.0, phase = 0.0;
-  double arms_out = 0.0;
-  const Segment* seg = nullptr;
-  double tau = 0.0;
+FigureMotion::Locomotion FigureMotion::LocomotionAt(double t) const {
+  Locomotion m;
   if (t < turnaround_s_ || segments_.empty()) {
+    // The turnaround: a full turn in place, stepping on a small circle.
     const double T = std::max(turnaround_s_, 1e-9);
     const double x = std::min(t / T, 1.0);
-    st.ground = home_;
-    st.yaw = home_yaw_ + 2.0 * kPi * SmoothStep(x);
+    m.ground = home_;
+    m.yaw = home_yaw_ + 2.0 * kPi * SmoothStep(x);
     const double omega = 2.0 * kPi * SmoothStepSlope(x) / T;
-    amp = 0.35 * std::min(1.0, omega / 2.0);
-    phase = 2.0 * kPi * kTurnStepRadius * 2.0 * kPi * SmoothStep(x) / cycle_length_;
-    arms_out = 1.0;
-  } else {
-    tau = std::fmod(t - turnaround_s_, period_s_);
-    arms_out = 1.0 - SmoothStep((t - turnaround_s_) / 1.2);
-    auto it = std::upper_bound(segments_.begin(), segments_.end(), tau,
-                               [](double value, const Segment& s) { return value < s.t0; });
-    seg = &*(it == segments_.begin() ? it : it - 1);
-    tau = std::clamp(tau - seg->t0, 0.0, seg->duration);
-    double distance = 0.0;
-    st.ground = seg->p0;
-    st.yaw = seg->yaw0;
-    switch (seg->kind) {
-      case Kind::kTurn: {
-        const double x = tau / seg->duration;
-        const double delta = seg->yaw1 - seg->yaw0;
-        st.yaw = seg->yaw0 + delta * SmoothStep(x);
-        const double omega = std::abs(delta) * SmoothStepSlope(x) / seg->duration;
-        amp = 0.35 * std::min(1.0, omega / 2.0);
-        distance = kTurnStepRadius * std::abs(st.yaw - seg->yaw0);
-        break;
-      }
-      case Kind::kWalk: {
-        double speed = 0.0;
-        WalkProfile(*seg, tau, &distance, &speed);
-        st.ground = seg->p0 + (seg->p1 - seg->p0).normalized() * distance;
-        amp = std::min(1.0, speed / cruise_speed_);
-        break;
-      }
-      case Kind::kIdle:
-        break;
-    }
-    phase = seg->phase0 + 2.0 * kPi * distance / cycle_length_;
+    m.amp = 0.35 * std::min(1.0, omega / 2.0);
+    m.phase = 2.0 * kPi * kTurnStepRadius * 2.0 * kPi * SmoothStep(x) / cycle_length_;
+    m.arms_out = 1.0;
+    return m;
   }
+  double tau = std::fmod(t - turnaround_s_, period_s_);
+  m.arms_out = 1.0 - SmoothStep((t - turnaround_s_) / 1.2);
+  auto it = std::upper_bound(segments_.begin(), segments_.end(), tau,
+                             [](double value, const Segment& s) { return value < s.t0; });
+  const Segment* seg = &*(it == segments_.begin() ? it : it - 1);
+  tau = std::clamp(tau - seg->t0, 0.0, seg->duration);
+  double distance = 0.0;
+  m.ground = seg->p0;
+  m.yaw = seg->yaw0;
+  switch (seg->kind) {
+    case Kind::kTurn: {
+      const double x = tau / seg->duration;
+      const double delta = seg->yaw1 - seg->yaw0;
+      m.yaw = seg->yaw0 + delta * SmoothStep(x);
+      const double omega = std::abs(delta) * SmoothStepSlope(x) / seg->duration;
+      m.amp = 0.35 * std::min(1.0, omega / 2.0);
+      distance = kTurnStepRadius * std::abs(m.yaw - seg->yaw0);
+      break;
+    }
+    case Kind::kWalk: {
+      double speed = 0.0;
+      WalkProfile(*seg, tau, &distance, &speed);
+      m.ground = seg->p0 + (seg->p1 - seg->p0).normalized() * distance;
+      m.amp = std::min(1.0, speed / cruise_speed_);
+      break;
+    }
+    case Kind::kIdle:
+      break;
+  }
+  m.phase = seg->phase0 + 2.0 * kPi * distance / cycle_length_;
+  m.segment = seg;
+  m.tau = tau;
+  return m;
+}
 
-  // Neutral standing pose.
+void FigureMotion::SetStandingPose(double amp, double arms_out, FigureJoints* j) const {
   for (int i = 0; i < 2; ++i) {
-    j.shoulder_abduct[i] = 0.08 + arms_out * arm_out_;
-    j.shoulder_flex[i] = 0.05 + arms_out * 0.1;
-    j.elbow[i] = 0.15 + arms_out * 0.2;
-    j.hip_abduct[i] = 0.03;
+    j->shoulder_abduct[i] = 0.08 + arms_out * arm_out_;
+    j->shoulder_flex[i] = 0.05 + arms_out * 0.1;
+    j->elbow[i] = 0.15 + arms_out * 0.2;
+    j->hip_abduct[i] = 0.03;
     if (close_) {
       // Legs together and arms down while standing; the walk's stance (amp = 1) as relaxed.
       const double walking = std::min(1.0, amp);
-      j.shoulder_abduct[i] = Mix(close_shoulder_abduct_, 0.08, walking);
-      j.shoulder_flex[i] = Mix(0.02, 0.05, walking);
-      j.elbow[i] = Mix(0.06, 0.15, walking);
-      j.hip_abduct[i] = Mix(-close_hip_adduct_, 0.03, walking);
+      j->shoulder_abduct[i] = Mix(close_shoulder_abduct_, 0.08, walking);
+      j->shoulder_flex[i] = Mix(0.02, 0.05, walking);
+      j->elbow[i] = Mix(0.06, 0.15, walking);
+      j->hip_abduct[i] = Mix(-close_hip_adduct_, 0.03, walking);
     }
   }
-  // Gait: legs, knees, ankles, arm swing and counter-rotation of the chest.
-  const double sp = std::sin(phase);
-  j.hip_flex[0] = amp * 0.38 * sp;
-  j.hip_flex[1] = -amp * 0.38 * sp;
-  j.knee[0] = amp * (0.08 + 0.95 * Bump(phase + 0.2, 4));
-  j.knee[1] = amp * (0.08 + 0.95 * Bump(phase + kPi + 0.2, 4));
-  j.ankle[0] = amp * 0.3 * Bump(phase + 0.5 * kPi + 0.3, 6);
-  j.ankle[1] = amp * 0.3 * Bump(phase + 1.5 * kPi + 0.3, 6);
-  j.shoulder_flex[0] += -amp * 0.32 * sp;
-  j.shoulder_flex[1] += amp * 0.32 * sp;
-  j.elbow[0] += amp * (0.15 - 0.12 * sp);
-  j.elbow[1] += amp * (0.15 + 0.12 * sp);
-  j.spine_twist = -amp * 0.1 * sp;
-  j.spine_flex = amp * 0.05;
-  j.head_turn = -0.8 * j.spine_twist;
-  // Slow idle sway, always on.
-  j.head_turn += 0.1 * std::sin(2 * kPi * sway_freq_[0] * t + sway_phase_[0]);
-  j.spine_side += 0.02 * std::sin(2 * kPi * sway_freq_[1] * t + sway_phase_[1]);
-  j.head_flex += 0.05 * std::sin(2 * kPi * sway_freq_[2] * t + sway_phase_[2]);
+}
 
-  // Gestures while standing.
-  if (seg != nullptr && seg->kind == Kind::kIdle && seg->gesture != Gesture::kNone) {
-    const double e = GestureEnvelope(tau, seg->duration);
-    switch (seg->gesture) {
-      case Gesture::kWaveLeft:
-      case Gesture::kWaveRight: {
-        const int i = seg->gesture == Gesture::kWaveLeft ? 0 : 1;
-        j.shoulder_abduct[i] = Mix(j.shoulder_abduct[i], 1.45, e);
-        j.shoulder_twist[i] = Mix(j.shoulder_twist[i], 1.5, e);
-        j.shoulder_flex[i] = Mix(j.shoulder_flex[i], 0.15, e);
-        j.elbow[i] = Mix(j.elbow[i], 1.7 + 0.35 * std::sin(2 * kPi * 2.0 * tau), e);
-        j.head_flex = Mix(j.head_flex, -0.05, e);
-        break;
-      }
-      case Gesture::kBendForward:
-        j.spine_flex += 0.5 * e;
-        j.head_flex -= 0.25 * e;
-        for (int i = 0; i < 2; ++i) j.shoulder_flex[i] += 0.25 * e;
-        break;
-      case Gesture::kBendSide:
-        j.spine_side += 0.3 * seg->gesture_sign * e;
-        j.shoulder_abduct[seg->gesture_sign > 0 ? 0 : 1] += 0.15 * e;
-        break;
-      case Gesture::kLook:
-        j.head_turn += 0.7 * seg->gesture_sign * e;
-        j.spine_twist += 0.15 * seg->gesture_sign * e;
-        j.head_flex += 0.1 * e;
-        break;
-      case Gesture::kNone:
-        break;
+void FigureMotion::AddGait(double amp, double phase, FigureJoints* j) {
+  const double sp = std::sin(phase);
+  j->hip_flex[0] = amp * 0.38 * sp;
+  j->hip_flex[1] = -amp * 0.38 * sp;
+  j->knee[0] = amp * (0.08 + 0.95 * Bump(phase + 0.2, 4));
+  j->knee[1] = amp * (0.08 + 0.95 * Bump(phase + kPi + 0.2, 4));
+  j->ankle[0] = amp * 0.3 * Bump(phase + 0.5 * kPi + 0.3, 6);
+  j->ankle[1] = amp * 0.3 * Bump(phase + 1.5 * kPi + 0.3, 6);
+  j->shoulder_flex[0] += -amp * 0.32 * sp;
+  j->shoulder_flex[1] += amp * 0.32 * sp;
+  j->elbow[0] += amp * (0.15 - 0.12 * sp);
+  j->elbow[1] += amp * (0.15 + 0.12 * sp);
+  j->spine_twist = -amp * 0.1 * sp;
+  j->spine_flex = amp * 0.05;
+  j->head_turn = -0.8 * j->spine_twist;
+}
+
+void FigureMotion::AddSway(double t, FigureJoints* j) const {
+  j->head_turn += 0.1 * std::sin(2 * kPi * sway_freq_[0] * t + sway_phase_[0]);
+  j->spine_side += 0.02 * std::sin(2 * kPi * sway_freq_[1] * t + sway_phase_[1]);
+  j->head_flex += 0.05 * std::sin(2 * kPi * sway_freq_[2] * t + sway_phase_[2]);
+}
+
+void FigureMotion::AddGesture(const Segment& seg, double tau, FigureJoints* j) {
+  if (seg.kind != Kind::kIdle || seg.gesture == Gesture::kNone) return;
+  const double e = GestureEnvelope(tau, seg.duration);
+  switch (seg.gesture) {
+    case Gesture::kWaveLeft:
+    case Gesture::kWaveRight: {
+      const int i = seg.gesture == Gesture::kWaveLeft ? 0 : 1;
+      j->shoulder_abduct[i] = Mix(j->shoulder_abduct[i], 1.45, e);
+      j->shoulder_twist[i] = Mix(j->shoulder_twist[i], 1.5, e);
+      j->shoulder_flex[i] = Mix(j->shoulder_flex[i], 0.15, e);
+      j->elbow[i] = Mix(j->elbow[i], 1.7 + 0.35 * std::sin(2 * kPi * 2.0 * tau), e);
+      j->head_flex = Mix(j->head_flex, -0.05, e);
+      break;
     }
+    case Gesture::kBendForward:
+      j->spine_flex += 0.5 * e;
+      j->head_flex -= 0.25 * e;
+      for (int i = 0; i < 2; ++i) j->shoulder_flex[i] += 0.25 * e;
+      break;
+    case Gesture::kBendSide:
+      j->spine_side += 0.3 * seg.gesture_sign * e;
+      j->shoulder_abduct[seg.gesture_sign > 0 ? 0 : 1] += 0.15 * e;
+      break;
+    case Gesture::kLook:
+      j->head_turn += 0.7 * seg.gesture_sign * e;
+      j->spine_twist += 0.15 * seg.gesture_sign * e;
+      j->head_flex += 0.1 * e;
+      break;
+    case Gesture::kNone:
+      break;
   }
+}
+
+FigureState FigureMotion::StateAt(double t) const {
+  t = std::max(t, 0.0);
+  const Locomotion motion = LocomotionAt(t);
+  FigureState st;
+  st.ground = motion.ground;
+  st.yaw = motion.yaw;
+  SetStandingPose(motion.amp, motion.arms_out, &st.joints);
+  AddGait(motion.amp, motion.phase, &st.joints);
+  AddSway(t, &st.joints);  // always on
+  if (motion.segment != nullptr) AddGesture(*motion.segment, motion.tau, &st.joints);
   return st;
 }
 

@@ -50,12 +50,16 @@ enum Stream : uint64_t {
                     // from their own stream, so the default scenes stay as they were
 };
 
+// Random draws: where one expression used to make several draws from a stream (the
+// arguments of a constructor or a call), they are now separate statements in the order
+// GCC evaluated them (arguments right to left), so the scenes did not change and no longer
+// depend on the compiler's order of evaluation.
+
+// A wall's paint: an accent colour, or a light, nearly white one (70%) or a light pastel.
 cv::Scalar PaintColor(Rng* rng, bool accent) {
-  if (accent) return Hsv(rng->Uniform(0, 360), rng->Uniform(0.3, 0.6), rng->Uniform(0.4, 0.75));
-  if (rng->Bernoulli(0.7)) {
-    return Hsv(rng->Uniform(0, 360), rng->Uniform(0.02, 0.12), rng->Uniform(0.82, 0.95));
-  }
-  return Hsv(rng->Uniform(0, 360), rng->Uniform(0.12, 0.3), rng->Uniform(0.7, 0.9));
+  if (accent) return RandomHsv(rng, 0, 360, 0.3, 0.6, 0.4, 0.75);
+  if (rng->Bernoulli(0.7)) return RandomHsv(rng, 0, 360, 0.02, 0.12, 0.82, 0.95);
+  return RandomHsv(rng, 0, 360, 0.12, 0.3, 0.7, 0.9);
 }
 
 int AddSpec(SceneLayout* layout, TextureKind kind, int size, Rng* rng, double a = 0, double b = 0,
@@ -159,6 +163,9 @@ struct FurnitureTextures {
   int size = 256;
 };
 
+// A footprint on the floor: x0, z0, x1, z1 (world metres).
+using Footprint = std::array<double, 4>;
+
 void AddBox(SceneLayout* layout, const WallFrame& wf, double a0, double a1, double y0, double y1,
             double c0, double c1, const FaceMaterial& all, const FaceMaterial* front) {
   StaticBox b;
@@ -168,124 +175,153 @@ void AddBox(SceneLayout* layout, const WallFrame& wf, double a0, double a1, doub
   layout->boxes.push_back(b);
 }
 
-// One piece of furniture against a wall. Returns its footprint (x0, z0, x1, z1).
-std::array<double, 4> AddFurniture(SceneLayout* layout, const WallFrame& wf, int type, double a0,
-                                   double width, double depth, double height,
-                                   const FurnitureTextures& ft, Rng* rng) {
-  const int first = static_cast<int>(layout->boxes.size());
+// Wood with a random offset of its grain: the v offset is drawn first, then the u offset
+// (see "Random draws" above).
+FaceMaterial RandomWood(const FurnitureTextures& ft, Rng* rng) {
+  const double ov = rng->Uniform();
+  const double ou = rng->Uniform();
+  return Metric(ft.wood, ft.wood_extent, ft.size, ou, ov);
+}
+
+// A desk of wall coordinates [a0, a0 + width] x [0, height] x [0, depth] on four legs,
+// maybe with a monitor and a stack of books or a box on it.
+void AddDesk(const WallFrame& wf, double a0, double width, double depth, double height,
+             const FurnitureTextures& ft, const FaceMaterial& wood, Rng* rng, SceneLayout* layout) {
   const double a1 = a0 + width;
-  const FaceMaterial wood =
-      Metric(ft.wood, ft.wood_extent, ft.size, rng->Uniform(), rng->Uniform());
   const FaceMaterial metal = Metric(ft.metal, 0.5, ft.size / 2);
   const FaceMaterial plastic = Metric(ft.plastic, 0.5, ft.size / 2);
+  const double top = height, thick = 0.03, leg = 0.045;
+  AddBox(layout, wf, a0, a1, top - thick, top, 0.0, depth, wood, nullptr);
+  for (int i = 0; i < 2; ++i) {
+    for (int k = 0; k < 2; ++k) {
+      const double la = i == 0 ? a0 + 0.03 : a1 - 0.03 - leg;
+      const double lc = k == 0 ? 0.03 : depth - 0.03 - leg;
+      AddBox(layout, wf, la, la + leg, 0.0, top - thick, lc, lc + leg, metal, nullptr);
+    }
+  }
+  if (rng->Bernoulli(0.75)) {  // a monitor: screen, stand and foot
+    const double sw = rng->Uniform(0.48, 0.6), sh = sw * rng->Uniform(0.56, 0.64);
+    const double ca = a0 + width * rng->Uniform(0.35, 0.65);
+    const double cc = rng->Uniform(0.12, 0.22);
+    const double bottom = top + rng->Uniform(0.08, 0.14);
+    const FaceMaterial screen =
+        wf.FrontFitted(ft.screen, ca - sw / 2, ca + sw / 2, bottom, bottom + sh, ft.size);
+    AddBox(layout, wf, ca - sw / 2, ca + sw / 2, bottom, bottom + sh, cc, cc + 0.025, plastic,
+           &screen);
+    AddBox(layout, wf, ca - 0.025, ca + 0.025, top, bottom + 0.05, cc - 0.03, cc, plastic, nullptr);
+    AddBox(layout, wf, ca - 0.11, ca + 0.11, top, top + 0.012, cc - 0.1, cc + 0.06, plastic,
+           nullptr);
+  }
+  if (rng->Bernoulli(0.6)) {  // a stack of books or a box
+    const double bw = rng->Uniform(0.15, 0.3), bd = rng->Uniform(0.2, 0.3);
+    const double ba = rng->Bernoulli(0.5) ? a0 + 0.05 : a1 - 0.05 - bw;
+    const double bh = rng->Uniform(0.05, 0.2);
+    const FaceMaterial books = Metric(ft.books, ft.books_extent * 0.3, ft.size, rng->Uniform());
+    AddBox(layout, wf, ba, ba + bw, top, top + bh, 0.05, 0.05 + bd, books, nullptr);
+  }
+}
+
+// A cabinet of wall coordinates [a0, a0 + width] x [0, height] x [0, depth]: one box
+// with a front of doors or drawers (a texture of its own) and wooden or metal sides.
+void AddCabinet(const WallFrame& wf, double a0, double width, double depth, double height,
+                const FurnitureTextures& ft, Rng* rng, SceneLayout* layout) {
+  const double a1 = a0 + width;
+  TextureSpec spec;
+  spec.kind = TextureKind::kCabinetFront;
+  spec.size = ft.size;
+  spec.seed = rng->Next();
+  spec.a = width;
+  spec.b = height;
+  const double v = rng->Uniform(0.4, 0.95);
+  if (rng->Bernoulli(0.5)) {
+    spec.color = cv::Scalar::all(255 * v);
+  } else {
+    const double green = rng->Uniform(0.75, 0.95);  // green, then blue: see "Random draws"
+    const double blue = rng->Uniform(0.6, 0.9);
+    spec.color = cv::Scalar(255 * v * blue, 255 * v * green, 255 * v);
+  }
+  layout->textures.push_back(spec);
+  const int tex = static_cast<int>(layout->textures.size()) - 1;
+  const FaceMaterial front = wf.FrontFitted(tex, a0, a1, 0.0, height, ft.size);
+  FaceMaterial sides = Metric(ft.metal, 0.5, ft.size / 2);
+  sides.texture = rng->Bernoulli(0.5) ? ft.wood : ft.metal;
+  AddBox(layout, wf, a0, a1, 0.0, height, 0.0, depth, sides, &front);
+}
+
+// A bookshelf of wall coordinates [a0, a0 + width] x [0, height] x [0, depth]: sides, top,
+// bottom, back, shelves and rows of books.
+void AddBookshelf(const WallFrame& wf, double a0, double width, double depth, double height,
+                  const FurnitureTextures& ft, const FaceMaterial& wood, Rng* rng,
+                  SceneLayout* layout) {
+  const double a1 = a0 + width;
+  const FaceMaterial plastic = Metric(ft.plastic, 0.5, ft.size / 2);
+  const double board = 0.02;
+  const double back = 0.012;
+  AddBox(layout, wf, a0, a0 + board, 0.0, height, 0.0, depth, wood, nullptr);
+  AddBox(layout, wf, a1 - board, a1, 0.0, height, 0.0, depth, wood, nullptr);
+  AddBox(layout, wf, a0 + board, a1 - board, height - board, height, 0.0, depth, wood, nullptr);
+  AddBox(layout, wf, a0 + board, a1 - board, 0.0, 0.08, 0.0, depth, wood, nullptr);
+  AddBox(layout, wf, a0 + board, a1 - board, 0.08, height - board, 0.0, back, wood, nullptr);
+  const int levels = std::max(3, static_cast<int>((height - 0.1) / rng->Uniform(0.3, 0.4)));
+  const double pitch = (height - 0.08 - board) / levels;
+  for (int l = 0; l < levels; ++l) {
+    const double y0 = 0.08 + l * pitch;
+    if (l > 0)
+      AddBox(layout, wf, a0 + board, a1 - board, y0 - board, y0, back, depth, wood, nullptr);
+    if (rng->Bernoulli(0.85)) {
+      // Books fill part of the shelf, set back a little from its edge.
+      const double fill = rng->Uniform(0.55, 1.0);
+      const double ba0 = a0 + board + (a1 - a0 - 2 * board) * rng->Uniform(0.0, 1.0 - fill);
+      const double ba1 = ba0 + (a1 - a0 - 2 * board) * fill;
+      const double bh = pitch - board - rng->Uniform(0.005, 0.04);
+      FaceMaterial books = wf.FrontFitted(ft.books, ba0, ba1, y0, y0 + bh, ft.size);
+      // Metric along the shelf: books keep their widths whatever the fill.
+      const double scale = (ba1 - ba0) / ft.books_extent;
+      books.su *= static_cast<float>(scale);
+      books.ou = static_cast<float>(books.ou * scale + rng->Uniform());
+      books.texel_m = static_cast<float>(ft.books_extent / ft.size);
+      const double bd = depth - back - rng->Uniform(0.02, 0.06);
+      AddBox(layout, wf, ba0, ba1, y0, y0 + bh, back, back + bd, plastic, &books);
+    }
+  }
+}
+
+// One piece of furniture against a wall (type 0 desk, 1 cabinet, 2 bookshelf), one box
+// group. Returns its footprint.
+Footprint AddFurniture(SceneLayout* layout, const WallFrame& wf, int type, double a0, double width,
+                       double depth, double height, const FurnitureTextures& ft, Rng* rng) {
+  const int first = static_cast<int>(layout->boxes.size());
+  const FaceMaterial wood = RandomWood(ft, rng);  // drawn for every type
   switch (type) {
-    case 0: {  // desk with legs, maybe a monitor
-      const double top = height, thick = 0.03, leg = 0.045;
-      AddBox(layout, wf, a0, a1, top - thick, top, 0.0, depth, wood, nullptr);
-      for (int i = 0; i < 2; ++i) {
-        for (int k = 0; k < 2; ++k) {
-          const double la = i == 0 ? a0 + 0.03 : a1 - 0.03 - leg;
-          const double lc = k == 0 ? 0.03 : depth - 0.03 - leg;
-          AddBox(layout, wf, la, la + leg, 0.0, top - thick, lc, lc + leg, metal, nullptr);
-        }
-      }
-      if (rng->Bernoulli(0.75)) {
-        const double sw = rng->Uniform(0.48, 0.6), sh = sw * rng->Uniform(0.56, 0.64);
-        const double ca = a0 + width * rng->Uniform(0.35, 0.65);
-        const double cc = rng->Uniform(0.12, 0.22);
-        const double bottom = top + rng->Uniform(0.08, 0.14);
-        const FaceMaterial screen =
-            wf.FrontFitted(ft.screen, ca - sw / 2, ca + sw / 2, bottom, bottom + sh, ft.size);
-        AddBox(layout, wf, ca - sw / 2, ca + sw / 2, bottom, bottom + sh, cc, cc + 0.025, plastic,
-               &screen);
-        AddBox(layout, wf, ca - 0.025, ca + 0.025, top, bottom + 0.05, cc - 0.03, cc, plastic,
-               nullptr);
-        AddBox(layout, wf, ca - 0.11, ca + 0.11, top, top + 0.012, cc - 0.1, cc + 0.06, plastic,
-               nullptr);
-      }
-      if (rng->Bernoulli(0.6)) {  // a stack of books or a box
-        const double bw = rng->Uniform(0.15, 0.3), bd = rng->Uniform(0.2, 0.3);
-        const double ba = rng->Bernoulli(0.5) ? a0 + 0.05 : a1 - 0.05 - bw;
-        const double bh = rng->Uniform(0.05, 0.2);
-        const FaceMaterial books = Metric(ft.books, ft.books_extent * 0.3, ft.size, rng->Uniform());
-        AddBox(layout, wf, ba, ba + bw, top, top + bh, 0.05, 0.05 + bd, books, nullptr);
-      }
+    case 0:
+      AddDesk(wf, a0, width, depth, height, ft, wood, rng, layout);
       break;
-    }
-    case 1: {  // cabinet, tall or low, with a front of doors or drawers
-      TextureSpec spec;
-      spec.kind = TextureKind::kCabinetFront;
-      spec.size = ft.size;
-      spec.seed = rng->Next();
-      spec.a = width;
-      spec.b = height;
-      const double v = rng->Uniform(0.4, 0.95);
-      spec.color = rng->Bernoulli(0.5) ? cv::Scalar::all(255 * v)
-                                       : cv::Scalar(255 * v * rng->Uniform(0.6, 0.9),
-                                                    255 * v * rng->Uniform(0.75, 0.95), 255 * v);
-      layout->textures.push_back(spec);
-      const int tex = static_cast<int>(layout->textures.size()) - 1;
-      const FaceMaterial front = wf.FrontFitted(tex, a0, a1, 0.0, height, ft.size);
-      FaceMaterial sides = Metric(ft.metal, 0.5, ft.size / 2);
-      sides.texture = rng->Bernoulli(0.5) ? ft.wood : ft.metal;
-      AddBox(layout, wf, a0, a1, 0.0, height, 0.0, depth, sides, &front);
+    case 1:
+      AddCabinet(wf, a0, width, depth, height, ft, rng, layout);
       break;
-    }
-    default: {  // bookshelf: sides, top, bottom, back, shelves and rows of books
-      const double board = 0.02;
-      const double back = 0.012;
-      AddBox(layout, wf, a0, a0 + board, 0.0, height, 0.0, depth, wood, nullptr);
-      AddBox(layout, wf, a1 - board, a1, 0.0, height, 0.0, depth, wood, nullptr);
-      AddBox(layout, wf, a0 + board, a1 - board, height - board, height, 0.0, depth, wood, nullptr);
-      AddBox(layout, wf, a0 + board, a1 - board, 0.0, 0.08, 0.0, depth, wood, nullptr);
-      AddBox(layout, wf, a0 + board, a1 - board, 0.08, height - board, 0.0, back, wood, nullptr);
-      const int levels = std::max(3, static_cast<int>((height - 0.1) / rng->Uniform(0.3, 0.4)));
-      const double pitch = (height - 0.08 - board) / levels;
-      for (int l = 0; l < levels; ++l) {
-        const double y0 = 0.08 + l * pitch;
-        if (l > 0)
-          AddBox(layout, wf, a0 + board, a1 - board, y0 - board, y0, back, depth, wood, nullptr);
-        if (rng->Bernoulli(0.85)) {
-          // Books fill part of the shelf, set back a little from its edge.
-          const double fill = rng->Uniform(0.55, 1.0);
-          const double ba0 = a0 + board + (a1 - a0 - 2 * board) * rng->Uniform(0.0, 1.0 - fill);
-          const double ba1 = ba0 + (a1 - a0 - 2 * board) * fill;
-          const double bh = pitch - board - rng->Uniform(0.005, 0.04);
-          FaceMaterial books = wf.FrontFitted(ft.books, ba0, ba1, y0, y0 + bh, ft.size);
-          // Metric along the shelf: books keep their widths whatever the fill.
-          const double scale = (ba1 - ba0) / ft.books_extent;
-          books.su *= static_cast<float>(scale);
-          books.ou = static_cast<float>(books.ou * scale + rng->Uniform());
-          books.texel_m = static_cast<float>(ft.books_extent / ft.size);
-          const double bd = depth - back - rng->Uniform(0.02, 0.06);
-          AddBox(layout, wf, ba0, ba1, y0, y0 + bh, back, back + bd, plastic, &books);
-        }
-      }
+    default:
+      AddBookshelf(wf, a0, width, depth, height, ft, wood, rng, layout);
       break;
-    }
   }
   BoxGroup g;
   g.first = first;
   g.count = static_cast<int>(layout->boxes.size()) - first;
   layout->groups.push_back(g);
   Eigen::Vector3f lo, hi;
-  wf.ToWorld(a0, a1, 0, 1, 0, depth, &lo, &hi);
+  wf.ToWorld(a0, a0 + width, 0, 1, 0, depth, &lo, &hi);
   return {lo.x(), lo.z(), hi.x(), hi.z()};
 }
 
 // An office chair facing the camera (world -z), its seat centred over (x, z): four legs,
 // a seat, and a back of two uprights, a top and a bottom rail and vertical slats with
-// gaps of 1.2-3 cm between them, 6-10 cm above the seat. Returns its footprint
-// (x0, z0, x1, z1).
-std::array<double, 4> AddChair(SceneLayout* layout, double x, double z, const FurnitureTextures& ft,
-                               Rng* rng) {
+// gaps of 1.2-3 cm between them, 6-10 cm above the seat. Returns its footprint.
+Footprint AddChair(SceneLayout* layout, double x, double z, const FurnitureTextures& ft, Rng* rng) {
   const int first = static_cast<int>(layout->boxes.size());
   const double w = rng->Uniform(0.42, 0.5), d = rng->Uniform(0.4, 0.46);
   const double seat = rng->Uniform(0.44, 0.48), seat_thick = 0.04, leg = 0.03;
   const double back_low = seat + rng->Uniform(0.1, 0.14), back_top = seat + rng->Uniform(0.42, 0.5);
   const double back_thick = 0.025, upright = 0.035, rail = 0.05;
-  const FaceMaterial wood =
-      Metric(ft.wood, ft.wood_extent, ft.size, rng->Uniform(), rng->Uniform());
+  const FaceMaterial wood = RandomWood(ft, rng);
   const FaceMaterial metal = Metric(ft.metal, 0.5, ft.size / 2);
   auto box = [&](double x0, double x1, double y0, double y1, double z0, double z1,
                  const FaceMaterial& m) {
@@ -324,243 +360,363 @@ std::array<double, 4> AddChair(SceneLayout* layout, double x, double z, const Fu
   return {x0, z0, x1, z1};
 }
 
+// ---------------------------------------------------------------------------------------
+// The stages of RandomLayout, in the order it runs them. Each part of the scene draws from
+// its own stream (Stream above); where two stages share a stream, their order is the
+// order of its draws.
+
+// The random streams of one scene.
+struct SceneRngs {
+  explicit SceneRngs(uint64_t seed)
+      : root(seed * 0x9E3779B97F4A7C15ull + 0x5CE9E),
+        room(root.Fork(kStreamRoom)),
+        camera(root.Fork(kStreamCamera)),
+        figure(root.Fork(kStreamFigure)),
+        motion(root.Fork(kStreamMotion)),
+        furniture(root.Fork(kStreamFurniture)),
+        textures(root.Fork(kStreamTextures)),
+        light(root.Fork(kStreamLight)),
+        scenario(root.Fork(kStreamScenario)) {}
+  const Rng root;
+  Rng room, camera, figure, motion, furniture, textures, light, scenario;
+};
+
+// The room's size (W, H, D: the room is [0, size]) and the camera's place over the floor,
+// near the z = 0 wall. The camera's place is drawn here, first from its stream as always,
+// because a given back wall (options.back_wall_m) sets the room's depth from it.
+void PlanRoom(const SceneOptions& options, Rng* room_rng, Rng* cam_rng, Rng* scenario_rng,
+              Eigen::Vector3d* room_size, Eigen::Vector2d* camera_xz) {
+  const double W = options.room_size_m.x() * room_rng->Uniform(0.85, 1.15);
+  const double H = options.room_size_m.y() * room_rng->Uniform(0.85, 1.15);
+  double D = options.room_size_m.z() * room_rng->Uniform(0.85, 1.15);
+  const double cam_x = W / 2 + cam_rng->Uniform(-0.1, 0.1) * W;
+  const double cam_z = cam_rng->Uniform(0.35, 0.6);
+  if (options.back_wall_m > 0.0) {
+    D = cam_z + options.back_wall_m * scenario_rng->Uniform(0.95, 1.05);
+  }
+  *room_size = Eigen::Vector3d(W, H, D);
+  *camera_xz = Eigen::Vector2d(cam_x, cam_z);
+}
+
+// The room's textures (floor, ceiling, and the walls: two textures of two strips each, one
+// wall sometimes in an accent colour) and its box, layout->boxes[0]. S: the texture side.
+void AddRoom(const Eigen::Vector3d& room_size, int S, Rng* room_rng, Rng* tex_rng,
+             SceneLayout* layout) {
+  const double W = room_size.x(), H = room_size.y(), D = room_size.z();
+  const double floor_texel = 6.0 / S;
+  const int floor_tex = AddSpec(layout, TextureKind::kFloor, S, tex_rng, floor_texel);
+  const int ceiling_tex = AddSpec(layout, TextureKind::kCeiling, S, tex_rng, floor_texel);
+  const int accent = room_rng->Bernoulli(0.35) ? room_rng->UniformInt(0, 3) : -1;  // wall index
+  const cv::Scalar paint = PaintColor(room_rng, false);
+  std::array<cv::Scalar, 4> paints;
+  for (int i = 0; i < 4; ++i) paints[i] = i == accent ? PaintColor(room_rng, true) : paint;
+  const int walls_x = AddSpec(layout, TextureKind::kWalls, S, tex_rng, D, D, H);
+  layout->textures[walls_x].color = paints[0];
+  layout->textures[walls_x].color2 = paints[1];
+  const int walls_z = AddSpec(layout, TextureKind::kWalls, S, tex_rng, W, W, H);
+  layout->textures[walls_z].color = paints[2];
+  layout->textures[walls_z].color2 = paints[3];
+
+  StaticBox room;
+  room.lo = Eigen::Vector3f::Zero();
+  room.hi = Eigen::Vector3d(W, H, D).cast<float>();
+  auto wall = [&](int tex, double length, bool flip, float v0) {
+    FaceMaterial m;
+    m.texture = tex;
+    m.su = static_cast<float>((flip ? -1.0 : 1.0) / length);
+    m.ou = flip ? 1.0f : 0.0f;
+    m.sv = static_cast<float>(-0.5 / H);
+    m.ov = v0 + 0.5f;
+    m.texel_m = static_cast<float>(std::max(length / S, H / (S / 2)));
+    return m;
+  };
+  room.faces[0] = wall(walls_x, D, true, 0.0f);   // x = 0, seen looking -x: right = -z
+  room.faces[1] = wall(walls_x, D, false, 0.5f);  // x = W: right = +z
+  room.faces[2] = Metric(floor_tex, floor_texel * S, S);
+  room.faces[3] = Metric(ceiling_tex, floor_texel * S, S);
+  room.faces[4] = wall(walls_z, W, false, 0.0f);  // z = 0: right = +x
+  room.faces[5] = wall(walls_z, W, true, 0.5f);   // z = D: right = -x
+  layout->boxes.push_back(room);
+}
+
+// The figure: its look, its six textures of side S2 (the sleeves and the chest share their
+// pattern) and its body (layout->figure).
+void AddFigure(int S2, Rng* fig_rng, Rng* tex_rng, SceneLayout* layout) {
+  const FigureStyle style = RandomFigureStyle(fig_rng);
+  std::array<int, 6> fig_tex{};
+  const uint64_t shirt_seed = tex_rng->Next();
+  const TextureKind kinds[6] = {TextureKind::kShirt, TextureKind::kChest, TextureKind::kTrousers,
+                                TextureKind::kSkin,  TextureKind::kHead,  TextureKind::kShoes};
+  for (int k = 0; k < 6; ++k) {
+    fig_tex[k] = AddSpec(layout, kinds[k], S2, tex_rng);
+    layout->textures[fig_tex[k]].style = style;
+  }
+  layout->textures[fig_tex[0]].seed = shirt_seed;
+  layout->textures[fig_tex[1]].seed = shirt_seed;
+  layout->has_figure = true;
+  layout->figure = RandomFigureModel(fig_rng, fig_tex, style.short_sleeves, S2);
+}
+
+// The camera's downward pitch (radians) that centres a standing figure of height fig_h,
+// the tips of its shoes `toe` m nearer than its pelvis, d m in front of a camera cam_h m
+// high; clamped to 2-10 degrees.
+double CentringPitch(double d, double cam_h, double fig_h, double toe) {
+  const double centred = 0.5 * (std::atan2(cam_h, d - toe) - std::atan2(fig_h - cam_h, d));
+  return std::clamp(centred, 2.0 * kPi / 180.0, 10.0 * kPi / 180.0);
+}
+
+// Whether that figure, tips of the shoes to the top of the head, fits in the view of a
+// typical LQ camera (vertical field of view 2 atan(240 / 590), about 44 degrees, less 3%)
+// pitched by CentringPitch.
+bool FigureFitsInView(double d, double cam_h, double fig_h, double toe) {
+  const double half_fov = 0.97 * std::atan(240.0 / 590.0);
+  const double p = CentringPitch(d, cam_h, fig_h, toe);
+  return std::atan2(fig_h - cam_h, d) + p <= half_fov && std::atan2(cam_h, d - toe) - p <= half_fov;
+}
+
+// A camera at `position` whose optical axis points along `forward` on the floor, pitched
+// down by `pitch` radians, with no roll.
+Rigid3d LevelCamera(const Eigen::Vector2d& forward, double pitch, const Eigen::Vector3d& position) {
+  const Eigen::Vector3d z(forward.x() * std::cos(pitch), -std::sin(pitch),
+                          forward.y() * std::cos(pitch));
+  const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitY()).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  Eigen::Matrix3d r;
+  r.col(0) = x;
+  r.col(1) = y;
+  r.col(2) = z;
+  return Rigid3d(Eigen::Quaterniond(r), position);
+}
+
+// Where the camera looks and where the figure stands.
+struct CameraPlacement {
+  Eigen::Vector2d camera_xz = Eigen::Vector2d::Zero();  // the camera over the floor
+  Eigen::Vector2d forward = Eigen::Vector2d::UnitY();   // its view direction on the floor
+  Eigen::Vector2d home = Eigen::Vector2d::Zero();       // the figure's home
+};
+
+// The camera at camera_xz, 1.0-1.4 m high, looking into the room towards a point around the
+// middle of its width and 50-60% of its depth. The figure's home is 2.3-2.5 m in front of
+// it, or farther if the whole standing figure would not fit in the view (FigureFitsInView);
+// the camera is pitched down to centre it. Writes layout->world_from_camera.
+CameraPlacement PlaceCamera(const Eigen::Vector3d& room_size, const Eigen::Vector2d& camera_xz,
+                            Rng* cam_rng, SceneLayout* layout) {
+  const double W = room_size.x(), D = room_size.z();
+  const double cam_h = 1.2 + cam_rng->Uniform(-0.2, 0.2);
+  // The target's z, then its x: see "Random draws" above.
+  const double target_z = D * cam_rng->Uniform(0.5, 0.6);
+  const double target_x = W / 2 + cam_rng->Uniform(-0.25, 0.25);
+  CameraPlacement placement;
+  placement.camera_xz = camera_xz;
+  placement.forward = (Eigen::Vector2d(target_x, target_z) - camera_xz).normalized();
+  const Eigen::Vector2d& fwd = placement.forward;
+  const double max_distance = std::max(1.5, (D - 1.3 - camera_xz.y()) / fwd.y());
+  const double fig_h = layout->figure.height_m;
+  const double toe = 0.75 * layout->figure.foot_length;
+  double home_distance = std::min(cam_rng->Uniform(2.3, 2.5), max_distance);
+  while (!FigureFitsInView(home_distance, cam_h, fig_h, toe) &&
+         home_distance + 0.02 <= max_distance) {
+    home_distance += 0.02;
+  }
+  placement.home = camera_xz + fwd * home_distance;
+  const double pitch =
+      CentringPitch(home_distance, cam_h, fig_h, toe) + cam_rng->Uniform(-0.005, 0.005);
+  layout->world_from_camera =
+      LevelCamera(fwd, pitch, Eigen::Vector3d(camera_xz.x(), cam_h, camera_xz.y()));
+  return placement;
+}
+
+// The furniture's shared textures: wood, metal, plastic, books and a screen; side S2 (the
+// metal's S / 4, at least 64).
+FurnitureTextures AddFurnitureTextures(int S, int S2, Rng* furn_rng, Rng* tex_rng,
+                                       SceneLayout* layout) {
+  FurnitureTextures ft;
+  ft.size = S2;
+  TextureSpec wood;
+  wood.kind = TextureKind::kWood;
+  wood.size = S2;
+  wood.seed = tex_rng->Next();
+  const double wood_r = furn_rng->Uniform(130, 220);  // R, G, B: see "Random draws" above
+  const double wood_g = furn_rng->Uniform(80, 180);
+  const double wood_b = furn_rng->Uniform(40, 150);
+  wood.color = cv::Scalar(wood_b, wood_g, wood_r);
+  layout->textures.push_back(wood);
+  ft.wood = static_cast<int>(layout->textures.size()) - 1;
+  TextureSpec metal;
+  metal.kind = TextureKind::kMetal;
+  metal.size = std::max(64, S / 4);
+  metal.seed = tex_rng->Next();
+  metal.color = furn_rng->Bernoulli(0.5) ? cv::Scalar::all(furn_rng->Uniform(150, 200))
+                                         : cv::Scalar::all(furn_rng->Uniform(30, 60));
+  layout->textures.push_back(metal);
+  ft.metal = static_cast<int>(layout->textures.size()) - 1;
+  metal.seed = tex_rng->Next();
+  metal.color = cv::Scalar::all(furn_rng->Uniform(25, 45));
+  layout->textures.push_back(metal);
+  ft.plastic = static_cast<int>(layout->textures.size()) - 1;
+  ft.books_extent = 2.0e-3 * S2;
+  ft.books = AddSpec(layout, TextureKind::kBooks, S2, tex_rng, 2.0e-3);
+  ft.screen = AddSpec(layout, TextureKind::kScreen, S2, tex_rng);
+  return ft;
+}
+
+// A piece of furniture as drawn, before it is placed along its wall.
+struct FurniturePiece {
+  int type = 0;            // 0 desk (35%), 1 cabinet (30%), 2 bookshelf (35%)
+  Wall wall = Wall::kFar;  // the far wall (50%) or a side wall (25% each)
+  double width = 0.0, depth = 0.0, height = 0.0;  // at most the room height less 15 cm
+};
+
+FurniturePiece RandomFurniturePiece(double room_height, Rng* furn_rng) {
+  FurniturePiece piece;
+  const double r = furn_rng->Uniform();
+  piece.type = r < 0.35 ? 0 : (r < 0.65 ? 1 : 2);
+  const double w = furn_rng->Uniform();
+  piece.wall = w < 0.5 ? Wall::kFar : (w < 0.75 ? Wall::kLeft : Wall::kRight);
+  if (piece.type == 0) {
+    piece.width = furn_rng->Uniform(1.2, 1.6);
+    piece.depth = furn_rng->Uniform(0.6, 0.8);
+    piece.height = furn_rng->Uniform(0.72, 0.76);
+  } else if (piece.type == 1) {
+    const bool tall = furn_rng->Bernoulli(0.45);
+    piece.width = furn_rng->Uniform(0.8, tall ? 1.0 : 1.6);
+    piece.depth = furn_rng->Uniform(0.4, 0.5);
+    piece.height = tall ? furn_rng->Uniform(1.8, 2.0) : furn_rng->Uniform(0.75, 1.1);
+  } else {
+    piece.width = furn_rng->Uniform(0.8, 1.2);
+    piece.depth = furn_rng->Uniform(0.3, 0.38);
+    piece.height = furn_rng->Uniform(1.8, 2.1);
+  }
+  piece.height = std::min(piece.height, room_height - 0.15);
+  return piece;
+}
+
+// Whether a new footprint keeps 5 cm from the others, 1 m from the figure's home and 0.8 m
+// from the camera.
+bool FurnitureFootprintIsFree(const Footprint& fp, const std::vector<Footprint>& footprints,
+                              const CameraPlacement& camera) {
+  bool ok = true;
+  for (const Footprint& o : footprints) {
+    if (fp[0] < o[2] + 0.05 && o[0] < fp[2] + 0.05 && fp[1] < o[3] + 0.05 && o[1] < fp[3] + 0.05) {
+      ok = false;
+    }
+  }
+  const Eigen::Vector2d& home = camera.home;
+  const double hx = std::max({fp[0] - home.x(), 0.0, home.x() - fp[2]});
+  const double hz = std::max({fp[1] - home.y(), 0.0, home.y() - fp[3]});
+  if (hx * hx + hz * hz < 1.0 * 1.0) ok = false;
+  const double cam_x = camera.camera_xz.x(), cam_z = camera.camera_xz.y();
+  const double cx = std::max({fp[0] - cam_x, 0.0, cam_x - fp[2]});
+  const double cz = std::max({fp[1] - cam_z, 0.0, cam_z - fp[3]});
+  if (cx * cx + cz * cz < 0.8 * 0.8) ok = false;
+  return ok;
+}
+
+// Up to `count` pieces of furniture along the far and side walls (60 tries each), clear of
+// one another, the figure's home and the camera. Returns their footprints.
+std::vector<Footprint> AddFurniturePieces(int count, const CameraPlacement& camera,
+                                          const FurnitureTextures& ft, Rng* furn_rng,
+                                          SceneLayout* layout) {
+  const double W = layout->room_size.x(), H = layout->room_size.y(), D = layout->room_size.z();
+  std::vector<Footprint> footprints;
+  for (int i = 0; i < count; ++i) {
+    for (int attempt = 0; attempt < 60; ++attempt) {
+      const FurniturePiece piece = RandomFurniturePiece(H, furn_rng);
+      const double length = piece.wall == Wall::kFar ? W : D;
+      const double lo_a = piece.wall == Wall::kFar ? 0.03 : camera.camera_xz.y() + 0.9;
+      const double hi_a = length - 0.03 - piece.width;
+      if (hi_a <= lo_a) continue;
+      const double a0 = furn_rng->Uniform(lo_a, hi_a);
+      WallFrame wf{piece.wall, layout->room_size};
+      Eigen::Vector3f lo, hi;
+      wf.ToWorld(a0, a0 + piece.width, 0, 1, 0, piece.depth, &lo, &hi);
+      const Footprint fp = {lo.x(), lo.z(), hi.x(), hi.z()};
+      if (!FurnitureFootprintIsFree(fp, footprints, camera)) continue;
+      footprints.push_back(AddFurniture(layout, wf, piece.type, a0, piece.width, piece.depth,
+                                        piece.height, ft, furn_rng));
+      break;
+    }
+  }
+  return footprints;
+}
+
+// The chair (SceneOptions::chair): beyond the figure's area (1.3-2.6 m from the camera),
+// 2.9-3.4 m along the view and 0.45-0.8 m to one side, clear of the furniture and the
+// walls (40 tries). Appends its footprint.
+void AddChairBesideArea(const CameraPlacement& camera, const FurnitureTextures& ft,
+                        Rng* scenario_rng, SceneLayout* layout,
+                        std::vector<Footprint>* footprints) {
+  const double W = layout->room_size.x(), D = layout->room_size.z();
+  const Eigen::Vector2d& fwd = camera.forward;
+  const Eigen::Vector2d side(fwd.y(), -fwd.x());
+  for (int attempt = 0; attempt < 40; ++attempt) {
+    const double along = scenario_rng->Uniform(2.9, 3.4);
+    // The side, then the distance to it (the order GCC evaluated the product in).
+    const double sign = scenario_rng->Bernoulli(0.5) ? 1.0 : -1.0;
+    const double across = sign * scenario_rng->Uniform(0.45, 0.8);
+    const Eigen::Vector2d c = camera.camera_xz + fwd * along + side * across;
+    const Footprint fp = {c.x() - 0.3, c.y() - 0.3, c.x() + 0.3, c.y() + 0.3};
+    bool ok = fp[0] > 0.1 && fp[2] < W - 0.1 && fp[3] < D - 0.15;
+    for (const Footprint& o : *footprints) {
+      if (fp[0] < o[2] && o[0] < fp[2] && fp[1] < o[3] && o[1] < fp[3]) ok = false;
+    }
+    if (!ok) continue;
+    footprints->push_back(AddChair(layout, c.x(), c.y(), ft, scenario_rng));
+    break;
+  }
+}
+
+// The light: near the ceiling, between the camera and the figure; the ambient share and
+// the range of the direct light.
+void AddLight(double cam_z, Rng* light_rng, SceneLayout* layout) {
+  const double W = layout->room_size.x(), H = layout->room_size.y(), D = layout->room_size.z();
+  const double light_z = std::min(D - 0.5, cam_z + light_rng->Uniform(1.2, 2.2));  // z, then x
+  const double light_x = W / 2 + light_rng->Uniform(-0.4, 0.4);
+  layout->light = Eigen::Vector3d(light_x, H - 0.25, light_z);
+  layout->ambient = light_rng->Uniform(0.3, 0.4);
+  layout->light_range_m = light_rng->Uniform(2.5, 3.2);
+}
+
+// Where the figure may walk: the annular sector in front of the camera, inside the room,
+// clear of the furniture and the chair.
+WalkArea FigureWalkArea(const CameraPlacement& camera, const Eigen::Vector3d& room_size,
+                        const std::vector<Footprint>& obstacles) {
+  WalkArea area;
+  area.camera = camera.camera_xz;
+  area.forward = camera.forward;
+  area.room_lo = Eigen::Vector2d(0, 0);
+  area.room_hi = Eigen::Vector2d(room_size.x(), room_size.z());
+  area.obstacles = obstacles;
+  return area;
+}
+
 }  // namespace
 
 SceneLayout RandomLayout(uint64_t seed, const SceneOptions& options) {
   options.Check();
   SceneLayout layout;
-  const Rng root(seed * 0x9E3779B97F4A7C15ull + 0x5CE9E);
-  Rng room_rng = root.Fork(kStreamRoom);
-  Rng cam_rng = root.Fork(kStreamCamera);
-  Rng fig_rng = root.Fork(kStreamFigure);
-  Rng motion_rng = root.Fork(kStreamMotion);
-  Rng furn_rng = root.Fork(kStreamFurniture);
-  Rng tex_rng = root.Fork(kStreamTextures);
-  Rng light_rng = root.Fork(kStreamLight);
-
-  Rng scenario_rng = root.Fork(kStreamScenario);
-
-  const double W = options.room_size_m.x() * room_rng.Uniform(0.85, 1.15);
-  const double H = options.room_size_m.y() * room_rng.Uniform(0.85, 1.15);
-  double D = options.room_size_m.z() * room_rng.Uniform(0.85, 1.15);
-  // The camera's place on the floor: near the z = 0 wall (drawn here, first from its
-  // stream as always, because a given back wall sets the room's depth from it).
-  const double cam_x = W / 2 + cam_rng.Uniform(-0.1, 0.1) * W;
-  const double cam_z = cam_rng.Uniform(0.35, 0.6);
-  if (options.back_wall_m > 0.0) D = cam_z + options.back_wall_m * scenario_rng.Uniform(0.95, 1.05);
-  layout.has_room = true;
-  layout.room_size = Eigen::Vector3d(W, H, D);
+  SceneRngs rng(seed);
   const int S = NearestPowerOfTwo(options.texture_size);  // the sampler wraps by bit masks
   const int S2 = std::max(64, S / 2);
 
-  // The room: floor, ceiling, walls (two textures of two strips each).
-  const double floor_texel = 6.0 / S;
-  const int floor_tex = AddSpec(&layout, TextureKind::kFloor, S, &tex_rng, floor_texel);
-  const int ceiling_tex = AddSpec(&layout, TextureKind::kCeiling, S, &tex_rng, floor_texel);
-  const int accent = room_rng.Bernoulli(0.35) ? room_rng.UniformInt(0, 3) : -1;  // wall index
-  const cv::Scalar paint = PaintColor(&room_rng, false);
-  std::array<cv::Scalar, 4> paints;
-  for (int i = 0; i < 4; ++i) paints[i] = i == accent ? PaintColor(&room_rng, true) : paint;
-  const int walls_x = AddSpec(&layout, TextureKind::kWalls, S, &tex_rng, D, D, H);
-  layout.textures[walls_x].color = paints[0];
-  layout.textures[walls_x].color2 = paints[1];
-  const int walls_z = AddSpec(&layout, TextureKind::kWalls, S, &tex_rng, W, W, H);
-  layout.textures[walls_z].color = paints[2];
-  layout.textures[walls_z].color2 = paints[3];
-  {
-    StaticBox room;
-    room.lo = Eigen::Vector3f::Zero();
-    room.hi = Eigen::Vector3d(W, H, D).cast<float>();
-    auto wall = [&](int tex, double length, bool flip, float v0) {
-      FaceMaterial m;
-      m.texture = tex;
-      m.su = static_cast<float>((flip ? -1.0 : 1.0) / length);
-      m.ou = flip ? 1.0f : 0.0f;
-      m.sv = static_cast<float>(-0.5 / H);
-      m.ov = v0 + 0.5f;
-      m.texel_m = static_cast<float>(std::max(length / S, H / (S / 2)));
-      return m;
-    };
-    room.faces[0] = wall(walls_x, D, true, 0.0f);   // x = 0, seen looking -x: right = -z
-    room.faces[1] = wall(walls_x, D, false, 0.5f);  // x = W: right = +z
-    room.faces[2] = Metric(floor_tex, floor_texel * S, S);
-    room.faces[3] = Metric(ceiling_tex, floor_texel * S, S);
-    room.faces[4] = wall(walls_z, W, false, 0.0f);  // z = 0: right = +x
-    room.faces[5] = wall(walls_z, W, true, 0.5f);   // z = D: right = -x
-    layout.boxes.push_back(room);
-  }
-
-  // The figure (its height sets the camera's pitch).
-  const FigureStyle style = RandomFigureStyle(&fig_rng);
-  std::array<int, 6> fig_tex{};
-  {
-    const uint64_t shirt_seed = tex_rng.Next();
-    const TextureKind kinds[6] = {TextureKind::kShirt, TextureKind::kChest, TextureKind::kTrousers,
-                                  TextureKind::kSkin,  TextureKind::kHead,  TextureKind::kShoes};
-    for (int k = 0; k < 6; ++k) {
-      fig_tex[k] = AddSpec(&layout, kinds[k], S2, &tex_rng);
-      layout.textures[fig_tex[k]].style = style;
-    }
-    // The sleeves and the chest share their pattern.
-    layout.textures[fig_tex[0]].seed = shirt_seed;
-    layout.textures[fig_tex[1]].seed = shirt_seed;
-  }
-  layout.has_figure = true;
-  layout.figure = RandomFigureModel(&fig_rng, fig_tex, style.short_sleeves, S2);
-
-  // The camera: near the z = 0 wall, looking into the room at the figure's area.
-  const double cam_h = 1.2 + cam_rng.Uniform(-0.2, 0.2);
-  const Eigen::Vector2d cam_xz(cam_x, cam_z);
-  const Eigen::Vector2d target(W / 2 + cam_rng.Uniform(-0.25, 0.25), D * cam_rng.Uniform(0.5, 0.6));
-  const Eigen::Vector2d fwd = (target - cam_xz).normalized();
-  // The figure's home: 2.3-2.5 m in front of the camera, or farther if the whole standing
-  // figure (tips of the shoes to the top of the head) would not fit in the view of a
-  // typical LQ camera (vertical field of view 2 atan(240 / 590), about 44 degrees); the
-  // camera is pitched down to centre it, by 2-10 degrees.
-  const double max_distance = std::max(1.5, (D - 1.3 - cam_z) / fwd.y());
-  const double half_fov = 0.97 * std::atan(240.0 / 590.0);
-  const double fig_h = layout.figure.height_m;
-  const double toe = 0.75 * layout.figure.foot_length;
-  auto pitch_at = [&](double d) {
-    const double centred = 0.5 * (std::atan2(cam_h, d - toe) - std::atan2(fig_h - cam_h, d));
-    return std::clamp(centred, 2.0 * kPi / 180.0, 10.0 * kPi / 180.0);
-  };
-  auto fits = [&](double d) {
-    const double p = pitch_at(d);
-    return std::atan2(fig_h - cam_h, d) + p <= half_fov &&
-           std::atan2(cam_h, d - toe) - p <= half_fov;
-  };
-  double home_distance = std::min(cam_rng.Uniform(2.3, 2.5), max_distance);
-  while (!fits(home_distance) && home_distance + 0.02 <= max_distance) home_distance += 0.02;
-  const Eigen::Vector2d home = cam_xz + fwd * home_distance;
-  const double pitch = pitch_at(home_distance) + cam_rng.Uniform(-0.005, 0.005);
-  {
-    const Eigen::Vector3d z(fwd.x() * std::cos(pitch), -std::sin(pitch), fwd.y() * std::cos(pitch));
-    const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitY()).normalized();
-    const Eigen::Vector3d y = z.cross(x);
-    Eigen::Matrix3d r;
-    r.col(0) = x;
-    r.col(1) = y;
-    r.col(2) = z;
-    layout.world_from_camera = Rigid3d(Eigen::Quaterniond(r), Eigen::Vector3d(cam_x, cam_h, cam_z));
-  }
-
-  // Furniture along the far and side walls, clear of the figure's home and the camera.
-  WalkArea area;
-  area.camera = cam_xz;
-  area.forward = fwd;
-  area.room_lo = Eigen::Vector2d(0, 0);
-  area.room_hi = Eigen::Vector2d(W, D);
-  FurnitureTextures ft;
-  ft.size = S2;
-  {
-    TextureSpec wood;
-    wood.kind = TextureKind::kWood;
-    wood.size = S2;
-    wood.seed = tex_rng.Next();
-    wood.color = cv::Scalar(furn_rng.Uniform(40, 150), furn_rng.Uniform(80, 180),
-                            furn_rng.Uniform(130, 220));
-    layout.textures.push_back(wood);
-    ft.wood = static_cast<int>(layout.textures.size()) - 1;
-    TextureSpec metal;
-    metal.kind = TextureKind::kMetal;
-    metal.size = std::max(64, S / 4);
-    metal.seed = tex_rng.Next();
-    metal.color = furn_rng.Bernoulli(0.5) ? cv::Scalar::all(furn_rng.Uniform(150, 200))
-                                          : cv::Scalar::all(furn_rng.Uniform(30, 60));
-    layout.textures.push_back(metal);
-    ft.metal = static_cast<int>(layout.textures.size()) - 1;
-    metal.seed = tex_rng.Next();
-    metal.color = cv::Scalar::all(furn_rng.Uniform(25, 45));
-    layout.textures.push_back(metal);
-    ft.plastic = static_cast<int>(layout.textures.size()) - 1;
-    ft.books_extent = 2.0e-3 * S2;
-    ft.books = AddSpec(&layout, TextureKind::kBooks, S2, &tex_rng, 2.0e-3);
-    ft.screen = AddSpec(&layout, TextureKind::kScreen, S2, &tex_rng);
-  }
-  std::vector<std::array<double, 4>> footprints;
-  for (int i = 0; i < options.furniture_count; ++i) {
-    for (int attempt = 0; attempt < 60; ++attempt) {
-      const double r = furn_rng.Uniform();
-      const int type = r < 0.35 ? 0 : (r < 0.65 ? 1 : 2);
-      const double w = furn_rng.Uniform();
-      const Wall wall = w < 0.5 ? Wall::kFar : (w < 0.75 ? Wall::kLeft : Wall::kRight);
-      double width, depth, height;
-      if (type == 0) {
-        width = furn_rng.Uniform(1.2, 1.6);
-        depth = furn_rng.Uniform(0.6, 0.8);
-        height = furn_rng.Uniform(0.72, 0.76);
-      } else if (type == 1) {
-        const bool tall = furn_rng.Bernoulli(0.45);
-        width = furn_rng.Uniform(0.8, tall ? 1.0 : 1.6);
-        depth = furn_rng.Uniform(0.4, 0.5);
-        height = tall ? furn_rng.Uniform(1.8, 2.0) : furn_rng.Uniform(0.75, 1.1);
-      } else {
-        width = furn_rng.Uniform(0.8, 1.2);
-        depth = furn_rng.Uniform(0.3, 0.38);
-        height = furn_rng.Uniform(1.8, 2.1);
-      }
-      height = std::min(height, H - 0.15);
-      const double length = wall == Wall::kFar ? W : D;
-      const double lo_a = wall == Wall::kFar ? 0.03 : cam_z + 0.9;
-      const double hi_a = length - 0.03 - width;
-      if (hi_a <= lo_a) continue;
-      const double a0 = furn_rng.Uniform(lo_a, hi_a);
-      WallFrame wf{wall, layout.room_size};
-      Eigen::Vector3f lo, hi;
-      wf.ToWorld(a0, a0 + width, 0, 1, 0, depth, &lo, &hi);
-      const std::array<double, 4> fp = {lo.x(), lo.z(), hi.x(), hi.z()};
-      bool ok = true;
-      for (const auto& o : footprints) {
-        if (fp[0] < o[2] + 0.05 && o[0] < fp[2] + 0.05 && fp[1] < o[3] + 0.05 &&
-            o[1] < fp[3] + 0.05) {
-          ok = false;
-        }
-      }
-      // Keep the figure's home and the space around the camera free.
-      const double hx = std::max({fp[0] - home.x(), 0.0, home.x() - fp[2]});
-      const double hz = std::max({fp[1] - home.y(), 0.0, home.y() - fp[3]});
-      if (hx * hx + hz * hz < 1.0 * 1.0) ok = false;
-      const double cx = std::max({fp[0] - cam_x, 0.0, cam_x - fp[2]});
-      const double cz = std::max({fp[1] - cam_z, 0.0, cam_z - fp[3]});
-      if (cx * cx + cz * cz < 0.8 * 0.8) ok = false;
-      if (!ok) continue;
-      footprints.push_back(
-          AddFurniture(&layout, wf, type, a0, width, depth, height, ft, &furn_rng));
-      break;
-    }
-  }
-  if (options.chair) {
-    // Beyond the figure's area (1.3-2.6 m), a little to one side, clear of the furniture.
-    const Eigen::Vector2d side(fwd.y(), -fwd.x());
-    for (int attempt = 0; attempt < 40; ++attempt) {
-      const double along = scenario_rng.Uniform(2.9, 3.4);
-      const double across =
-          (scenario_rng.Bernoulli(0.5) ? 1.0 : -1.0) * scenario_rng.Uniform(0.45, 0.8);
-      const Eigen::Vector2d c = cam_xz + fwd * along + side * across;
-      const std::array<double, 4> fp = {c.x() - 0.3, c.y() - 0.3, c.x() + 0.3, c.y() + 0.3};
-      bool ok = fp[0] > 0.1 && fp[2] < W - 0.1 && fp[3] < D - 0.15;
-      for (const auto& o : footprints) {
-        if (fp[0] < o[2] && o[0] < fp[2] && fp[1] < o[3] && o[1] < fp[3]) ok = false;
-      }
-      if (!ok) continue;
-      footprints.push_back(AddChair(&layout, c.x(), c.y(), ft, &scenario_rng));
-      break;
-    }
-  }
-  area.obstacles = footprints;
-
-  // The light: near the ceiling, between the camera and the figure.
-  layout.light = Eigen::Vector3d(W / 2 + light_rng.Uniform(-0.4, 0.4), H - 0.25,
-                                 std::min(D - 0.5, cam_z + light_rng.Uniform(1.2, 2.2)));
-  layout.ambient = light_rng.Uniform(0.3, 0.4);
-  layout.light_range_m = light_rng.Uniform(2.5, 3.2);
+  Eigen::Vector2d camera_xz;
+  PlanRoom(options, &rng.room, &rng.camera, &rng.scenario, &layout.room_size, &camera_xz);
+  layout.has_room = true;
+  AddRoom(layout.room_size, S, &rng.room, &rng.textures, &layout);
+  AddFigure(S2, &rng.figure, &rng.textures, &layout);  // its height sets the camera's pitch
+  const CameraPlacement camera = PlaceCamera(layout.room_size, camera_xz, &rng.camera, &layout);
+  const FurnitureTextures ft = AddFurnitureTextures(S, S2, &rng.furniture, &rng.textures, &layout);
+  std::vector<Footprint> footprints =
+      AddFurniturePieces(options.furniture_count, camera, ft, &rng.furniture, &layout);
+  if (options.chair) AddChairBesideArea(camera, ft, &rng.scenario, &layout, &footprints);
+  AddLight(camera_xz.y(), &rng.light, &layout);
 
   // The motion: turnaround at home facing the camera, then free walking.
-  const Eigen::Vector2d to_camera = cam_xz - home;
+  const WalkArea area = FigureWalkArea(camera, layout.room_size, footprints);
+  const Eigen::Vector2d to_camera = camera_xz - camera.home;
   const double home_yaw = std::atan2(to_camera.x(), to_camera.y());
-  layout.motion = FigureMotion(area, home, home_yaw, options.turnaround_s, layout.figure,
-                               &motion_rng, options.stance, &scenario_rng);
+  layout.motion = FigureMotion(area, camera.home, home_yaw, options.turnaround_s, layout.figure,
+                               &rng.motion, options.stance, &rng.scenario);
   return layout;
 }
 
@@ -578,7 +734,9 @@ SceneLayout PlaneLayout(double distance_m, uint64_t seed) {
       Eigen::Vector3f(extent, extent, static_cast<float>(distance_m + std::max(1.0, distance_m)));
   // About one texel per pixel of a 600 px focal length camera at the plane.
   const double texel = distance_m / 600.0;
-  FaceMaterial m = Metric(tex, texel * size, size, rng.Uniform(), rng.Uniform());
+  const double ov = rng.Uniform();  // v, then u: see "Random draws" above
+  const double ou = rng.Uniform();
+  FaceMaterial m = Metric(tex, texel * size, size, ou, ov);
   m.su = -m.su;  // image x is world -x: not mirrored in the camera
   plane.faces.fill(m);
   layout.boxes.push_back(plane);

@@ -21,6 +21,13 @@ namespace scene_internal {
 // Hue in degrees (any value), saturation and value in [0, 1] -> BGR 0-255 (textures.cc).
 cv::Scalar Hsv(double h, double s, double v);
 
+class Rng;
+// A random colour of hue [h0, h1) degrees, saturation [s0, s1) and value [v0, v1) (Hsv),
+// drawn value first, then saturation, then hue: the order GCC evaluated the arguments of
+// Hsv(rng->Uniform(...), rng->Uniform(...), rng->Uniform(...)) in, which the textures and
+// scenes were made with, now fixed for every compiler (textures.cc).
+cv::Scalar RandomHsv(Rng* rng, double h0, double h1, double s0, double s1, double v0, double v1);
+
 // ---------------------------------------------------------------------------------------
 // Random numbers: a splitmix64 stream (sim/splitmix64.h), with the draws the scene needs.
 class Rng {
@@ -254,6 +261,24 @@ class FigureMotion {
   void AddWalk(const Eigen::Vector2d& to);
   void AddIdle(double duration, Gesture gesture, double sign);
   Segment Next(Kind kind) const;  // a segment starting where the last one ends
+
+  // The stages of StateAt. Where the figure is and how it moves at time t (t >= 0).
+  struct Locomotion {
+    Eigen::Vector2d ground = Eigen::Vector2d::Zero();
+    double yaw = 0.0;
+    double amp = 0.0;       // the gait's amplitude: 0 standing, 1 walking at cruise speed
+    double phase = 0.0;     // the gait's phase (radians)
+    double arms_out = 0.0;  // 1 in the turnaround (arms held out), fading to 0 after it
+    const Segment* segment = nullptr;  // the plan's segment; null in the turnaround
+    double tau = 0.0;                  // seconds into the segment
+  };
+  Locomotion LocomotionAt(double t) const;
+  // The joint angles of standing (the stance), the gait's on top of them, the slow idle
+  // sway, and a gesture of an idle segment; each stage writes or adds to *joints.
+  void SetStandingPose(double amp, double arms_out, FigureJoints* joints) const;
+  static void AddGait(double amp, double phase, FigureJoints* joints);
+  void AddSway(double t, FigureJoints* joints) const;
+  static void AddGesture(const Segment& segment, double tau, FigureJoints* joints);
 
   Eigen::Vector2d home_ = Eigen::Vector2d::Zero();
   double home_yaw_ = 0.0;

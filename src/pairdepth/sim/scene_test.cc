@@ -446,6 +446,65 @@ TEST(SceneFigureTest, TurnsAroundOnceAtTheStart) {
   }
 }
 
+// Golden values of one seed's layout, printed once from the build the simulator's takes
+// were made with (GCC 12, libstdc++). They pin the order of the layout's random draws:
+// several used to be made in one expression (the arguments of Hsv, cv::Scalar, Metric,
+// Eigen vectors), whose order of evaluation the compiler chooses; now each is a statement
+// of its own, so a compiler that evaluates arguments in another order makes the same scene.
+TEST(SceneRandomTest, LayoutOfASeedIsPinned) {
+  using scene_internal::SceneLayout;
+  SceneOptions options;
+  options.texture_size = 256;
+  const SceneLayout a = scene_internal::RandomLayout(3, options);
+  EXPECT_EQ(a.room_size.x(), 5.451346085412359);
+  EXPECT_EQ(a.room_size.y(), 2.8803881435102094);
+  EXPECT_EQ(a.room_size.z(), 7.8029293044932411);
+  // The light's z is drawn before its x; the camera's target likewise.
+  EXPECT_EQ(a.light.x(), 2.3530621115196761);
+  EXPECT_EQ(a.light.z(), 2.0271374118977477);
+  EXPECT_EQ(a.world_from_camera.translation.x(), 3.036378573315921);
+  EXPECT_EQ(a.world_from_camera.translation.y(), 1.1993530549691818);
+  EXPECT_EQ(a.figure.height_m, 1.7922413507931305);
+  EXPECT_EQ(a.motion.period_s(), 310.85378507756622);
+  ASSERT_EQ(a.textures.size(), 17u);
+  // Wall paints (Hsv of three draws), the shirt, the wood (cv::Scalar of three draws) and a
+  // cabinet front (two draws).
+  EXPECT_EQ(a.textures[3].color[0], 89.260818842043832);
+  EXPECT_EQ(a.textures[3].color[2], 191.19469757358681);
+  EXPECT_EQ(a.textures[4].style.shirt[0], 56.852251817146836);
+  EXPECT_EQ(a.textures[4].style.shirt[2], 227.95313630999141);
+  EXPECT_EQ(a.textures[10].color[0], 66.029288234101216);
+  EXPECT_EQ(a.textures[10].color[1], 84.600095424304286);
+  EXPECT_EQ(a.textures[10].color[2], 173.88351150202669);
+  EXPECT_EQ(a.textures[16].color[0], 153.29500728162523);
+  EXPECT_EQ(a.textures[16].color[1], 219.67884370269559);
+  // A desk's wood grain offsets (Metric's two draws).
+  ASSERT_EQ(a.groups.size(), 4u);
+  EXPECT_EQ(a.boxes[a.groups[0].first].faces[0].ou, 0.962254107f);
+  EXPECT_EQ(a.boxes[a.groups[0].first].faces[0].ov, 0.984298766f);
+  // The first gesture of the motion (a look: its sign, then its duration drawn).
+  const auto& segments = a.motion.segments();
+  const auto gesture = std::find_if(segments.begin(), segments.end(), [](const auto& segment) {
+    return segment.gesture != scene_internal::FigureMotion::Gesture::kNone;
+  });
+  ASSERT_NE(gesture, segments.end());
+  EXPECT_EQ(gesture->gesture, scene_internal::FigureMotion::Gesture::kLook);
+  EXPECT_EQ(gesture->duration, 2.4666183009376796);
+  EXPECT_EQ(gesture->gesture_sign, 1.0);
+
+  // The gaps scene: the back wall, and the chair's seat (its wood's two draws).
+  options.stance = SceneOptions::Stance::kClose;
+  options.back_wall_m = 4.2;
+  options.chair = true;
+  const SceneLayout gaps = scene_internal::RandomLayout(3, options);
+  EXPECT_EQ(gaps.room_size.z(), 4.8360570494468202);
+  ASSERT_EQ(gaps.groups.size(), 5u);
+  const scene_internal::StaticBox& seat = gaps.boxes[gaps.groups.back().first + 4];
+  EXPECT_EQ(seat.faces[0].ou, 0.323301524f);
+  EXPECT_EQ(seat.faces[0].ov, 0.230684221f);
+  EXPECT_EQ(gaps.motion.period_s(), 307.4493272911734);
+}
+
 TEST(SceneFigureTest, MotionIsDeterministicAndDiffersBySeed) {
   const scene_internal::SceneLayout a = scene_internal::RandomLayout(7, FastOptions());
   const scene_internal::SceneLayout b = scene_internal::RandomLayout(7, FastOptions());

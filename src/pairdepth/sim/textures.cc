@@ -66,7 +66,34 @@ cv::Scalar Hsv(double h, double s, double v) {
   return cv::Scalar(255 * b, 255 * g, 255 * r);
 }
 
+cv::Scalar RandomHsv(Rng* rng, double h0, double h1, double s0, double s1, double v0, double v1) {
+  const double v = rng->Uniform(v0, v1);
+  const double s = rng->Uniform(s0, s1);
+  const double h = rng->Uniform(h0, h1);
+  return Hsv(h, s, v);
+}
+
 namespace {
+
+// Random draws: where one expression used to make several draws (the arguments of a call
+// or a constructor, such as Hsv(h, s, v), Point(x, y), Rect(x, y, w, h)), they are now
+// separate statements in the order GCC evaluated them (arguments right to left: value
+// before hue, y before x), so the textures did not change and no longer depend on the
+// compiler's order of evaluation.
+
+// A colour of hue [h0, h1) degrees, saturation s and value [v0, v1); value drawn first.
+cv::Scalar RandomHueValue(Rng* rng, double h0, double h1, double s, double v0, double v1) {
+  const double v = rng->Uniform(v0, v1);
+  const double h = rng->Uniform(h0, h1);
+  return Hsv(h, s, v);
+}
+
+// A point with integer coordinates x in [x0, x1] and y in [y0, y1]; y drawn first.
+cv::Point RandomPoint(Rng* rng, int x0, int x1, int y0, int y1) {
+  const int y = rng->UniformInt(y0, y1);
+  const int x = rng->UniformInt(x0, x1);
+  return cv::Point(x, y);
+}
 
 using cv::Mat;
 using cv::Point;
@@ -110,9 +137,12 @@ Scalar Mix(const Scalar& a, const Scalar& b, double w) {
 
 Scalar Jitter(const Scalar& c, double amount, Rng* rng) {
   const double k = 1.0 + rng->Uniform(-amount, amount);
-  return Scalar(std::clamp(c[0] * k * (1 + rng->Uniform(-amount, amount) * 0.3), 0.0, 255.0),
-                std::clamp(c[1] * k * (1 + rng->Uniform(-amount, amount) * 0.3), 0.0, 255.0),
-                std::clamp(c[2] * k * (1 + rng->Uniform(-amount, amount) * 0.3), 0.0, 255.0));
+  Scalar out;
+  for (int channel = 2; channel >= 0; --channel) {  // R, G, B: see "Random draws" above
+    out[channel] =
+        std::clamp(c[channel] * k * (1 + rng->Uniform(-amount, amount) * 0.3), 0.0, 255.0);
+  }
+  return out;
 }
 
 // A vivid or muted random colour for prints, posters and book spines.
@@ -120,7 +150,7 @@ Scalar RandomColor(Rng* rng) {
   const double r = rng->Uniform();
   if (r < 0.12) return Scalar::all(rng->Uniform(10, 45));    // near black
   if (r < 0.22) return Scalar::all(rng->Uniform(215, 250));  // near white
-  return Hsv(rng->Uniform(0, 360), rng->Uniform(0.35, 0.95), rng->Uniform(0.35, 0.95));
+  return RandomHsv(rng, 0, 360, 0.35, 0.95, 0.35, 0.95);
 }
 
 // ---- Noise -------------------------------------------------------------------------------
@@ -203,7 +233,7 @@ void ModulateRect(Mat* bgr, const Mat& noise, double amount, Rect r) {
 void Speckle(Mat* img, int count, double r_lo, double r_hi, const std::vector<Scalar>& colors,
              Rng* rng) {
   for (int i = 0; i < count; ++i) {
-    const Point p(rng->UniformInt(0, img->cols - 1), rng->UniformInt(0, img->rows - 1));
+    const Point p = RandomPoint(rng, 0, img->cols - 1, 0, img->rows - 1);
     const int r = std::max(1, static_cast<int>(std::lround(rng->Uniform(r_lo, r_hi))));
     cv::circle(*img, p, r, colors[static_cast<size_t>(rng->UniformInt(0, colors.size() - 1))],
                cv::FILLED, cv::LINE_AA);
@@ -272,8 +302,8 @@ void TextBlock(Mat* img, Rect box, const Scalar& color, double line_px, Rng* rng
 void DrawShapes(Mat* img, Rect r, int count, Rng* rng) {
   for (int i = 0; i < count; ++i) {
     const Scalar c = RandomColor(rng);
-    const Point p(r.x + rng->UniformInt(0, std::max(0, r.width - 1)),
-                  r.y + rng->UniformInt(0, std::max(0, r.height - 1)));
+    const Point p =
+        RandomPoint(rng, r.x, r.x + std::max(0, r.width - 1), r.y, r.y + std::max(0, r.height - 1));
     const int size =
         std::max(2, static_cast<int>(std::min(r.width, r.height) * rng->Uniform(0.05, 0.4)));
     switch (rng->UniformInt(0, 4)) {
@@ -285,14 +315,14 @@ void DrawShapes(Mat* img, Rect r, int count, Rng* rng) {
         cv::circle(*img, p, size / 2, c, cv::FILLED, cv::LINE_AA);
         break;
       case 2:
-        cv::line(*img, p,
-                 Point(p.x + rng->UniformInt(-size, size), p.y + rng->UniformInt(-size, size)), c,
+        cv::line(*img, p, RandomPoint(rng, p.x - size, p.x + size, p.y - size, p.y + size), c,
                  std::max(1, size / 8), cv::LINE_AA);
         break;
       case 3: {
-        std::vector<Point> tri = {
-            p, Point(p.x + rng->UniformInt(-size, size), p.y + rng->UniformInt(-size, size)),
-            Point(p.x + rng->UniformInt(-size, size), p.y + rng->UniformInt(-size, size))};
+        // (A braced list is evaluated in order.)
+        std::vector<Point> tri = {p,
+                                  RandomPoint(rng, p.x - size, p.x + size, p.y - size, p.y + size),
+                                  RandomPoint(rng, p.x - size, p.x + size, p.y - size, p.y + size)};
         cv::fillConvexPoly(*img, tri, c, cv::LINE_AA);
         break;
       }
@@ -319,9 +349,8 @@ void DrawPoster(Mat* img, Rect r, Rng* rng) {
     in = Rect(in.x + mat, in.y + mat, in.width - 2 * mat, in.height - 2 * mat);
   }
   if (in.width < 4 || in.height < 4) return;
-  const Scalar bg = rng->Bernoulli(0.5)
-                        ? Hsv(rng->Uniform(0, 360), rng->Uniform(0.1, 0.8), rng->Uniform(0.5, 1.0))
-                        : Scalar::all(rng->Uniform(200, 250));
+  const Scalar bg = rng->Bernoulli(0.5) ? RandomHsv(rng, 0, 360, 0.1, 0.8, 0.5, 1.0)
+                                        : Scalar::all(rng->Uniform(200, 250));
   cv::rectangle(*img, in, bg, cv::FILLED);
   const Scalar ink = (bg[0] + bg[1] + bg[2] > 380) ? Scalar::all(rng->Uniform(10, 60))
                                                    : Scalar::all(rng->Uniform(215, 250));
@@ -331,9 +360,11 @@ void DrawPoster(Mat* img, Rect r, Rng* rng) {
       break;
     case 1: {  // notice: title and text
       const int title_h = std::max(4, in.height / 7);
-      PutTextFit(img, RandomWord(rng),
+      const int title_font = RandomFont(rng);  // the font, then the word: see "Random draws"
+      const std::string title = RandomWord(rng);
+      PutTextFit(img, title,
                  Rect(in.x + in.width / 12, in.y + in.height / 14, in.width * 5 / 6, title_h), ink,
-                 RandomFont(rng), 2);
+                 title_font, 2);
       if (rng->Bernoulli(0.5)) {
         cv::rectangle(
             *img, Rect(in.x + in.width / 12, in.y + in.height / 4, in.width * 5 / 6, in.height / 4),
@@ -348,9 +379,11 @@ void DrawPoster(Mat* img, Rect r, Rng* rng) {
     case 2: {  // chart
       const Rect plot(in.x + in.width / 8, in.y + in.height / 5, in.width * 3 / 4,
                       in.height * 3 / 5);
-      PutTextFit(img, RandomLine(rng, 2),
+      const int title_font = RandomFont(rng);  // the font, then the words
+      const std::string title = RandomLine(rng, 2);
+      PutTextFit(img, title,
                  Rect(in.x + in.width / 8, in.y + in.height / 20, in.width * 3 / 4, in.height / 9),
-                 ink, RandomFont(rng), 2);
+                 ink, title_font, 2);
       cv::line(*img, plot.tl(), Point(plot.x, plot.y + plot.height), ink, 2, cv::LINE_AA);
       cv::line(*img, Point(plot.x, plot.y + plot.height), plot.br(), ink, 2, cv::LINE_AA);
       const int bars = rng->UniformInt(3, 9);
@@ -373,11 +406,11 @@ void DrawPoster(Mat* img, Rect r, Rng* rng) {
       break;
     }
     default: {  // "photo": sky, hills, sun
-      const Scalar sky = Hsv(rng->Uniform(190, 230), rng->Uniform(0.2, 0.6), rng->Uniform(0.7, 1));
+      const Scalar sky = RandomHsv(rng, 190, 230, 0.2, 0.6, 0.7, 1);
       cv::rectangle(*img, in, sky, cv::FILLED);
-      cv::circle(*img, Point(in.x + rng->UniformInt(0, in.width), in.y + in.height / 4),
-                 std::max(2, in.width / 10), Hsv(rng->Uniform(30, 55), 0.6, 1.0), cv::FILLED,
-                 cv::LINE_AA);
+      const Scalar sun = Hsv(rng->Uniform(30, 55), 0.6, 1.0);  // the colour, then the place
+      const Point sun_centre(in.x + rng->UniformInt(0, in.width), in.y + in.height / 4);
+      cv::circle(*img, sun_centre, std::max(2, in.width / 10), sun, cv::FILLED, cv::LINE_AA);
       for (int layer = 0; layer < 3; ++layer) {
         std::vector<Point> hill;
         hill.emplace_back(in.x, in.y + in.height);
@@ -388,9 +421,10 @@ void DrawPoster(Mat* img, Rect r, Rng* rng) {
                                                     layer * in.height * 0.08));
         }
         hill.emplace_back(in.x + in.width, in.y + in.height);
+        const double saturation = rng->Uniform(0.3, 0.7);  // saturation, then hue
+        const double hue = rng->Uniform(80, 140);
         cv::fillPoly(*img, std::vector<std::vector<Point>>{hill},
-                     Hsv(rng->Uniform(80, 140), rng->Uniform(0.3, 0.7), 0.25 + 0.2 * layer),
-                     cv::LINE_AA);
+                     Hsv(hue, saturation, 0.25 + 0.2 * layer), cv::LINE_AA);
       }
       break;
     }
@@ -412,8 +446,9 @@ void DrawWhiteboard(Mat* img, Rect r, Rng* rng) {
     const Scalar ink = markers[rng->UniformInt(0, 3)];
     const int bw = static_cast<int>(in.width * rng->Uniform(0.15, 0.4));
     const int bh = static_cast<int>(in.height * rng->Uniform(0.12, 0.35));
-    const Rect box(in.x + rng->UniformInt(0, std::max(0, in.width - bw)),
-                   in.y + rng->UniformInt(0, std::max(0, in.height - bh)), bw, bh);
+    const Rect box(RandomPoint(rng, in.x, in.x + std::max(0, in.width - bw), in.y,
+                               in.y + std::max(0, in.height - bh)),
+                   cv::Size(bw, bh));
     switch (rng->UniformInt(0, 3)) {
       case 0:  // handwriting
         for (int line = 0; line * bh / 4 < bh; ++line) {
@@ -453,10 +488,12 @@ void DrawWhiteboard(Mat* img, Rect r, Rng* rng) {
         break;
       }
       default:  // formula-ish text
-        PutTextFit(img,
-                   "f(x) = " + RandomWord(rng) + " + " + std::to_string(rng->UniformInt(2, 99)),
-                   box, ink, cv::FONT_HERSHEY_SCRIPT_SIMPLEX, 1);
-        break;
+      {
+        const int constant = rng->UniformInt(2, 99);  // the number, then the word
+        const std::string word = RandomWord(rng);
+        PutTextFit(img, "f(x) = " + word + " + " + std::to_string(constant), box, ink,
+                   cv::FONT_HERSHEY_SCRIPT_SIMPLEX, 1);
+      } break;
     }
   }
 }
@@ -476,8 +513,9 @@ void DrawPinboard(Mat* img, Rect r, Rng* rng) {
   for (int k = 0; k < notes; ++k) {
     const int w = static_cast<int>(in.width * rng->Uniform(0.12, 0.28));
     const int h = static_cast<int>(w * rng->Uniform(0.7, 1.4));
-    const Rect note(in.x + rng->UniformInt(0, std::max(0, in.width - w)),
-                    in.y + rng->UniformInt(0, std::max(0, in.height - h)), w, h);
+    const Rect note(RandomPoint(rng, in.x, in.x + std::max(0, in.width - w), in.y,
+                                in.y + std::max(0, in.height - h)),
+                    cv::Size(w, h));
     cv::rectangle(*img, note, paper[rng->UniformInt(0, 4)], cv::FILLED);
     TextBlock(img, Rect(note.x + w / 10, note.y + h / 6, w * 8 / 10, h * 2 / 3),
               Scalar::all(rng->Uniform(20, 80)), std::max(3.0, h / 7.0), rng);
@@ -515,9 +553,8 @@ void DrawDoor(Mat* img, Rect r, Rng* rng) {
   cv::rectangle(*img, r, frame_color, cv::FILLED);
   const Rect leaf(r.x + frame, r.y + frame, r.width - 2 * frame, r.height - frame);
   const bool wooden = rng->Bernoulli(0.5);
-  const Scalar leaf_color =
-      wooden ? Hsv(rng->Uniform(20, 35), rng->Uniform(0.4, 0.7), rng->Uniform(0.35, 0.75))
-             : Hsv(rng->Uniform(0, 360), rng->Uniform(0.0, 0.4), rng->Uniform(0.4, 0.9));
+  const Scalar leaf_color = wooden ? RandomHsv(rng, 20, 35, 0.4, 0.7, 0.35, 0.75)
+                                   : RandomHsv(rng, 0, 360, 0.0, 0.4, 0.4, 0.9);
   cv::rectangle(*img, leaf, leaf_color, cv::FILLED);
   if (wooden) {
     const Mat grain = Fractal(img->cols, img->rows, 2, 40, 3, 0.5, rng);
@@ -580,7 +617,7 @@ void DrawWindow(Mat* img, Rect r, Rng* rng) {
   while (x < glass.width) {
     const int w = std::max(2, static_cast<int>(glass.width * rng->Uniform(0.05, 0.2)));
     const int h = static_cast<int>(glass.height * rng->Uniform(0.1, 0.55));
-    const Scalar c = Hsv(rng->Uniform(190, 230), rng->Uniform(0.05, 0.25), rng->Uniform(0.45, 0.8));
+    const Scalar c = RandomHsv(rng, 190, 230, 0.05, 0.25, 0.45, 0.8);
     cv::rectangle(roi, Rect(x, glass.height - h, w, h), c, cv::FILLED);
     for (int wy = glass.height - h + 3; wy < glass.height - 2; wy += 6) {
       for (int wx = x + 2; wx < x + w - 2; wx += 5) {
@@ -694,9 +731,8 @@ Mat DrawWallStrip(double length_m, double height_m, int out_w, int out_h, const 
   }
   // Skirting board.
   const double skirt = rng->Uniform(0.06, 0.12);
-  const Scalar skirt_color = rng->Bernoulli(0.5)
-                                 ? Scalar::all(rng->Uniform(210, 245))
-                                 : Hsv(rng->Uniform(20, 35), 0.5, rng->Uniform(0.3, 0.6));
+  const Scalar skirt_color = rng->Bernoulli(0.5) ? Scalar::all(rng->Uniform(210, 245))
+                                                 : RandomHueValue(rng, 20, 35, 0.5, 0.3, 0.6);
   cv::rectangle(img, Rect(0, row(skirt), w, h - row(skirt)), skirt_color, cv::FILLED);
   cv::line(img, Point(0, row(skirt)), Point(w, row(skirt)), Scale(skirt_color, 0.7), 2);
   Mat out;
@@ -726,8 +762,7 @@ Mat DrawFloor(const TextureSpec& spec, Rng* rng) {
   if (kind == 0) {  // wooden planks along x
     const int across = std::max(2, static_cast<int>(std::lround(extent / rng->Uniform(0.12, 0.2))));
     const int along = std::max(1, static_cast<int>(std::lround(extent / rng->Uniform(0.9, 1.6))));
-    const Scalar base =
-        Hsv(rng->Uniform(18, 36), rng->Uniform(0.35, 0.65), rng->Uniform(0.35, 0.8));
+    const Scalar base = RandomHsv(rng, 18, 36, 0.35, 0.65, 0.35, 0.8);
     const Mat grain = Fractal(n, n, 3, n / 12, 4, 0.55, rng);
     const Mat rings = Fractal(n, n, 2, 16, 2, 0.5, rng);
     for (int j = 0; j < across; ++j) {
@@ -759,17 +794,18 @@ Mat DrawFloor(const TextureSpec& spec, Rng* rng) {
     // A few knots.
     const int knots = rng->UniformInt(n / 256, n / 64 + 1);
     for (int k = 0; k < knots; ++k) {
-      const Point p(rng->UniformInt(0, n - 1), rng->UniformInt(0, n - 1));
-      cv::ellipse(img, p, cv::Size(rng->UniformInt(3, 8), rng->UniformInt(2, 4)), 0, 0, 360,
-                  Scale(base, 0.55), cv::FILLED, cv::LINE_AA);
+      const Point p = RandomPoint(rng, 0, n - 1, 0, n - 1);
+      const int knot_h = rng->UniformInt(2, 4);  // height, then width
+      const int knot_w = rng->UniformInt(3, 8);
+      cv::ellipse(img, p, cv::Size(knot_w, knot_h), 0, 0, 360, Scale(base, 0.55), cv::FILLED,
+                  cv::LINE_AA);
     }
   } else if (kind == 1 || kind == 2) {  // ceramic tiles or carpet tiles
     const bool carpet = kind == 2;
     const double tile_m = carpet ? 0.5 : rng->Uniform(0.3, 0.6);
     const int count = std::max(1, static_cast<int>(std::lround(extent / tile_m)));
-    const Scalar base =
-        carpet ? Hsv(rng->Uniform(0, 360), rng->Uniform(0.05, 0.35), rng->Uniform(0.25, 0.55))
-               : Hsv(rng->Uniform(0, 60), rng->Uniform(0.0, 0.25), rng->Uniform(0.5, 0.92));
+    const Scalar base = carpet ? RandomHsv(rng, 0, 360, 0.05, 0.35, 0.25, 0.55)
+                               : RandomHsv(rng, 0, 60, 0.0, 0.25, 0.5, 0.92);
     const Scalar grout = carpet ? Scale(base, 0.8) : Scalar::all(rng->Uniform(90, 200));
     const Mat fine =
         carpet ? Fractal(n, n, n / 4, n / 4, 2, 0.5, rng) : Fractal(n, n, 8, 8, 5, 0.55, rng);
@@ -799,7 +835,7 @@ Mat DrawFloor(const TextureSpec& spec, Rng* rng) {
       Speckle(&img, n * n / 400, 0.6, 1.6, {Scale(base, 0.6), Scale(base, 1.2)}, rng);
     }
   } else {  // speckled vinyl
-    const Scalar base = Hsv(rng->Uniform(0, 360), rng->Uniform(0.05, 0.3), rng->Uniform(0.4, 0.8));
+    const Scalar base = RandomHsv(rng, 0, 360, 0.05, 0.3, 0.4, 0.8);
     img.setTo(base);
     Modulate(&img, Fractal(n, n, 6, 6, 5, 0.6, rng), 0.12);
     Speckle(&img, n * n / 60, 0.5, 1.8,
@@ -922,7 +958,7 @@ Mat DrawScreen(const TextureSpec& spec, Rng* rng) {
   Mat img(h, w, CV_8UC3, Scalar::all(18));
   const int bezel = std::max(2, w / 40);
   const Rect screen(bezel, bezel, w - 2 * bezel, h - 2 * bezel);
-  const Scalar desk = Hsv(rng->Uniform(180, 260), rng->Uniform(0.3, 0.8), rng->Uniform(0.3, 0.7));
+  const Scalar desk = RandomHsv(rng, 180, 260, 0.3, 0.8, 0.3, 0.7);
   cv::rectangle(img, screen, desk, cv::FILLED);
   Mat roi = img(screen);
   Modulate(&roi, Fractal(roi.cols, roi.rows, 3, 2, 3, 0.5, rng), 0.25);
@@ -930,8 +966,9 @@ Mat DrawScreen(const TextureSpec& spec, Rng* rng) {
   for (int k = 0; k < windows; ++k) {
     const int ww = static_cast<int>(screen.width * rng->Uniform(0.35, 0.7));
     const int wh = static_cast<int>(screen.height * rng->Uniform(0.35, 0.75));
-    const Rect win(screen.x + rng->UniformInt(0, screen.width - ww),
-                   screen.y + rng->UniformInt(0, screen.height - wh - screen.height / 14), ww, wh);
+    const Rect win(RandomPoint(rng, screen.x, screen.x + screen.width - ww, screen.y,
+                               screen.y + screen.height - wh - screen.height / 14),
+                   cv::Size(ww, wh));
     const bool dark = rng->Bernoulli(0.4);
     cv::rectangle(img, win, dark ? Scalar::all(35) : Scalar::all(245), cv::FILLED);
     const int bar = std::max(3, wh / 12);
@@ -940,11 +977,13 @@ Mat DrawScreen(const TextureSpec& spec, Rng* rng) {
     if (dark) {  // code
       for (double y = win.y + bar + line; y + line < win.y + wh; y += line * 1.4) {
         const int indent = rng->UniformInt(0, 3) * win.width / 16;
-        PutTextFit(
-            &img, RandomLine(rng, rng->UniformInt(1, 4)),
-            Rect(win.x + win.width / 20 + indent, static_cast<int>(y),
-                 static_cast<int>(win.width * rng->Uniform(0.2, 0.7)), static_cast<int>(line)),
-            Hsv(rng->Uniform(0, 360), 0.5, 0.95), cv::FONT_HERSHEY_PLAIN, 1);
+        // The colour, the width, then the words: see "Random draws" above.
+        const Scalar color = Hsv(rng->Uniform(0, 360), 0.5, 0.95);
+        const Rect box(win.x + win.width / 20 + indent, static_cast<int>(y),
+                       static_cast<int>(win.width * rng->Uniform(0.2, 0.7)),
+                       static_cast<int>(line));
+        const int words = rng->UniformInt(1, 4);
+        PutTextFit(&img, RandomLine(rng, words), box, color, cv::FONT_HERSHEY_PLAIN, 1);
       }
     } else {
       TextBlock(
@@ -1039,7 +1078,7 @@ Mat DrawCabinetFront(const TextureSpec& spec, Rng* rng) {
 
 Mat DrawPlane(const TextureSpec& spec, Rng* rng) {
   const int n = spec.size;
-  const Scalar base = Hsv(rng->Uniform(0, 360), rng->Uniform(0.05, 0.3), rng->Uniform(0.6, 0.9));
+  const Scalar base = RandomHsv(rng, 0, 360, 0.05, 0.3, 0.6, 0.9);
   Mat img(n, n, CV_8UC3, base);
   Modulate(&img, Fractal(n, n, 4, 4, 6, 0.6, rng), 0.15);
   const int cells = std::max(1, n / 160);
@@ -1048,8 +1087,8 @@ Mat DrawPlane(const TextureSpec& spec, Rng* rng) {
       const int cw = n / cells;
       const int pw = static_cast<int>(cw * rng->Uniform(0.5, 0.85));
       const int ph = static_cast<int>(cw * rng->Uniform(0.5, 0.85));
-      const Rect r(i * cw + rng->UniformInt(0, cw - pw), j * cw + rng->UniformInt(0, cw - ph), pw,
-                   ph);
+      const Rect r(RandomPoint(rng, i * cw, i * cw + cw - pw, j * cw, j * cw + cw - ph),
+                   cv::Size(pw, ph));
       if (rng->Bernoulli(0.25)) {
         DrawWhiteboard(&img, r, rng);
       } else {
@@ -1381,25 +1420,24 @@ FigureStyle RandomFigureStyle(Rng* rng) {
                                  Scalar(70, 130, 190), Scalar(150, 150, 155), Scalar(25, 40, 120)};
   st.hair = kHair[rng->UniformInt(0, 5)];
   st.hair_style = rng->UniformInt(0, 9) < 6 ? 0 : (rng->Bernoulli(0.7) ? 1 : 2);
-  st.shirt = Hsv(rng->Uniform(0, 360), rng->Uniform(0.2, 0.9), rng->Uniform(0.3, 0.95));
-  st.shirt2 = rng->Bernoulli(0.5)
-                  ? Scalar::all(rng->Bernoulli(0.5) ? 240 : 30)
-                  : Hsv(rng->Uniform(0, 360), rng->Uniform(0.3, 0.9), rng->Uniform(0.3, 0.95));
+  st.shirt = RandomHsv(rng, 0, 360, 0.2, 0.9, 0.3, 0.95);
+  st.shirt2 = rng->Bernoulli(0.5) ? Scalar::all(rng->Bernoulli(0.5) ? 240 : 30)
+                                  : RandomHsv(rng, 0, 360, 0.3, 0.9, 0.3, 0.95);
   st.shirt_pattern = rng->UniformInt(0, 4);
   st.print = RandomColor(rng);
   const int trousers = rng->UniformInt(0, 3);
   st.trousers = trousers == 0   ? Scalar(120, 70, 35)                // denim blue
                 : trousers == 1 ? Scalar(110, 150, 175)              // khaki
                 : trousers == 2 ? Scalar::all(rng->Uniform(25, 60))  // black / dark grey
-                                : Hsv(rng->Uniform(0, 360), 0.3, rng->Uniform(0.25, 0.55));
+                                : RandomHueValue(rng, 0, 360, 0.3, 0.25, 0.55);
   st.trousers = Jitter(st.trousers, 0.08, rng);
   st.trousers2 = Scale(st.trousers, 0.6);
   st.trousers_pattern = trousers == 0 ? 1 : (rng->Bernoulli(0.15) ? 2 : 0);
   const double shoe = rng->Uniform();
-  st.shoes = shoe < 0.55   ? Scalar::all(rng->Uniform(15, 50))                        // black
-             : shoe < 0.75 ? Hsv(rng->Uniform(15, 35), 0.6, rng->Uniform(0.2, 0.45))  // brown
-             : shoe < 0.9  ? Scalar::all(rng->Uniform(215, 245))                      // white
-                           : Hsv(rng->Uniform(0, 360), 0.6, rng->Uniform(0.4, 0.8));
+  st.shoes = shoe < 0.55   ? Scalar::all(rng->Uniform(15, 50))            // black
+             : shoe < 0.75 ? RandomHueValue(rng, 15, 35, 0.6, 0.2, 0.45)  // brown
+             : shoe < 0.9  ? Scalar::all(rng->Uniform(215, 245))          // white
+                           : RandomHueValue(rng, 0, 360, 0.6, 0.4, 0.8);
   st.short_sleeves = rng->Bernoulli(0.35);
   return st;
 }
