@@ -422,119 +422,171 @@ double LqDepthNoise::ErrorSigmaM(double z_m) const {
   return std::sqrt(sigma * sigma * (1.0 + o.lowfreq_ratio * o.lowfreq_ratio) + q * q / 12.0);
 }
 
+namespace {
+
+// What every row of one LQ frame reads.
+struct LqFrame {
+  const LqDepthNoiseOptions* options = nullptr;
+  const RenderBuffers* clean = nullptr;
+  uint64_t seed = 0;  // the frame's draw: one row stream each
+  // The low-frequency error field: static_weight * the device's static field +
+  // frame_weight * the frame's own (frame_field; empty when lowfreq_temporal_share is 0).
+  bool use_lowfreq = false;
+  float static_weight = 0.0f, frame_weight = 0.0f;
+  const cv::Mat* static_field = nullptr;
+  cv::Mat frame_field;
+  // Disparity: fb_sub / z levels of 1/subpixel px, plus offset_levels (the device's
+  // disparity offset); level_depth[k] = fb_sub / k tabulated for the levels of depths
+  // beyond 5 cm (a division per pixel otherwise).
+  double fb_sub = 0.0, offset_levels = 0.0;
+  std::vector<float> level_depth;
+};
+
+std::vector<float> DisparityLevelDepths(double fb_sub) {
+  const int64_t table_levels =
+      std::min<int64_t>(static_cast<int64_t>(std::ceil(fb_sub / 0.05)) + 1, 1 << 16);
+  std::vector<float> level_depth(static_cast<size_t>(table_levels));
+  for (int64_t k = 1; k < table_levels; ++k) {
+    level_depth[static_cast<size_t>(k)] = static_cast<float>(fb_sub / static_cast<double>(k));
+  }
+  return level_depth;
+}
+
+// For each column of a row of clean depths zc, the nearest foreground edge to its right
+// (a column e where the depth falls by more than `jump` from e - 1 to e), the width if
+// none.
+void NextFallingEdges(const std::vector<float>& zc, float jump, std::vector<int>* next_fall) {
+  const int width = static_cast<int>(zc.size());
+  next_fall->resize(zc.size());
+  for (int c = width - 1, nearest = width; c >= 0; --c) {
+    (*next_fall)[c] = nearest;
+    if (c > 0 && zc[c] > 0.0f && zc[c - 1] - zc[c] > jump) nearest = c;
+  }
+}
+
+// Projector shadow [SLK15]: the projector sits to the camera's RIGHT (+x), so the part of
+// the background that the camera sees but the projector cannot light lies immediately to
+// the LEFT of a foreground object (f b (1/z_near - 1/z_far) px wide in reality; a fixed
+// shadow_band_px here). Column c is in the band when, within `band` px to its right, there
+// is a foreground edge (NextFallingEdges) onto a surface nearer than it by more than
+// `jump`. Steep but continuous slopes cast no shadow.
+bool InProjectorShadow(const std::vector<float>& zc, const std::vector<int>& next_fall, int c,
+                       int band, float jump) {
+  const int width = static_cast<int>(zc.size());
+  for (int e = next_fall[c]; e <= c + band && e < width; e = next_fall[e]) {
+    if (zc[c] - zc[e] > jump) return true;
+  }
+  return false;
+}
+
+// The probability that column c (clean depth z = zc[c] in range, not shadowed) returns a
+// depth: random dropout beside any depth discontinuity (both sides), weak returns from
+// dark and from oblique surfaces [SLK15], and the range falloff: dropout rising smoothly
+// (smoothstep) from 0 at range_falloff_m to 1 at max_range_m, as the projected dots fade
+// with distance. z_up and z_down: the rows above and below (null at the image's edge).
+double LqReturnProbability(const LqDepthNoiseOptions& o, const std::vector<float>& zc,
+                           const float* z_up, const float* z_down, float albedo, float cos_inc,
+                           int c, float jump) {
+  const int width = static_cast<int>(zc.size());
+  const float z = zc[c];
+  double keep = 1.0;
+  auto is_jump = [&](float zn) { return zn > 0.0f && std::abs(zn - z) > jump; };
+  if ((c > 0 && is_jump(zc[c - 1])) || (c + 1 < width && is_jump(zc[c + 1])) ||
+      (z_up != nullptr && is_jump(CleanDepth(z_up[c]))) ||
+      (z_down != nullptr && is_jump(CleanDepth(z_down[c])))) {
+    keep *= 1.0 - o.edge_dropout;
+  }
+  if (albedo < o.dark_albedo) keep *= 1.0 - o.dark_dropout;
+  if (cos_inc < o.grazing_cos) keep *= 1.0 - o.grazing_dropout;
+  if (z > o.range_falloff_m) {
+    const double falloff_width = o.max_range_m - o.range_falloff_m;
+    const double t = (z - o.range_falloff_m) / falloff_width;  // falloff < z < max
+    keep *= 1.0 - t * t * (3.0 - 2.0 * t);
+  }
+  return keep;
+}
+
+// The depth the sensor reports for a noisy depth: disparity quantised to 1/subpixel px
+// [KE12], the device's disparity offset added before the rounding (as a calibration error
+// of the matcher would be); 0 where there is no match (disparity 0).
+float QuantisedLqDepth(const LqFrame& f, double noisy) {
+  if (!(noisy > 1e-6)) return 0.0f;  // (also keeps the level count below in range)
+  const int64_t levels = static_cast<int64_t>(f.fb_sub / noisy + f.offset_levels + 0.5);
+  if (levels < 1) return 0.0f;
+  const int64_t table_levels = static_cast<int64_t>(f.level_depth.size());
+  return levels < table_levels ? f.level_depth[static_cast<size_t>(levels)]
+                               : static_cast<float>(f.fb_sub / static_cast<double>(levels));
+}
+
+// Row r of the noisy LQ depth: (4) holes decided on the clean geometry, then (1) + (2)
+// correlated and white axial noise, sigma(z) = sigma0 + sigma2 z^2 [KE12], then (3) the
+// disparity quantisation. Draws from the row's own stream.
+void NoisyLqRow(const LqFrame& f, int r, float* out_row) {
+  const LqDepthNoiseOptions& o = *f.options;
+  const RenderBuffers& clean = *f.clean;
+  const int width = clean.depth_m.cols, height = clean.depth_m.rows;
+  RowRng row_rng(StreamSeed(f.seed, kStreamRows + static_cast<uint64_t>(r)));
+  const float* z_row = clean.depth_m.ptr<float>(r);
+  const float* z_up = r > 0 ? clean.depth_m.ptr<float>(r - 1) : nullptr;
+  const float* z_down = r + 1 < height ? clean.depth_m.ptr<float>(r + 1) : nullptr;
+  const float* albedo = clean.albedo.ptr<float>(r);
+  const float* cos_inc = clean.cos_incidence.ptr<float>(r);
+  const float* s_field = f.static_field->ptr<float>(r);
+  const float* f_field = f.frame_field.empty() ? nullptr : f.frame_field.ptr<float>(r);
+  const float jump = static_cast<float>(o.edge_jump_m);
+  std::vector<float> zc(static_cast<size_t>(width));
+  for (int c = 0; c < width; ++c) zc[c] = CleanDepth(z_row[c]);
+  std::vector<int> next_fall;
+  NextFallingEdges(zc, jump, &next_fall);
+  for (int c = 0; c < width; ++c) {
+    out_row[c] = 0.0f;
+    const float z = zc[c];
+    if (z <= 0.0f || z < o.min_range_m || z >= o.max_range_m) continue;
+    if (InProjectorShadow(zc, next_fall, c, o.shadow_band_px, jump)) continue;
+    const double keep = LqReturnProbability(o, zc, z_up, z_down, albedo[c], cos_inc[c], c, jump);
+    if (keep < 1.0 && row_rng.Uniform() >= keep) continue;
+    const double sigma = o.sigma0_m + o.sigma2_per_m * static_cast<double>(z) * z;
+    double field = 0.0;
+    if (f.use_lowfreq) {
+      field = f.static_weight * s_field[c];
+      if (f_field != nullptr) field += f.frame_weight * f_field[c];
+      field *= o.lowfreq_ratio;
+    }
+    const double noisy = z + sigma * (field + row_rng.Normal());
+    out_row[c] = QuantisedLqDepth(f, noisy);
+  }
+}
+
+}  // namespace
+
 cv::Mat LqDepthNoise::Apply(const RenderBuffers& clean, std::mt19937_64* rng) const {
   THROW_CHECK_NOTNULL(rng);
   const int width = camera_.width, height = camera_.height;
   CheckRenderBuffers(clean, width, height, /*need_albedo=*/true);
-  const uint64_t seed = (*rng)();  // the only draw from *rng
   const LqDepthNoiseOptions& o = options_;
+  LqFrame frame;
+  frame.options = &o;
+  frame.clean = &clean;
+  frame.seed = (*rng)();  // the only draw from *rng
 
   // (1) Low-frequency error field: sqrt(1 - share) * static + sqrt(share) * per frame.
   const double share = o.lowfreq_temporal_share;
-  const bool use_lowfreq = o.lowfreq_ratio > 0.0;
-  const float static_weight = static_cast<float>(std::sqrt(1.0 - share));
-  const float frame_weight = static_cast<float>(std::sqrt(share));
-  cv::Mat frame_field;
-  if (use_lowfreq && share > 0.0) {
-    frame_field = SmoothUnitField(width, height, o.lowfreq_cell_px, StreamSeed(seed, kStreamField));
+  frame.use_lowfreq = o.lowfreq_ratio > 0.0;
+  frame.static_weight = static_cast<float>(std::sqrt(1.0 - share));
+  frame.frame_weight = static_cast<float>(std::sqrt(share));
+  frame.static_field = &static_field_;
+  if (frame.use_lowfreq && share > 0.0) {
+    frame.frame_field =
+        SmoothUnitField(width, height, o.lowfreq_cell_px, StreamSeed(frame.seed, kStreamField));
   }
-
-  const double fb = camera_.fx * o.baseline_m;
-  const double sub = o.subpixel;
-  const double offset_levels = o.disparity_offset_px * sub;
-  const float jump = static_cast<float>(o.edge_jump_m);
-  const int band = o.shadow_band_px;
-  const double falloff_width = o.max_range_m - o.range_falloff_m;
-  // Depth of each disparity level k / subpixel px, fb subpixel / k, tabulated for the
-  // levels of depths beyond 5 cm (a division per pixel otherwise).
-  const int64_t table_levels =
-      std::min<int64_t>(static_cast<int64_t>(std::ceil(fb * sub / 0.05)) + 1, 1 << 16);
-  std::vector<float> level_depth(static_cast<size_t>(table_levels));
-  for (int64_t k = 1; k < table_levels; ++k) {
-    level_depth[static_cast<size_t>(k)] = static_cast<float>(fb * sub / static_cast<double>(k));
-  }
+  frame.fb_sub = camera_.fx * o.baseline_m * o.subpixel;
+  frame.offset_levels = o.disparity_offset_px * o.subpixel;
+  frame.level_depth = DisparityLevelDepths(frame.fb_sub);
 
   cv::Mat out(height, width, CV_32FC1);
   ParallelFor(0, static_cast<size_t>(height), [&](size_t row_index) {
     const int r = static_cast<int>(row_index);
-    RowRng row_rng(StreamSeed(seed, kStreamRows + row_index));
-    const float* z_row = clean.depth_m.ptr<float>(r);
-    const float* z_up = r > 0 ? clean.depth_m.ptr<float>(r - 1) : nullptr;
-    const float* z_down = r + 1 < height ? clean.depth_m.ptr<float>(r + 1) : nullptr;
-    const float* albedo = clean.albedo.ptr<float>(r);
-    const float* cos_inc = clean.cos_incidence.ptr<float>(r);
-    const float* s_field = static_field_.ptr<float>(r);
-    const float* f_field = frame_field.empty() ? nullptr : frame_field.ptr<float>(r);
-    float* out_row = out.ptr<float>(r);
-    // The row's clean depths, and for each column the nearest foreground edge to its
-    // right (a column e where the depth falls by more than edge_jump_m from e - 1 to e),
-    // width if none.
-    std::vector<float> zc(static_cast<size_t>(width));
-    std::vector<int> next_fall(static_cast<size_t>(width));
-    for (int c = 0; c < width; ++c) zc[c] = CleanDepth(z_row[c]);
-    for (int c = width - 1, nearest = width; c >= 0; --c) {
-      next_fall[c] = nearest;
-      if (c > 0 && zc[c] > 0.0f && zc[c - 1] - zc[c] > jump) nearest = c;
-    }
-    for (int c = 0; c < width; ++c) {
-      out_row[c] = 0.0f;
-      const float z = zc[c];
-      if (z <= 0.0f || z < o.min_range_m || z >= o.max_range_m) continue;
-
-      // (4) Holes, decided on the clean geometry.
-      // Projector shadow [SLK15]: the projector sits to the camera's RIGHT (+x), so the
-      // part of the background that the camera sees but the projector cannot light lies
-      // immediately to the LEFT of a foreground object (f b (1/z_near - 1/z_far) px wide
-      // in reality; a fixed shadow_band_px here). A pixel is in the band when, within
-      // shadow_band_px to its right, there is a foreground edge (depth falling by more
-      // than edge_jump_m from one pixel to the next) onto a surface nearer than this
-      // pixel by more than edge_jump_m. Steep but continuous slopes cast no shadow.
-      bool shadowed = false;
-      for (int e = next_fall[c]; e <= c + band && e < width; e = next_fall[e]) {
-        if (z - zc[e] > jump) {
-          shadowed = true;
-          break;
-        }
-      }
-      if (shadowed) continue;
-      double keep = 1.0;
-      // Random dropout beside any depth discontinuity (both sides) [SLK15].
-      auto is_jump = [&](float zn) { return zn > 0.0f && std::abs(zn - z) > jump; };
-      if ((c > 0 && is_jump(zc[c - 1])) || (c + 1 < width && is_jump(zc[c + 1])) ||
-          (z_up != nullptr && is_jump(CleanDepth(z_up[c]))) ||
-          (z_down != nullptr && is_jump(CleanDepth(z_down[c])))) {
-        keep *= 1.0 - o.edge_dropout;
-      }
-      // Weak returns from dark and from oblique surfaces [SLK15].
-      if (albedo[c] < o.dark_albedo) keep *= 1.0 - o.dark_dropout;
-      if (cos_inc[c] < o.grazing_cos) keep *= 1.0 - o.grazing_dropout;
-      // Range: dropout rising smoothly (smoothstep) from 0 at range_falloff_m to 1 at
-      // max_range_m; the projected dots fade with distance.
-      if (z > o.range_falloff_m) {
-        const double t = (z - o.range_falloff_m) / falloff_width;  // falloff < z < max
-        keep *= 1.0 - t * t * (3.0 - 2.0 * t);
-      }
-      if (keep < 1.0 && row_rng.Uniform() >= keep) continue;
-
-      // (1) + (2) Correlated and white axial noise, sigma(z) = sigma0 + sigma2 z^2 [KE12].
-      const double sigma = o.sigma0_m + o.sigma2_per_m * static_cast<double>(z) * z;
-      double field = 0.0;
-      if (use_lowfreq) {
-        field = static_weight * s_field[c];
-        if (f_field != nullptr) field += frame_weight * f_field[c];
-        field *= o.lowfreq_ratio;
-      }
-      const double noisy = z + sigma * (field + row_rng.Normal());
-      if (!(noisy > 1e-6)) continue;  // (also keeps the level count below in range)
-      // (3) Disparity quantisation to 1/subpixel px [KE12]; disparity 0 = no match.
-      // The device's disparity offset is added before the rounding, as a calibration
-      // error of the matcher would be.
-      const int64_t levels = static_cast<int64_t>(fb * sub / noisy + offset_levels + 0.5);
-      if (levels < 1) continue;
-      out_row[c] = levels < table_levels
-                       ? level_depth[static_cast<size_t>(levels)]
-                       : static_cast<float>(fb * sub / static_cast<double>(levels));
-    }
+    NoisyLqRow(frame, r, out.ptr<float>(r));
   });
   return out;
 }
@@ -629,6 +681,107 @@ cv::Mat HqDepthNoise::Apply(const RenderBuffers& clean, std::mt19937_64* rng) co
 // ---------------------------------------------------------------------------------------
 // Colour.
 
+namespace {
+
+// Radial vignetting about the image centre, 1 - vignetting at the corners: the leading
+// r^2 term of natural (cos^4) vignetting and lens shading. The gain of sample i of row r
+// (pixel i / 3, channel i % 3) is gain[ch] (1 - k (dx^2 + dy^2)) =
+// row_gain[i] * RowVignette(r) - col_term[i], tabulated per column.
+struct ColorGains {
+  int blocks = 0;  // blocks of kColorBlock pixels per row (the last one maybe partial)
+  std::vector<float> row_gain, col_term;  // per sample, padded to whole blocks with 0
+  double cy = 0.0, vignette_per_r2 = 0.0;
+  float RowVignette(int r) const {
+    return static_cast<float>(1.0 - vignette_per_r2 * (r - cy) * (r - cy));
+  }
+};
+
+ColorGains ColorSensorGains(const ColorSensorOptions& o, int width, int height) {
+  ColorGains g;
+  const double cx = 0.5 * (width - 1);
+  g.cy = 0.5 * (height - 1);
+  const double corner_sq = std::max(cx * cx + g.cy * g.cy, 1e-12);
+  g.vignette_per_r2 = o.vignetting / corner_sq;
+  const std::array<double, 3> gain = {o.exposure * o.white_balance[0],
+                                      o.exposure * o.white_balance[1],
+                                      o.exposure * o.white_balance[2]};
+  g.blocks = (width + kColorBlock - 1) / kColorBlock;
+  const size_t padded = static_cast<size_t>(g.blocks) * kColorBlock * 3;
+  g.row_gain.assign(padded, 0.0f);
+  g.col_term.assign(padded, 0.0f);
+  for (int c = 0; c < width; ++c) {
+    for (int ch = 0; ch < 3; ++ch) {
+      g.row_gain[3 * c + ch] = static_cast<float>(gain[ch]);
+      g.col_term[3 * c + ch] =
+          static_cast<float>(gain[ch] * g.vignette_per_r2 * (c - cx) * (c - cx));
+    }
+  }
+  return g;
+}
+
+// Noise in 8-bit DN of the linear signal, the linear camera model of EMVA Standard 1288
+// (and Healey & Kondepudy 1994, "Radiometric CCD camera calibration and noise
+// estimation", IEEE TPAMI 16(3)): shot noise (Poisson, variance proportional to the
+// signal) scaled to shot_noise_dn at mid grey, plus signal-independent Gaussian read
+// noise; then the display gamma (gamma_lut: 65536 bins of [0, 1) to 8 bits).
+struct ColorNoise {
+  F4 shot_var;                       // variance (DN^2) per unit of linear value
+  F4 read_var;                       // DN^2
+  const float* quantiles = nullptr;  // NormalQuantiles()
+  const uint8_t* gamma_lut = nullptr;
+};
+
+// Row r of the 8-bit image from row r of the linear image (`in`, width pixels): gain and
+// vignetting, noise, gamma. Blocks of kColorBlock pixels, 3 * kColorBlock samples in
+// 4-wide vectors; the last, partial block of a row goes through a zero-padded copy.
+void NoisyColorRow(const ColorGains& gains, const ColorNoise& noise, const float* in, int r,
+                   int width, LaneRng* row_rng, uint8_t* out_row) {
+  const F4 zero = SplatF4(0.0f), top = SplatF4(65535.0f);
+  const F4 row_vignette = SplatF4(gains.RowVignette(r));
+  constexpr int kSamples = 3 * kColorBlock;
+  for (int b = 0; b < gains.blocks; ++b) {
+    const int c0 = b * kColorBlock;
+    const int n = 3 * std::min(kColorBlock, width - c0);  // samples in this block
+    alignas(16) float tail[kSamples];
+    const float* src = in + 3 * c0;
+    if (n < kSamples) {
+      std::fill(tail, tail + kSamples, 0.0f);
+      std::copy(src, src + n, tail);
+      src = tail;
+    }
+    // One 16-bit quantile index per sample.
+    alignas(16) uint32_t bits[kSamples / 2];
+    for (int k = 0; k < kSamples / 8; ++k) {
+      const U4 x = row_rng->Next();
+      std::memcpy(bits + 4 * k, &x, sizeof(x));
+    }
+    alignas(16) int32_t index[kSamples];
+    for (int k = 0; k < kSamples; k += 4) {
+      F4 v, g, t;
+      std::memcpy(&v, src + k, sizeof(v));
+      std::memcpy(&g, &gains.row_gain[3 * c0 + k], sizeof(g));
+      std::memcpy(&t, &gains.col_term[3 * c0 + k], sizeof(t));
+      // (Assembled in registers: four scalar stores read back as one vector would stall.)
+      const uint32_t b0 = bits[k / 2], b1 = bits[k / 2 + 1];
+      const F4 nrm = {noise.quantiles[b0 & 0xFFFF], noise.quantiles[b0 >> 16],
+                      noise.quantiles[b1 & 0xFFFF], noise.quantiles[b1 >> 16]};
+      v = And(v, (v - v) == zero);  // NaN and infinities -> 0
+      v *= g * row_vignette - t;
+      const F4 sigma_dn = SqrtF4(noise.shot_var * And(v, v > zero) + noise.read_var);
+      v += sigma_dn * nrm * (1.0f / 255.0f);
+      v *= 65536.0f;
+      v = And(v, v > zero);  // also NaN -> 0
+      v = Select(v < top, v, top);
+      const I4 i4 = __builtin_convertvector(v, I4);
+      std::memcpy(index + k, &i4, sizeof(i4));
+    }
+    uint8_t* dst = out_row + 3 * c0;
+    for (int k = 0; k < n; ++k) dst[k] = noise.gamma_lut[index[k]];
+  }
+}
+
+}  // namespace
+
 ColorSensor::ColorSensor(const ColorSensorOptions& options) : options_(options) {
   options_.Check();
   // Gamma encoding out = round(255 * v^(1/gamma)) as thresholds on the linear value:
@@ -665,90 +818,21 @@ void ColorSensor::Apply(const cv::Mat& linear_bgr, std::mt19937_64* rng, cv::Mat
   const uint64_t seed = (*rng)();  // the only draw from *rng
   const ColorSensorOptions& o = options_;
   const int width = linear_bgr.cols, height = linear_bgr.rows;
-
-  // Radial vignetting about the image centre, 1 - vignetting at the corners: the leading
-  // r^2 term of natural (cos^4) vignetting and lens shading. The gain of sample i of a row
-  // (pixel i / 3, channel i % 3) is gain[ch] (1 - k (dx^2 + dy^2)) =
-  // row_gain[i] * (1 - k dy^2) - col_term[i], tabulated per column.
-  const double cx = 0.5 * (width - 1), cy = 0.5 * (height - 1);
-  const double corner_sq = std::max(cx * cx + cy * cy, 1e-12);
-  const double vignette_per_r2 = o.vignetting / corner_sq;
-  const std::array<double, 3> gain = {o.exposure * o.white_balance[0],
-                                      o.exposure * o.white_balance[1],
-                                      o.exposure * o.white_balance[2]};
-  const int blocks = (width + kColorBlock - 1) / kColorBlock;
-  const size_t padded = static_cast<size_t>(blocks) * kColorBlock * 3;
-  std::vector<float> row_gain(padded, 0.0f), col_term(padded, 0.0f);
-  for (int c = 0; c < width; ++c) {
-    for (int ch = 0; ch < 3; ++ch) {
-      row_gain[3 * c + ch] = static_cast<float>(gain[ch]);
-      col_term[3 * c + ch] = static_cast<float>(gain[ch] * vignette_per_r2 * (c - cx) * (c - cx));
-    }
-  }
-  // Noise in 8-bit DN of the linear signal, the linear camera model of EMVA Standard 1288
-  // (and Healey & Kondepudy 1994, "Radiometric CCD camera calibration and noise
-  // estimation", IEEE TPAMI 16(3)): shot noise (Poisson, variance proportional to the
-  // signal) scaled to shot_noise_dn at mid grey, plus signal-independent Gaussian read
-  // noise; then the display gamma (2.2, close to sRGB's curve) and 8-bit rounding.
-  const double shot_var_per_value = o.shot_noise_dn * o.shot_noise_dn / 0.5;
+  const ColorGains gains = ColorSensorGains(o, width, height);
+  ColorNoise noise;
+  const double shot_var_per_value = o.shot_noise_dn * o.shot_noise_dn / 0.5;  // DN^2 at 0.5
   const double read_var = o.read_noise_dn * o.read_noise_dn;
+  noise.shot_var = SplatF4(static_cast<float>(shot_var_per_value));
+  noise.read_var = SplatF4(static_cast<float>(read_var));
+  noise.quantiles = NormalQuantiles().value.data();
+  noise.gamma_lut = gamma_lut_.data();
 
   if (out->u != nullptr && out->u->refcount > 1) out->release();  // never write shared data
   out->create(height, width, CV_8UC3);
-  const float* quantiles = NormalQuantiles().value.data();
-  const uint8_t* lut = gamma_lut_.data();
-  const F4 shot_var = SplatF4(static_cast<float>(shot_var_per_value));
-  const F4 read_var4 = SplatF4(static_cast<float>(read_var));
-  const F4 zero = SplatF4(0.0f), top = SplatF4(65535.0f);
   ParallelFor(0, static_cast<size_t>(height), [&](size_t row_index) {
     const int r = static_cast<int>(row_index);
     LaneRng row_rng(StreamSeed(seed, kStreamRows + row_index));
-    const float* in = linear_bgr.ptr<float>(r);
-    uint8_t* out_row = out->ptr<uint8_t>(r);
-    const F4 row_vignette =
-        SplatF4(static_cast<float>(1.0 - vignette_per_r2 * (r - cy) * (r - cy)));
-    constexpr int kSamples = 3 * kColorBlock;
-    // Blocks of kColorBlock pixels: 3 * kColorBlock samples in 4-wide vectors; the last,
-    // partial block of a row goes through a zero-padded copy.
-    for (int b = 0; b < blocks; ++b) {
-      const int c0 = b * kColorBlock;
-      const int n = 3 * std::min(kColorBlock, width - c0);  // samples in this block
-      alignas(16) float tail[kSamples];
-      const float* src = in + 3 * c0;
-      if (n < kSamples) {
-        std::fill(tail, tail + kSamples, 0.0f);
-        std::copy(src, src + n, tail);
-        src = tail;
-      }
-      // One 16-bit quantile index per sample.
-      alignas(16) uint32_t bits[kSamples / 2];
-      for (int k = 0; k < kSamples / 8; ++k) {
-        const U4 x = row_rng.Next();
-        std::memcpy(bits + 4 * k, &x, sizeof(x));
-      }
-      alignas(16) int32_t index[kSamples];
-      for (int k = 0; k < kSamples; k += 4) {
-        F4 v, g, t;
-        std::memcpy(&v, src + k, sizeof(v));
-        std::memcpy(&g, &row_gain[3 * c0 + k], sizeof(g));
-        std::memcpy(&t, &col_term[3 * c0 + k], sizeof(t));
-        // (Assembled in registers: four scalar stores read back as one vector would stall.)
-        const uint32_t b0 = bits[k / 2], b1 = bits[k / 2 + 1];
-        const F4 nrm = {quantiles[b0 & 0xFFFF], quantiles[b0 >> 16], quantiles[b1 & 0xFFFF],
-                        quantiles[b1 >> 16]};
-        v = And(v, (v - v) == zero);  // NaN and infinities -> 0
-        v *= g * row_vignette - t;
-        const F4 sigma_dn = SqrtF4(shot_var * And(v, v > zero) + read_var4);
-        v += sigma_dn * nrm * (1.0f / 255.0f);
-        v *= 65536.0f;
-        v = And(v, v > zero);  // also NaN -> 0
-        v = Select(v < top, v, top);
-        const I4 i4 = __builtin_convertvector(v, I4);
-        std::memcpy(index + k, &i4, sizeof(i4));
-      }
-      uint8_t* dst = out_row + 3 * c0;
-      for (int k = 0; k < n; ++k) dst[k] = lut[index[k]];
-    }
+    NoisyColorRow(gains, noise, linear_bgr.ptr<float>(r), r, width, &row_rng, out->ptr<uint8_t>(r));
   });
 }
 
