@@ -366,6 +366,23 @@ double GestureEnvelope(double tau, double duration) {
   return 1.0;
 }
 
+// A waypoint for a walk from `here`: a random point of the walk area at least 1 m away
+// (0.6 m after 100 tries) that the straight walk reaches inside the area; false after 200
+// tries.
+bool RandomWaypoint(const WalkArea& area, const Eigen::Vector2d& here, Rng* rng,
+                    Eigen::Vector2d* target) {
+  for (int attempt = 0; attempt < 200; ++attempt) {
+    const Eigen::Vector2d p = area.Sample(rng);
+    const double min_hop = attempt < 100 ? 1.0 : 0.6;
+    if ((p - here).norm() < min_hop || !area.Contains(p) || !area.SegmentInside(here, p)) {
+      continue;
+    }
+    *target = p;
+    return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 double FigureMotion::Segment::EndPhase(double cycle_length) const {
@@ -422,6 +439,29 @@ void FigureMotion::AddIdle(double duration, Gesture gesture, double sign) {
   segments_.push_back(s);
 }
 
+void FigureMotion::AddWaypointStop(double facing_camera, Rng* rng) {
+  // A gesture's sign, then its kind, then its duration are drawn: the order GCC evaluated
+  // the arguments of AddIdle in when it drew them, made explicit so that the motion does
+  // not depend on the compiler.
+  const double r = rng->Uniform();
+  if (r < 0.2) {
+    AddTurn(facing_camera + rng->Uniform(-0.3, 0.3));
+    const Gesture wave = rng->Bernoulli(0.5) ? Gesture::kWaveLeft : Gesture::kWaveRight;
+    AddIdle(rng->Uniform(2.6, 3.4), wave, 1.0);
+  } else if (r < 0.35) {
+    if (rng->Bernoulli(0.5)) AddTurn(facing_camera + rng->Uniform(-1.2, 1.2));
+    const double sign = rng->Bernoulli(0.5) ? 1.0 : -1.0;
+    const Gesture bend = rng->Bernoulli(0.6) ? Gesture::kBendForward : Gesture::kBendSide;
+    AddIdle(rng->Uniform(2.2, 3.0), bend, sign);
+  } else if (r < 0.45) {
+    AddTurn(facing_camera + rng->Uniform(-0.5, 0.5));
+    const double sign = rng->Bernoulli(0.5) ? 1.0 : -1.0;
+    AddIdle(rng->Uniform(1.8, 2.6), Gesture::kLook, sign);
+  } else if (r < 0.75) {
+    AddIdle(rng->Uniform(0.3, 1.5), Gesture::kNone, 1.0);
+  }
+}
+
 FigureMotion::FigureMotion(const WalkArea& area, const Eigen::Vector2d& home, double home_yaw,
                            double turnaround_s, const FigureModel& model, Rng* rng,
                            SceneOptions::Stance stance, Rng* stance_rng)
@@ -456,45 +496,15 @@ FigureMotion::FigureMotion(const WalkArea& area, const Eigen::Vector2d& home, do
   const double horizon_s = 300.0;
   while (now() < horizon_s) {
     const Eigen::Vector2d here = segments_.back().p1;
-    bool found = false;
-    Eigen::Vector2d target = here;
-    for (int attempt = 0; attempt < 200 && !found; ++attempt) {
-      const Eigen::Vector2d p = area.Sample(rng);
-      const double min_hop = attempt < 100 ? 1.0 : 0.6;
-      if ((p - here).norm() < min_hop || !area.Contains(p) || !area.SegmentInside(here, p)) {
-        continue;
-      }
-      target = p;
-      found = true;
-    }
-    if (!found) {
+    Eigen::Vector2d target;
+    if (!RandomWaypoint(area, here, rng, &target)) {
       AddIdle(1.0, Gesture::kNone, 1.0);
       continue;
     }
     const Eigen::Vector2d d = target - here;
     AddTurn(std::atan2(d.x(), d.y()));
     AddWalk(target);
-    // At the waypoint: walk on at once, pause, or stop for a gesture. A gesture's sign,
-    // then its kind, then its duration are drawn: the order GCC evaluated the arguments
-    // of AddIdle in when it drew them, made explicit so that the motion does not depend on
-    // the compiler.
-    const double r = rng->Uniform();
-    if (r < 0.2) {
-      AddTurn(face_camera(target) + rng->Uniform(-0.3, 0.3));
-      const Gesture wave = rng->Bernoulli(0.5) ? Gesture::kWaveLeft : Gesture::kWaveRight;
-      AddIdle(rng->Uniform(2.6, 3.4), wave, 1.0);
-    } else if (r < 0.35) {
-      if (rng->Bernoulli(0.5)) AddTurn(face_camera(target) + rng->Uniform(-1.2, 1.2));
-      const double sign = rng->Bernoulli(0.5) ? 1.0 : -1.0;
-      const Gesture bend = rng->Bernoulli(0.6) ? Gesture::kBendForward : Gesture::kBendSide;
-      AddIdle(rng->Uniform(2.2, 3.0), bend, sign);
-    } else if (r < 0.45) {
-      AddTurn(face_camera(target) + rng->Uniform(-0.5, 0.5));
-      const double sign = rng->Bernoulli(0.5) ? 1.0 : -1.0;
-      AddIdle(rng->Uniform(1.8, 2.6), Gesture::kLook, sign);
-    } else if (r < 0.75) {
-      AddIdle(rng->Uniform(0.3, 1.5), Gesture::kNone, 1.0);
-    }
+    AddWaypointStop(face_camera(target), rng);
   }
   // Back home, facing the camera, so that the plan repeats seamlessly.
   const Eigen::Vector2d here = segments_.back().p1;

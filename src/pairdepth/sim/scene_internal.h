@@ -261,6 +261,9 @@ class FigureMotion {
   void AddWalk(const Eigen::Vector2d& to);
   void AddIdle(double duration, Gesture gesture, double sign);
   Segment Next(Kind kind) const;  // a segment starting where the last one ends
+  // At a waypoint: walk on at once, pause, or turn towards the camera (facing_camera: the
+  // yaw that faces it) and wave, bend or look around.
+  void AddWaypointStop(double facing_camera, Rng* rng);
 
   // The stages of StateAt. Where the figure is and how it moves at time t (t >= 0).
   struct Locomotion {
