@@ -1,5 +1,7 @@
 // BuildDataset: pairs -> samples, resumable, written under "<out>.partial" and renamed.
 
+#include <spdlog/spdlog.h>
+
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -15,8 +17,6 @@
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/align/frame_matching.h"
 #include "pairdepth/dataset/dataset.h"
-
-#include <spdlog/spdlog.h>
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/readers.h"
 #include "pairdepth/util/check.h"
@@ -89,6 +89,8 @@ std::vector<std::string> SequenceNames(const std::vector<DatasetPair>& pairs) {
 
 namespace {
 
+// One pair, opened and checked before any output: its recordings, the matches that make
+// its samples, and the maker of its targets.
 struct PreparedSequence {
   DatasetSequence info;
   Recording lq, hq;
@@ -97,12 +99,15 @@ struct PreparedSequence {
   std::unique_ptr<GroundTruthMaker> maker;
 };
 
+// "12.3 ms".
 std::string Ms(double seconds) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%.1f ms", seconds * 1e3);
   return buffer;
 }
 
+// InputError when the alignment file `path` was made for recordings other than `lq` and
+// `hq` (by their frame counts and first timestamps).
 void CheckAlignmentBelongs(const AlignmentResult& a, const fs::path& path, const Recording& lq,
                            const Recording& hq) {
   if (a.lq_frames == 0 && a.hq_frames == 0) return;  // written without the recordings section
@@ -120,48 +125,64 @@ void CheckAlignmentBelongs(const AlignmentResult& a, const fs::path& path, const
   }
 }
 
+// Copies a file byte for byte, atomically.
 void CopyFile(const fs::path& from, const fs::path& to) {
   WriteFileAtomic(to, ReadTextFile(from), /*overwrite=*/true, /*sync=*/false);
 }
 
+// The file's extension in lower case (".JPG" -> ".jpg").
 std::string Extension(const fs::path& path) {
   std::string ext = path.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return ext;
 }
 
-// Writes the five files of one sample (each atomically) and returns its manifest entry.
-DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, const fs::path& root,
-                          const BuildDatasetOptions& options) {
-  const RgbdFrame lq = p.lq.ReadFrame(match.lq);
-  const cv::Mat hq_depth = p.hq.ReadDepthMeters(match.hq);
-  const cv::Mat hq_color = p.hq.ReadColor(match.hq);
-  GroundTruthMaker::Target target = p.maker->Make(hq_depth, hq_color);
-  const double unit = p.info.depth_unit_m;
-  // Depth the LQ unit cannot hold is no target (uint16 tops out at 65535 units).
-  target.depth_m.setTo(0.0f, target.depth_m > static_cast<float>(65535.0 * unit));
+// The mask file of LQ frame `lq_frame` in the sequence's mask folder (--mask folder);
+// InputError naming the frame and the file expected when there is none.
+fs::path MaskFileOrThrow(const PreparedSequence& p, size_t lq_frame) {
+  const fs::path depth_file = p.lq.DepthFileName(lq_frame);
+  const fs::path file = FindMaskFile(p.mask_dir, depth_file);
+  if (file.empty()) {
+    THROW_INPUT_ERROR << p.mask_dir.string() << ": no mask for LQ frame "
+                      << p.lq.frames()[lq_frame].index << " (expected "
+                      << depth_file.filename().string() << ")";
+  }
+  return file;
+}
 
-  cv::Mat mask;
+// --- One sample: read the pair of frames, make the target and the mask, write five files.
+
+// The sample's mask (CV_8UC1, 255 = in): every pixel, the LQ depth's range, or the file of
+// the mask folder, as options.mask_source says.
+cv::Mat SampleMask(const PreparedSequence& p, size_t lq_frame, const cv::Mat& lq_depth_m,
+                   const BuildDatasetOptions& options) {
   switch (options.mask_source) {
     case MaskSource::kNone:
-      mask = cv::Mat(lq.depth_m.size(), CV_8UC1, cv::Scalar(255));
-      break;
+      return cv::Mat(lq_depth_m.size(), CV_8UC1, cv::Scalar(255));
     case MaskSource::kRange:
-      mask = DepthRangeMask(lq.depth_m, options.range);
-      break;
-    case MaskSource::kFolder: {
-      const fs::path depth_file = p.lq.DepthFileName(match.lq);
-      const fs::path file = FindMaskFile(p.mask_dir, depth_file);
-      if (file.empty()) {
-        THROW_INPUT_ERROR << p.mask_dir.string() << ": no mask for LQ frame "
-                          << p.lq.frames()[match.lq].index << " (expected "
-                          << depth_file.filename().string() << ")";
-      }
-      mask = ReadMaskImage(file, lq.depth_m.size());
-      break;
-    }
+      return DepthRangeMask(lq_depth_m, options.range);
+    case MaskSource::kFolder:
+      return ReadMaskImage(MaskFileOrThrow(p, lq_frame), lq_depth_m.size());
   }
+  return cv::Mat();
+}
 
+// The LQ colour file to copy byte for byte into the dataset, or empty when the colour is
+// encoded as PNG instead: a container's frames, colour resampled into the depth view, or a
+// format other than PNG and JPEG.
+fs::path CopyableColorFile(const PreparedSequence& p, size_t lq_frame) {
+  if (!p.lq.HasFrameFiles()) return {};
+  const fs::path color_file = p.lq.ColorPath(lq_frame);
+  const std::string ext = Extension(color_file);
+  const bool copy =
+      !p.maker->LqColorNeedsResampling() && (ext == ".png" || ext == ".jpg" || ext == ".jpeg");
+  return copy ? color_file : fs::path();
+}
+
+// The manifest entry of one sample before its target check: the pair of frames and its five
+// file names, relative to the dataset folder (the LQ colour's with `lq_color_ext`).
+DatasetSample SampleEntry(const PreparedSequence& p, const FrameMatch& match,
+                          const std::string& lq_color_ext) {
   char stem[32];
   std::snprintf(stem, sizeof stem, "%06zu", match.lq);
   const std::string seq = p.info.name;
@@ -173,54 +194,83 @@ DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, co
   s.hq_index = p.hq.frames()[match.hq].index;
   s.lq_timestamp_s = p.lq.frames()[match.lq].timestamp_s;
   s.dt_s = match.dt_s;
-  // Frame files are copied byte for byte; a container's frames are encoded as PNG.
-  const bool has_files = p.lq.HasFrameFiles();
-  const fs::path color_source = has_files ? p.lq.ColorPath(match.lq) : fs::path();
-  const std::string color_ext = Extension(color_source);
-  const bool copy_color = has_files && !p.maker->LqColorNeedsResampling() &&
-                          (color_ext == ".png" || color_ext == ".jpg" || color_ext == ".jpeg");
-  s.lq_color = seq + "/lq_color/" + stem + (copy_color ? color_ext : ".png");
+  s.lq_color = seq + "/lq_color/" + stem + lq_color_ext;
   s.lq_depth = seq + "/lq_depth/" + stem + ".png";
   s.target_depth = seq + "/target_depth/" + stem + ".png";
   s.target_color = seq + "/target_color/" + stem + ".png";
   s.mask = seq + "/mask/" + stem + ".png";
+  return s;
+}
 
-  if (copy_color) {
-    CopyFile(color_source, root / s.lq_color);
+// Writes the five files of sample `s` under `root`, each atomically. The LQ colour is
+// copied from `color_file` when one is given, the LQ depth from a native recording's PNG;
+// the target depth goes last, as the resume log relies on.
+void WriteSampleFiles(const PreparedSequence& p, size_t lq_frame, const RgbdFrame& lq,
+                      const GroundTruthMaker::Target& target, const cv::Mat& mask,
+                      const fs::path& color_file, const DatasetSample& s, const fs::path& root) {
+  const double unit = p.info.depth_unit_m;
+  if (!color_file.empty()) {
+    CopyFile(color_file, root / s.lq_color);
   } else {
     WriteImage(root / s.lq_color, p.maker->LqColorInDepthView(lq.color, lq.depth_m), true);
   }
-  if (has_files && p.lq.source_format() == "native" &&
-      Extension(p.lq.DepthPath(match.lq)) == ".png") {
-    CopyFile(p.lq.DepthPath(match.lq), root / s.lq_depth);  // already uint16 in the LQ unit
+  if (p.lq.HasFrameFiles() && p.lq.source_format() == "native" &&
+      Extension(p.lq.DepthPath(lq_frame)) == ".png") {
+    CopyFile(p.lq.DepthPath(lq_frame), root / s.lq_depth);  // already uint16 in the LQ unit
   } else {
     WriteDepthMetersPng16(root / s.lq_depth, lq.depth_m, unit, true);
   }
   WriteImage(root / s.target_color, target.color, true);
   WriteImage(root / s.mask, mask, true);
   WriteDepthMetersPng16(root / s.target_depth, target.depth_m, unit, true);  // last: see resume
+}
 
-  // The target check: mask pixels with a target and an LQ depth, and those where the two
-  // differ by more than the gross bound x the LQ depth.
-  const float bound = static_cast<float>(options.lq_gross_bound);
+// The target check, into `s`: the mask pixels with a target and an LQ depth, those where
+// the two differ by more than lq_gross_bound x the LQ depth, the mask's share of the frame
+// and the share of mask pixels with a target.
+void CheckTargetAgainstLq(const cv::Mat& mask, const cv::Mat& target_depth_m,
+                          const cv::Mat& lq_depth_m, double lq_gross_bound, DatasetSample* s) {
+  const float bound = static_cast<float>(lq_gross_bound);
   for (int y = 0; y < mask.rows; ++y) {
     const uint8_t* m = mask.ptr<uint8_t>(y);
-    const float* t = target.depth_m.ptr<float>(y);
-    const float* l = lq.depth_m.ptr<float>(y);
+    const float* t = target_depth_m.ptr<float>(y);
+    const float* l = lq_depth_m.ptr<float>(y);
     for (int x = 0; x < mask.cols; ++x) {
       if (!m[x] || !(t[x] > 0.0f) || !(l[x] > 0.0f)) continue;
-      ++s.lq_compared_pixels;
-      s.lq_disagreeing_pixels += std::abs(t[x] - l[x]) > bound * l[x];
+      ++s->lq_compared_pixels;
+      s->lq_disagreeing_pixels += std::abs(t[x] - l[x]) > bound * l[x];
     }
   }
   const int in_mask = cv::countNonZero(mask);
-  s.mask_share = MaskShare(mask);
-  s.target_valid_share =
+  s->mask_share = MaskShare(mask);
+  s->target_valid_share =
       in_mask == 0
           ? 0.0
-          : static_cast<double>(cv::countNonZero((target.depth_m > 0.0f) & (mask > 0))) / in_mask;
+          : static_cast<double>(cv::countNonZero((target_depth_m > 0.0f) & (mask > 0))) / in_mask;
+}
+
+// One sample from one frame match: reads the LQ frame and the HQ frame, makes the target
+// and the mask, writes the five files (each atomically) and returns the manifest entry.
+DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, const fs::path& root,
+                          const BuildDatasetOptions& options) {
+  const RgbdFrame lq = p.lq.ReadFrame(match.lq);
+  const cv::Mat hq_depth = p.hq.ReadDepthMeters(match.hq);
+  const cv::Mat hq_color = p.hq.ReadColor(match.hq);
+  GroundTruthMaker::Target target = p.maker->Make(hq_depth, hq_color);
+  // Depth the LQ unit cannot hold is no target (uint16 tops out at 65535 units).
+  target.depth_m.setTo(0.0f, target.depth_m > static_cast<float>(65535.0 * p.info.depth_unit_m));
+  const cv::Mat mask = SampleMask(p, match.lq, lq.depth_m, options);
+  // Frame files are copied byte for byte; a container's frames are encoded as PNG.
+  const fs::path color_file = CopyableColorFile(p, match.lq);
+  DatasetSample s = SampleEntry(p, match, color_file.empty() ? ".png" : Extension(color_file));
+  WriteSampleFiles(p, match.lq, lq, target, mask, color_file, s, root);
+  CheckTargetAgainstLq(mask, target.depth_m, lq.depth_m, options.lq_gross_bound, &s);
   return s;
 }
+
+// --- Resuming: a build folder's log of the samples it finished, one JSON line each.
+
+constexpr char kProgressLogName[] = "progress.jsonl";
 
 std::string SampleKey(const std::string& sequence, size_t lq_frame) {
   return sequence + "#" + std::to_string(lq_frame);
@@ -250,100 +300,119 @@ std::map<std::string, DatasetSample> ReadProgressLog(const fs::path& log, const 
 
 Json ProgressLogLine(const DatasetSample& s) { return SampleToJson(s); }
 
-}  // namespace
+// --- The build's stages, in the order BuildDataset runs them.
 
-BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs::path& out,
-                                const BuildDatasetOptions& options) {
-  options.Check();
-  const auto start = std::chrono::steady_clock::now();
-  if (pairs.empty()) THROW_INPUT_ERROR << "build-dataset: no --pair given";
+// The pair's mask folder for --mask folder; InputError when it is not given or not there.
+fs::path CheckedMaskDir(const DatasetPair& pair) {
   std::error_code ec;
-  if (fs::exists(out, ec) && !options.force) {
-    THROW_INPUT_ERROR << out.string() << " already exists; pass --force to replace it";
+  if (pair.mask_dir.empty()) {
+    THROW_INPUT_ERROR << "pair " << pair.lq.string()
+                      << ": --mask folder needs a mask folder for every pair (--mask-dir)";
   }
+  if (!fs::is_directory(pair.mask_dir, ec)) {
+    THROW_INPUT_ERROR << pair.mask_dir.string() << ": mask folder not found";
+  }
+  return pair.mask_dir;
+}
 
-  // Open and check everything before any output exists.
+// The frame matches at Δ = time_offset_s that make samples: every frame_stride-th LQ frame
+// whose HQ frame is within max_gap_s. `considered` counts the strided frames, kept or not.
+std::vector<FrameMatch> KeptMatches(const Recording& lq, const Recording& hq, double time_offset_s,
+                                    const BuildDatasetOptions& options, size_t* considered) {
+  const std::string lq_problem = CheckTimeline(lq.Timestamps());
+  if (!lq_problem.empty()) THROW_INPUT_ERROR << lq.root().string() << ": " << lq_problem;
+  const std::string hq_problem = CheckTimeline(hq.Timestamps());
+  if (!hq_problem.empty()) THROW_INPUT_ERROR << hq.root().string() << ": " << hq_problem;
+  const std::vector<FrameMatch> matches =
+      MatchFrames(lq.Timestamps(), hq.Timestamps(), time_offset_s);
+  std::vector<FrameMatch> kept;
+  *considered = 0;
+  for (const FrameMatch& m : matches) {
+    if (m.lq % static_cast<size_t>(options.frame_stride) != 0) continue;
+    ++*considered;
+    if (std::abs(m.dt_s) <= options.max_gap_s) kept.push_back(m);
+  }
+  return kept;
+}
+
+// The manifest's record of one sequence, less its fold and its target-check sums.
+DatasetSequence DescribeSequence(const DatasetPair& pair, const std::string& name,
+                                 const AlignmentResult& alignment, const Recording& lq,
+                                 size_t samples, size_t considered) {
+  DatasetSequence info;
+  info.name = name;
+  // Absolute, so that the dataset still names its inputs when used from elsewhere.
+  auto absolute = [](const fs::path& p) {
+    return p.empty() ? std::string() : fs::absolute(p).lexically_normal().string();
+  };
+  info.lq_path = absolute(pair.lq);
+  info.hq_path = absolute(pair.hq);
+  info.alignment_path = absolute(pair.alignment);
+  info.mask_dir = absolute(pair.mask_dir);
+  info.time_offset_s = alignment.time_offset_s;
+  info.lq_from_hq = alignment.lq_from_hq;
+  info.lq_frames = lq.NumFrames();
+  info.samples = samples;
+  info.over_gap = considered - samples;
+  info.lq_camera = lq.metadata().depth_camera;
+  info.depth_unit_m = lq.metadata().depth_unit_m;
+  return info;
+}
+
+// Opens one pair's recordings and alignment, checks that they belong together and that
+// every kept frame has its mask, and keeps the matches within the gap: all that is known
+// of a sequence before any output exists. The fold is set later, over all sequences.
+PreparedSequence PrepareSequence(const DatasetPair& pair, const std::string& name,
+                                 const BuildDatasetOptions& options) {
+  PreparedSequence p;
+  p.lq = OpenRecording(pair.lq, RecordingReaderOptions{});
+  p.hq = OpenRecording(pair.hq, RecordingReaderOptions{});
+  const AlignmentResult alignment = ReadAlignment(pair.alignment);
+  CheckAlignmentBelongs(alignment, pair.alignment, p.lq, p.hq);
+  if (!alignment.extrinsic_determined) {
+    spdlog::warn(
+        "{}: this alignment's extrinsic is flagged as not determined (align "
+        "--keep-undetermined); its targets may be misregistered: {}",
+        pair.alignment.string(),
+        alignment.warnings.empty() ? std::string("no reason recorded") : alignment.warnings[0]);
+  }
+  if (options.mask_source == MaskSource::kFolder) p.mask_dir = CheckedMaskDir(pair);
+  size_t considered = 0;
+  p.kept = KeptMatches(p.lq, p.hq, alignment.time_offset_s, options, &considered);
+  if (options.mask_source == MaskSource::kFolder) {
+    // Every kept frame's mask must exist: fail now, on the first one missing, rather
+    // than part-way through a parallel build.
+    for (const FrameMatch& m : p.kept) MaskFileOrThrow(p, m.lq);
+  }
+  if (p.kept.empty()) {
+    THROW_INPUT_ERROR << p.lq.root().string() << ": no LQ frame has an HQ frame within "
+                      << Ms(options.max_gap_s) << " at Δ = " << Ms(alignment.time_offset_s) << " ("
+                      << pair.alignment.string() << ")";
+  }
+  p.info = DescribeSequence(pair, name, alignment, p.lq, p.kept.size(), considered);
+  p.maker = std::make_unique<GroundTruthMaker>(p.lq.metadata(), p.hq.metadata(),
+                                               alignment.lq_from_hq, options.ground_truth);
+  return p;
+}
+
+// Every pair prepared (PrepareSequence), named (SequenceNames) and given its fold.
+std::vector<PreparedSequence> PrepareSequences(const std::vector<DatasetPair>& pairs,
+                                               const BuildDatasetOptions& options) {
   const std::vector<std::string> names = SequenceNames(pairs);
-  std::vector<PreparedSequence> seqs(pairs.size());
+  std::vector<PreparedSequence> seqs;
   std::vector<size_t> frame_counts;
   for (size_t k = 0; k < pairs.size(); ++k) {
-    const DatasetPair& pair = pairs[k];
-    PreparedSequence& p = seqs[k];
-    p.lq = OpenRecording(pair.lq, RecordingReaderOptions{});
-    p.hq = OpenRecording(pair.hq, RecordingReaderOptions{});
-    const AlignmentResult alignment = ReadAlignment(pair.alignment);
-    CheckAlignmentBelongs(alignment, pair.alignment, p.lq, p.hq);
-    if (!alignment.extrinsic_determined) {
-      spdlog::warn(
-          "{}: this alignment's extrinsic is flagged as not determined (align "
-          "--keep-undetermined); its targets may be misregistered: {}",
-          pair.alignment.string(),
-          alignment.warnings.empty() ? std::string("no reason recorded") : alignment.warnings[0]);
-    }
-    if (options.mask_source == MaskSource::kFolder) {
-      if (pair.mask_dir.empty()) {
-        THROW_INPUT_ERROR << "pair " << pair.lq.string()
-                          << ": --mask folder needs a mask folder for every pair (--mask-dir)";
-      }
-      if (!fs::is_directory(pair.mask_dir, ec)) {
-        THROW_INPUT_ERROR << pair.mask_dir.string() << ": mask folder not found";
-      }
-      p.mask_dir = pair.mask_dir;
-    }
-    const std::string lq_problem = CheckTimeline(p.lq.Timestamps());
-    if (!lq_problem.empty()) THROW_INPUT_ERROR << p.lq.root().string() << ": " << lq_problem;
-    const std::string hq_problem = CheckTimeline(p.hq.Timestamps());
-    if (!hq_problem.empty()) THROW_INPUT_ERROR << p.hq.root().string() << ": " << hq_problem;
-    const std::vector<FrameMatch> matches =
-        MatchFrames(p.lq.Timestamps(), p.hq.Timestamps(), alignment.time_offset_s);
-    size_t considered = 0;
-    for (const FrameMatch& m : matches) {
-      if (m.lq % static_cast<size_t>(options.frame_stride) != 0) continue;
-      ++considered;
-      if (std::abs(m.dt_s) <= options.max_gap_s) p.kept.push_back(m);
-    }
-    if (options.mask_source == MaskSource::kFolder) {
-      // Every kept frame's mask must exist: fail now, on the first one missing, rather
-      // than part-way through a parallel build.
-      for (const FrameMatch& m : p.kept) {
-        const fs::path depth_file = p.lq.DepthFileName(m.lq);
-        if (FindMaskFile(p.mask_dir, depth_file).empty()) {
-          THROW_INPUT_ERROR << p.mask_dir.string() << ": no mask for LQ frame "
-                            << p.lq.frames()[m.lq].index << " (expected "
-                            << depth_file.filename().string() << ")";
-        }
-      }
-    }
-    if (p.kept.empty()) {
-      THROW_INPUT_ERROR << p.lq.root().string() << ": no LQ frame has an HQ frame within "
-                        << Ms(options.max_gap_s) << " at Δ = " << Ms(alignment.time_offset_s)
-                        << " (" << pair.alignment.string() << ")";
-    }
-    DatasetSequence& info = p.info;
-    info.name = names[k];
-    // Absolute, so that the dataset still names its inputs when used from elsewhere.
-    auto absolute = [](const fs::path& p) {
-      return p.empty() ? std::string() : fs::absolute(p).lexically_normal().string();
-    };
-    info.lq_path = absolute(pair.lq);
-    info.hq_path = absolute(pair.hq);
-    info.alignment_path = absolute(pair.alignment);
-    info.mask_dir = absolute(pair.mask_dir);
-    info.time_offset_s = alignment.time_offset_s;
-    info.lq_from_hq = alignment.lq_from_hq;
-    info.lq_frames = p.lq.NumFrames();
-    info.samples = p.kept.size();
-    info.over_gap = considered - p.kept.size();
-    info.lq_camera = p.lq.metadata().depth_camera;
-    info.depth_unit_m = p.lq.metadata().depth_unit_m;
-    p.maker = std::make_unique<GroundTruthMaker>(p.lq.metadata(), p.hq.metadata(),
-                                                 alignment.lq_from_hq, options.ground_truth);
-    frame_counts.push_back(p.lq.NumFrames());
+    seqs.push_back(PrepareSequence(pairs[k], names[k], options));
+    frame_counts.push_back(seqs.back().lq.NumFrames());
   }
   const std::vector<Fold> folds = AssignFolds(frame_counts, options.folds);
   for (size_t k = 0; k < seqs.size(); ++k) seqs[k].info.fold = folds[k];
+  return seqs;
+}
 
-  // What the partial build is of: a later call resumes it only for the same key.
+// What the partial build is of: a later call resumes it only for the same key.
+Json BuildKey(const std::vector<DatasetPair>& pairs, const std::vector<PreparedSequence>& seqs,
+              const BuildDatasetOptions& options) {
   Json key_pairs = Json::array();
   for (size_t k = 0; k < pairs.size(); ++k) {
     key_pairs.push_back(
@@ -357,13 +426,18 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
          {"lq_from_hq", Rigid3dToJson(seqs[k].info.lq_from_hq)},
          {"lq_frames", seqs[k].info.lq_frames}});
   }
-  const Json key = {
+  return {
       {"format", "pairdepth-dataset-build"}, {"pairs", key_pairs}, {"options", options.ToJson()}};
+}
 
+// The build folder "<out>.partial" holding `key` in build.json: the one left by an
+// interrupted build of the same key, or a fresh one. An unfinished build of another key is
+// an InputError unless `force`, which discards it. Returns the folder.
+fs::path OpenBuildFolder(const fs::path& out, const Json& key, bool force) {
+  std::error_code ec;
   fs::path partial = out;
   partial += ".partial";
   const fs::path key_file = partial / "build.json";
-  const fs::path log_file = partial / "progress.jsonl";
   if (fs::is_directory(partial, ec) && fs::is_empty(partial, ec)) {
     // Killed between creating the folder and writing its key: nothing is there.
     fs::remove(partial, ec);
@@ -378,7 +452,7 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
       }
     }
     if (!same) {
-      if (!options.force) {
+      if (!force) {
         THROW_INPUT_ERROR << partial.string()
                           << " holds an unfinished build of other inputs or options; pass --force "
                              "to discard it, or rerun with the same inputs to resume it";
@@ -396,82 +470,102 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
     WriteJsonFile(fresh / "build.json", key, true);
     fs::rename(fresh, partial);
   }
+  return partial;
+}
+
+// The five file folders of every sequence under the build folder `root`.
+void CreateSampleFolders(const fs::path& root, const std::vector<PreparedSequence>& seqs) {
   for (const PreparedSequence& p : seqs) {
     for (const char* kind : {"lq_color", "lq_depth", "target_depth", "target_color", "mask"}) {
-      fs::create_directories(partial / p.info.name / kind);
+      fs::create_directories(root / p.info.name / kind);
     }
   }
+}
 
-  BuildDatasetReport report;
-  std::map<std::string, DatasetSample> done = ReadProgressLog(log_file, partial);
-  // Rewrite the log with the entries that survived, so appends start on a fresh line.
-  {
-    std::string text;
-    for (const auto& [k, s] : done) text += ProgressLogLine(s).dump() + "\n";
-    WriteFileAtomic(log_file, text, true, false);
-  }
-  struct Task {
-    size_t seq;
-    size_t match;
-  };
+// The samples an interrupted build finished (ReadProgressLog), by SampleKey. The log is
+// rewritten with the entries that survived, so that appends start on a fresh line.
+std::map<std::string, DatasetSample> ResumeProgressLog(const fs::path& log_file,
+                                                       const fs::path& root) {
+  std::map<std::string, DatasetSample> done = ReadProgressLog(log_file, root);
+  std::string text;
+  for (const auto& [k, s] : done) text += ProgressLogLine(s).dump() + "\n";
+  WriteFileAtomic(log_file, text, true, false);
+  return done;
+}
+
+// One sample to build: seqs[seq].kept[match].
+struct Task {
+  size_t seq;
+  size_t match;
+};
+
+// The samples not in `done`, in sequence order; `resumed` counts those that are.
+std::vector<Task> ListTasks(const std::vector<PreparedSequence>& seqs,
+                            const std::map<std::string, DatasetSample>& done, size_t* resumed) {
   std::vector<Task> tasks;
   for (size_t k = 0; k < seqs.size(); ++k) {
     for (size_t m = 0; m < seqs[k].kept.size(); ++m) {
       if (done.count(SampleKey(seqs[k].info.name, seqs[k].kept[m].lq))) {
-        ++report.resumed;
+        ++*resumed;
       } else {
         tasks.push_back({k, m});
       }
     }
   }
-  if (report.resumed > 0) {
-    spdlog::info("build-dataset: resuming {}: {} samples done, {} to build", partial.string(),
-                 report.resumed, tasks.size());
-  }
+  return tasks;
+}
 
-  {
-    std::ofstream log(log_file, std::ios::app);
-    if (!log) THROW_INPUT_ERROR << log_file.string() << ": cannot open for writing";
-    std::mutex mutex;
-    std::atomic<bool> stopped{false};
-    ProgressBar bar("build-dataset", tasks.size(), "samples");
-    try {
-      ParallelFor(0, tasks.size(), [&](size_t t) {
-        if (stopped.load()) return;
-        if (options.stop_requested) {
-          std::lock_guard<std::mutex> lock(mutex);
-          if (stopped.load() || options.stop_requested()) {
-            stopped = true;
-            return;
-          }
+// Builds the tasks' samples in parallel under `root`, with a progress bar, appending each
+// finished one to the log and to `done`; `built` counts them. Returns false when
+// options.stop_requested stopped the build part-way (the partial build is resumable).
+bool BuildSamples(const std::vector<PreparedSequence>& seqs, const std::vector<Task>& tasks,
+                  const fs::path& root, const fs::path& log_file,
+                  const BuildDatasetOptions& options, std::map<std::string, DatasetSample>* done,
+                  size_t* built) {
+  std::ofstream log(log_file, std::ios::app);
+  if (!log) THROW_INPUT_ERROR << log_file.string() << ": cannot open for writing";
+  std::mutex mutex;
+  std::atomic<bool> stopped{false};
+  ProgressBar bar("build-dataset", tasks.size(), "samples");
+  try {
+    ParallelFor(0, tasks.size(), [&](size_t t) {
+      if (stopped.load()) return;
+      if (options.stop_requested) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (stopped.load() || options.stop_requested()) {
+          stopped = true;
+          return;
         }
-        const PreparedSequence& p = seqs[tasks[t].seq];
-        DatasetSample s = BuildSample(p, p.kept[tasks[t].match], partial, options);
-        {
-          std::lock_guard<std::mutex> lock(mutex);
-          log << ProgressLogLine(s).dump() << '\n';
-          log.flush();
-          done[SampleKey(s.sequence, s.lq_frame)] = std::move(s);
-          ++report.built;
-        }
-        bar.Advance();
-      });
-    } catch (const InputError& e) {
-      // A bad frame file met part-way: say where the finished samples are, so that a
-      // rerun after fixing it resumes instead of starting over.
-      throw InputError(std::string(e.what()) + " (" + std::to_string(done.size()) +
-                       " finished samples are kept in " + partial.string() +
-                       "; rerun the same command to resume, or delete it)");
-    }
-    if (!log) THROW_INPUT_ERROR << log_file.string() << ": write failed (disk full?)";
-    if (stopped.load()) {
-      report.seconds =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      return report;  // resumable
-    }
+      }
+      const PreparedSequence& p = seqs[tasks[t].seq];
+      DatasetSample s = BuildSample(p, p.kept[tasks[t].match], root, options);
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        log << ProgressLogLine(s).dump() << '\n';
+        log.flush();
+        (*done)[SampleKey(s.sequence, s.lq_frame)] = std::move(s);
+        ++*built;
+      }
+      bar.Advance();
+    });
+  } catch (const InputError& e) {
+    // A bad frame file met part-way: say where the finished samples are, so that a
+    // rerun after fixing it resumes instead of starting over.
+    throw InputError(std::string(e.what()) + " (" + std::to_string(done->size()) +
+                     " finished samples are kept in " + root.string() +
+                     "; rerun the same command to resume, or delete it)");
   }
+  if (!log) THROW_INPUT_ERROR << log_file.string() << ": write failed (disk full?)";
+  return !stopped.load();
+}
 
-  DatasetManifest& manifest = report.manifest;
+// The manifest of the finished build: the sequences with their target-check sums and every
+// sample in sequence and frame order. Warns of a sequence whose targets disagree with the
+// LQ depth more than options.warn_disagreeing_share.
+DatasetManifest AssembleManifest(const std::vector<PreparedSequence>& seqs,
+                                 const std::map<std::string, DatasetSample>& done,
+                                 const BuildDatasetOptions& options) {
+  DatasetManifest manifest;
   manifest.max_gap_s = options.max_gap_s;
   manifest.mask_source = MaskSourceName(options.mask_source);
   manifest.options = options.ToJson();
@@ -493,15 +587,54 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
           100 * options.warn_disagreeing_share, q.alignment_path);
     }
   }
+  return manifest;
+}
+
+// Writes the manifest into the build folder, drops the build's key and log, and renames
+// the folder to `out` (replacing what is there: force was checked before the build).
+void CommitBuild(const DatasetManifest& manifest, const fs::path& partial, const fs::path& out) {
+  std::error_code ec;
   WriteJsonFile(partial / "manifest.json", ManifestToJson(manifest), true);
-  fs::remove(key_file);
-  fs::remove(log_file);
-  if (fs::exists(out, ec)) fs::remove_all(out);  // options.force was checked up front
+  fs::remove(partial / "build.json");
+  fs::remove(partial / kProgressLogName);
+  if (fs::exists(out, ec)) fs::remove_all(out);
   fs::rename(partial, out, ec);
   if (ec)
     THROW_INPUT_ERROR << "cannot move " << partial.string() << " to " << out.string() << ": "
                       << ec.message();
-  report.complete = true;
+}
+
+}  // namespace
+
+BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs::path& out,
+                                const BuildDatasetOptions& options) {
+  options.Check();
+  const auto start = std::chrono::steady_clock::now();
+  if (pairs.empty()) THROW_INPUT_ERROR << "build-dataset: no --pair given";
+  std::error_code ec;
+  if (fs::exists(out, ec) && !options.force) {
+    THROW_INPUT_ERROR << out.string() << " already exists; pass --force to replace it";
+  }
+  // Open and check everything before any output exists.
+  const std::vector<PreparedSequence> seqs = PrepareSequences(pairs, options);
+  const fs::path partial = OpenBuildFolder(out, BuildKey(pairs, seqs, options), options.force);
+  CreateSampleFolders(partial, seqs);
+
+  BuildDatasetReport report;
+  const fs::path log_file = partial / kProgressLogName;
+  std::map<std::string, DatasetSample> done = ResumeProgressLog(log_file, partial);
+  const std::vector<Task> tasks = ListTasks(seqs, done, &report.resumed);
+  if (report.resumed > 0) {
+    spdlog::info("build-dataset: resuming {}: {} samples done, {} to build", partial.string(),
+                 report.resumed, tasks.size());
+  }
+  const bool finished = BuildSamples(seqs, tasks, partial, log_file, options, &done, &report.built);
+  if (finished) {
+    report.manifest = AssembleManifest(seqs, done, options);
+    CommitBuild(report.manifest, partial, out);
+    report.complete = true;
+  }
+  // A stopped build returns here, resumable, with no manifest.
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
 }
