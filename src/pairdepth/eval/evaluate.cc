@@ -177,6 +177,210 @@ size_t DatasetFrameStride(const DatasetManifest& manifest) {
   return 1;
 }
 
+// Which samples start a run of consecutive samples: a new sequence or a jump in lq_frame by
+// more than the dataset's frame stride (a dataset built with --frame-stride 2 holds every
+// second frame; a larger jump is a pair the time-gap filter dropped). `consecutive_pairs`
+// counts the samples that do not.
+std::vector<bool> RunStarts(const std::vector<const DatasetSample*>& samples, size_t stride,
+                            size_t* consecutive_pairs) {
+  std::vector<bool> starts_run(samples.size(), true);
+  for (size_t i = 1; i < samples.size(); ++i) {
+    starts_run[i] = samples[i]->sequence != samples[i - 1]->sequence ||
+                    samples[i]->lq_frame != samples[i - 1]->lq_frame + stride;
+    if (!starts_run[i]) ++*consecutive_pairs;
+  }
+  return starts_run;
+}
+
+// Which of n samples the report shows: `count` of them, one in the middle of each of
+// `count` equal slices.
+std::vector<bool> VisualSamples(size_t n, size_t count) {
+  std::vector<bool> is_visual(n, false);
+  const size_t shown = std::min(count, n);
+  for (size_t k = 0; k < shown; ++k) is_visual[(2 * k + 1) * n / (2 * shown)] = true;
+  return is_visual;
+}
+
+// One method's flicker per evaluated sample (FrameFlickerM; none at a run's start) and the
+// pixels it is over: on the mask, and on the pixels every method answered.
+struct MethodFlicker {
+  explicit MethodFlicker(size_t n) : all(n), same(n), all_pixels(n, 0), same_pixels(n, 0) {}
+  std::vector<std::optional<double>> all, same;
+  std::vector<size_t> all_pixels, same_pixels;
+};
+
+// Samples [begin, begin + images.size()) of the evaluation, between reading and scoring.
+struct Chunk {
+  size_t begin = 0;
+  std::vector<SampleImages> images;
+  std::vector<std::vector<cv::Mat>> preds;  // [method][sample in the chunk]
+  std::vector<cv::Mat> common;              // the mask pixels every method answered
+};
+
+// The previous chunk's last sample: the first of a flicker pair across chunks.
+struct LastSample {
+  SampleImages images;
+  cv::Mat common;
+  std::vector<cv::Mat> preds;  // one per method
+};
+
+// Reads samples [begin, end) in parallel; adds the time it took to `load_s`.
+Chunk LoadChunk(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
+                const std::vector<const DatasetSample*>& samples, size_t begin, size_t end,
+                double* load_s) {
+  Chunk chunk;
+  chunk.begin = begin;
+  chunk.images.resize(end - begin);
+  const Clock::time_point load_start = Clock::now();
+  ParallelFor(0, chunk.images.size(), [&](size_t i) {
+    chunk.images[i] = LoadSample(dataset_dir, manifest, *samples[begin + i]);
+  });
+  *load_s += SecondsSince(load_start);
+  return chunk;
+}
+
+// Every method's prediction of the chunk's samples, checked (CheckPrediction): concurrent
+// methods in parallel, after one Reset() when a run starts in the chunk; the others in
+// order, reset at every run start. Adds each method's time to its predict_s.
+void PredictChunk(const std::vector<DepthMethod*>& methods,
+                  const std::vector<const DatasetSample*>& samples,
+                  const std::vector<bool>& starts_run, Chunk* chunk,
+                  std::vector<MethodEvaluation>* evaluations) {
+  const size_t c0 = chunk->begin, count = chunk->images.size();
+  const std::vector<SampleImages>& images = chunk->images;
+  chunk->preds.assign(methods.size(), std::vector<cv::Mat>(count));
+  for (size_t m = 0; m < methods.size(); ++m) {
+    DepthMethod& method = *methods[m];
+    std::vector<cv::Mat>& preds = chunk->preds[m];
+    const Clock::time_point predict_start = Clock::now();
+    if (method.Concurrent()) {
+      for (size_t i = 0; i < count; ++i) {
+        if (starts_run[c0 + i]) {
+          method.Reset();
+          break;
+        }
+      }
+      ParallelFor(0, count,
+                  [&](size_t i) { preds[i] = method.Predict(images[i], *samples[c0 + i]); });
+    } else {
+      for (size_t i = 0; i < count; ++i) {
+        if (starts_run[c0 + i]) method.Reset();
+        preds[i] = method.Predict(images[i], *samples[c0 + i]);
+      }
+    }
+    (*evaluations)[m].predict_s += SecondsSince(predict_start);
+    for (size_t i = 0; i < count; ++i) {
+      CheckPrediction(preds[i], images[i], method.Name(), *samples[c0 + i]);
+    }
+  }
+}
+
+// The pixels every method answered, per sample, for the same-pixel comparison (into
+// chunk->common), and each sample's reference pixels (target and mask) and those of them
+// without an LQ measurement.
+void FindCommonPixels(Chunk* chunk, std::vector<size_t>* reference,
+                      std::vector<size_t>* reference_without_lq) {
+  const size_t c0 = chunk->begin;
+  chunk->common.resize(chunk->images.size());
+  ParallelFor(0, chunk->images.size(), [&](size_t i) {
+    const SampleImages& im = chunk->images[i];
+    cv::Mat& common = chunk->common[i];
+    common = im.mask.empty() ? cv::Mat(im.target_depth_m.size(), CV_8UC1, cv::Scalar(255))
+                             : (im.mask != 0);
+    const cv::Mat referenced = common & (im.target_depth_m > 0.0f);
+    (*reference)[c0 + i] = static_cast<size_t>(cv::countNonZero(referenced));
+    (*reference_without_lq)[c0 + i] =
+        static_cast<size_t>(cv::countNonZero(referenced & (im.lq_depth_m <= 0.0f)));
+    for (const std::vector<cv::Mat>& preds : chunk->preds) common &= preds[i] > 0.0f;
+  });
+}
+
+// Every method's frame metrics of the chunk's samples (on the mask and on the common
+// pixels) and, where a sample continues a run, its flicker against the sample before
+// (`prev` for the chunk's first).
+void ScoreChunk(const Chunk& chunk, const LastSample& prev, const std::vector<bool>& starts_run,
+                const MetricsOptions& options, std::vector<MethodEvaluation>* evaluations,
+                std::vector<MethodFlicker>* flicker) {
+  const size_t c0 = chunk.begin, num_methods = chunk.preds.size();
+  ParallelFor(0, chunk.images.size() * num_methods, [&](size_t job) {
+    const size_t i = job / num_methods;
+    const size_t m = job % num_methods;
+    const SampleImages& im = chunk.images[i];
+    const cv::Mat& pred = chunk.preds[m][i];
+    MethodEvaluation& e = (*evaluations)[m];
+    e.frames[c0 + i] = ComputeFrameMetrics(pred, im.target_depth_m, im.mask, options);
+    e.same_pixel_frames[c0 + i] =
+        ComputeFrameMetrics(pred, im.target_depth_m, chunk.common[i], options);
+    if (starts_run[c0 + i]) return;
+    const SampleImages& prev_im = i > 0 ? chunk.images[i - 1] : prev.images;
+    const cv::Mat& prev_pred = i > 0 ? chunk.preds[m][i - 1] : prev.preds[m];
+    const cv::Mat& prev_common = i > 0 ? chunk.common[i - 1] : prev.common;
+    MethodFlicker& f = (*flicker)[m];
+    f.all[c0 + i] = FrameFlickerM(prev_pred, pred, prev_im.target_depth_m, im.target_depth_m,
+                                  prev_im.mask, im.mask, options, &f.all_pixels[c0 + i]);
+    f.same[c0 + i] = FrameFlickerM(prev_pred, pred, prev_im.target_depth_m, im.target_depth_m,
+                                   prev_common, chunk.common[i], options, &f.same_pixels[c0 + i]);
+  });
+}
+
+// The chunk's samples the report shows (is_visual), with every method's prediction.
+void KeepVisuals(const Chunk& chunk, const std::vector<const DatasetSample*>& samples,
+                 const std::vector<bool>& is_visual, std::vector<VisualSample>* visuals) {
+  for (size_t i = 0; i < chunk.images.size(); ++i) {
+    if (!is_visual[chunk.begin + i]) continue;
+    VisualSample visual;
+    visual.sample = *samples[chunk.begin + i];
+    visual.images = chunk.images[i];
+    for (const std::vector<cv::Mat>& preds : chunk.preds) visual.predictions_m.push_back(preds[i]);
+    visuals->push_back(std::move(visual));
+  }
+}
+
+LastSample LastOf(const Chunk& chunk) {
+  LastSample last;
+  last.images = chunk.images.back();
+  last.common = chunk.common.back();
+  for (const std::vector<cv::Mat>& preds : chunk.preds) last.preds.push_back(preds.back());
+  return last;
+}
+
+// The result before scoring: the evaluated samples and one MethodEvaluation per method,
+// sized for n samples.
+EvaluationResult StartResult(const std::vector<Fold>& folds, size_t split_samples,
+                             const std::vector<const DatasetSample*>& samples,
+                             const std::vector<DepthMethod*>& methods,
+                             const MetricsOptions& metrics) {
+  EvaluationResult result;
+  result.folds = folds;
+  result.split_samples = split_samples;
+  result.metrics_options = metrics;
+  for (const DatasetSample* s : samples) result.samples.push_back(*s);
+  result.methods.resize(methods.size());
+  for (size_t m = 0; m < methods.size(); ++m) {
+    MethodEvaluation& e = result.methods[m];
+    e.name = methods[m]->Name();
+    e.info = methods[m]->Info();
+    e.model_dir = methods[m]->ModelDir();
+    e.frames.resize(samples.size());
+    e.same_pixel_frames.resize(samples.size());
+  }
+  return result;
+}
+
+// Each method's metrics over its frames and flicker, on the mask and on the same pixels.
+void AggregateMethods(const std::vector<MethodFlicker>& flicker, const MetricsOptions& options,
+                      std::vector<MethodEvaluation>* evaluations) {
+  for (size_t m = 0; m < evaluations->size(); ++m) {
+    MethodEvaluation& e = (*evaluations)[m];
+    e.metrics = AggregateFrameMetrics(e.frames, flicker[m].all, flicker[m].all_pixels, options);
+    e.same_pixels = AggregateFrameMetrics(e.same_pixel_frames, flicker[m].same,
+                                          flicker[m].same_pixels, options);
+    e.common_rmse_m = e.same_pixels.rmse_m;
+    e.common_frames = e.same_pixels.scored_frames;
+    e.common_pixels = e.same_pixels.pixels;
+  }
+}
+
 }  // namespace
 
 void EvaluateOptions::Check() const { metrics.Check(); }
@@ -189,148 +393,37 @@ EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const Datase
   for (const DepthMethod* m : methods) THROW_CHECK_NOTNULL(m);
   const Clock::time_point start = Clock::now();
   const std::vector<const DatasetSample*> split = SelectSamples(manifest, folds);
-  const std::vector<const DatasetSample*> samples = CapContiguous(split, options.max_frames, options.run_frames);
+  const std::vector<const DatasetSample*> samples =
+      CapContiguous(split, options.max_frames, options.run_frames);
   const size_t n = samples.size();
-  const size_t num_methods = methods.size();
-
-  EvaluationResult result;
-  result.folds = folds;
-  result.split_samples = split.size();
-  result.metrics_options = options.metrics;
-  for (const DatasetSample* s : samples) result.samples.push_back(*s);
-
-  // Runs of consecutive samples: a new one at a new sequence or a jump in lq_frame by more
-  // than the dataset's frame stride (a dataset built with --frame-stride 2 holds every
-  // second frame; a larger jump is a pair the time-gap filter dropped).
-  const size_t stride = DatasetFrameStride(manifest);
-  std::vector<bool> starts_run(n, true);
-  for (size_t i = 1; i < n; ++i) {
-    starts_run[i] = samples[i]->sequence != samples[i - 1]->sequence ||
-                    samples[i]->lq_frame != samples[i - 1]->lq_frame + stride;
-    if (!starts_run[i]) ++result.consecutive_pairs;
-  }
-  std::vector<bool> is_visual(n, false);
-  const size_t shown = std::min(options.visual_frames, n);
-  for (size_t k = 0; k < shown; ++k) is_visual[(2 * k + 1) * n / (2 * shown)] = true;
-
-  result.methods.resize(num_methods);
-  std::vector<std::vector<std::optional<double>>> flicker(num_methods);
-  std::vector<std::vector<size_t>> flicker_pixels(num_methods);
-  std::vector<std::vector<std::optional<double>>> same_flicker(num_methods);
-  std::vector<std::vector<size_t>> same_flicker_pixels(num_methods);
+  EvaluationResult result = StartResult(folds, split.size(), samples, methods, options.metrics);
+  const std::vector<bool> starts_run =
+      RunStarts(samples, DatasetFrameStride(manifest), &result.consecutive_pairs);
+  const std::vector<bool> is_visual = VisualSamples(n, options.visual_frames);
+  std::vector<MethodFlicker> flicker(methods.size(), MethodFlicker(n));
   std::vector<size_t> reference(n, 0), reference_without_lq(n, 0);
-  for (size_t m = 0; m < num_methods; ++m) {
-    result.methods[m].name = methods[m]->Name();
-    result.methods[m].info = methods[m]->Info();
-    result.methods[m].model_dir = methods[m]->ModelDir();
-    result.methods[m].frames.resize(n);
-    result.methods[m].same_pixel_frames.resize(n);
-    flicker[m].resize(n);
-    flicker_pixels[m].resize(n, 0);
-    same_flicker[m].resize(n);
-    same_flicker_pixels[m].resize(n, 0);
-  }
 
   std::optional<ProgressBar> progress;
   if (options.progress) progress.emplace("evaluate", n, "frames");
   // Samples go in chunks: read in parallel, then every method over the chunk, then the
   // metrics; the previous chunk's last sample is kept for the flicker of the next one.
-  const size_t chunk = std::max<size_t>(4, 2 * static_cast<size_t>(std::max(1, GetNumThreads())));
-  SampleImages prev_images;
-  cv::Mat prev_common;
-  std::vector<cv::Mat> prev_pred(num_methods);
-  for (size_t c0 = 0; c0 < n; c0 += chunk) {
-    const size_t c1 = std::min(n, c0 + chunk);
-    const size_t count = c1 - c0;
-    std::vector<SampleImages> images(count);
-    const Clock::time_point load_start = Clock::now();
-    ParallelFor(0, count,
-                [&](size_t i) { images[i] = LoadSample(dataset_dir, manifest, *samples[c0 + i]); });
-    result.load_s += SecondsSince(load_start);
-
-    std::vector<std::vector<cv::Mat>> preds(num_methods, std::vector<cv::Mat>(count));
-    for (size_t m = 0; m < num_methods; ++m) {
-      DepthMethod& method = *methods[m];
-      const Clock::time_point predict_start = Clock::now();
-      if (method.Concurrent()) {
-        for (size_t i = 0; i < count; ++i) {
-          if (starts_run[c0 + i]) {
-            method.Reset();
-            break;
-          }
-        }
-        ParallelFor(0, count,
-                    [&](size_t i) { preds[m][i] = method.Predict(images[i], *samples[c0 + i]); });
-      } else {
-        for (size_t i = 0; i < count; ++i) {
-          if (starts_run[c0 + i]) method.Reset();
-          preds[m][i] = method.Predict(images[i], *samples[c0 + i]);
-        }
-      }
-      result.methods[m].predict_s += SecondsSince(predict_start);
-      for (size_t i = 0; i < count; ++i) {
-        CheckPrediction(preds[m][i], images[i], method.Name(), *samples[c0 + i]);
-      }
-    }
-
-    // The pixels every method answered, per sample, for the same-pixel comparison.
-    std::vector<cv::Mat> common(count);
-    ParallelFor(0, count, [&](size_t i) {
-      const SampleImages& im = images[i];
-      common[i] = im.mask.empty() ? cv::Mat(im.target_depth_m.size(), CV_8UC1, cv::Scalar(255))
-                                  : (im.mask != 0);
-      const cv::Mat referenced = common[i] & (im.target_depth_m > 0.0f);
-      reference[c0 + i] = static_cast<size_t>(cv::countNonZero(referenced));
-      reference_without_lq[c0 + i] =
-          static_cast<size_t>(cv::countNonZero(referenced & (im.lq_depth_m <= 0.0f)));
-      for (size_t m = 0; m < num_methods; ++m) common[i] &= preds[m][i] > 0.0f;
-    });
-    ParallelFor(0, count * num_methods, [&](size_t job) {
-      const size_t i = job / num_methods;
-      const size_t m = job % num_methods;
-      const SampleImages& im = images[i];
-      result.methods[m].frames[c0 + i] =
-          ComputeFrameMetrics(preds[m][i], im.target_depth_m, im.mask, options.metrics);
-      result.methods[m].same_pixel_frames[c0 + i] =
-          ComputeFrameMetrics(preds[m][i], im.target_depth_m, common[i], options.metrics);
-      if (!starts_run[c0 + i]) {
-        const SampleImages& prev = i > 0 ? images[i - 1] : prev_images;
-        const cv::Mat& prev_m = i > 0 ? preds[m][i - 1] : prev_pred[m];
-        flicker[m][c0 + i] =
-            FrameFlickerM(prev_m, preds[m][i], prev.target_depth_m, im.target_depth_m, prev.mask,
-                          im.mask, options.metrics, &flicker_pixels[m][c0 + i]);
-        same_flicker[m][c0 + i] =
-            FrameFlickerM(prev_m, preds[m][i], prev.target_depth_m, im.target_depth_m,
-                          i > 0 ? common[i - 1] : prev_common, common[i], options.metrics,
-                          &same_flicker_pixels[m][c0 + i]);
-      }
-    });
-
-    for (size_t i = 0; i < count; ++i) {
-      if (!is_visual[c0 + i]) continue;
-      VisualSample visual;
-      visual.sample = *samples[c0 + i];
-      visual.images = images[i];
-      for (size_t m = 0; m < num_methods; ++m) visual.predictions_m.push_back(preds[m][i]);
-      result.visuals.push_back(std::move(visual));
-    }
-    prev_images = images.back();
-    prev_common = common.back();
-    for (size_t m = 0; m < num_methods; ++m) prev_pred[m] = preds[m].back();
-    if (progress) progress->Advance(count);
+  const size_t chunk_size =
+      std::max<size_t>(4, 2 * static_cast<size_t>(std::max(1, GetNumThreads())));
+  LastSample prev;
+  prev.preds.resize(methods.size());
+  for (size_t c0 = 0; c0 < n; c0 += chunk_size) {
+    Chunk chunk =
+        LoadChunk(dataset_dir, manifest, samples, c0, std::min(n, c0 + chunk_size), &result.load_s);
+    PredictChunk(methods, samples, starts_run, &chunk, &result.methods);
+    FindCommonPixels(&chunk, &reference, &reference_without_lq);
+    ScoreChunk(chunk, prev, starts_run, options.metrics, &result.methods, &flicker);
+    KeepVisuals(chunk, samples, is_visual, &result.visuals);
+    prev = LastOf(chunk);
+    if (progress) progress->Advance(chunk.images.size());
   }
   if (progress) progress->Finish();
 
-  for (size_t m = 0; m < num_methods; ++m) {
-    result.methods[m].metrics = AggregateFrameMetrics(result.methods[m].frames, flicker[m],
-                                                      flicker_pixels[m], options.metrics);
-    MethodEvaluation& e = result.methods[m];
-    e.same_pixels = AggregateFrameMetrics(e.same_pixel_frames, same_flicker[m],
-                                          same_flicker_pixels[m], options.metrics);
-    e.common_rmse_m = e.same_pixels.rmse_m;
-    e.common_frames = e.same_pixels.scored_frames;
-    e.common_pixels = e.same_pixels.pixels;
-  }
+  AggregateMethods(flicker, options.metrics, &result.methods);
   for (size_t i = 0; i < n; ++i) {
     result.reference_pixels += reference[i];
     result.reference_without_lq += reference_without_lq[i];

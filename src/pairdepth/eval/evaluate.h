@@ -148,15 +148,16 @@ struct EvaluationResult {
 // once, the others in sample order; Reset() is called on every method before each run of
 // consecutive frames. Flicker pairs are consecutive evaluated samples of one sequence whose
 // lq_frame differs by the dataset's frame stride (options.frame_stride, 1 when absent). A
-// prediction of the wrong type or size, or with negative or non-finite values, throws CheckError
-// naming the method. The warnings of an evaluation of `manifest`: most reference pixels without an
-// LQ measurement (scores over all target pixels decided by hole filling); a dataset without a
-// subject mask; targets that disagree with the LQ (the dataset's target check).
-std::vector<std::string> EvaluationWarnings(const EvaluationResult& result,
-                                            const DatasetManifest& manifest);
-
+// prediction of the wrong type or size, or with negative or non-finite values, throws
+// CheckError naming the method.
 EvaluationResult Evaluate(const std::filesystem::path& dataset_dir, const DatasetManifest& manifest,
                           const std::vector<Fold>& folds, const std::vector<DepthMethod*>& methods,
                           const EvaluateOptions& options = {});
+
+// The warnings of an evaluation of `manifest`: most reference pixels without an LQ
+// measurement (scores over all target pixels decided by hole filling); a dataset without a
+// subject mask; targets that disagree with the LQ (the dataset's target check).
+std::vector<std::string> EvaluationWarnings(const EvaluationResult& result,
+                                            const DatasetManifest& manifest);
 
 }  // namespace pairdepth
