@@ -138,6 +138,55 @@ std::optional<double> FrameFlickerM(const cv::Mat& prev_pred_m, const cv::Mat& p
   return sum / static_cast<double>(count);
 }
 
+namespace {
+
+// The distance bins pooled over frames, from the first to the last that holds a pixel:
+// pixels, gross pixels and the RMSE of each bin_m-wide bin of target depth.
+std::vector<DistanceBin> PoolDistanceBins(const std::vector<FrameMetrics>& frames, double bin_m) {
+  std::vector<size_t> bin_pixels, bin_gross;
+  std::vector<double> bin_sum_sq;
+  for (const FrameMetrics& f : frames) {
+    if (f.bin_pixels.size() > bin_pixels.size()) {
+      bin_pixels.resize(f.bin_pixels.size(), 0);
+      bin_sum_sq.resize(f.bin_pixels.size(), 0.0);
+      bin_gross.resize(f.bin_pixels.size(), 0);
+    }
+    for (size_t b = 0; b < f.bin_pixels.size(); ++b) {
+      bin_pixels[b] += f.bin_pixels[b];
+      bin_sum_sq[b] += f.bin_sum_sq_m2[b];
+      if (b < f.bin_gross_pixels.size()) bin_gross[b] += f.bin_gross_pixels[b];
+    }
+  }
+  std::vector<DistanceBin> bins;
+  size_t first = 0;
+  while (first < bin_pixels.size() && bin_pixels[first] == 0) ++first;
+  for (size_t b = first; b < bin_pixels.size(); ++b) {
+    DistanceBin bin;
+    bin.min_m = static_cast<double>(b) * bin_m;
+    bin.max_m = static_cast<double>(b + 1) * bin_m;
+    bin.pixels = bin_pixels[b];
+    bin.gross_pixels = bin_gross[b];
+    if (bin.pixels > 0) bin.rmse_m = std::sqrt(bin_sum_sq[b] / static_cast<double>(bin.pixels));
+    bins.push_back(bin);
+  }
+  return bins;
+}
+
+// The mean flicker over the pairs that have one, their count and their pixels, into `a`.
+void MeanFlicker(const std::vector<std::optional<double>>& flicker_m,
+                 const std::vector<size_t>& flicker_pixels, AggregateMetrics* a) {
+  double sum_flicker = 0.0;
+  for (size_t i = 0; i < flicker_m.size(); ++i) {
+    if (!flicker_m[i]) continue;
+    sum_flicker += *flicker_m[i];
+    ++a->flicker_pairs;
+    a->flicker_pixels += flicker_pixels[i];
+  }
+  if (a->flicker_pairs > 0) a->flicker_m = sum_flicker / static_cast<double>(a->flicker_pairs);
+}
+
+}  // namespace
+
 AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
                                        const std::vector<std::optional<double>>& flicker_m,
                                        const std::vector<size_t>& flicker_pixels,
@@ -147,8 +196,6 @@ AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
   a.frames = frames.size();
   const size_t bands = options.band_edges_mm.size() + 1;
   std::vector<size_t> band_pixels(bands, 0);
-  std::vector<size_t> bin_pixels, bin_gross;
-  std::vector<double> bin_sum_sq;
   std::vector<std::optional<double>> rmse;
   double sum_mae = 0, sum_median = 0, sum_coverage = 0, sum_sq = 0;
   size_t coverage_frames = 0;
@@ -169,16 +216,6 @@ AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
     }
     for (size_t b = 0; b < bands; ++b) band_pixels[b] += f.band_pixels[b];
     a.gross_pixels += f.gross_pixels;
-    if (f.bin_pixels.size() > bin_pixels.size()) {
-      bin_pixels.resize(f.bin_pixels.size(), 0);
-      bin_sum_sq.resize(f.bin_pixels.size(), 0.0);
-      bin_gross.resize(f.bin_pixels.size(), 0);
-    }
-    for (size_t b = 0; b < f.bin_pixels.size(); ++b) {
-      bin_pixels[b] += f.bin_pixels[b];
-      bin_sum_sq[b] += f.bin_sum_sq_m2[b];
-      if (b < f.bin_gross_pixels.size()) bin_gross[b] += f.bin_gross_pixels[b];
-    }
   }
   a.rmse_m = MeanFrameRmseM(rmse);
   if (a.scored_frames > 0) {
@@ -197,26 +234,8 @@ AggregateMetrics AggregateFrameMetrics(const std::vector<FrameMetrics>& frames,
     }
     a.gross_share = static_cast<double>(a.gross_pixels) / static_cast<double>(a.pixels);
   }
-  // Bins from the first to the last that holds a pixel.
-  size_t first = 0;
-  while (first < bin_pixels.size() && bin_pixels[first] == 0) ++first;
-  for (size_t b = first; b < bin_pixels.size(); ++b) {
-    DistanceBin bin;
-    bin.min_m = static_cast<double>(b) * options.distance_bin_m;
-    bin.max_m = static_cast<double>(b + 1) * options.distance_bin_m;
-    bin.pixels = bin_pixels[b];
-    bin.gross_pixels = bin_gross[b];
-    if (bin.pixels > 0) bin.rmse_m = std::sqrt(bin_sum_sq[b] / static_cast<double>(bin.pixels));
-    a.distance_bins.push_back(bin);
-  }
-  double sum_flicker = 0.0;
-  for (size_t i = 0; i < flicker_m.size(); ++i) {
-    if (!flicker_m[i]) continue;
-    sum_flicker += *flicker_m[i];
-    ++a.flicker_pairs;
-    a.flicker_pixels += flicker_pixels[i];
-  }
-  if (a.flicker_pairs > 0) a.flicker_m = sum_flicker / static_cast<double>(a.flicker_pairs);
+  a.distance_bins = PoolDistanceBins(frames, options.distance_bin_m);
+  MeanFlicker(flicker_m, flicker_pixels, &a);
   return a;
 }
 
