@@ -196,10 +196,8 @@ std::string RmseBarChartSvg(const EvaluationResult& result) {
   for (size_t i = 0; i < result.methods.size(); ++i) {
     const MethodEvaluation& m = result.methods[i];
     const int y = static_cast<int>(i) * row_h;
-    svg << "<text x=\"" << label_w - 8 << "\" y=\"" << y + bar_h + 4
-        << "\" text-anchor=\"end\">" << HtmlEscape(m.name.size() > 22 ? m.name.substr(0, 21) + "…"
-                                                                      : m.name)
-        << "</text>\n";
+    svg << "<text x=\"" << label_w - 8 << "\" y=\"" << y + bar_h + 4 << "\" text-anchor=\"end\">"
+        << HtmlEscape(m.name.size() > 22 ? m.name.substr(0, 21) + "…" : m.name) << "</text>\n";
     const std::pair<const std::optional<double>*, const char*> bars[] = {
         {&m.common_rmse_m, "#2b6cb0"}, {&m.metrics.rmse_m, "#9ec5ea"}};
     for (int k = 0; k < 2; ++k) {
@@ -216,39 +214,42 @@ std::string RmseBarChartSvg(const EvaluationResult& result) {
   svg << "<rect x=\"" << label_w << "\" y=\"" << legend_y << "\" width=\"12\" height=\"12\" "
       << "fill=\"#2b6cb0\"/><text x=\"" << label_w + 16 << "\" y=\"" << legend_y + 11
       << "\">RMSE (mm), same pixels</text><rect x=\"" << label_w + 210 << "\" y=\"" << legend_y
-      << "\" width=\"12\" height=\"12\" fill=\"#9ec5ea\"/><text x=\"" << label_w + 226
-      << "\" y=\"" << legend_y + 11 << "\">RMSE (mm), each method's own pixels</text>\n</svg>\n";
+      << "\" width=\"12\" height=\"12\" fill=\"#9ec5ea\"/><text x=\"" << label_w + 226 << "\" y=\""
+      << legend_y + 11 << "\">RMSE (mm), each method's own pixels</text>\n</svg>\n";
   return svg.str();
 }
 
-}  // namespace
+// --- The HTML page (ReportHtml), section by section.
 
-std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options) {
+// The page's head and style, through the opening of the body and its title.
+constexpr char kHtmlHead[] =
+    "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+    "<meta name=\"viewport\" content=\"width=device-width\">"
+    "<title>pairdepth evaluation</title>\n<style>\n"
+    "body{font-family:sans-serif;margin:1.2em;color:#222;max-width:1500px}\n"
+    "table{border-collapse:collapse;margin:0.5em 0 1.2em}\n"
+    "th,td{border:1px solid #ccc;padding:3px 8px}\n"
+    "table.num td{text-align:right}table.num td:first-child{text-align:left}\n"
+    "th{background:#f0f0f0}\n"
+    ".scroll{overflow-x:auto;max-width:100%}\n"
+    "p.verdict{font-size:1.15em;background:#eef5fb;border-left:4px solid #2b6cb0;"
+    "padding:8px 12px}\n"
+    "svg.chart{width:100%;max-width:900px;height:auto;display:block;margin:0.5em 0}\n"
+    "table.grid{width:100%;table-layout:fixed;border-collapse:collapse}\n"
+    "table.grid td{border:none;padding:2px;vertical-align:top;text-align:center;"
+    "font-size:11px;overflow-wrap:anywhere}\n"
+    "table.grid td.bar{width:6%}\n"
+    "table.grid img{width:100%;height:auto;display:block}\n"
+    "table.kv{margin:0.2em 0}table.kv th{text-align:left;font-weight:normal;"
+    "background:#f7f7f7}\n"
+    "details{margin:0.6em 0}summary{font-weight:bold;cursor:pointer;font-size:1.1em}\n"
+    "dt{font-weight:bold;margin-top:0.4em}\n"
+    "p.warning{background:#fff3cd;border:1px solid #e0c060;padding:6px 10px}\n"
+    "</style></head><body>\n<h1>Depth evaluation</h1>\n";
+
+// What a person opens the page for: the verdict, the chart, the warnings and the tables.
+std::string SummaryHtml(const EvaluationResult& result) {
   std::ostringstream html;
-  html << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-          "<meta name=\"viewport\" content=\"width=device-width\">"
-          "<title>pairdepth evaluation</title>\n<style>\n"
-          "body{font-family:sans-serif;margin:1.2em;color:#222;max-width:1500px}\n"
-          "table{border-collapse:collapse;margin:0.5em 0 1.2em}\n"
-          "th,td{border:1px solid #ccc;padding:3px 8px}\n"
-          "table.num td{text-align:right}table.num td:first-child{text-align:left}\n"
-          "th{background:#f0f0f0}\n"
-          ".scroll{overflow-x:auto;max-width:100%}\n"
-          "p.verdict{font-size:1.15em;background:#eef5fb;border-left:4px solid #2b6cb0;"
-          "padding:8px 12px}\n"
-          "svg.chart{width:100%;max-width:900px;height:auto;display:block;margin:0.5em 0}\n"
-          "table.grid{width:100%;table-layout:fixed;border-collapse:collapse}\n"
-          "table.grid td{border:none;padding:2px;vertical-align:top;text-align:center;"
-          "font-size:11px;overflow-wrap:anywhere}\n"
-          "table.grid td.bar{width:6%}\n"
-          "table.grid img{width:100%;height:auto;display:block}\n"
-          "table.kv{margin:0.2em 0}table.kv th{text-align:left;font-weight:normal;"
-          "background:#f7f7f7}\n"
-          "details{margin:0.6em 0}summary{font-weight:bold;cursor:pointer;font-size:1.1em}\n"
-          "dt{font-weight:bold;margin-top:0.4em}\n"
-          "p.warning{background:#fff3cd;border:1px solid #e0c060;padding:6px 10px}\n"
-          "</style></head><body>\n<h1>Depth evaluation</h1>\n";
-  // The verdict and the chart come first: what a person opens the page for.
   html << "<p class=\"verdict\" id=\"verdict\">" << VerdictSentence(result) << "</p>\n";
   html << RmseBarChartSvg(result);
   for (const std::string& w : result.warnings) {
@@ -262,86 +263,114 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
        << ToHtml(DistanceTable(result, true)) << "</div>";
   html << "<h3>By target depth, all target pixels in the mask</h3>\n<div class=\"scroll\">"
        << ToHtml(DistanceTable(result, false)) << "</div>";
+  return html.str();
+}
 
-  // Frames: one row of depths, one of errors; the grid takes the page's width.
-  if (!result.visuals.empty()) {
-    const double error_max_mm = ErrorScaleMm(result, options);
-    bool regional = false;
-    for (const MethodEvaluation& m : result.methods) regional |= m.info.contains("region");
-    html << "<h2>Frames</h2>\n<p>Top row: LQ colour, each method's depth and the target "
-            "(one colour range per frame: the target's 2nd–98th percentile, its bar at the "
-            "end; black = no depth"
-         << (regional ? "; the filters run on the scored pixels' box grown by a few kernel radii "
-                        "only, black outside it"
-                      : "")
-         << "). Bottom row: the mask (darkened outside), each method's "
-            "|depth − target| on the scored pixels (grey: not scored) on one shared scale of 0–"
-         << FormatDouble(error_max_mm) << " mm, gross errors (off by more than "
-         << FormatDouble(100 * result.metrics_options.gross_relative)
-         << " % of the target depth) in magenta, and the target colour.</p>\n";
-    const int h = options.tile_height;
-    for (const VisualSample& v : result.visuals) {
-      const SampleImages& im = v.images;
-      const auto [lo, hi] = DepthRange(im.target_depth_m);
-      char title[256];
-      std::snprintf(title, sizeof title, "%s, LQ frame %lld (dt %+.1f ms)",
-                    v.sample.sequence.c_str(), v.sample.lq_index, v.sample.dt_s * 1e3);
-      html << "<h3>" << HtmlEscape(title) << "</h3>\n<table class=\"grid\"><tr>";
-      auto cell = [&](const cv::Mat& image, const std::string& caption,
+// One cell of a frame's grid: the caption over the image, scaled to `height`.
+std::string ImageCell(const cv::Mat& image, const std::string& caption, int height,
                       const char* css = nullptr) {
-        html << "<td" << (css ? std::string(" class=\"") + css + "\"" : std::string()) << ">"
-             << HtmlEscape(caption) << "<br><img alt=\"" << HtmlEscape(caption) << "\" src=\""
-             << PngDataUri(ScaleToHeight(image, h)) << "\"></td>";
-      };
-      cell(im.lq_color, "LQ colour");
-      for (size_t m = 0; m < result.methods.size(); ++m) {
-        cell(ColorizeDepth(v.predictions_m[m], lo, hi), result.methods[m].name);
-      }
-      cell(ColorizeDepth(im.target_depth_m, lo, hi), "target");
-      char top[32], bottom[32];
-      std::snprintf(top, sizeof top, "%.2f m", hi);
-      std::snprintf(bottom, sizeof bottom, "%.2f m", lo);
-      // About 3:4 so that, in its narrow column, the bar is as tall as the depth tiles.
-      cell(ColorBar(h, std::max(12, h / 12), cv::COLORMAP_TURBO, top, bottom,
-                    std::max(48, 3 * h / 4 - std::max(12, h / 12) - 6)),
-           "depth", "bar");
-      html << "</tr>\n<tr>";
-      cv::Mat masked = im.lq_color.clone();
-      if (!im.mask.empty()) {
-        cv::Mat dim = masked * 0.35;
-        dim.copyTo(masked, im.mask == 0);
-      }
-      cell(masked, "mask");
-      for (size_t m = 0; m < result.methods.size(); ++m) {
-        cv::Mat error;
-        cv::absdiff(v.predictions_m[m], im.target_depth_m, error);
-        const cv::Mat valid = ScoredMask(v.predictions_m[m], im);
-        const std::optional<double> rmse =
-            FrameRmseM(v.predictions_m[m], im.target_depth_m, im.mask);
-        // The bar's labels are drawn at the map's size: scale the map first so they stay
-        // legible. Gross errors (another surface) in magenta over the heat-map.
-        const cv::Mat gross =
-            valid & (error > im.target_depth_m * result.metrics_options.gross_relative);
-        const int gross_count = cv::countNonZero(gross), scored = cv::countNonZero(valid);
-        cv::Mat error_big, valid_big, gross_big;
-        const cv::Size size(std::max(1, error.cols * h / error.rows), h);
-        cv::resize(error, error_big, size, 0, 0, cv::INTER_NEAREST);
-        cv::resize(valid, valid_big, size, 0, 0, cv::INTER_NEAREST);
-        cv::resize(gross, gross_big, size, 0, 0, cv::INTER_NEAREST);
-        cv::Mat heat = ColorizeError(error_big, valid_big, error_max_mm * 1e-3, 1e3, "mm");
-        cv::Mat gross_in_heat(heat.size(), CV_8UC1, cv::Scalar(0));
-        gross_big.copyTo(gross_in_heat(cv::Rect(0, 0, gross_big.cols, gross_big.rows)));
-        heat.setTo(cv::Scalar(255, 0, 255), gross_in_heat);
-        cell(heat, "|" + result.methods[m].name + " − target|, RMSE " + Mm(rmse, 1) +
-                       " mm, gross " +
-                       GrossPercent(static_cast<size_t>(gross_count), static_cast<size_t>(scored)));
-      }
-      cell(im.target_color, "target colour");
-      html << "<td class=\"bar\"></td></tr></table>\n";
-    }
-  }
+  std::ostringstream html;
+  html << "<td" << (css ? std::string(" class=\"") + css + "\"" : std::string()) << ">"
+       << HtmlEscape(caption) << "<br><img alt=\"" << HtmlEscape(caption) << "\" src=\""
+       << PngDataUri(ScaleToHeight(image, height)) << "\"></td>";
+  return html.str();
+}
 
-  // Loss curves.
+// The cell of one method's |depth − target| on one frame: the heat-map on the scored
+// pixels (grey elsewhere) on the scale 0..error_max_mm, gross errors (off by more than
+// gross_relative x the target depth) in magenta, captioned with its RMSE and gross share.
+std::string ErrorCell(const cv::Mat& pred_m, const SampleImages& im, const std::string& name,
+                      int height, double error_max_mm, double gross_relative) {
+  cv::Mat error;
+  cv::absdiff(pred_m, im.target_depth_m, error);
+  const cv::Mat valid = ScoredMask(pred_m, im);
+  const std::optional<double> rmse = FrameRmseM(pred_m, im.target_depth_m, im.mask);
+  // The bar's labels are drawn at the map's size: scale the map first so they stay
+  // legible. Gross errors (another surface) in magenta over the heat-map.
+  const cv::Mat gross = valid & (error > im.target_depth_m * gross_relative);
+  const int gross_count = cv::countNonZero(gross), scored = cv::countNonZero(valid);
+  cv::Mat error_big, valid_big, gross_big;
+  const cv::Size size(std::max(1, error.cols * height / error.rows), height);
+  cv::resize(error, error_big, size, 0, 0, cv::INTER_NEAREST);
+  cv::resize(valid, valid_big, size, 0, 0, cv::INTER_NEAREST);
+  cv::resize(gross, gross_big, size, 0, 0, cv::INTER_NEAREST);
+  cv::Mat heat = ColorizeError(error_big, valid_big, error_max_mm * 1e-3, 1e3, "mm");
+  cv::Mat gross_in_heat(heat.size(), CV_8UC1, cv::Scalar(0));
+  gross_big.copyTo(gross_in_heat(cv::Rect(0, 0, gross_big.cols, gross_big.rows)));
+  heat.setTo(cv::Scalar(255, 0, 255), gross_in_heat);
+  return ImageCell(heat,
+                   "|" + name + " − target|, RMSE " + Mm(rmse, 1) + " mm, gross " +
+                       GrossPercent(static_cast<size_t>(gross_count), static_cast<size_t>(scored)),
+                   height);
+}
+
+// One frame's grid: LQ colour, each method's depth, the target and the depth bar on top;
+// the mask, each method's error (ErrorCell) and the target colour below.
+std::string FrameGridHtml(const VisualSample& v, const EvaluationResult& result, int h,
+                          double error_max_mm) {
+  const SampleImages& im = v.images;
+  const auto [lo, hi] = DepthRange(im.target_depth_m);
+  char title[256];
+  std::snprintf(title, sizeof title, "%s, LQ frame %lld (dt %+.1f ms)", v.sample.sequence.c_str(),
+                v.sample.lq_index, v.sample.dt_s * 1e3);
+  std::ostringstream html;
+  html << "<h3>" << HtmlEscape(title) << "</h3>\n<table class=\"grid\"><tr>";
+  html << ImageCell(im.lq_color, "LQ colour", h);
+  for (size_t m = 0; m < result.methods.size(); ++m) {
+    html << ImageCell(ColorizeDepth(v.predictions_m[m], lo, hi), result.methods[m].name, h);
+  }
+  html << ImageCell(ColorizeDepth(im.target_depth_m, lo, hi), "target", h);
+  char top[32], bottom[32];
+  std::snprintf(top, sizeof top, "%.2f m", hi);
+  std::snprintf(bottom, sizeof bottom, "%.2f m", lo);
+  // About 3:4 so that, in its narrow column, the bar is as tall as the depth tiles.
+  html << ImageCell(ColorBar(h, std::max(12, h / 12), cv::COLORMAP_TURBO, top, bottom,
+                             std::max(48, 3 * h / 4 - std::max(12, h / 12) - 6)),
+                    "depth", h, "bar");
+  html << "</tr>\n<tr>";
+  cv::Mat masked = im.lq_color.clone();
+  if (!im.mask.empty()) {
+    cv::Mat dim = masked * 0.35;
+    dim.copyTo(masked, im.mask == 0);
+  }
+  html << ImageCell(masked, "mask", h);
+  for (size_t m = 0; m < result.methods.size(); ++m) {
+    html << ErrorCell(v.predictions_m[m], im, result.methods[m].name, h, error_max_mm,
+                      result.metrics_options.gross_relative);
+  }
+  html << ImageCell(im.target_color, "target colour", h);
+  html << "<td class=\"bar\"></td></tr></table>\n";
+  return html.str();
+}
+
+// The frames kept for pictures: what the tiles show, then one grid per frame; the grid
+// takes the page's width. Empty without visual samples.
+std::string FramesHtml(const EvaluationResult& result, const ReportOptions& options) {
+  if (result.visuals.empty()) return "";
+  const double error_max_mm = ErrorScaleMm(result, options);
+  bool regional = false;
+  for (const MethodEvaluation& m : result.methods) regional |= m.info.contains("region");
+  std::ostringstream html;
+  html << "<h2>Frames</h2>\n<p>Top row: LQ colour, each method's depth and the target "
+          "(one colour range per frame: the target's 2nd–98th percentile, its bar at the "
+          "end; black = no depth"
+       << (regional ? "; the filters run on the scored pixels' box grown by a few kernel radii "
+                      "only, black outside it"
+                    : "")
+       << "). Bottom row: the mask (darkened outside), each method's "
+          "|depth − target| on the scored pixels (grey: not scored) on one shared scale of 0–"
+       << FormatDouble(error_max_mm) << " mm, gross errors (off by more than "
+       << FormatDouble(100 * result.metrics_options.gross_relative)
+       << " % of the target depth) in magenta, and the target colour.</p>\n";
+  for (const VisualSample& v : result.visuals) {
+    html << FrameGridHtml(v, result, options.tile_height, error_max_mm);
+  }
+  return html.str();
+}
+
+// The loss curves of every model folder (ModelDirs); empty when there is none.
+std::string TrainingCurvesHtml(const EvaluationResult& result, const ReportOptions& options) {
+  std::ostringstream html;
   bool curves_header = false;
   for (const fs::path& dir : ModelDirs(result, options)) {
     if (!curves_header) {
@@ -357,8 +386,12 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
     html << "<p><img style=\"max-width:100%;height:auto\" alt=\"training curves\" src=\""
          << PngDataUri(PlotTrainingLog(log, dir.filename().string())) << "\"></p>\n";
   }
+  return html.str();
+}
 
-  // The details, collapsed: the run's settings, the methods' tuned parameters, the terms.
+// The details, collapsed: the run's settings, the methods' tuned parameters, the terms.
+std::string DetailsHtml(const EvaluationResult& result, const ReportOptions& options) {
+  std::ostringstream html;
   html << "<h2>Details</h2>\n<details><summary>Run settings</summary>\n<table class=\"kv\">"
        << "<tr><th>split</th><td>" << HtmlEscape(FoldsText(result.folds)) << "</td></tr>"
        << "<tr><th>samples</th><td>" << result.samples.size() << " evaluated of "
@@ -381,8 +414,15 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
   for (const auto& [term, text] : MetricDefinitions(result.metrics_options)) {
     html << "<dt>" << HtmlEscape(term) << "</dt><dd>" << HtmlEscape(text) << "</dd>\n";
   }
-  html << "</dl></details>\n</body></html>\n";
+  html << "</dl></details>\n";
   return html.str();
+}
+
+}  // namespace
+
+std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options) {
+  return kHtmlHead + SummaryHtml(result) + FramesHtml(result, options) +
+         TrainingCurvesHtml(result, options) + DetailsHtml(result, options) + "</body></html>\n";
 }
 
 void WriteReport(const EvaluationResult& result, const ReportOptions& options,
