@@ -120,25 +120,163 @@ struct FrameLoop {
   std::function<Json()> provenance;  // called after the last frame: NAME.json's own fields
 };
 
-// The frame loop shared by single-frame and streaming inference and the filters.
-DenoiseReport RunFrameLoop(const FrameLoop& loop, const Recording& in, const fs::path& out,
-                           const DenoiseOptions& options) {
-  THROW_CHECK_GT(in.NumFrames(), size_t{0});
+// Fails when `out` is the input recording, or is taken and not `force`.
+void CheckOutputFolder(const Recording& in, const fs::path& out, bool force) {
   std::error_code ec;
   if (fs::exists(out) && fs::equivalent(in.root(), out, ec)) {
     THROW_INPUT_ERROR << out.string() << ": --out is the input recording; write to another folder";
   }
-  CheckOutputPathFree(out, options.force);
-  DenoiseReport report;
-  if (loop.masks) {
-    report.mask = ResolveMaskSettings(loop.training_mask, options.mask, options.mask_dir);
-  } else {
-    report.mask.source = MaskSource::kNone;
+  CheckOutputPathFree(out, force);
+}
+
+// The masks the loop makes: options.mask over the training mask (ResolveMaskSettings), or
+// none for a loop without masks. With a mask folder, every frame's mask must be there
+// before the first minute of inference is spent.
+MaskSettings LoopMaskSettings(const FrameLoop& loop, const Recording& in,
+                              const DenoiseOptions& options) {
+  if (!loop.masks) {
+    MaskSettings none;
+    none.source = MaskSource::kNone;
+    return none;
   }
-  if (loop.masks && report.mask.source == MaskSource::kFolder) {
-    // Every frame's mask must be there before the first minute of inference is spent.
+  const MaskSettings mask = ResolveMaskSettings(loop.training_mask, options.mask, options.mask_dir);
+  if (mask.source == MaskSource::kFolder) {
     for (size_t i = 0; i < in.NumFrames(); ++i) MaskFileOrThrow(options.mask_dir, in, i);
   }
+  return mask;
+}
+
+// What the frame loop reads from and writes to, fixed for the whole recording.
+struct FrameIo {
+  const Recording& in;
+  const FrameLoop& loop;
+  const MaskSettings& mask;  // as resolved (LoopMaskSettings)
+  const fs::path& mask_dir;
+  const LqColorRegistration& color_view;
+  bool copy_color;  // colour files copied unchanged, else the decoded colour written as PNG
+  RecordingWriter& writer;
+};
+
+// Reads frames [begin, end) in parallel into `slots`: the depth, the colour in the depth
+// view (when the loop takes it), the colour to write (when not copied) and the mask; each
+// frame's mask share into `mask_share` (1 without masks).
+void ReadSlots(const FrameIo& io, size_t begin, size_t end, std::vector<Slot>* slots,
+               std::vector<double>* mask_share) {
+  slots->resize(end - begin);
+  ParallelFor(begin, end, [&](size_t i) {
+    Slot& s = (*slots)[i - begin];
+    RgbdFrame frame = io.in.ReadFrame(i);
+    s.depth_m = frame.depth_m;
+    if (io.loop.color_view) s.color_view = io.color_view.InDepthView(frame.color, frame.depth_m);
+    if (!io.copy_color) s.color = frame.color;
+    if (io.loop.masks) {
+      s.mask = MakeMask(io.mask, io.mask_dir, io.in, i, frame.depth_m);
+      (*mask_share)[i] = MaskShare(s.mask);
+    } else {
+      (*mask_share)[i] = 1.0;
+    }
+  });
+}
+
+// Writes the denoised depth of `slots` (frames begin, begin + 1, ...) in parallel, with
+// their colour, and frees the slots.
+void WriteSlots(const FrameIo& io, size_t begin, std::vector<Slot>* slots) {
+  ParallelFor(begin, begin + slots->size(), [&](size_t i) {
+    Slot& s = (*slots)[i - begin];
+    if (io.copy_color) {
+      io.writer.WriteFrameCopyingColor(i, io.in.ColorPath(i), s.denoised_m);
+    } else {
+      io.writer.WriteFrame(i, s.color, s.denoised_m);
+    }
+  });
+  slots->clear();
+  slots->shrink_to_fit();
+}
+
+// Runs the loop's function on `slots` (frames begin, begin + 1, ...): on several at once
+// for a concurrent loop, else in order. Depth beyond max_depth_m becomes a hole; each
+// frame's share of valid depth goes into `valid_share`. Returns the seconds it took.
+double ProcessSlots(const FrameLoop& loop, const Recording& in, size_t begin, bool apply_mask,
+                    float max_depth_m, std::vector<Slot>* slots, std::vector<double>* valid_share,
+                    ProgressBar* progress) {
+  const auto one = [&](size_t j) {
+    Slot& s = (*slots)[j];
+    s.denoised_m =
+        loop.fn(s.color_view, s.depth_m, s.mask, in.frames()[begin + j].timestamp_s, apply_mask);
+    s.denoised_m.setTo(0.0f, s.denoised_m > max_depth_m);
+    (*valid_share)[begin + j] =
+        static_cast<double>(cv::countNonZero(s.denoised_m > 0.0f)) / s.denoised_m.total();
+    progress->Advance();
+  };
+  const auto start = std::chrono::steady_clock::now();
+  if (loop.concurrent) {
+    ParallelFor(0, slots->size(), one);
+  } else {
+    for (size_t j = 0; j < slots->size(); ++j) one(j);
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// Every frame through the loop's function and into the writer, in chunks: while the
+// function runs on chunk k, another thread writes chunk k-1 and reads chunk k+1 (decoding,
+// colour registration and masks in parallel), so file work hides behind inference. Fills
+// each frame's mask and valid shares; returns the seconds spent in the function.
+double RunChunks(const FrameIo& io, bool apply_mask, float max_depth_m, ProgressBar* progress,
+                 std::vector<double>* mask_share, std::vector<double>* valid_share) {
+  const size_t n = io.in.NumFrames();
+  const size_t chunk = static_cast<size_t>(std::max(2, 2 * GetNumThreads()));
+  const size_t num_chunks = (n + chunk - 1) / chunk;
+  std::vector<std::vector<Slot>> chunks(num_chunks);
+  const auto read_chunk = [&](size_t k) {
+    ReadSlots(io, k * chunk, std::min(n, k * chunk + chunk), &chunks[k], mask_share);
+  };
+  const auto write_chunk = [&](size_t k) { WriteSlots(io, k * chunk, &chunks[k]); };
+  double inference_seconds = 0.0;
+  read_chunk(0);
+  for (size_t k = 0; k < num_chunks; ++k) {
+    std::future<void> pending_io = std::async(std::launch::async, [&, k] {
+      if (k > 0) write_chunk(k - 1);
+      if (k + 1 < num_chunks) read_chunk(k + 1);
+    });
+    try {
+      inference_seconds += ProcessSlots(io.loop, io.in, k * chunk, apply_mask, max_depth_m,
+                                        &chunks[k], valid_share, progress);
+    } catch (...) {
+      pending_io.wait();  // the I/O thread uses this chunk's neighbours; let it stop first
+      throw;
+    }
+    pending_io.get();  // rethrows a read or write error
+  }
+  write_chunk(num_chunks - 1);
+  return inference_seconds;
+}
+
+// NAME.json beside the frames: what made this recording (the source, the masks, the
+// loop's own provenance).
+Json ProvenanceRecord(const FrameLoop& loop, const Recording& in, const DenoiseReport& report,
+                      const DenoiseOptions& options) {
+  Json record{{"format", "pairdepth-" + loop.name},
+              {"source", fs::absolute(in.root()).lexically_normal().string()},
+              {"frames", report.frames}};
+  if (loop.masks) {
+    Json mask = MaskSettingsToJson(report.mask);
+    if (report.mask.source == MaskSource::kFolder) {
+      mask["mask_dir"] = fs::absolute(options.mask_dir).lexically_normal().string();
+    }
+    record["mask"] = mask;
+    record["full_frame"] = options.full_frame;
+  }
+  record.update(loop.provenance());
+  return record;
+}
+
+// The frame loop shared by single-frame and streaming inference and the filters.
+DenoiseReport RunFrameLoop(const FrameLoop& loop, const Recording& in, const fs::path& out,
+                           const DenoiseOptions& options) {
+  THROW_CHECK_GT(in.NumFrames(), size_t{0});
+  CheckOutputFolder(in, out, options.force);
+  DenoiseReport report;
+  report.mask = LoopMaskSettings(loop, in, options);
   const RecordingMetadata& meta = in.metadata();
   const LqColorRegistration color_view(meta);
 
@@ -154,81 +292,14 @@ DenoiseReport RunFrameLoop(const FrameLoop& loop, const Recording& in, const fs:
   writer.DeclareFrames(in.Timestamps(), indices);
   // The most a depth PNG holds in this unit; deeper predictions become holes.
   const float max_depth_m = static_cast<float>(65535.0 * meta.depth_unit_m);
-  const bool apply_mask = !options.full_frame;
 
-  // Frames go through in chunks: while the network runs on chunk k, another thread writes
-  // chunk k-1 and reads chunk k+1 (decoding, colour registration and masks in parallel),
-  // so file work hides behind inference.
   const size_t n = in.NumFrames();
-  const size_t chunk = static_cast<size_t>(std::max(2, 2 * GetNumThreads()));
-  const size_t num_chunks = (n + chunk - 1) / chunk;
-  std::vector<std::vector<Slot>> chunks(num_chunks);
+  const FrameIo io{in, loop, report.mask, options.mask_dir, color_view, copy_color, writer};
   std::vector<double> mask_share(n, 0.0), valid_share(n, 0.0);
-  const auto read_chunk = [&](size_t k) {
-    const size_t begin = k * chunk, end = std::min(n, begin + chunk);
-    chunks[k].resize(end - begin);
-    ParallelFor(begin, end, [&](size_t i) {
-      Slot& s = chunks[k][i - begin];
-      RgbdFrame frame = in.ReadFrame(i);
-      s.depth_m = frame.depth_m;
-      if (loop.color_view) s.color_view = color_view.InDepthView(frame.color, frame.depth_m);
-      if (!copy_color) s.color = frame.color;
-      if (loop.masks) {
-        s.mask = MakeMask(report.mask, options.mask_dir, in, i, frame.depth_m);
-        mask_share[i] = MaskShare(s.mask);
-      } else {
-        mask_share[i] = 1.0;
-      }
-    });
-  };
-  const auto write_chunk = [&](size_t k) {
-    const size_t begin = k * chunk;
-    ParallelFor(begin, begin + chunks[k].size(), [&](size_t i) {
-      Slot& s = chunks[k][i - begin];
-      if (copy_color) {
-        writer.WriteFrameCopyingColor(i, in.ColorPath(i), s.denoised_m);
-      } else {
-        writer.WriteFrame(i, s.color, s.denoised_m);
-      }
-    });
-    chunks[k].clear();
-    chunks[k].shrink_to_fit();
-  };
-
   ProgressBar progress(loop.progress_label, n, "frames");
   const auto start = std::chrono::steady_clock::now();
-  read_chunk(0);
-  for (size_t k = 0; k < num_chunks; ++k) {
-    std::future<void> io = std::async(std::launch::async, [&, k] {
-      if (k > 0) write_chunk(k - 1);
-      if (k + 1 < num_chunks) read_chunk(k + 1);
-    });
-    try {
-      const auto one = [&](size_t j) {
-        Slot& s = chunks[k][j];
-        s.denoised_m = loop.fn(s.color_view, s.depth_m, s.mask,
-                               in.frames()[k * chunk + j].timestamp_s, apply_mask);
-        s.denoised_m.setTo(0.0f, s.denoised_m > max_depth_m);
-        valid_share[k * chunk + j] =
-            static_cast<double>(cv::countNonZero(s.denoised_m > 0.0f)) / s.denoised_m.total();
-        progress.Advance();
-      };
-      const auto inference_start = std::chrono::steady_clock::now();
-      if (loop.concurrent) {
-        ParallelFor(0, chunks[k].size(), one);
-      } else {
-        for (size_t j = 0; j < chunks[k].size(); ++j) one(j);
-      }
-      report.inference_seconds +=
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - inference_start)
-              .count();
-    } catch (...) {
-      io.wait();  // the I/O thread uses this chunk's neighbours; let it stop first
-      throw;
-    }
-    io.get();  // rethrows a read or write error
-  }
-  write_chunk(num_chunks - 1);
+  report.inference_seconds =
+      RunChunks(io, !options.full_frame, max_depth_m, &progress, &mask_share, &valid_share);
   progress.Finish();
   report.frames = n;
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -237,21 +308,8 @@ DenoiseReport RunFrameLoop(const FrameLoop& loop, const Recording& in, const fs:
     report.mean_mask_share += mask_share[i] / n;
     report.mean_valid_share += valid_share[i] / n;
   }
-
-  // Provenance beside the frames: what made this recording.
-  Json record{{"format", "pairdepth-" + loop.name},
-              {"source", fs::absolute(in.root()).lexically_normal().string()},
-              {"frames", n}};
-  if (loop.masks) {
-    Json mask = MaskSettingsToJson(report.mask);
-    if (report.mask.source == MaskSource::kFolder) {
-      mask["mask_dir"] = fs::absolute(options.mask_dir).lexically_normal().string();
-    }
-    record["mask"] = mask;
-    record["full_frame"] = options.full_frame;
-  }
-  record.update(loop.provenance());
-  WriteJsonFile(writer.staging_path() / (loop.name + ".json"), record, false);
+  WriteJsonFile(writer.staging_path() / (loop.name + ".json"),
+                ProvenanceRecord(loop, in, report, options), false);
   writer.Finish();
   return report;
 }
@@ -282,8 +340,8 @@ DenoiseReport DenoiseRecordingTemporal(TemporalDenoiser& denoiser, const Recordi
   if (!rate.empty()) spdlog::warn("{}: {}", in.root().string(), rate);
   FrameLoop loop;
   loop.name = loop.progress_label = "denoise";
-  loop.fn = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask,
-                double timestamp_s, bool apply_mask) {
+  loop.fn = [&](const cv::Mat& color, const cv::Mat& depth, const cv::Mat& mask, double timestamp_s,
+                bool apply_mask) {
     return denoiser.Next(color, depth, mask, timestamp_s, apply_mask);
   };
   loop.training_mask = denoiser.training_mask();
