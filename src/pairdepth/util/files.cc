@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/json.h"
 
 namespace fs = std::filesystem;
 
@@ -141,6 +142,109 @@ void StagedDirectory::Commit() {
   }
   committed_ = true;
   if (!backup.empty()) fs::remove_all(backup, ec);
+}
+
+fs::path ResumableDirectory::PartialPath(const fs::path& final_path) {
+  fs::path partial = final_path;
+  partial += ".partial";
+  return partial;
+}
+
+Leftover ResumableDirectory::Inspect(const fs::path& final_path, const Json& key,
+                                     const std::string& key_file) {
+  const fs::path partial = PartialPath(final_path);
+  std::error_code ec;
+  if (!fs::exists(partial, ec)) return Leftover::kNone;
+  if (fs::is_directory(partial, ec) && fs::is_empty(partial, ec)) return Leftover::kNone;
+  if (!fs::is_regular_file(partial / key_file, ec)) return Leftover::kNoKey;
+  try {
+    return ReadJsonFile(partial / key_file) == key ? Leftover::kSameKey : Leftover::kOtherKey;
+  } catch (const InputError&) {
+    return Leftover::kNoKey;  // unreadable: not a key this class wrote
+  }
+}
+
+ResumableDirectory::ResumableDirectory(fs::path final_path, Json key,
+                                       ResumableDirectoryOptions options)
+    : final_path_(std::move(final_path)), key_(std::move(key)), options_(std::move(options)) {
+  if (final_path_.filename().empty()) final_path_ = final_path_.parent_path();
+  partial_path_ = PartialPath(final_path_);
+  CheckOutputPathFree(final_path_, options_.force);
+  const Leftover leftover = Inspect(final_path_, key_, options_.key_file);
+  const bool explicit_mode = options_.policy == ResumePolicy::kExplicit;
+  bool discard = false;
+  if (explicit_mode && options_.resume) {
+    if (leftover == Leftover::kNone) {
+      THROW_INPUT_ERROR << "--resume: no unfinished run at " << partial_path_.string();
+    }
+    if (leftover == Leftover::kOtherKey) {
+      THROW_INPUT_ERROR << partial_path_.string() << " " << options_.other_key_refusal;
+    }
+    if (leftover == Leftover::kNoKey) {
+      THROW_INPUT_ERROR << partial_path_.string() << " " << options_.unfinished_refusal;
+    }
+    resumed_ = true;
+  } else if (explicit_mode) {
+    if (leftover != Leftover::kNone && !options_.force) {
+      THROW_INPUT_ERROR << partial_path_.string() << " " << options_.unfinished_refusal;
+    }
+    discard = true;
+  } else if (options_.policy == ResumePolicy::kAutomatic) {
+    resumed_ = leftover == Leftover::kSameKey;
+    if (leftover == Leftover::kNoKey || leftover == Leftover::kOtherKey) {
+      if (!options_.force) {
+        THROW_INPUT_ERROR << partial_path_.string() << " " << options_.other_key_refusal;
+      }
+      discard = true;
+    }
+  } else {
+    discard = true;  // kRestart
+  }
+  std::error_code ec;
+  // An empty leftover counts as none (Inspect): remove it as well.
+  if (!resumed_ && (discard || leftover == Leftover::kNone)) fs::remove_all(partial_path_, ec);
+  if (!resumed_) Create();
+}
+
+void ResumableDirectory::Create() const {
+  // The folder appears with its key or not at all: a kill in between leaves only
+  // "<partial>.new", ours, removed here next time.
+  fs::path fresh = partial_path_;
+  fresh += ".new";
+  std::error_code ec;
+  fs::remove_all(fresh, ec);
+  const fs::path key_path = fresh / options_.key_file;
+  fs::create_directories(key_path.parent_path(), ec);
+  if (ec) {
+    THROW_INPUT_ERROR << fresh.string() << ": cannot create folder (" << ec.message() << ")";
+  }
+  WriteJsonFile(key_path, key_, true);
+  fs::rename(fresh, partial_path_, ec);
+  if (ec) {
+    THROW_INPUT_ERROR << "cannot move " << fresh.string() << " to " << partial_path_.string()
+                      << ": " << ec.message();
+  }
+}
+
+ResumableDirectory::~ResumableDirectory() {
+  if (!committed_ && options_.policy == ResumePolicy::kRestart) {
+    std::error_code ec;
+    fs::remove_all(partial_path_, ec);
+  }
+}
+
+void ResumableDirectory::Commit() {
+  THROW_CHECK(!committed_);
+  std::error_code ec;
+  fs::remove(partial_path_ / options_.key_file, ec);
+  CheckOutputPathFree(final_path_, options_.force);  // someone made it while we worked
+  if (fs::exists(final_path_, ec)) fs::remove_all(final_path_, ec);
+  fs::rename(partial_path_, final_path_, ec);
+  if (ec) {
+    THROW_INPUT_ERROR << "cannot move " << partial_path_.string() << " to " << final_path_.string()
+                      << ": " << ec.message();
+  }
+  committed_ = true;
 }
 
 }  // namespace pairdepth

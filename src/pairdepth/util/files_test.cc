@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/json.h"
 #include "pairdepth/util/testing.h"
 
 namespace fs = std::filesystem;
@@ -325,6 +326,175 @@ TEST(StagedDirectoryTest, TwoStagedFoldersForDifferentOutputsDoNotCollide) {
   EXPECT_EQ(ReadFileBytes(dir / "a" / "x"), "a");
   EXPECT_EQ(ReadFileBytes(dir / "b" / "x"), "b");
   EXPECT_EQ(ListNames(dir.path()), (Names{"a", "b"}));
+}
+
+// ---------------------------------------------------------------------------------------------
+// ResumableDirectory
+
+const Json kKeyA = {{"options", {{"steps", 10}}}};
+const Json kKeyB = {{"options", {{"steps", 20}}}};
+
+ResumableDirectoryOptions Policy(ResumePolicy policy, bool force = false, bool resume = false) {
+  ResumableDirectoryOptions o;
+  o.policy = policy;
+  o.force = force;
+  o.resume = resume;
+  o.other_key_refusal = "is of another key";
+  o.unfinished_refusal = "is unfinished";
+  return o;
+}
+
+// A run of `key` that stops after writing `file` (as a kill would: the leftover stays).
+void StopARun(const fs::path& out, const Json& key, ResumePolicy policy, const std::string& file) {
+  ResumableDirectory run(out, key, Policy(policy));
+  WriteTestFile(run.path() / file, "work");
+}
+
+TEST(ResumableDirectoryTest, WorksUnderPartialWithItsKeyFromTheStart) {
+  ScopedTempDir dir;
+  ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kAutomatic));
+  EXPECT_EQ(run.path(), dir / "out.partial");
+  EXPECT_EQ(ResumableDirectory::PartialPath(dir / "out"), dir / "out.partial");
+  EXPECT_FALSE(run.resumed());
+  EXPECT_EQ(ListNames(dir.path()), (Names{"out.partial"}));
+  EXPECT_EQ(ReadJsonFile(run.path() / "resume_key.json"), kKeyA);
+  EXPECT_EQ(ResumableDirectory::Inspect(dir / "out", kKeyA), Leftover::kSameKey);
+  EXPECT_EQ(ResumableDirectory::Inspect(dir / "out", kKeyB), Leftover::kOtherKey);
+  EXPECT_EQ(ResumableDirectory::Inspect(dir / "elsewhere", kKeyA), Leftover::kNone);
+}
+
+TEST(ResumableDirectoryTest, CommitRemovesTheKeyAndReplacesTheFinalFolder) {
+  ScopedTempDir dir;
+  WriteTestFile(dir / "out" / "old.txt", "old");
+  ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kAutomatic, /*force=*/true));
+  WriteTestFile(run.path() / "new.txt", "new");
+  EXPECT_EQ(ListNames(dir / "out"), (Names{"old.txt"}));  // untouched until Commit
+  run.Commit();
+  EXPECT_EQ(ListNames(dir / "out"), (Names{"new.txt"}));
+  EXPECT_EQ(ListNames(dir.path()), (Names{"out"}));
+  EXPECT_THROW(run.Commit(), CheckError);
+}
+
+TEST(ResumableDirectoryTest, AnExistingFinalFolderNeedsForce) {
+  ScopedTempDir dir;
+  fs::create_directory(dir / "out");
+  const std::string message = InputErrorMessage(
+      [&] { ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kAutomatic)); });
+  EXPECT_NE(message.find((dir / "out").string() + " already exists; pass --force"),
+            std::string::npos)
+      << message;
+  EXPECT_EQ(ListNames(dir.path()), (Names{"out"}));
+}
+
+TEST(ResumableDirectoryTest, AutomaticResumesTheSameKey) {
+  ScopedTempDir dir;
+  StopARun(dir / "out", kKeyA, ResumePolicy::kAutomatic, "done.txt");
+  ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kAutomatic));
+  EXPECT_TRUE(run.resumed());
+  EXPECT_EQ(ReadFileBytes(run.path() / "done.txt"), "work");
+  run.Commit();
+  EXPECT_EQ(ListNames(dir / "out"), (Names{"done.txt"}));
+}
+
+TEST(ResumableDirectoryTest, AutomaticRefusesAnotherKeyNamingTheFolderUnlessForced) {
+  ScopedTempDir dir;
+  StopARun(dir / "out", kKeyA, ResumePolicy::kAutomatic, "done.txt");
+  const std::string message = InputErrorMessage(
+      [&] { ResumableDirectory run(dir / "out", kKeyB, Policy(ResumePolicy::kAutomatic)); });
+  EXPECT_NE(message.find((dir / "out.partial").string() + " is of another key"), std::string::npos)
+      << message;
+  EXPECT_TRUE(fs::exists(dir / "out.partial" / "done.txt"));  // refused: left as it was
+  ResumableDirectory run(dir / "out", kKeyB, Policy(ResumePolicy::kAutomatic, /*force=*/true));
+  EXPECT_FALSE(run.resumed());
+  EXPECT_EQ(ListNames(run.path()), (Names{"resume_key.json"}));  // started over
+  EXPECT_EQ(ReadJsonFile(run.path() / "resume_key.json"), kKeyB);
+}
+
+TEST(ResumableDirectoryTest, AutomaticTreatsAFolderWithoutAKeyAsAnotherRun) {
+  ScopedTempDir dir;
+  WriteTestFile(dir / "out.partial" / "stray.txt", "?");
+  EXPECT_EQ(ResumableDirectory::Inspect(dir / "out", kKeyA), Leftover::kNoKey);
+  EXPECT_NE(InputErrorMessage([&] {
+              ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kAutomatic));
+            }).find("is of another key"),
+            std::string::npos);
+  WriteTestFile(dir / "out.partial" / "resume_key.json", "{not json");
+  EXPECT_EQ(ResumableDirectory::Inspect(dir / "out", kKeyA), Leftover::kNoKey);
+}
+
+TEST(ResumableDirectoryTest, ALeftoverNewFolderOrAnEmptyPartialIsRemoved) {
+  ScopedTempDir dir;
+  // A kill between making "<partial>.new" and renaming it, and an empty partial folder.
+  WriteTestFile(dir / "out.partial.new" / "resume_key.json", kKeyB.dump());
+  fs::create_directory(dir / "out.partial");
+  EXPECT_EQ(ResumableDirectory::Inspect(dir / "out", kKeyA), Leftover::kNone);
+  ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kAutomatic));
+  EXPECT_FALSE(run.resumed());
+  EXPECT_EQ(ListNames(dir.path()), (Names{"out.partial"}));
+  EXPECT_EQ(ReadJsonFile(run.path() / "resume_key.json"), kKeyA);
+}
+
+TEST(ResumableDirectoryTest, RestartStartsOverAndRemovesAnUncommittedFolder) {
+  ScopedTempDir dir;
+  WriteTestFile(dir / "out.partial" / "old.txt", "old");
+  {
+    ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kRestart));
+    EXPECT_FALSE(run.resumed());
+    EXPECT_EQ(ListNames(run.path()), (Names{"resume_key.json"}));
+  }
+  EXPECT_EQ(ListNames(dir.path()), Names{});  // it could not be continued anyway
+  {
+    ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kRestart));
+    WriteTestFile(run.path() / "model.txt", "m");
+    run.Commit();
+  }
+  EXPECT_EQ(ListNames(dir / "out"), (Names{"model.txt"}));
+}
+
+TEST(ResumableDirectoryTest, ExplicitRefusesALeftoverWithoutResume) {
+  ScopedTempDir dir;
+  StopARun(dir / "out", kKeyA, ResumePolicy::kExplicit, "checkpoint.txt");
+  const std::string message = InputErrorMessage(
+      [&] { ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kExplicit)); });
+  EXPECT_NE(message.find((dir / "out.partial").string() + " is unfinished"), std::string::npos)
+      << message;
+  EXPECT_TRUE(fs::exists(dir / "out.partial" / "checkpoint.txt"));
+}
+
+TEST(ResumableDirectoryTest, ExplicitResumesTheSameKeyOnlyWithResume) {
+  ScopedTempDir dir;
+  StopARun(dir / "out", kKeyA, ResumePolicy::kExplicit, "checkpoint.txt");
+  const auto resume = Policy(ResumePolicy::kExplicit, /*force=*/false, /*resume=*/true);
+  EXPECT_NE(InputErrorMessage([&] {
+              ResumableDirectory run(dir / "out", kKeyB, resume);
+            }).find((dir / "out.partial").string() + " is of another key"),
+            std::string::npos);
+  ResumableDirectory run(dir / "out", kKeyA, resume);
+  EXPECT_TRUE(run.resumed());
+  EXPECT_TRUE(fs::exists(run.path() / "checkpoint.txt"));
+}
+
+TEST(ResumableDirectoryTest, ExplicitResumeNeedsALeftoverWithAKey) {
+  ScopedTempDir dir;
+  const auto resume = Policy(ResumePolicy::kExplicit, /*force=*/false, /*resume=*/true);
+  EXPECT_NE(InputErrorMessage([&] {
+              ResumableDirectory run(dir / "out", kKeyA, resume);
+            }).find("--resume: no unfinished run at " + (dir / "out.partial").string()),
+            std::string::npos);
+  EXPECT_EQ(ListNames(dir.path()), Names{});
+  WriteTestFile(dir / "out.partial" / "stray.txt", "?");
+  EXPECT_NE(InputErrorMessage([&] {
+              ResumableDirectory run(dir / "out", kKeyA, resume);
+            }).find("is unfinished"),
+            std::string::npos);
+}
+
+TEST(ResumableDirectoryTest, ExplicitForceWithoutResumeStartsOver) {
+  ScopedTempDir dir;
+  StopARun(dir / "out", kKeyA, ResumePolicy::kExplicit, "checkpoint.txt");
+  ResumableDirectory run(dir / "out", kKeyA, Policy(ResumePolicy::kExplicit, /*force=*/true));
+  EXPECT_FALSE(run.resumed());
+  EXPECT_EQ(ListNames(run.path()), (Names{"resume_key.json"}));
 }
 
 }  // namespace
