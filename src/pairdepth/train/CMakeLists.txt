@@ -1,5 +1,5 @@
 # Training (LibTorch): the UNet trainer, out-of-fold stacking, the temporal model L and the stages.
-pairdepth_add_library(NAME train SRCS training_core.cc trainer.cc stacking.cc temporal_trainer.cc stages.cc
+pairdepth_add_library(NAME train SRCS training_options.cc training_core.cc trainer.cc stacking.cc temporal_trainer.cc stages.cc
   DEPS pairdepth_dataset pairdepth_filters pairdepth_io pairdepth_util)
 # LibTorch stays private to train/: its headers hold options and reports only (the networks'
 # options come from nn/network_options.h), so pipeline/ and exe/ build without LibTorch headers.

@@ -13,6 +13,7 @@
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/train/training_core.h"
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/files.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
@@ -86,91 +87,58 @@ cv::Mat PredictionToUnits(const cv::Mat& depth_m, double depth_unit_m) {
   return units;
 }
 
-}  // namespace
-
-FirstLevelReport TrainFirstLevel(const fs::path& dataset, const fs::path& models,
-                                 const TrainOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  const DatasetManifest manifest = ReadManifest(dataset);
-  size_t p1 = 0, p2 = 0;
-  for (const DatasetSequence& s : manifest.sequences) {
-    p1 += s.fold == Fold::kP1;
-    p2 += s.fold == Fold::kP2;
-  }
-  if (p1 == 0 || p2 == 0) {
-    THROW_INPUT_ERROR << (dataset / "manifest.json").string()
-                      << ": out-of-fold stacking needs at least one sequence in each of P1 and P2 "
-                         "(the dataset's folds: "
-                      << DescribeFolds(manifest) << "); build the dataset from more sequences";
-  }
-  const std::string dataset_key = AbsoluteString(dataset);
+// Sets `o` (options for TrainUNet) for training `member` into `out`: false when `out` is
+// that member trained already with this dataset and these options (skipped). A finished
+// member of other inputs is retrained only with force; an unfinished "<out>.partial" of the
+// same key is resumed, one without a key started over, one of another key started over
+// only with force (InputError naming the folder otherwise).
+bool PlanMember(const Member& member, const fs::path& dataset, const fs::path& out,
+                const TrainOptions& options, TrainOptions* o) {
+  *o = options;
+  o->folds = member.trains_on;
+  o->force = false;
+  o->resume = false;
   std::error_code ec;
-  fs::create_directories(models, ec);
-  if (ec) THROW_INPUT_ERROR << models.string() << ": cannot create folder (" << ec.message() << ")";
-
-  FirstLevelReport report;
-  for (const Member& member : Members()) {
-    TrainOptions o = options;
-    o.folds = member.trains_on;
-    o.force = false;
-    o.resume = false;
-    const fs::path out = models / member.name;
-    fs::path partial = out;
-    partial += ".partial";
-    if (fs::exists(out, ec)) {
-      if (MemberMatches(out, dataset_key, o)) {
-        spdlog::info("stacking: {} is trained already ({})", member.name, out.string());
-        report.skipped.push_back(member.name);
-        continue;
-      }
-      if (!options.force) {
-        THROW_INPUT_ERROR << out.string()
-                          << " was trained on another dataset or with other options; pass --force "
-                             "to retrain it";
-      }
-      o.force = true;  // TrainUNet replaces it when done
+  if (fs::exists(out, ec)) {
+    if (MemberMatches(out, AbsoluteString(dataset), *o)) return false;
+    if (!options.force) {
+      THROW_INPUT_ERROR << out.string()
+                        << " was trained on another dataset or with other options; pass --force "
+                           "to retrain it";
     }
-    if (fs::exists(partial, ec)) {
-      // The trainer's resume key (trainer.cc): the dataset and the options.
-      const fs::path state = partial / "checkpoint" / "state.json";
-      const Json key = {{"dataset", dataset_key}, {"options", o.ToJson()}};
-      if (!fs::is_regular_file(state, ec)) {
-        o.force = true;  // killed before its first checkpoint: nothing to keep
-      } else if (const Json s = ReadJsonFile(state); s.contains("key") && s["key"] == key) {
-        o.resume = true;
-      } else if (options.force) {
-        o.force = true;  // another run's leftovers: start over
-      } else {
-        THROW_INPUT_ERROR << partial.string()
+    o->force = true;  // TrainUNet replaces it when done
+  }
+  switch (ResumableDirectory::Inspect(out, TrainRunKey(dataset, *o))) {
+    case Leftover::kNone:
+      break;
+    case Leftover::kNoKey:
+      o->force = true;  // not a run this trainer can continue: nothing to keep
+      break;
+    case Leftover::kSameKey:
+      o->resume = true;
+      break;
+    case Leftover::kOtherKey:
+      if (!options.force) {
+        THROW_INPUT_ERROR << ResumableDirectory::PartialPath(out).string()
                           << " holds an unfinished run with another dataset or options; rerun "
                              "with the same ones, or pass --force to start it over";
       }
-    }
-    spdlog::info("stacking: training {} on {} -> {}{}", member.name,
-                 member.trains_on.size() == 1 ? FoldName(member.trains_on[0]) : "P1+P2",
-                 out.string(), o.resume ? " (resuming)" : "");
-    ScopedProgressPrefix prefix(ProgressPrefix() + "[" + member.name + "] ");
-    const TrainReport r = TrainUNet(dataset, out, o);
-    if (!r.complete) break;  // stopped as by a kill: the next call resumes this member
-    report.trained.push_back(member.name);
+      o->force = true;  // another run's leftovers: start over
+      break;
   }
-  report.seconds = SecondsSince(start);
-  return report;
+  return true;
 }
 
-PredictReport PredictFirstLevel(const fs::path& dataset, const fs::path& models,
-                                const PredictOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  if (options.device != "cpu" && options.device != "cuda") {
-    THROW_INPUT_ERROR << "--device '" << options.device << "': expected cpu or cuda";
-  }
-  const torch::Device device = TrainingDevice(options.device);
-  const fs::path manifest_path = dataset / "manifest.json";
-  DatasetManifest manifest = ReadManifest(dataset);
-  std::error_code ec;
+// ---------------------------------------------------------------------------------------------
+// Predicting
 
-  // The members, and the out-of-fold check, before anything is written.
+// The members' record for the manifest's first_level section, after checking that each
+// exists and did not train on a sequence it predicts (its model.json training.sequences).
+// InputError naming the member's model.json otherwise.
+Json FirstLevelRecord(const fs::path& models, const DatasetManifest& manifest,
+                      const fs::path& manifest_path) {
   Json models_json = Json::object(), predicts = Json::object();
+  std::error_code ec;
   for (const Member& member : Members()) {
     const fs::path folder = models / member.name;
     const fs::path model_json = folder / kModelJsonFile;
@@ -210,97 +178,191 @@ PredictReport PredictFirstLevel(const fs::path& dataset, const fs::path& models,
                                 {"folds", folds}};
     predicts[FoldName(member.predicts)] = member.name;
   }
-  const Json first_level = {
-      {"stack", AbsoluteString(models)}, {"models", models_json}, {"predicts", predicts}};
+  return {{"stack", AbsoluteString(models)}, {"models", models_json}, {"predicts", predicts}};
+}
+
+// Whether the manifest's first_level section names the same members (weights checksums)
+// as `record`.
+bool SameMembers(const Json& recorded, const Json& record) {
+  if (!recorded.contains("models") || !recorded["models"].is_object()) return false;
+  const Json& m = recorded["models"];
+  for (const Member& member : Members()) {
+    const bool same = m.contains(member.name) && m[member.name].is_object() &&
+                      m[member.name].value("weights_fnv1a64", std::string()) ==
+                          record["models"][member.name]["weights_fnv1a64"].get<std::string>();
+    if (!same) return false;
+  }
+  return true;
+}
+
+// Predictions the manifest records from other members: an InputError unless force; with
+// force they are forgotten (manifest.json rewritten) before any of their files is
+// overwritten, so a kill part-way leaves a manifest with no predictions rather than one
+// naming files of mixed origin.
+void DropPredictionsOfOtherModels(const fs::path& models, const fs::path& manifest_path,
+                                  const Json& record, bool force, DatasetManifest* manifest) {
+  if (manifest->first_level.is_null() || SameMembers(manifest->first_level, record)) return;
+  if (!force) {
+    THROW_INPUT_ERROR << manifest_path.string()
+                      << ": the dataset's first-level predictions were made by other models "
+                         "than those in "
+                      << models.string() << "; pass --force to replace them";
+  }
+  manifest->first_level = Json();
+  for (DatasetSample& s : manifest->samples) {
+    s.first_level_depth.clear();
+    s.first_level_model.clear();
+  }
+  WriteJsonFile(manifest_path, ManifestToJson(*manifest), true);
+}
+
+// The samples of the fold `member` predicts that have no prediction yet; `skipped` counts
+// the others (made by these members already).
+std::vector<DatasetSample*> SamplesToPredict(const Member& member, DatasetManifest* manifest,
+                                             size_t* skipped) {
+  std::vector<DatasetSample*> todo;
+  for (DatasetSample& s : manifest->samples) {
+    if (s.fold != member.predicts) continue;
+    if (!s.first_level_depth.empty()) {
+      ++*skipped;
+      continue;
+    }
+    todo.push_back(&s);
+  }
+  return todo;
+}
+
+// DATASET/<sequence>/first_level/ for every sequence of `todo`.
+void CreateFirstLevelFolders(const fs::path& dataset, const std::vector<DatasetSample*>& todo) {
+  std::set<std::string> sequences;
+  for (const DatasetSample* s : todo) sequences.insert(s->sequence);
+  std::error_code ec;
+  for (const std::string& seq : sequences) {
+    fs::create_directories(dataset / seq / "first_level", ec);
+    if (ec) {
+      THROW_INPUT_ERROR << (dataset / seq / "first_level").string() << ": cannot create folder ("
+                        << ec.message() << ")";
+    }
+  }
+}
+
+// Predicts `samples` with `model` and writes each prediction beside its sample (recorded
+// in the sample's first_level fields). Decoding and encoding run on the thread pool; the
+// network uses torch's own threads.
+void PredictSamples(const fs::path& dataset, const DatasetManifest& manifest, const char* member,
+                    UNet& model, const torch::Device& device,
+                    const std::vector<DatasetSample*>& samples) {
+  const size_t n = samples.size();
+  std::vector<UNetInput> inputs(n);
+  ParallelFor(0, n, [&](size_t k) {
+    const SampleImages im = LoadSample(dataset, manifest, *samples[k]);
+    inputs[k] = UNetInputFromMats(im.lq_color, im.lq_depth_m, im.mask);
+  });
+  std::vector<cv::Mat> predictions(n);
+  for (size_t k = 0; k < n; ++k) {
+    predictions[k] =
+        DepthTensorToMat(PredictDepth(model, inputs[k].To(device), false).to(torch::kCPU));
+  }
+  ParallelFor(0, n, [&](size_t k) {
+    DatasetSample& s = *samples[k];
+    const std::string rel =
+        s.sequence + "/first_level/" + fs::path(s.lq_depth).stem().string() + ".png";
+    WriteDepthPng16(dataset / rel,
+                    PredictionToUnits(predictions[k], manifest.Sequence(s.sequence).depth_unit_m),
+                    true);
+    s.first_level_depth = rel;
+    s.first_level_model = member;
+  });
+}
+
+// `member`'s predictions of its fold's samples that have none yet, in chunks of
+// 2 × the pool's threads. Returns how many it predicted.
+size_t PredictMember(const Member& member, const fs::path& dataset, const fs::path& models,
+                     const torch::Device& device, DatasetManifest* manifest,
+                     PredictReport* report) {
+  const std::vector<DatasetSample*> todo = SamplesToPredict(member, manifest, &report->skipped);
+  if (todo.empty()) return 0;
+  spdlog::info("stacking: {} predicts {} ({} samples)", member.name, FoldName(member.predicts),
+               todo.size());
+  LoadedModel model = LoadModel(models / member.name, device);
+  CreateFirstLevelFolders(dataset, todo);
+  ScopedProgressPrefix prefix(ProgressPrefix() + "[" + member.name + "] ");
+  ProgressBar bar("predict", todo.size(), "frames");
+  const size_t chunk = static_cast<size_t>(std::max(1, GetNumThreads())) * 2;
+  for (size_t begin = 0; begin < todo.size(); begin += chunk) {
+    const size_t n = std::min(chunk, todo.size() - begin);
+    const std::vector<DatasetSample*> samples(todo.begin() + begin, todo.begin() + begin + n);
+    PredictSamples(dataset, *manifest, member.name, model.model, device, samples);
+    bar.Advance(n);
+  }
+  return todo.size();
+}
+
+}  // namespace
+
+FirstLevelReport TrainFirstLevel(const fs::path& dataset, const fs::path& models,
+                                 const TrainOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  const DatasetManifest manifest = ReadManifest(dataset);
+  size_t p1 = 0, p2 = 0;
+  for (const DatasetSequence& s : manifest.sequences) {
+    p1 += s.fold == Fold::kP1;
+    p2 += s.fold == Fold::kP2;
+  }
+  if (p1 == 0 || p2 == 0) {
+    THROW_INPUT_ERROR << (dataset / "manifest.json").string()
+                      << ": out-of-fold stacking needs at least one sequence in each of P1 and P2 "
+                         "(the dataset's folds: "
+                      << DescribeFolds(manifest) << "); build the dataset from more sequences";
+  }
+  std::error_code ec;
+  fs::create_directories(models, ec);
+  if (ec) THROW_INPUT_ERROR << models.string() << ": cannot create folder (" << ec.message() << ")";
+
+  FirstLevelReport report;
+  for (const Member& member : Members()) {
+    const fs::path out = models / member.name;
+    TrainOptions o;
+    if (!PlanMember(member, dataset, out, options, &o)) {
+      spdlog::info("stacking: {} is trained already ({})", member.name, out.string());
+      report.skipped.push_back(member.name);
+      continue;
+    }
+    spdlog::info("stacking: training {} on {} -> {}{}", member.name,
+                 member.trains_on.size() == 1 ? FoldName(member.trains_on[0]) : "P1+P2",
+                 out.string(), o.resume ? " (resuming)" : "");
+    ScopedProgressPrefix prefix(ProgressPrefix() + "[" + member.name + "] ");
+    const TrainReport r = TrainUNet(dataset, out, o);
+    if (!r.complete) break;  // stopped as by a kill: the next call resumes this member
+    report.trained.push_back(member.name);
+  }
+  report.seconds = SecondsSince(start);
+  return report;
+}
+
+PredictReport PredictFirstLevel(const fs::path& dataset, const fs::path& models,
+                                const PredictOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (options.device != "cpu" && options.device != "cuda") {
+    THROW_INPUT_ERROR << "--device '" << options.device << "': expected cpu or cuda";
+  }
+  const torch::Device device = TrainingDevice(options.device);
+  const fs::path manifest_path = dataset / "manifest.json";
+  DatasetManifest manifest = ReadManifest(dataset);
+  // The members, and the out-of-fold check, before anything is written.
+  const Json first_level = FirstLevelRecord(models, manifest, manifest_path);
+  DropPredictionsOfOtherModels(models, manifest_path, first_level, options.force, &manifest);
 
   PredictReport report;
-  if (!manifest.first_level.is_null()) {
-    bool same =
-        manifest.first_level.contains("models") && manifest.first_level["models"].is_object();
-    for (const Member& member : Members()) {
-      if (!same) break;
-      const Json& m = manifest.first_level["models"];
-      same = m.contains(member.name) && m[member.name].is_object() &&
-             m[member.name].value("weights_fnv1a64", std::string()) ==
-                 models_json[member.name]["weights_fnv1a64"].get<std::string>();
-    }
-    if (!same) {
-      if (!options.force) {
-        THROW_INPUT_ERROR << manifest_path.string()
-                          << ": the dataset's first-level predictions were made by other models "
-                             "than those in "
-                          << models.string() << "; pass --force to replace them";
-      }
-      // Forget the old predictions before overwriting their files, so a kill part-way leaves
-      // a manifest with no predictions rather than one naming files of mixed origin.
-      manifest.first_level = Json();
-      for (DatasetSample& s : manifest.samples) {
-        s.first_level_depth.clear();
-        s.first_level_model.clear();
-      }
-      WriteJsonFile(manifest_path, ManifestToJson(manifest), true);
-    }
-  }
-
-  const size_t chunk = static_cast<size_t>(std::max(1, GetNumThreads())) * 2;
   for (const Member& member : Members()) {
-    std::vector<DatasetSample*> todo;
-    for (DatasetSample& s : manifest.samples) {
-      if (s.fold != member.predicts) continue;
-      if (!s.first_level_depth.empty()) {
-        ++report.skipped;  // made by these models already
-        continue;
-      }
-      todo.push_back(&s);
-    }
-    if (todo.empty()) continue;
-    spdlog::info("stacking: {} predicts {} ({} samples)", member.name, FoldName(member.predicts),
-                 todo.size());
-    LoadedModel model = LoadModel(models / member.name, device);
-    std::set<std::string> sequences;
-    for (const DatasetSample* s : todo) sequences.insert(s->sequence);
-    for (const std::string& seq : sequences) {
-      fs::create_directories(dataset / seq / "first_level", ec);
-      if (ec) {
-        THROW_INPUT_ERROR << (dataset / seq / "first_level").string() << ": cannot create folder ("
-                          << ec.message() << ")";
-      }
-    }
-    ScopedProgressPrefix prefix(ProgressPrefix() + "[" + member.name + "] ");
-    ProgressBar bar("predict", todo.size(), "frames");
-    for (size_t begin = 0; begin < todo.size(); begin += chunk) {
-      const size_t n = std::min(chunk, todo.size() - begin);
-      // Decoding and encoding run on the thread pool; the network uses torch's own threads.
-      std::vector<UNetInput> inputs(n);
-      ParallelFor(0, n, [&](size_t k) {
-        const SampleImages im = LoadSample(dataset, manifest, *todo[begin + k]);
-        inputs[k] = UNetInputFromMats(im.lq_color, im.lq_depth_m, im.mask);
-      });
-      std::vector<cv::Mat> predictions(n);
-      for (size_t k = 0; k < n; ++k) {
-        predictions[k] = DepthTensorToMat(
-            PredictDepth(model.model, inputs[k].To(device), false).to(torch::kCPU));
-      }
-      ParallelFor(0, n, [&](size_t k) {
-        DatasetSample& s = *todo[begin + k];
-        const std::string rel =
-            s.sequence + "/first_level/" + fs::path(s.lq_depth).stem().string() + ".png";
-        WriteDepthPng16(
-            dataset / rel,
-            PredictionToUnits(predictions[k], manifest.Sequence(s.sequence).depth_unit_m), true);
-        s.first_level_depth = rel;
-        s.first_level_model = member.name;
-      });
-      report.predicted += n;
-      bar.Advance(n);
-    }
+    report.predicted += PredictMember(member, dataset, models, device, &manifest, &report);
   }
-  if (report.predicted == 0 && !manifest.first_level.is_null()) {
-    report.seconds = SecondsSince(start);
-    return report;  // nothing new: leave manifest.json as it is
+  // Files first, manifest.json last (atomically), so a kill leaves the old manifest valid;
+  // with nothing new, manifest.json is left as it is.
+  if (report.predicted > 0 || manifest.first_level.is_null()) {
+    manifest.first_level = first_level;
+    WriteJsonFile(manifest_path, ManifestToJson(manifest), true);
   }
-  manifest.first_level = first_level;
-  WriteJsonFile(manifest_path, ManifestToJson(manifest), true);
   report.seconds = SecondsSince(start);
   return report;
 }

@@ -3,8 +3,8 @@
 #include <torch/torch.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <map>
 #include <random>
@@ -12,7 +12,6 @@
 #include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/filters/rmse.h"
 #include "pairdepth/io/image_io.h"
-#include "pairdepth/io/visualize.h"
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/train/trainer.h"
@@ -32,24 +31,11 @@ void TemporalTrainOptions::Check() const {
   if (chain < 1 || chain > 100000) THROW_INPUT_ERROR << "--l-chain " << chain << ": need 1..100000";
   if (!(max_step_gap_s >= 0.0)) THROW_INPUT_ERROR << "--max-step-gap-ms: need >= 0";
   if (!(max_pair_gap_s > 0.0)) THROW_INPUT_ERROR << "--finetune-max-gap-ms: need > 0";
-  if (!(val_share >= 0.0 && val_share < 0.5))
-    THROW_INPUT_ERROR << "--val-share: need 0 <= share < 0.5";
-  if (val_frames < 0) THROW_INPUT_ERROR << "--val-frames: need >= 0";
-  if (crop < 16 || crop > 4096) THROW_INPUT_ERROR << "--crop " << crop << ": need 16..4096";
-  if (batch < 1 || batch > 1024) THROW_INPUT_ERROR << "--batch " << batch << ": need 1..1024";
-  if (!(focus_share >= 0.0 && focus_share <= 1.0)) THROW_INPUT_ERROR << "--focus-share: need 0..1";
+  CheckSampling();
   if (steps < 0 || (steps == 0 && init.empty())) {
     THROW_INPUT_ERROR << "--l-steps: need >= 1 (0 only when fine-tuning: no fine-tuning)";
   }
-  if (steps_per_epoch < 1) THROW_INPUT_ERROR << "--steps-per-epoch: need >= 1";
-  if (!(learning_rate > 0.0) || !(min_learning_rate > 0.0)) THROW_INPUT_ERROR << "--lr: need > 0";
-  if (!(plateau_factor > 0.0 && plateau_factor < 1.0))
-    THROW_INPUT_ERROR << "--plateau-factor: need 0 < f < 1";
-  if (plateau_patience < 0) THROW_INPUT_ERROR << "--plateau-patience: need >= 0";
-  if (!(time_limit_s >= 0.0)) THROW_INPUT_ERROR << "--time-limit: need >= 0";
-  if (device != "cpu" && device != "cuda") {
-    THROW_INPUT_ERROR << "--device '" << device << "': expected cpu or cuda";
-  }
+  CheckLoop();
 }
 
 Json TemporalTrainOptions::ToJson() const {
@@ -57,23 +43,11 @@ Json TemporalTrainOptions::ToJson() const {
             {"window", window},
             {"max_step_gap_s", max_step_gap_s},
             {"max_pair_gap_s", std::isfinite(max_pair_gap_s) ? Json(max_pair_gap_s) : Json()},
-            {"val_share", val_share},
-            {"val_frames", val_frames},
-            {"crop", crop},
-            {"batch", batch},
-            {"focus_share", focus_share},
-            {"steps", steps},
-            {"steps_per_epoch", steps_per_epoch},
-            {"learning_rate", learning_rate},
-            {"plateau_factor", plateau_factor},
-            {"plateau_patience", plateau_patience},
-            {"min_learning_rate", min_learning_rate},
-            {"seed", seed},
             {"init", init.empty() ? "" : fs::absolute(init).lexically_normal().string()}};
+  AddToJson(&j);
   // Written only when not 1, so a stack trained before the option existed is still "made
   // with the same options" and its stages are skipped on a rerun.
   if (chain != 1) j["chain"] = chain;
-  if (!flip) j["flip"] = false;  // only when off, as stacks made before the option
   return j;
 }
 
@@ -169,8 +143,6 @@ TemporalStreams::Step TemporalStreams::Next(size_t row,
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
 // The windows' frames for one batch: per step, [B,...] tensors of the same crop.
 struct WindowBatch {
   std::vector<TemporalInput> steps;
@@ -210,26 +182,7 @@ class WindowSampler {
       for (size_t k : positions) s.push_back(store_->Get(k));
       const int64_t h = s[0].depth_m.size(1), wd = s[0].depth_m.size(2);
       const int64_t ch = std::min<int64_t>(o_.crop, h), cw = std::min<int64_t>(o_.crop, wd);
-      if (restart) {
-        row.y0 = static_cast<int64_t>(Uniform(h - ch + 1));
-        row.x0 = static_cast<int64_t>(Uniform(wd - cw + 1));
-        if (Unit() < o_.focus_share) {
-          // Centre on a pixel the loss sees in the window's last scored step.
-          size_t last = 0;
-          for (size_t k = 0; k < scored_steps.size(); ++k) {
-            if (scored_steps[k]) last = k;
-          }
-          const torch::Tensor seen =
-              (s[last].target_m.gt(0) & s[last].mask.gt(0)).reshape({-1}).nonzero();
-          if (seen.size(0) > 0) {
-            const int64_t p = seen[static_cast<int64_t>(Uniform(seen.size(0)))].item<int64_t>();
-            row.y0 = std::clamp<int64_t>(p / wd - ch / 2, 0, h - ch);
-            row.x0 = std::clamp<int64_t>(p % wd - cw / 2, 0, wd - cw);
-          }
-        }
-        const bool heads = Unit() < 0.5;  // drawn with flips off too: the same windows
-        row.flip = o_.flip && heads;
-      }
+      if (restart) row = DrawCrop(s, scored_steps, ch, cw);
       auto crop = [&](const torch::Tensor& t) {
         torch::Tensor c = t.slice(1, row.y0, row.y0 + ch).slice(2, row.x0, row.x0 + cw);
         return row.flip ? c.flip({2}) : c;
@@ -266,6 +219,33 @@ class WindowSampler {
     int64_t y0 = 0, x0 = 0;
     bool flip = false;
   };
+
+  // A new stream's ch × cw crop of the window `s`: uniform, or with probability
+  // focus_share centred on a pixel the loss sees in its last scored step; flipped with
+  // probability 1/2 when flips are on.
+  Row DrawCrop(const std::vector<SampleTensors>& s, const std::vector<bool>& scored_steps,
+               int64_t ch, int64_t cw) {
+    const int64_t h = s[0].depth_m.size(1), wd = s[0].depth_m.size(2);
+    Row row;
+    row.y0 = static_cast<int64_t>(Uniform(h - ch + 1));
+    row.x0 = static_cast<int64_t>(Uniform(wd - cw + 1));
+    if (Unit() < o_.focus_share) {
+      size_t last = 0;
+      for (size_t k = 0; k < scored_steps.size(); ++k) {
+        if (scored_steps[k]) last = k;
+      }
+      const torch::Tensor seen =
+          (s[last].target_m.gt(0) & s[last].mask.gt(0)).reshape({-1}).nonzero();
+      if (seen.size(0) > 0) {
+        const int64_t p = seen[static_cast<int64_t>(Uniform(seen.size(0)))].item<int64_t>();
+        row.y0 = std::clamp<int64_t>(p / wd - ch / 2, 0, h - ch);
+        row.x0 = std::clamp<int64_t>(p % wd - cw / 2, 0, wd - cw);
+      }
+    }
+    const bool heads = Unit() < 0.5;  // drawn with flips off too: the same windows
+    row.flip = o_.flip && heads;
+    return row;
+  }
   uint64_t Uniform(uint64_t n) { return n <= 1 ? 0 : rng_() % n; }
   double Unit() { return static_cast<double>(rng_() >> 11) * 0x1.0p-53; }
   const SampleStore* store_;
@@ -293,13 +273,11 @@ Validation Validate(TemporalUNet& model, const SampleStore& val, const std::vect
       if (starts[i]) state.Reset();
       const SampleTensors s = val.Get(i);
       TemporalInput in;
-      in.frame.color = s.color.to(torch::kFloat32).div(255.0).unsqueeze(0);
-      in.frame.depth_m = s.depth_m.unsqueeze(0);
-      in.frame.mask = s.mask.to(torch::kFloat32).unsqueeze(0);
+      in.frame = WholeFrameInput(s);
       in.first_level_m = s.first_level_m.unsqueeze(0);
       const cv::Mat pred = DepthTensorToMat(model->forward(in.To(device), &state));
       const cv::Mat target = DepthTensorToMat(s.target_m.unsqueeze(0));
-      const cv::Mat mask = DepthTensorToMat(s.mask.to(torch::kFloat32).unsqueeze(0)) > 0.5f;
+      const cv::Mat mask = DepthTensorToMat(in.frame.mask) > 0.5f;
       const cv::Mat first = DepthTensorToMat(s.first_level_m.unsqueeze(0));
       size_t n = 0;
       l_rmse.push_back(FrameRmseM(pred, target, mask, &n));
@@ -310,43 +288,14 @@ Validation Validate(TemporalUNet& model, const SampleStore& val, const std::vect
   return {MeanFrameRmseM(l_rmse).value_or(0.0) * 1e3, MeanFrameRmseM(u_rmse).value_or(0.0) * 1e3};
 }
 
-cv::Mat PlotTemporal(const std::vector<EpochLog>& log, double first_level_mm) {
-  PlotSeries train, val, first;
-  train.label = "train L1 (mm)";
-  val.label = "validation RMSE (mm)";
-  val.color = cv::Scalar(40, 40, 220);
-  first.label = "first level, validation RMSE (mm)";
-  first.color = cv::Scalar(40, 160, 40);
-  for (const EpochLog& e : log) {
-    train.x.push_back(e.step);
-    train.y.push_back(e.train_l1_m * 1e3);
-    val.x.push_back(e.step);
-    val.y.push_back(e.val_rmse_mm);
-    first.x.push_back(e.step);
-    first.y.push_back(first_level_mm);
-  }
-  PlotOptions o;
-  o.title = "temporal model L";
-  o.x_label = "step";
-  o.y_label = "mm";
-  return PlotLines({train, val, first}, o);
-}
+// ---------------------------------------------------------------------------------------------
+// The samples and windows
 
-}  // namespace
-
-TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& out,
-                                  const std::string& u_fnv1a64,
-                                  const InputNormalization& normalization,
-                                  const TemporalTrainOptions& options) {
-  TemporalTrainOptions o = options;
-  o.Check();
-  std::error_code ec;
-  if (fs::exists(out, ec) && !o.force) {
-    THROW_INPUT_ERROR << out.string() << " already exists; pass --force to replace it";
-  }
-  const torch::Device device = TrainingDevice(o.device);
-  const DatasetManifest manifest = ReadManifest(dataset_dir);
-  const std::string manifest_file = (dataset_dir / "manifest.json").string();
+// Warns when the dataset keeps one LQ frame in several (its build's --frame-stride): L would
+// learn from frames further apart than it is fed. Not when fine-tuning (the warning was
+// given when its init was trained).
+void WarnOfFrameStride(const DatasetManifest& manifest, const std::string& manifest_file,
+                       const TemporalTrainOptions& o) {
   const int stride = manifest.options.is_object() && manifest.options.contains("frame_stride") &&
                              manifest.options.at("frame_stride").is_number_integer()
                          ? manifest.options.at("frame_stride").get<int>()
@@ -360,8 +309,20 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
         "with --frame-stride 1 for the temporal model",
         manifest_file, stride, stride, stride);
   }
+}
 
-  // P1+P2 samples by sequence in time order; the end of each is validation.
+// L's samples: the P1+P2 ones, per sequence in time order, the first to train; of each
+// held-out end the first (val_frames / sequences, at least one), streamed in order, to
+// validate, val_starts[k] marking a sequence's first.
+struct TemporalSamples {
+  std::vector<const DatasetSample*> train, val;
+  std::vector<bool> val_starts;
+};
+
+// InputError naming manifest.json when a sample has no first-level prediction.
+TemporalSamples SplitTemporalSamples(const DatasetManifest& manifest,
+                                     const std::string& manifest_file,
+                                     const TemporalTrainOptions& o) {
   std::map<std::string, std::vector<const DatasetSample*>> by_sequence;
   for (const DatasetSample* s : manifest.SamplesIn({Fold::kP1, Fold::kP2})) {
     if (s->first_level_depth.empty()) {
@@ -370,95 +331,270 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
     }
     by_sequence[s->sequence].push_back(s);
   }
-  std::vector<const DatasetSample*> train_samples, val_samples;
-  std::vector<bool> val_starts;
+  TemporalSamples samples;
   const size_t sequences = std::max<size_t>(1, by_sequence.size());
   const size_t val_per_sequence =
       o.val_frames == 0 ? 0 : std::max<size_t>(1, static_cast<size_t>(o.val_frames) / sequences);
   for (const SequenceSplit& split : SplitSequences(manifest, by_sequence, o.val_share)) {
-    train_samples.insert(train_samples.end(), split.train.begin(), split.train.end());
-    // Validation: the first val_per_sequence of the held-out end, streamed in order.
+    samples.train.insert(samples.train.end(), split.train.begin(), split.train.end());
     const size_t take = std::min(split.held.size(), val_per_sequence);
     for (size_t k = 0; k < take; ++k) {
-      val_samples.push_back(split.held[k]);
-      val_starts.push_back(k == 0);
+      samples.val.push_back(split.held[k]);
+      samples.val_starts.push_back(k == 0);
     }
   }
-  const double interval = MedianSampleInterval(train_samples);
-  if (o.max_step_gap_s == 0.0) o.max_step_gap_s = interval > 0 ? 2.5 * interval : 0.1;
-  for (size_t i = 1; i < val_samples.size(); ++i) {
-    if (val_samples[i]->lq_timestamp_s - val_samples[i - 1]->lq_timestamp_s > o.max_step_gap_s) {
-      val_starts[i] = true;
-    }
-  }
-  const std::vector<TemporalWindow> windows =
-      MakeTemporalWindows(train_samples, o.window, o.max_step_gap_s, o.max_pair_gap_s);
-  if ((windows.empty() || o.steps == 0) && !o.init.empty()) {
-    // Fine-tuning with no pair close enough in time (two sensors whose frames keep the same
-    // phase can have none within 5 ms): the model stays as it was, and says so.
-    if (o.steps > 0) {
-      spdlog::warn(
-          "{}: no window of {} training samples has a pair within {:.1f} ms; {} is "
-          "kept as it is (no fine-tuning)",
-          manifest_file, o.window, o.max_pair_gap_s * 1e3, o.init.string());
-    }
-    LoadedTemporalModel init = LoadTemporalModel(o.init, torch::kCPU);
-    Json training = init.info.training;
-    training["options"] = options.ToJson();
-    training["resolved_options"] = o.ToJson();
-    training["init_fnv1a64"] = init.info.weights_fnv1a64;
-    training["finetune_skipped"] = o.steps == 0
-                                       ? "no fine-tuning steps asked for"
-                                       : "no training window has a pair within max_pair_gap_s";
-    fs::path partial = out;
-    partial += ".partial";
-    if (fs::exists(partial, ec)) fs::remove_all(partial);
-    SaveTemporalModel(partial, init.model, training, init.info.metrics, false);
-    for (const char* extra : {kTrainingLogName, "loss.png"}) {
-      if (fs::exists(o.init / extra, ec)) fs::copy_file(o.init / extra, partial / extra);
-    }
-    if (fs::exists(out, ec)) fs::remove_all(out);
-    fs::rename(partial, out);
-    TemporalTrainReport report;
-    report.best_val_rmse_mm = init.info.metrics.value("val_rmse_mm", 0.0);
-    report.first_level_val_rmse_mm = init.info.metrics.value("first_level_val_rmse_mm", 0.0);
-    return report;
-  }
-  if (windows.empty()) {
-    THROW_INPUT_ERROR << manifest_file << ": no window of " << o.window
-                      << " consecutive training samples (at most " << o.max_step_gap_s * 1e3
-                      << " ms apart"
-                      << (std::isfinite(o.max_pair_gap_s)
-                              ? ", with a pair within " + std::to_string(o.max_pair_gap_s * 1e3) +
-                                    " ms"
-                              : std::string())
-                      << ") in P1+P2";
-  }
+  return samples;
+}
 
-  fs::path partial = out;
-  partial += ".partial";
-  // Stage-level resume: start over. The folder is made by the first save, so a run that
-  // fails while reading its samples leaves none behind.
-  if (fs::exists(partial, ec)) fs::remove_all(partial);
+// A validation stream also starts afresh after a gap longer than `max_step_gap_s`.
+void MarkValidationBreaks(double max_step_gap_s, TemporalSamples* samples) {
+  const std::vector<const DatasetSample*>& val = samples->val;
+  for (size_t i = 1; i < val.size(); ++i) {
+    if (val[i]->lq_timestamp_s - val[i - 1]->lq_timestamp_s > max_step_gap_s) {
+      samples->val_starts[i] = true;
+    }
+  }
+}
 
-  torch::manual_seed(o.seed);
-  const SampleStore train_store(dataset_dir, &manifest, train_samples, o.cache_bytes);
-  const SampleStore val_store(dataset_dir, &manifest, val_samples, o.cache_bytes / 8);
+[[noreturn]] void ThrowNoWindows(const std::string& manifest_file, const TemporalTrainOptions& o) {
+  THROW_INPUT_ERROR << manifest_file << ": no window of " << o.window
+                    << " consecutive training samples (at most " << o.max_step_gap_s * 1e3
+                    << " ms apart"
+                    << (std::isfinite(o.max_pair_gap_s)
+                            ? ", with a pair within " + std::to_string(o.max_pair_gap_s * 1e3) +
+                                  " ms"
+                            : std::string())
+                    << ") in P1+P2";
+  std::abort();  // not reached: THROW_INPUT_ERROR throws
+}
 
-  TemporalUNet model(o.architecture, normalization);
-  std::string init_fnv;
-  if (!o.init.empty()) {
-    LoadedTemporalModel init = LoadTemporalModel(o.init, torch::kCPU);
+// The run folder: "<out>.partial", started over every time (the stage restarts whole).
+ResumableDirectoryOptions RestartFolder(bool force) {
+  ResumableDirectoryOptions folder;
+  folder.policy = ResumePolicy::kRestart;
+  folder.force = force;
+  return folder;
+}
+
+// Fine-tuning with nothing to learn from (no steps asked for, or no window with a pair
+// close enough in time: two sensors whose frames keep the same phase can have none within
+// 5 ms): `out` is the init model as it is, its training section saying why.
+TemporalTrainReport KeepInitModel(const fs::path& out, const std::string& manifest_file,
+                                  const TemporalTrainOptions& options,
+                                  const TemporalTrainOptions& o) {
+  if (o.steps > 0) {
+    spdlog::warn(
+        "{}: no window of {} training samples has a pair within {:.1f} ms; {} is "
+        "kept as it is (no fine-tuning)",
+        manifest_file, o.window, o.max_pair_gap_s * 1e3, o.init.string());
+  }
+  LoadedTemporalModel init = LoadTemporalModel(o.init, torch::kCPU);
+  Json training = init.info.training;
+  training["options"] = options.ToJson();
+  training["resolved_options"] = o.ToJson();
+  training["init_fnv1a64"] = init.info.weights_fnv1a64;
+  training["finetune_skipped"] = o.steps == 0
+                                     ? "no fine-tuning steps asked for"
+                                     : "no training window has a pair within max_pair_gap_s";
+  ResumableDirectory folder(out, options.ToJson(), RestartFolder(o.force));
+  SaveTemporalModel(folder.path(), init.model, training, init.info.metrics, false);
+  std::error_code ec;
+  for (const char* extra : {kTrainingLogName, "loss.png"}) {
+    if (fs::exists(o.init / extra, ec)) fs::copy_file(o.init / extra, folder.path() / extra);
+  }
+  folder.Commit();
+  TemporalTrainReport report;
+  report.best_val_rmse_mm = init.info.metrics.value("val_rmse_mm", 0.0);
+  report.first_level_val_rmse_mm = init.info.metrics.value("first_level_val_rmse_mm", 0.0);
+  return report;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The learner and the steps
+
+// L at its start: the zero-head identity, or (fine-tuning) the init model's weights, whose
+// architecture then replaces o->architecture; with the stack's input normalisation, on
+// `device`, in training mode. `init_fnv` gets the init's weights checksum ("" without).
+TemporalUNet TrainableTemporalUNet(const InputNormalization& normalization,
+                                   const torch::Device& device, TemporalTrainOptions* o,
+                                   std::string* init_fnv) {
+  TemporalUNet model(o->architecture, normalization);
+  init_fnv->clear();
+  if (!o->init.empty()) {
+    LoadedTemporalModel init = LoadTemporalModel(o->init, torch::kCPU);
     model = init.model;
-    o.architecture = init.info.architecture;
-    init_fnv = init.info.weights_fnv1a64;
+    o->architecture = init.info.architecture;
+    *init_fnv = init.info.weights_fnv1a64;
     model->set_normalization(normalization);
   }
   model->to(device);
   model->train();
-  torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(o.learning_rate));
-  WindowSampler sampler(&train_store, &train_samples, &windows, o, o.seed ^ 0x6a09e667f3bcc909ull);
+  return model;
+}
 
+// One optimiser step on the next windows of every stream, carrying each row's state from
+// its last window (`carried`, detached; reset where a row restarted). Returns the mean
+// masked L1 over the scored steps, or nothing when no step of the batch is scored (the
+// streams moved on, but there is nothing to learn from: fine-tuning).
+std::optional<double> TemporalTrainStep(const TemporalTrainOptions& o, const torch::Device& device,
+                                        TemporalUNet& model, torch::optim::Adam* adam,
+                                        WindowSampler* sampler, TemporalState* carried) {
+  std::vector<bool> restarted;
+  const WindowBatch batch = sampler->Next(device, &restarted);
+  adam->zero_grad();
+  TemporalState state = std::move(*carried);
+  if (std::all_of(restarted.begin(), restarted.end(), [](bool r) { return r; })) {
+    state.Reset();
+  } else {
+    state.ResetRows(restarted);
+  }
+  torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
+  int scored_steps = 0;
+  for (size_t t = 0; t < batch.steps.size(); ++t) {
+    const torch::Tensor pred = model->forward(batch.steps[t], &state);
+    if (batch.scored[t].sum().item<float>() == 0.0f) continue;
+    loss = loss + MaskedL1Loss(pred, batch.targets[t], batch.steps[t].frame.mask * batch.scored[t]);
+    ++scored_steps;
+  }
+  *carried = o.chain > 1 ? state.Detached() : TemporalState{};
+  if (scored_steps == 0) return std::nullopt;
+  loss = loss / scored_steps;
+  loss.backward();
+  adam->step();
+  return loss.item<double>();
+}
+
+// What the steps read and where they write, fixed for the run.
+struct TemporalRun {
+  const TemporalTrainOptions& options;  // resolved (the step gap, the init's architecture)
+  torch::Device device;
+  const SampleStore& val_store;
+  const std::vector<bool>& val_starts;
+  double first_level_val_rmse_mm;  // the first level on the validation frames
+  fs::path folder;                 // the run folder: the best model and the log so far
+  Json training;                   // model.json's training section
+};
+
+// How the steps went: the log, the best validation and its epoch, the steps run.
+struct TemporalProgress {
+  int step = 0;
+  double learning_rate = 0;
+  double best_val = std::numeric_limits<double>::infinity();
+  int best_epoch = 0;
+  int bad_epochs = 0;
+  EpochLoss loss;  // of the epoch in progress
+  std::vector<EpochLog> log;
+};
+
+// The end of an epoch: validation, the log, the best model saved when it improved,
+// otherwise the plateau rule.
+void EndTemporalEpoch(const TemporalRun& run, TemporalUNet& model, torch::optim::Adam* adam,
+                      TemporalProgress* p) {
+  const TemporalTrainOptions& o = run.options;
+  EpochLog e = NextEpochLog(p->log, p->step, p->loss, p->learning_rate);
+  const Validation v = run.val_starts.empty()
+                           ? Validation{e.train_l1_m * 1e3, 0}
+                           : Validate(model, run.val_store, run.val_starts, run.device);
+  e.val_rmse_mm = v.rmse_mm;
+  p->log.push_back(e);
+  p->loss = EpochLoss{};
+  spdlog::info(
+      "L epoch {} (step {}): train L1 {:.2f} mm, validation RMSE {:.2f} mm "
+      "(first level {:.2f} mm), lr {:.2g}",
+      e.epoch, e.step, e.train_l1_m * 1e3, e.val_rmse_mm, run.first_level_val_rmse_mm,
+      p->learning_rate);
+  if (IsImprovement(v.rmse_mm, p->best_val)) {
+    p->best_val = v.rmse_mm;
+    p->best_epoch = e.epoch;
+    p->bad_epochs = 0;
+    SaveTemporalModel(run.folder, model, run.training,
+                      {{"val_rmse_mm", v.rmse_mm},
+                       {"first_level_val_rmse_mm", run.first_level_val_rmse_mm},
+                       {"epoch", e.epoch},
+                       {"step", e.step}},
+                      true);
+  } else if (PlateauRule{o.plateau_factor, o.plateau_patience, o.min_learning_rate}.Update(
+                 false, &p->bad_epochs, &p->learning_rate)) {
+    SetLearningRate(*adam, p->learning_rate);
+  }
+  WriteFileAtomic(run.folder / kTrainingLogName, TrainingLogCsv(p->log), true, false);
+}
+
+// Runs all the steps, or up to the first epoch end past the time limit.
+TemporalProgress RunTemporalSteps(const TemporalRun& run, const RunClock& clock,
+                                  TemporalUNet& model, torch::optim::Adam* adam,
+                                  WindowSampler* sampler) {
+  const TemporalTrainOptions& o = run.options;
+  TemporalProgress p;
+  p.learning_rate = o.learning_rate;
+  ProgressBar bar("train L", static_cast<size_t>(o.steps), "steps");
+  if (o.time_limit_s > 0) bar.SetTimeLimit(o.time_limit_s);
+  TemporalState carried;  // each row's state at the end of its last window, detached
+  while (p.step < o.steps) {
+    const std::optional<double> loss =
+        TemporalTrainStep(o, run.device, model, adam, sampler, &carried);
+    if (!loss) continue;
+    p.loss.Add(*loss);
+    ++p.step;
+    bar.Advance();
+    if (p.step % o.steps_per_epoch == 0 || p.step == o.steps) {
+      EndTemporalEpoch(run, model, adam, &p);
+      if (o.time_limit_s > 0 && clock.Elapsed() > o.time_limit_s) break;
+    }
+  }
+  return p;
+}
+
+// The best model with its metrics and the loss curve, moved to its final name.
+void FinishTemporalFolder(const TemporalRun& run, const TemporalProgress& p, double seconds,
+                          ResumableDirectory* folder) {
+  const double first = run.first_level_val_rmse_mm;
+  LoadedTemporalModel best = LoadTemporalModel(run.folder, torch::kCPU);
+  SaveTemporalModel(run.folder, best.model, run.training,
+                    {{"val_rmse_mm", p.best_val},
+                     {"first_level_val_rmse_mm", first},
+                     {"ratio_to_first_level", first > 0 ? p.best_val / first : 0.0},
+                     {"best_epoch", p.best_epoch},
+                     {"epochs", p.log.size()},
+                     {"steps", p.step},
+                     {"train_seconds", seconds}},
+                    true);
+  WriteImage(run.folder / "loss.png", PlotTrainingCurves(p.log, "temporal model L", first), true);
+  folder->Commit();
+}
+
+}  // namespace
+
+TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& out,
+                                  const std::string& u_fnv1a64,
+                                  const InputNormalization& normalization,
+                                  const TemporalTrainOptions& options) {
+  TemporalTrainOptions o = options;  // resolved below: the step gap, the init's architecture
+  o.Check();
+  CheckOutputPathFree(out, o.force);
+  const torch::Device device = TrainingDevice(o.device);
+  const DatasetManifest manifest = ReadManifest(dataset_dir);
+  const std::string manifest_file = (dataset_dir / "manifest.json").string();
+  WarnOfFrameStride(manifest, manifest_file, o);
+  TemporalSamples samples = SplitTemporalSamples(manifest, manifest_file, o);
+  const double interval = MedianSampleInterval(samples.train);
+  if (o.max_step_gap_s == 0.0) o.max_step_gap_s = interval > 0 ? 2.5 * interval : 0.1;
+  MarkValidationBreaks(o.max_step_gap_s, &samples);
+  const std::vector<TemporalWindow> windows =
+      MakeTemporalWindows(samples.train, o.window, o.max_step_gap_s, o.max_pair_gap_s);
+  if ((windows.empty() || o.steps == 0) && !o.init.empty()) {
+    return KeepInitModel(out, manifest_file, options, o);
+  }
+  if (windows.empty()) ThrowNoWindows(manifest_file, o);
+  ResumableDirectory folder(out, options.ToJson(), RestartFolder(o.force));
+
+  torch::manual_seed(o.seed);
+  const SampleStore train_store(dataset_dir, &manifest, samples.train, o.cache_bytes);
+  const SampleStore val_store(dataset_dir, &manifest, samples.val, o.cache_bytes / 8);
+  std::string init_fnv;
+  TemporalUNet model = TrainableTemporalUNet(normalization, device, &o, &init_fnv);
+  torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(o.learning_rate));
+  WindowSampler sampler(&train_store, &samples.train, &windows, o, o.seed ^ 0x6a09e667f3bcc909ull);
   const Json training = {{"dataset", fs::absolute(dataset_dir).lexically_normal().string()},
                          {"stack", {{"U_fnv1a64", u_fnv1a64}}},
                          {"first_level", manifest.first_level},
@@ -466,120 +602,32 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
                          {"median_sample_interval_s", interval},
                          {"init_fnv1a64", init_fnv},
                          {"train_windows", windows.size()},
-                         {"val_frames", val_samples.size()},
+                         {"val_frames", samples.val.size()},
                          {"options", options.ToJson()},  // as given: the stage's resume key
                          {"resolved_options", o.ToJson()}};
 
   TemporalTrainReport report;
   report.train_windows = windows.size();
-  report.val_frames = val_samples.size();
+  report.val_frames = samples.val.size();
   const Validation start_val =
-      val_samples.empty() ? Validation{} : Validate(model, val_store, val_starts, device);
+      samples.val.empty() ? Validation{} : Validate(model, val_store, samples.val_starts, device);
   report.first_level_val_rmse_mm = start_val.first_level_rmse_mm;
   spdlog::info(
       "L: {} training windows of {}, {} validation frames; first level {:.2f} mm, "
       "L at start {:.2f} mm",
-      windows.size(), o.window, val_samples.size(), start_val.first_level_rmse_mm,
+      windows.size(), o.window, samples.val.size(), start_val.first_level_rmse_mm,
       start_val.rmse_mm);
-  double best_val = std::numeric_limits<double>::infinity();
-  int bad_epochs = 0;
-  double lr = o.learning_rate, loss_sum = 0;
-  int loss_count = 0;
-  std::vector<EpochLog> log;
-  const auto start = Clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
-  int step = 0;
-  {
-    ProgressBar bar("train L", static_cast<size_t>(o.steps), "steps");
-    if (o.time_limit_s > 0) bar.SetTimeLimit(o.time_limit_s);
-    TemporalState carried;  // each row's state at the end of its last window, detached
-    while (step < o.steps) {
-      std::vector<bool> restarted;
-      const WindowBatch batch = sampler.Next(device, &restarted);
-      adam.zero_grad();
-      TemporalState state = std::move(carried);
-      if (std::all_of(restarted.begin(), restarted.end(), [](bool r) { return r; })) {
-        state.Reset();
-      } else {
-        state.ResetRows(restarted);
-      }
-      torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
-      int scored_steps = 0;
-      for (size_t t = 0; t < batch.steps.size(); ++t) {
-        const torch::Tensor pred = model->forward(batch.steps[t], &state);
-        if (batch.scored[t].sum().item<float>() == 0.0f) continue;
-        loss = loss +
-               MaskedL1Loss(pred, batch.targets[t], batch.steps[t].frame.mask * batch.scored[t]);
-        ++scored_steps;
-      }
-      carried = o.chain > 1 ? state.Detached() : TemporalState{};
-      // A batch of continued windows may have no scored step (fine-tuning): the streams
-      // move on, but there is nothing to learn from.
-      if (scored_steps == 0) continue;
-      loss = loss / scored_steps;
-      loss.backward();
-      adam.step();
-      loss_sum += loss.item<double>();
-      ++loss_count;
-      ++step;
-      bar.Advance();
-      if (step % o.steps_per_epoch == 0 || step == o.steps) {
-        EpochLog e;
-        e.epoch = static_cast<int>(log.size()) + 1;
-        e.step = step;
-        e.train_l1_m = loss_count ? loss_sum / loss_count : 0.0;
-        e.learning_rate = lr;
-        const Validation v = val_samples.empty() ? Validation{e.train_l1_m * 1e3, 0}
-                                                 : Validate(model, val_store, val_starts, device);
-        e.val_rmse_mm = v.rmse_mm;
-        log.push_back(e);
-        loss_sum = 0;
-        loss_count = 0;
-        spdlog::info(
-            "L epoch {} (step {}): train L1 {:.2f} mm, validation RMSE {:.2f} mm "
-            "(first level {:.2f} mm), lr {:.2g}",
-            e.epoch, e.step, e.train_l1_m * 1e3, e.val_rmse_mm, report.first_level_val_rmse_mm, lr);
-        if (v.rmse_mm < best_val * (1.0 - 1e-4)) {
-          best_val = v.rmse_mm;
-          report.best_epoch = e.epoch;
-          bad_epochs = 0;
-          SaveTemporalModel(partial, model, training,
-                            {{"val_rmse_mm", v.rmse_mm},
-                             {"first_level_val_rmse_mm", report.first_level_val_rmse_mm},
-                             {"epoch", e.epoch},
-                             {"step", e.step}},
-                            true);
-        } else if (PlateauRule{o.plateau_factor, o.plateau_patience, o.min_learning_rate}.Update(
-                       false, &bad_epochs, &lr)) {
-          SetLearningRate(adam, lr);
-        }
-        WriteFileAtomic(partial / kTrainingLogName, TrainingLogCsv(log), true, false);
-        if (o.time_limit_s > 0 && elapsed() > o.time_limit_s) break;
-      }
-    }
-  }
-  const double seconds = elapsed();
-  LoadedTemporalModel best = LoadTemporalModel(partial, torch::kCPU);
-  SaveTemporalModel(
-      partial, best.model, training,
-      {{"val_rmse_mm", best_val},
-       {"first_level_val_rmse_mm", report.first_level_val_rmse_mm},
-       {"ratio_to_first_level",
-        report.first_level_val_rmse_mm > 0 ? best_val / report.first_level_val_rmse_mm : 0.0},
-       {"best_epoch", report.best_epoch},
-       {"epochs", log.size()},
-       {"steps", step},
-       {"train_seconds", seconds}},
-      true);
-  WriteImage(partial / "loss.png", PlotTemporal(log, report.first_level_val_rmse_mm), true);
-  if (fs::exists(out, ec)) fs::remove_all(out);
-  fs::rename(partial, out, ec);
-  if (ec)
-    THROW_INPUT_ERROR << "cannot move " << partial.string() << " to " << out.string() << ": "
-                      << ec.message();
-  report.steps = step;
+  const TemporalRun run{
+      o,       device, val_store, samples.val_starts, start_val.first_level_rmse_mm, folder.path(),
+      training};
+  const RunClock clock;
+  const TemporalProgress p = RunTemporalSteps(run, clock, model, &adam, &sampler);
+  const double seconds = clock.Elapsed();
+  FinishTemporalFolder(run, p, seconds, &folder);
+  report.steps = p.step;
   report.seconds = seconds;
-  report.best_val_rmse_mm = best_val;
+  report.best_val_rmse_mm = p.best_val;
+  report.best_epoch = p.best_epoch;
   return report;
 }
 

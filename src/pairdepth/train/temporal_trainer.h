@@ -25,6 +25,7 @@
 
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/nn/network_options.h"
+#include "pairdepth/train/training_options.h"
 #include "pairdepth/util/json.h"
 
 namespace pairdepth {
@@ -79,7 +80,17 @@ class TemporalStreams {
   std::vector<bool> continues_, scored_;  // per sample: the next one follows it; scored
 };
 
-struct TemporalTrainOptions {
+// L's options; the fields it shares with the UNet's (validation, crops, the step loop,
+// device) are TrainingLoopOptions', here with L's defaults.
+struct TemporalTrainOptions : TrainingLoopOptions {
+  TemporalTrainOptions() {
+    val_frames = 16;  // in all, streamed whole (the first of each sequence's held-out end)
+    crop = 96;
+    batch = 4;  // windows per step
+    steps = 1000;
+    steps_per_epoch = 50;
+    learning_rate = 5e-4;
+  }
   TemporalUNetOptions architecture;
   int window = 4;  // frames per training window (the paper: 4)
   // Windows each training stream runs through in a row, carrying L's state from one to the
@@ -92,27 +103,9 @@ struct TemporalTrainOptions {
   // Pairs scored: |t_lq − (t_hq + Δ)| <= this (the dataset's own limit, 15 ms, by default;
   // the finetune stage passes 5 ms).
   double max_pair_gap_s = std::numeric_limits<double>::infinity();
-  double val_share = 0.1;  // the end of each training sequence, held out
-  int val_frames = 16;     // at most this many validation frames in all (streamed, whole)
-  int crop = 96;
-  int batch = 4;  // windows per step
-  double focus_share = 0.8;
-  // Horizontal flips of the windows' crops (TrainOptions::flip).
-  bool flip = true;
-  int steps = 1000;
-  int steps_per_epoch = 50;
-  double time_limit_s = 0.0;
-  double learning_rate = 5e-4;
-  double plateau_factor = 0.5;
-  int plateau_patience = 2;
-  double min_learning_rate = 1e-5;
-  uint64_t seed = 0;
-  std::string device = "cpu";
-  size_t cache_bytes = size_t{6} << 30;
   // Start from this temporal model folder's weights instead of the zero-head identity
   // (fine-tuning); its architecture wins over `architecture`.
   std::filesystem::path init;
-  bool force = false;  // replace an existing output
   void Check() const;
   Json ToJson() const;
 };

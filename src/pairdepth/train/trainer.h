@@ -7,9 +7,10 @@
 // Output: a model folder (nn/model_io.h) with the best weights and model.json (its
 // "training" section records the dataset, folds, sequences, mask settings and options;
 // "metrics" the best validation figures), plus training_log.csv and loss.png. The run
-// works in "<out>.partial/" and renames it at the end; a checkpoint is written atomically
-// every `checkpoint_every` steps, and `resume` continues a killed run to the same result
-// an uninterrupted run with the same seed gives (same thread count).
+// works in "<out>.partial/" (util/files.h ResumableDirectory, kExplicit) and renames it at the
+// end; a checkpoint is written atomically every `checkpoint_every` steps, and `resume`
+// continues a killed run to the same result an uninterrupted run with the same seed gives
+// (same thread count).
 
 #include <filesystem>
 #include <functional>
@@ -18,40 +19,21 @@
 
 #include "pairdepth/dataset/folds.h"
 #include "pairdepth/nn/network_options.h"
+#include "pairdepth/train/training_options.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/training_log.h"
 
 namespace pairdepth {
 
-struct TrainOptions {
+// The UNet's options; the fields it shares with L's (validation, crops, the step loop,
+// device) are TrainingLoopOptions', with the UNet's defaults.
+struct TrainOptions : TrainingLoopOptions {
   UNetOptions architecture;
   std::vector<Fold> folds = {Fold::kP1, Fold::kP2};  // trained on
-  // The last `val_share` of each training sequence's samples (in time) are held out for
-  // validation (at least one when a sequence has any). The test fold is never touched.
-  double val_share = 0.1;
-  int val_frames = 8;  // at most this many validation frames, spread evenly (whole frames)
-  int crop = 128;
-  int batch = 8;
-  double focus_share = 0.8;
-  // Horizontal flips of the crops with probability 1/2 (`--no-flip` turns them off). A
-  // depth camera's errors are not mirror-symmetric (a structured-light projector's shadow
-  // falls on one side of every edge; a fixed-pattern error sits at fixed pixels, which the
-  // meshgrid input is there to locate), and a flipped crop puts them on the mirrored side
-  // while its meshgrid keeps the crop's true position; the paper does not flip. But on a
-  // small dataset flips double the variety: the tests' two 1 s takes do not learn without
-  // them. On the demo's takes the effect is within one run's spread, of either sign
-  // (docs/training.md); the demo trains without.
-  bool flip = true;
-  int steps = 2000;            // total optimiser steps
-  int steps_per_epoch = 100;   // validation, log and plateau check after each epoch
-  double time_limit_s = 0.0;   // > 0: stop at the first epoch end past this
-  double learning_rate = 1e-3;
-  double plateau_factor = 0.5;  // reduce-on-plateau: multiply the rate by this...
-  int plateau_patience = 2;     // ...after this many epochs without a better validation
-  double min_learning_rate = 1e-5;
-  // "plateau": reduce-on-plateau as above. "cosine": the rate follows half a cosine from
-  // learning_rate at step 0 to min_learning_rate at the last step (steps, not a time,
-  // end such a run), with no plateau reductions; a fixed budget of steps ends lower.
+  // "plateau": reduce-on-plateau (plateau_factor, plateau_patience). "cosine": the rate
+  // follows half a cosine from learning_rate at step 0 to min_learning_rate at the last
+  // step (steps, not a time, end such a run), with no plateau reductions; a fixed budget
+  // of steps ends lower.
   std::string lr_schedule = "plateau";
   // The rate rises linearly from learning_rate / warmup_steps to learning_rate over the
   // first warmup_steps steps, under either schedule (no plateau reduction before its end).
@@ -59,18 +41,14 @@ struct TrainOptions {
   // steps at 1e-3 can leave it there for the whole run (a demo seed did: 1800 steps at the
   // identity's error).
   int warmup_steps = 0;
-  int checkpoint_every = 100;   // steps
-  uint64_t seed = 0;
-  std::string device = "cpu";   // "cpu" or "cuda"
-  size_t cache_bytes = size_t{6} << 30;  // samples kept decoded in memory
-  bool resume = false;  // continue "<out>.partial" from its checkpoint
-  bool force = false;   // replace an existing model / discard a partial run
+  int checkpoint_every = 100;  // steps
+  // Continue "<out>.partial" from its checkpoint; `force` (without resume) discards it.
+  bool resume = false;
   // Called after every step; returning true stops the run there, as a kill would (tests).
   std::function<bool(int step)> stop_after_step;
   void Check() const;
   Json ToJson() const;  // the options that shape the result
 };
-
 
 struct TrainReport {
   bool complete = false;
@@ -94,8 +72,11 @@ std::string NotLearningWarning(const std::vector<EpochLog>& log, double best_val
 // TrainTemporal, TrainStack); results are bit-identical for the same count (docs/training.md).
 void SetTrainingThreads(int threads);
 
+// What a run's "<out>.partial" is recognised by (util/files.h ResumableDirectory): the
+// dataset's absolute path and options.ToJson(). The stack decides per member with it.
+Json TrainRunKey(const std::filesystem::path& dataset_dir, const TrainOptions& options);
+
 TrainReport TrainUNet(const std::filesystem::path& dataset_dir, const std::filesystem::path& out,
                       const TrainOptions& options);
-
 
 }  // namespace pairdepth

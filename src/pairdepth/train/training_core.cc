@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "pairdepth/io/visualize.h"
 #include "pairdepth/util/check.h"
 
 namespace pairdepth {
@@ -22,8 +23,9 @@ std::vector<SequenceSplit> SplitSequences(
     auto it = by_sequence.find(seq.name);
     if (it == by_sequence.end()) continue;
     std::vector<const DatasetSample*>& list = it->second;
-    std::sort(list.begin(), list.end(),
-              [](const DatasetSample* a, const DatasetSample* b) { return a->lq_frame < b->lq_frame; });
+    std::sort(list.begin(), list.end(), [](const DatasetSample* a, const DatasetSample* b) {
+      return a->lq_frame < b->lq_frame;
+    });
     size_t held = static_cast<size_t>(std::ceil(val_share * static_cast<double>(list.size())));
     if (val_share == 0.0) held = 0;
     held = std::min(held, list.size() > 1 ? list.size() - 1 : 0);
@@ -33,6 +35,14 @@ std::vector<SequenceSplit> SplitSequences(
     splits.push_back(std::move(split));
   }
   return splits;
+}
+
+UNetInput WholeFrameInput(const SampleTensors& sample) {
+  UNetInput in;
+  in.color = sample.color.to(torch::kFloat32).div(255.0).unsqueeze(0);
+  in.depth_m = sample.depth_m.unsqueeze(0);
+  in.mask = sample.mask.to(torch::kFloat32).unsqueeze(0);
+  return in;
 }
 
 void SetLearningRate(torch::optim::Adam& adam, double learning_rate) {
@@ -50,6 +60,51 @@ bool PlateauRule::Update(bool improved, int* bad_epochs, double* rate) const {
   *rate = std::max(min_rate, *rate * factor);
   *bad_epochs = 0;
   return true;
+}
+
+void EpochLoss::Add(double loss) {
+  sum += loss;
+  ++count;
+}
+
+EpochLog NextEpochLog(const std::vector<EpochLog>& log, int step, const EpochLoss& loss,
+                      double learning_rate) {
+  EpochLog e;
+  e.epoch = static_cast<int>(log.size()) + 1;
+  e.step = step;
+  e.train_l1_m = loss.Mean();
+  e.learning_rate = learning_rate;
+  return e;
+}
+
+bool IsImprovement(double val_rmse_mm, double best_mm) {
+  return val_rmse_mm < best_mm * (1.0 - 1e-4);
+}
+
+cv::Mat PlotTrainingCurves(const std::vector<EpochLog>& log, const std::string& title,
+                           std::optional<double> first_level_mm) {
+  PlotSeries train, val, first;
+  train.label = "train L1 (mm)";
+  val.label = "validation RMSE (mm)";
+  val.color = cv::Scalar(40, 40, 220);
+  first.label = "first level, validation RMSE (mm)";
+  first.color = cv::Scalar(40, 160, 40);
+  for (const EpochLog& e : log) {
+    train.x.push_back(e.step);
+    train.y.push_back(e.train_l1_m * 1e3);
+    val.x.push_back(e.step);
+    val.y.push_back(e.val_rmse_mm);
+    if (first_level_mm) {
+      first.x.push_back(e.step);
+      first.y.push_back(*first_level_mm);
+    }
+  }
+  PlotOptions o;
+  o.title = title;
+  o.x_label = "step";
+  o.y_label = "mm";
+  if (first_level_mm) return PlotLines({train, val, first}, o);
+  return PlotLines({train, val}, o);
 }
 
 }  // namespace pairdepth

@@ -1,16 +1,23 @@
 #pragma once
 // What the two trainers (trainer.cc: the UNet; temporal_trainer.cc: L) share: the device
-// check, the held-out split of each training sequence, the learning-rate setter and the
-// plateau rule. Internal to train/ (LibTorch in the signatures); the public headers stay
-// torch-free.
+// check, the held-out split of each training sequence, a whole frame as the network's
+// input, the learning-rate setter, the epoch's loss and log line, the improvement test, the
+// plateau rule and the loss plot. Internal to train/ (LibTorch in the signatures); the public
+// headers stay torch-free.
 
 #include <torch/torch.h>
 
 #include <map>
+#include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/torch_dataset.h"
+#include "pairdepth/nn/unet.h"
+#include "pairdepth/util/timer.h"
+#include "pairdepth/util/training_log.h"
 
 namespace pairdepth {
 
@@ -29,6 +36,19 @@ std::vector<SequenceSplit> SplitSequences(
     const DatasetManifest& manifest,
     std::map<std::string, std::vector<const DatasetSample*>>& by_sequence, double val_share);
 
+// A whole sample as a batch of one, on the CPU: colour in 0..1, LQ depth, the loss mask as
+// float (no meshgrid: the networks make the full frame's).
+UNetInput WholeFrameInput(const SampleTensors& sample);
+
+// A run's training time: this process's since `start`, plus `earlier_s` of the runs it
+// continues (a resumed checkpoint's).
+struct RunClock {
+  double earlier_s = 0;
+  SteadyClock::time_point start = SteadyClock::now();
+  double ThisRun() const { return SecondsSince(start); }
+  double Elapsed() const { return earlier_s + ThisRun(); }
+};
+
 // Sets Adam's learning rate in every parameter group.
 void SetLearningRate(torch::optim::Adam& adam, double learning_rate);
 
@@ -41,5 +61,26 @@ struct PlateauRule {
   double min_rate = 1e-5;
   bool Update(bool improved, int* bad_epochs, double* rate) const;
 };
+
+// The training loss of the epoch so far: its sum and count (the UNet checkpoints both).
+struct EpochLoss {
+  double sum = 0;
+  int count = 0;
+  void Add(double loss);
+  double Mean() const { return count ? sum / count : 0.0; }
+};
+
+// The log entry of the epoch that ends at `step` (after the `log` so far), its validation
+// figures left for the caller.
+EpochLog NextEpochLog(const std::vector<EpochLog>& log, int step, const EpochLoss& loss,
+                      double learning_rate);
+
+// Whether a validation RMSE is a new best: lower than `best_mm` by more than 0.01 %.
+bool IsImprovement(double val_rmse_mm, double best_mm);
+
+// The loss curve (loss.png): the train L1 and the validation RMSE per epoch in mm, and
+// with `first_level_mm` a flat line of the first level's validation RMSE (L's plot).
+cv::Mat PlotTrainingCurves(const std::vector<EpochLog>& log, const std::string& title,
+                           std::optional<double> first_level_mm = std::nullopt);
 
 }  // namespace pairdepth

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "pairdepth/train/temporal_trainer.h"
+#include "pairdepth/train/trainer.h"
 #include "pairdepth/util/testing.h"
 
 namespace pairdepth {
@@ -64,6 +66,64 @@ TEST(TrainingDevice, CpuAlwaysCudaOnlyWhenPresent) {
     EXPECT_TRUE(Contains(InputErrorMessage([] { TrainingDevice("cuda"); }),
                          "this LibTorch has no CUDA device"));
   }
+}
+
+// The options' JSON is the resume key and model.json's record: the shared fields
+// (TrainingLoopOptions) keep the keys each trainer wrote before they had one home.
+std::vector<std::string> Keys(const Json& j) {
+  std::vector<std::string> keys;
+  for (const auto& item : j.items()) keys.push_back(item.key());
+  return keys;
+}
+
+TEST(TrainingLoopOptions, EachTrainerKeepsItsKeys) {
+  EXPECT_EQ(Keys(TrainOptions().ToJson()),
+            (std::vector<std::string>{"architecture", "batch", "crop", "focus_share", "folds",
+                                      "learning_rate", "min_learning_rate", "plateau_factor",
+                                      "plateau_patience", "seed", "steps", "steps_per_epoch",
+                                      "val_frames", "val_share"}));
+  EXPECT_EQ(
+      Keys(TemporalTrainOptions().ToJson()),
+      (std::vector<std::string>{"architecture", "batch", "chain", "crop", "focus_share", "init",
+                                "learning_rate", "max_pair_gap_s", "max_step_gap_s",
+                                "min_learning_rate", "plateau_factor", "plateau_patience", "seed",
+                                "steps", "steps_per_epoch", "val_frames", "val_share", "window"}));
+  TrainOptions u;
+  u.flip = false;
+  u.lr_schedule = "cosine";
+  u.warmup_steps = 40;
+  const Json j = u.ToJson();
+  EXPECT_EQ(j["flip"], false);
+  EXPECT_EQ(j["lr_schedule"], "cosine");
+  EXPECT_EQ(j["warmup_steps"], 40);
+}
+
+TEST(TrainingLoopOptions, LHasItsOwnDefaults) {
+  const TemporalTrainOptions l;
+  const TrainOptions u;
+  EXPECT_EQ(l.val_frames, 16);
+  EXPECT_EQ(l.crop, 96);
+  EXPECT_EQ(l.batch, 4);
+  EXPECT_EQ(l.steps, 1000);
+  EXPECT_EQ(l.steps_per_epoch, 50);
+  EXPECT_EQ(l.learning_rate, 5e-4);
+  EXPECT_EQ(u.val_frames, 8);
+  EXPECT_EQ(u.crop, 128);
+  EXPECT_EQ(u.batch, 8);
+  EXPECT_EQ(u.steps, 2000);
+  EXPECT_EQ(u.steps_per_epoch, 100);
+  EXPECT_EQ(u.learning_rate, 1e-3);
+  EXPECT_EQ(l.ToJson()["val_frames"], 16);
+}
+
+TEST(TrainingLoopOptions, ChecksNameTheFlag) {
+  TemporalTrainOptions l;
+  l.crop = 8;
+  EXPECT_NE(InputErrorMessage([&] { l.Check(); }).find("--crop 8: need 16..4096"),
+            std::string::npos);
+  TrainOptions u;
+  u.plateau_factor = 2;
+  EXPECT_NE(InputErrorMessage([&] { u.Check(); }).find("--plateau-factor"), std::string::npos);
 }
 
 }  // namespace
