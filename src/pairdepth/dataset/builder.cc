@@ -430,47 +430,19 @@ Json BuildKey(const std::vector<DatasetPair>& pairs, const std::vector<PreparedS
       {"format", "pairdepth-dataset-build"}, {"pairs", key_pairs}, {"options", options.ToJson()}};
 }
 
-// The build folder "<out>.partial" holding `key` in build.json: the one left by an
-// interrupted build of the same key, or a fresh one. An unfinished build of another key is
-// an InputError unless `force`, which discards it. Returns the folder.
-fs::path OpenBuildFolder(const fs::path& out, const Json& key, bool force) {
-  std::error_code ec;
-  fs::path partial = out;
-  partial += ".partial";
-  const fs::path key_file = partial / "build.json";
-  if (fs::is_directory(partial, ec) && fs::is_empty(partial, ec)) {
-    // Killed between creating the folder and writing its key: nothing is there.
-    fs::remove(partial, ec);
-  }
-  if (fs::exists(partial, ec)) {
-    bool same = false;
-    if (fs::is_regular_file(key_file, ec)) {
-      try {
-        same = ReadJsonFile(key_file) == key;
-      } catch (const InputError&) {
-        same = false;
-      }
-    }
-    if (!same) {
-      if (!force) {
-        THROW_INPUT_ERROR << partial.string()
-                          << " holds an unfinished build of other inputs or options; pass --force "
-                             "to discard it, or rerun with the same inputs to resume it";
-      }
-      fs::remove_all(partial);
-    }
-  }
-  if (!fs::exists(partial, ec)) {
-    // The folder appears with its key or not at all (a kill in between leaves only
-    // PARTIAL.new, ours, removed here next time).
-    fs::path fresh = partial;
-    fresh += ".new";
-    fs::remove_all(fresh, ec);
-    fs::create_directories(fresh);
-    WriteJsonFile(fresh / "build.json", key, true);
-    fs::rename(fresh, partial);
-  }
-  return partial;
+// The build folder "<out>.partial" holding `key` in build.json (util/files.h's resumable
+// folder, continued automatically): the one left by an interrupted build of the same key,
+// or a fresh one. An unfinished build of another key is an InputError unless `force`, which
+// discards it.
+ResumableDirectoryOptions BuildFolderOptions(bool force) {
+  ResumableDirectoryOptions o;
+  o.policy = ResumePolicy::kAutomatic;
+  o.force = force;
+  o.key_file = "build.json";
+  o.other_key_refusal =
+      "holds an unfinished build of other inputs or options; pass --force to discard it, or "
+      "rerun with the same inputs to resume it";
+  return o;
 }
 
 // The five file folders of every sequence under the build folder `root`.
@@ -592,16 +564,11 @@ DatasetManifest AssembleManifest(const std::vector<PreparedSequence>& seqs,
 
 // Writes the manifest into the build folder, drops the build's key and log, and renames
 // the folder to `out` (replacing what is there: force was checked before the build).
-void CommitBuild(const DatasetManifest& manifest, const fs::path& partial, const fs::path& out) {
+void CommitBuild(const DatasetManifest& manifest, ResumableDirectory* folder) {
+  WriteJsonFile(folder->path() / "manifest.json", ManifestToJson(manifest), true);
   std::error_code ec;
-  WriteJsonFile(partial / "manifest.json", ManifestToJson(manifest), true);
-  fs::remove(partial / "build.json");
-  fs::remove(partial / kProgressLogName);
-  if (fs::exists(out, ec)) fs::remove_all(out);
-  fs::rename(partial, out, ec);
-  if (ec)
-    THROW_INPUT_ERROR << "cannot move " << partial.string() << " to " << out.string() << ": "
-                      << ec.message();
+  fs::remove(folder->path() / kProgressLogName, ec);
+  folder->Commit();  // removes build.json, replaces an existing dataset (--force)
 }
 
 }  // namespace
@@ -617,7 +584,8 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
   }
   // Open and check everything before any output exists.
   const std::vector<PreparedSequence> seqs = PrepareSequences(pairs, options);
-  const fs::path partial = OpenBuildFolder(out, BuildKey(pairs, seqs, options), options.force);
+  ResumableDirectory folder(out, BuildKey(pairs, seqs, options), BuildFolderOptions(options.force));
+  const fs::path& partial = folder.path();
   CreateSampleFolders(partial, seqs);
 
   BuildDatasetReport report;
@@ -631,7 +599,7 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
   const bool finished = BuildSamples(seqs, tasks, partial, log_file, options, &done, &report.built);
   if (finished) {
     report.manifest = AssembleManifest(seqs, done, options);
-    CommitBuild(report.manifest, partial, out);
+    CommitBuild(report.manifest, &folder);
     report.complete = true;
   }
   // A stopped build returns here, resumable, with no manifest.
