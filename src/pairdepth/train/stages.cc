@@ -24,22 +24,6 @@ TrainStage ParseTrainStage(const std::string& name) {
   return TrainStage::kAll;
 }
 
-std::string TrainStageName(TrainStage stage) {
-  switch (stage) {
-    case TrainStage::kUNets:
-      return "unets";
-    case TrainStage::kPredict:
-      return "predict";
-    case TrainStage::kTemporal:
-      return "temporal";
-    case TrainStage::kFinetune:
-      return "finetune";
-    case TrainStage::kAll:
-      return "all";
-  }
-  return "?";
-}
-
 void StackOptions::Check() const {
   unet.Check();
   temporal.Check();

@@ -27,7 +27,6 @@ inline constexpr const char* kStackJsonFile = "stack.json";
 enum class TrainStage { kUNets, kPredict, kTemporal, kFinetune, kAll };
 // "unets", "predict", "temporal", "finetune", "all"; InputError naming --stage otherwise.
 TrainStage ParseTrainStage(const std::string& name);
-std::string TrainStageName(TrainStage stage);
 
 struct StackOptions {
   TrainOptions unet;  // every first-level member (folds, force, resume are set per member)
