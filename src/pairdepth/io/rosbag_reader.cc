@@ -46,11 +46,11 @@
 #include <opencv2/imgproc.hpp>
 #include <queue>
 #include <regex>
-#include <set>
 #include <sstream>
 
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
+#include "pairdepth/util/strings.h"
 
 namespace fs = std::filesystem;
 
@@ -62,16 +62,11 @@ namespace pairdepth {
 
 namespace {
 
-std::string Lower(std::string text) {
-  for (char& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return text;
-}
-
 // Name tokens split on '/', '_', '-' and ' ', lower case.
 std::vector<std::string> NameTokens(const std::string& topic) {
   std::vector<std::string> tokens;
   std::string current;
-  for (char c : Lower(topic)) {
+  for (char c : ToLower(topic)) {
     if (c == '/' || c == '_' || c == '-' || c == ' ') {
       if (!current.empty()) tokens.push_back(current);
       current.clear();
@@ -84,7 +79,7 @@ std::vector<std::string> NameTokens(const std::string& topic) {
 }
 
 bool NameSaysDepth(const std::string& topic) {
-  return Lower(topic).find("depth") != std::string::npos;
+  return ToLower(topic).find("depth") != std::string::npos;
 }
 
 bool NameSaysInfrared(const std::vector<std::string>& tokens) {
@@ -129,6 +124,11 @@ std::string LastComponent(const std::string& topic) {
   return slash == std::string::npos ? topic : topic.substr(slash + 1);
 }
 
+// Image sizes the readers take (CameraInfo's and an Image's): 1 to 65536 pixels a side.
+bool UsableImageSize(size_t width, size_t height) {
+  return width > 0 && height > 0 && width <= (1u << 16) && height <= (1u << 16);
+}
+
 std::string Join(const std::vector<std::string>& items, const std::string& separator) {
   std::string out;
   for (size_t i = 0; i < items.size(); ++i) {
@@ -166,10 +166,10 @@ std::string ChooseTopic(const std::vector<std::string>& candidates, const std::s
 CompressedFormat ParseCompressedFormat(const std::string& format) {
   CompressedFormat out;
   const size_t semicolon = format.find(';');
-  const std::string lower = Lower(format);
+  const std::string lower = ToLower(format);
   if (semicolon == std::string::npos) {
     // Old image_transport: the format is just the codec ("jpeg", "png").
-    const std::string codec = Lower(format);
+    const std::string codec = ToLower(format);
     if (codec == "jpeg" || codec == "jpg") out.codec = "jpeg";
     if (codec == "png") out.codec = "png";
     if (codec == "tiff" || codec == "tif") out.codec = "tiff";
@@ -260,7 +260,7 @@ std::string CameraInfoTopicFor(const std::string& image_topic) {
 }
 
 bool IsRectifiedImageTopic(const std::string& topic) {
-  return Lower(LastComponent(StripTransport(topic))).find("rect") != std::string::npos;
+  return ToLower(LastComponent(StripTransport(topic))).find("rect") != std::string::npos;
 }
 
 std::vector<std::string> PreferColorTopicsFor(const std::string& depth_topic,
@@ -288,9 +288,12 @@ std::vector<std::string> PreferColorTopicsFor(const std::string& depth_topic,
   return same_transport.empty() ? same_rect : same_transport;
 }
 
-PinholeCamera CameraFromCameraInfo(const CameraInfoFields& info, bool rectified,
-                                   const std::string& where) {
-  if (info.width == 0 || info.height == 0 || info.width > 1u << 16 || info.height > 1u << 16) {
+namespace {
+
+// Refuses what a PinholeCamera cannot represent about the image: an unusable size, binning
+// and a region of interest smaller than the image.
+void CheckCameraInfoImage(const CameraInfoFields& info, const std::string& where) {
+  if (!UsableImageSize(info.width, info.height)) {
     THROW_INPUT_ERROR << where << ": image size " << info.width << "x" << info.height
                       << " is not usable";
   }
@@ -307,83 +310,101 @@ PinholeCamera CameraFromCameraInfo(const CameraInfoFields& info, bool rectified,
                       << info.roi_height << " at " << info.roi_x_offset << "," << info.roi_y_offset
                       << ") is not supported";
   }
+}
+
+// fx, cx, fy, cy of a row-major matrix `m` with rows `stride` long (K: 3, P: 4), named
+// `name` in errors; a zero matrix is refused with `zero_problem`.
+template <typename Matrix>
+void TakeIntrinsics(const Matrix& m, size_t stride, const char* zero_problem, const char* name,
+                    const std::string& where, PinholeCamera* camera) {
+  if (m[0] == 0.0 && m[stride + 1] == 0.0) THROW_INPUT_ERROR << where << ": " << zero_problem;
+  if (m[1] != 0.0) THROW_INPUT_ERROR << where << ": " << name << " has a skew term, not supported";
+  camera->fx = m[0];
+  camera->cx = m[2];
+  camera->fy = m[stride + 1];
+  camera->cy = m[stride + 2];
+}
+
+bool AllZeroFrom(const std::vector<double>& d, size_t from) {
+  for (size_t i = from; i < d.size(); ++i) {
+    if (d[i] != 0.0) return false;
+  }
+  return true;
+}
+
+void CopyCoefficients(const std::vector<double>& d, size_t n, PinholeCamera* camera) {
+  for (size_t i = 0; i < n && i < d.size(); ++i) camera->distortion[i] = d[i];
+}
+
+// The distortion of an unrectified camera, by CameraInfo's (or librealsense's) model name.
+void TakeDistortion(const CameraInfoFields& info, const std::string& where, PinholeCamera* camera) {
+  const std::string& model = info.distortion_model;
+  const std::string lower = ToLower(model);
+  const auto& d = info.d;
+  if (lower == "plumb_bob" || lower == "brown conrady") {
+    if (!d.empty() && d.size() < 4) {
+      THROW_INPUT_ERROR << where << ": distortion model " << model << " with " << d.size()
+                        << " coefficients (expected 5)";
+    }
+    if (d.size() > 5 && !AllZeroFrom(d, 5)) {
+      THROW_INPUT_ERROR << where << ": distortion model " << model << " with " << d.size()
+                        << " non-zero coefficients (expected 5)";
+    }
+    CopyCoefficients(d, 5, camera);
+  } else if (lower == "rational_polynomial") {
+    if (!d.empty() && d.size() < 8 && !(d.size() == 5)) {
+      THROW_INPUT_ERROR << where << ": distortion model rational_polynomial with " << d.size()
+                        << " coefficients (expected 8)";
+    }
+    if (d.size() > 8 && !AllZeroFrom(d, 8)) {
+      THROW_INPUT_ERROR << where << ": rational_polynomial with " << d.size()
+                        << " coefficients: the thin-prism/tilt terms beyond 8 are not supported";
+    }
+    CopyCoefficients(d, 8, camera);
+  } else if (lower.empty() || lower == "none") {
+    if (lower.empty() && !AllZeroFrom(d, 0)) {
+      THROW_INPUT_ERROR << where << ": " << d.size()
+                        << " distortion coefficients without a distortion model";
+    }
+    // RealSense "None": the coefficients are unused.
+  } else if (lower == "inverse brown conrady" || lower == "modified brown conrady") {
+    // librealsense (rsutil.h, since 2.45: PRs 8523, 8753) projects both with the
+    // modified formula: x' = x f(r²), xd = x' + 2 p1 x' y' + p2 (r² + 2 x'²) with r² of
+    // the undistorted point, and deprojects by inverting it. With p1 = p2 = 0 that is the
+    // forward model exactly (kept as such, so OpenCV takes it).
+    if (d.size() > 5 && !AllZeroFrom(d, 5)) {
+      THROW_INPUT_ERROR << where << ": distortion model \"" << model << "\" with " << d.size()
+                        << " non-zero coefficients (expected 5)";
+    }
+    CopyCoefficients(d, 5, camera);
+    const double p1 = d.size() > 2 ? d[2] : 0.0;
+    const double p2 = d.size() > 3 ? d[3] : 0.0;
+    if (p1 != 0.0 || p2 != 0.0) camera->distortion_model = DistortionModel::kModifiedBrownConrady;
+  } else {
+    THROW_INPUT_ERROR << where << ": distortion model \"" << model
+                      << "\" is not supported (plumb_bob, rational_polynomial and RealSense's "
+                      << "Brown Conrady are)";
+  }
+}
+
+}  // namespace
+
+PinholeCamera CameraFromCameraInfo(const CameraInfoFields& info, bool rectified,
+                                   const std::string& where) {
+  CheckCameraInfoImage(info, where);
   PinholeCamera camera;
   camera.width = static_cast<int>(info.width);
   camera.height = static_cast<int>(info.height);
-  // fx, cx, fy, cy of a row-major matrix with rows `stride` long (K: 3, P: 4).
-  const auto take_intrinsics = [&](const auto& m, size_t stride, const char* zero_problem,
-                                   const char* name) {
-    if (m[0] == 0.0 && m[stride + 1] == 0.0) THROW_INPUT_ERROR << where << ": " << zero_problem;
-    if (m[1] != 0.0) THROW_INPUT_ERROR << where << ": " << name << " has a skew term, not supported";
-    camera.fx = m[0];
-    camera.cx = m[2];
-    camera.fy = m[stride + 1];
-    camera.cy = m[stride + 2];
-  };
   if (rectified) {
-    take_intrinsics(info.p, 4,
-                    "the image is rectified but the projection matrix P is zero (uncalibrated "
-                    "camera); pass --intrinsics",
-                    "P");
+    TakeIntrinsics(info.p, 4,
+                   "the image is rectified but the projection matrix P is zero (uncalibrated "
+                   "camera); pass --intrinsics",
+                   "P", where, &camera);
   } else {
-    take_intrinsics(info.k, 3,
-                    "the camera matrix K is zero (uncalibrated camera); pass --intrinsics", "K");
-    const std::string& model = info.distortion_model;
-    const std::string lower = Lower(model);
-    const auto& d = info.d;
-    auto all_zero = [&](size_t from) {
-      for (size_t i = from; i < d.size(); ++i) {
-        if (d[i] != 0.0) return false;
-      }
-      return true;
-    };
-    auto copy = [&](size_t n) {
-      for (size_t i = 0; i < n && i < d.size(); ++i) camera.distortion[i] = d[i];
-    };
-    if (lower == "plumb_bob" || lower == "brown conrady") {
-      if (!d.empty() && d.size() < 4) {
-        THROW_INPUT_ERROR << where << ": distortion model " << model << " with " << d.size()
-                          << " coefficients (expected 5)";
-      }
-      if (d.size() > 5 && !all_zero(5)) {
-        THROW_INPUT_ERROR << where << ": distortion model " << model << " with " << d.size()
-                          << " non-zero coefficients (expected 5)";
-      }
-      copy(5);
-    } else if (lower == "rational_polynomial") {
-      if (!d.empty() && d.size() < 8 && !(d.size() == 5)) {
-        THROW_INPUT_ERROR << where << ": distortion model rational_polynomial with " << d.size()
-                          << " coefficients (expected 8)";
-      }
-      if (d.size() > 8 && !all_zero(8)) {
-        THROW_INPUT_ERROR << where << ": rational_polynomial with " << d.size()
-                          << " coefficients: the thin-prism/tilt terms beyond 8 are not supported";
-      }
-      copy(8);
-    } else if (lower.empty() || lower == "none") {
-      if (lower.empty() && !all_zero(0)) {
-        THROW_INPUT_ERROR << where << ": " << d.size()
-                          << " distortion coefficients without a distortion model";
-      }
-      // RealSense "None": the coefficients are unused.
-    } else if (lower == "inverse brown conrady" || lower == "modified brown conrady") {
-      // librealsense (rsutil.h, since 2.45: PRs 8523, 8753) projects both with the
-      // modified formula: x' = x f(r²), xd = x' + 2 p1 x' y' + p2 (r² + 2 x'²) with r² of
-      // the undistorted point, and deprojects by inverting it. With p1 = p2 = 0 that is the
-      // forward model exactly (kept as such, so OpenCV takes it).
-      if (d.size() > 5 && !all_zero(5)) {
-        THROW_INPUT_ERROR << where << ": distortion model \"" << model << "\" with " << d.size()
-                          << " non-zero coefficients (expected 5)";
-      }
-      copy(5);
-      const double p1 = d.size() > 2 ? d[2] : 0.0;
-      const double p2 = d.size() > 3 ? d[3] : 0.0;
-      if (p1 != 0.0 || p2 != 0.0) camera.distortion_model = DistortionModel::kModifiedBrownConrady;
-    } else {
-      THROW_INPUT_ERROR << where << ": distortion model \"" << model
-                        << "\" is not supported (plumb_bob, rational_polynomial and RealSense's "
-                        << "Brown Conrady are)";
-    }
+    TakeIntrinsics(info.k, 3,
+                   "the camera matrix K is zero (uncalibrated camera); pass --intrinsics", "K",
+                   where, &camera);
+    TakeDistortion(info, where, &camera);
   }
   const std::string problem = camera.Validate();
   if (!problem.empty()) THROW_INPUT_ERROR << where << ": " << problem;
@@ -522,7 +543,7 @@ ImageHeaderInfo DecodeHeaderInfo(const std::vector<uint8_t>& bytes, const std::s
 cv::Mat ImageRows(const sensor_msgs::Image& image, int type, size_t bytes_per_pixel,
                   const std::string& file, const std::string& topic) {
   const size_t width = image.width, height = image.height;
-  if (width == 0 || height == 0 || width > (1u << 16) || height > (1u << 16)) {
+  if (!UsableImageSize(width, height)) {
     ThrowAt(
         file, topic,
         "image size " + std::to_string(width) + "x" + std::to_string(height) + " is not usable");
@@ -578,81 +599,111 @@ struct DepthDecodeParams {
   double unit_m = 0.001;  // metres per unit of 16-bit depth
 };
 
+// A sensor_msgs/Image of depth: 16-bit units times params.unit_m, or 32FC1 metres.
+cv::Mat DecodeImageDepth(const std::vector<uint8_t>& bytes, const DepthDecodeParams& params,
+                         const std::string& file, const std::string& label) {
+  sensor_msgs::Image image;
+  DeserializeInto(bytes, &image);
+  cv::Mat depth_m;
+  if (image.encoding == "16UC1" || image.encoding == "mono16") {
+    const cv::Mat units = ImageRows(image, CV_16UC1, 2, file, label);
+    units.convertTo(depth_m, CV_32F, params.unit_m);
+  } else if (image.encoding == "32FC1") {
+    depth_m = ImageRows(image, CV_32FC1, 4, file, label);
+    CleanFloatDepth(&depth_m);
+  } else {
+    ThrowAt(file, label,
+            "depth encoding \"" + image.encoding + "\" is not supported (16UC1, " +
+                "mono16, 32FC1 are)");
+  }
+  return depth_m;
+}
+
+// compressed_depth_image_transport's data: a 12-byte ConfigHeader, then a 16-bit PNG of
+// the raw units (16UC1) or of the quantised inverse depth (32FC1).
+cv::Mat DecodeCompressedDepthTransport(const sensor_msgs::CompressedImage& image,
+                                       const CompressedFormat& format, bool is_float,
+                                       const DepthDecodeParams& params, const std::string& file,
+                                       const std::string& label) {
+  if (format.codec != "png") {
+    ThrowAt(file, label,
+            "compressedDepth codec \"" + format.codec + "\" (" + image.format +
+                ") is not supported; only png is");
+  }
+  constexpr size_t kConfigHeaderBytes = 12;  // int32 format + float depthParam[2]
+  if (image.data.size() <= kConfigHeaderBytes) {
+    ThrowAt(file, label,
+            "compressedDepth message of " + std::to_string(image.data.size()) +
+                " bytes is shorter than its header");
+  }
+  float quant_a = 0.0f, quant_b = 0.0f;
+  std::memcpy(&quant_a, image.data.data() + 4, 4);
+  std::memcpy(&quant_b, image.data.data() + 8, 4);
+  const std::vector<uint8_t> png(image.data.begin() + kConfigHeaderBytes, image.data.end());
+  const cv::Mat decoded = Decode(png, cv::IMREAD_UNCHANGED);
+  if (decoded.empty() || decoded.type() != CV_16UC1) {
+    ThrowAt(file, label, "compressedDepth PNG does not decode to a 16-bit image");
+  }
+  cv::Mat depth_m;
+  if (!is_float) {
+    decoded.convertTo(depth_m, CV_32F, params.unit_m);
+    return depth_m;
+  }
+  depth_m.create(decoded.size(), CV_32FC1);
+  for (int y = 0; y < decoded.rows; ++y) {
+    const uint16_t* in = decoded.ptr<uint16_t>(y);
+    float* out = depth_m.ptr<float>(y);
+    for (int x = 0; x < decoded.cols; ++x) {
+      out[x] = in[x] == 0 ? 0.0f : quant_a / (static_cast<float>(in[x]) - quant_b);
+    }
+  }
+  CleanFloatDepth(&depth_m);
+  return depth_m;
+}
+
+// A sensor_msgs/CompressedImage of depth: compressed_depth_image_transport's, or a plain
+// 16-bit PNG/TIFF (iai_kinect2's "16UC1; png compressed").
+cv::Mat DecodeCompressedDepth(const std::vector<uint8_t>& bytes, const DepthDecodeParams& params,
+                              const std::string& file, const std::string& label) {
+  sensor_msgs::CompressedImage image;
+  DeserializeInto(bytes, &image);
+  const CompressedFormat format = ParseCompressedFormat(image.format);
+  const bool is_float = format.encoding == "32FC1";
+  if (!is_float && format.encoding != "16UC1" && format.encoding != "mono16") {
+    ThrowAt(file, label, "compressed depth format \"" + image.format + "\" is not supported");
+  }
+  if (format.compressed_depth) {
+    return DecodeCompressedDepthTransport(image, format, is_float, params, file, label);
+  }
+  if (is_float) ThrowAt(file, label, "compressed 32FC1 depth without compressedDepth header");
+  const cv::Mat decoded = Decode(image.data, cv::IMREAD_UNCHANGED);
+  if (decoded.empty() || decoded.type() != CV_16UC1) {
+    ThrowAt(file, label,
+            "compressed depth (" + image.format + ") does not decode to a 16-bit image");
+  }
+  cv::Mat depth_m;
+  decoded.convertTo(depth_m, CV_32F, params.unit_m);
+  return depth_m;
+}
+
+// A decoded image must have its stream's size; `camera` ("depth", "colour") names it.
+void CheckStreamSize(const cv::Mat& image, const Stream& stream, const std::string& camera,
+                     const std::string& file, const std::string& label) {
+  if (image.cols != stream.width || image.rows != stream.height) {
+    ThrowAt(file, label,
+            "image is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) + ", the " +
+                camera + " camera is " + std::to_string(stream.width) + "x" +
+                std::to_string(stream.height));
+  }
+}
+
 cv::Mat DecodeDepth(const std::vector<uint8_t>& bytes, const Stream& stream,
                     const DepthDecodeParams& params, const std::string& file,
                     const std::string& label) {
-  cv::Mat depth_m;
-  if (stream.datatype == kImageType) {
-    sensor_msgs::Image image;
-    DeserializeInto(bytes, &image);
-    if (image.encoding == "16UC1" || image.encoding == "mono16") {
-      const cv::Mat units = ImageRows(image, CV_16UC1, 2, file, label);
-      units.convertTo(depth_m, CV_32F, params.unit_m);
-    } else if (image.encoding == "32FC1") {
-      depth_m = ImageRows(image, CV_32FC1, 4, file, label);
-      CleanFloatDepth(&depth_m);
-    } else {
-      ThrowAt(file, label,
-              "depth encoding \"" + image.encoding + "\" is not supported (16UC1, " +
-                  "mono16, 32FC1 are)");
-    }
-  } else {
-    sensor_msgs::CompressedImage image;
-    DeserializeInto(bytes, &image);
-    const CompressedFormat format = ParseCompressedFormat(image.format);
-    const bool is_float = format.encoding == "32FC1";
-    if (!is_float && format.encoding != "16UC1" && format.encoding != "mono16") {
-      ThrowAt(file, label, "compressed depth format \"" + image.format + "\" is not supported");
-    }
-    if (format.compressed_depth) {
-      if (format.codec != "png") {
-        ThrowAt(file, label,
-                "compressedDepth codec \"" + format.codec + "\" (" + image.format +
-                    ") is not supported; only png is");
-      }
-      constexpr size_t kConfigHeaderBytes = 12;  // int32 format + float depthParam[2]
-      if (image.data.size() <= kConfigHeaderBytes) {
-        ThrowAt(file, label,
-                "compressedDepth message of " + std::to_string(image.data.size()) +
-                    " bytes is shorter than its header");
-      }
-      float quant_a = 0.0f, quant_b = 0.0f;
-      std::memcpy(&quant_a, image.data.data() + 4, 4);
-      std::memcpy(&quant_b, image.data.data() + 8, 4);
-      const std::vector<uint8_t> png(image.data.begin() + kConfigHeaderBytes, image.data.end());
-      const cv::Mat decoded = Decode(png, cv::IMREAD_UNCHANGED);
-      if (decoded.empty() || decoded.type() != CV_16UC1) {
-        ThrowAt(file, label, "compressedDepth PNG does not decode to a 16-bit image");
-      }
-      if (is_float) {
-        depth_m.create(decoded.size(), CV_32FC1);
-        for (int y = 0; y < decoded.rows; ++y) {
-          const uint16_t* in = decoded.ptr<uint16_t>(y);
-          float* out = depth_m.ptr<float>(y);
-          for (int x = 0; x < decoded.cols; ++x) {
-            out[x] = in[x] == 0 ? 0.0f : quant_a / (static_cast<float>(in[x]) - quant_b);
-          }
-        }
-        CleanFloatDepth(&depth_m);
-      } else {
-        decoded.convertTo(depth_m, CV_32F, params.unit_m);
-      }
-    } else {
-      if (is_float) ThrowAt(file, label, "compressed 32FC1 depth without compressedDepth header");
-      const cv::Mat decoded = Decode(image.data, cv::IMREAD_UNCHANGED);
-      if (decoded.empty() || decoded.type() != CV_16UC1) {
-        ThrowAt(file, label,
-                "compressed depth (" + image.format + ") does not decode to a 16-bit image");
-      }
-      decoded.convertTo(depth_m, CV_32F, params.unit_m);
-    }
-  }
-  if (depth_m.cols != stream.width || depth_m.rows != stream.height) {
-    ThrowAt(file, label,
-            "image is " + std::to_string(depth_m.cols) + "x" + std::to_string(depth_m.rows) +
-                ", the depth camera is " + std::to_string(stream.width) + "x" +
-                std::to_string(stream.height));
-  }
+  const cv::Mat depth_m = stream.datatype == kImageType
+                              ? DecodeImageDepth(bytes, params, file, label)
+                              : DecodeCompressedDepth(bytes, params, file, label);
+  CheckStreamSize(depth_m, stream, "depth", file, label);
   return depth_m;
 }
 
@@ -695,12 +746,7 @@ cv::Mat DecodeColor(const std::vector<uint8_t>& bytes, const Stream& stream,
       ThrowAt(file, label, "compressed image (" + image.format + ") does not decode");
     if (format.rgb_order) cv::cvtColor(bgr, bgr, cv::COLOR_RGB2BGR);
   }
-  if (bgr.cols != stream.width || bgr.rows != stream.height) {
-    ThrowAt(file, label,
-            "image is " + std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) +
-                ", the colour camera is " + std::to_string(stream.width) + "x" +
-                std::to_string(stream.height));
-  }
+  CheckStreamSize(bgr, stream, "colour", file, label);
   return bgr;
 }
 
@@ -961,25 +1007,25 @@ bool ReadRealSenseExtrinsic(BagFile& bag, const std::map<std::string, TopicInfo>
   return false;
 }
 
-// A chain of /tf_static (and constant /tf) transforms from `from_frame` to `to_frame`:
-// returns to_from_from. TF's TransformStamped maps child-frame points into the parent frame
-// (parent_from_child).
-bool ReadTfChain(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
-                 const std::string& from_frame, const std::string& to_frame, Rigid3d* to_from_from,
-                 std::string* source) {
-  struct Edge {
-    geometry_msgs::Transform transform;
-    bool constant = true;
-  };
-  std::map<std::pair<std::string, std::string>, Edge> edges;  // (parent, child)
-  std::vector<std::string> used;
+// One TF edge over the recording: its first transform, and whether it stayed the same.
+struct TfEdge {
+  geometry_msgs::Transform transform;
+  bool constant = true;
+};
+using TfEdges = std::map<std::pair<std::string, std::string>, TfEdge>;  // (parent, child)
+
+// Every transform on /tf_static and /tf (tf2_msgs/TFMessage or tf/tfMessage); `used`
+// receives the topics read.
+TfEdges ReadTfEdges(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
+                    std::vector<std::string>* used) {
+  TfEdges edges;
   for (const char* tf_topic : {"/tf_static", "/tf"}) {
     const auto it = topics.find(tf_topic);
     if (it == topics.end() ||
         (it->second.datatype != "tf2_msgs/TFMessage" && it->second.datatype != "tf/tfMessage")) {
       continue;
     }
-    used.push_back(tf_topic);
+    used->push_back(tf_topic);
     for (const auto& message : TopicMessages(bag, tf_topic)) {
       // tf2_msgs/TFMessage is "geometry_msgs/TransformStamped[] transforms": its
       // serialization is that of the array (tf2_msgs' headers are not packaged in Debian).
@@ -996,47 +1042,75 @@ bool ReadTfChain(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
       }
     }
   }
-  auto strip = [](std::string frame) {
-    if (!frame.empty() && frame.front() == '/') frame.erase(frame.begin());
-    return frame;
-  };
-  // Breadth-first search over frames; T holds node_from_from.
-  std::map<std::string, std::vector<std::pair<std::string, Rigid3d>>> graph;
-  std::set<std::string> moving;
+  return edges;
+}
+
+std::string StripLeadingSlash(std::string frame) {
+  if (!frame.empty() && frame.front() == '/') frame.erase(frame.begin());
+  return frame;
+}
+
+// Frames and the constant edges between them, both ways: node -> (next, next_from_node).
+using TfGraph = std::map<std::string, std::vector<std::pair<std::string, Rigid3d>>>;
+
+// The graph of the constant edges (a moving edge is no calibration); frame names lose a
+// leading '/'.
+TfGraph BuildTfGraph(const std::string& file, const TfEdges& edges) {
+  TfGraph graph;
   for (const auto& [key, edge] : edges) {
-    const std::string parent = strip(key.first), child = strip(key.second);
-    if (!edge.constant) {
-      moving.insert(parent + " -> " + child);
-      continue;
-    }
+    if (!edge.constant) continue;
+    const std::string parent = StripLeadingSlash(key.first);
+    const std::string child = StripLeadingSlash(key.second);
     Rigid3d parent_from_child;
     try {
       parent_from_child = FromTransform(edge.transform);
     } catch (const InputError& error) {
-      ThrowAt(bag.name(), "/tf", parent + " -> " + child + ": " + error.what());
+      ThrowAt(file, "/tf", parent + " -> " + child + ": " + error.what());
     }
     graph[child].push_back({parent, parent_from_child});
     graph[parent].push_back({child, parent_from_child.Inverse()});
   }
-  const std::string start = strip(from_frame), goal = strip(to_frame);
-  std::map<std::string, Rigid3d> reached{{start, Rigid3d::Identity()}};
+  return graph;
+}
+
+// Breadth-first search from `start` to `goal`: goal_from_start; false when unconnected.
+bool FindTfPath(const TfGraph& graph, const std::string& start, const std::string& goal,
+                Rigid3d* goal_from_start) {
+  std::map<std::string, Rigid3d> reached{{start, Rigid3d::Identity()}};  // node_from_start
   std::queue<std::string> queue;
   queue.push(start);
   while (!queue.empty()) {
     const std::string node = queue.front();
     queue.pop();
     if (node == goal) {
-      *to_from_from = reached[node];
-      *source = Join(used, " and ");
+      *goal_from_start = reached[node];
       return true;
     }
-    for (const auto& [next, next_from_node] : graph[node]) {
+    const auto neighbours = graph.find(node);
+    if (neighbours == graph.end()) continue;
+    for (const auto& [next, next_from_node] : neighbours->second) {
       if (reached.count(next)) continue;
       reached[next] = next_from_node * reached[node];
       queue.push(next);
     }
   }
   return false;
+}
+
+// A chain of /tf_static (and constant /tf) transforms from `from_frame` to `to_frame`:
+// returns to_from_from. TF's TransformStamped maps child-frame points into the parent frame
+// (parent_from_child).
+bool ReadTfChain(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
+                 const std::string& from_frame, const std::string& to_frame, Rigid3d* to_from_from,
+                 std::string* source) {
+  std::vector<std::string> used;
+  const TfGraph graph = BuildTfGraph(bag.name(), ReadTfEdges(bag, topics, &used));
+  if (!FindTfPath(graph, StripLeadingSlash(from_frame), StripLeadingSlash(to_frame),
+                  to_from_from)) {
+    return false;
+  }
+  *source = Join(used, " and ");
+  return true;
 }
 
 // RealSense "Depth Units" option (std_msgs/Float32 .../option/Depth Units/value), 0 if none.
@@ -1087,270 +1161,425 @@ std::string DescribeCamera(const PinholeCamera& camera) {
   return out.str();
 }
 
-Recording ReadBag(const fs::path& file, const RecordingReaderOptions& options) {
-  const std::string name = file.string();
-  auto bag = std::make_shared<BagFile>(file);
-  const auto topics = ListTopics(*bag);
+// ---- The reader's stages, in the order ReadBag runs them ----
 
-  // Candidates.
-  std::vector<std::string> depth_candidates, color_candidates;
-  std::map<std::string, std::string> encodings;
+// The image topics that can be the depth and the colour stream.
+struct ImageTopicCandidates {
+  std::vector<std::string> depth;
+  std::vector<std::string> color;
+  std::map<std::string, std::string> encodings;  // every image topic with messages -> its first
+                                                 // message's encoding (or format)
+};
+
+// An explicitly named topic need only be an image topic; its encoding is checked on
+// decoding (so an unsupported encoding is reported as such, not as "not a candidate").
+void AllowExplicitTopic(const std::string& requested,
+                        const std::map<std::string, std::string>& encodings,
+                        std::vector<std::string>* candidates) {
+  if (requested.empty() || encodings.count(requested) == 0) return;
+  if (std::find(candidates->begin(), candidates->end(), requested) == candidates->end()) {
+    candidates->push_back(requested);
+  }
+}
+
+// Classifies every Image / CompressedImage topic by its name and first message
+// (ClassifyRosImageTopic), checking its message definition, and admits the topics the
+// options name.
+ImageTopicCandidates FindImageTopics(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
+                                     const RecordingReaderOptions& options) {
+  ImageTopicCandidates candidates;
   for (const auto& [topic, info] : topics) {
     if (info.count == 0) continue;
     if (info.datatype != kImageType && info.datatype != kCompressedType) continue;
-    CheckMd5(name, info);
-    const std::string encoding = FirstEncoding(*bag, info);
-    encodings[topic] = encoding;
+    CheckMd5(bag.name(), info);
+    const std::string encoding = FirstEncoding(bag, info);
+    candidates.encodings[topic] = encoding;
     const RosImageKind kind = ClassifyRosImageTopic(topic, info.datatype, encoding);
-    if (kind == RosImageKind::kDepth) depth_candidates.push_back(topic);
-    if (kind == RosImageKind::kColor) color_candidates.push_back(topic);
+    if (kind == RosImageKind::kDepth) candidates.depth.push_back(topic);
+    if (kind == RosImageKind::kColor) candidates.color.push_back(topic);
   }
-  // An explicitly named topic need only be an image topic; its encoding is checked on
-  // decoding (so an unsupported encoding is reported as such, not as "not a candidate").
-  auto allow_explicit = [&](const std::string& requested, std::vector<std::string>* candidates) {
-    if (requested.empty() || encodings.count(requested) == 0) return;
-    if (std::find(candidates->begin(), candidates->end(), requested) == candidates->end()) {
-      candidates->push_back(requested);
-    }
-  };
-  allow_explicit(options.depth_topic, &depth_candidates);
-  allow_explicit(options.color_topic, &color_candidates);
-  const std::string depth_topic =
-      ChooseTopic(depth_candidates, options.depth_topic, "depth", "--depth-topic", name);
-  std::vector<std::string> color_choices = color_candidates;
-  if (options.color_topic.empty())
-    color_choices = PreferColorTopicsFor(depth_topic, color_candidates);
-  const std::string color_topic =
-      ChooseTopic(color_choices, options.color_topic, "colour", "--color-topic", name);
-  if (color_topic == depth_topic) {
-    ThrowAt(name, depth_topic, "cannot be both the depth and the colour topic");
-  }
+  AllowExplicitTopic(options.depth_topic, candidates.encodings, &candidates.depth);
+  AllowExplicitTopic(options.color_topic, candidates.encodings, &candidates.color);
+  return candidates;
+}
 
-  // One clock for both streams: header.stamp, or the bag's receive times when a stream
-  // leaves its stamps zero.
+struct TopicChoice {
+  std::string depth;
+  std::string color;
+};
+
+// The depth topic, then the colour topic (preferring the depth topic's namespace when the
+// options name none); throws when either is ambiguous or they are one topic.
+TopicChoice ChooseImageTopics(const ImageTopicCandidates& candidates,
+                              const RecordingReaderOptions& options, const std::string& file) {
+  TopicChoice choice;
+  choice.depth = ChooseTopic(candidates.depth, options.depth_topic, "depth", "--depth-topic", file);
+  std::vector<std::string> color_choices = candidates.color;
+  if (options.color_topic.empty()) {
+    color_choices = PreferColorTopicsFor(choice.depth, candidates.color);
+  }
+  choice.color = ChooseTopic(color_choices, options.color_topic, "colour", "--color-topic", file);
+  if (choice.color == choice.depth) {
+    ThrowAt(file, choice.depth, "cannot be both the depth and the colour topic");
+  }
+  return choice;
+}
+
+// The two streams on one clock.
+struct StreamPair {
+  Stream depth;
+  Stream color;
+  bool receive_time = false;  // the bag's receive times (a stream leaves header.stamp zero)
+};
+
+// Reads both streams' headers on one clock: header.stamp, or the bag's receive times when
+// either stream leaves its stamps zero.
+StreamPair ReadStreamPair(BagFile& bag, const TopicInfo& depth_info, const TopicInfo& color_info) {
+  StreamPair streams;
   bool depth_zero = false, color_zero = false;
-  Stream depth = ReadStream(*bag, topics.at(depth_topic), false, &depth_zero);
-  Stream color = ReadStream(*bag, topics.at(color_topic), false, &color_zero);
-  const bool receive_time = depth_zero || color_zero;
-  if (receive_time) {
-    depth = ReadStream(*bag, topics.at(depth_topic), true, &depth_zero);
-    color = ReadStream(*bag, topics.at(color_topic), true, &color_zero);
+  streams.depth = ReadStream(bag, depth_info, false, &depth_zero);
+  streams.color = ReadStream(bag, color_info, false, &color_zero);
+  streams.receive_time = depth_zero || color_zero;
+  if (streams.receive_time) {
+    streams.depth = ReadStream(bag, depth_info, true, &depth_zero);
+    streams.color = ReadStream(bag, color_info, true, &color_zero);
   }
+  return streams;
+}
 
-  // Sizes of compressed streams come from their first decoded image.
-  for (Stream* stream : {&depth, &color}) {
-    if (stream->datatype != kCompressedType || stream->messages.empty()) continue;
-    const auto bytes = bag->ReadRaw(stream->messages.front());
-    sensor_msgs::CompressedImage image;
-    DeserializeInto(bytes, &image);
-    const CompressedFormat format = ParseCompressedFormat(image.format);
-    std::vector<uint8_t> data(image.data.begin(), image.data.end());
-    if (format.compressed_depth && data.size() > 12) data.erase(data.begin(), data.begin() + 12);
-    const cv::Mat decoded = Decode(data, cv::IMREAD_UNCHANGED);
-    if (decoded.empty()) {
-      ThrowAt(name, StampLabel(stream->topic, stream->stamps.front()),
-              "compressed image (" + image.format + ") does not decode");
-    }
-    stream->width = decoded.cols;
-    stream->height = decoded.rows;
+// A CompressedImage carries no size: a compressed stream's size is that of its first
+// decoded image. Other streams are left as they are.
+void SizeCompressedStream(BagFile& bag, Stream* stream) {
+  if (stream->datatype != kCompressedType || stream->messages.empty()) return;
+  const auto bytes = bag.ReadRaw(stream->messages.front());
+  sensor_msgs::CompressedImage image;
+  DeserializeInto(bytes, &image);
+  const CompressedFormat format = ParseCompressedFormat(image.format);
+  std::vector<uint8_t> data(image.data.begin(), image.data.end());
+  if (format.compressed_depth && data.size() > 12) data.erase(data.begin(), data.begin() + 12);
+  const cv::Mat decoded = Decode(data, cv::IMREAD_UNCHANGED);
+  if (decoded.empty()) {
+    ThrowAt(bag.name(), StampLabel(stream->topic, stream->stamps.front()),
+            "compressed image (" + image.format + ") does not decode");
   }
+  stream->width = decoded.cols;
+  stream->height = decoded.rows;
+}
 
-  // Layout.
-  std::string depth_prefix, color_prefix, depth_stream_name, color_stream_name;
-  int depth_sensor = 0, color_sensor = 0;
-  const bool realsense =
-      ParseRealSenseImageTopic(depth_topic, &depth_prefix, &depth_stream_name, &depth_sensor) &&
-      ParseRealSenseImageTopic(color_topic, &color_prefix, &color_stream_name, &color_sensor);
-  const bool kinect2 = depth_topic.rfind("/kinect2/", 0) == 0;
+// Which recorder wrote the bag, from the chosen topics' names.
+struct BagLayout {
+  bool realsense = false;                  // both topics are librealsense streams
+  bool kinect2 = false;                    // the depth topic is iai_kinect2's
+  std::string depth_prefix, color_prefix;  // librealsense stream prefixes
+  int depth_sensor = 0;                    // librealsense sensor index of the depth stream
+};
 
-  // Cameras.
-  PinholeCamera override_camera;
-  const bool has_override = !options.intrinsics.empty();
-  if (has_override) {
-    override_camera = ParseIntrinsicsJson(ReadTextFile(options.intrinsics), options.intrinsics);
+BagLayout DetectLayout(const TopicChoice& topics) {
+  BagLayout layout;
+  std::string depth_stream_name, color_stream_name;
+  int color_sensor = 0;
+  layout.realsense = ParseRealSenseImageTopic(topics.depth, &layout.depth_prefix,
+                                              &depth_stream_name, &layout.depth_sensor) &&
+                     ParseRealSenseImageTopic(topics.color, &layout.color_prefix,
+                                              &color_stream_name, &color_sensor);
+  layout.kinect2 = topics.depth.rfind("/kinect2/", 0) == 0;
+  return layout;
+}
+
+std::string LayoutName(const BagLayout& layout) {
+  return layout.realsense ? "librealsense rosbag" : layout.kinect2 ? "iai_kinect2" : "ROS topics";
+}
+
+// options.intrinsics, read once for both streams.
+struct CameraOverride {
+  bool given = false;
+  std::string path;
+  PinholeCamera camera;
+};
+
+CameraOverride ReadCameraOverride(const RecordingReaderOptions& options) {
+  CameraOverride override_camera;
+  override_camera.given = !options.intrinsics.empty();
+  override_camera.path = options.intrinsics;
+  if (override_camera.given) {
+    override_camera.camera =
+        ParseIntrinsicsJson(ReadTextFile(options.intrinsics), options.intrinsics);
   }
-  std::vector<std::string> lines;
-  auto camera_for = [&](const Stream& stream, const std::string& what, std::string* source) {
-    if (has_override && override_camera.width == stream.width &&
-        override_camera.height == stream.height) {
-      *source = options.intrinsics;
-      return override_camera;
-    }
-    const std::string info_topic = CameraInfoTopicFor(stream.topic);
-    CameraInfoFields fields;
-    if (!ReadCameraInfo(*bag, topics, info_topic, &fields)) {
-      ThrowAt(
-          name, stream.topic,
-          "no CameraInfo for the " + what + " images (looked for " + info_topic + ")" +
-              (has_override ? "; --intrinsics is " + std::to_string(override_camera.width) + "x" +
-                                  std::to_string(override_camera.height) + ", the images are " +
-                                  std::to_string(stream.width) + "x" + std::to_string(stream.height)
-                            : std::string("; pass --intrinsics")));
-    }
-    PinholeCamera camera =
-        CameraFromCameraInfo(fields, IsRectifiedImageTopic(stream.topic), name + ": " + info_topic);
-    if (camera.width != stream.width || camera.height != stream.height) {
-      ThrowAt(name, stream.topic,
-              "images are " + std::to_string(stream.width) + "x" + std::to_string(stream.height) +
-                  " but " + info_topic + " describes " + std::to_string(camera.width) + "x" +
-                  std::to_string(camera.height));
-    }
-    *source =
-        info_topic + " (" +
-        (fields.distortion_model.empty() ? std::string("no model") : fields.distortion_model) +
-        (IsRectifiedImageTopic(stream.topic) ? ", rectified: P" : "") + ")";
-    return camera;
-  };
-  RecordingMetadata metadata;
-  std::string depth_calibration, color_calibration;
-  metadata.depth_camera = camera_for(depth, "depth", &depth_calibration);
-  metadata.color_camera = camera_for(color, "colour", &color_calibration);
+  return override_camera;
+}
 
-  // color_from_depth.
-  std::string extrinsic_source;
-  const std::string depth_name_lower = Lower(depth_topic);
-  if (realsense) {
-    Rigid3d depth_from_pin, color_from_pin;
-    std::string depth_group, color_group, depth_tf, color_tf;
-    const bool has_depth = ReadRealSenseExtrinsic(*bag, topics, depth_prefix, &depth_from_pin,
-                                                  &depth_group, &depth_tf);
-    const bool has_color = ReadRealSenseExtrinsic(*bag, topics, color_prefix, &color_from_pin,
-                                                  &color_group, &color_tf);
-    if (!has_depth || !has_color) {
-      ThrowAt(name, has_depth ? color_topic : depth_topic,
-              "no stream extrinsic (" + (has_depth ? color_prefix : depth_prefix) +
-                  "/tf/<group>) in this RealSense bag: the depth-to-colour transform is unknown");
-    }
-    if (depth_group != color_group) {
-      ThrowAt(name, color_tf,
-              "depth and colour extrinsics belong to different groups (" + depth_tf + ", " +
-                  color_tf + "): no transform between them");
-    }
-    metadata.color_from_depth = color_from_pin * depth_from_pin.Inverse();
-    extrinsic_source = color_tf + " and " + depth_tf + " (librealsense stream extrinsics)";
-  } else if (depth_name_lower.find("depth_registered") != std::string::npos ||
-             depth_name_lower.find("aligned_depth_to_color") != std::string::npos) {
-    metadata.color_from_depth = Rigid3d::Identity();
-    extrinsic_source = "identity (depth registered to colour: " + depth_topic + ")";
-  } else if (!depth.frame_id.empty() && depth.frame_id == color.frame_id) {
-    metadata.color_from_depth = Rigid3d::Identity();
-    extrinsic_source = "identity (both in frame " + depth.frame_id + ")";
+// A stream's camera and where it came from (for `info`).
+struct StreamCamera {
+  PinholeCamera camera;
+  std::string source;
+};
+
+// The override when it has the stream's image size, else the stream's CameraInfo, which
+// must describe images of that size. `what` ("depth", "colour") names the stream in errors.
+StreamCamera CameraForStream(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
+                             const Stream& stream, const std::string& what,
+                             const CameraOverride& override_camera) {
+  const PinholeCamera& given = override_camera.camera;
+  if (override_camera.given && given.width == stream.width && given.height == stream.height) {
+    return {given, override_camera.path};
+  }
+  const std::string info_topic = CameraInfoTopicFor(stream.topic);
+  CameraInfoFields fields;
+  if (!ReadCameraInfo(bag, topics, info_topic, &fields)) {
+    ThrowAt(bag.name(), stream.topic,
+            "no CameraInfo for the " + what + " images (looked for " + info_topic + ")" +
+                (override_camera.given
+                     ? "; --intrinsics is " + std::to_string(given.width) + "x" +
+                           std::to_string(given.height) + ", the images are " +
+                           std::to_string(stream.width) + "x" + std::to_string(stream.height)
+                     : std::string("; pass --intrinsics")));
+  }
+  const bool rectified = IsRectifiedImageTopic(stream.topic);
+  StreamCamera out;
+  out.camera = CameraFromCameraInfo(fields, rectified, bag.name() + ": " + info_topic);
+  if (out.camera.width != stream.width || out.camera.height != stream.height) {
+    ThrowAt(bag.name(), stream.topic,
+            "images are " + std::to_string(stream.width) + "x" + std::to_string(stream.height) +
+                " but " + info_topic + " describes " + std::to_string(out.camera.width) + "x" +
+                std::to_string(out.camera.height));
+  }
+  out.source =
+      info_topic + " (" +
+      (fields.distortion_model.empty() ? std::string("no model") : fields.distortion_model) +
+      (rectified ? ", rectified: P" : "") + ")";
+  return out;
+}
+
+// color_from_depth and where it came from (for `info`).
+struct Extrinsic {
+  Rigid3d color_from_depth;
+  std::string source;
+};
+
+// librealsense: both streams' extrinsics from their group's pin stream, which must be one
+// group.
+Extrinsic RealSenseColorFromDepth(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
+                                  const BagLayout& layout, const TopicChoice& choice) {
+  Rigid3d depth_from_pin, color_from_pin;
+  std::string depth_group, color_group, depth_tf, color_tf;
+  const bool has_depth = ReadRealSenseExtrinsic(bag, topics, layout.depth_prefix, &depth_from_pin,
+                                                &depth_group, &depth_tf);
+  const bool has_color = ReadRealSenseExtrinsic(bag, topics, layout.color_prefix, &color_from_pin,
+                                                &color_group, &color_tf);
+  if (!has_depth || !has_color) {
+    ThrowAt(bag.name(), has_depth ? choice.color : choice.depth,
+            "no stream extrinsic (" + (has_depth ? layout.color_prefix : layout.depth_prefix) +
+                "/tf/<group>) in this RealSense bag: the depth-to-colour transform is unknown");
+  }
+  if (depth_group != color_group) {
+    ThrowAt(bag.name(), color_tf,
+            "depth and colour extrinsics belong to different groups (" + depth_tf + ", " +
+                color_tf + "): no transform between them");
+  }
+  return {color_from_pin * depth_from_pin.Inverse(),
+          color_tf + " and " + depth_tf + " (librealsense stream extrinsics)"};
+}
+
+[[noreturn]] void ThrowNoTransform(const std::string& file, const BagLayout& layout,
+                                   const Stream& depth, const Stream& color) {
+  std::string hint = "; use a registered pair";
+  if (layout.kinect2) {
+    hint +=
+        " (e.g. --depth-topic /kinect2/qhd/image_depth_rect --color-topic "
+        "/kinect2/qhd/image_color_rect), or record with kinect2_bridge's publish_tf";
   } else {
-    Rigid3d color_from_depth;
-    std::string tf_source;
-    if (!depth.frame_id.empty() && !color.frame_id.empty() &&
-        ReadTfChain(*bag, topics, depth.frame_id, color.frame_id, &color_from_depth, &tf_source)) {
-      metadata.color_from_depth = color_from_depth;
-      extrinsic_source = tf_source + " (" + depth.frame_id + " -> " + color.frame_id + ")";
-    } else {
-      std::string hint = "; use a registered pair";
-      if (kinect2) {
-        hint +=
-            " (e.g. --depth-topic /kinect2/qhd/image_depth_rect --color-topic "
-            "/kinect2/qhd/image_color_rect), or record with kinect2_bridge's publish_tf";
-      } else {
-        hint += " (a depth_registered / aligned_depth_to_color topic with its colour topic)";
-      }
-      ThrowAt(name, depth_topic,
-              "depth (frame '" + depth.frame_id + "') and colour " + color_topic + " (frame '" +
-                  color.frame_id + "') are different cameras and the bag holds no transform " +
-                  "between them (/tf_static, /tf)" + hint);
-    }
+    hint += " (a depth_registered / aligned_depth_to_color topic with its colour topic)";
   }
+  ThrowAt(file, depth.topic,
+          "depth (frame '" + depth.frame_id + "') and colour " + color.topic + " (frame '" +
+              color.frame_id + "') are different cameras and the bag holds no transform " +
+              "between them (/tf_static, /tf)" + hint);
+}
 
-  // Depth units.
+// color_from_depth: RealSense's stream extrinsics; identity for a registered depth topic or
+// one frame_id for both; else a /tf_static (or constant /tf) chain between the two frames.
+Extrinsic ReadColorFromDepth(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
+                             const BagLayout& layout, const TopicChoice& choice,
+                             const Stream& depth, const Stream& color) {
+  const std::string depth_name_lower = ToLower(choice.depth);
+  if (layout.realsense) return RealSenseColorFromDepth(bag, topics, layout, choice);
+  if (depth_name_lower.find("depth_registered") != std::string::npos ||
+      depth_name_lower.find("aligned_depth_to_color") != std::string::npos) {
+    return {Rigid3d::Identity(), "identity (depth registered to colour: " + choice.depth + ")"};
+  }
+  if (!depth.frame_id.empty() && depth.frame_id == color.frame_id) {
+    return {Rigid3d::Identity(), "identity (both in frame " + depth.frame_id + ")"};
+  }
+  Rigid3d color_from_depth;
+  std::string tf_source;
+  if (!depth.frame_id.empty() && !color.frame_id.empty() &&
+      ReadTfChain(bag, topics, depth.frame_id, color.frame_id, &color_from_depth, &tf_source)) {
+    return {color_from_depth, tf_source + " (" + depth.frame_id + " -> " + color.frame_id + ")"};
+  }
+  ThrowNoTransform(bag.name(), layout, depth, color);
+}
+
+// How 16-bit depth becomes metres, and where that came from (for `info`).
+struct DepthUnits {
   DepthDecodeParams params;
-  std::string units_source = "millimetres (the ROS convention for 16UC1 depth)";
+  std::string source = "millimetres (the ROS convention for 16UC1 depth)";
+  double recorded_unit_m = 0.001;  // RecordingMetadata::depth_unit_m
+};
+
+// librealsense's per-message depth_units (0 when no message has any); they must not change.
+float RealSenseMessageDepthUnits(const std::string& file, const Stream& depth) {
+  float per_message = 0.0f;
+  for (size_t i = 0; i < depth.depth_units.size(); ++i) {
+    const float units = depth.depth_units[i];
+    if (units <= 0.0f) continue;
+    if (per_message > 0.0f && units != per_message) {
+      ThrowAt(file, StampLabel(depth.topic, depth.stamps[i]),
+              "depth units change during the recording (" + std::to_string(per_message) + " -> " +
+                  std::to_string(units) + " m)");
+    }
+    per_message = units;
+  }
+  return per_message;
+}
+
+// Depth units: options.depth_scale, else (RealSense, 16-bit) the messages' depth_units or
+// the "Depth Units" option, else millimetres; 32FC1 depth is metres already.
+DepthUnits ChooseDepthUnits(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
+                            const BagLayout& layout, const Stream& depth,
+                            const RecordingReaderOptions& options) {
+  DepthUnits units;
   const bool float_depth =
       depth.encoding == "32FC1" || (depth.datatype == kCompressedType &&
                                     ParseCompressedFormat(depth.encoding).encoding == "32FC1");
-  if (float_depth) units_source = "metres (32FC1)";
+  if (float_depth) units.source = "metres (32FC1)";
   if (options.depth_scale > 0.0) {
-    params.unit_m = 1.0 / options.depth_scale;
-    units_source = "--depth-scale " + std::to_string(options.depth_scale) + " units per metre";
-  } else if (realsense && !float_depth) {
-    float per_message = 0.0f;
-    for (size_t i = 0; i < depth.depth_units.size(); ++i) {
-      const float units = depth.depth_units[i];
-      if (units <= 0.0f) continue;
-      if (per_message > 0.0f && units != per_message) {
-        ThrowAt(name, StampLabel(depth_topic, depth.stamps[i]),
-                "depth units change during the recording (" + std::to_string(per_message) + " -> " +
-                    std::to_string(units) + " m)");
-      }
-      per_message = units;
-    }
+    units.params.unit_m = 1.0 / options.depth_scale;
+    units.source = "--depth-scale " + std::to_string(options.depth_scale) + " units per metre";
+  } else if (layout.realsense && !float_depth) {
+    const float per_message = RealSenseMessageDepthUnits(bag.name(), depth);
     std::string option_topic;
     if (per_message > 0.0f) {
-      params.unit_m = per_message;
-      units_source = "the depth messages' depth_units (librealsense)";
+      units.params.unit_m = per_message;
+      units.source = "the depth messages' depth_units (librealsense)";
     } else if (const double option =
-                   ReadRealSenseDepthUnitsOption(*bag, topics, depth_sensor, &option_topic);
+                   ReadRealSenseDepthUnitsOption(bag, topics, layout.depth_sensor, &option_topic);
                option > 0.0) {
-      params.unit_m = option;
-      units_source = option_topic;
+      units.params.unit_m = option;
+      units.source = option_topic;
     } else {
-      units_source = "millimetres (no Depth Units option in the bag)";
+      units.source = "millimetres (no Depth Units option in the bag)";
     }
   }
-  metadata.depth_unit_m = params.unit_m;
-  if (float_depth && options.depth_scale <= 0.0) metadata.depth_unit_m = 0.001;
+  units.recorded_unit_m = units.params.unit_m;
+  if (float_depth && options.depth_scale <= 0.0) units.recorded_unit_m = 0.001;
+  return units;
+}
 
-  // Sensor name.
-  if (!options.sensor.empty()) {
-    metadata.sensor = options.sensor;
-  } else if (realsense) {
-    const std::string device = ReadRealSenseDeviceName(*bag, topics);
-    metadata.sensor = device.empty() ? "Intel RealSense" : device;
-  } else if (kinect2) {
-    metadata.sensor = "Kinect v2 (iai_kinect2)";
-  } else {
-    metadata.sensor = "ROS bag";
+std::string BagSensorName(BagFile& bag, const std::map<std::string, TopicInfo>& topics,
+                          const BagLayout& layout, const RecordingReaderOptions& options) {
+  if (!options.sensor.empty()) return options.sensor;
+  if (layout.realsense) {
+    const std::string device = ReadRealSenseDeviceName(bag, topics);
+    return device.empty() ? "Intel RealSense" : device;
   }
+  if (layout.kinect2) return "Kinect v2 (iai_kinect2)";
+  return "ROS bag";
+}
 
-  // Frames: depth is the timeline.
-  const auto pairs = AssociateByTime(depth.stamps, color.stamps, options.max_dt_s);
+// Depth is the timeline: each depth message with the colour message nearest in stamp
+// within max_dt_s (AssociateByTime); throws when none has a partner.
+std::vector<std::pair<size_t, size_t>> PairByStamp(const std::string& file,
+                                                   const StreamPair& streams, double max_dt_s) {
+  auto pairs = AssociateByTime(streams.depth.stamps, streams.color.stamps, max_dt_s);
   if (pairs.empty()) {
-    THROW_INPUT_ERROR << name << ": no message of " << depth_topic << " has a message of "
-                      << color_topic << " within " << options.max_dt_s * 1000.0
+    THROW_INPUT_ERROR << file << ": no message of " << streams.depth.topic << " has a message of "
+                      << streams.color.topic << " within " << max_dt_s * 1000.0
                       << " ms (raise --max-dt if the streams are further apart)";
   }
+  return pairs;
+}
+
+std::vector<FrameEntry> FrameEntries(const StreamPair& streams,
+                                     const std::vector<std::pair<size_t, size_t>>& pairs) {
   std::vector<FrameEntry> frames;
   frames.reserve(pairs.size());
   for (size_t i = 0; i < pairs.size(); ++i) {
     FrameEntry entry;
     entry.index = static_cast<long long>(i);
-    entry.timestamp_s = depth.stamps[pairs[i].first];
-    entry.depth = StampLabel(depth_topic, depth.stamps[pairs[i].first]);
-    entry.color = StampLabel(color_topic, color.stamps[pairs[i].second]);
+    entry.timestamp_s = streams.depth.stamps[pairs[i].first];
+    entry.depth = StampLabel(streams.depth.topic, streams.depth.stamps[pairs[i].first]);
+    entry.color = StampLabel(streams.color.topic, streams.color.stamps[pairs[i].second]);
     frames.push_back(std::move(entry));
   }
+  return frames;
+}
 
-  auto stream_line = [](const char* what, const Stream& stream) {
-    return std::string(what) + ": " + stream.topic + " (" + stream.datatype + ", " +
-           stream.encoding + ", " + std::to_string(stream.width) + "x" +
-           std::to_string(stream.height) + ", " + std::to_string(stream.messages.size()) +
-           " messages)";
-  };
-  lines.push_back(std::string("layout: ") + (realsense ? "librealsense rosbag"
-                                             : kinect2 ? "iai_kinect2"
-                                                       : "ROS topics"));
-  lines.push_back(stream_line("depth", depth));
-  lines.push_back(stream_line("colour", color));
-  lines.push_back("calibration: depth " + depth_calibration + ": " +
-                  DescribeCamera(metadata.depth_camera));
-  lines.push_back("calibration: colour " + color_calibration + ": " +
-                  DescribeCamera(metadata.color_camera));
-  lines.push_back("color_from_depth: " + extrinsic_source);
-  lines.push_back("depth units: " + std::to_string(params.unit_m) + " m (" + units_source + ")");
-  lines.push_back(std::string("timestamps: ") +
-                  (receive_time ? "bag receive times (header.stamp is zero)" : "header.stamp") +
-                  "; " + std::to_string(pairs.size()) + " of " +
-                  std::to_string(depth.messages.size()) + " depth messages paired within " +
-                  std::to_string(options.max_dt_s * 1000.0) + " ms");
+std::string StreamLine(const char* what, const Stream& stream) {
+  return std::string(what) + ": " + stream.topic + " (" + stream.datatype + ", " + stream.encoding +
+         ", " + std::to_string(stream.width) + "x" + std::to_string(stream.height) + ", " +
+         std::to_string(stream.messages.size()) + " messages)";
+}
 
-  auto source = std::make_shared<RosbagFrameSource>(bag, std::move(depth), std::move(color), pairs,
-                                                    params, lines);
+// What ReadBag found, one line per stage (FrameSource::Describe, shown by `info`).
+std::vector<std::string> DescribeBag(const BagLayout& layout, const StreamPair& streams,
+                                     const StreamCamera& depth_camera,
+                                     const StreamCamera& color_camera, const Extrinsic& extrinsic,
+                                     const DepthUnits& units, size_t num_pairs, double max_dt_s) {
+  std::vector<std::string> lines;
+  lines.push_back("layout: " + LayoutName(layout));
+  lines.push_back(StreamLine("depth", streams.depth));
+  lines.push_back(StreamLine("colour", streams.color));
+  lines.push_back("calibration: depth " + depth_camera.source + ": " +
+                  DescribeCamera(depth_camera.camera));
+  lines.push_back("calibration: colour " + color_camera.source + ": " +
+                  DescribeCamera(color_camera.camera));
+  lines.push_back("color_from_depth: " + extrinsic.source);
+  lines.push_back("depth units: " + std::to_string(units.params.unit_m) + " m (" + units.source +
+                  ")");
+  lines.push_back(
+      std::string("timestamps: ") +
+      (streams.receive_time ? "bag receive times (header.stamp is zero)" : "header.stamp") + "; " +
+      std::to_string(num_pairs) + " of " + std::to_string(streams.depth.messages.size()) +
+      " depth messages paired within " + std::to_string(max_dt_s * 1000.0) + " ms");
+  return lines;
+}
+
+// The bag as a recording: index the topics, choose the streams, read their headers on one
+// clock, then the cameras, color_from_depth, depth units and sensor name, and pair the
+// frames. Every stage throws InputError "<file>: <topic>: <problem>".
+Recording ReadBag(const fs::path& file, const RecordingReaderOptions& options) {
+  auto bag = std::make_shared<BagFile>(file);
+  const auto topics = ListTopics(*bag);
+  const TopicChoice choice =
+      ChooseImageTopics(FindImageTopics(*bag, topics, options), options, bag->name());
+  StreamPair streams = ReadStreamPair(*bag, topics.at(choice.depth), topics.at(choice.color));
+  SizeCompressedStream(*bag, &streams.depth);
+  SizeCompressedStream(*bag, &streams.color);
+  const BagLayout layout = DetectLayout(choice);
+
+  const CameraOverride override_camera = ReadCameraOverride(options);
+  const StreamCamera depth_camera =
+      CameraForStream(*bag, topics, streams.depth, "depth", override_camera);
+  const StreamCamera color_camera =
+      CameraForStream(*bag, topics, streams.color, "colour", override_camera);
+  const Extrinsic extrinsic =
+      ReadColorFromDepth(*bag, topics, layout, choice, streams.depth, streams.color);
+  const DepthUnits units = ChooseDepthUnits(*bag, topics, layout, streams.depth, options);
+  RecordingMetadata metadata;
+  metadata.depth_camera = depth_camera.camera;
+  metadata.color_camera = color_camera.camera;
+  metadata.color_from_depth = extrinsic.color_from_depth;
+  metadata.depth_unit_m = units.recorded_unit_m;
+  metadata.sensor = BagSensorName(*bag, topics, layout, options);
+
+  const auto pairs = PairByStamp(bag->name(), streams, options.max_dt_s);
+  std::vector<FrameEntry> frames = FrameEntries(streams, pairs);
+  std::vector<std::string> description =
+      DescribeBag(layout, streams, depth_camera, color_camera, extrinsic, units, pairs.size(),
+                  options.max_dt_s);
+  auto source =
+      std::make_shared<RosbagFrameSource>(bag, std::move(streams.depth), std::move(streams.color),
+                                          pairs, units.params, std::move(description));
   return Recording(file, std::move(metadata), std::move(frames), "rosbag", std::move(source));
 }
 
