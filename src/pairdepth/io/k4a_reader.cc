@@ -20,20 +20,19 @@
 
 #include "pairdepth/io/k4a_reader.h"
 
-#include "pairdepth/io/image_io.h"
-
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <cctype>
 #include <fstream>
 #include <map>
 #include <mutex>
 #include <sstream>
 #include <unordered_map>
 
+#include "pairdepth/io/image_io.h"
 #include "pairdepth/io/video.h"
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/strings.h"
 
 namespace fs = std::filesystem;
 
@@ -45,11 +44,6 @@ constexpr uint32_t kMjpg = Fourcc("MJPG");
 constexpr uint32_t kNv12 = Fourcc("NV12");
 constexpr uint32_t kYuy2 = Fourcc("YUY2");
 constexpr uint32_t kBgra = Fourcc("BGRA");
-
-std::string ToLower(std::string text) {
-  for (char& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return text;
-}
 
 const std::string* FindTag(const std::map<std::string, std::string>& tags, const std::string& key) {
   const auto it = tags.find(key);
@@ -328,9 +322,11 @@ Track MakeTrack(const MediaFile& media, int stream, const std::string& name) {
   return track;
 }
 
-}  // namespace
+// ---- The reader's stages, in the order ReadK4aRecording runs them ----
 
-Recording ReadK4aRecording(const fs::path& file, const RecordingReaderOptions& options) {
+// Opens a complete Matroska file with FFmpeg (a cut-off copy is refused before the demuxer
+// sees it).
+std::unique_ptr<MediaFile> OpenMatroska(const fs::path& file) {
   const std::string name = file.string();
   if (!fs::is_regular_file(file)) THROW_INPUT_ERROR << name << ": no such file";
   if (const std::string problem = CheckSegmentComplete(file); !problem.empty()) {
@@ -341,28 +337,38 @@ Recording ReadK4aRecording(const fs::path& file, const RecordingReaderOptions& o
     THROW_INPUT_ERROR << name << ": not a Matroska file (FFmpeg reads it as "
                       << media->format_name() << ")";
   }
-  const std::map<std::string, std::string>& tags = media->metadata();
+  return media;
+}
 
-  // Tracks.
-  const int depth_stream = FindTrack(*media, "DEPTH", "K4A_DEPTH_TRACK");
+struct K4aTracks {
+  Track depth;
+  Track color;
+};
+
+// The DEPTH and COLOR tracks, checked to hold formats this reader decodes ('b16g' depth;
+// MJPG, NV12, YUY2 or BGRA colour, an MJPEG track without a FourCC taken as MJPG).
+K4aTracks FindK4aTracks(const MediaFile& media, const std::string& name) {
+  const int depth_stream = FindTrack(media, "DEPTH", "K4A_DEPTH_TRACK");
   if (depth_stream < 0) {
-    THROW_INPUT_ERROR << name << ": no DEPTH track (tracks: " << ListTracks(*media)
+    THROW_INPUT_ERROR << name << ": no DEPTH track (tracks: " << ListTracks(media)
                       << "; recorded with the depth camera off?)";
   }
-  const int color_stream = FindTrack(*media, "COLOR", "K4A_COLOR_TRACK");
+  const int color_stream = FindTrack(media, "COLOR", "K4A_COLOR_TRACK");
   if (color_stream < 0) {
-    THROW_INPUT_ERROR << name << ": no COLOR track (tracks: " << ListTracks(*media)
+    THROW_INPUT_ERROR << name << ": no COLOR track (tracks: " << ListTracks(media)
                       << "); pairdepth needs colour and depth";
   }
-  Track depth = MakeTrack(*media, depth_stream, "DEPTH");
-  Track color = MakeTrack(*media, color_stream, "COLOR");
+  K4aTracks tracks{MakeTrack(media, depth_stream, "DEPTH"),
+                   MakeTrack(media, color_stream, "COLOR")};
+  Track& depth = tracks.depth;
+  Track& color = tracks.color;
   if (depth.fourcc != kB16g) {
     THROW_INPUT_ERROR << name << ": DEPTH track: unsupported format "
                       << (depth.fourcc != 0 ? "'" + FourccToString(depth.fourcc) + "'"
-                                            : media->streams()[depth_stream].codec_name)
+                                            : media.streams()[depth_stream].codec_name)
                       << " (expected 'b16g', 16-bit big-endian millimetres)";
   }
-  const std::string& color_codec = media->streams()[color_stream].codec_name;
+  const std::string& color_codec = media.streams()[color_stream].codec_name;
   const bool mjpeg = color.fourcc == kMjpg || (color.fourcc == 0 && color_codec == "mjpeg");
   if (!mjpeg && color.fourcc != kNv12 && color.fourcc != kYuy2 && color.fourcc != kBgra) {
     THROW_INPUT_ERROR << name << ": COLOR track: unsupported pixel format "
@@ -371,104 +377,146 @@ Recording ReadK4aRecording(const fs::path& file, const RecordingReaderOptions& o
                       << " (Azure Kinect recordings hold MJPG, NV12, YUY2 or BGRA)";
   }
   if (mjpeg) color.fourcc = kMjpg;
+  return tracks;
+}
 
-  // Modes.
+struct K4aModes {
+  std::string depth;  // K4A_DEPTH_MODE, e.g. "NFOV_UNBINNED"
+  std::string color;  // from the colour track's size, e.g. "1080P"
+};
+
+// The depth mode (K4A_DEPTH_MODE, which must have the depth track's size) and the colour
+// mode of the colour track's size.
+K4aModes ReadK4aModes(const std::map<std::string, std::string>& tags, const K4aTracks& tracks,
+                      const std::string& name) {
+  const Track& depth = tracks.depth;
+  const Track& color = tracks.color;
   const std::string* depth_mode_tag = FindTag(tags, "K4A_DEPTH_MODE");
   if (depth_mode_tag == nullptr) {
     THROW_INPUT_ERROR << name << ": tag K4A_DEPTH_MODE is missing (not a k4arecorder file?)";
   }
-  const std::string depth_mode = *depth_mode_tag;
+  K4aModes modes;
+  modes.depth = *depth_mode_tag;
   int mode_width = 0, mode_height = 0;
-  if (!K4aDepthModeSize(depth_mode, &mode_width, &mode_height)) {
-    THROW_INPUT_ERROR << name << ": tag K4A_DEPTH_MODE: unknown depth mode '" << depth_mode << "'";
+  if (!K4aDepthModeSize(modes.depth, &mode_width, &mode_height)) {
+    THROW_INPUT_ERROR << name << ": tag K4A_DEPTH_MODE: unknown depth mode '" << modes.depth << "'";
   }
   if (depth.width != mode_width || depth.height != mode_height) {
     THROW_INPUT_ERROR << name << ": DEPTH track: frames are " << depth.width << "x" << depth.height
-                      << " but depth mode " << depth_mode << " has " << mode_width << "x"
+                      << " but depth mode " << modes.depth << " has " << mode_width << "x"
                       << mode_height;
   }
-  const std::string color_mode = ColorModeForSize(color.width, color.height);
-  if (color_mode.empty()) {
+  modes.color = ColorModeForSize(color.width, color.height);
+  if (modes.color.empty()) {
     THROW_INPUT_ERROR << name << ": COLOR track: " << color.width << "x" << color.height
                       << " is not a colour resolution of the device (720P ... 3072P), so the "
                          "calibration cannot be converted to it";
   }
+  return modes;
+}
 
-  // Calibration.
-  std::string calibration_name = "calibration.json";
-  const MediaStreamInfo* attachment = nullptr;
-  for (const MediaStreamInfo& stream : media->streams()) {
+struct CalibrationAttachment {
+  std::string file_name = "calibration.json";
+  const MediaStreamInfo* stream = nullptr;  // null when the file has none
+};
+
+// The attachment carrying the K4A_CALIBRATION_FILE tag, else the one of the file name that
+// tag (on the file) names, else calibration.json.
+CalibrationAttachment FindCalibrationAttachment(const MediaFile& media) {
+  CalibrationAttachment out;
+  for (const MediaStreamInfo& stream : media.streams()) {
     if (stream.type == MediaStreamType::kAttachment &&
         FindTag(stream.metadata, "K4A_CALIBRATION_FILE") != nullptr) {
-      attachment = &stream;
+      out.stream = &stream;
     }
   }
-  if (attachment == nullptr) {
-    if (const std::string* tagged = FindTag(tags, "K4A_CALIBRATION_FILE"))
-      calibration_name = *tagged;
-    for (const MediaStreamInfo& stream : media->streams()) {
-      const std::string* filename = FindTag(stream.metadata, "filename");
-      if (stream.type == MediaStreamType::kAttachment && filename != nullptr &&
-          *filename == calibration_name) {
-        attachment = &stream;
-      }
+  if (out.stream != nullptr) {
+    if (const std::string* filename = FindTag(out.stream->metadata, "filename")) {
+      out.file_name = *filename;
     }
-  } else if (const std::string* filename = FindTag(attachment->metadata, "filename")) {
-    calibration_name = *filename;
+    return out;
   }
-  if (attachment == nullptr || attachment->attachment_data.empty()) {
-    THROW_INPUT_ERROR << name << ": no " << calibration_name
+  if (const std::string* tagged = FindTag(media.metadata(), "K4A_CALIBRATION_FILE")) {
+    out.file_name = *tagged;
+  }
+  for (const MediaStreamInfo& stream : media.streams()) {
+    const std::string* filename = FindTag(stream.metadata, "filename");
+    if (stream.type == MediaStreamType::kAttachment && filename != nullptr &&
+        *filename == out.file_name) {
+      out.stream = &stream;
+    }
+  }
+  return out;
+}
+
+// The factory calibration for the recording's modes.
+K4aCalibration ReadK4aCalibrationAttachment(const CalibrationAttachment& attachment,
+                                            const K4aModes& modes, const std::string& name) {
+  if (attachment.stream == nullptr || attachment.stream->attachment_data.empty()) {
+    THROW_INPUT_ERROR << name << ": no " << attachment.file_name
                       << " attachment (the factory calibration k4arecorder stores); cannot "
                          "know the cameras";
   }
-  const K4aCalibration calibration = ParseK4aCalibration(
-      attachment->attachment_data, depth_mode, color_mode, name + ": " + calibration_name);
+  return ParseK4aCalibration(attachment.stream->attachment_data, modes.depth, modes.color,
+                             name + ": " + attachment.file_name);
+}
 
-  // Timestamps.
-  const long long start_offset_ns = ParseIntegerTag(tags, "K4A_START_OFFSET_NS", file);
-  const long long depth_delay_ns = ParseIntegerTag(tags, "K4A_DEPTH_DELAY_NS", file);
-  if (start_offset_ns < 0) {
-    THROW_INPUT_ERROR << name << ": tag K4A_START_OFFSET_NS is negative: " << start_offset_ns;
+// The tags that put blocks on the device clock and into captures.
+struct K4aClock {
+  long long start_offset_ns = 0;  // K4A_START_OFFSET_NS: device time of block time 0
+  long long depth_delay_ns = 0;   // K4A_DEPTH_DELAY_NS: depth minus colour capture time
+};
+
+K4aClock ReadK4aClock(const std::map<std::string, std::string>& tags, const fs::path& file) {
+  K4aClock clock;
+  clock.start_offset_ns = ParseIntegerTag(tags, "K4A_START_OFFSET_NS", file);
+  clock.depth_delay_ns = ParseIntegerTag(tags, "K4A_DEPTH_DELAY_NS", file);
+  if (clock.start_offset_ns < 0) {
+    THROW_INPUT_ERROR << file.string()
+                      << ": tag K4A_START_OFFSET_NS is negative: " << clock.start_offset_ns;
   }
+  return clock;
+}
 
-  // Index every block of the two tracks (the data is read again on demand).
-  media->SetStreamsToRead({depth_stream, color_stream});
-  {
-    MediaPacket packet;
-    size_t sequence = 0;
-    const size_t depth_bytes = static_cast<size_t>(depth.width) * depth.height * 2;
-    while (media->ReadPacket(&packet)) {
-      Track* track = packet.stream == depth_stream   ? &depth
-                     : packet.stream == color_stream ? &color
-                                                     : nullptr;
-      if (track == nullptr) continue;
-      if (packet.pts == INT64_MIN) {
-        THROW_INPUT_ERROR << name << ": " << track->name << " track: block " << track->pts.size()
-                          << " has no timestamp";
-      }
-      if (!track->pts.empty() && packet.pts <= track->pts.back()) {
-        THROW_INPUT_ERROR << name << ": " << track->name << " track: block " << track->pts.size()
-                          << " at " << packet.pts << " does not follow the previous one at "
-                          << track->pts.back();
-      }
-      if (track == &depth && packet.data.size() != depth_bytes) {
-        THROW_INPUT_ERROR << name << ": DEPTH track: block " << depth.pts.size() << ": "
-                          << packet.data.size() << " bytes, expected " << depth_bytes << " ("
-                          << depth.width << "x" << depth.height << " 16-bit)";
-      }
-      if (packet.data.empty()) {
-        THROW_INPUT_ERROR << name << ": " << track->name << " track: block " << track->pts.size()
-                          << " is empty";
-      }
-      track->pts.push_back(packet.pts);
-      track->sequence.push_back(sequence++);
+// Reads every block of the two tracks once, keeping its timestamp and its place in the
+// file (the data is read again on demand). Blocks must have increasing timestamps, be
+// non-empty and, for depth, hold one 16-bit frame.
+void IndexBlocks(MediaFile* media, const std::string& name, Track* depth, Track* color) {
+  media->SetStreamsToRead({depth->stream, color->stream});
+  MediaPacket packet;
+  size_t sequence = 0;
+  const size_t depth_bytes = static_cast<size_t>(depth->width) * depth->height * 2;
+  while (media->ReadPacket(&packet)) {
+    Track* track = packet.stream == depth->stream   ? depth
+                   : packet.stream == color->stream ? color
+                                                    : nullptr;
+    if (track == nullptr) continue;
+    if (packet.pts == INT64_MIN) {
+      THROW_INPUT_ERROR << name << ": " << track->name << " track: block " << track->pts.size()
+                        << " has no timestamp";
     }
+    if (!track->pts.empty() && packet.pts <= track->pts.back()) {
+      THROW_INPUT_ERROR << name << ": " << track->name << " track: block " << track->pts.size()
+                        << " at " << packet.pts << " does not follow the previous one at "
+                        << track->pts.back();
+    }
+    if (track == depth && packet.data.size() != depth_bytes) {
+      THROW_INPUT_ERROR << name << ": DEPTH track: block " << depth->pts.size() << ": "
+                        << packet.data.size() << " bytes, expected " << depth_bytes << " ("
+                        << depth->width << "x" << depth->height << " 16-bit)";
+    }
+    if (packet.data.empty()) {
+      THROW_INPUT_ERROR << name << ": " << track->name << " track: block " << track->pts.size()
+                        << " is empty";
+    }
+    track->pts.push_back(packet.pts);
+    track->sequence.push_back(sequence++);
   }
-  if (depth.pts.empty()) THROW_INPUT_ERROR << name << ": DEPTH track has no frames";
+  if (depth->pts.empty()) THROW_INPUT_ERROR << name << ": DEPTH track has no frames";
+}
 
-  // Group blocks into captures (the SDK's get_capture, reading forward).
-  const MediaStreamInfo& depth_info = media->streams()[depth_stream];
-  const MediaStreamInfo& color_info = media->streams()[color_stream];
+// The tracks' frame rate (DefaultDuration), else the median depth block interval, else 30.
+double CaptureFrameRate(const Track& depth, const Track& color, const MediaStreamInfo& depth_info) {
   double frame_rate = color.frame_rate > 0 ? color.frame_rate : depth.frame_rate;
   if (!(frame_rate > 0) && depth.pts.size() >= 2) {
     std::vector<int64_t> steps;
@@ -479,12 +527,30 @@ Recording ReadK4aRecording(const fs::path& file, const RecordingReaderOptions& o
     frame_rate = 1e9 / static_cast<double>(steps[steps.size() / 2]);
   }
   if (!(frame_rate > 0)) frame_rate = 30.0;
-  const int64_t period_ns = static_cast<int64_t>(1e9 / frame_rate + 0.5);
-  const int64_t color_delay = depth_delay_ns > 0 ? depth_delay_ns : 0;
-  const int64_t depth_delay = depth_delay_ns < 0 ? -depth_delay_ns : 0;
+  return frame_rate;
+}
+
+// Blocks grouped into captures; only captures with both a depth and a colour block are
+// frames.
+struct K4aCaptures {
   std::vector<K4aFrameSource::Pair> pairs;
   std::vector<FrameEntry> frames;
-  size_t depth_only = 0, color_only = 0;
+  size_t depth_only = 0;  // captures skipped
+  size_t color_only = 0;
+};
+
+// Groups blocks into captures as the SDK's get_capture does reading forward: a capture
+// starts at the earliest next block (on the delay-shifted clock), and the next block of
+// the other track joins it within half a frame period. A frame's timestamp is the depth
+// block's device time in whole microseconds.
+K4aCaptures GroupCaptures(const MediaFile& media, const Track& depth, const Track& color,
+                          const K4aClock& clock, double frame_rate) {
+  const MediaStreamInfo& depth_info = media.streams()[depth.stream];
+  const MediaStreamInfo& color_info = media.streams()[color.stream];
+  const int64_t period_ns = static_cast<int64_t>(1e9 / frame_rate + 0.5);
+  const int64_t color_delay = clock.depth_delay_ns > 0 ? clock.depth_delay_ns : 0;
+  const int64_t depth_delay = clock.depth_delay_ns < 0 ? -clock.depth_delay_ns : 0;
+  K4aCaptures captures;
   for (size_t d = 0, c = 0; d < depth.pts.size() || c < color.pts.size();) {
     const int64_t depth_sync =
         d < depth.pts.size() ? depth_info.PtsToNs(depth.pts[d]) + depth_delay : INT64_MAX;
@@ -496,74 +562,112 @@ Recording ReadK4aRecording(const fs::path& file, const RecordingReaderOptions& o
     if (take_depth && take_color) {
       const int64_t block_ns = depth_info.PtsToNs(depth.pts[d]);
       // The SDK's device timestamp, in whole microseconds.
-      const int64_t device_us = block_ns / 1000 + start_offset_ns / 1000;
+      const int64_t device_us = block_ns / 1000 + clock.start_offset_ns / 1000;
       FrameEntry entry;
-      entry.index = static_cast<long long>(frames.size());
+      entry.index = static_cast<long long>(captures.frames.size());
       entry.timestamp_s = static_cast<double>(device_us) * 1e-6;
       entry.color = "COLOR#" + std::to_string(c);
       entry.depth = "DEPTH#" + std::to_string(d);
-      frames.push_back(entry);
-      pairs.push_back({d, c});
+      captures.frames.push_back(entry);
+      captures.pairs.push_back({d, c});
     } else if (take_depth) {
-      ++depth_only;
+      ++captures.depth_only;
     } else {
-      ++color_only;
+      ++captures.color_only;
     }
     if (take_depth) ++d;
     if (take_color) ++c;
   }
-  if (depth_only + color_only > 0) {
+  return captures;
+}
+
+// Warns about incomplete captures; throws when no capture holds both frames.
+void CheckCaptures(const K4aCaptures& captures, const K4aTracks& tracks, const std::string& name) {
+  if (captures.depth_only + captures.color_only > 0) {
     spdlog::warn("{}: skipped {} capture(s) with depth only and {} with colour only", name,
-                 depth_only, color_only);
+                 captures.depth_only, captures.color_only);
   }
-  if (frames.empty()) {
+  if (captures.frames.empty()) {
     THROW_INPUT_ERROR << name << ": no capture holds both a colour and a depth frame ("
-                      << depth.pts.size() << " depth, " << color.pts.size() << " colour blocks)";
+                      << tracks.depth.pts.size() << " depth, " << tracks.color.pts.size()
+                      << " colour blocks)";
   }
+}
+
+// options.sensor, else "Azure Kinect" or "Orbbec Femto" (any tag naming Orbbec or Femto)
+// with the device serial number.
+std::string K4aSensorName(const std::map<std::string, std::string>& tags,
+                          const RecordingReaderOptions& options) {
+  if (!options.sensor.empty()) return options.sensor;
+  bool orbbec = false;
+  for (const auto& [key, value] : tags) {
+    const std::string text = ToLower(key + " " + value);
+    orbbec = orbbec || text.find("orbbec") != std::string::npos ||
+             text.find("femto") != std::string::npos;
+  }
+  const std::string* serial = FindTag(tags, "K4A_DEVICE_SERIAL_NUMBER");
+  std::string sensor = orbbec ? "Orbbec Femto" : "Azure Kinect";
+  if (serial != nullptr && !serial->empty()) sensor += " " + *serial;
+  return sensor;
+}
+
+// What ReadK4aRecording found, one line per stage (FrameSource::Describe, shown by `info`).
+std::vector<std::string> DescribeK4a(const K4aTracks& tracks, const K4aModes& modes,
+                                     const std::string& calibration_name, double frame_rate,
+                                     const K4aClock& clock, const K4aCaptures& captures) {
+  const Track& depth = tracks.depth;
+  const Track& color = tracks.color;
+  std::vector<std::string> description;
+  description.push_back(
+      "tracks: DEPTH (" + FourccToString(depth.fourcc) + " " + std::to_string(depth.width) + "x" +
+      std::to_string(depth.height) + "), COLOR (" + FourccToString(color.fourcc) + " " +
+      std::to_string(color.width) + "x" + std::to_string(color.height) + "); IR and IMU ignored");
+  std::ostringstream line;
+  line << "modes: depth " << modes.depth << ", colour " << modes.color << ", " << frame_rate
+       << " fps";
+  description.push_back(line.str());
+  description.push_back("calibration: " + calibration_name + " attachment, " + modes.depth + " / " +
+                        modes.color + " (Brown-Conrady, 8 coefficients)");
+  description.push_back("timestamps: device time = block time + K4A_START_OFFSET_NS (" +
+                        std::to_string(clock.start_offset_ns) + " ns); K4A_DEPTH_DELAY_NS " +
+                        std::to_string(clock.depth_delay_ns) + " ns used to pair captures");
+  description.push_back("captures: " + std::to_string(captures.frames.size()) +
+                        " with colour and depth, " + std::to_string(captures.depth_only) +
+                        " depth-only and " + std::to_string(captures.color_only) +
+                        " colour-only skipped");
+  return description;
+}
+
+}  // namespace
+
+Recording ReadK4aRecording(const fs::path& file, const RecordingReaderOptions& options) {
+  const std::string name = file.string();
+  std::unique_ptr<MediaFile> media = OpenMatroska(file);
+  const std::map<std::string, std::string>& tags = media->metadata();
+  K4aTracks tracks = FindK4aTracks(*media, name);
+  const K4aModes modes = ReadK4aModes(tags, tracks, name);
+  const CalibrationAttachment attachment = FindCalibrationAttachment(*media);
+  const K4aCalibration calibration = ReadK4aCalibrationAttachment(attachment, modes, name);
+  const K4aClock clock = ReadK4aClock(tags, file);
+
+  IndexBlocks(media.get(), name, &tracks.depth, &tracks.color);
+  const double frame_rate =
+      CaptureFrameRate(tracks.depth, tracks.color, media->streams()[tracks.depth.stream]);
+  K4aCaptures captures = GroupCaptures(*media, tracks.depth, tracks.color, clock, frame_rate);
+  CheckCaptures(captures, tracks, name);
 
   RecordingMetadata metadata;
   metadata.depth_camera = calibration.depth.camera;
   metadata.color_camera = calibration.color.camera;
   metadata.color_from_depth = calibration.color.camera_from_depth;
   metadata.depth_unit_m = 0.001;
-  if (!options.sensor.empty()) {
-    metadata.sensor = options.sensor;
-  } else {
-    bool orbbec = false;
-    for (const auto& [key, value] : tags) {
-      const std::string text = ToLower(key + " " + value);
-      orbbec = orbbec || text.find("orbbec") != std::string::npos ||
-               text.find("femto") != std::string::npos;
-    }
-    const std::string* serial = FindTag(tags, "K4A_DEVICE_SERIAL_NUMBER");
-    metadata.sensor = orbbec ? "Orbbec Femto" : "Azure Kinect";
-    if (serial != nullptr && !serial->empty()) metadata.sensor += " " + *serial;
-  }
-
-  std::vector<std::string> description;
-  description.push_back(
-      "tracks: DEPTH (" + FourccToString(depth.fourcc) + " " + std::to_string(depth.width) + "x" +
-      std::to_string(depth.height) + "), COLOR (" + FourccToString(color.fourcc) + " " +
-      std::to_string(color.width) + "x" + std::to_string(color.height) + "); IR and IMU ignored");
-  {
-    std::ostringstream line;
-    line << "modes: depth " << depth_mode << ", colour " << color_mode << ", " << frame_rate
-         << " fps";
-    description.push_back(line.str());
-  }
-  description.push_back("calibration: " + calibration_name + " attachment, " + depth_mode + " / " +
-                        color_mode + " (Brown-Conrady, 8 coefficients)");
-  description.push_back("timestamps: device time = block time + K4A_START_OFFSET_NS (" +
-                        std::to_string(start_offset_ns) + " ns); K4A_DEPTH_DELAY_NS " +
-                        std::to_string(depth_delay_ns) + " ns used to pair captures");
-  description.push_back("captures: " + std::to_string(frames.size()) + " with colour and depth, " +
-                        std::to_string(depth_only) + " depth-only and " +
-                        std::to_string(color_only) + " colour-only skipped");
-
-  auto source =
-      std::make_shared<K4aFrameSource>(file, std::move(media), std::move(depth), std::move(color),
-                                       std::move(pairs), std::move(description));
-  return Recording(file, std::move(metadata), std::move(frames), "k4a", std::move(source));
+  metadata.sensor = K4aSensorName(tags, options);
+  std::vector<std::string> description =
+      DescribeK4a(tracks, modes, attachment.file_name, frame_rate, clock, captures);
+  auto source = std::make_shared<K4aFrameSource>(file, std::move(media), std::move(tracks.depth),
+                                                 std::move(tracks.color), std::move(captures.pairs),
+                                                 std::move(description));
+  return Recording(file, std::move(metadata), std::move(captures.frames), "k4a", std::move(source));
 }
 
 }  // namespace pairdepth
