@@ -265,9 +265,10 @@ class StrayFrameSource : public FrameSource {
   const std::vector<std::string> description_;
 };
 
-}  // namespace
+// ---- The reader's stages, in the order ReadStrayRecording runs them ----
 
-Recording ReadStrayRecording(const fs::path& folder, const RecordingReaderOptions& options) {
+// The files and folders an export must have.
+void CheckStrayFolder(const fs::path& folder) {
   const std::string name = folder.string();
   if (!fs::is_directory(folder)) THROW_INPUT_ERROR << name << ": not a folder";
   for (const char* required : {"rgb.mp4", "camera_matrix.csv", "odometry.csv"}) {
@@ -278,90 +279,133 @@ Recording ReadStrayRecording(const fs::path& folder, const RecordingReaderOption
   if (!fs::is_directory(folder / "depth")) {
     THROW_INPUT_ERROR << name << ": no depth/ folder (recorded without depth?)";
   }
-  const fs::path video_path = folder / "rgb.mp4";
-  auto video = std::make_unique<MediaFile>(video_path, /*probe_streams=*/true);
+}
+
+// rgb.mp4, opened and indexed.
+struct StrayVideo {
+  std::unique_ptr<MediaFile> media;
   VideoIndex index;
-  for (const MediaStreamInfo& stream : video->streams()) {
+  int width = 0;
+  int height = 0;
+  std::string codec_name;
+};
+
+// Reads every packet of the video stream once: the frames' pts in display order and the
+// keyframes (with the dts the seek index uses). The video must start with a keyframe and
+// show no two frames at one time.
+void IndexVideo(MediaFile* media, const fs::path& video_path, VideoIndex* index) {
+  media->SetStreamsToRead({index->stream});
+  MediaPacket packet;
+  while (media->ReadPacket(&packet)) {
+    if (packet.stream != index->stream) continue;
+    if (packet.pts == INT64_MIN) {
+      THROW_INPUT_ERROR << video_path.string() << ": video stream: packet " << index->pts.size()
+                        << " has no timestamp";
+    }
+    index->pts.push_back(packet.pts);
+    if (packet.keyframe) {
+      index->key_pts.push_back(packet.pts);
+      index->key_dts[packet.pts] = packet.dts;
+    }
+  }
+  std::sort(index->pts.begin(), index->pts.end());
+  std::sort(index->key_pts.begin(), index->key_pts.end());
+  if (index->pts.empty()) {
+    THROW_INPUT_ERROR << video_path.string() << ": video stream has no frames";
+  }
+  if (std::adjacent_find(index->pts.begin(), index->pts.end()) != index->pts.end()) {
+    THROW_INPUT_ERROR << video_path.string() << ": video stream: two frames at one timestamp";
+  }
+  if (index->key_pts.empty() || index->key_pts.front() != index->pts.front()) {
+    THROW_INPUT_ERROR << video_path.string() << ": video stream does not start with a keyframe";
+  }
+}
+
+// Opens the first video stream of rgb.mp4, indexes it and seeks back to its start, so the
+// first read decodes from frame 0.
+StrayVideo OpenStrayVideo(const fs::path& video_path) {
+  StrayVideo video;
+  video.media = std::make_unique<MediaFile>(video_path, /*probe_streams=*/true);
+  for (const MediaStreamInfo& stream : video.media->streams()) {
     if (stream.type == MediaStreamType::kVideo) {
-      index.stream = stream.index;
+      video.index.stream = stream.index;
       break;
     }
   }
-  if (index.stream < 0) THROW_INPUT_ERROR << video_path.string() << ": no video stream";
-  const MediaStreamInfo& stream_info = video->streams()[index.stream];
-  const int color_width = stream_info.width, color_height = stream_info.height;
-  if (color_width <= 0 || color_height <= 0) {
+  if (video.index.stream < 0) THROW_INPUT_ERROR << video_path.string() << ": no video stream";
+  const MediaStreamInfo& stream_info = video.media->streams()[video.index.stream];
+  video.width = stream_info.width;
+  video.height = stream_info.height;
+  video.codec_name = stream_info.codec_name;
+  if (video.width <= 0 || video.height <= 0) {
     THROW_INPUT_ERROR << video_path.string() << ": video stream has no size";
   }
-  video->SetStreamsToRead({index.stream});
-  {
-    MediaPacket packet;
-    while (video->ReadPacket(&packet)) {
-      if (packet.stream != index.stream) continue;
-      if (packet.pts == INT64_MIN) {
-        THROW_INPUT_ERROR << video_path.string() << ": video stream: packet " << index.pts.size()
-                          << " has no timestamp";
-      }
-      index.pts.push_back(packet.pts);
-      if (packet.keyframe) {
-        index.key_pts.push_back(packet.pts);
-        index.key_dts[packet.pts] = packet.dts;
-      }
-    }
-  }
-  std::sort(index.pts.begin(), index.pts.end());
-  std::sort(index.key_pts.begin(), index.key_pts.end());
-  if (index.pts.empty()) THROW_INPUT_ERROR << video_path.string() << ": video stream has no frames";
-  if (std::adjacent_find(index.pts.begin(), index.pts.end()) != index.pts.end()) {
-    THROW_INPUT_ERROR << video_path.string() << ": video stream: two frames at one timestamp";
-  }
-  if (index.key_pts.empty() || index.key_pts.front() != index.pts.front()) {
-    THROW_INPUT_ERROR << video_path.string() << ": video stream does not start with a keyframe";
-  }
-  // Seek back to the start so the first read decodes from frame 0.
-  video->SeekBackward(index.stream, index.key_dts.at(index.key_pts.front()));
+  IndexVideo(video.media.get(), video_path, &video.index);
+  video.media->SeekBackward(video.index.stream,
+                            video.index.key_dts.at(video.index.key_pts.front()));
+  return video;
+}
 
-  const PinholeCamera color_camera =
-      ParseCameraMatrix(folder / "camera_matrix.csv", color_width, color_height);
-  const std::vector<OdometryRow> rows = ParseOdometry(folder / "odometry.csv");
-
+// The frames odometry.csv lists, each with its depth PNG and its video frame.
+struct StrayFrames {
   std::vector<FrameEntry> frames;
-  std::vector<long long> frame_numbers;
-  double max_intrinsics_change = 0.0;
+  std::vector<long long> numbers;      // video frame number (= depth PNG number) per frame
+  double max_intrinsics_change = 0.0;  // largest relative difference of a row's intrinsics
+                                       // from camera_matrix.csv
+};
+
+StrayFrames ListStrayFrames(const fs::path& folder, const std::vector<OdometryRow>& rows,
+                            size_t num_video_frames, const PinholeCamera& color_camera) {
+  StrayFrames out;
   for (const OdometryRow& row : rows) {
     const std::string depth_name = DepthName(row.frame);
     if (!fs::is_regular_file(folder / "depth" / depth_name)) {
       THROW_INPUT_ERROR << (folder / "odometry.csv").string() << " line " << row.line << ": frame "
                         << row.frame << " has no depth/" << depth_name;
     }
-    if (static_cast<size_t>(row.frame) >= index.pts.size()) {
+    if (static_cast<size_t>(row.frame) >= num_video_frames) {
       THROW_INPUT_ERROR << (folder / "odometry.csv").string() << " line " << row.line << ": frame "
-                        << row.frame << " is beyond the " << index.pts.size()
+                        << row.frame << " is beyond the " << num_video_frames
                         << " frames of rgb.mp4";
     }
     if (std::isfinite(row.fx)) {
-      max_intrinsics_change =
-          std::max({max_intrinsics_change, std::abs(row.fx / color_camera.fx - 1.0),
+      out.max_intrinsics_change =
+          std::max({out.max_intrinsics_change, std::abs(row.fx / color_camera.fx - 1.0),
                     std::abs(row.fy / color_camera.fy - 1.0),
-                    std::abs(row.cx - color_camera.cx) / color_width,
-                    std::abs(row.cy - color_camera.cy) / color_height});
+                    std::abs(row.cx - color_camera.cx) / color_camera.width,
+                    std::abs(row.cy - color_camera.cy) / color_camera.height});
     }
     FrameEntry entry;
-    entry.index = static_cast<long long>(frames.size());
+    entry.index = static_cast<long long>(out.frames.size());
     entry.timestamp_s = row.timestamp_s;
     entry.color = "rgb.mp4#" + std::to_string(row.frame);
     entry.depth = "depth/" + depth_name;
     entry.source_line = row.line;
-    frames.push_back(entry);
-    frame_numbers.push_back(row.frame);
+    out.frames.push_back(entry);
+    out.numbers.push_back(row.frame);
   }
-  if (max_intrinsics_change > 0.005) {
+  return out;
+}
+
+}  // namespace
+
+// Check the folder, index the video, read the calibration and the frame list, then size
+// the depth camera from the first depth PNG.
+Recording ReadStrayRecording(const fs::path& folder, const RecordingReaderOptions& options) {
+  const std::string name = folder.string();
+  CheckStrayFolder(folder);
+  StrayVideo video = OpenStrayVideo(folder / "rgb.mp4");
+  const PinholeCamera color_camera =
+      ParseCameraMatrix(folder / "camera_matrix.csv", video.width, video.height);
+  const std::vector<OdometryRow> rows = ParseOdometry(folder / "odometry.csv");
+  StrayFrames frames = ListStrayFrames(folder, rows, video.index.pts.size(), color_camera);
+  if (frames.max_intrinsics_change > 0.005) {
     spdlog::warn(
         "{}: per-frame intrinsics in odometry.csv differ from camera_matrix.csv by up to "
         "{:.2f}%; using camera_matrix.csv (one camera per recording)",
-        name, 100.0 * max_intrinsics_change);
+        name, 100.0 * frames.max_intrinsics_change);
   }
-  const cv::Mat first_depth = ReadDepthPng16(folder / "depth" / DepthName(frame_numbers.front()));
+  const cv::Mat first_depth = ReadDepthPng16(folder / "depth" / DepthName(frames.numbers.front()));
 
   RecordingMetadata metadata;
   metadata.sensor = options.sensor.empty() ? "iPhone LiDAR (Stray Scanner)" : options.sensor;
@@ -371,17 +415,18 @@ Recording ReadStrayRecording(const fs::path& folder, const RecordingReaderOption
   metadata.depth_unit_m = 0.001;
 
   std::vector<std::string> description = {
-      "video: rgb.mp4 (" + stream_info.codec_name + " " + std::to_string(color_width) + "x" +
-          std::to_string(color_height) + ", " + std::to_string(index.pts.size()) + " frames, " +
-          std::to_string(index.key_pts.size()) + " keyframes)",
+      "video: rgb.mp4 (" + video.codec_name + " " + std::to_string(video.width) + "x" +
+          std::to_string(video.height) + ", " + std::to_string(video.index.pts.size()) +
+          " frames, " + std::to_string(video.index.key_pts.size()) + " keyframes)",
       "depth: depth/NNNNNN.png (" + std::to_string(first_depth.cols) + "x" +
           std::to_string(first_depth.rows) + " mm); confidence/ not applied",
       "calibration: camera_matrix.csv (colour K; depth camera = K rescaled to the depth size)",
       "timestamps: odometry.csv"};
   auto source = std::make_shared<StrayFrameSource>(
-      folder, std::move(video), std::move(index), std::move(frame_numbers), first_depth.cols,
-      first_depth.rows, color_width, color_height, std::move(description));
-  return Recording(folder, std::move(metadata), std::move(frames), "stray", std::move(source));
+      folder, std::move(video.media), std::move(video.index), std::move(frames.numbers),
+      first_depth.cols, first_depth.rows, video.width, video.height, std::move(description));
+  return Recording(folder, std::move(metadata), std::move(frames.frames), "stray",
+                   std::move(source));
 }
 
 }  // namespace pairdepth
