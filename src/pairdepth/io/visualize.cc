@@ -129,6 +129,152 @@ std::string TickLabel(double value, double step) {
   return buffer;
 }
 
+// The plot's area on the image and the data range it shows.
+struct PlotAxes {
+  cv::Rect area;
+  bool log_y = false;
+  double x_min = 0.0, x_max = 1.0;
+  double y_min = 0.0, y_max = 1.0;  // in plotted units: log10(y) when log_y
+
+  // y in plotted units.
+  double Plotted(double y) const { return log_y ? std::log10(std::max(y, 1e-12)) : y; }
+  int Px(double x) const {
+    return area.x + static_cast<int>(std::lround((x - x_min) / (x_max - x_min) * area.width));
+  }
+  // The row of a value in plotted units.
+  int RowOfPlotted(double plotted) const {
+    return area.y + area.height -
+           static_cast<int>(std::lround((plotted - y_min) / (y_max - y_min) * area.height));
+  }
+  int Py(double y) const { return RowOfPlotted(Plotted(y)); }
+};
+
+const cv::Scalar kGrid(225, 225, 225), kInk(40, 40, 40), kMarker(40, 40, 220);
+constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+
+// A point is drawn when both coordinates are finite (and y positive on a log axis).
+bool Plottable(double x, double y, bool log_y) {
+  return std::isfinite(x) && std::isfinite(y) && !(log_y && y <= 0);
+}
+
+// The range of the plottable points (0..1 when there are none), widened when flat and
+// padded by 5% in y.
+PlotAxes FitAxes(const std::vector<PlotSeries>& series, const cv::Rect& area, bool log_y) {
+  PlotAxes axes;
+  axes.area = area;
+  axes.log_y = log_y;
+  double x_min = std::numeric_limits<double>::max(), x_max = -x_min;
+  double y_min = x_min, y_max = -x_min;
+  for (const PlotSeries& s : series) {
+    THROW_CHECK_EQ(s.x.size(), s.y.size());
+    for (size_t i = 0; i < s.x.size(); ++i) {
+      if (!Plottable(s.x[i], s.y[i], log_y)) continue;
+      x_min = std::min(x_min, s.x[i]);
+      x_max = std::max(x_max, s.x[i]);
+      y_min = std::min(y_min, axes.Plotted(s.y[i]));
+      y_max = std::max(y_max, axes.Plotted(s.y[i]));
+    }
+  }
+  if (x_min > x_max) x_min = 0, x_max = 1, y_min = 0, y_max = 1;
+  if (x_max - x_min < 1e-12) x_min -= 0.5, x_max += 0.5;
+  if (y_max - y_min < 1e-12) y_min -= 0.5, y_max += 0.5;
+  const double y_pad = 0.05 * (y_max - y_min);
+  axes.x_min = x_min;
+  axes.x_max = x_max;
+  axes.y_min = y_min - y_pad;
+  axes.y_max = y_max + y_pad;
+  return axes;
+}
+
+// Grid lines at "nice" ticks with their labels (powers of ten on a log axis), and the frame.
+void DrawGrid(const PlotAxes& axes, cv::Mat* image) {
+  const cv::Rect& area = axes.area;
+  const double xs = TickStep(axes.x_max - axes.x_min, 8);
+  for (double x = std::ceil(axes.x_min / xs) * xs; x <= axes.x_max + 1e-9 * xs; x += xs) {
+    const int u = axes.Px(x);
+    cv::line(*image, {u, area.y}, {u, area.y + area.height}, kGrid, 1);
+    const std::string label = TickLabel(x, xs);
+    const int w = cv::getTextSize(label, kFont, 0.4, 1, nullptr).width;
+    cv::putText(*image, label, {u - w / 2, area.y + area.height + 16}, kFont, 0.4, kInk, 1,
+                cv::LINE_AA);
+  }
+  const double ys = TickStep(axes.y_max - axes.y_min, 6);
+  for (double y = std::ceil(axes.y_min / ys) * ys; y <= axes.y_max + 1e-9 * ys; y += ys) {
+    const int v = axes.RowOfPlotted(y);
+    cv::line(*image, {area.x, v}, {area.x + area.width, v}, kGrid, 1);
+    const std::string label =
+        axes.log_y ? TickLabel(std::pow(10.0, y), std::pow(10.0, y) / 10) : TickLabel(y, ys);
+    const int w = cv::getTextSize(label, kFont, 0.4, 1, nullptr).width;
+    cv::putText(*image, label, {area.x - w - 6, v + 4}, kFont, 0.4, kInk, 1, cv::LINE_AA);
+  }
+  cv::rectangle(*image, area, kInk, 1);
+}
+
+// Dashed vertical lines at options.markers_x, the first labelled with options.marker_label.
+void DrawMarkers(const PlotAxes& axes, const PlotOptions& options, cv::Mat* image) {
+  const cv::Rect& area = axes.area;
+  for (size_t m = 0; m < options.markers_x.size(); ++m) {
+    const double x = options.markers_x[m];
+    if (!(x >= axes.x_min && x <= axes.x_max)) continue;
+    const int u = axes.Px(x);
+    for (int v = area.y; v < area.y + area.height; v += 8) {
+      cv::line(*image, {u, v}, {u, std::min(v + 4, area.y + area.height)}, kMarker, 1);
+    }
+    if (m == 0 && !options.marker_label.empty()) {
+      // Beside the line, on the side with room.
+      const int w = cv::getTextSize(options.marker_label, kFont, 0.45, 1, nullptr).width;
+      const int x0 = u + 5 + w <= area.x + area.width ? u + 5 : std::max(area.x + 2, u - 5 - w);
+      cv::putText(*image, options.marker_label, {x0, area.y + 14}, kFont, 0.45, kMarker, 1,
+                  cv::LINE_AA);
+    }
+  }
+}
+
+// Each series as a polyline (a dot when it has one point), with a legend entry when
+// labelled.
+void DrawSeries(const PlotAxes& axes, const std::vector<PlotSeries>& series, cv::Mat* image) {
+  const cv::Rect& area = axes.area;
+  int legend_y = area.y + 34;
+  for (const PlotSeries& s : series) {
+    std::vector<cv::Point> points;
+    for (size_t i = 0; i < s.x.size(); ++i) {
+      if (!Plottable(s.x[i], s.y[i], axes.log_y)) continue;
+      points.emplace_back(axes.Px(s.x[i]), axes.Py(s.y[i]));
+    }
+    if (points.size() == 1) cv::circle(*image, points[0], 2, s.color, cv::FILLED, cv::LINE_AA);
+    if (points.size() > 1) cv::polylines(*image, points, false, s.color, 2, cv::LINE_AA);
+    if (!s.label.empty()) {
+      cv::line(*image, {area.x + area.width - 170, legend_y - 4},
+               {area.x + area.width - 145, legend_y - 4}, s.color, 2, cv::LINE_AA);
+      cv::putText(*image, s.label, {area.x + area.width - 140, legend_y}, kFont, 0.45, kInk, 1,
+                  cv::LINE_AA);
+      legend_y += 18;
+    }
+  }
+}
+
+// The title above the plot, the x label below it and the y label rotated on its left.
+void DrawLabels(const PlotAxes& axes, const PlotOptions& options, cv::Mat* image) {
+  const cv::Rect& area = axes.area;
+  if (!options.title.empty()) {
+    cv::putText(*image, options.title, {area.x, 26}, kFont, 0.6, kInk, 1, cv::LINE_AA);
+  }
+  if (!options.x_label.empty()) {
+    const int w = cv::getTextSize(options.x_label, kFont, 0.5, 1, nullptr).width;
+    cv::putText(*image, options.x_label, {area.x + area.width / 2 - w / 2, options.height - 12},
+                kFont, 0.5, kInk, 1, cv::LINE_AA);
+  }
+  if (!options.y_label.empty()) {
+    cv::Mat label(24, area.height, CV_8UC3, cv::Scalar(255, 255, 255));
+    const int w = cv::getTextSize(options.y_label, kFont, 0.5, 1, nullptr).width;
+    cv::putText(label, options.y_label, {area.height / 2 - w / 2, 17}, kFont, 0.5, kInk, 1,
+                cv::LINE_AA);
+    cv::Mat rotated;
+    cv::rotate(label, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+    rotated.copyTo((*image)(cv::Rect(4, area.y, rotated.cols, rotated.rows)));
+  }
+}
+
 }  // namespace
 
 cv::Mat PlotLines(const std::vector<PlotSeries>& series, const PlotOptions& options) {
@@ -137,110 +283,11 @@ cv::Mat PlotLines(const std::vector<PlotSeries>& series, const PlotOptions& opti
   cv::Mat image(options.height, options.width, CV_8UC3, cv::Scalar(255, 255, 255));
   const int left = 80, right = 20, top = options.title.empty() ? 20 : 40, bottom = 55;
   const cv::Rect area(left, top, options.width - left - right, options.height - top - bottom);
-  auto ty = [&](double y) { return options.log_y ? std::log10(std::max(y, 1e-12)) : y; };
-  double x_min = std::numeric_limits<double>::max(), x_max = -x_min;
-  double y_min = x_min, y_max = -x_min;
-  for (const PlotSeries& s : series) {
-    THROW_CHECK_EQ(s.x.size(), s.y.size());
-    for (size_t i = 0; i < s.x.size(); ++i) {
-      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i]) || (options.log_y && s.y[i] <= 0))
-        continue;
-      x_min = std::min(x_min, s.x[i]);
-      x_max = std::max(x_max, s.x[i]);
-      y_min = std::min(y_min, ty(s.y[i]));
-      y_max = std::max(y_max, ty(s.y[i]));
-    }
-  }
-  if (x_min > x_max) x_min = 0, x_max = 1, y_min = 0, y_max = 1;
-  if (x_max - x_min < 1e-12) x_min -= 0.5, x_max += 0.5;
-  if (y_max - y_min < 1e-12) y_min -= 0.5, y_max += 0.5;
-  const double y_pad = 0.05 * (y_max - y_min);
-  y_min -= y_pad;
-  y_max += y_pad;
-  auto px = [&](double x) {
-    return area.x + static_cast<int>(std::lround((x - x_min) / (x_max - x_min) * area.width));
-  };
-  auto py = [&](double y) {
-    return area.y + area.height -
-           static_cast<int>(std::lround((ty(y) - y_min) / (y_max - y_min) * area.height));
-  };
-  const cv::Scalar grid(225, 225, 225), ink(40, 40, 40);
-  const int font = cv::FONT_HERSHEY_SIMPLEX;
-  // Ticks and grid.
-  const double xs = TickStep(x_max - x_min, 8);
-  for (double x = std::ceil(x_min / xs) * xs; x <= x_max + 1e-9 * xs; x += xs) {
-    const int u = px(x);
-    cv::line(image, {u, area.y}, {u, area.y + area.height}, grid, 1);
-    const std::string label = TickLabel(x, xs);
-    const int w = cv::getTextSize(label, font, 0.4, 1, nullptr).width;
-    cv::putText(image, label, {u - w / 2, area.y + area.height + 16}, font, 0.4, ink, 1,
-                cv::LINE_AA);
-  }
-  const double ys = TickStep(y_max - y_min, 6);
-  for (double y = std::ceil(y_min / ys) * ys; y <= y_max + 1e-9 * ys; y += ys) {
-    const int v = area.y + area.height -
-                  static_cast<int>(std::lround((y - y_min) / (y_max - y_min) * area.height));
-    cv::line(image, {area.x, v}, {area.x + area.width, v}, grid, 1);
-    const std::string label =
-        options.log_y ? TickLabel(std::pow(10.0, y), std::pow(10.0, y) / 10) : TickLabel(y, ys);
-    const int w = cv::getTextSize(label, font, 0.4, 1, nullptr).width;
-    cv::putText(image, label, {area.x - w - 6, v + 4}, font, 0.4, ink, 1, cv::LINE_AA);
-  }
-  cv::rectangle(image, area, ink, 1);
-  // Markers.
-  for (size_t m = 0; m < options.markers_x.size(); ++m) {
-    const double x = options.markers_x[m];
-    if (!(x >= x_min && x <= x_max)) continue;
-    const int u = px(x);
-    for (int v = area.y; v < area.y + area.height; v += 8) {
-      cv::line(image, {u, v}, {u, std::min(v + 4, area.y + area.height)}, cv::Scalar(40, 40, 220),
-               1);
-    }
-    if (m == 0 && !options.marker_label.empty()) {
-      // Beside the line, on the side with room.
-      const int w = cv::getTextSize(options.marker_label, font, 0.45, 1, nullptr).width;
-      const int x0 = u + 5 + w <= area.x + area.width ? u + 5 : std::max(area.x + 2, u - 5 - w);
-      cv::putText(image, options.marker_label, {x0, area.y + 14}, font, 0.45,
-                  cv::Scalar(40, 40, 220), 1, cv::LINE_AA);
-    }
-  }
-  // Lines.
-  int legend_y = area.y + 34;
-  for (const PlotSeries& s : series) {
-    std::vector<cv::Point> points;
-    for (size_t i = 0; i < s.x.size(); ++i) {
-      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i]) || (options.log_y && s.y[i] <= 0))
-        continue;
-      points.emplace_back(px(s.x[i]), py(s.y[i]));
-    }
-    if (points.size() == 1) cv::circle(image, points[0], 2, s.color, cv::FILLED, cv::LINE_AA);
-    if (points.size() > 1) cv::polylines(image, points, false, s.color, 2, cv::LINE_AA);
-    if (!s.label.empty()) {
-      cv::line(image, {area.x + area.width - 170, legend_y - 4},
-               {area.x + area.width - 145, legend_y - 4}, s.color, 2, cv::LINE_AA);
-      cv::putText(image, s.label, {area.x + area.width - 140, legend_y}, font, 0.45, ink, 1,
-                  cv::LINE_AA);
-      legend_y += 18;
-    }
-  }
-  // Labels.
-  if (!options.title.empty()) {
-    cv::putText(image, options.title, {area.x, 26}, font, 0.6, ink, 1, cv::LINE_AA);
-  }
-  if (!options.x_label.empty()) {
-    const int w = cv::getTextSize(options.x_label, font, 0.5, 1, nullptr).width;
-    cv::putText(image, options.x_label, {area.x + area.width / 2 - w / 2, options.height - 12},
-                font, 0.5, ink, 1, cv::LINE_AA);
-  }
-  if (!options.y_label.empty()) {
-    cv::Mat label(24, area.height, CV_8UC3, cv::Scalar(255, 255, 255));
-    const int w = cv::getTextSize(options.y_label, font, 0.5, 1, nullptr).width;
-    cv::putText(label, options.y_label, {area.height / 2 - w / 2, 17}, font, 0.5, ink, 1,
-                cv::LINE_AA);
-    cv::Mat rotated;
-    cv::rotate(label, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
-    rotated.copyTo(image(cv::Rect(4, area.y, rotated.cols, rotated.rows)));
-  }
+  const PlotAxes axes = FitAxes(series, area, options.log_y);
+  DrawGrid(axes, &image);
+  DrawMarkers(axes, options, &image);
+  DrawSeries(axes, series, &image);
+  DrawLabels(axes, options, &image);
   return image;
 }
 
