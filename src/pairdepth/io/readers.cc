@@ -242,16 +242,8 @@ std::vector<TumListEntry> ParseTumList(const std::string& text, const std::strin
     const std::string problem = CheckRelativePath(entry.path);
     if (!problem.empty()) THROW_INPUT_ERROR << where << ": " << problem;
     if (!entries.empty()) {
-      const TumListEntry& previous = entries.back();
-      if (entry.timestamp_s == previous.timestamp_s) {
-        THROW_INPUT_ERROR << where << ": timestamp " << FormatDouble(entry.timestamp_s)
-                          << " duplicates line " << previous.line;
-      }
-      if (entry.timestamp_s < previous.timestamp_s) {
-        THROW_INPUT_ERROR << where << ": timestamp " << FormatDouble(entry.timestamp_s)
-                          << " is not after " << FormatDouble(previous.timestamp_s) << " on line "
-                          << previous.line << " (timestamps must increase)";
-      }
+      CheckTimestampIncreases(entry.timestamp_s, entries.back().timestamp_s, entries.back().line,
+                              where);
     }
     entries.push_back(std::move(entry));
   }

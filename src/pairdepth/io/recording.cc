@@ -5,9 +5,8 @@
 #include <cstdlib>
 #include <iomanip>
 #include <limits>
-#include <sstream>
-
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/util/check.h"
@@ -191,8 +190,8 @@ PinholeCamera ParseCameraJson(const JsonField& field) {
   if (field.Has("distortion_model")) {
     const std::string name = field["distortion_model"].String();
     if (!ParseDistortionModel(name, &camera.distortion_model)) {
-      field["distortion_model"].Fail("must be \"brown_conrady\" or \"inverse_brown_conrady\", got \"" +
-                                     name + "\"");
+      field["distortion_model"].Fail(
+          "must be \"brown_conrady\" or \"inverse_brown_conrady\", got \"" + name + "\"");
     }
   }
   return camera;
@@ -282,6 +281,19 @@ std::string CheckRelativePath(const std::string& relative) {
   return "";
 }
 
+void CheckTimestampIncreases(double timestamp_s, double previous_s, size_t previous_line,
+                             const std::string& where) {
+  if (timestamp_s == previous_s) {
+    THROW_INPUT_ERROR << where << ": timestamp " << FormatDouble(timestamp_s) << " duplicates line "
+                      << previous_line;
+  }
+  if (timestamp_s < previous_s) {
+    THROW_INPUT_ERROR << where << ": timestamp " << FormatDouble(timestamp_s) << " is not after "
+                      << FormatDouble(previous_s) << " on line " << previous_line
+                      << " (timestamps must increase)";
+  }
+}
+
 std::vector<FrameEntry> ParseFramesCsv(const std::string& text, const std::string& name) {
   static const char* kHeader = "index,timestamp_s,color,depth";
   const std::vector<std::string_view> lines = SplitLines(text);
@@ -332,15 +344,7 @@ std::vector<FrameEntry> ParseFramesCsv(const std::string& text, const std::strin
         THROW_INPUT_ERROR << where << ": index " << entry.index << " is not after index "
                           << previous.index << " on line " << previous_line;
       }
-      if (entry.timestamp_s == previous.timestamp_s) {
-        THROW_INPUT_ERROR << where << ": timestamp " << FormatDouble(entry.timestamp_s)
-                          << " duplicates line " << previous_line;
-      }
-      if (entry.timestamp_s < previous.timestamp_s) {
-        THROW_INPUT_ERROR << where << ": timestamp " << FormatDouble(entry.timestamp_s)
-                          << " is not after " << FormatDouble(previous.timestamp_s) << " on line "
-                          << previous_line << " (timestamps must increase)";
-      }
+      CheckTimestampIncreases(entry.timestamp_s, previous.timestamp_s, previous_line, where);
     }
     entry.source_line = line_number;
     frames.push_back(std::move(entry));

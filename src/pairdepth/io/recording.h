@@ -12,8 +12,8 @@
 // frame i on demand, and HasFrameFiles() is false (ColorPath/DepthPath must not be used;
 // commands that copy frame files byte for byte re-encode the decoded frame instead).
 
-#include <filesystem>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <string>
@@ -154,6 +154,12 @@ Json Rigid3dToJson(const Rigid3d& transform);
 // (naming both lines), empty or absolute paths or paths leaving the folder.
 // Blank lines and lines starting with '#' are skipped. Throws InputError "<name> line N: ...".
 std::vector<FrameEntry> ParseFramesCsv(const std::string& text, const std::string& name);
+
+// The rule of frames.csv and TUM's lists: a timestamp must be after the previous line's.
+// Throws InputError "<where>: timestamp T duplicates line L" or "<where>: timestamp T is
+// not after P on line L (timestamps must increase)".
+void CheckTimestampIncreases(double timestamp_s, double previous_s, size_t previous_line,
+                             const std::string& where);
 std::string FramesToCsv(const std::vector<FrameEntry>& frames);
 
 // Opens a native recording folder, checking that every listed file exists (frames are

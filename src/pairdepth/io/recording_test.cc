@@ -422,6 +422,16 @@ TEST(ParseFramesCsvTest, DuplicateTimestamp) {
   EXPECT_TRUE(Contains(message, "duplicates line 2")) << message;
 }
 
+// The one timestamp rule of frames.csv and TUM's lists (CheckTimestampIncreases), word
+// for word.
+TEST(CheckTimestampIncreasesTest, NamesThePlaceBothTimesAndThePreviousLine) {
+  EXPECT_NO_THROW(CheckTimestampIncreases(1.5, 1.25, 2, "list line 3"));
+  EXPECT_EQ(InputErrorMessage([] { CheckTimestampIncreases(0.2, 0.2, 7, "list line 9"); }),
+            "list line 9: timestamp 0.2 duplicates line 7");
+  EXPECT_EQ(InputErrorMessage([] { CheckTimestampIncreases(0.5, 1.0, 2, "list line 5"); }),
+            "list line 5: timestamp 0.5 is not after 1 on line 2 (timestamps must increase)");
+}
+
 TEST(ParseFramesCsvTest, DecreasingOrRepeatedIndex) {
   const std::string text =
       "index,timestamp_s,color,depth\n"
