@@ -16,7 +16,7 @@
 #include <set>
 
 #include "pairdepth/align/extrinsic.h"
-#include "pairdepth/align/frame_matching.h"
+#include "pairdepth/alignment/frame_matching.h"
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"

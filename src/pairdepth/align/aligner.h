@@ -41,6 +41,7 @@
 
 #include "pairdepth/align/extrinsic.h"
 #include "pairdepth/align/features.h"
+#include "pairdepth/alignment/alignment.h"
 #include "pairdepth/geometry/rigid3d.h"
 #include "pairdepth/io/recording.h"
 #include "pairdepth/util/check.h"
@@ -96,61 +97,13 @@ struct AlignOptions {
   void Check() const;  // InputError naming the bad option
 };
 
-struct LossCurvePoint {
-  double time_offset_s = 0.0;
-  double loss_px = 0.0;  // mean reprojection error of the correspondences, truncated at 10 px
-  int correspondences = 0;
-};
-
-struct AlignedFrame {
-  size_t lq = 0;            // LQ frame position
-  size_t hq0 = 0, hq1 = 0;  // bracketing HQ frames at the final Δ
-  double alpha = 0.0;       // interpolation weight between them
-  int correspondences = 0;
-  int inliers = 0;
-  double median_px = 0.0;
-};
-
-struct AlignmentResult {
-  double time_offset_s = 0.0;
-  double time_offset_std_s = 0.0;  // the larger of the covariance's and the spread's
-  std::string time_offset_source = "estimated";  // or "given"
-  Rigid3d lq_from_hq;
-  double rotation_std_deg = 0.0;   // the larger of the covariance's and the spread's
-  double translation_std_m = 0.0;
-  std::string extrinsic_source = "estimated";  // or the file of a given extrinsic
-  // The two estimates of the 1-σ uncertainties: the Gauss–Newton covariance (every
-  // residual independent) and the leave-one-group-out spread (0 groups: not measured).
-  double covariance_time_offset_std_s = 0.0;
-  double covariance_rotation_std_deg = 0.0, covariance_translation_std_m = 0.0;
-  double rotation_translation_correlation = 0.0;  // canonical, from the covariance
-  struct Spread {
-    int groups = 0;  // groups left out in turn (0: not measured)
-    double time_offset_std_s = 0.0, rotation_std_deg = 0.0, translation_std_m = 0.0;
-  };
-  Spread spread_blocks, spread_tiles;
-  // Depth of the inlier points in the LQ camera: median and the 10–90 % range (m).
-  double inlier_depth_median_m = 0.0, inlier_depth_p10_m = 0.0, inlier_depth_p90_m = 0.0;
-  bool extrinsic_determined = true;  // false only when written with keep_undetermined
-  std::vector<std::string> warnings;
-  double confidence = 0.0;  // 1 − loss(Δ) / loss a frame period or more away, in [0, 1]
-  std::vector<LossCurvePoint> loss_curve;  // loss (eq. 3, interpolated) over the window
-  bool presearch_used = false;
-  double presearch_offset_s = 0.0;  // motion cross-correlation peak
-  double presearch_peak = 0.0;      // its normalised correlation
-  // Residuals of the final correspondences.
-  double median_px = 0.0, p90_px = 0.0;
-  int correspondences = 0, inliers = 0, moving_correspondences = 0;
-  int rematch_iterations = 0;
-  std::vector<AlignedFrame> frames;
-  std::vector<std::pair<std::string, double>> stage_seconds;      // wall time per stage
-  std::vector<std::pair<std::string, double>> stage_cpu_seconds;  // process CPU time (all threads)
-  // The recordings it belongs to (checked by the consumers of alignment.json).
-  std::string lq_path, hq_path;
-  size_t lq_frames = 0, hq_frames = 0;
-  double lq_first_timestamp_s = 0.0, hq_first_timestamp_s = 0.0;
-  // Not written: the final inlier correspondences and the LQ projection (for a joint rig
-  // solve over takes).
+// The alignment as alignment.json records it (alignment/alignment.h), and what the solver
+// keeps for a joint rig solve over takes (rig.h), not written: the final inlier
+// correspondences and the LQ projection.
+struct AlignmentResult : Alignment {
+  AlignmentResult() = default;
+  // A record without the solver's internals (as ReadAlignment gives it back).
+  AlignmentResult(Alignment record) : Alignment(std::move(record)) {}  // NOLINT: implicit
   std::vector<Correspondence> final_correspondences;
   LqProjection projection;
 };
@@ -167,25 +120,17 @@ class AlignmentRefused : public InputError {
   using InputError::InputError;
 };
 
-// An alignment known from elsewhere (a hardware-synchronised, calibrated rig; the
-// simulator's truth in tests): Δ and lq_from_hq as given, with the recordings' paths,
-// frame counts and first timestamps filled in so that build-dataset accepts it for this
-// pair and no other. No residuals, loss curve or uncertainties.
-AlignmentResult KnownAlignment(const Recording& lq, const Recording& hq, double time_offset_s,
-                               const Rigid3d& lq_from_hq);
-
-inline constexpr const char* kAlignmentFormatName = "pairdepth-alignment";
-Json AlignmentToJson(const AlignmentResult& result, const AlignOptions& options);
-// Reads alignment.json (InputError naming the file and field when malformed).
-AlignmentResult ReadAlignment(const std::filesystem::path& path);
+// alignment.json: the record (alignment/alignment.h) with the options it was solved with
+// and the inlier threshold of its residuals.
+Json AlignmentToJson(const Alignment& alignment, const AlignOptions& options);
 // The lq_from_hq (and its σ) of an alignment.json or a rig.json, for --extrinsic.
 void ReadKnownExtrinsic(const std::filesystem::path& path, AlignOptions* options);
 
 // Loss-curve plot (PNG-ready BGR image) with the chosen Δ marked.
-cv::Mat PlotLossCurve(const AlignmentResult& result);
+cv::Mat PlotLossCurve(const Alignment& alignment);
 // Overlay for a person to check: for a few aligned frames, LQ colour with the edges of HQ
 // depth reprojected into the LQ view drawn on top, tiled.
-cv::Mat MakeAlignmentOverlay(const Recording& lq, const Recording& hq,
-                             const AlignmentResult& result, int frames = 4);
+cv::Mat MakeAlignmentOverlay(const Recording& lq, const Recording& hq, const Alignment& alignment,
+                             int frames = 4);
 
 }  // namespace pairdepth

@@ -1,7 +1,7 @@
 pairdepth_add_library(NAME dataset
   SRCS masks.cc folds.cc ground_truth.cc manifest.cc builder.cc target_accuracy.cc lq_view.cc
        mask_settings.cc
-  DEPS pairdepth_align pairdepth_warp pairdepth_io pairdepth_geometry pairdepth_util
+  DEPS pairdepth_alignment pairdepth_warp pairdepth_io pairdepth_geometry pairdepth_util
        opencv_core opencv_imgproc opencv_imgcodecs)
 
 pairdepth_add_test(FOLDER dataset NAME masks_test SRCS masks_test.cc DEPS pairdepth_dataset)

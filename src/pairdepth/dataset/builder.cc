@@ -12,8 +12,8 @@
 #include <sstream>
 #include <system_error>
 
-#include "pairdepth/align/aligner.h"
-#include "pairdepth/align/frame_matching.h"
+#include "pairdepth/alignment/alignment.h"
+#include "pairdepth/alignment/frame_matching.h"
 #include "pairdepth/dataset/dataset.h"
 
 #include <spdlog/spdlog.h>
@@ -103,7 +103,7 @@ std::string Ms(double seconds) {
   return buffer;
 }
 
-void CheckAlignmentBelongs(const AlignmentResult& a, const fs::path& path, const Recording& lq,
+void CheckAlignmentBelongs(const Alignment& a, const fs::path& path, const Recording& lq,
                            const Recording& hq) {
   if (a.lq_frames == 0 && a.hq_frames == 0) return;  // written without the recordings section
   const bool lq_ok = a.lq_frames == lq.NumFrames() &&
@@ -271,7 +271,7 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
     PreparedSequence& p = seqs[k];
     p.lq = OpenRecording(pair.lq, RecordingReaderOptions{});
     p.hq = OpenRecording(pair.hq, RecordingReaderOptions{});
-    const AlignmentResult alignment = ReadAlignment(pair.alignment);
+    const Alignment alignment = ReadAlignment(pair.alignment);
     CheckAlignmentBelongs(alignment, pair.alignment, p.lq, p.hq);
     if (!alignment.extrinsic_determined) {
       spdlog::warn(

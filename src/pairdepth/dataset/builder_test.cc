@@ -9,7 +9,7 @@
 #include <fstream>
 #include <opencv2/imgproc.hpp>
 
-#include "pairdepth/align/aligner.h"
+#include "pairdepth/alignment/alignment.h"
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/dataset/target_accuracy.h"
@@ -80,7 +80,7 @@ class BuilderTest : public ::testing::Test {
 
   void WriteAlignment(const fs::path& path, const Rigid3d& lq_from_hq, double offset_s,
                       int lq_frames = kFrames) const {
-    AlignmentResult a;
+    Alignment a;
     a.time_offset_s = offset_s;
     a.lq_from_hq = lq_from_hq;
     a.lq_path = (root_ / "pair" / "lq").string();
@@ -89,7 +89,7 @@ class BuilderTest : public ::testing::Test {
     a.hq_frames = kFrames;
     a.lq_first_timestamp_s = 10.0;
     a.hq_first_timestamp_s = 10.0 - kOffsetS;
-    WriteJsonFile(path, AlignmentToJson(a, AlignOptions{}), true);
+    WriteJsonFile(path, AlignmentToJson(a), true);
   }
 
   DatasetPair Pair() const {

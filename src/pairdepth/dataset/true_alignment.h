@@ -5,7 +5,7 @@
 
 #include <filesystem>
 
-#include "pairdepth/align/aligner.h"
+#include "pairdepth/alignment/alignment.h"
 #include "pairdepth/io/recording.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/json.h"
@@ -15,15 +15,12 @@ namespace pairdepth {
 // Writes `out` (default: <sequence>/alignment.json) for the simulated take in `sequence`
 // (its lq/, hq/ and truth.json) and returns the path.
 inline std::filesystem::path WriteTrueAlignment(const std::filesystem::path& sequence,
-                                                std::filesystem::path out = {},
-                                                bool force = true) {
+                                                std::filesystem::path out = {}, bool force = true) {
   if (out.empty()) out = sequence / "alignment.json";
   const SimulationTruth truth = ReadSimulationTruth(sequence);
   const Recording lq = ReadNativeRecording(sequence / "lq");
   const Recording hq = ReadNativeRecording(sequence / "hq");
-  WriteJsonFile(out,
-                AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq),
-                                AlignOptions{}),
+  WriteJsonFile(out, AlignmentToJson(KnownAlignment(lq, hq, truth.time_offset_s, truth.lq_from_hq)),
                 force);
   return out;
 }

@@ -11,7 +11,7 @@
 #include <map>
 #include <set>
 
-#include "pairdepth/align/aligner.h"
+#include "pairdepth/alignment/alignment.h"
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/nn/model_io.h"

@@ -1,12 +1,12 @@
 #pragma once
 // For the train/ tests: a small dataset of simulated default-preset takes, aligned with the
-// simulator's true Δ and extrinsic (align/KnownAlignment), masked by the true person mask.
+// simulator's true Δ and extrinsic (alignment/KnownAlignment), masked by the true person mask.
 
 #include <filesystem>
 #include <string>
 #include <vector>
 
-#include "pairdepth/align/aligner.h"
+#include "pairdepth/alignment/alignment.h"
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/sim/simulator.h"

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <torch/torch.h>
 
-#include "pairdepth/align/aligner.h"
+#include "pairdepth/alignment/alignment.h"
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/nn/model_io.h"

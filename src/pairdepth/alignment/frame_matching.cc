@@ -1,4 +1,4 @@
-#include "pairdepth/align/frame_matching.h"
+#include "pairdepth/alignment/frame_matching.h"
 
 #include <algorithm>
 #include <cmath>
