@@ -3,11 +3,11 @@
 #include <ceres/ceres.h>
 #include <spdlog/spdlog.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
-#include <Eigen/Eigenvalues>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
@@ -142,9 +142,8 @@ bool EstimateExtrinsicRansac(const std::vector<Correspondence>& correspondences,
   for (const Correspondence& c : correspondences) {
     object.emplace_back(c.hq_point0.x(), c.hq_point0.y(), c.hq_point0.z());
     if (inverse) {
-      const Eigen::Vector2d n =
-          cam.Undistort(Eigen::Vector2d((c.lq_pixel.x() - cam.cx) / cam.fx,
-                                        (c.lq_pixel.y() - cam.cy) / cam.fy));
+      const Eigen::Vector2d n = cam.Undistort(
+          Eigen::Vector2d((c.lq_pixel.x() - cam.cx) / cam.fx, (c.lq_pixel.y() - cam.cy) / cam.fy));
       image.emplace_back(cam.fx * n.x() + cam.cx, cam.fy * n.y() + cam.cy);
     } else {
       image.emplace_back(c.lq_pixel.x(), c.lq_pixel.y());
@@ -222,96 +221,82 @@ double CanonicalCorrelation(const Eigen::Matrix<double, 6, 6>& cov) {
 
 }  // namespace
 
-RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
-                          const Rigid3d& initial_lq_from_hq, const RefineOptions& options) {
-  THROW_CHECK_GT(options.robust_scale_px, 0.0);
-  THROW_CHECK(!takes.empty());
-  RigRefineResult result;
-  result.lq_from_hq = initial_lq_from_hq;
-  for (const TakeCorrespondences& take : takes) {
-    result.time_offset_s.push_back(take.time_offset_s);
-    result.time_offset_std_s.push_back(0.0);
-  }
-  size_t total = 0;
-  for (const TakeCorrespondences& take : takes) total += take.correspondences.size();
-  if (total == 0) return result;
+namespace {
 
-  Eigen::Quaterniond q = initial_lq_from_hq.rotation.normalized();
-  Eigen::Vector3d t = initial_lq_from_hq.translation;
-  std::vector<double> offsets = result.time_offset_s;
-
-  ceres::Problem::Options problem_options;
-  problem_options.cost_function_ownership = ceres::TAKE_OWNERSHIP;
-  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
-  ceres::CauchyLoss loss(1.0);  // residuals are already divided by the robust scale
-  const double inv_scale = 1.0 / options.robust_scale_px;
-  // Stable addresses for Ceres: a time error per (take, LQ frame) and per (take, HQ frame).
+// What Ceres solves for, at addresses that stay put while the problem refers to them.
+struct RigParameters {
+  Eigen::Quaterniond q;         // lq_from_hq's rotation
+  Eigen::Vector3d t;            // and translation
+  std::vector<double> offsets;  // Δ per take
+  // A time error per (take, LQ frame) and per (take, HQ frame), when jitter is modelled.
   std::map<std::pair<size_t, int>, double> lq_errors, hq_errors;
-  std::vector<bool> take_refines(takes.size(), false);
-  for (size_t k = 0; k < takes.size(); ++k) {
-    const TakeCorrespondences& take = takes[k];
-    const bool refine_offset = options.refine_time_offset && take.refine_time_offset;
-    take_refines[k] = refine_offset && !take.correspondences.empty();
-    // Frames' timestamp errors whether or not Δ is solved: with Δ given (synchronised
-    // sensors) each frame is still stamped with noise, and moving points must not pull
-    // the extrinsic to absorb it. Nothing needs them when neither Δ nor the extrinsic is
-    // solved.
-    const bool timing = refine_offset || options.refine_extrinsic;
-    const bool per_frame = options.frame_time_jitter_s > 0.0 && timing;
-    const bool per_hq_frame = options.hq_frame_time_jitter_s > 0.0 && timing;
-    for (const Correspondence& c : take.correspondences) {
-      auto* functor = new ReprojectionCost(c, take.projection, inv_scale);
-      const bool hq_errors_here = per_hq_frame && c.hq_frame0 >= 0 && c.hq_frame1 >= 0 &&
-                                  c.hq_frame0 != c.hq_frame1;
-      if (hq_errors_here) {
-        double* e_lq = per_frame ? &lq_errors[{k, c.frame}] : nullptr;
-        double* e0 = &hq_errors[{k, c.hq_frame0}];
-        double* e1 = &hq_errors[{k, c.hq_frame1}];
-        if (e_lq != nullptr) {
-          problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1, 1, 1>(functor),
-              &loss, q.coeffs().data(), t.data(), &offsets[k], e_lq, e0, e1);
-        } else {
-          problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1, 1>(functor), &loss,
-              q.coeffs().data(), t.data(), &offsets[k], e0, e1);
-        }
-      } else if (per_frame) {
-        problem.AddResidualBlock(
-            new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1>(functor), &loss,
-            q.coeffs().data(), t.data(), &offsets[k], &lq_errors[{k, c.frame}]);
-      } else {
-        problem.AddResidualBlock(
-            new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1>(functor), &loss,
-            q.coeffs().data(), t.data(), &offsets[k]);
-      }
-    }
-    if (!take.correspondences.empty() && !refine_offset) {
-      problem.SetParameterBlockConstant(&offsets[k]);
-    }
-  }
-  for (auto& [key, error] : lq_errors) {
-    (void)key;
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FrameTimePrior, 1, 1>(
-                                 new FrameTimePrior{1.0 / options.frame_time_jitter_s}),
-                             nullptr, &error);
-  }
-  for (auto& [key, error] : hq_errors) {
-    (void)key;
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FrameTimePrior, 1, 1>(
-                                 new FrameTimePrior{1.0 / options.hq_frame_time_jitter_s}),
-                             nullptr, &error);
-  }
-  problem.SetManifold(q.coeffs().data(), new ceres::EigenQuaternionManifold);
-  if (!options.refine_extrinsic) {
-    problem.SetParameterBlockConstant(q.coeffs().data());
-    problem.SetParameterBlockConstant(t.data());
-  }
-  const bool any_offset = std::find(take_refines.begin(), take_refines.end(), true) !=
-                          take_refines.end();
-  if (!options.refine_extrinsic && !any_offset) return result;  // nothing to solve
+  std::vector<bool> take_refines;  // Δ of take k is solved
+};
 
+// The reprojection residuals of take k (with the frames' time errors the options call for)
+// into `problem`; Δ of the take is held when it is not solved.
+void AddTakeResiduals(const TakeCorrespondences& take, size_t k, const RefineOptions& options,
+                      ceres::LossFunction* loss, RigParameters* p, ceres::Problem* problem) {
+  const double inv_scale = 1.0 / options.robust_scale_px;
+  const bool refine_offset = options.refine_time_offset && take.refine_time_offset;
+  p->take_refines[k] = refine_offset && !take.correspondences.empty();
+  // Frames' timestamp errors whether or not Δ is solved: with Δ given (synchronised
+  // sensors) each frame is still stamped with noise, and moving points must not pull
+  // the extrinsic to absorb it. Nothing needs them when neither Δ nor the extrinsic is
+  // solved.
+  const bool timing = refine_offset || options.refine_extrinsic;
+  const bool per_frame = options.frame_time_jitter_s > 0.0 && timing;
+  const bool per_hq_frame = options.hq_frame_time_jitter_s > 0.0 && timing;
+  double* q = p->q.coeffs().data();
+  double* t = p->t.data();
+  double* offset = &p->offsets[k];
+  for (const Correspondence& c : take.correspondences) {
+    auto* functor = new ReprojectionCost(c, take.projection, inv_scale);
+    const bool hq_errors_here =
+        per_hq_frame && c.hq_frame0 >= 0 && c.hq_frame1 >= 0 && c.hq_frame0 != c.hq_frame1;
+    if (hq_errors_here) {
+      double* e_lq = per_frame ? &p->lq_errors[{k, c.frame}] : nullptr;
+      double* e0 = &p->hq_errors[{k, c.hq_frame0}];
+      double* e1 = &p->hq_errors[{k, c.hq_frame1}];
+      if (e_lq != nullptr) {
+        problem->AddResidualBlock(
+            new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1, 1, 1>(functor), loss,
+            q, t, offset, e_lq, e0, e1);
+      } else {
+        problem->AddResidualBlock(
+            new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1, 1>(functor), loss, q,
+            t, offset, e0, e1);
+      }
+    } else if (per_frame) {
+      problem->AddResidualBlock(
+          new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1, 1>(functor), loss, q, t,
+          offset, &p->lq_errors[{k, c.frame}]);
+    } else {
+      problem->AddResidualBlock(
+          new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 1>(functor), loss, q, t,
+          offset);
+    }
+  }
+  if (!take.correspondences.empty() && !refine_offset) problem->SetParameterBlockConstant(offset);
+}
+
+// The zero-mean priors on every frame's time error.
+void AddTimePriors(const RefineOptions& options, RigParameters* p, ceres::Problem* problem) {
+  for (auto& [key, error] : p->lq_errors) {
+    (void)key;
+    problem->AddResidualBlock(new ceres::AutoDiffCostFunction<FrameTimePrior, 1, 1>(
+                                  new FrameTimePrior{1.0 / options.frame_time_jitter_s}),
+                              nullptr, &error);
+  }
+  for (auto& [key, error] : p->hq_errors) {
+    (void)key;
+    problem->AddResidualBlock(new ceres::AutoDiffCostFunction<FrameTimePrior, 1, 1>(
+                                  new FrameTimePrior{1.0 / options.hq_frame_time_jitter_s}),
+                              nullptr, &error);
+  }
+}
+
+ceres::Solver::Options RigSolverOptions(const RefineOptions& options) {
   ceres::Solver::Options solver_options;
   // Every residual touches 7–11 of the 7 + takes + frames parameters, so the Jacobian is
   // sparse: the normal equations J'J cost ~64 flops per residual, where DENSE_QR factored
@@ -328,84 +313,148 @@ RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
   solver_options.parameter_tolerance = 1e-10;
   solver_options.num_threads = std::max(1, GetNumThreads());  // residual evaluation
   solver_options.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver_options, &problem, &summary);
+  return solver_options;
+}
 
-  result.lq_from_hq = Rigid3d(q, t);
-  result.time_offset_s = offsets;
+// The factor from the residuals' assumed variance (σ = robust_scale px, as they were
+// scaled) to the spread actually seen: 1.4826 · median absolute residual of the inliers.
+double VarianceScale(const std::vector<TakeCorrespondences>& takes, const RefineOptions& options,
+                     const RigRefineResult& solved, size_t total) {
+  const double inv_scale = 1.0 / options.robust_scale_px;
+  std::vector<double> errors;
+  errors.reserve(total);
+  for (size_t k = 0; k < takes.size(); ++k) {
+    for (const Correspondence& c : takes[k].correspondences) {
+      const double e =
+          ReprojectionErrorPx(c, takes[k].projection, solved.lq_from_hq, solved.time_offset_s[k]);
+      if (e < 3.0 * options.robust_scale_px) errors.push_back(e);
+    }
+  }
+  const double sigma_px = std::max(1e-3, 1.4826 * Quantile(errors, 0.5) / std::sqrt(2.0));
+  return (sigma_px * sigma_px) * inv_scale * inv_scale;
+}
+
+ceres::Covariance::Options RigCovarianceOptions() {
+  ceres::Covariance::Options covariance_options;
+  // Rank-deficient (e.g. Δ when nothing moves) fails instead of returning a
+  // pseudo-inverse that would call the undetermined direction certain: SPARSE_QR is
+  // rank-revealing and fails then, as DENSE_SVD does with null_space_rank 0 (which
+  // decomposes the dense Jacobian, seconds for tens of thousands of residuals).
+#if defined(CERES_NO_SPARSE)
+  covariance_options.algorithm_type = ceres::DENSE_SVD;
+  covariance_options.null_space_rank = 0;
+#else
+  covariance_options.algorithm_type = ceres::SPARSE_QR;
+#endif
+  covariance_options.num_threads = std::max(1, GetNumThreads());
+  return covariance_options;
+}
+
+// The extrinsic's 6 × 6 covariance (rotation vector, translation), scaled, from the
+// computed blocks.
+Eigen::Matrix<double, 6, 6> ExtrinsicCovariance(const ceres::Covariance& covariance,
+                                                const RigParameters& p, double variance_scale) {
+  double qq[3 * 3], tt[3 * 3], qt[3 * 3];
+  covariance.GetCovarianceBlockInTangentSpace(p.q.coeffs().data(), p.q.coeffs().data(), qq);
+  covariance.GetCovarianceBlock(p.t.data(), p.t.data(), tt);
+  covariance.GetCovarianceBlockInTangentSpace(p.q.coeffs().data(), p.t.data(), qt);
+  // Ceres's quaternion manifold: x ⊞ δ = [cos|δ|, sin|δ| δ/|δ|] ⊗ x, a rotation by
+  // 2|δ|, so the rotation vector is twice the tangent.
+  Eigen::Matrix<double, 6, 6> cov;
+  const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> mqq(qq), mtt(tt), mqt(qt);
+  cov.topLeftCorner<3, 3>() = 4.0 * mqq;
+  cov.topRightCorner<3, 3>() = 2.0 * mqt;
+  cov.bottomLeftCorner<3, 3>() = 2.0 * mqt.transpose();
+  cov.bottomRightCorner<3, 3>() = mtt;
+  cov *= variance_scale;
+  return cov;
+}
+
+// The Gauss–Newton covariance of the solution into `result` (σs, the rotation–translation
+// correlation, covariance_ok); nothing when it is rank-deficient.
+void ComputeRigCovariance(const RefineOptions& options, double variance_scale,
+                          ceres::Problem* problem, RigParameters* p, RigRefineResult* result) {
+  ceres::Covariance covariance(RigCovarianceOptions());
+  std::vector<std::pair<const double*, const double*>> blocks;
+  if (options.refine_extrinsic) {
+    blocks = {{p->q.coeffs().data(), p->q.coeffs().data()},
+              {p->t.data(), p->t.data()},
+              {p->q.coeffs().data(), p->t.data()}};
+  }
+  for (size_t k = 0; k < p->offsets.size(); ++k) {
+    if (p->take_refines[k]) blocks.emplace_back(&p->offsets[k], &p->offsets[k]);
+  }
+  if (!covariance.Compute(blocks, problem)) return;
+  if (options.refine_extrinsic) {
+    const Eigen::Matrix<double, 6, 6> cov = ExtrinsicCovariance(covariance, *p, variance_scale);
+    result->rotation_std_deg =
+        std::sqrt(std::max(0.0, cov.topLeftCorner<3, 3>().trace())) * 180.0 / M_PI;
+    result->translation_std_m = std::sqrt(std::max(0.0, cov.bottomRightCorner<3, 3>().trace()));
+    result->rotation_translation_correlation = CanonicalCorrelation(cov);
+  }
+  for (size_t k = 0; k < p->offsets.size(); ++k) {
+    if (!p->take_refines[k]) continue;
+    double oo = 0.0;
+    covariance.GetCovarianceBlock(&p->offsets[k], &p->offsets[k], &oo);
+    // With per-frame time errors the offset's variance is dominated by their priors,
+    // which are in seconds, not pixels: no pixel rescaling then.
+    const bool per_frame =
+        options.frame_time_jitter_s > 0.0 || options.hq_frame_time_jitter_s > 0.0;
+    result->time_offset_std_s[k] =
+        std::sqrt(std::max(0.0, oo * (per_frame ? 1.0 : variance_scale)));
+  }
+  result->covariance_ok = true;
+}
+
+}  // namespace
+
+RigRefineResult RefineRig(const std::vector<TakeCorrespondences>& takes,
+                          const Rigid3d& initial_lq_from_hq, const RefineOptions& options) {
+  THROW_CHECK_GT(options.robust_scale_px, 0.0);
+  THROW_CHECK(!takes.empty());
+  RigRefineResult result;
+  result.lq_from_hq = initial_lq_from_hq;
+  for (const TakeCorrespondences& take : takes) {
+    result.time_offset_s.push_back(take.time_offset_s);
+    result.time_offset_std_s.push_back(0.0);
+  }
+  size_t total = 0;
+  for (const TakeCorrespondences& take : takes) total += take.correspondences.size();
+  if (total == 0) return result;
+
+  RigParameters p;
+  p.q = initial_lq_from_hq.rotation.normalized();
+  p.t = initial_lq_from_hq.translation;
+  p.offsets = result.time_offset_s;
+  p.take_refines.assign(takes.size(), false);
+  ceres::Problem::Options problem_options;
+  problem_options.cost_function_ownership = ceres::TAKE_OWNERSHIP;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  ceres::CauchyLoss loss(1.0);  // residuals are already divided by the robust scale
+  for (size_t k = 0; k < takes.size(); ++k) {
+    AddTakeResiduals(takes[k], k, options, &loss, &p, &problem);
+  }
+  AddTimePriors(options, &p, &problem);
+  problem.SetManifold(p.q.coeffs().data(), new ceres::EigenQuaternionManifold);
+  if (!options.refine_extrinsic) {
+    problem.SetParameterBlockConstant(p.q.coeffs().data());
+    problem.SetParameterBlockConstant(p.t.data());
+  }
+  const bool any_offset =
+      std::find(p.take_refines.begin(), p.take_refines.end(), true) != p.take_refines.end();
+  if (!options.refine_extrinsic && !any_offset) return result;  // nothing to solve
+
+  ceres::Solver::Summary summary;
+  ceres::Solve(RigSolverOptions(options), &problem, &summary);
+  result.lq_from_hq = Rigid3d(p.q, p.t);
+  result.time_offset_s = p.offsets;
   result.iterations = static_cast<int>(summary.iterations.size());
   result.initial_cost = summary.initial_cost;
   result.final_cost = summary.final_cost;
-
   if (options.compute_covariance) {
-    // Residuals were scaled by 1/robust_scale, i.e. assumed σ = robust_scale px; rescale
-    // by the spread actually seen (1.4826 · median absolute residual of the inliers).
-    std::vector<double> errors;
-    errors.reserve(total);
-    for (size_t k = 0; k < takes.size(); ++k) {
-      for (const Correspondence& c : takes[k].correspondences) {
-        const double e =
-            ReprojectionErrorPx(c, takes[k].projection, result.lq_from_hq, offsets[k]);
-        if (e < 3.0 * options.robust_scale_px) errors.push_back(e);
-      }
-    }
-    const double sigma_px = std::max(1e-3, 1.4826 * Quantile(errors, 0.5) / std::sqrt(2.0));
-    const double variance_scale = (sigma_px * sigma_px) * inv_scale * inv_scale;
-    ceres::Covariance::Options covariance_options;
-    // Rank-deficient (e.g. Δ when nothing moves) fails instead of returning a
-    // pseudo-inverse that would call the undetermined direction certain: SPARSE_QR is
-    // rank-revealing and fails then, as DENSE_SVD does with null_space_rank 0 (which
-    // decomposes the dense Jacobian, seconds for tens of thousands of residuals).
-#if defined(CERES_NO_SPARSE)
-    covariance_options.algorithm_type = ceres::DENSE_SVD;
-    covariance_options.null_space_rank = 0;
-#else
-    covariance_options.algorithm_type = ceres::SPARSE_QR;
-#endif
-    covariance_options.num_threads = std::max(1, GetNumThreads());
-    ceres::Covariance covariance(covariance_options);
-    std::vector<std::pair<const double*, const double*>> blocks;
-    if (options.refine_extrinsic) {
-      blocks = {{q.coeffs().data(), q.coeffs().data()},
-                {t.data(), t.data()},
-                {q.coeffs().data(), t.data()}};
-    }
-    for (size_t k = 0; k < takes.size(); ++k) {
-      if (take_refines[k]) blocks.emplace_back(&offsets[k], &offsets[k]);
-    }
-    if (covariance.Compute(blocks, &problem)) {
-      if (options.refine_extrinsic) {
-        double qq[3 * 3], tt[3 * 3], qt[3 * 3];
-        covariance.GetCovarianceBlockInTangentSpace(q.coeffs().data(), q.coeffs().data(), qq);
-        covariance.GetCovarianceBlock(t.data(), t.data(), tt);
-        covariance.GetCovarianceBlockInTangentSpace(q.coeffs().data(), t.data(), qt);
-        // Ceres's quaternion manifold: x ⊞ δ = [cos|δ|, sin|δ| δ/|δ|] ⊗ x, a rotation by
-        // 2|δ|, so the rotation vector is twice the tangent.
-        Eigen::Matrix<double, 6, 6> cov;
-        const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> mqq(qq), mtt(tt),
-            mqt(qt);
-        cov.topLeftCorner<3, 3>() = 4.0 * mqq;
-        cov.topRightCorner<3, 3>() = 2.0 * mqt;
-        cov.bottomLeftCorner<3, 3>() = 2.0 * mqt.transpose();
-        cov.bottomRightCorner<3, 3>() = mtt;
-        cov *= variance_scale;
-        result.rotation_std_deg =
-            std::sqrt(std::max(0.0, cov.topLeftCorner<3, 3>().trace())) * 180.0 / M_PI;
-        result.translation_std_m = std::sqrt(std::max(0.0, cov.bottomRightCorner<3, 3>().trace()));
-        result.rotation_translation_correlation = CanonicalCorrelation(cov);
-      }
-      for (size_t k = 0; k < takes.size(); ++k) {
-        if (!take_refines[k]) continue;
-        double oo = 0.0;
-        covariance.GetCovarianceBlock(&offsets[k], &offsets[k], &oo);
-        // With per-frame time errors the offset's variance is dominated by their priors,
-        // which are in seconds, not pixels: no pixel rescaling then.
-        const bool per_frame =
-            options.frame_time_jitter_s > 0.0 || options.hq_frame_time_jitter_s > 0.0;
-        result.time_offset_std_s[k] = std::sqrt(std::max(0.0, oo * (per_frame ? 1.0 : variance_scale)));
-      }
-      result.covariance_ok = true;
-    }
+    ComputeRigCovariance(options, VarianceScale(takes, options, result, total), &problem, &p,
+                         &result);
   }
   return result;
 }
