@@ -3,7 +3,6 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
@@ -12,10 +11,12 @@
 #include <mutex>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/video/tracking.hpp>
 #include <set>
 
+#include "pairdepth/align/align_context.h"
 #include "pairdepth/align/extrinsic.h"
+#include "pairdepth/align/motion_signal.h"
+#include "pairdepth/align/rematch.h"
 #include "pairdepth/alignment/frame_matching.h"
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/util/check.h"
@@ -25,8 +26,6 @@
 #include "pairdepth/util/strings.h"
 #include "pairdepth/util/timer.h"
 #include "pairdepth/warp/warp.h"
-
-namespace fs = std::filesystem;
 
 namespace pairdepth {
 
@@ -68,213 +67,13 @@ void AlignOptions::Check() const {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+// Each correspondence's reprojection error counts up to this in the loss over Δ, so that
+// wrong matches do not dominate it.
 constexpr double kCurveTruncationPx = 10.0;
-// A correspondence whose HQ point moves more than this between the bracketing HQ frames is
-// a wrong match (a person moves < 3 m/s: 10 cm in a 33 ms frame period).
-constexpr double kMaxPointMotionM = 0.15;
 // The inliers required per LQ frame used, at most (AlignOptions::min_inliers over the take).
 constexpr size_t kMinInliersPerFrame = 20;
 // Points that move at least this much carry information about Δ.
 constexpr double kMovingPointM = 0.005;
-
-int ReductionFor(int width, int feature_width) {
-  int reduction = 1;
-  while (reduction < 8 && width / (reduction * 2) >= feature_width) reduction *= 2;
-  return reduction;
-}
-
-// Depth at a sub-pixel position by bilinear interpolation, refused near depth edges
-// (the four neighbours must all be valid and agree within 3 %).
-bool LookupDepth(const cv::Mat& depth_m, const Eigen::Vector2d& pixel, double* depth) {
-  const int x0 = static_cast<int>(std::floor(pixel.x()));
-  const int y0 = static_cast<int>(std::floor(pixel.y()));
-  if (x0 < 0 || y0 < 0 || x0 + 1 >= depth_m.cols || y0 + 1 >= depth_m.rows) return false;
-  const float d00 = depth_m.at<float>(y0, x0), d01 = depth_m.at<float>(y0, x0 + 1);
-  const float d10 = depth_m.at<float>(y0 + 1, x0), d11 = depth_m.at<float>(y0 + 1, x0 + 1);
-  const float lo = std::min({d00, d01, d10, d11}), hi = std::max({d00, d01, d10, d11});
-  if (!(lo > 0.0f) || hi - lo > 0.03f * lo) return false;
-  const double fx = pixel.x() - x0, fy = pixel.y() - y0;
-  *depth = (1 - fy) * ((1 - fx) * d00 + fx * d01) + fy * ((1 - fx) * d10 + fx * d11);
-  return true;
-}
-
-// The 3D point (in `target_from_camera`'s target frame) seen at `pixel` of a depth map taken
-// by `camera`, or false where LookupDepth refuses.
-bool LiftPixel(const cv::Mat& depth_m, const PinholeCamera& camera, const Eigen::Vector2d& pixel,
-               const Rigid3d& target_from_camera, Eigen::Vector3d* point) {
-  double d = 0.0;
-  if (!LookupDepth(depth_m, pixel, &d)) return false;
-  *point = target_from_camera * camera.Unproject(pixel, d);
-  return true;
-}
-
-// Mean absolute difference of consecutive small grey frames, at the midpoint times.
-struct MotionSignal {
-  std::vector<double> times_s;
-  std::vector<double> values;
-};
-
-MotionSignal ComputeMotion(const Recording& recording, const std::vector<cv::Mat>& small) {
-  MotionSignal signal;
-  const std::vector<double> times = recording.Timestamps();
-  for (size_t i = 1; i < small.size(); ++i) {
-    cv::Mat diff;
-    cv::absdiff(small[i], small[i - 1], diff);
-    signal.times_s.push_back(0.5 * (times[i] + times[i - 1]));
-    signal.values.push_back(cv::mean(diff)[0]);
-  }
-  return signal;
-}
-
-std::vector<cv::Mat> ReadSmallFrames(const Recording& recording, const std::string& label) {
-  const int reduction = ReductionFor(recording.metadata().color_camera.width, 120);
-  std::vector<cv::Mat> small(recording.NumFrames());
-  ProgressBar progress(label, small.size(), "frames");
-  std::mutex mutex;
-  ParallelFor(0, small.size(), [&](size_t i) {
-    cv::Mat gray = recording.ReadGray(i, reduction);
-    cv::Mat resized;
-    cv::resize(gray, resized, cv::Size(80, 60), 0, 0, cv::INTER_AREA);
-    small[i] = resized;
-    std::lock_guard<std::mutex> lock(mutex);
-    progress.Advance();
-  });
-  return small;
-}
-
-// Resamples a signal onto a uniform grid (linear interpolation; constant beyond its ends).
-std::vector<double> Resample(const MotionSignal& s, double start_s, double step_s, size_t n) {
-  std::vector<double> out(n, 0.0);
-  size_t k = 0;
-  for (size_t i = 0; i < n; ++i) {
-    const double t = start_s + step_s * static_cast<double>(i);
-    while (k + 1 < s.times_s.size() && s.times_s[k + 1] < t) ++k;
-    if (k + 1 >= s.times_s.size()) {
-      out[i] = s.values.back();
-    } else if (t <= s.times_s[k]) {
-      out[i] = s.values[k];
-    } else {
-      const double a = (t - s.times_s[k]) / (s.times_s[k + 1] - s.times_s[k]);
-      out[i] = (1 - a) * s.values[k] + a * s.values[k + 1];
-    }
-  }
-  return out;
-}
-
-// Normalised cross-correlation of the two motion signals over lags (the Δ candidates in
-// centre ± half_range). Returns the best lag and its correlation.
-std::pair<double, double> CrossCorrelate(const MotionSignal& lq, const MotionSignal& hq,
-                                         double centre_s, double half_range_s) {
-  constexpr double kStep = 0.005;
-  const double start = lq.times_s.front();
-  const size_t n = static_cast<size_t>((lq.times_s.back() - start) / kStep) + 1;
-  const std::vector<double> a = Resample(lq, start, kStep, n);
-  double best_lag = centre_s, best = -2.0;
-  const int lags = static_cast<int>(std::ceil(half_range_s / kStep));
-  for (int l = -lags; l <= lags; ++l) {
-    const double lag = centre_s + l * kStep;
-    // The HQ signal at LQ time t is hq(t − lag); only overlapping samples count.
-    const long long lo = std::max<long long>(
-        0, static_cast<long long>(std::ceil((hq.times_s.front() + lag - start) / kStep)));
-    const long long hi = std::min<long long>(
-        static_cast<long long>(n) - 1,
-        static_cast<long long>(std::floor((hq.times_s.back() + lag - start) / kStep)));
-    if (hi - lo + 1 < 100) continue;  // under 0.5 s of overlap says nothing
-    const size_t count = static_cast<size_t>(hi - lo + 1);
-    const std::vector<double> b = Resample(hq, start + lo * kStep - lag, kStep, count);
-    double mx = 0, my = 0;
-    for (size_t k = 0; k < count; ++k) {
-      mx += a[lo + k];
-      my += b[k];
-    }
-    mx /= count;
-    my /= count;
-    double sxy = 0, sxx = 0, syy = 0;
-    for (size_t k = 0; k < count; ++k) {
-      sxy += (a[lo + k] - mx) * (b[k] - my);
-      sxx += (a[lo + k] - mx) * (a[lo + k] - mx);
-      syy += (b[k] - my) * (b[k] - my);
-    }
-    if (sxx <= 0 || syy <= 0) continue;
-    const double r = sxy / std::sqrt(sxx * syy);
-    if (r > best) {
-      best = r;
-      best_lag = lag;
-    }
-  }
-  return {best_lag, best};
-}
-
-struct HqFrameData {
-  Features features;           // keypoints with 3D points (HQ depth frame)
-  cv::Mat gray;                // reduced grey colour
-  cv::Mat depth_m;             // HQ depth
-  cv::Mat color_view_depth_m;  // HQ depth in the reduced colour camera
-};
-
-// Everything the solver needs about the pair, built once.
-struct AlignContext {
-  const Recording* lq = nullptr;
-  const Recording* hq = nullptr;
-  AlignOptions options;
-  LqProjection projection;  // LQ depth frame -> LQ colour pixels
-  PinholeCamera lq_feature_camera, hq_feature_camera;
-  double lq_scale = 1.0, hq_scale = 1.0;
-  int lq_reduction = 1, hq_reduction = 1;
-  std::vector<double> lq_times, hq_times;
-  std::vector<size_t> lq_used;             // selected LQ frames
-  std::map<size_t, Features> lq_features;  // by LQ frame
-  std::map<size_t, HqFrameData> hq_data;   // by HQ frame
-  std::map<std::pair<size_t, size_t>, std::vector<std::pair<int, int>>> matches;
-  int lq_width = 0, lq_height = 0;  // LQ colour image, for the spread's image tiles
-  std::map<size_t, int> lq_block;   // block of each used LQ frame, for the spread
-  double hq_period_s = 0.0;         // median HQ frame period
-};
-
-// The HQ frames LQ frame i is paired with at Δ: the two whose timestamps bracket it
-// (hq0 != hq1, the point interpolated between them). With Δ given, only frames with an HQ
-// frame within max_gap_s count, and one without a bracket (a still pair; the ends of a
-// take) pairs with that nearest frame alone (hq0 == hq1).
-bool PairAt(const AlignContext& ctx, size_t i, double time_offset_s, FrameBracket* b) {
-  const double t = ctx.lq_times[i];
-  if (!ctx.options.time_offset_given) return BracketFrame(ctx.hq_times, t, time_offset_s, b);
-  const auto it = std::lower_bound(ctx.hq_times.begin(), ctx.hq_times.end(), t - time_offset_s);
-  size_t nearest = 0;
-  double gap = std::numeric_limits<double>::infinity();
-  for (auto c : {it, it == ctx.hq_times.begin() ? it : it - 1}) {
-    if (c == ctx.hq_times.end()) continue;
-    const double g = std::abs(t - time_offset_s - *c);
-    if (g < gap) {
-      gap = g;
-      nearest = static_cast<size_t>(c - ctx.hq_times.begin());
-    }
-  }
-  if (!(gap <= ctx.options.max_gap_s)) return false;
-  if (BracketFrame(ctx.hq_times, t, time_offset_s, b)) return true;
-  b->hq0 = b->hq1 = nearest;
-  b->alpha = 0.0;
-  return true;
-}
-
-// The correspondence of LQ keypoint `pixel` of frame i with the surface point p0 at HQ
-// frame j0 and p1 at j1.
-Correspondence MakeTriple(const AlignContext& ctx, size_t i, size_t j0, size_t j1,
-                          const Eigen::Vector2d& pixel, const Eigen::Vector3d& p0,
-                          const Eigen::Vector3d& p1) {
-  Correspondence c;
-  c.lq_pixel = pixel;
-  c.hq_point0 = p0;
-  c.hq_point1 = p1;
-  c.lq_time_s = ctx.lq_times[i];
-  c.hq_time0_s = ctx.hq_times[j0];
-  // One HQ frame (p0 == p1): any later time keeps α finite.
-  c.hq_time1_s = j1 == j0 ? ctx.hq_times[j0] + 1.0 : ctx.hq_times[j1];
-  c.frame = static_cast<int>(i);
-  c.hq_frame0 = static_cast<int>(j0);
-  c.hq_frame1 = static_cast<int>(j1);
-  return c;
-}
 
 // Direct (descriptor) correspondences of LQ frame i with both HQ frames of a bracket.
 void AppendTriples(const AlignContext& ctx, size_t i, size_t j0, size_t j1,
@@ -334,209 +133,6 @@ std::vector<LossCurvePoint> ComputeLossCurve(const AlignContext& ctx, const Rigi
     curve[k].loss_px = n == 0 ? kCurveTruncationPx : sum / n;
   });
   return curve;
-}
-
-// HQ colour of frame j reprojected into the LQ view with the current extrinsic, its
-// keypoints (in LQ colour pixels) and their 3D points in the HQ depth frame.
-struct WarpedView {
-  Features features;  // keypoints in LQ colour pixels, points in the HQ depth frame
-  cv::Mat gray;       // HQ colour in the LQ (feature-resolution) view
-  cv::Mat depth_m;    // HQ depth in that view
-};
-
-WarpedView WarpedHqFeatures(const AlignContext& ctx, const DepthWarper& to_lq, size_t j,
-                            const Rigid3d& lq_from_hq) {
-  const HqFrameData& data = ctx.hq_data.at(j);
-  const RecordingMetadata& hq_meta = ctx.hq->metadata();
-  const Rigid3d lqcolor_from_hq = ctx.projection.color_from_depth * lq_from_hq;
-  const cv::Mat depth = to_lq.Warp(data.depth_m, lqcolor_from_hq);
-  const Rigid3d hqcolor_from_lqcolor = hq_meta.color_from_depth * lqcolor_from_hq.Inverse();
-  const cv::Mat gray =
-      SampleColorIntoView(depth, ctx.lq_feature_camera, data.gray, ctx.hq_feature_camera,
-                          hqcolor_from_lqcolor, &data.color_view_depth_m);
-  cv::Mat mask = (depth > 0.0f) & (gray > 0);
-  cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
-  Features features = ExtractFeatures(gray, ctx.lq_scale, ctx.options.features, mask);
-  std::vector<bool> keep(features.size(), false);
-  features.points.resize(features.size());
-  const Rigid3d hq_from_lqcolor = lqcolor_from_hq.Inverse();
-  for (size_t k = 0; k < features.size(); ++k) {
-    const Eigen::Vector2d reduced = (features.pixels[k].array() + 0.5) * ctx.lq_scale - 0.5;
-    keep[k] =
-        LiftPixel(depth, ctx.lq_feature_camera, reduced, hq_from_lqcolor, &features.points[k]);
-  }
-  features.Select(keep);
-  return {std::move(features), gray, depth};
-}
-
-// The HQ points of keypoints seen in one warped HQ view, found in the other by pyramidal
-// Lucas–Kanade (same sensor on both sides, so plain intensity tracking is reliable), with
-// a forward–backward check. ok[k] says whether points[k] was found.
-void TrackPoints(const AlignContext& ctx, const WarpedView& from, const WarpedView& to,
-                 const std::vector<Eigen::Vector2d>& pixels, const Rigid3d& hq_from_lqcolor,
-                 std::vector<Eigen::Vector3d>* points, std::vector<bool>* ok) {
-  points->assign(pixels.size(), Eigen::Vector3d::Zero());
-  ok->assign(pixels.size(), false);
-  if (pixels.empty()) return;
-  std::vector<cv::Point2f> p0;
-  for (const Eigen::Vector2d& p : pixels) {
-    const Eigen::Vector2d reduced = (p.array() + 0.5) * ctx.lq_scale - 0.5;
-    p0.emplace_back(static_cast<float>(reduced.x()), static_cast<float>(reduced.y()));
-  }
-  std::vector<cv::Point2f> p1, back;
-  std::vector<uint8_t> status, status_back;
-  std::vector<float> error;
-  const cv::Size window(21, 21);
-  cv::calcOpticalFlowPyrLK(from.gray, to.gray, p0, p1, status, error, window, 2);
-  cv::calcOpticalFlowPyrLK(to.gray, from.gray, p1, back, status_back, error, window, 2);
-  for (size_t k = 0; k < pixels.size(); ++k) {
-    if (!status[k] || !status_back[k] || cv::norm(back[k] - p0[k]) > 0.3) continue;
-    (*ok)[k] = LiftPixel(to.depth_m, ctx.lq_feature_camera, Eigen::Vector2d(p1[k].x, p1[k].y),
-                         hq_from_lqcolor, &(*points)[k]);
-  }
-}
-
-// The reprojected views of the HQ frames the used LQ frames pair with at Δ (keyed by HQ
-// frame, still empty): a view depends only on the estimate, and consecutive LQ frames
-// share bracketing HQ frames, so each is built once.
-std::map<size_t, WarpedView> PairedHqViews(const AlignContext& ctx, double time_offset_s) {
-  std::map<size_t, WarpedView> views;
-  for (size_t i : ctx.lq_used) {
-    FrameBracket b;
-    if (PairAt(ctx, i, time_offset_s, &b) && ctx.hq_data.count(b.hq0) && ctx.hq_data.count(b.hq1)) {
-      views[b.hq0];
-      views[b.hq1];
-    }
-  }
-  return views;
-}
-
-// Guided matches of LQ frame i with the one HQ view it pairs with (a still pair): the
-// view's point at both ends.
-std::vector<Correspondence> RematchWithOneView(const AlignContext& ctx, size_t i, size_t j,
-                                               const WarpedView& v, double radius_px) {
-  std::vector<Correspondence> out;
-  const Features& f_lq = ctx.lq_features.at(i);
-  for (const auto& [a, k] : MatchFeaturesNear(f_lq, v.features, radius_px, ctx.options.features)) {
-    out.push_back(
-        MakeTriple(ctx, i, j, j, f_lq.pixels[a], v.features.points[k], v.features.points[k]));
-  }
-  return out;
-}
-
-// Each LQ keypoint matched in one or both views: LQ keypoint -> (keypoint in view 0, in
-// view 1), -1 where unmatched.
-std::map<int, std::pair<int, int>> MergeMatches(const std::vector<std::pair<int, int>>& m0,
-                                                const std::vector<std::pair<int, int>>& m1) {
-  std::map<int, std::pair<int, int>> matched;
-  for (const auto& [a, k] : m0) matched[a] = {k, -1};
-  for (const auto& [a, k] : m1) {
-    auto it = matched.find(a);
-    if (it == matched.end()) {
-      matched[a] = {-1, k};
-    } else {
-      it->second.second = k;
-    }
-  }
-  return matched;
-}
-
-// The HQ point, in the view where it was not matched, of every LQ keypoint matched in one
-// view only: tracked from the other, in one batch per direction. LQ keypoint -> point.
-std::map<int, Eigen::Vector3d> TrackOneSided(const AlignContext& ctx,
-                                             const std::map<int, std::pair<int, int>>& matched,
-                                             const WarpedView& v0, const WarpedView& v1,
-                                             const Rigid3d& hq_from_lqcolor) {
-  std::vector<int> only0, only1;
-  std::vector<Eigen::Vector2d> from0, from1;
-  for (const auto& [a, ks] : matched) {
-    if (ks.second < 0) {
-      only0.push_back(a);
-      from0.push_back(v0.features.pixels[ks.first]);
-    } else if (ks.first < 0) {
-      only1.push_back(a);
-      from1.push_back(v1.features.pixels[ks.second]);
-    }
-  }
-  std::vector<Eigen::Vector3d> tracked0, tracked1;
-  std::vector<bool> ok0, ok1;
-  TrackPoints(ctx, v0, v1, from0, hq_from_lqcolor, &tracked1, &ok0);
-  TrackPoints(ctx, v1, v0, from1, hq_from_lqcolor, &tracked0, &ok1);
-  std::map<int, Eigen::Vector3d> found;
-  for (size_t k = 0; k < only0.size(); ++k) {
-    if (ok0[k]) found[only0[k]] = tracked1[k];
-  }
-  for (size_t k = 0; k < only1.size(); ++k) {
-    if (ok1[k]) found[only1[k]] = tracked0[k];
-  }
-  return found;
-}
-
-// Guided matches of LQ frame i with the two HQ views of its bracket b: matched in both,
-// the two matches give the surface point at both instants; in one, tracking finds it in
-// the other view.
-std::vector<Correspondence> RematchWithBracket(const AlignContext& ctx, size_t i,
-                                               const FrameBracket& b, const WarpedView& v0,
-                                               const WarpedView& v1, const Rigid3d& lq_from_hq,
-                                               double radius_px) {
-  const Features& f_lq = ctx.lq_features.at(i);
-  const auto m0 = MatchFeaturesNear(f_lq, v0.features, radius_px, ctx.options.features);
-  const auto m1 = MatchFeaturesNear(f_lq, v1.features, radius_px, ctx.options.features);
-  const Rigid3d hq_from_lqcolor = (ctx.projection.color_from_depth * lq_from_hq).Inverse();
-  const std::map<int, std::pair<int, int>> matched = MergeMatches(m0, m1);
-  const std::map<int, Eigen::Vector3d> found = TrackOneSided(ctx, matched, v0, v1, hq_from_lqcolor);
-  std::vector<Correspondence> out;
-  for (const auto& [a, ks] : matched) {
-    Eigen::Vector3d p0, p1;
-    if (ks.first >= 0 && ks.second >= 0) {
-      p0 = v0.features.points[ks.first];
-      p1 = v1.features.points[ks.second];
-    } else {
-      const auto it = found.find(a);
-      if (it == found.end()) continue;
-      p0 = ks.first >= 0 ? v0.features.points[ks.first] : it->second;
-      p1 = ks.second >= 0 ? v1.features.points[ks.second] : it->second;
-    }
-    if ((p1 - p0).norm() > kMaxPointMotionM) continue;
-    out.push_back(MakeTriple(ctx, i, b.hq0, b.hq1, f_lq.pixels[a], p0, p1));
-  }
-  return out;
-}
-
-// The correspondences of re-matching (step 7): every used LQ frame against HQ colour
-// reprojected into its view with the estimate, matched within radius_px of where the
-// estimate puts each keypoint.
-std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const DepthWarper& to_lq,
-                                             const Rigid3d& lq_from_hq, double time_offset_s,
-                                             double radius_px) {
-  std::map<size_t, WarpedView> views = PairedHqViews(ctx, time_offset_s);
-  std::vector<size_t> view_frames;
-  for (const auto& entry : views) view_frames.push_back(entry.first);
-  ProgressBar progress("re-matching", view_frames.size() + ctx.lq_used.size(), "steps");
-  std::mutex mutex;
-  ParallelFor(0, view_frames.size(), [&](size_t k) {
-    views.at(view_frames[k]) = WarpedHqFeatures(ctx, to_lq, view_frames[k], lq_from_hq);
-    std::lock_guard<std::mutex> lock(mutex);
-    progress.Advance();
-  });
-  std::vector<std::vector<Correspondence>> per_frame(ctx.lq_used.size());
-  ParallelFor(0, ctx.lq_used.size(), [&](size_t u) {
-    const size_t i = ctx.lq_used[u];
-    FrameBracket b;
-    const bool paired =
-        PairAt(ctx, i, time_offset_s, &b) && views.count(b.hq0) && views.count(b.hq1);
-    if (paired && b.hq0 == b.hq1) {
-      per_frame[u] = RematchWithOneView(ctx, i, b.hq0, views.at(b.hq0), radius_px);
-    } else if (paired) {
-      per_frame[u] =
-          RematchWithBracket(ctx, i, b, views.at(b.hq0), views.at(b.hq1), lq_from_hq, radius_px);
-    }
-    std::lock_guard<std::mutex> lock(mutex);
-    progress.Advance();
-  });
-  std::vector<Correspondence> all;
-  for (auto& v : per_frame) all.insert(all.end(), v.begin(), v.end());
-  return all;
 }
 
 // Keeps the correspondences within `threshold_px` under the estimate.
@@ -677,8 +273,8 @@ AlignContext MakeContext(const Recording& lq, const Recording& hq, const AlignOp
   const RecordingMetadata& hq_meta = hq.metadata();
   ctx.projection.color_camera = lq_meta.color_camera;
   ctx.projection.color_from_depth = lq_meta.color_from_depth;
-  ctx.lq_reduction = ReductionFor(lq_meta.color_camera.width, ctx.options.feature_width);
-  ctx.hq_reduction = ReductionFor(hq_meta.color_camera.width, ctx.options.feature_width);
+  ctx.lq_reduction = DecodeReduction(lq_meta.color_camera.width, ctx.options.feature_width);
+  ctx.hq_reduction = DecodeReduction(hq_meta.color_camera.width, ctx.options.feature_width);
   ctx.lq_width = lq_meta.color_camera.width;
   ctx.lq_height = lq_meta.color_camera.height;
   ctx.hq_period_s = MedianFramePeriodS(ctx.hq_times, ctx.options.max_gap_s);
@@ -720,9 +316,9 @@ SearchWindow FindSearchWindow(const AlignContext& ctx, const MotionSignal& lq_mo
   w.half_width_s =
       options.time_offset_given ? 0.0 : std::min(options.search_window_s, options.max_offset_s);
   if (options.time_offset_given || !(options.max_offset_s > options.search_window_s)) return w;
-  const MotionSignal hq_motion = ComputeMotion(*ctx.hq, ReadSmallFrames(*ctx.hq, "motion (HQ)"));
+  const MotionSignal hq_motion = ComputeMotionSignal(*ctx.hq, "motion (HQ)");
   const auto [lag, peak] =
-      CrossCorrelate(lq_motion, hq_motion, options.time_offset_guess_s, options.max_offset_s);
+      CrossCorrelateMotion(lq_motion, hq_motion, options.time_offset_guess_s, options.max_offset_s);
   result->presearch_used = true;
   result->presearch_offset_s = lag;
   result->presearch_peak = peak;
@@ -1389,7 +985,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
 
   // 1. Motion signals, and the cross-correlation pre-search for wide offset ranges.
   StageTimer t;
-  const MotionSignal lq_motion = ComputeMotion(lq, ReadSmallFrames(lq, "motion (LQ)"));
+  const MotionSignal lq_motion = ComputeMotionSignal(lq, "motion (LQ)");
   const SearchWindow window = FindSearchWindow(ctx, lq_motion, &result);
   log.Record("motion signal", t);
 

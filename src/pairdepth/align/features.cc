@@ -9,6 +9,12 @@
 
 namespace pairdepth {
 
+int DecodeReduction(int width, int min_width) {
+  int reduction = 1;
+  while (reduction < 8 && width / (reduction * 2) >= min_width) reduction *= 2;
+  return reduction;
+}
+
 void FeatureOptions::Check() const {
   if (type != "sift" && type != "orb" && type != "akaze") {
     THROW_INPUT_ERROR << "--features: unknown feature type '" << type

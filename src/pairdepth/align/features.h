@@ -29,6 +29,10 @@ struct Features {
   void Select(const std::vector<bool>& keep);
 };
 
+// The JPEG decode reduction (1, 2, 4 or 8) that keeps a frame `width` pixels wide at least
+// `min_width` wide (a reduced decode is nearly free; features and motion need few pixels).
+int DecodeReduction(int width, int min_width);
+
 // Detects and describes keypoints of an 8-bit grey image that is the frame reduced by
 // `scale` (= reduced width / full width; 1 for full resolution); keypoints are returned in
 // full-resolution pixel coordinates (pixel-centre convention). `mask` (CV_8UC1, same size

@@ -1,0 +1,218 @@
+#include "pairdepth/align/rematch.h"
+
+#include <map>
+#include <mutex>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "pairdepth/io/visualize.h"
+#include "pairdepth/util/parallel.h"
+#include "pairdepth/util/progress.h"
+
+namespace pairdepth {
+
+namespace {
+
+// HQ colour of frame j reprojected into the LQ view with the current extrinsic, its
+// keypoints (in LQ colour pixels) and their 3D points in the HQ depth frame.
+struct WarpedView {
+  Features features;  // keypoints in LQ colour pixels, points in the HQ depth frame
+  cv::Mat gray;       // HQ colour in the LQ (feature-resolution) view
+  cv::Mat depth_m;    // HQ depth in that view
+};
+
+WarpedView WarpedHqFeatures(const AlignContext& ctx, const DepthWarper& to_lq, size_t j,
+                            const Rigid3d& lq_from_hq) {
+  const HqFrameData& data = ctx.hq_data.at(j);
+  const RecordingMetadata& hq_meta = ctx.hq->metadata();
+  const Rigid3d lqcolor_from_hq = ctx.projection.color_from_depth * lq_from_hq;
+  const cv::Mat depth = to_lq.Warp(data.depth_m, lqcolor_from_hq);
+  const Rigid3d hqcolor_from_lqcolor = hq_meta.color_from_depth * lqcolor_from_hq.Inverse();
+  const cv::Mat gray =
+      SampleColorIntoView(depth, ctx.lq_feature_camera, data.gray, ctx.hq_feature_camera,
+                          hqcolor_from_lqcolor, &data.color_view_depth_m);
+  cv::Mat mask = (depth > 0.0f) & (gray > 0);
+  cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
+  Features features = ExtractFeatures(gray, ctx.lq_scale, ctx.options.features, mask);
+  std::vector<bool> keep(features.size(), false);
+  features.points.resize(features.size());
+  const Rigid3d hq_from_lqcolor = lqcolor_from_hq.Inverse();
+  for (size_t k = 0; k < features.size(); ++k) {
+    const Eigen::Vector2d reduced = (features.pixels[k].array() + 0.5) * ctx.lq_scale - 0.5;
+    keep[k] =
+        LiftPixel(depth, ctx.lq_feature_camera, reduced, hq_from_lqcolor, &features.points[k]);
+  }
+  features.Select(keep);
+  return {std::move(features), gray, depth};
+}
+
+// The HQ points of keypoints seen in one warped HQ view, found in the other by pyramidal
+// Lucas–Kanade (same sensor on both sides, so plain intensity tracking is reliable), with
+// a forward–backward check. ok[k] says whether points[k] was found.
+void TrackPoints(const AlignContext& ctx, const WarpedView& from, const WarpedView& to,
+                 const std::vector<Eigen::Vector2d>& pixels, const Rigid3d& hq_from_lqcolor,
+                 std::vector<Eigen::Vector3d>* points, std::vector<bool>* ok) {
+  points->assign(pixels.size(), Eigen::Vector3d::Zero());
+  ok->assign(pixels.size(), false);
+  if (pixels.empty()) return;
+  std::vector<cv::Point2f> p0;
+  for (const Eigen::Vector2d& p : pixels) {
+    const Eigen::Vector2d reduced = (p.array() + 0.5) * ctx.lq_scale - 0.5;
+    p0.emplace_back(static_cast<float>(reduced.x()), static_cast<float>(reduced.y()));
+  }
+  std::vector<cv::Point2f> p1, back;
+  std::vector<uint8_t> status, status_back;
+  std::vector<float> error;
+  const cv::Size window(21, 21);
+  cv::calcOpticalFlowPyrLK(from.gray, to.gray, p0, p1, status, error, window, 2);
+  cv::calcOpticalFlowPyrLK(to.gray, from.gray, p1, back, status_back, error, window, 2);
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    if (!status[k] || !status_back[k] || cv::norm(back[k] - p0[k]) > 0.3) continue;
+    (*ok)[k] = LiftPixel(to.depth_m, ctx.lq_feature_camera, Eigen::Vector2d(p1[k].x, p1[k].y),
+                         hq_from_lqcolor, &(*points)[k]);
+  }
+}
+
+// The reprojected views of the HQ frames the used LQ frames pair with at Δ (keyed by HQ
+// frame, still empty): a view depends only on the estimate, and consecutive LQ frames
+// share bracketing HQ frames, so each is built once.
+std::map<size_t, WarpedView> PairedHqViews(const AlignContext& ctx, double time_offset_s) {
+  std::map<size_t, WarpedView> views;
+  for (size_t i : ctx.lq_used) {
+    FrameBracket b;
+    if (PairAt(ctx, i, time_offset_s, &b) && ctx.hq_data.count(b.hq0) && ctx.hq_data.count(b.hq1)) {
+      views[b.hq0];
+      views[b.hq1];
+    }
+  }
+  return views;
+}
+
+// Guided matches of LQ frame i with the one HQ view it pairs with (a still pair): the
+// view's point at both ends.
+std::vector<Correspondence> RematchWithOneView(const AlignContext& ctx, size_t i, size_t j,
+                                               const WarpedView& v, double radius_px) {
+  std::vector<Correspondence> out;
+  const Features& f_lq = ctx.lq_features.at(i);
+  for (const auto& [a, k] : MatchFeaturesNear(f_lq, v.features, radius_px, ctx.options.features)) {
+    out.push_back(
+        MakeTriple(ctx, i, j, j, f_lq.pixels[a], v.features.points[k], v.features.points[k]));
+  }
+  return out;
+}
+
+// Each LQ keypoint matched in one or both views: LQ keypoint -> (keypoint in view 0, in
+// view 1), -1 where unmatched.
+std::map<int, std::pair<int, int>> MergeMatches(const std::vector<std::pair<int, int>>& m0,
+                                                const std::vector<std::pair<int, int>>& m1) {
+  std::map<int, std::pair<int, int>> matched;
+  for (const auto& [a, k] : m0) matched[a] = {k, -1};
+  for (const auto& [a, k] : m1) {
+    auto it = matched.find(a);
+    if (it == matched.end()) {
+      matched[a] = {-1, k};
+    } else {
+      it->second.second = k;
+    }
+  }
+  return matched;
+}
+
+// The HQ point, in the view where it was not matched, of every LQ keypoint matched in one
+// view only: tracked from the other, in one batch per direction. LQ keypoint -> point.
+std::map<int, Eigen::Vector3d> TrackOneSided(const AlignContext& ctx,
+                                             const std::map<int, std::pair<int, int>>& matched,
+                                             const WarpedView& v0, const WarpedView& v1,
+                                             const Rigid3d& hq_from_lqcolor) {
+  std::vector<int> only0, only1;
+  std::vector<Eigen::Vector2d> from0, from1;
+  for (const auto& [a, ks] : matched) {
+    if (ks.second < 0) {
+      only0.push_back(a);
+      from0.push_back(v0.features.pixels[ks.first]);
+    } else if (ks.first < 0) {
+      only1.push_back(a);
+      from1.push_back(v1.features.pixels[ks.second]);
+    }
+  }
+  std::vector<Eigen::Vector3d> tracked0, tracked1;
+  std::vector<bool> ok0, ok1;
+  TrackPoints(ctx, v0, v1, from0, hq_from_lqcolor, &tracked1, &ok0);
+  TrackPoints(ctx, v1, v0, from1, hq_from_lqcolor, &tracked0, &ok1);
+  std::map<int, Eigen::Vector3d> found;
+  for (size_t k = 0; k < only0.size(); ++k) {
+    if (ok0[k]) found[only0[k]] = tracked1[k];
+  }
+  for (size_t k = 0; k < only1.size(); ++k) {
+    if (ok1[k]) found[only1[k]] = tracked0[k];
+  }
+  return found;
+}
+
+// Guided matches of LQ frame i with the two HQ views of its bracket b: matched in both,
+// the two matches give the surface point at both instants; in one, tracking finds it in
+// the other view.
+std::vector<Correspondence> RematchWithBracket(const AlignContext& ctx, size_t i,
+                                               const FrameBracket& b, const WarpedView& v0,
+                                               const WarpedView& v1, const Rigid3d& lq_from_hq,
+                                               double radius_px) {
+  const Features& f_lq = ctx.lq_features.at(i);
+  const auto m0 = MatchFeaturesNear(f_lq, v0.features, radius_px, ctx.options.features);
+  const auto m1 = MatchFeaturesNear(f_lq, v1.features, radius_px, ctx.options.features);
+  const Rigid3d hq_from_lqcolor = (ctx.projection.color_from_depth * lq_from_hq).Inverse();
+  const std::map<int, std::pair<int, int>> matched = MergeMatches(m0, m1);
+  const std::map<int, Eigen::Vector3d> found = TrackOneSided(ctx, matched, v0, v1, hq_from_lqcolor);
+  std::vector<Correspondence> out;
+  for (const auto& [a, ks] : matched) {
+    Eigen::Vector3d p0, p1;
+    if (ks.first >= 0 && ks.second >= 0) {
+      p0 = v0.features.points[ks.first];
+      p1 = v1.features.points[ks.second];
+    } else {
+      const auto it = found.find(a);
+      if (it == found.end()) continue;
+      p0 = ks.first >= 0 ? v0.features.points[ks.first] : it->second;
+      p1 = ks.second >= 0 ? v1.features.points[ks.second] : it->second;
+    }
+    if ((p1 - p0).norm() > kMaxPointMotionM) continue;
+    out.push_back(MakeTriple(ctx, i, b.hq0, b.hq1, f_lq.pixels[a], p0, p1));
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const DepthWarper& to_lq,
+                                             const Rigid3d& lq_from_hq, double time_offset_s,
+                                             double radius_px) {
+  std::map<size_t, WarpedView> views = PairedHqViews(ctx, time_offset_s);
+  std::vector<size_t> view_frames;
+  for (const auto& entry : views) view_frames.push_back(entry.first);
+  ProgressBar progress("re-matching", view_frames.size() + ctx.lq_used.size(), "steps");
+  std::mutex mutex;
+  ParallelFor(0, view_frames.size(), [&](size_t k) {
+    views.at(view_frames[k]) = WarpedHqFeatures(ctx, to_lq, view_frames[k], lq_from_hq);
+    std::lock_guard<std::mutex> lock(mutex);
+    progress.Advance();
+  });
+  std::vector<std::vector<Correspondence>> per_frame(ctx.lq_used.size());
+  ParallelFor(0, ctx.lq_used.size(), [&](size_t u) {
+    const size_t i = ctx.lq_used[u];
+    FrameBracket b;
+    const bool paired =
+        PairAt(ctx, i, time_offset_s, &b) && views.count(b.hq0) && views.count(b.hq1);
+    if (paired && b.hq0 == b.hq1) {
+      per_frame[u] = RematchWithOneView(ctx, i, b.hq0, views.at(b.hq0), radius_px);
+    } else if (paired) {
+      per_frame[u] =
+          RematchWithBracket(ctx, i, b, views.at(b.hq0), views.at(b.hq1), lq_from_hq, radius_px);
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    progress.Advance();
+  });
+  std::vector<Correspondence> all;
+  for (auto& v : per_frame) all.insert(all.end(), v.begin(), v.end());
+  return all;
+}
+
+}  // namespace pairdepth
