@@ -14,8 +14,8 @@
 #include <sstream>
 #include <system_error>
 
-#include "pairdepth/align/aligner.h"
-#include "pairdepth/align/frame_matching.h"
+#include "pairdepth/alignment/alignment.h"
+#include "pairdepth/alignment/frame_matching.h"
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/readers.h"
@@ -108,7 +108,7 @@ std::string Ms(double seconds) {
 
 // InputError when the alignment file `path` was made for recordings other than `lq` and
 // `hq` (by their frame counts and first timestamps).
-void CheckAlignmentBelongs(const AlignmentResult& a, const fs::path& path, const Recording& lq,
+void CheckAlignmentBelongs(const Alignment& a, const fs::path& path, const Recording& lq,
                            const Recording& hq) {
   if (a.lq_frames == 0 && a.hq_frames == 0) return;  // written without the recordings section
   const bool lq_ok = a.lq_frames == lq.NumFrames() &&
@@ -337,7 +337,7 @@ std::vector<FrameMatch> KeptMatches(const Recording& lq, const Recording& hq, do
 
 // The manifest's record of one sequence, less its fold and its target-check sums.
 DatasetSequence DescribeSequence(const DatasetPair& pair, const std::string& name,
-                                 const AlignmentResult& alignment, const Recording& lq,
+                                 const Alignment& alignment, const Recording& lq,
                                  size_t samples, size_t considered) {
   DatasetSequence info;
   info.name = name;
@@ -367,7 +367,7 @@ PreparedSequence PrepareSequence(const DatasetPair& pair, const std::string& nam
   PreparedSequence p;
   p.lq = OpenRecording(pair.lq, RecordingReaderOptions{});
   p.hq = OpenRecording(pair.hq, RecordingReaderOptions{});
-  const AlignmentResult alignment = ReadAlignment(pair.alignment);
+  const Alignment alignment = ReadAlignment(pair.alignment);
   CheckAlignmentBelongs(alignment, pair.alignment, p.lq, p.hq);
   if (!alignment.extrinsic_determined) {
     spdlog::warn(
