@@ -24,12 +24,12 @@
 #include <string>
 #include <vector>
 
+#include "bench_util.h"
 #include "pairdepth/infer/denoiser.h"
 #include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/timer.h"
-#include "bench_util.h"
 
 namespace {
 

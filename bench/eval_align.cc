@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <vector>
 
+#include "bench_util.h"
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/align/rig.h"
 #include "pairdepth/io/recording.h"
@@ -29,8 +30,6 @@
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/stats.h"
 #include "pairdepth/util/timer.h"
-
-#include "bench_util.h"
 
 namespace fs = std::filesystem;
 using namespace pairdepth;
@@ -92,8 +91,7 @@ struct Errors {
 
 void PrintHeader() {
   std::printf("%-8s %9s %9s %8s %7s %8s %7s %8s %7s %7s %7s %8s\n", "take", "Δ true", "Δ error",
-              "Δ σ", "err/σ", "rot err", "err/σ", "trans", "err/σ", "inliers", "moving",
-              "align s");
+              "Δ σ", "err/σ", "rot err", "err/σ", "trans", "err/σ", "inliers", "moving", "align s");
   std::printf("%-8s %9s %9s %8s %7s %8s %7s %8s %7s %7s %7s %8s\n", "", "(ms)", "(ms)", "(ms)", "",
               "(deg)", "", "(mm)", "", "", "", "");
 }
@@ -105,9 +103,8 @@ void PrintRow(const std::string& name, const AlignmentResult& r, const Simulatio
   const double et = TranslationDifferenceM(r.lq_from_hq, truth.lq_from_hq);
   std::printf("%-8s %+9.3f %+9.3f %8.3f %7.2f %8.4f %7.2f %8.2f %7.2f %7d %7d %8.1f\n",
               name.c_str(), truth.time_offset_s * 1e3, e * 1e3, r.time_offset_std_s * 1e3,
-              Ratio(std::abs(e), r.time_offset_std_s), er, Ratio(er, r.rotation_std_deg),
-              et * 1e3, Ratio(et, r.translation_std_m), r.inliers, r.moving_correspondences,
-              seconds);
+              Ratio(std::abs(e), r.time_offset_std_s), er, Ratio(er, r.rotation_std_deg), et * 1e3,
+              Ratio(et, r.translation_std_m), r.inliers, r.moving_correspondences, seconds);
   std::fflush(stdout);
 }
 
@@ -192,8 +189,8 @@ int main(int argc, char** argv) {
         std::printf("%-8s refused: %s\n", truths[k].folder.filename().string().c_str(), e.what());
         ++alone.refused;
       }
-      takes.push_back({&recordings[2 * k], &recordings[2 * k + 1],
-                       truths[k].folder.filename().string()});
+      takes.push_back(
+          {&recordings[2 * k], &recordings[2 * k + 1], truths[k].folder.filename().string()});
     }
     alone.Print(still_mode ? "each capture alone" : "each take alone");
     if (!still_mode) {
@@ -212,9 +209,10 @@ int main(int argc, char** argv) {
           "(σ %.2f mm, err/σ %.2f); |Δ error| median %.3f ms, worst %.3f ms; %.1f s in all\n",
           rig.JointTakes(), er, rig.rotation_std_deg, Ratio(er, rig.rotation_std_deg), et * 1e3,
           rig.translation_std_m * 1e3, Ratio(et, rig.translation_std_m), Median(dt), Worst(dt), s);
-      std::printf("median take alone: rotation %.4f°, translation %.2f mm -> joint/median %.2f, %.2f\n",
-                  Median(alone.rot), Median(alone.trans), er / std::max(1e-12, Median(alone.rot)),
-                  et * 1e3 / std::max(1e-12, Median(alone.trans)));
+      std::printf(
+          "median take alone: rotation %.4f°, translation %.2f mm -> joint/median %.2f, %.2f\n",
+          Median(alone.rot), Median(alone.trans), er / std::max(1e-12, Median(alone.rot)),
+          et * 1e3 / std::max(1e-12, Median(alone.trans)));
       for (const std::string& w : rig.warnings) std::printf("warning: %s\n", w.c_str());
     }
     if (!keep) fs::remove_all(folder);

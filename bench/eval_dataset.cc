@@ -16,10 +16,11 @@
 #include <filesystem>
 #include <vector>
 
+#include "bench_util.h"
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/dataset/dataset.h"
-#include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/dataset/target_accuracy.h"
+#include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/io/recording.h"
 #include "pairdepth/sim/noise.h"
 #include "pairdepth/sim/simulator.h"
@@ -27,11 +28,8 @@
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
 
-#include "bench_util.h"
-
 namespace fs = std::filesystem;
 using namespace pairdepth;
-
 
 int main(int argc, char** argv) {
   CLI::App app("Accuracy and speed of pairdepth build-dataset on simulated pairs");

@@ -14,16 +14,15 @@
 #include <filesystem>
 #include <vector>
 
-#include "pairdepth/metrics/depth_error.h"
+#include "bench_util.h"
 #include "pairdepth/filters/search.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/recording.h"
 #include "pairdepth/io/recording_writer.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
-
-#include "bench_util.h"
 
 namespace fs = std::filesystem;
 using namespace pairdepth;

@@ -43,17 +43,16 @@
 #include <memory>
 #include <optional>
 
+#include "bench_util.h"
 #include "pairdepth/dataset/dataset.h"
-#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/infer/temporal_denoiser.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/warp/optical_flow.h"
-
-#include "bench_util.h"
 
 namespace fs = std::filesystem;
 using namespace pairdepth;

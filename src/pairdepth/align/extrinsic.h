@@ -147,5 +147,4 @@ int ImageTile3x3(const Eigen::Vector2d& pixel, int width, int height);
 SolutionSpread JackknifeSpread(const std::vector<TakeCorrespondences>& takes,
                                const RigRefineResult& solution, const RefineOptions& options);
 
-
 }  // namespace pairdepth

@@ -41,7 +41,7 @@ struct RigResult {
   double spread_rotation_std_deg = 0.0, spread_translation_std_m = 0.0;
   int spread_tile_groups = 0;  // the image's 3 × 3 tiles left out in turn, all takes
   double spread_tile_rotation_std_deg = 0.0, spread_tile_translation_std_m = 0.0;
-  bool determined = true;  // false only with AlignOptions::keep_undetermined
+  bool determined = true;                  // false only with AlignOptions::keep_undetermined
   std::string extrinsic_source = "joint";  // or the file of a given extrinsic
   std::vector<RigTakeResult> takes;
   std::vector<std::string> warnings;

@@ -59,8 +59,7 @@ TEST(AlignRig, SolvesOneRigOverTakesAndNamesTheTakeWhoseRigMoved) {
   EXPECT_EQ(rig.JointTakes(), 2);
   // Within 3σ of the truth, and σ small enough to call the rig determined.
   EXPECT_LT(RotationDifferenceDeg(rig.lq_from_hq, truth.lq_from_hq), 3 * rig.rotation_std_deg);
-  EXPECT_LT(TranslationDifferenceM(rig.lq_from_hq, truth.lq_from_hq),
-            3 * rig.translation_std_m);
+  EXPECT_LT(TranslationDifferenceM(rig.lq_from_hq, truth.lq_from_hq), 3 * rig.translation_std_m);
   EXPECT_TRUE(rig.determined);
   EXPECT_LT(rig.rotation_std_deg, options.max_rotation_std_deg);
   EXPECT_LT(rig.translation_std_m, options.max_translation_std_m);
@@ -78,8 +77,9 @@ TEST(AlignRig, SolvesOneRigOverTakesAndNamesTheTakeWhoseRigMoved) {
 
   // rig.json serves as a known extrinsic.
   ScopedTempDir out;
-  WriteJsonFile(out / "rig.json", RigToJson(rig, {"monday/alignment.json", "tuesday/alignment.json",
-                                                  "wednesday/alignment.json"}),
+  WriteJsonFile(out / "rig.json",
+                RigToJson(rig, {"monday/alignment.json", "tuesday/alignment.json",
+                                "wednesday/alignment.json"}),
                 false);
   AlignOptions known;
   ReadKnownExtrinsic(out / "rig.json", &known);

@@ -337,8 +337,8 @@ std::vector<FrameMatch> KeptMatches(const Recording& lq, const Recording& hq, do
 
 // The manifest's record of one sequence, less its fold and its target-check sums.
 DatasetSequence DescribeSequence(const DatasetPair& pair, const std::string& name,
-                                 const Alignment& alignment, const Recording& lq,
-                                 size_t samples, size_t considered) {
+                                 const Alignment& alignment, const Recording& lq, size_t samples,
+                                 size_t considered) {
   DatasetSequence info;
   info.name = name;
   // Absolute, so that the dataset still names its inputs when used from elsewhere.

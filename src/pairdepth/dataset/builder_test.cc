@@ -11,8 +11,8 @@
 
 #include "pairdepth/alignment/alignment.h"
 #include "pairdepth/dataset/dataset.h"
-#include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/dataset/target_accuracy.h"
+#include "pairdepth/dataset/true_alignment.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/recording_writer.h"
 #include "pairdepth/sim/noise.h"

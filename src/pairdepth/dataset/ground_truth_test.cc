@@ -52,8 +52,8 @@ Instant RenderInstant(const Scene& scene, const RigCameras& cameras, const Rigid
 Rigid3d Rig(double baseline_m, double direction_deg) {
   const double a = direction_deg * kPi / 180.0;
   const Rigid3d hq_from_lq(
-      Eigen::Quaterniond(Eigen::AngleAxisd(2.0 * kPi / 180.0,
-                                           Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
+      Eigen::Quaterniond(
+          Eigen::AngleAxisd(2.0 * kPi / 180.0, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
       Eigen::Vector3d(baseline_m * std::cos(a), baseline_m * std::sin(a), 0.01));
   return hq_from_lq.Inverse();
 }
@@ -76,7 +76,6 @@ struct GrossCount {
         if (!(t[x] > 0.0f && c[x] > 0.0f)) continue;
         ++target;
         gross += std::abs(t[x] - c[x]) > 0.1f * c[x];
-
       }
     }
   }
@@ -117,9 +116,8 @@ GapsRun RunGaps() {
   uint64_t seed = 1;
   for (const uint64_t scene_seed : {1u, 2u}) {
     const Scene scene = Scene::Random(scene_seed, scene_options);
-    for (const auto& [baseline, direction] :
-         std::vector<std::pair<double, double>>{{0.06, 0.0}, {0.1, 60.0}, {0.15, 200.0},
-                                                {0.08, 300.0}}) {
+    for (const auto& [baseline, direction] : std::vector<std::pair<double, double>>{
+             {0.06, 0.0}, {0.1, 60.0}, {0.15, 200.0}, {0.08, 300.0}}) {
       const Rigid3d lq_from_hq = Rig(baseline, direction);
       for (const double t : {1.0, 3.0, 5.0, 8.0}) {
         const Instant instant = RenderInstant(scene, cameras, lq_from_hq, t, ++seed);
@@ -141,11 +139,11 @@ GapsRun RunGaps() {
 
 TEST(GroundTruthGaps, BackgroundSeenThroughNarrowGapsIsDropped) {
   const GapsRun run = RunGaps();
-  for (const auto& [name, count] : std::vector<std::pair<const char*, GrossCount>>{
-           {"points", run.points},
-           {"mesh", run.mesh},
-           {"points, before", run.points_before},
-           {"mesh, before", run.mesh_before}}) {
+  for (const auto& [name, count] :
+       std::vector<std::pair<const char*, GrossCount>>{{"points", run.points},
+                                                       {"mesh", run.mesh},
+                                                       {"points, before", run.points_before},
+                                                       {"mesh, before", run.mesh_before}}) {
     std::printf("%-15s gross %.4f %% of %zu target pixels, %.1f %% of the person with a target\n",
                 name, 100 * count.Share(), count.target, 100 * count.Coverage());
   }

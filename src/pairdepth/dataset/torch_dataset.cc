@@ -80,7 +80,8 @@ CropBatch CropSampler::Next() {
   for (int k = 0; k < options_.batch; ++k) {
     const SampleTensors s = store_->Get(Uniform(store_->size()));
     const int64_t h = s.depth_m.size(1), w = s.depth_m.size(2);
-    const int64_t ch = std::min<int64_t>(options_.crop, h), cw = std::min<int64_t>(options_.crop, w);
+    const int64_t ch = std::min<int64_t>(options_.crop, h),
+                  cw = std::min<int64_t>(options_.crop, w);
     int64_t y0 = static_cast<int64_t>(Uniform(h - ch + 1));
     int64_t x0 = static_cast<int64_t>(Uniform(w - cw + 1));
     if (Unit() < options_.focus_share) {

@@ -57,10 +57,10 @@ struct CropBatch {
 };
 
 struct CropOptions {
-  int crop = 128;               // side (clamped to the frame)
+  int crop = 128;  // side (clamped to the frame)
   int batch = 8;
-  double focus_share = 0.8;     // crops centred on a random pixel the loss sees (else uniform)
-  bool flip = true;             // horizontal flips with probability 0.5 (TrainOptions::flip)
+  double focus_share = 0.8;  // crops centred on a random pixel the loss sees (else uniform)
+  bool flip = true;          // horizontal flips with probability 0.5 (TrainOptions::flip)
 };
 
 class CropSampler {

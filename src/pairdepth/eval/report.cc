@@ -10,9 +10,9 @@
 #include <sstream>
 
 #include "pairdepth/eval/report_tables.h"
-#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/io/html.h"
 #include "pairdepth/io/visualize.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/strings.h"

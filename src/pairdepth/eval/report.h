@@ -37,8 +37,6 @@ struct ReportOptions {
 // The report's figures as JSON ("format": "pairdepth-eval-report").
 Json ReportToJson(const EvaluationResult& result, const ReportOptions& options);
 
-
-
 // The Markdown tables: one row per method (RMSE mm, its ratio to raw, MAE, median, the
 // error bands, coverage, flicker, frames), then the RMSE by distance bin.
 std::string MarkdownTables(const EvaluationResult& result);
@@ -53,6 +51,5 @@ std::string ReportHtml(const EvaluationResult& result, const ReportOptions& opti
 // (util/files.h StagedDirectory): an existing folder is refused unless `force`.
 void WriteReport(const EvaluationResult& result, const ReportOptions& options,
                  const std::filesystem::path& report_dir, bool force);
-
 
 }  // namespace pairdepth

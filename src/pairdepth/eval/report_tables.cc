@@ -228,8 +228,7 @@ std::string VerdictSentence(const EvaluationResult& result) {
   std::ostringstream out;
   if (!best) return "No method was scored on these samples.";
   const MethodEvaluation& b = result.methods[*best];
-  out << "Best: <b>" << HtmlEscape(b.name) << "</b> at " << Mm(b.common_rmse_m, 1)
-      << " mm RMSE";
+  out << "Best: <b>" << HtmlEscape(b.name) << "</b> at " << Mm(b.common_rmse_m, 1) << " mm RMSE";
   const std::optional<double> to_raw = CommonRatioToRaw(result, *best);
   if (to_raw && b.name != "raw") out << ", " << Fixed(*to_raw, 2) << "× raw";
   if (best_filter && *best_filter != *best) {

@@ -3,7 +3,8 @@
 namespace pairdepth {
 
 void AddRecordingReaderOptions(OptionsBinder& binder, RecordingReaderOptions* options) {
-  binder.Add("from", &options->format, "Input layout: auto (detect), native, tum, open3d, k4a (Azure Kinect / Orbbec .mkv), "
+  binder.Add("from", &options->format,
+             "Input layout: auto (detect), native, tum, open3d, k4a (Azure Kinect / Orbbec .mkv), "
              "rosbag (ROS 1 .bag) or stray (Stray Scanner folder)");
   binder.Add("intrinsics", &options->intrinsics,
              "Camera JSON for TUM/Open3D input (our camera object or an Open3D "

@@ -149,7 +149,8 @@ TEST(FilterSearch, RecoversAPlantedBilateralOptimum) {
 // bound with --rgf-max-iterations): an objective that keeps falling by hair's breadths
 // drives the descent to the bound and not past it.
 TEST(FilterSearch, RollingGuidanceIterationsStopAtTheBound) {
-  const std::vector<SearchDimension> space = DefaultFilterSearchSpace(FilterMethod::kRollingGuidance);
+  const std::vector<SearchDimension> space =
+      DefaultFilterSearchSpace(FilterMethod::kRollingGuidance);
   ASSERT_EQ(space.size(), 3u);
   EXPECT_EQ(space[2].key, "iterations");
   EXPECT_TRUE(space[2].integer);

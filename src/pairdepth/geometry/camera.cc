@@ -62,7 +62,7 @@ bool NewtonStep(const Eigen::Matrix2d& jacobian, const Eigen::Vector2d& residual
 // Jacobian: radial = N(r²) / D(r²) (D = 1 exactly for the 5-coefficient model). It converges
 // quadratically where OpenCV's fixed-point iteration needs many steps.
 Eigen::Vector2d UndistortBrownConrady(const std::array<double, kNumDistortion>& d,
-                                  const Eigen::Vector2d& distorted) {
+                                      const Eigen::Vector2d& distorted) {
   const double k1 = d[0], k2 = d[1], p1 = d[2], p2 = d[3], k3 = d[4], k4 = d[5], k5 = d[6],
                k6 = d[7];
   Eigen::Vector2d p = distorted;

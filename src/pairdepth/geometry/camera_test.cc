@@ -35,8 +35,7 @@ PinholeCamera WideAngleCamera() {
 // Azure Kinect's colour camera at 1080p: the rational model, with the coefficients of a
 // factory calibration (k4..k6 nearly cancel k1..k3 at the edge).
 PinholeCamera AzureKinectColorCamera() {
-  PinholeCamera camera =
-      PinholeCamera::FromIntrinsics(1920, 1080, 913.52, 913.31, 956.12, 549.63);
+  PinholeCamera camera = PinholeCamera::FromIntrinsics(1920, 1080, 913.52, 913.31, 956.12, 549.63);
   camera.distortion = {0.5195, -2.7039, 0.00066, -0.00019, 1.6346, 0.3980, -2.5277, 1.5627};
   return camera;
 }

@@ -2,11 +2,11 @@
 // includes LibTorch.
 
 #include "pairdepth/infer/denoiser.h"
-#include "pairdepth/infer/temporal_denoiser.h"
 
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
+#include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/nn/unet.h"
 #include "pairdepth/util/check.h"

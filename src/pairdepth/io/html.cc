@@ -101,8 +101,8 @@ void JsonAsHtmlTo(const Json& value, std::ostringstream& html) {
     }
     html << "</table>";
   } else if (value.is_array()) {
-    const bool scalars = std::all_of(value.begin(), value.end(),
-                                     [](const Json& v) { return !v.is_structured(); });
+    const bool scalars =
+        std::all_of(value.begin(), value.end(), [](const Json& v) { return !v.is_structured(); });
     if (scalars) {
       for (size_t i = 0; i < value.size(); ++i) {
         if (i) html << ", ";

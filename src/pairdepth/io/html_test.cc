@@ -30,8 +30,7 @@ TEST(Html, TablesAsMarkdownAndHtml) {
   TextTable t;
   t.header = {"method", "RMSE (mm)"};
   t.rows = {{"raw", "28.34"}, {"a<b", "1.00"}};
-  EXPECT_EQ(ToMarkdown(t),
-            "| method | RMSE (mm) |\n|---|---:|\n| raw | 28.34 |\n| a<b | 1.00 |\n");
+  EXPECT_EQ(ToMarkdown(t), "| method | RMSE (mm) |\n|---|---:|\n| raw | 28.34 |\n| a<b | 1.00 |\n");
   EXPECT_EQ(ToHtml(t),
             "<table class=\"num\"><thead><tr><th>method</th><th>RMSE (mm)</th></tr></thead>"
             "<tbody>\n<tr><td>raw</td><td>28.34</td></tr>\n<tr><td>a&lt;b</td><td>1.00</td></tr>\n"

@@ -63,8 +63,7 @@ cv::Mat ToColor8(cv::Mat image, const std::string& where) {
   if (image.depth() == CV_16U) {
     image.convertTo(image, CV_8U, 1.0 / 257.0);
   } else if (image.depth() != CV_8U) {
-    THROW_INPUT_ERROR << where << ": colour image is " << DescribeType(image)
-                      << "; expected 8-bit";
+    THROW_INPUT_ERROR << where << ": colour image is " << DescribeType(image) << "; expected 8-bit";
   }
   switch (image.channels()) {
     case 1:

@@ -1,8 +1,4 @@
-#include "pairdepth/io/testing.h"
 #include "pairdepth/io/k4a_reader.h"
-#include "pairdepth/io/recording_stats.h"
-#include "pairdepth/io/recording_writer.h"
-#include "pairdepth/util/files.h"
 
 #include <gtest/gtest.h>
 
@@ -17,7 +13,11 @@
 #include <thread>
 
 #include "pairdepth/geometry/testing.h"
+#include "pairdepth/io/recording_stats.h"
+#include "pairdepth/io/recording_writer.h"
+#include "pairdepth/io/testing.h"
 #include "pairdepth/io/video.h"
+#include "pairdepth/util/files.h"
 #include "pairdepth/util/testing.h"
 
 namespace fs = std::filesystem;

@@ -5,8 +5,8 @@
 
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/util/check.h"
-#include "pairdepth/util/progress.h"
 #include "pairdepth/util/parallel.h"
+#include "pairdepth/util/progress.h"
 #include "pairdepth/util/strings.h"
 
 namespace fs = std::filesystem;

@@ -1,4 +1,3 @@
-#include "pairdepth/io/testing.h"
 #include "pairdepth/io/stray_reader.h"
 
 #include <gtest/gtest.h>
@@ -9,6 +8,7 @@
 
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/readers.h"
+#include "pairdepth/io/testing.h"
 #include "pairdepth/io/video.h"
 #include "pairdepth/util/testing.h"
 

@@ -39,8 +39,8 @@ cv::Mat MakeContactSheet(const std::vector<Tile>& tiles, int columns, int tile_h
 // A line plot (loss curves over Δ, training curves), as a CV_8UC3 picture with axes,
 // ticks and labels.
 struct PlotSeries {
-  std::vector<double> x, y;  // equal lengths; non-finite points are skipped
-  std::string label;         // shown in the legend when non-empty
+  std::vector<double> x, y;                    // equal lengths; non-finite points are skipped
+  std::string label;                           // shown in the legend when non-empty
   cv::Scalar color = cv::Scalar(200, 90, 30);  // BGR
 };
 struct PlotOptions {

@@ -103,7 +103,6 @@ void LoadModuleTree(torch::nn::Module& module, torch::serialize::InputArchive& a
 
 }  // namespace
 
-
 Json UNetOptionsToJson(const UNetOptions& options) {
   return Json{{"type", "unet"},
               {"input_channels", kUNetInputChannels},

@@ -17,10 +17,9 @@
 #include <filesystem>
 #include <string>
 
-#include "pairdepth/util/digest.h"
-
 #include "pairdepth/nn/temporal_unet.h"
 #include "pairdepth/nn/unet.h"
+#include "pairdepth/util/digest.h"
 #include "pairdepth/util/json.h"
 
 namespace pairdepth {
@@ -95,6 +94,5 @@ LoadedTemporalModel LoadTemporalModel(const std::filesystem::path& folder,
                                       const torch::Device& device = torch::kCPU);
 Json TemporalUNetOptionsToJson(const TemporalUNetOptions& options);
 TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field);
-
 
 }  // namespace pairdepth

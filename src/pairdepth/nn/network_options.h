@@ -31,7 +31,7 @@ struct UNetOptions {
   // Fill holes inside the mask from the mask's own depth (FillDepthHolesWithinMask).
   // model.json files written before this option existed read as false.
   bool fill_within_mask = true;
-  void Check() const;      // InputError naming the bad field
+  void Check() const;  // InputError naming the bad field
   bool operator==(const UNetOptions& other) const;
   int64_t PadMultiple() const { return int64_t{1} << levels; }
 };

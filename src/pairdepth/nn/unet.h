@@ -25,12 +25,12 @@
 
 #include <torch/torch.h>
 
-#include "pairdepth/nn/network_options.h"
-
 #include <array>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
+
+#include "pairdepth/nn/network_options.h"
 
 namespace pairdepth {
 

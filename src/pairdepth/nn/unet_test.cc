@@ -110,7 +110,7 @@ TEST_F(UNetTest, AssembleInputNormalisesEachChannel) {
   EXPECT_NEAR(x[0][2][0][0].item<float>(), (0.7 - 0.3) / 0.125, 1e-5);
   EXPECT_NEAR(x[0][3][0][0].item<float>(), (2.5 - 1.5) / 0.5, 1e-5);
   EXPECT_NEAR(x[0][3][1][2].item<float>(), (2.5 - 1.5) / 0.5, 1e-5);  // the hole, filled
-  EXPECT_EQ(x[0][4].sum().item<float>(), 23.0f);                          // validity
+  EXPECT_EQ(x[0][4].sum().item<float>(), 23.0f);                      // validity
   EXPECT_EQ(x[0][4][1][2].item<float>(), 0.0f);
   EXPECT_EQ(x[0][5].sum().item<float>(), 1.0f);
   EXPECT_TRUE(torch::allclose(x.slice(1, 6, 8), MeshGrid(4, 6, 4, 6)));
@@ -239,8 +239,12 @@ TEST_F(UNetTest, TinyModelOverfitsATinyDataset) {
 
 TEST(FillDepthHoles, KeepsValidDepthAndFillsHolesFromTheirSurroundings) {
   // A tilted plane with a hole in the middle and one at the border.
-  torch::Tensor d = torch::arange(0, 40, torch::kFloat32).view({1, 1, 1, 40}).expand({1, 1, 30, 40})
-                        .mul(0.01).add(1.5).contiguous();
+  torch::Tensor d = torch::arange(0, 40, torch::kFloat32)
+                        .view({1, 1, 1, 40})
+                        .expand({1, 1, 30, 40})
+                        .mul(0.01)
+                        .add(1.5)
+                        .contiguous();
   torch::Tensor with_holes = d.clone();
   with_holes.slice(2, 10, 16).slice(3, 12, 20).zero_();
   with_holes.slice(2, 0, 3).slice(3, 0, 5).zero_();
@@ -279,8 +283,8 @@ TEST(FillDepthHoles, WithinTheMaskTheForegroundIsFilledFromTheForegroundOnly) {
   // A mask without valid depth falls back to the plain fill.
   torch::Tensor empty_person = depth.clone();
   empty_person.slice(3, 0, 10).zero_();
-  EXPECT_TRUE(torch::equal(FillDepthHolesWithinMask(empty_person, mask),
-                           FillDepthHoles(empty_person)));
+  EXPECT_TRUE(
+      torch::equal(FillDepthHolesWithinMask(empty_person, mask), FillDepthHoles(empty_person)));
 }
 
 }  // namespace

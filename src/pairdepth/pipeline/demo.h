@@ -81,7 +81,7 @@ struct DemoPlan {
   // (MethodContext::filter_region_radii).
   int filter_region_radii = 0;
   int tune_frames = 0;
-  int rgf_max_iterations = 16;  // the tuned RGF's bound (FilterTuningOptions)
+  int rgf_max_iterations = 16;         // the tuned RGF's bound (FilterTuningOptions)
   std::vector<std::string> baselines;  // evaluated besides the UNet
   // Expected seconds of each stage on a 2-core CPU, for the overall ETA, and whether the
   // stage's length is fixed (a time-limited training) rather than machine-dependent.

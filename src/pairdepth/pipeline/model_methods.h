@@ -1,7 +1,7 @@
 #pragma once
-// The network methods of the evaluation (`unet:MODEL`, `temporal:MODELS`): eval/ knows only the built-in raw
-// and filter methods and stays free of LibTorch; the trained models plug in here, above
-// both eval/ and infer/, for `pairdepth eval` and `pairdepth demo` alike.
+// The network methods of the evaluation (`unet:MODEL`, `temporal:MODELS`): eval/ knows only the
+// built-in raw and filter methods and stays free of LibTorch; the trained models plug in here,
+// above both eval/ and infer/, for `pairdepth eval` and `pairdepth demo` alike.
 
 #include "pairdepth/eval/methods.h"
 

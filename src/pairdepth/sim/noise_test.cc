@@ -269,7 +269,8 @@ TEST(LqDepthNoiseTest, TheStaticPatternBelongsToTheDevice) {
   cv::meanStdDev(same, m, sd_same);
   cv::meanStdDev(other, m, sd_other);
   // sqrt(2) σ against sqrt(2 + 2) σ.
-  EXPECT_NEAR(sd_other[0] / sd_same[0], std::sqrt(2.0), 0.15) << sd_same[0] << " vs " << sd_other[0];
+  EXPECT_NEAR(sd_other[0] / sd_same[0], std::sqrt(2.0), 0.15)
+      << sd_same[0] << " vs " << sd_other[0];
 }
 
 // The low-frequency field is part static (the same in every frame of a take) and part new

@@ -58,8 +58,8 @@ struct SimulateOptions {
   // Each take is one still capture: one LQ and one HQ frame of the same instant (no
   // jitter, nothing dropped), somewhere in the take's motion.
   bool still = false;
-  bool preview = false;            // write preview.png per sequence
-  bool force = false;              // replace an existing output folder
+  bool preview = false;  // write preview.png per sequence
+  bool force = false;    // replace an existing output folder
   // The LQ depth sensor's noise model (--lq-noise); its pixel sizes (lowfreq_cell_px,
   // shadow_band_px) are in pixels of a 640-wide image and scale with the preset.
   LqDepthNoiseOptions lq_noise;

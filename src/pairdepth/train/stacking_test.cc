@@ -16,10 +16,10 @@
 #include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/sim/simulator.h"
+#include "pairdepth/train/test_dataset.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/progress.h"
-#include "pairdepth/train/test_dataset.h"
 #include "pairdepth/util/testing.h"
 
 namespace fs = std::filesystem;

@@ -10,8 +10,8 @@
 #include <random>
 
 #include "pairdepth/dataset/torch_dataset.h"
-#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/io/image_io.h"
+#include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/train/trainer.h"

@@ -1,21 +1,22 @@
-// The trainer on a small simulated dataset (two 1 s default takes): it learns, writes a complete model folder, and a
-// run stopped part-way and resumed ends with the same bytes as an uninterrupted one.
+// The trainer on a small simulated dataset (two 1 s default takes): it learns, writes a complete
+// model folder, and a run stopped part-way and resumed ends with the same bytes as an uninterrupted
+// one.
 
 #include "pairdepth/train/trainer.h"
 
 #include <gtest/gtest.h>
+#include <torch/torch.h>
 
 #include <cmath>
-#include <torch/torch.h>
 
 #include "pairdepth/alignment/alignment.h"
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/sim/simulator.h"
+#include "pairdepth/train/test_dataset.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
-#include "pairdepth/train/test_dataset.h"
 #include "pairdepth/util/testing.h"
 
 namespace fs = std::filesystem;
@@ -224,10 +225,9 @@ TEST_F(TrainerTest, BadInputFailsClearly) {
   o.folds = {Fold::kTest};
   EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), dir_->path() / "x", o); }),
                        "Ptest is the test fold"));
-  EXPECT_TRUE(Contains(InputErrorMessage([&] {
-                         TrainUNet(dir_->path() / "nothing", dir_->path() / "x", Small());
-                       }),
-                       "manifest.json: not found"));
+  EXPECT_TRUE(Contains(
+      InputErrorMessage([&] { TrainUNet(dir_->path() / "nothing", dir_->path() / "x", Small()); }),
+      "manifest.json: not found"));
   o = Small();
   o.device = "tpu";
   EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), dir_->path() / "x", o); }),

@@ -29,8 +29,7 @@ std::string Fnv1a64Hex(const std::string& bytes);
 // hashed; `transform` may replace a file's bytes before hashing (e.g. drop the timings of a
 // JSON file). Missing root: InputError.
 std::string DigestFolder(
-    const std::filesystem::path& root,
-    const std::function<bool(const std::string& relative)>& keep,
+    const std::filesystem::path& root, const std::function<bool(const std::string& relative)>& keep,
     const std::function<std::string(const std::string& relative, std::string bytes)>& transform =
         nullptr);
 

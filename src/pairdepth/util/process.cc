@@ -15,9 +15,9 @@ namespace {
 // glog messages (Ceres's, LibTorch's) as spdlog debug lines.
 class SpdlogSink : public google::LogSink {
  public:
-  void send(google::LogSeverity severity, const char* /*full_filename*/,
-            const char* base_filename, int line, const google::LogMessageTime& /*time*/,
-            const char* message, size_t message_len) override {
+  void send(google::LogSeverity severity, const char* /*full_filename*/, const char* base_filename,
+            int line, const google::LogMessageTime& /*time*/, const char* message,
+            size_t message_len) override {
     spdlog::debug("glog ({}:{}, severity {}): {}", base_filename, line, static_cast<int>(severity),
                   std::string(message, message_len));
   }
@@ -28,8 +28,8 @@ void RouteGlogToSpdlog() {
   std::call_once(once, [] {
     if (!google::IsGoogleLoggingInitialized()) google::InitGoogleLogging("pairdepth");
     // No log files, nothing on stderr but a fatal error; every message to the sink.
-    for (google::LogSeverity s : {google::GLOG_INFO, google::GLOG_WARNING, google::GLOG_ERROR,
-                                  google::GLOG_FATAL}) {
+    for (google::LogSeverity s :
+         {google::GLOG_INFO, google::GLOG_WARNING, google::GLOG_ERROR, google::GLOG_FATAL}) {
       google::SetLogDestination(s, "");
     }
     FLAGS_logtostderr = false;

@@ -10,8 +10,8 @@ TEST(Quantile, NearestRankElementOfTheSample) {
   EXPECT_EQ(Quantile(v, 0.0), 1.0);
   EXPECT_EQ(Quantile(v, 1.0), 5.0);
   EXPECT_EQ(Quantile(v, 0.5), 3.0);
-  EXPECT_EQ(Quantile(v, 0.1), 1.0);   // rank 0.4 -> 0
-  EXPECT_EQ(Quantile(v, 0.9), 5.0);   // rank 3.6 -> 4
+  EXPECT_EQ(Quantile(v, 0.1), 1.0);    // rank 0.4 -> 0
+  EXPECT_EQ(Quantile(v, 0.9), 5.0);    // rank 3.6 -> 4
   EXPECT_EQ(Quantile(v, 0.625), 4.0);  // rank 2.5 rounds up
   // Even count: the upper median, as values[n / 2] after sorting.
   EXPECT_EQ(Quantile({4, 1, 3, 2}, 0.5), 3.0);

@@ -40,8 +40,9 @@ TEST(TrainingLog, ReadsColumnsByNameAndEmptyFieldsAsMissing) {
   EXPECT_EQ(log.train_l1_m[0], 0.02);
   EXPECT_TRUE(std::isnan(log.val_rmse_mm[0]));
   EXPECT_EQ(log.val_rmse_mm[1], 30.5);
-  WriteTestFile(dir / "reordered.csv", "lr,step,epoch,val_mae_mm,val_rmse_mm,train_l1_m,extra\n"
-                                       "0.5,7,1,2,3,4,x\n");
+  WriteTestFile(dir / "reordered.csv",
+                "lr,step,epoch,val_mae_mm,val_rmse_mm,train_l1_m,extra\n"
+                "0.5,7,1,2,3,4,x\n");
   const TrainingLog reordered = ReadTrainingLog(dir / "reordered.csv");
   EXPECT_EQ(reordered.step[0], 7.0);
   EXPECT_EQ(reordered.train_l1_m[0], 4.0);
@@ -62,8 +63,8 @@ TEST(TrainingLog, BadFilesFailNamingTheFileAndTheField) {
   WriteTestFile(dir / "empty.csv", "");
   EXPECT_TRUE(Contains(InputErrorMessage([&] { ReadTrainingLog(dir / "empty.csv"); }),
                        "empty.csv: empty file"));
-  EXPECT_TRUE(Contains(InputErrorMessage([&] { ReadTrainingLog(dir / "missing.csv"); }),
-                       "missing.csv"));
+  EXPECT_TRUE(
+      Contains(InputErrorMessage([&] { ReadTrainingLog(dir / "missing.csv"); }), "missing.csv"));
 }
 
 }  // namespace

@@ -45,8 +45,8 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <type_traits>
 #include <opencv2/imgproc.hpp>
+#include <type_traits>
 
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
@@ -160,8 +160,8 @@ struct FloatProjection {
   // The polynomial's displacement of a normalised point, (x, y) -> poly(x, y) - (x, y).
   void Displacement(float xn, float yn, float* dx, float* dy) const {
     const float rr = xn * xn + yn * yn;
-    const float radial = (1.0f + rr * (k1 + rr * (k2 + rr * k3))) /
-                         (1.0f + rr * (k4 + rr * (k5 + rr * k6)));
+    const float radial =
+        (1.0f + rr * (k1 + rr * (k2 + rr * k3))) / (1.0f + rr * (k4 + rr * (k5 + rr * k6)));
     const float xy = xn * yn;
     *dx = xn * (radial - 1.0f) + 2.0f * p1 * xy + p2 * (rr + 2.0f * xn * xn);
     *dy = yn * (radial - 1.0f) + p1 * (rr + 2.0f * yn * yn) + 2.0f * p2 * xy;
@@ -334,10 +334,9 @@ void WarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float* ra
   const int source_width = source_depth_m.cols;
   RowBuffers row(source_width);
   for (int sv = 0; sv < source_depth_m.rows; ++sv) {
-    ProjectRow<kLens>(source_depth_m.ptr<float>(sv),
-                           ray_x + static_cast<size_t>(sv) * source_width,
-                           ray_y + static_cast<size_t>(sv) * source_width, source_width, transform,
-                           projection, row.u.data(), row.v.data(), row.z.data());
+    ProjectRow<kLens>(source_depth_m.ptr<float>(sv), ray_x + static_cast<size_t>(sv) * source_width,
+                      ray_y + static_cast<size_t>(sv) * source_width, source_width, transform,
+                      projection, row.u.data(), row.v.data(), row.z.data());
     for (int su = 0; su < source_width; ++su) {
       if (row.u[su] == kOffImage) continue;
       const float z = row.z[su];
@@ -432,8 +431,8 @@ void MeshWarpImpl(const cv::Mat& source_depth_m, const float* ray_x, const float
   auto project = [&](int sv, RowBuffers* row) {
     const size_t offset = static_cast<size_t>(sv) * source_width;
     ProjectRow<kLens, false>(source_depth_m.ptr<float>(sv), ray_x + offset, ray_y + offset,
-                                  source_width, transform, projection, row->u.data(), row->v.data(),
-                                  row->z.data());
+                             source_width, transform, projection, row->u.data(), row->v.data(),
+                             row->z.data());
   };
   project(0, &upper);
   for (int sv = 0; sv + 1 < source_depth_m.rows; ++sv) {
@@ -509,10 +508,10 @@ void RemoveHiddenImpl(const cv::Mat& occupied, const cv::Mat& nearest_around,
       int samples = kMaxSamples;
       // The ray's image in the source, from its far to its near end (false: behind the
       // source or outside its lens model; the march then takes the most points).
-      if (p.template Project<kLens>(far_m * dx + t[0], far_m * dy + t[1], far_m * dz + t[2],
-                                         &u_far, &v_far) &&
+      if (p.template Project<kLens>(far_m * dx + t[0], far_m * dy + t[1], far_m * dz + t[2], &u_far,
+                                    &v_far) &&
           p.template Project<kLens>(near_m * dx + t[0], near_m * dy + t[1], near_m * dz + t[2],
-                                         &u_near, &v_near)) {
+                                    &u_near, &v_near)) {
         // 1.5 points per pixel of the ray's image, plus one for the rounding of its ends.
         const float length = std::hypot(u_far - u_near, v_far - v_near) + 2.0f;
         samples = std::min(kMaxSamples, static_cast<int>(1.5f * length) + 2);
@@ -621,7 +620,7 @@ void SampleColorImpl(const cv::Mat& view_depth_m, const float* ray_x, const floa
     for (int v = first; v < last; ++v) {
       const size_t offset = static_cast<size_t>(v) * width;
       ProjectRow<kLens>(view_depth_m.ptr<float>(v), ray_x + offset, ray_y + offset, width,
-                             transform, projection, row.u.data(), row.v.data(), row.z.data());
+                        transform, projection, row.u.data(), row.v.data(), row.z.data());
       SampleColorRow<kChannels>(row.u.data(), row.v.data(), row.z.data(), width, color.data,
                                 color.step[0], color.cols, color.rows, seen_data, seen_step,
                                 occluded_factor, out->ptr<uchar>(v));
@@ -778,9 +777,9 @@ void DepthWarper::RemoveHidden(const cv::Mat& source_depth_m, const cv::Mat* see
   const float occluder_zone = static_cast<float>(options_.occluder_zone);
   DispatchLens(projection, [&](auto lens) {
     RemoveHiddenImpl<decltype(lens)::value>(
-        occupied, nearest_around, target_nearest_around, target_ray_x_.data(),
-        target_ray_y_.data(), transform, projection, tolerance, occluder_clearance,
-        occluder_zone, static_cast<float>(near_m), target_depth_m);
+        occupied, nearest_around, target_nearest_around, target_ray_x_.data(), target_ray_y_.data(),
+        transform, projection, tolerance, occluder_clearance, occluder_zone,
+        static_cast<float>(near_m), target_depth_m);
   });
 }
 
