@@ -476,15 +476,7 @@ struct TemporalRun {
 };
 
 // How the steps went: the log, the best validation and its epoch, the steps run.
-struct TemporalProgress {
-  int step = 0;
-  double learning_rate = 0;
-  double best_val = std::numeric_limits<double>::infinity();
-  int best_epoch = 0;
-  int bad_epochs = 0;
-  EpochLoss loss;  // of the epoch in progress
-  std::vector<EpochLog> log;
-};
+using TemporalProgress = TrainingProgress;
 
 // The end of an epoch: validation, the log, the best model saved when it improved,
 // otherwise the plateau rule.

@@ -211,17 +211,7 @@ struct Learner {
 };
 
 // What a checkpoint holds besides the weights and the optimiser (checkpoint/state.json).
-struct RunState {
-  int step = 0;
-  double learning_rate = 0;
-  double best_val = std::numeric_limits<double>::infinity();
-  double best_mae = 0;
-  int best_epoch = 0;
-  int bad_epochs = 0;
-  EpochLoss loss;      // of the epoch in progress
-  double seconds = 0;  // training time of earlier runs
-  std::vector<EpochLog> log;
-};
+using RunState = TrainingProgress;
 
 Json EpochLogToJson(const EpochLog& e) {
   return {{"epoch", e.epoch},           {"step", e.step},

@@ -7,6 +7,7 @@
 
 #include <torch/torch.h>
 
+#include <limits>
 #include <map>
 #include <opencv2/core.hpp>
 #include <optional>
@@ -68,6 +69,21 @@ struct EpochLoss {
   int count = 0;
   void Add(double loss);
   double Mean() const { return count ? sum / count : 0.0; }
+};
+
+// Where a run's steps stand: the step, the rate, the best validation so far and the epoch
+// log. The UNet trainer checkpoints all of it (checkpoint/state.json); L's stage restarts
+// whole, so its `seconds` and `best_mae` stay unused there.
+struct TrainingProgress {
+  int step = 0;
+  double learning_rate = 0;
+  double best_val = std::numeric_limits<double>::infinity();
+  double best_mae = 0;
+  int best_epoch = 0;
+  int bad_epochs = 0;
+  EpochLoss loss;      // of the epoch in progress
+  double seconds = 0;  // training time of earlier runs (a resumed UNet run)
+  std::vector<EpochLog> log;
 };
 
 // The log entry of the epoch that ends at `step` (after the `log` so far), its validation
