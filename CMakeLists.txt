@@ -56,6 +56,9 @@ pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET libavformat libavcodec libavut
 # ROS 1's rosbag_storage and sensor_msgs (Debian librosbag-storage-dev, libsensor-msgs-dev)
 # for .bag recordings; only io/ links them (cmake/Rosbag.cmake says why not pkg-config).
 include(cmake/Rosbag.cmake)
+# Open3D (Debian libopen3d-dev) for TSDF fusion, odometry and mesh distances; only recon/
+# links it.
+find_package(Open3D REQUIRED)
 
 if(PAIRDEPTH_BUILD_TESTS)
   find_package(GTest REQUIRED)

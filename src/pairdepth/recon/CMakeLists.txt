@@ -1,0 +1,8 @@
+# 3D reconstruction from (raw, filtered or denoised) depth: TSDF fusion, mesh distances and
+# mesh renderings. The only library that links Open3D (Debian's libopen3d-dev 0.16; its
+# headers are SYSTEM includes through the imported target, so -Werror does not apply).
+pairdepth_add_library(NAME recon SRCS mesh_io.cc
+  DEPS pairdepth_io pairdepth_geometry pairdepth_util opencv_core)
+target_link_libraries(pairdepth_recon PRIVATE Open3D::Open3D)
+
+pairdepth_add_test(FOLDER recon NAME mesh_io_test SRCS mesh_io_test.cc DEPS pairdepth_recon)
