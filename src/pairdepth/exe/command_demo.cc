@@ -28,7 +28,7 @@ class DemoCommand : public Command {
     b.Add("sequences", &options_.sequences, "Simulated takes (>= 3); 0 = the preset's");
     b.Add("seconds", &options_.seconds, "Length of each take, s; 0 = the preset's");
     b.Add("train-steps", &options_.train_steps,
-          "UNet training steps (each UNet's, with --temporal); 0 = the preset's (1800; tiny "
+          "UNet training steps (each UNet's, with --temporal); 0 = the preset's (2400; tiny "
           "160)");
     b.Add("train-minutes", &options_.train_minutes,
           "Train for this time instead of a number of steps (the model then depends on the "
