@@ -1,6 +1,8 @@
 #include "pairdepth/dataset/torch_dataset.h"
 
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <sstream>
 
 #include "pairdepth/util/check.h"
@@ -98,7 +100,16 @@ CropBatch CropSampler::Next() {
       torch::Tensor c = t.slice(1, y0, y0 + ch).slice(2, x0, x0 + cw);
       return flip ? c.flip({2}) : c;
     };
-    colors.push_back(crop(s.color).to(torch::kFloat32).div(255.0));
+    torch::Tensor color = crop(s.color).to(torch::kFloat32).div(255.0);
+    if (options_.color_jitter > 0.0) {
+      const double j = options_.color_jitter;
+      const double brightness = (2.0 * Unit() - 1.0) * j;
+      std::array<float, 3> gains{};
+      for (float& g : gains) g = static_cast<float>(std::exp(brightness + (Unit() - 0.5) * j));
+      color =
+          color.mul(torch::tensor({gains[0], gains[1], gains[2]}).view({3, 1, 1})).clamp(0.0, 1.0);
+    }
+    colors.push_back(color);
     depths.push_back(crop(s.depth_m));
     targets.push_back(crop(s.target_m));
     masks.push_back(crop(s.mask).to(torch::kFloat32));

@@ -61,6 +61,11 @@ struct CropOptions {
   int batch = 8;
   double focus_share = 0.8;  // crops centred on a random pixel the loss sees (else uniform)
   bool flip = true;          // horizontal flips with probability 0.5 (TrainOptions::flip)
+  // > 0: each crop's colour is scaled by exp(b) * exp(g_c) per channel c, b drawn in
+  // [-color_jitter, color_jitter] and g_c in [-color_jitter / 2, color_jitter / 2], then
+  // clamped to [0, 1] (TrainOptions::color_jitter). 0 draws nothing, so the crops of a run
+  // without it are those of runs made before the option.
+  double color_jitter = 0.0;
 };
 
 class CropSampler {

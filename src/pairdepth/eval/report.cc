@@ -422,7 +422,21 @@ std::string DetailsHtml(const EvaluationResult& result, const ReportOptions& opt
 
 std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options) {
   return kHtmlHead + SummaryHtml(result) + FramesHtml(result, options) +
-         TrainingCurvesHtml(result, options) + DetailsHtml(result, options) + "</body></html>\n";
+         TrainingCurvesHtml(result, options) + kReportSectionMarker + "\n" +
+         DetailsHtml(result, options) + "</body></html>\n";
+}
+
+void AddReportSection(const fs::path& report_dir, const std::string& section_html) {
+  const fs::path path = report_dir / "report.html";
+  std::string html = ReadTextFile(path);
+  const size_t at = html.find(kReportSectionMarker);
+  if (at == std::string::npos) {
+    THROW_INPUT_ERROR << path.string()
+                      << ": no place for another section (a report of an older pairdepth; "
+                         "rerun pairdepth eval)";
+  }
+  html.insert(at, section_html);
+  WriteFileAtomic(path, html, true);
 }
 
 void WriteReport(const EvaluationResult& result, const ReportOptions& options,

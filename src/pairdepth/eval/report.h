@@ -44,8 +44,16 @@ std::string MarkdownTables(const EvaluationResult& result);
 // The metric definitions, as (term, definition) pairs, with the options' thresholds.
 std::vector<std::pair<std::string, std::string>> MetricDefinitions(const MetricsOptions& options);
 
-// The self-contained HTML page.
+// The self-contained HTML page. Before its collapsed details it holds
+// kReportSectionMarker, where AddReportSection puts what later stages add (the demo's
+// reconstructions).
 std::string ReportHtml(const EvaluationResult& result, const ReportOptions& options);
+inline constexpr const char* kReportSectionMarker = "<!-- pairdepth: later sections -->";
+
+// Inserts `section_html` (an <h2> and what follows it; self-contained: images as data
+// URIs) into REPORT_DIR/report.html before its details, atomically. InputError naming the
+// file when it is missing or has no marker.
+void AddReportSection(const std::filesystem::path& report_dir, const std::string& section_html);
 
 // Writes the report folder at `report_dir`, staged and moved into place when complete
 // (util/files.h StagedDirectory): an existing folder is refused unless `force`.

@@ -133,5 +133,24 @@ TEST_F(ReportTest, WritesSelfContainedFilesAndRefusesToOverwrite) {
                        "training_log.csv: file does not exist"));
 }
 
+// A later stage's section (the demo's reconstructions) goes before the collapsed details,
+// and the page stays one file; a page without the marker is refused by name.
+TEST_F(ReportTest, AddReportSectionInsertsBeforeTheDetails) {
+  ScopedTempDir out;
+  WriteReport(result_, ReportOptions(), out / "report", false);
+  AddReportSection(out / "report", "<h2>Reconstruction</h2>\n<p>meshes</p>\n");
+  const std::string html = ReadTextFile(out / "report" / "report.html");
+  const size_t section = html.find("<h2>Reconstruction</h2>");
+  ASSERT_NE(section, std::string::npos);
+  EXPECT_LT(section, html.find("<details><summary>Run settings"));
+  EXPECT_GT(section, html.find("<h2>Frames</h2>"));
+  AddReportSection(out / "report", "<h2>Second</h2>\n");
+  const std::string twice = ReadTextFile(out / "report" / "report.html");
+  EXPECT_LT(twice.find("<h2>Reconstruction</h2>"), twice.find("<h2>Second</h2>"));
+  WriteTestFile(out / "old" / "report.html", "<html><body><h1>old</h1></body></html>");
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { AddReportSection(out / "old", "<h2>x</h2>"); }),
+                       "report.html: no place for another section"));
+}
+
 }  // namespace
 }  // namespace pairdepth

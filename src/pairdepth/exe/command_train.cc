@@ -41,6 +41,9 @@ class TrainCommand : public Command {
                   "error) and enough data to go without them");
     OptionsBinder& b = NewBinder(app);
     b.Add("folds", &folds_, "Folds to train on, comma-separated (P1, P2)");
+    b.Add("color-jitter", &options_.color_jitter,
+          "UNet: random brightness and white balance per crop, log-gain up to this (0 = none; "
+          "docs/training.md)");
     b.Add("width", &options_.architecture.width, "UNet channels at full resolution");
     b.Add("levels", &options_.architecture.levels, "UNet downsamplings");
     b.Add("steps", &options_.steps, "Optimiser steps");

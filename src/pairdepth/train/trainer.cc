@@ -196,6 +196,7 @@ CropOptions CropsOf(const TrainOptions& o) {
   crops.batch = o.batch;
   crops.focus_share = o.focus_share;
   crops.flip = o.flip;
+  crops.color_jitter = o.color_jitter;
   return crops;
 }
 

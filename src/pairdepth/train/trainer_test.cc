@@ -200,6 +200,48 @@ TEST_F(TrainerTest, CropsAreFlippedUnlessTurnedOff) {
   }
 }
 
+// Colour jitter scales each crop's channels by one gain each (a brightness and a white
+// balance), within its bounds, and leaves depth alone; off, it draws nothing and is not in
+// the model's record.
+TEST_F(TrainerTest, ColorJitterScalesEachCropsChannels) {
+  EXPECT_FALSE(TrainOptions().ToJson().contains("color_jitter"));
+  TrainOptions jittered_options;
+  jittered_options.color_jitter = 0.3;
+  EXPECT_DOUBLE_EQ(jittered_options.ToJson()["color_jitter"].get<double>(), 0.3);
+  jittered_options.color_jitter = 1.5;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { jittered_options.Check(); }), "--color-jitter"));
+
+  const DatasetManifest manifest = ReadManifest(Dataset());
+  std::vector<const DatasetSample*> samples;
+  for (const DatasetSample& s : manifest.samples) samples.push_back(&s);
+  const SampleStore store(Dataset(), &manifest, samples, 1ull << 30);
+  CropOptions options;
+  options.crop = 32;
+  options.batch = 1;
+  options.flip = false;
+  CropSampler plain(&store, options, 9);
+  options.color_jitter = 0.3;
+  CropSampler jittered(&store, options, 9);
+  const CropBatch a = plain.Next(), b = jittered.Next();  // same crop: positions come first
+  ASSERT_EQ(a.y0, b.y0);
+  ASSERT_EQ(a.x0, b.x0);
+  EXPECT_TRUE(torch::equal(a.depth_m, b.depth_m));
+  const float bound = std::exp(1.5f * 0.3f) * 1.0001f;
+  bool some_gain_differs = false;
+  for (int c = 0; c < 3; ++c) {
+    const torch::Tensor x = a.color[0][c], y = b.color[0][c];
+    const torch::Tensor usable = x.gt(0.05) & y.lt(0.99);  // not clamped, not near black
+    ASSERT_GT(usable.sum().item<int64_t>(), 10);
+    const torch::Tensor ratio = y.masked_select(usable) / x.masked_select(usable);
+    const float gain = ratio.mean().item<float>();
+    EXPECT_LT((ratio - gain).abs().max().item<float>(), 1e-4f) << "channel " << c;
+    EXPECT_LE(gain, bound);
+    EXPECT_GE(gain, 1.0f / bound);
+    some_gain_differs |= std::abs(gain - 1.0f) > 1e-3f;
+  }
+  EXPECT_TRUE(some_gain_differs);
+}
+
 TEST(NotLearningWarning, NamesARunThatStayedAtItsStart) {
   auto log = [](std::vector<double> val) {
     std::vector<EpochLog> out;

@@ -14,6 +14,9 @@ void TrainingLoopOptions::CheckSampling() const {
   if (!(focus_share >= 0.0 && focus_share <= 1.0)) {
     THROW_INPUT_ERROR << "--focus-share: need 0..1";
   }
+  if (!(color_jitter >= 0.0 && color_jitter <= 1.0)) {
+    THROW_INPUT_ERROR << "--color-jitter: need 0..1";
+  }
 }
 
 void TrainingLoopOptions::CheckLoop() const {
@@ -44,6 +47,7 @@ void TrainingLoopOptions::AddToJson(Json* json) const {
   j["min_learning_rate"] = min_learning_rate;
   j["seed"] = seed;
   if (!flip) j["flip"] = false;
+  if (color_jitter > 0.0) j["color_jitter"] = color_jitter;
 }
 
 }  // namespace pairdepth

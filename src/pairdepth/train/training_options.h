@@ -30,6 +30,10 @@ struct TrainingLoopOptions {
   // them. On the demo's takes the effect is within one run's spread, of either sign
   // (docs/training.md); the demo trains without.
   bool flip = true;
+  // Colour augmentation (CropOptions::color_jitter; UNet crops only): a random brightness
+  // and white balance per crop, so that the network cannot tell the training takes' people
+  // apart by the colour of their clothes and has to read the depth. 0 = none.
+  double color_jitter = 0.0;
   int steps = 2000;           // total optimiser steps
   int steps_per_epoch = 100;  // validation, log and plateau check after each epoch
   double time_limit_s = 0.0;  // > 0: stop at the first epoch end past this
@@ -48,8 +52,8 @@ struct TrainingLoopOptions {
   // The same for steps_per_epoch, the rates, the plateau, time_limit_s and device.
   void CheckLoop() const;
   // Adds the fields that shape the result to `json` (the resume key and model.json's
-  // record): not time_limit_s, device, cache_bytes or force; flip only when off, so models
-  // made before the option keep their keys.
+  // record): not time_limit_s, device, cache_bytes or force; flip only when off and
+  // color_jitter only when on, so models made before the options keep their keys.
   void AddToJson(Json* json) const;
 };
 
