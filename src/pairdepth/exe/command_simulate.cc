@@ -22,10 +22,16 @@ class SimulateCommand : public Command {
     binder.Add("preset", &options_.preset, "default (real sensor resolutions) or tiny (~80x60)");
     binder.Add("scene", &options_.scene,
                "default, or gaps: legs together, arms against the torso, a slatted chair and "
-               "the far wall at ~4.2 m (inside the HQ's range, beyond the LQ's)");
+               "the far wall at ~4.2 m (inside the HQ's range, beyond the LQ's); or chair-turn: "
+               "the person sits on a swivel chair ~1.45 m away and turns rigidly through "
+               "--turn-arc-deg (true surface and subject poses in truth/)");
+    binder.Add("turn-arc-deg", &options_.turn_arc_deg,
+               "chair-turn: the arc of the turn, degrees in [10, 360], centred on facing the "
+               "camera");
     binder.Add("seed", &options_.seed, "Random seed; the same seed gives the same output");
     binder.Add("sequences", &options_.sequences, "Number of takes (people, rooms, rigs)");
-    binder.Add("seconds", &options_.seconds, "Length of each take; 0 = the preset's (30 / 4)");
+    binder.Add("seconds", &options_.seconds,
+               "Length of each take; 0 = the preset's (30 / 4; chair-turn 4)");
     binder.Add("time-offset", &options_.time_offset,
                "Clock offset Δ in seconds (t_lq = t_hq + Δ), or random in ±max-offset");
     binder.Add("max-offset", &options_.max_offset_s, "Range of a random Δ, seconds");

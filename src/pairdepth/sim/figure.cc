@@ -653,7 +653,74 @@ FigureState FigureMotion::StateAt(double t) const {
   return st;
 }
 
+// ---- The chair-turn take ------------------------------------------------------------------
+
+double ChairTurn::YawAt(double t_s) const {
+  const double x = (t_s - t0) / std::max(t1 - t0, 1e-9);
+  return facing_yaw - 0.5 * arc + arc * SmoothStep(x);
+}
+
+FigureState ChairTurn::StateAt(double t_s) const {
+  FigureState st;
+  st.ground = home;
+  st.yaw = YawAt(t_s);
+  st.joints = joints;
+  return st;
+}
+
+FigureJoints SeatedJoints(Rng* rng) {
+  FigureJoints j;
+  const double hip = rng->Uniform(1.5, 1.6);
+  const double knee = rng->Uniform(1.45, 1.65);
+  const double shoulder = rng->Uniform(0.25, 0.35);
+  const double elbow = rng->Uniform(1.0, 1.15);
+  j.head_flex = rng->Uniform(-0.05, 0.1);
+  for (int i = 0; i < 2; ++i) {
+    j.hip_flex[i] = hip;
+    j.knee[i] = knee;
+    j.hip_abduct[i] = 0.0;
+    j.ankle[i] = 0.0;
+    j.shoulder_flex[i] = shoulder;
+    j.shoulder_abduct[i] = 0.02;
+    j.elbow[i] = elbow;
+  }
+  return j;
+}
+
+void AddChairParts(const FigureJoints& joints, int texture, int texture_size, FigureModel* model) {
+  FigureState state;
+  state.joints = joints;
+  const FigurePose pose = SolveFigurePose(*model, state);
+  const double root_y = pose.root.y();  // the hip joints above the floor
+  const double s = model->height_m / 1.75, g = model->girth;
+  // The lowest points of the buttocks (the pelvis ellipsoid) and of the thighs at the hips,
+  // in the pelvis frame; the seat's top 5 mm above the lower one (the cushion gives).
+  double pelvis_bottom = 0.0;
+  for (const PartDef& p : model->parts) {
+    if (p.bone == kPelvis) pelvis_bottom = std::min(pelvis_bottom, p.a.y() - p.radii.y());
+  }
+  const double thigh_bottom = -0.082 * s * g;
+  const double top = std::min(pelvis_bottom, thigh_bottom) + 0.005;
+  const double cap = 0.012, thick = 0.04, zc = 0.07 * s;
+  PartDef seat =
+      Capsule(kPelvis, Eigen::Vector3d(0, top - cap - thick, zc), Eigen::Vector3d(0, top - cap, zc),
+              Eigen::Vector3d(0.24 * s, cap, 0.23 * s), texture);
+  MapCloth(&seat, 0.5, texture_size);
+  model->parts.push_back(seat);
+  const double floor = -root_y;
+  const Eigen::Vector3d base_centre(0, floor + 0.035, 0);
+  PartDef column = Capsule(kPelvis, base_centre, Eigen::Vector3d(0, top - cap - thick + 0.01, 0),
+                           Eigen::Vector3d::Constant(0.028), texture);
+  MapCloth(&column, 0.3, texture_size);
+  model->parts.push_back(column);
+  PartDef base =
+      Capsule(kPelvis, base_centre, base_centre, Eigen::Vector3d(0.27, 0.03, 0.27), texture);
+  MapCloth(&base, 0.5, texture_size);
+  model->parts.push_back(base);
+}
+
 FigurePose SceneLayout::FigurePoseAt(double t_s) const {
+  if (chair_turn.enabled) return SolveFigurePose(figure, chair_turn.StateAt(t_s));
   return SolveFigurePose(figure, motion.StateAt(t_s));
 }
 

@@ -260,6 +260,8 @@ struct Frame {
   float shadow_x = 0, shadow_z = 0, shadow_inv2s2 = 0;  // blob shadow of the figure
 };
 
+}  // namespace
+
 Eigen::Matrix3d PartFrame(const PartDef& p) {
   const Eigen::Vector3d ab = p.b - p.a;
   if (ab.norm() < 1e-12) return Eigen::Matrix3d::Identity();
@@ -274,6 +276,8 @@ Eigen::Matrix3d PartFrame(const PartDef& p) {
   r.col(2) = z;
   return r;
 }
+
+namespace {
 
 Frame PrepareFrame(const SceneLayout& layout, const std::vector<Texture>& textures, double t,
                    const Rigid3d& world_from_camera) {

@@ -30,6 +30,27 @@ void SceneOptions::Check() const {
                   "texture_size must be in [64, 4096], got " << texture_size);
   THROW_CHECK_MSG(back_wall_m == 0.0 || (back_wall_m >= 3.0 && back_wall_m <= 10.0),
                   "back_wall_m must be 0 (the room's depth) or in [3, 10] m, got " << back_wall_m);
+  THROW_CHECK_MSG(
+      chair_turn_arc_deg == 0.0 || (chair_turn_arc_deg >= 10.0 && chair_turn_arc_deg <= 360.0),
+      "chair_turn_arc_deg must be 0 (no chair turn) or in [10, 360], got " << chair_turn_arc_deg);
+  THROW_CHECK_MSG(
+      std::isfinite(turn_start_s) && std::isfinite(turn_end_s) && turn_end_s > turn_start_s,
+      "the chair turn's window must have turn_end_s > turn_start_s, got [" << turn_start_s << ", "
+                                                                           << turn_end_s << "]");
+}
+
+Eigen::Vector3d FigurePrimitive::ToCanonical(const Eigen::Vector3d& world) const {
+  return radii.cwiseInverse().asDiagonal() * (rotation.transpose() * (world - a));
+}
+
+Eigen::Vector3d FigurePrimitive::FromCanonical(const Eigen::Vector3d& canonical) const {
+  return a + rotation * radii.asDiagonal() * canonical;
+}
+
+double FigurePrimitive::CanonicalDepth(const Eigen::Vector3d& world) const {
+  const Eigen::Vector3d c = ToCanonical(world);
+  const double y = std::clamp(c.y(), 0.0, h);
+  return (c - Eigen::Vector3d(0.0, y, 0.0)).norm() - 1.0;
 }
 
 namespace scene_internal {
@@ -46,8 +67,9 @@ enum Stream : uint64_t {
   kStreamFurniture,
   kStreamTextures,
   kStreamLight,
-  kStreamScenario,  // the options beyond the defaults (back wall, chair, stance): drawn
-                    // from their own stream, so the default scenes stay as they were
+  kStreamScenario,   // the options beyond the defaults (back wall, chair, stance): drawn
+                     // from their own stream, so the default scenes stay as they were
+  kStreamChairTurn,  // the chair-turn take: the seated pose, the chair, the camera
 };
 
 // Random draws: where one expression used to make several draws from a stream (the
@@ -526,6 +548,56 @@ CameraPlacement PlaceCamera(const Eigen::Vector3d& room_size, const Eigen::Vecto
   return placement;
 }
 
+// The chair-turn take (SceneOptions::chair_turn_arc_deg): the figure seated on a swivel
+// chair (its parts appended to the figure), the camera at camera_xz 1.0-1.25 m high
+// looking into the room as PlaceCamera does, the figure's home (its hip joints) 1.35-1.55 m
+// in front of it, and the camera pitched down to centre the seated figure from the seat
+// to the top of the head (0-20 degrees). All draws from `turn_rng`. Writes
+// layout->world_from_camera and layout->chair_turn.
+CameraPlacement PlaceChairTurn(const SceneOptions& options, const Eigen::Vector2d& camera_xz,
+                               int S2, Rng* turn_rng, SceneLayout* layout) {
+  FigureModel& figure = layout->figure;
+  ChairTurn& turn = layout->chair_turn;
+  turn.enabled = true;
+  turn.arc = options.chair_turn_arc_deg * kPi / 180.0;
+  turn.t0 = options.turn_start_s;
+  turn.t1 = options.turn_end_s;
+  turn.joints = SeatedJoints(turn_rng);
+  TextureSpec chair_texture;
+  chair_texture.kind = TextureKind::kMetal;
+  chair_texture.size = S2;
+  chair_texture.seed = turn_rng->Next();
+  chair_texture.color = cv::Scalar::all(turn_rng->Uniform(60, 110));
+  layout->textures.push_back(chair_texture);
+  AddChairParts(turn.joints, static_cast<int>(layout->textures.size()) - 1, S2, &figure);
+
+  const double W = layout->room_size.x(), D = layout->room_size.z();
+  const double cam_h = turn_rng->Uniform(1.0, 1.25);
+  const double target_z = D * turn_rng->Uniform(0.5, 0.6);
+  const double target_x = W / 2 + turn_rng->Uniform(-0.25, 0.25);
+  CameraPlacement placement;
+  placement.camera_xz = camera_xz;
+  placement.forward = (Eigen::Vector2d(target_x, target_z) - camera_xz).normalized();
+  const double distance = turn_rng->Uniform(1.35, 1.55);
+  placement.home = camera_xz + placement.forward * distance;
+  turn.home = placement.home;
+  const Eigen::Vector2d to_camera = camera_xz - placement.home;
+  turn.facing_yaw = std::atan2(to_camera.x(), to_camera.y());
+
+  // The seated figure's extent: the seat's top (the lowest point of the pelvis) to the top
+  // of the head, from the pose at the middle of the turn.
+  const FigurePose pose = SolveFigurePose(figure, turn.StateAt(0.5 * (turn.t0 + turn.t1)));
+  const double seat_y = pose.root.y() - 0.1 * figure.height_m / 1.75;
+  const double top_y = pose.root.y() + figure.height_m - figure.pelvis_height;
+  const double pitch =
+      std::clamp(0.5 * (std::atan2(cam_h - seat_y, distance) - std::atan2(top_y - cam_h, distance)),
+                 0.0, 20.0 * kPi / 180.0) +
+      turn_rng->Uniform(-0.005, 0.005);
+  layout->world_from_camera =
+      LevelCamera(placement.forward, pitch, Eigen::Vector3d(camera_xz.x(), cam_h, camera_xz.y()));
+  return placement;
+}
+
 // The furniture's shared textures: wood, metal, plastic, books and a screen; side S2 (the
 // metal's S / 4, at least 64).
 FurnitureTextures AddFurnitureTextures(int S, int S2, Rng* furn_rng, Rng* tex_rng,
@@ -704,12 +776,17 @@ SceneLayout RandomLayout(uint64_t seed, const SceneOptions& options) {
   layout.has_room = true;
   AddRoom(layout.room_size, S, &rng.room, &rng.textures, &layout);
   AddFigure(S2, &rng.figure, &rng.textures, &layout);  // its height sets the camera's pitch
-  const CameraPlacement camera = PlaceCamera(layout.room_size, camera_xz, &rng.camera, &layout);
+  const bool chair_turn = options.chair_turn_arc_deg > 0.0;
+  Rng turn_rng = rng.root.Fork(kStreamChairTurn);
+  const CameraPlacement camera =
+      chair_turn ? PlaceChairTurn(options, camera_xz, S2, &turn_rng, &layout)
+                 : PlaceCamera(layout.room_size, camera_xz, &rng.camera, &layout);
   const FurnitureTextures ft = AddFurnitureTextures(S, S2, &rng.furniture, &rng.textures, &layout);
   std::vector<Footprint> footprints =
       AddFurniturePieces(options.furniture_count, camera, ft, &rng.furniture, &layout);
   if (options.chair) AddChairBesideArea(camera, ft, &rng.scenario, &layout, &footprints);
   AddLight(camera_xz.y(), &rng.light, &layout);
+  if (chair_turn) return layout;  // the figure's motion is layout.chair_turn
 
   // The motion: turnaround at home facing the camera, then free walking.
   const WalkArea area = FigureWalkArea(camera, layout.room_size, footprints);
@@ -797,6 +874,49 @@ Eigen::Vector3d Scene::FigureRootAt(double t_s) const {
 double Scene::FigureHeightM() const {
   THROW_CHECK_MSG(impl_ != nullptr, "FigureHeightM on a moved-from Scene");
   return impl_->layout.has_figure ? impl_->layout.figure.height_m : 0.0;
+}
+
+std::vector<FigurePrimitive> Scene::FigurePrimitivesAt(double t_s) const {
+  THROW_CHECK_MSG(impl_ != nullptr, "FigurePrimitivesAt on a moved-from Scene");
+  const scene_internal::SceneLayout& layout = impl_->layout;
+  std::vector<FigurePrimitive> out;
+  if (!layout.has_figure) return out;
+  // As raycast.cc's PrepareFrame maps each part to its canonical shape.
+  const scene_internal::FigurePose pose = layout.FigurePoseAt(t_s);
+  for (const scene_internal::PartDef& p : layout.figure.parts) {
+    const scene_internal::BoneFrame& bone = pose.bones[p.bone];
+    FigurePrimitive q;
+    q.rotation = bone.rotation * scene_internal::PartFrame(p);
+    q.a = bone.origin + bone.rotation * p.a;
+    q.radii = p.radii;
+    q.h = (p.b - p.a).norm() / p.radii.y();
+    out.push_back(q);
+  }
+  return out;
+}
+
+bool Scene::IsChairTurn() const {
+  THROW_CHECK_MSG(impl_ != nullptr, "IsChairTurn on a moved-from Scene");
+  return impl_->layout.chair_turn.enabled;
+}
+
+double Scene::FigureYawAt(double t_s) const {
+  THROW_CHECK_MSG(IsChairTurn(), "FigureYawAt needs a chair-turn scene");
+  return impl_->layout.chair_turn.YawAt(t_s);
+}
+
+Eigen::Vector3d Scene::ChairTurnAxisPoint() const {
+  THROW_CHECK_MSG(IsChairTurn(), "ChairTurnAxisPoint needs a chair-turn scene");
+  return impl_->layout.FigurePoseAt(impl_->layout.chair_turn.t0).root;
+}
+
+Rigid3d Scene::FigureMotionBetween(double t0_s, double t_s) const {
+  THROW_CHECK_MSG(IsChairTurn(), "FigureMotionBetween needs a chair-turn scene");
+  const Eigen::Matrix3d r =
+      Eigen::AngleAxisd(FigureYawAt(t_s) - FigureYawAt(t0_s), Eigen::Vector3d::UnitY())
+          .toRotationMatrix();
+  const Eigen::Vector3d c = ChairTurnAxisPoint();
+  return Rigid3d(Eigen::Quaterniond(r), c - r * c);
 }
 
 Rigid3d Scene::PlaneCameraPose() {

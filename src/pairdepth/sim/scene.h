@@ -72,7 +72,33 @@ struct SceneOptions {
   // An office chair with a slatted back (gaps of 1-3 cm between the slats, and between
   // the seat and the back) 2.9-3.4 m in front of the camera, beside the figure's area.
   bool chair = false;
+  // > 0: the chair-turn take (`pairdepth simulate --scene chair-turn`, docs/simulator.md):
+  // the figure sits on a swivel chair (its seat, column and base are parts of the figure,
+  // attached to the pelvis) 1.35-1.55 m in front of the camera and turns RIGIDLY with it
+  // about the vertical axis through its hip joints: every joint angle stays constant, only
+  // the yaw changes, from -arc/2 to +arc/2 about facing the camera,
+  // yaw(t) = facing - arc/2 + arc * smoothstep((t - turn_start_s) / (turn_end_s - turn_start_s)),
+  // constant before and after. The room, furniture and light are drawn as in the default
+  // scene; the figure's home and the camera come from a stream of their own. In [10, 360]
+  // degrees; 0 = the default motion (turnaround, then walking).
+  double chair_turn_arc_deg = 0.0;
+  double turn_start_s = 0.0, turn_end_s = 4.0;  // the turn's window (chair-turn takes)
   void Check() const;
+};
+
+// One primitive of the figure at an instant, exactly as the ray caster renders it: the
+// points X whose canonical coordinates x_c = diag(1 / radii) * rotation^T * (X - a) lie in
+// a capsule of radius 1 around the y axis from y = 0 to y = h with hemispherical caps (an
+// ellipsoid, the unit sphere in canonical coordinates, when h = 0). World frame.
+struct FigurePrimitive {
+  Eigen::Vector3d a = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  // world_from_part
+  Eigen::Vector3d radii = Eigen::Vector3d::Ones();
+  double h = 0.0;
+  Eigen::Vector3d ToCanonical(const Eigen::Vector3d& world) const;
+  Eigen::Vector3d FromCanonical(const Eigen::Vector3d& canonical) const;
+  // The canonical distance from the capsule's axis segment less 1: < 0 inside.
+  double CanonicalDepth(const Eigen::Vector3d& world) const;
 };
 
 class Scene {
@@ -111,6 +137,20 @@ class Scene {
   // Where the figure's pelvis is at time t (world frame), and its height; for tests.
   Eigen::Vector3d FigureRootAt(double t_s) const;
   double FigureHeightM() const;
+
+  // The figure's primitives at time t (world frame), one per part, in the order the ray
+  // caster holds them; empty without a figure. sim/surface.h tessellates them.
+  std::vector<FigurePrimitive> FigurePrimitivesAt(double t_s) const;
+
+  // Chair-turn scenes (SceneOptions::chair_turn_arc_deg > 0): the figure's yaw at time t
+  // (radians; world +y is its axis) and the rigid motion that carries the figure's points
+  // at time t0 to where they are at time t (world frame: a rotation about the vertical
+  // axis through the hip joints). The axis: through ChairTurnAxisPoint(), along world +y.
+  // THROW_CHECK for other scenes.
+  bool IsChairTurn() const;
+  double FigureYawAt(double t_s) const;
+  Rigid3d FigureMotionBetween(double t0_s, double t_s) const;
+  Eigen::Vector3d ChairTurnAxisPoint() const;
 
   // Camera pose used with Scene::Plane: at the origin, looking along world +z, image y
   // pointing down (world -y): a half turn about z, camera (x, y, z) -> world (-x, -y, z).

@@ -196,6 +196,10 @@ struct FigurePose {
   double yaw = 0.0;
 };
 
+// The rotation world_from_part of a part relative to its bone (its y axis along b - a; the
+// identity for ellipsoids), as the ray caster and FigurePrimitivesAt use it (raycast.cc).
+Eigen::Matrix3d PartFrame(const PartDef& p);
+
 // Forward kinematics: bone frames for a state, with the pelvis lowered or raised so that
 // the lower foot touches the floor.
 FigurePose SolveFigurePose(const FigureModel& model, const FigureState& state);
@@ -299,6 +303,30 @@ class FigureMotion {
   std::vector<Segment> segments_;  // after the turnaround, t0 relative to turnaround_s
 };
 
+// The chair-turn take (SceneOptions::chair_turn_arc_deg): the figure seated on a swivel
+// chair, turning rigidly about the vertical axis through its hip joints (figure.cc).
+struct ChairTurn {
+  bool enabled = false;
+  Eigen::Vector2d home = Eigen::Vector2d::Zero();  // the hip joints over the floor: (x, z)
+  double facing_yaw = 0.0;                         // the yaw that faces the camera
+  double arc = 0.0;                                // radians
+  double t0 = 0.0, t1 = 1.0;                       // the turn's window, seconds
+  FigureJoints joints;                             // the seated pose, constant
+  double YawAt(double t_s) const;
+  FigureState StateAt(double t_s) const;
+};
+
+// The seated pose: thighs forward (hips flexed about 90 degrees), shins down (knees about
+// 90 degrees), feet flat, torso upright, forearms resting forward on the thighs; a little
+// individual variation drawn from `rng`.
+FigureJoints SeatedJoints(Rng* rng);
+
+// Appends the chair's parts to the figure (a seat, a column and a round base, on the
+// pelvis bone: they turn with it) under a figure posed with `joints`: the seat under the
+// buttocks and thighs, the column on the turning axis down to the base just above the
+// floor. `texture` is the chair's texture.
+void AddChairParts(const FigureJoints& joints, int texture, int texture_size, FigureModel* model);
+
 // ---------------------------------------------------------------------------------------
 // Texture recipes: the layout lists what each texture is; textures.cc draws them.
 enum class TextureKind : uint8_t {
@@ -359,6 +387,7 @@ struct SceneLayout {
   bool has_figure = false;
   FigureModel figure;
   FigureMotion motion;
+  ChairTurn chair_turn;  // when enabled, the figure's motion instead of `motion`
 
   FigurePose FigurePoseAt(double t_s) const;
 };

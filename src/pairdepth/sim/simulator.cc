@@ -19,6 +19,7 @@
 #include "pairdepth/sim/noise.h"
 #include "pairdepth/sim/noise_json.h"
 #include "pairdepth/sim/scene.h"
+#include "pairdepth/sim/surface.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/json.h"
@@ -59,6 +60,7 @@ constexpr uint64_t kLqDeviceStream = 0x6c712d646576ull;  // "lq-dev"
 constexpr double kPreviewDepthMinM = 0.3, kPreviewDepthMaxM = 5.0;
 
 bool IsTiny(const std::string& preset) { return preset == "tiny"; }
+bool IsChairTurn(const std::string& scene) { return scene == "chair-turn"; }
 
 // ---------------------------------------------------------------------------------------
 // Planning: everything a take needs but the scene, drawn from its seed (cheap, done for all
@@ -460,6 +462,57 @@ Json SequenceTruthJson(const SimulateOptions& options, const SequencePlan& plan,
   };
 }
 
+// The chair-turn take's truth: the LQ camera's pose relative to the turning subject for
+// each LQ frame (subject frame = the LQ camera frame at frame 0): a point seen in frame i,
+// mapped by pose i, is where that point of the subject was at frame 0.
+std::vector<Rigid3d> SubjectPoses(const Scene& scene, const std::vector<ClockFrame>& frames,
+                                  const Rigid3d& world_from_lq) {
+  std::vector<Rigid3d> poses;
+  const Rigid3d lq_from_world = world_from_lq.Inverse();
+  for (const ClockFrame& f : frames) {
+    const Rigid3d back_to_frame0 =
+        scene.FigureMotionBetween(f.capture_time_s, frames.front().capture_time_s);
+    poses.push_back(lq_from_world * back_to_frame0 * world_from_lq);
+  }
+  return poses;
+}
+
+// truth/subject_poses.txt: TUM trajectory lines "timestamp tx ty tz qx qy qz qw", the
+// timestamp the LQ recording's.
+void WriteSubjectPoses(const fs::path& path, const std::vector<ClockFrame>& frames,
+                       const std::vector<Rigid3d>& poses) {
+  std::string text =
+      "# pairdepth simulate --scene chair-turn: the LQ camera's pose relative to the turning\n"
+      "# subject per LQ frame (world = the subject's frame, the LQ camera frame at frame 0)\n"
+      "# timestamp tx ty tz qx qy qz qw\n";
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const std::array<double, 4> q = poses[i].RotationXyzw();
+    const Eigen::Vector3d& t = poses[i].translation;
+    char line[256];
+    std::snprintf(line, sizeof(line), "%.6f %.9f %.9f %.9f %.12f %.12f %.12f %.12f\n",
+                  frames[i].timestamp_s, t.x(), t.y(), t.z(), q[0], q[1], q[2], q[3]);
+    text += line;
+  }
+  WriteFileAtomic(path, text, false);
+}
+
+// truth.json's "chair_turn" block: the arc, the turn's window (world time) and its axis in
+// LQ camera coordinates (the subject turns by +yaw about axis_direction_lq).
+Json ChairTurnTruthJson(const Scene& scene, const SceneOptions& scene_options,
+                        const Rigid3d& world_from_lq) {
+  const Rigid3d lq_from_world = world_from_lq.Inverse();
+  const Eigen::Vector3d point = lq_from_world * scene.ChairTurnAxisPoint();
+  const Eigen::Vector3d direction = lq_from_world.rotation * Eigen::Vector3d::UnitY();
+  return {{"arc_deg", scene_options.chair_turn_arc_deg},
+          {"yaw_profile", "smoothstep"},
+          {"turn_start_s", scene_options.turn_start_s},
+          {"turn_end_s", scene_options.turn_end_s},
+          {"axis_point_lq", {point.x(), point.y(), point.z()}},
+          {"axis_direction_lq", {direction.x(), direction.y(), direction.z()}},
+          {"surface", "truth/surface.ply"},
+          {"subject_poses", "truth/subject_poses.txt"}};
+}
+
 // preview.png: the preview's rows, five tiles each.
 void WritePreview(const PreviewFrames& preview, const PinholeCamera& lq_camera,
                   const fs::path& file) {
@@ -472,8 +525,14 @@ void WritePreview(const PreviewFrames& preview, const PinholeCamera& lq_camera,
 // Records take `plan` into `folder`: lq/ and hq/ recordings, truth/ (clean depth and figure
 // mask of each LQ frame), truth.json and, with --preview, preview.png.
 void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
-                      const RigCameras& cameras, const SceneOptions& scene_options,
-                      const fs::path& folder, ProgressBar* progress, SimulatedSequence* result) {
+                      const RigCameras& cameras, SceneOptions scene_options, const fs::path& folder,
+                      ProgressBar* progress, SimulatedSequence* result) {
+  const bool chair_turn = scene_options.chair_turn_arc_deg > 0.0;
+  if (chair_turn) {
+    // The turn spans the LQ recording: its first frame at -arc/2, its last at +arc/2.
+    scene_options.turn_start_s = plan.lq_frames.front().capture_time_s;
+    scene_options.turn_end_s = plan.lq_frames.back().capture_time_s;
+  }
   const Scene scene = Scene::Random(DeriveSeed(plan.seed, kStreamScene), scene_options);
   const RigPoses poses = PlaceRig(scene, plan.lq_from_hq, cameras);
 
@@ -500,9 +559,24 @@ void SimulateSequence(const SimulateOptions& options, const SequencePlan& plan,
   lq_writer.Finish();
   hq_writer.Finish();
 
-  WriteJsonFile(
-      folder / "truth.json",
-      SequenceTruthJson(options, plan, cameras, poses.world_from_lq, scene.FigureHeightM()), false);
+  Json truth =
+      SequenceTruthJson(options, plan, cameras, poses.world_from_lq, scene.FigureHeightM());
+  if (chair_turn) {
+    const double t0 = plan.lq_frames.front().capture_time_s;
+    const TriangleMesh surface = FigureSurface(scene, t0, poses.world_from_lq);
+    char when[160];
+    std::snprintf(when, sizeof(when),
+                  "at the capture of LQ frame 0 (world time %.6f s, LQ timestamp %.6f s)", t0,
+                  plan.lq_frames.front().timestamp_s);
+    WritePlyMesh(
+        folder / "truth" / "surface.ply", surface,
+        {"pairdepth simulate --scene chair-turn: the figure's true surface (person and chair)",
+         when, "in LQ camera coordinates: x right, y down, z forward, metres"});
+    WriteSubjectPoses(folder / "truth" / "subject_poses.txt", plan.lq_frames,
+                      SubjectPoses(scene, plan.lq_frames, poses.world_from_lq));
+    truth["chair_turn"] = ChairTurnTruthJson(scene, scene_options, poses.world_from_lq);
+  }
+  WriteJsonFile(folder / "truth.json", truth, false);
   if (options.preview) WritePreview(preview, cameras.lq, folder / "preview.png");
   result->name = plan.name;
   result->time_offset_s = plan.time_offset_s;
@@ -532,8 +606,15 @@ void SimulateOptions::Check() const {
   if (preset != "default" && preset != "tiny") {
     THROW_INPUT_ERROR << "--preset: unknown preset '" << preset << "' (use default or tiny)";
   }
-  if (scene != "default" && scene != "gaps") {
-    THROW_INPUT_ERROR << "--scene: unknown scene '" << scene << "' (use default or gaps)";
+  if (scene != "default" && scene != "gaps" && !IsChairTurn(scene)) {
+    THROW_INPUT_ERROR << "--scene: unknown scene '" << scene
+                      << "' (use default, gaps or chair-turn)";
+  }
+  if (!(turn_arc_deg >= 10.0 && turn_arc_deg <= 360.0)) {
+    THROW_INPUT_ERROR << "--turn-arc-deg: must be in [10, 360] degrees, got " << turn_arc_deg;
+  }
+  if (IsChairTurn(scene) && still) {
+    THROW_INPUT_ERROR << "--still: a chair-turn take needs frames over the turn, not one still";
   }
   if (sequences < 1 || sequences > 1000) {
     THROW_INPUT_ERROR << "--sequences: must be between 1 and 1000, got " << sequences;
@@ -572,7 +653,8 @@ void SimulateOptions::Check() const {
   }
 }
 
-SceneOptions SceneSettings(const std::string& scene, const std::string& preset, double seconds) {
+SceneOptions SceneSettings(const std::string& scene, const std::string& preset, double seconds,
+                           double turn_arc_deg) {
   SceneOptions options;
   if (IsTiny(preset)) options.texture_size = 256;
   options.turnaround_s = std::min(options.turnaround_s, 0.4 * seconds);
@@ -580,8 +662,16 @@ SceneOptions SceneSettings(const std::string& scene, const std::string& preset, 
     options.stance = SceneOptions::Stance::kClose;
     options.back_wall_m = 4.2;
     options.chair = true;
+  } else if (IsChairTurn(scene)) {
+    if (!(turn_arc_deg >= 10.0 && turn_arc_deg <= 360.0)) {
+      THROW_INPUT_ERROR << "--turn-arc-deg: must be in [10, 360] degrees, got " << turn_arc_deg;
+    }
+    options.chair_turn_arc_deg = turn_arc_deg;
+    options.turn_start_s = 0.0;
+    options.turn_end_s = std::max(seconds, 1e-3);
   } else if (scene != "default") {
-    THROW_INPUT_ERROR << "--scene: unknown scene '" << scene << "' (use default or gaps)";
+    THROW_INPUT_ERROR << "--scene: unknown scene '" << scene
+                      << "' (use default, gaps or chair-turn)";
   }
   return options;
 }
@@ -611,10 +701,12 @@ RigCameras PresetCameras(const std::string& preset) {
 SimulateResult Simulate(const fs::path& out, const SimulateOptions& options) {
   options.Check();
   const auto start = std::chrono::steady_clock::now();
-  const double seconds =
-      options.seconds > 0 ? options.seconds : (IsTiny(options.preset) ? 4.0 : 30.0);
+  const double seconds = options.seconds > 0
+                             ? options.seconds
+                             : (IsTiny(options.preset) || IsChairTurn(options.scene) ? 4.0 : 30.0);
   const RigCameras cameras = PresetCameras(options.preset);
-  const SceneOptions scene_options = SceneSettings(options.scene, options.preset, seconds);
+  const SceneOptions scene_options =
+      SceneSettings(options.scene, options.preset, seconds, options.turn_arc_deg);
 
   StagedDirectory staged(out, options.force);
   std::vector<SequencePlan> plans;

@@ -10,6 +10,9 @@
 //                frame's true capture time, the scene and noise parameters
 //   truth/depth/ the clean depth of every LQ frame in the LQ view (PNG16, truth_depth_unit_m)
 //   truth/mask/  the figure's mask in the LQ view (PNG8, 255 = figure)
+//   truth/surface.ply, truth/subject_poses.txt  chair-turn takes only: the figure's true
+//                surface at LQ frame 0 in LQ camera coordinates, and per LQ frame the LQ
+//                camera's pose relative to the rigidly turning subject (TUM trajectory)
 //   preview.png  with --preview: LQ colour | LQ depth | clean LQ depth | HQ colour | HQ depth
 // and OUT/simulation.json lists the sequences. lq/ and hq/ are exactly what a real
 // capture converted with `pairdepth convert` looks like; consumers of recordings never
@@ -35,11 +38,15 @@ struct SimulateOptions {
   // The world (SceneSettings): "default", or "gaps": the person stands with the legs
   // together and the arms against the torso, an office chair with a slatted back stands
   // beside the person's area, and the far wall is about 4.2 m away (inside the HQ's range,
-  // beyond the LQ's) -- the narrow gaps and silhouettes the HQ sees background through.
+  // beyond the LQ's) -- the narrow gaps and silhouettes the HQ sees background through;
+  // or "chair-turn": the person sits on a swivel chair 1.35-1.55 m in front of the LQ
+  // camera and turns rigidly with it through turn_arc_deg, centred on facing the camera,
+  // over the LQ recording (section 6 of the paper; docs/simulator.md#the-chair-turn-take).
   std::string scene = "default";
-  uint64_t seed = 1;     // everything is determined by the seed
-  int sequences = 1;     // takes, each with its own person, room, rig and clocks
-  double seconds = 0.0;  // length of each take; 0 = the preset's (30 s / 4 s)
+  double turn_arc_deg = 90.0;  // chair-turn: the arc, degrees in [10, 360]
+  uint64_t seed = 1;           // everything is determined by the seed
+  int sequences = 1;           // takes, each with its own person, room, rig and clocks
+  double seconds = 0.0;        // length of each take; 0 = the preset's (30 s / 4 s; chair-turn 4 s)
   // Clock offset Δ: "random" draws it uniformly in [-max_offset_s, max_offset_s] per
   // sequence; a number (seconds) fixes it for every sequence, any magnitude.
   std::string time_offset = "random";
@@ -70,8 +77,11 @@ struct SimulateOptions {
 // such an object, or a simulated take's truth.json (its LQ noise is used); "" = the defaults.
 LqDepthNoiseOptions LoadLqNoise(const std::string& file_or_inline);
 
-// The scene options of a --scene name (InputError when unknown) for a preset's take.
-SceneOptions SceneSettings(const std::string& scene, const std::string& preset, double seconds);
+// The scene options of a --scene name (InputError when unknown) for a preset's take; a
+// chair-turn's arc is turn_arc_deg and its window the whole take (the simulator narrows it
+// to the LQ recording).
+SceneOptions SceneSettings(const std::string& scene, const std::string& preset, double seconds,
+                           double turn_arc_deg = 90.0);
 
 // The cameras of a preset.
 struct RigCameras {

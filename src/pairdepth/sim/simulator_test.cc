@@ -3,12 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <sstream>
 
 #include "pairdepth/geometry/testing.h"
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/readers.h"
 #include "pairdepth/io/recording_stats.h"
 #include "pairdepth/sim/noise_json.h"
+#include "pairdepth/sim/surface_testing.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/testing.h"
@@ -65,6 +67,9 @@ TEST_F(SimulatorTest, WritesTheDocumentedLayout) {
                              "hq/frames.csv", "truth.json", "preview.png"}) {
       EXPECT_TRUE(fs::is_regular_file(Sim() / seq / part)) << seq << "/" << part;
     }
+    // Only chair-turn takes have a true surface and subject poses.
+    EXPECT_FALSE(fs::exists(Sim() / seq / "truth" / "surface.ply"));
+    EXPECT_FALSE(fs::exists(Sim() / seq / "truth" / "subject_poses.txt"));
   }
   EXPECT_TRUE(fs::is_regular_file(Sim() / "simulation.json"));
   // Staging leaves nothing beside the output.
@@ -283,6 +288,109 @@ TEST(Simulator, BadLqNoiseNamesTheParameter) {
   SimulateOptions options;
   options.lq_noise.subpixel = 0;
   EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "--lq-noise"));
+}
+
+// ---- The chair-turn take ---------------------------------------------------------------
+
+// Reads truth/subject_poses.txt: timestamps and poses.
+void ReadSubjectPoses(const fs::path& path, std::vector<double>* times,
+                      std::vector<Rigid3d>* poses) {
+  std::istringstream text(ReadTextFile(path));
+  std::string line;
+  while (std::getline(text, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream words(line);
+    double t, x, y, z, qx, qy, qz, qw;
+    ASSERT_TRUE(static_cast<bool>(words >> t >> x >> y >> z >> qx >> qy >> qz >> qw)) << line;
+    times->push_back(t);
+    poses->push_back(Rigid3d::FromXyzw({qx, qy, qz, qw}, {x, y, z}));
+  }
+}
+
+// (b), (d) A tiny chair-turn take: the surface and subject poses in truth/, the clean depth
+// of every LQ frame mapped by its pose onto frame 0's surface, the turn through the arc.
+TEST(Simulator, ChairTurnTakeHasTheTrueSurfaceAndTheSubjectsPoses) {
+  ScopedTempDir dir;
+  SimulateOptions options;
+  options.preset = "tiny";
+  options.scene = "chair-turn";
+  options.seed = 4;
+  options.turn_arc_deg = 90.0;
+  const SimulateResult result = Simulate(dir / "sim", options);
+  const fs::path take = result.sequences.at(0).folder;
+  const SimulationTruth truth = ReadSimulationTruth(take);
+  const Recording lq = ReadNativeRecording(take / "lq");
+  EXPECT_GT(lq.frames().size(), 90u);  // 3.2-4 s at 30 fps less drops
+
+  std::vector<std::string> comments;
+  const TriangleMesh surface =
+      testing_mesh::ReadWrittenPly(take / "truth" / "surface.ply", &comments);
+  surface.Check();
+  EXPECT_GT(surface.triangles.size(), 10000u);
+  ASSERT_EQ(comments.size(), 3u);
+  EXPECT_NE(comments[1].find("LQ frame 0"), std::string::npos);
+  EXPECT_NE(comments[2].find("LQ camera coordinates"), std::string::npos);
+
+  std::vector<double> times;
+  std::vector<Rigid3d> poses;
+  ReadSubjectPoses(take / "truth" / "subject_poses.txt", &times, &poses);
+  ASSERT_EQ(poses.size(), lq.frames().size());
+  for (size_t i = 0; i < poses.size(); ++i) {
+    EXPECT_NEAR(times[i], lq.frames()[i].timestamp_s, 1e-6);
+  }
+  EXPECT_LT(RotationDifferenceDeg(poses.front(), Rigid3d::Identity()), 1e-9);
+  EXPECT_NEAR(RotationDifferenceDeg(poses.front(), poses.back()), 90.0, 0.5);
+
+  const Json json = ReadJsonFile(take / "truth.json");
+  EXPECT_EQ(json["scene"], "chair-turn");
+  EXPECT_EQ(json["chair_turn"]["arc_deg"], 90.0);
+  const Eigen::Vector3d axis(json["chair_turn"]["axis_direction_lq"][0].get<double>(),
+                             json["chair_turn"]["axis_direction_lq"][1].get<double>(),
+                             json["chair_turn"]["axis_direction_lq"][2].get<double>());
+  const Eigen::Vector3d point(json["chair_turn"]["axis_point_lq"][0].get<double>(),
+                              json["chair_turn"]["axis_point_lq"][1].get<double>(),
+                              json["chair_turn"]["axis_point_lq"][2].get<double>());
+  EXPECT_NEAR(axis.norm(), 1.0, 1e-9);
+  EXPECT_LT(axis.y(), -0.9);  // world up is image up, the camera pitched down a little
+  EXPECT_GT(point.z(), 1.3);
+  EXPECT_LT(point.z(), 1.7);
+  // Each pose is a rotation about that axis: it keeps the axis' points.
+  for (const Rigid3d& pose : poses) {
+    EXPECT_LT((pose * point - point).norm(), 1e-6);
+    EXPECT_LT((pose * (point + axis) - (point + axis)).norm(), 1e-6);
+  }
+
+  // Frame i's clean figure depth, moved by pose i, lies on frame 0's surface.
+  const PinholeCamera camera = PresetCameras("tiny").lq;
+  const testing_mesh::MeshDistance distance(surface);
+  std::vector<double> all;
+  for (size_t i = 0; i < poses.size(); i += 10) {
+    const cv::Mat depth = truth.ReadCleanDepth(i), mask = truth.ReadMask(i);
+    for (int v = 0; v < depth.rows; ++v) {
+      for (int u = 0; u < depth.cols; ++u) {
+        if (mask.at<uint8_t>(v, u) == 0) continue;
+        const Eigen::Vector3d p = camera.Unproject(Eigen::Vector2d(u, v), depth.at<float>(v, u));
+        all.push_back(distance(poses[i] * p));
+      }
+    }
+  }
+  ASSERT_GT(all.size(), 5000u);
+  EXPECT_LE(testing_mesh::Median(all), 0.0005);
+  EXPECT_LE(*std::max_element(all.begin(), all.end()), 0.0015);
+}
+
+TEST(Simulator, ChairTurnOptionsAreChecked) {
+  SimulateOptions options;
+  options.scene = "chair-turn";
+  options.turn_arc_deg = 5.0;
+  EXPECT_THROW(options.Check(), InputError);
+  options.turn_arc_deg = 360.0;
+  EXPECT_NO_THROW(options.Check());
+  options.still = true;
+  EXPECT_THROW(options.Check(), InputError);
+  options.still = false;
+  options.scene = "chair";
+  EXPECT_THROW(options.Check(), InputError);
 }
 
 TEST(SimulateOptions, CheckNamesTheFlag) {
