@@ -130,6 +130,19 @@ expect_error "simulate lq-noise out of range" 'lowfreq_temporal_share: must be i
 check "simulate bad lq-noise leaves no folder" test ! -e "$TMP/sim3"
 check "simulate --lq-noise from a truth.json" "$BIN" --quiet simulate --preset tiny --seconds 0.3 --seed 4 --lq-noise "$TMP/sim/seq000/truth.json" --out "$TMP/sim4" >/dev/null
 check "simulate --lq-noise recorded" python3 -c "import json; a=json.load(open('$TMP/sim/seq000/truth.json'))['lq']['noise']; b=json.load(open('$TMP/sim4/seq000/truth.json'))['lq']['noise']; assert a==b, (a,b)"
+# simulate --scene chair-turn: the true surface (binary PLY) and one subject pose per LQ
+# frame, the first the identity, the arc in truth.json.
+check "simulate chair-turn" "$BIN" --quiet simulate --preset tiny --scene chair-turn --turn-arc-deg 60 --seed 2 --out "$TMP/chair" >/dev/null
+check "chair-turn truth" python3 -c "
+import json
+t = json.load(open('$TMP/chair/seq000/truth.json'))
+assert t['scene'] == 'chair-turn' and t['chair_turn']['arc_deg'] == 60, t.get('chair_turn')
+assert open('$TMP/chair/seq000/truth/surface.ply', 'rb').read(40).startswith(b'ply\nformat binary_little_endian 1.0\n')
+poses = [l.split() for l in open('$TMP/chair/seq000/truth/subject_poses.txt') if not l.startswith('#')]
+assert len(poses) == len(t['lq']['frames']) and all(len(p) == 8 for p in poses), len(poses)
+assert [float(x) for x in poses[0][1:]] == [0, 0, 0, 0, 0, 0, 1], poses[0]
+"
+expect_error "simulate bad turn arc" "--turn-arc-deg: must be in \[10, 360\] degrees, got 5" simulate --preset tiny --scene chair-turn --turn-arc-deg 5 --out "$TMP/sim3"
 check "no output after refusal" test ! -e "$TMP/sim3"
 
 # align: a short default-preset pair (the tiny one has too few keypoints), then its outputs.
