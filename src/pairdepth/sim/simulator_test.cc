@@ -10,7 +10,7 @@
 #include "pairdepth/io/readers.h"
 #include "pairdepth/io/recording_stats.h"
 #include "pairdepth/sim/noise_json.h"
-#include "pairdepth/sim/surface_testing.h"
+#include "pairdepth/sim/testing.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/testing.h"

@@ -15,7 +15,11 @@ namespace pairdepth {
 // parts' analytic shapes), so only the outer surface remains. Chord error at most
 // max_chord_error_m (in (0, 0.1]): every point of a triangle lies within it of the part's
 // true surface, and the triangles' vertices lie on it. Counter-clockwise seen from outside.
-// No colours. Empty when the scene has no figure.
+// Triangles crossing another part's surface are split (to edges of half the chord error)
+// before the test, so the outline of what is removed follows the parts' intersections;
+// the split triangles meet their unsplit neighbours at T-junctions (gaps within the chord
+// error), so the mesh is not watertight. No colours. Empty when the scene has no figure.
+// About 250 k triangles for a person on a chair at 1 mm; a fraction of a second.
 TriangleMesh FigureSurface(const Scene& scene, double t_s, const Rigid3d& world_from_camera,
                            double max_chord_error_m = 0.001);
 

@@ -7,7 +7,7 @@
 
 #include "pairdepth/sim/scene_internal.h"
 #include "pairdepth/sim/simulator.h"
-#include "pairdepth/sim/surface_testing.h"
+#include "pairdepth/sim/testing.h"
 
 namespace pairdepth {
 namespace {

@@ -1,7 +1,6 @@
 #pragma once
-// Test helpers for meshes in sim/'s tests (no Open3D here): point-to-mesh distances by a
-// uniform grid of triangle buckets, and a reader of the binary PLY that WritePlyMesh
-// writes.
+// Test helpers of sim/'s tests, header-only: for meshes (no Open3D here): point-to-mesh distances
+// by a uniform grid of triangle buckets, and a reader of the binary PLY that WritePlyMesh writes.
 
 #include <algorithm>
 #include <cmath>
