@@ -36,3 +36,7 @@ target_link_libraries(bench_denoise PRIVATE pairdepth_infer pairdepth_nn pairdep
 # Streaming U+L inference (pairdepth denoise --temporal) ms/frame next to single-frame U.
 add_executable(bench_temporal bench_temporal.cc)
 target_link_libraries(bench_temporal PRIVATE pairdepth_infer pairdepth_nn CLI11::CLI11 pairdepth_warnings)
+
+# Mesh distances both ways (Open3D's RaycastingScene) and the software mesh renderer.
+add_executable(bench_mesh_distance bench_mesh_distance.cc)
+target_link_libraries(bench_mesh_distance PRIVATE pairdepth_recon CLI11::CLI11 pairdepth_warnings)

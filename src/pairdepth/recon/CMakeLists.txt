@@ -6,3 +6,9 @@ pairdepth_add_library(NAME recon SRCS mesh_io.cc
 target_link_libraries(pairdepth_recon PRIVATE Open3D::Open3D)
 
 pairdepth_add_test(FOLDER recon NAME mesh_io_test SRCS mesh_io_test.cc DEPS pairdepth_recon)
+
+# Mesh distances (RaycastingScene::ComputeDistance) and the software mesh renderer.
+target_sources(pairdepth_recon PRIVATE mesh_distance.cc render.cc)
+target_link_libraries(pairdepth_recon PUBLIC opencv_imgproc)
+pairdepth_add_test(FOLDER recon NAME mesh_distance_test SRCS mesh_distance_test.cc DEPS pairdepth_recon)
+pairdepth_add_test(FOLDER recon NAME render_test SRCS render_test.cc DEPS pairdepth_recon)
