@@ -392,5 +392,76 @@ expect_error "demo bad preset" "--preset: unknown preset 'huge'" demo --preset h
 expect_error "demo too few takes" "--sequences: need at least 3" demo --sequences 2 --out "$TMP/demo"
 check "demo wrote nothing" test ! -e "$TMP/demo"
 
+# mesh-distance: two parallel planes 5 mm apart (A as PLY, B as OBJ: any format), both ways;
+# the heat-map files; refusals name the file and leave nothing behind.
+check "mesh-distance --help" bash -c "'$BIN' mesh-distance --help | grep -q Usage"
+python3 - "$TMP" <<'PY'
+import sys
+tmp = sys.argv[1]
+def grid(n, z):
+    v = [(-0.5 + i / n, -0.5 + j / n, z) for j in range(n + 1) for i in range(n + 1)]
+    f = []
+    for j in range(n):
+        for i in range(n):
+            a = j * (n + 1) + i
+            f += [(a, a + 1, a + n + 2), (a, a + n + 2, a + n + 1)]
+    return v, f
+v, f = grid(20, 1.5)
+with open(tmp + "/plane_a.ply", "w") as o:
+    o.write("ply\nformat ascii 1.0\nelement vertex %d\nproperty float x\nproperty float y\n"
+            "property float z\nelement face %d\nproperty list uchar int vertex_indices\n"
+            "end_header\n" % (len(v), len(f)))
+    o.writelines("%.6f %.6f %.6f\n" % p for p in v)
+    o.writelines("3 %d %d %d\n" % t for t in f)
+v, f = grid(10, 1.505)
+with open(tmp + "/plane_b.obj", "w") as o:
+    o.writelines("v %.6f %.6f %.6f\n" % p for p in v)
+    o.writelines("f %d %d %d\n" % (t[0] + 1, t[1] + 1, t[2] + 1) for t in f)
+with open(tmp + "/points.ply", "w") as o:
+    o.write("ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+            "property float z\nend_header\n0 0 1\n")
+with open(tmp + "/broken.ply", "w") as o:
+    o.write("not a mesh\n")
+PY
+MA="$TMP/plane_a.ply"
+MB="$TMP/plane_b.obj"
+check "mesh-distance table" bash -c "'$BIN' --quiet mesh-distance '$MA' '$MB' > '$TMP/md.txt'"
+check "mesh-distance A -> B row" grep -Eq "^A -> B +441 +5\.00 +5\.00 +5\.00 +5\.00 +5\.00 +0\.0 %" "$TMP/md.txt"
+check "mesh-distance B -> A row" grep -Eq "^B -> A +121 +5\.00 +5\.00 " "$TMP/md.txt"
+check "mesh-distance time" grep -Eq "^time [0-9.]+ s" "$TMP/md.txt"
+check "mesh-distance json" bash -c "'$BIN' --quiet mesh-distance --json --samples 2000 --beyond-mm 4 '$MA' '$MB' > '$TMP/md.json'"
+check "mesh-distance json figures" python3 -c "
+import json; d = json.load(open('$TMP/md.json'))
+for k in ['a_to_b', 'b_to_a']:
+    s = d[k]
+    assert s['points'] == 2000 and s['outliers'] == 0, s
+    assert all(abs(s[m] - 5.0) < 0.01 for m in ['mean_mm', 'median_mm', 'p95_mm', 'rms_mm']), s
+    assert s['share_beyond'] == 1.0, s
+assert d['points'] == 'area samples' and d['beyond_mm'] == 4 and d['seconds'] >= 0"
+check "mesh-distance outliers" bash -c "'$BIN' --quiet mesh-distance --json --max-distance-mm 4 '$MA' '$MB' | python3 -c \"
+import json, sys; s = json.load(sys.stdin)['a_to_b']; assert s['outliers'] == 441 and s['points'] == 0, s\""
+check "mesh-distance heat-map" bash -c "'$BIN' --quiet mesh-distance '$MA' '$MB' --out '$TMP/heat' --heat-max-mm 10 > '$TMP/mdh.txt'"
+check "mesh-distance prints what it wrote" bash -c "grep -q '^wrote $TMP/heat.ply' '$TMP/mdh.txt' && grep -q '^wrote $TMP/heat.png' '$TMP/mdh.txt'"
+check "mesh-distance heat-map files" python3 -c "
+import struct
+ply = open('$TMP/heat.ply', 'rb').read()
+assert ply.startswith(b'ply\nformat binary_little_endian') and b'element vertex 441' in ply and b'property uchar red' in ply
+# 5 mm on a 0-10 mm scale: the middle of the colour map, for every vertex.
+header = ply.index(b'end_header\n') + len(b'end_header\n')
+colors = {ply[header + 15 * i + 12: header + 15 * i + 15] for i in range(441)}
+assert len(colors) == 1, colors
+png = open('$TMP/heat.png', 'rb').read()
+assert png[:8] == b'\x89PNG\r\n\x1a\n'
+w, h = struct.unpack('>II', png[16:24])
+assert w > 640 and h > 480, (w, h)"
+expect_error "mesh-distance no overwrite" "heat.ply already exists; pass --force" mesh-distance "$MA" "$MB" --out "$TMP/heat"
+check "mesh-distance force" bash -c "'$BIN' --quiet mesh-distance --force '$MA' '$MB' --out '$TMP/heat' >/dev/null"
+expect_error "mesh-distance missing mesh" "nope.ply: no such mesh file" mesh-distance "$MA" "$TMP/nope.ply" --out "$TMP/heat2"
+expect_error "mesh-distance unreadable mesh" "broken.ply: not a mesh file Open3D can read .*RPly" mesh-distance "$TMP/broken.ply" "$MB" --out "$TMP/heat2"
+expect_error "mesh-distance no triangles" "points.ply: the mesh has no triangles" mesh-distance "$MA" "$TMP/points.ply" --out "$TMP/heat2"
+expect_error "mesh-distance bad heat scale" "--heat-max-mm: must be > 0" mesh-distance "$MA" "$MB" --heat-max-mm 0 --out "$TMP/heat2"
+expect_error "mesh-distance missing out folder" "--out .*nodir/heat: folder .*nodir does not exist" mesh-distance "$MA" "$MB" --out "$TMP/nodir/heat"
+check "no heat-map after refusals" test ! -e "$TMP/heat2.ply" -a ! -e "$TMP/heat2.png"
+
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

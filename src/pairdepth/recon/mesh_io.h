@@ -9,8 +9,11 @@
 
 namespace pairdepth {
 
-// Throws InputError naming the path when the file is missing, not a mesh Open3D can read,
-// or has no triangles.
+// Throws InputError naming the path when the file is missing, not a mesh Open3D can read
+// (with the reader's reason, e.g. RPly's "Error reading 'x' of 'vertex' number 5"), or has
+// no triangles. Prints nothing: Open3D's warnings are silenced, and what its C readers print
+// on stderr during the read is caught for the message (so do not read meshes while other
+// threads write stderr).
 TriangleMesh ReadMesh(const std::filesystem::path& path);
 
 }  // namespace pairdepth

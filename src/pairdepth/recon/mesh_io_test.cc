@@ -42,5 +42,32 @@ TEST(ReadMeshTest, RefusesMissingAndDamagedFilesByName) {
   }
 }
 
+TEST(ReadMeshTest, PutsTheReadersReasonIntoOneMessage) {
+  ScopedTempDir dir;
+  // A header that promises 4 vertices and gives 1: RPly's complaint (on stderr) becomes part
+  // of the message.
+  WriteFileAtomic(dir / "short.ply",
+                  "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float "
+                  "y\nproperty float z\nelement face 1\nproperty list uchar int "
+                  "vertex_indices\nend_header\n0 0 0\n",
+                  true);
+  testing::internal::CaptureStderr();
+  testing::internal::CaptureStdout();
+  const std::string message = InputErrorMessage([&] { ReadMesh(dir / "short.ply"); });
+  EXPECT_EQ(testing::internal::GetCapturedStdout(), "");
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "");
+  EXPECT_TRUE(Contains(message, "short.ply: not a mesh file Open3D can read")) << message;
+  EXPECT_TRUE(Contains(message, "RPly: ")) << message;
+  // Vertices only: a point cloud, not a mesh.
+  WriteFileAtomic(dir / "points.ply",
+                  "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float "
+                  "y\nproperty float z\nend_header\n0 0 0\n",
+                  true);
+  testing::internal::CaptureStdout();
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { ReadMesh(dir / "points.ply"); }),
+                       "points.ply: the mesh has no triangles"));
+  EXPECT_EQ(testing::internal::GetCapturedStdout(), "");
+}
+
 }  // namespace
 }  // namespace pairdepth

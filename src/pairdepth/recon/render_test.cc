@@ -81,6 +81,12 @@ TEST(RenderMeshDepthTest, PlaneFacingTheCamera) {
   const cv::Mat moved = RenderMeshDepth(PlaneAt(1.5, 0.5), kCamera,
                                         Rigid3d(Eigen::Quaterniond::Identity(), {0, 0, 0.5}));
   EXPECT_NEAR(DepthAt(moved, 320, 240), 2.0, 1e-3);
+  // Behind the camera (z = -1.5), turned half a turn about y: in front again.
+  const Rigid3d turned(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY())),
+                       Eigen::Vector3d::Zero());
+  const cv::Mat back = RenderMeshDepth(PlaneAt(-1.5, 0.5), kCamera, turned);
+  EXPECT_NEAR(DepthAt(back, 320, 240), 1.5, 1e-3);
+  EXPECT_EQ(DepthAt(back, 150, 240), 0.0f);
 }
 
 TEST(RenderMeshDepthTest, DepthIsPerspectiveCorrectOnASlantedPlane) {
@@ -102,7 +108,7 @@ TEST(RenderMeshDepthTest, BoxInFrontOfAPlaneOccludesIt) {
   for (const TriangleMesh& scene : {Join(plane, box), Join(box, plane)}) {  // either order
     const cv::Mat depth = RenderMeshDepth(scene, kCamera, Rigid3d::Identity());
     EXPECT_NEAR(DepthAt(depth, 320, 240), 0.9, 1e-3);  // the box's front face
-    EXPECT_NEAR(DepthAt(depth, 360, 240), 0.9, 1e-3);  // x = 0.junk, inside |x| < 0.1 z
+    EXPECT_NEAR(DepthAt(depth, 360, 240), 0.9, 1e-3);  // x = 0.07 at z = 0.9: on the box
     EXPECT_NEAR(DepthAt(depth, 420, 240), 1.5, 1e-3);  // beside the box: the plane
   }
 }
