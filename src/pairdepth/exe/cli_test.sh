@@ -422,6 +422,8 @@ with open(tmp + "/points.ply", "w") as o:
             "property float z\nend_header\n0 0 1\n")
 with open(tmp + "/broken.ply", "w") as o:
     o.write("not a mesh\n")
+with open(tmp + "/line.obj", "w") as o:  # one triangle with its corners on a line
+    o.write("v 0 0 1\nv 1 0 1\nv 2 0 1\nf 1 2 3\n")
 PY
 MA="$TMP/plane_a.ply"
 MB="$TMP/plane_b.obj"
@@ -459,6 +461,7 @@ check "mesh-distance force" bash -c "'$BIN' --quiet mesh-distance --force '$MA' 
 expect_error "mesh-distance missing mesh" "nope.ply: no such mesh file" mesh-distance "$MA" "$TMP/nope.ply" --out "$TMP/heat2"
 expect_error "mesh-distance unreadable mesh" "broken.ply: not a mesh file Open3D can read .*RPly" mesh-distance "$TMP/broken.ply" "$MB" --out "$TMP/heat2"
 expect_error "mesh-distance no triangles" "points.ply: the mesh has no triangles" mesh-distance "$MA" "$TMP/points.ply" --out "$TMP/heat2"
+expect_error "mesh-distance zero area" "line.obj: the mesh's triangles have no area" mesh-distance "$TMP/line.obj" "$MB" --out "$TMP/heat2"
 expect_error "mesh-distance bad heat scale" "--heat-max-mm: must be > 0" mesh-distance "$MA" "$MB" --heat-max-mm 0 --out "$TMP/heat2"
 expect_error "mesh-distance missing out folder" "--out .*nodir/heat: folder .*nodir does not exist" mesh-distance "$MA" "$MB" --out "$TMP/nodir/heat"
 check "no heat-map after refusals" test ! -e "$TMP/heat2.ply" -a ! -e "$TMP/heat2.png"

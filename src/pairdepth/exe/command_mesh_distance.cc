@@ -9,6 +9,7 @@
 #include <memory>
 #include <opencv2/imgproc.hpp>
 #include <system_error>
+#include <utility>
 
 #include "pairdepth/exe/command.h"
 #include "pairdepth/exe/output.h"
@@ -104,6 +105,10 @@ class MeshDistanceCommand : public Command {
     }
     const TriangleMesh a = ReadMesh(a_);
     const TriangleMesh b = ReadMesh(b_);
+    for (const auto& [mesh, path] : {std::pair(&a, &a_), std::pair(&b, &b_)}) {
+      if (!(mesh->Area() > 0.0))
+        THROW_INPUT_ERROR << *path << ": the mesh's triangles have no area";
+    }
     const MeshDistanceResult result = ComputeMeshDistance(a, b, options_);
 
     if (!out_.empty()) WriteHeatMap(a, result, ply, png);

@@ -89,6 +89,17 @@ TEST(RenderMeshDepthTest, PlaneFacingTheCamera) {
   EXPECT_EQ(DepthAt(back, 150, 240), 0.0f);
 }
 
+TEST(RenderMeshDepthTest, NoCracksBetweenTriangles) {
+  // 20000 small triangles (a few pixels each): every pixel inside the footprint is covered.
+  const cv::Mat depth = RenderMeshDepth(PlaneAt(1.5, 0.5, 100), kCamera, Rigid3d::Identity());
+  const cv::Rect inside(154, 74, 485 - 154 + 1, 405 - 74 + 1);
+  EXPECT_EQ(cv::countNonZero(depth(inside)), inside.area());
+  double low = 0.0, high = 0.0;
+  cv::minMaxLoc(depth(inside), &low, &high);
+  EXPECT_NEAR(low, 1.5, 1e-4);
+  EXPECT_NEAR(high, 1.5, 1e-4);
+}
+
 TEST(RenderMeshDepthTest, DepthIsPerspectiveCorrectOnASlantedPlane) {
   // Two triangles spanning z = 1 + 0.5 x: a screen-space interpolation of depth would be off.
   const TriangleMesh slope = Patch(1, -1.0, 1.0, -1.0, 1.0, [](double x, double y) {
