@@ -139,13 +139,17 @@ std::vector<Eigen::Vector3d> SampleSurface(const TriangleMesh& mesh, size_t coun
   THROW_CHECK_MSG(total > 0.0, "the mesh to sample has zero area");
   std::mt19937_64 random(seed);
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  // The positions along the cumulative area, sorted: the points then come in the mesh's
+  // triangle order, which is spatially coherent in most meshes, and closest-point queries in
+  // that order run about a quarter faster than in random order (bench_mesh_distance).
+  std::vector<double> at(count);
+  for (double& a : at) a = uniform(random) * total;
+  std::sort(at.begin(), at.end());
   std::vector<Eigen::Vector3d> points;
   points.reserve(count);
+  size_t t = 0;
   for (size_t i = 0; i < count; ++i) {
-    const double at = uniform(random) * total;
-    const size_t t = std::min<size_t>(
-        std::upper_bound(cumulative.begin(), cumulative.end(), at) - cumulative.begin(),
-        cumulative.size() - 1);
+    while (t + 1 < cumulative.size() && cumulative[t] <= at[i]) ++t;
     // Uniform in the triangle: (1 - √r1, √r1 (1 - r2), √r1 r2).
     const double s = std::sqrt(uniform(random)), r2 = uniform(random);
     const Eigen::Vector3i& f = mesh.triangles[t];
