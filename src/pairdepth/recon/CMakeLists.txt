@@ -6,3 +6,9 @@ pairdepth_add_library(NAME recon SRCS mesh_io.cc
 target_link_libraries(pairdepth_recon PRIVATE Open3D::Open3D)
 
 pairdepth_add_test(FOLDER recon NAME mesh_io_test SRCS mesh_io_test.cc DEPS pairdepth_recon)
+
+# Camera trajectories (TUM, Open3D .log) and TSDF fusion (pairdepth fuse).
+target_sources(pairdepth_recon PRIVATE poses.cc fusion.cc)
+target_link_libraries(pairdepth_recon PRIVATE opencv_imgproc)
+pairdepth_add_test(FOLDER recon NAME poses_test SRCS poses_test.cc DEPS pairdepth_recon)
+pairdepth_add_test(FOLDER recon NAME fusion_test SRCS fusion_test.cc DEPS pairdepth_recon pairdepth_sim)
