@@ -37,7 +37,7 @@ json_value() {  # json_value FILE KEY -> the number/string after "KEY":
 
 # --help on the tool and on every command.
 check "help" "$BIN" --help >/dev/null
-for cmd in info convert simulate align build-dataset filter train denoise eval demo; do
+for cmd in info convert simulate align build-dataset filter train denoise eval demo fuse; do
   check "$cmd --help" bash -c "'$BIN' $cmd --help | grep -q Usage"
 done
 check "version" bash -c "'$BIN' --version | grep -Eq '^[0-9]+\.[0-9]+'"
@@ -391,6 +391,69 @@ check "no partial report folders" bash -c "! ls -a '$TMP' | grep -q 'report.*par
 expect_error "demo bad preset" "--preset: unknown preset 'huge'" demo --preset huge --out "$TMP/demo"
 expect_error "demo too few takes" "--sequences: need at least 3" demo --sequences 2 --out "$TMP/demo"
 check "demo wrote nothing" test ! -e "$TMP/demo"
+
+# fuse: TSDF fusion of the shipped Open3D sample (5 real frames, with Open3D's own
+# trajectory.log). Tracked, given poses (.log, then the TUM file fuse wrote), static with
+# masks; the tracked poses agree with trajectory.log; then the refusals, which leave nothing.
+FUSE="--max-depth 1.6 --voxel-mm 8"
+check "fuse tracked" bash -c "'$BIN' --quiet fuse --in '$SAMPLE' $FUSE --out '$TMP/fused.ply' > '$TMP/fuse.txt'"
+check "fuse summary" grep -Eq "^fused 5 of 5 frames \(tracked\), voxel 8.0 mm, truncation 40.0 mm, [0-9]+ triangles in [0-9.]+ s; tracking \(fitness/RMSE mm\): 0 ref 1 [0-9.]+/[0-9.]+ ok .* \(5/5 converged\)$" "$TMP/fuse.txt"
+check "fuse prints the outputs" bash -c "grep -q '^wrote $TMP/fused.ply$' '$TMP/fuse.txt' && grep -q '^wrote $TMP/fused_poses.txt$' '$TMP/fuse.txt'"
+check "fuse writes a coloured binary PLY" python3 -c "
+h = open('$TMP/fused.ply', 'rb').read(600).split(b'end_header')[0].decode()
+assert 'format binary_little_endian 1.0' in h and 'property uchar red' in h, h
+faces = int(h.split('element face ')[1].split()[0]); assert faces > 20000, faces"
+check "fuse tracks like trajectory.log" python3 -c "
+import math
+def mat(q, t):
+    x, y, z, w = q
+    return [[1-2*(y*y+z*z), 2*(x*y-z*w), 2*(x*z+y*w), t[0]], [2*(x*y+z*w), 1-2*(x*x+z*z), 2*(y*z-x*w), t[1]],
+            [2*(x*z-y*w), 2*(y*z+x*w), 1-2*(x*x+y*y), t[2]], [0, 0, 0, 1]]
+def inv(m):
+    r = [[m[j][i] for j in range(3)] for i in range(3)]
+    t = [-sum(r[i][k] * m[k][3] for k in range(3)) for i in range(3)]
+    return [r[i] + [t[i]] for i in range(3)] + [[0, 0, 0, 1]]
+def mul(a, b): return [[sum(a[i][k] * b[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+rows = [l.split() for l in open('$SAMPLE/trajectory.log') if l.strip()]
+log = [[[float(v) for v in rows[5*k+1+r]] for r in range(4)] for k in range(len(rows) // 5)]
+tum = [[float(v) for v in l.split()] for l in open('$TMP/fused_poses.txt') if not l.startswith('#')]
+assert len(tum) == len(log) == 5
+for k in range(5):
+    truth = mul(inv(log[0]), log[k]); got = mat(tum[k][4:8], tum[k][1:4])
+    d = mul(inv(truth), got)
+    angle = math.degrees(math.acos(max(-1, min(1, (d[0][0] + d[1][1] + d[2][2] - 1) / 2))))
+    shift = math.sqrt(sum(d[i][3] ** 2 for i in range(3)))
+    assert angle < 1.0 and shift < 0.02, (k, angle, shift)"
+check "fuse with an Open3D .log" bash -c "'$BIN' --quiet fuse --in '$SAMPLE' $FUSE --poses '$SAMPLE/trajectory.log' --out '$TMP/given.ply' | grep -Eq '^fused 5 of 5 frames \(given poses\), voxel 8.0 mm, truncation 40.0 mm, [0-9]+ triangles in [0-9.]+ s$'"
+check "fuse with its own TUM poses, 3 frames" bash -c "'$BIN' --quiet fuse --in '$SAMPLE' $FUSE --poses '$TMP/fused_poses.txt' --frames 3 --out '$TMP/tum.ply' | grep -q '^fused 3 of 5 frames (given poses)'"
+check "fuse --frames 3 writes 3 poses" test "$(grep -vc '^#' "$TMP/tum_poses.txt")" = 3
+# Masks named like the depth files: the left half of each frame, tracked as a moving subject.
+mkdir -p "$TMP/masks"
+python3 -c "
+import struct, zlib
+def chunk(kind, data): return struct.pack('>I', len(data)) + kind + data + struct.pack('>I', zlib.crc32(kind + data) & 0xffffffff)
+row = b'\x00' + b'\xff' * 320 + b'\x00' * 320
+png = b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', 640, 480, 8, 0, 0, 0, 0)) + chunk(b'IDAT', zlib.compress(row * 480)) + chunk(b'IEND', b'')
+for i in range(5): open('$TMP/masks/%05d.png' % i, 'wb').write(png)"
+check "fuse --static with masks" bash -c "'$BIN' --quiet fuse --in '$SAMPLE' $FUSE --static --mask-dir '$TMP/masks' --out '$TMP/static.ply' | grep -Eq '^fused 5 of 5 frames \(static camera\).*\(5/5 converged\)$'"
+check "masked mesh is smaller" python3 -c "
+def faces(p):
+    h = open(p, 'rb').read(600).split(b'end_header')[0].decode(); return int(h.split('element face ')[1].split()[0])
+assert faces('$TMP/static.ply') < 0.8 * faces('$TMP/fused.ply'), (faces('$TMP/static.ply'), faces('$TMP/fused.ply'))"
+printf '0 0 0 0 0 0 0 1\n0.01 0 0 0 0 0 0 1\n' >"$TMP/short_poses.txt"
+expect_error "fuse poses do not cover a frame" "short_poses.txt: no pose for frame 2 at 0.0666666666666666[0-9]* s \(the trajectory covers 0-0.01 s; --pose-max-gap 0.05 s\)" fuse --in "$SAMPLE" --poses "$TMP/short_poses.txt" --out "$TMP/f.ply"
+expect_error "fuse missing recording" "nothing-here" fuse --in "$TMP/nothing-here" --out "$TMP/f.ply"
+expect_error "fuse static without masks" "--static: needs --mask-dir DIR" fuse --in "$SAMPLE" --static --out "$TMP/f.ply"
+expect_error "fuse two pose modes" "--poses, --track and --static: pass one of them" fuse --in "$SAMPLE" --track --static --mask-dir "$TMP/masks" --out "$TMP/f.ply"
+expect_error "fuse nothing in range" "the first fused frame \(t = 0 s\) has no depth within 50-60 m" fuse --in "$SAMPLE" --min-depth 50 --max-depth 60 --out "$TMP/f.ply"
+expect_error "fuse empty mesh" "the fused mesh is empty: no frame has depth within 50-60 m" fuse --in "$SAMPLE" --poses "$SAMPLE/trajectory.log" --min-depth 50 --max-depth 60 --out "$TMP/f.ply"
+mkdir -p "$TMP/nomasks"
+expect_error "fuse missing mask" "nomasks: no mask for frame 0 \(expected 00000.png\)" fuse --in "$SAMPLE" --mask-dir "$TMP/nomasks" --out "$TMP/f.ply"
+printf '0 0\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n' >"$TMP/bad.log"
+expect_error "fuse bad pose file" "bad.log line 1: expected the metadata line \"i j n\" \(3 integers\), found 2 fields" fuse --in "$SAMPLE" --poses "$TMP/bad.log" --out "$TMP/f.ply"
+expect_error "fuse no overwrite" "fused.ply already exists; pass --force" fuse --in "$SAMPLE" --out "$TMP/fused.ply"
+check "no fuse output after refusals" test ! -e "$TMP/f.ply" -a ! -e "$TMP/f_poses.txt"
+check "fuse --force replaces" bash -c "'$BIN' --quiet fuse --force --in '$SAMPLE' $FUSE --frames 2 --out '$TMP/fused.ply' | grep -q '^fused 2 of 5'"
 
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]

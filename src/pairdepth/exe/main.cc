@@ -56,6 +56,7 @@ int Main(int argc, char** argv) {
   commands.push_back(MakeDenoiseCommand());
   commands.push_back(MakeEvalCommand());
   commands.push_back(MakeDemoCommand());
+  commands.push_back(MakeFuseCommand());
   std::vector<CLI::App*> subcommands;
   for (auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command->Name(), command->Description());
