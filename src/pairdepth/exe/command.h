@@ -50,5 +50,6 @@ std::unique_ptr<Command> MakeDenoiseCommand();
 std::unique_ptr<Command> MakeEvalCommand();
 std::unique_ptr<Command> MakeDemoCommand();
 std::unique_ptr<Command> MakeMeshDistanceCommand();
+std::unique_ptr<Command> MakeFuseCommand();
 
 }  // namespace pairdepth

@@ -12,3 +12,8 @@ target_sources(pairdepth_recon PRIVATE mesh_distance.cc render.cc)
 target_link_libraries(pairdepth_recon PUBLIC opencv_imgproc)
 pairdepth_add_test(FOLDER recon NAME mesh_distance_test SRCS mesh_distance_test.cc DEPS pairdepth_recon)
 pairdepth_add_test(FOLDER recon NAME render_test SRCS render_test.cc DEPS pairdepth_recon)
+# Camera trajectories (TUM, Open3D .log) and TSDF fusion (pairdepth fuse).
+target_sources(pairdepth_recon PRIVATE poses.cc fusion.cc)
+target_link_libraries(pairdepth_recon PRIVATE opencv_imgproc)
+pairdepth_add_test(FOLDER recon NAME poses_test SRCS poses_test.cc DEPS pairdepth_recon)
+pairdepth_add_test(FOLDER recon NAME fusion_test SRCS fusion_test.cc DEPS pairdepth_recon pairdepth_sim)
