@@ -36,3 +36,7 @@ target_link_libraries(bench_denoise PRIVATE pairdepth_infer pairdepth_nn pairdep
 # Streaming U+L inference (pairdepth denoise --temporal) ms/frame next to single-frame U.
 add_executable(bench_temporal bench_temporal.cc)
 target_link_libraries(bench_temporal PRIVATE pairdepth_infer pairdepth_nn CLI11::CLI11 pairdepth_warnings)
+
+# pairdepth fuse speed: FuseFrames on 7 simulated 640x480 frames (static, given, tracked).
+add_executable(bench_fusion bench_fusion.cc)
+target_link_libraries(bench_fusion PRIVATE pairdepth_recon pairdepth_sim CLI11::CLI11 pairdepth_warnings)

@@ -71,6 +71,8 @@ class FuseCommand : public Command {
     b.Add("skip-lost", &skip_lost_,
           "Do not integrate frames whose tracking did not converge (default: integrate them "
           "at the best pose found, so a failure shows in the mesh)");
+    b.Add("open3d-threads", &options_.open3d_threads,
+          "Threads of Open3D's TSDF and ICP loops (0 = --threads; 1 is fastest on a busy machine)");
     AddRecordingReaderOptions(b, &reader_options_);
   }
 

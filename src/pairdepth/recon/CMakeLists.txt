@@ -9,6 +9,8 @@ pairdepth_add_test(FOLDER recon NAME mesh_io_test SRCS mesh_io_test.cc DEPS pair
 
 # Camera trajectories (TUM, Open3D .log) and TSDF fusion (pairdepth fuse).
 target_sources(pairdepth_recon PRIVATE poses.cc fusion.cc)
-target_link_libraries(pairdepth_recon PRIVATE opencv_imgproc)
+# OpenMP: only to size Open3D's OpenMP loops by --threads (omp_set_num_threads).
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+target_link_libraries(pairdepth_recon PRIVATE opencv_imgproc OpenMP::OpenMP_CXX)
 pairdepth_add_test(FOLDER recon NAME poses_test SRCS poses_test.cc DEPS pairdepth_recon)
 pairdepth_add_test(FOLDER recon NAME fusion_test SRCS fusion_test.cc DEPS pairdepth_recon pairdepth_sim)

@@ -1,5 +1,6 @@
 #include "pairdepth/recon/fusion.h"
 
+#include <omp.h>
 #include <open3d/camera/PinholeCameraIntrinsic.h>
 #include <open3d/geometry/Image.h>
 #include <open3d/geometry/PointCloud.h>
@@ -14,6 +15,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <memory>
@@ -21,6 +23,7 @@
 #include <sstream>
 
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/parallel.h"
 #include "pairdepth/util/progress.h"
 #include "pairdepth/util/timer.h"
 #define PHASE(name)                                             \
@@ -62,6 +65,7 @@ void FusionOptions::Check() const {
   if (!(min_fitness >= 0 && min_fitness <= 1)) {
     THROW_INPUT_ERROR << "min fitness: " << min_fitness << " is outside [0, 1]";
   }
+  if (open3d_threads < 0) THROW_INPUT_ERROR << "open3d threads: " << open3d_threads << " < 0";
   if (!(max_inlier_rmse_voxels > 0) || !std::isfinite(max_inlier_rmse_voxels)) {
     THROW_INPUT_ERROR << "max inlier rmse: " << max_inlier_rmse_voxels << " voxels must be > 0";
   }
@@ -376,6 +380,12 @@ FusionResult FuseFrames(const PinholeCamera& camera, const std::vector<FusionFra
                       << "(the fixed background would hold the tracking still)";
   }
   o3d::utility::SetVerbosityLevel(o3d::utility::VerbosityLevel::Error);
+  // Open3D's loops are OpenMP's. Open3D sizes them by the physical cores unless
+  // OMP_NUM_THREADS is set, and then by omp_get_max_threads(): both are set here.
+  const int open3d_threads =
+      options.open3d_threads > 0 ? options.open3d_threads : std::max(1, GetNumThreads());
+  setenv("OMP_NUM_THREADS", std::to_string(open3d_threads).c_str(), /*overwrite=*/1);
+  omp_set_num_threads(open3d_threads);
 
   const UndistortMaps maps = MakeUndistortMaps(camera);
   const o3d::camera::PinholeCameraIntrinsic intrinsic(camera.width, camera.height, camera.fx,
