@@ -46,28 +46,30 @@ struct FusionOptions {
   // max_depth_m 0 = no upper limit.
   double min_depth_m = 0.1, max_depth_m = 0;
 
-  // Tracking (kTrack, kStatic). Each frame starts from the previous pose times the previous
-  // relative motion (constant velocity), and, with colour, from Open3D's RGB-D odometry
-  // against the previous frame (colour + depth hybrid term) too; each start is refined by
-  // multi-scale point-to-plane ICP of the frame's points against the model (the points on
-  // the TSDF's zero crossing, with its normals, after the frames so far), and the start
-  // that fits the model better is kept. When neither converges, the frame is searched
-  // from rotations of the predicted pose about the point where the previous frame's
-  // optical axis meets its surface (a turn about the subject): about the previous camera's
-  // y axis (the vertical of a level camera) by +-7.5, 15, 22.5, 30, 37.5 and 45 degrees
-  // and its x axis by +-10 and 20 degrees; the best coarse fit is refined.
+  // Tracking (kTrack, kStatic), frame to model. The model is the points of the frames fused
+  // so far (each with the normal of its depth neighbourhood), thinned at 3 scales. Each frame
+  // starts from the previous pose times the previous relative motion (constant velocity) and
+  // is refined by point-to-plane ICP (Open3D) at 3 levels: the frame's points thinned to 16,
+  // 8 and 4 voxels, the model's to half that, the correspondence distance halving per level.
+  // When that does not converge, two more starts are tried and the best fit (fitness, then
+  // RMSE) is kept: Open3D's RGB-D odometry against the previous frame (colour + depth hybrid
+  // term, half resolution; when both frames have colour), and rotations of the predicted
+  // pose about the previous frame's median point (a turn about the subject): about the
+  // previous camera's y axis (the vertical of a level camera) by +-7.5, 15, 22.5, 30, 37.5
+  // and 45 degrees and its x axis by +-10 and 20 degrees, each fitted at the coarsest level,
+  // the best refined at the two finer ones.
   //
-  // ICP correspondence distance at the coarsest level, metres; each of the 3 levels
-  // (points thinned to 4, 2 and 1 voxels) halves it. 0 = 8 voxels (3.2 cm at 1.5 m).
+  // ICP correspondence distance at the coarsest level, metres; 0 = 16 voxels (6.4 cm at
+  // 1.5 m, 640x480), so 4 voxels at the finest level.
   double icp_max_distance_m = 0;
-  int icp_iterations = 30;  // per level
-  // Use RGB-D odometry as a second start when the frames have colour.
+  int icp_iterations = 30;  // per level (Open3D's ICP stops earlier when it has converged)
+  // Try RGB-D odometry as a start when the predicted start does not converge.
   bool use_odometry = true;
-  // Search the turns above when the predicted starts do not converge.
+  // Search the turns above when the other starts do not converge.
   bool recovery_search = true;
-  // A frame is converged when, at the finest level (correspondence distance 2 voxels), at
-  // least min_fitness of its points have a model point within that distance and their RMS
-  // distance is at most max_inlier_rmse_voxels voxels.
+  // A frame is converged when, at the finest level, at least min_fitness of its points have
+  // a model point within the correspondence distance and their RMS distance is at most
+  // max_inlier_rmse_voxels voxels (on clean depth: fitness 0.8-0.97, RMSE 1.1-1.4 voxels).
   double min_fitness = 0.5;
   double max_inlier_rmse_voxels = 2.0;
   // Integrate frames whose tracking did not converge (at the best pose found), so that a
@@ -88,7 +90,8 @@ struct FusionOptions {
 struct FrameTracking {
   bool converged = false;
   double fitness = 0, inlier_rmse_m = 0;
-  int iterations = 0;  // ICP iterations at the finest level of the kept start
+  int iterations = 0;  // the ICP iteration limits summed over the levels run for the kept
+                       // start (Open3D's ICP does not report how many it used)
 };
 
 struct FusionResult {
