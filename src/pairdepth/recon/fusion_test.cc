@@ -306,5 +306,22 @@ TEST(ChooseFrames, EvenlySpacedEveryKthOrAll) {
   CheckErrorMessage([] { ChooseFrames(10, 2, 2); });
 }
 
+// Depth noise of a good sensor (2 mm at 1.5 m) still tracks within the tolerances. (Measured
+// with this set-up: 5 mm -> 0.2 deg / 7 mm, all converged; 10 mm -> 1.4 deg / 49 mm, still
+// "converged": the flag does not see drift under noise that large.)
+TEST(FuseFrames, StaticTracksThroughTwoMillimetreNoise) {
+  Orbit orbit = MakeOrbit(7, 15.0, true);
+  cv::RNG rng(1);
+  for (FusionFrame& frame : orbit.frames) {
+    cv::Mat noise(frame.depth_m.size(), CV_32FC1);
+    rng.fill(noise, cv::RNG::NORMAL, 0, 0.002);
+    frame.depth_m = frame.depth_m.clone();
+    cv::add(frame.depth_m, noise, frame.depth_m, frame.depth_m > 0);
+  }
+  FusionOptions options;
+  options.poses = PoseMode::kStatic;
+  ExpectTrackedPoses(orbit, FuseFrames(orbit.camera, orbit.frames, {}, options));
+}
+
 }  // namespace
 }  // namespace pairdepth
