@@ -80,7 +80,8 @@ struct FusionOptions {
   // Threads of Open3D's OpenMP loops; 0 = pairdepth's pool size (--threads). 1 by default:
   // its TSDF integration opens a parallel region per 16^3-voxel block, and on a machine busy
   // with other work waiting for each costs far more than the threads gain (bench_fusion, 7
-  // frames of the static case at load 4 on 2 cores: 0.47 s with 1 thread, 7.1 s with 2).
+  // frames of the static case at load 3.5-4 on 2 cores: 0.45-0.48 s with 1 thread, 7-19 s
+  // with 2).
   int open3d_threads = 1;
 
   // Throws InputError naming the bad field.
