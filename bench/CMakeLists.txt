@@ -40,3 +40,6 @@ target_link_libraries(bench_temporal PRIVATE pairdepth_infer pairdepth_nn CLI11:
 # Mesh distances both ways (Open3D's RaycastingScene) and the software mesh renderer.
 add_executable(bench_mesh_distance bench_mesh_distance.cc)
 target_link_libraries(bench_mesh_distance PRIVATE pairdepth_recon CLI11::CLI11 pairdepth_warnings)
+# pairdepth fuse speed: FuseFrames on 7 simulated 640x480 frames (static, given, tracked).
+add_executable(bench_fusion bench_fusion.cc)
+target_link_libraries(bench_fusion PRIVATE pairdepth_recon pairdepth_sim CLI11::CLI11 pairdepth_warnings)
