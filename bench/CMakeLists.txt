@@ -43,3 +43,7 @@ target_link_libraries(bench_mesh_distance PRIVATE pairdepth_recon CLI11::CLI11 p
 # pairdepth fuse speed: FuseFrames on 7 simulated 640x480 frames (static, given, tracked).
 add_executable(bench_fusion bench_fusion.cc)
 target_link_libraries(bench_fusion PRIVATE pairdepth_recon pairdepth_sim CLI11::CLI11 pairdepth_warnings)
+
+# The paper's reconstruction experiment (section 6) on a simulated chair-turn take.
+add_executable(eval_recon eval_recon.cc)
+target_link_libraries(eval_recon PRIVATE pairdepth_pipeline pairdepth_filters pairdepth_sim CLI11::CLI11 pairdepth_warnings)

@@ -484,7 +484,13 @@ check "no heat-map after refusals" test ! -e "$TMP/heat2.ply" -a ! -e "$TMP/heat
 FUSE="--max-depth 1.6 --voxel-mm 8"
 check "fuse tracked" bash -c "'$BIN' --quiet fuse --in '$SAMPLE' $FUSE --out '$TMP/fused.ply' > '$TMP/fuse.txt'"
 check "fuse summary" grep -Eq "^fused 5 of 5 frames \(tracked\), voxel 8.0 mm, truncation 40.0 mm, [0-9]+ triangles in [0-9.]+ s; tracking \(fitness/RMSE mm\): 0 ref 1 [0-9.]+/[0-9.]+ ok .* \(5/5 converged\)$" "$TMP/fuse.txt"
-check "fuse prints the outputs" bash -c "grep -q '^wrote $TMP/fused.ply$' '$TMP/fuse.txt' && grep -q '^wrote $TMP/fused_poses.txt$' '$TMP/fuse.txt'"
+check "fuse prints the outputs" bash -c "grep -q '^wrote $TMP/fused.ply$' '$TMP/fuse.txt' && grep -q '^wrote $TMP/fused_poses.txt$' '$TMP/fuse.txt' && grep -q '^wrote $TMP/fused.png$' '$TMP/fuse.txt'"
+check "fuse renders the mesh from the first camera" python3 -c "
+import struct
+b = open('$TMP/fused.png', 'rb').read(32)
+assert b[:8] == b'\\x89PNG\\r\\n\\x1a\\n', b[:8]
+w, h = struct.unpack('>II', b[16:24])
+assert (w, h) == (640, 480), (w, h)"
 check "fuse writes a coloured binary PLY" python3 -c "
 h = open('$TMP/fused.ply', 'rb').read(600).split(b'end_header')[0].decode()
 assert 'format binary_little_endian 1.0' in h and 'property uchar red' in h, h
@@ -538,7 +544,7 @@ expect_error "fuse missing mask" "nomasks: no mask for frame 0 \(expected 00000.
 printf '0 0\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n' >"$TMP/bad.log"
 expect_error "fuse bad pose file" "bad.log line 1: expected the metadata line \"i j n\" \(3 integers\), found 2 fields" fuse --in "$SAMPLE" --poses "$TMP/bad.log" --out "$TMP/f.ply"
 expect_error "fuse no overwrite" "fused.ply already exists; pass --force" fuse --in "$SAMPLE" --out "$TMP/fused.ply"
-check "no fuse output after refusals" test ! -e "$TMP/f.ply" -a ! -e "$TMP/f_poses.txt"
+check "no fuse output after refusals" test ! -e "$TMP/f.ply" -a ! -e "$TMP/f_poses.txt" -a ! -e "$TMP/f.png"
 check "fuse --force replaces" bash -c "'$BIN' --quiet fuse --force --in '$SAMPLE' $FUSE --frames 2 --out '$TMP/fused.ply' | grep -q '^fused 2 of 5'"
 
 echo "$passed passed, $failed failed"

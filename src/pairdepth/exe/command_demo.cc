@@ -69,6 +69,21 @@ class DemoCommand : public Command {
                                                                            : "NOT better",
           r.temporal_flicker_mm, r.unet_flicker_mm);
     }
+    for (const char* poses : {"true", "tracked"}) {
+      std::string line;
+      for (const ReconRow& row : r.recon) {
+        if (row.poses != poses) continue;
+        char cell[96];
+        std::snprintf(cell, sizeof(cell), "%s %s %.2f mm%s", line.empty() ? "" : ",",
+                      row.method.c_str(), 1e3 * row.to_truth.mean_m,
+                      row.poses == "tracked" && !row.tracking_converged ? " (tracking lost)" : "");
+        line += cell;
+      }
+      if (!line.empty()) {
+        Print("chair-turn reconstruction, %s poses, mean distance to the true surface:%s\n", poses,
+              line.c_str());
+      }
+    }
     Print("seed %llu; output digests (FNV-1a):", static_cast<unsigned long long>(r.seed));
     for (const auto& [stage, digest] : r.digests) {
       Print(" %s %s", stage.c_str(), digest.c_str());

@@ -16,8 +16,10 @@
 #include "pairdepth/exe/command.h"
 #include "pairdepth/exe/output.h"
 #include "pairdepth/geometry/mesh.h"
+#include "pairdepth/io/image_io.h"
 #include "pairdepth/recon/fusion.h"
 #include "pairdepth/recon/poses.h"
+#include "pairdepth/recon/render.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/strings.h"
@@ -30,6 +32,11 @@ namespace fs = std::filesystem;
 // <out stem>_poses.txt beside the mesh.
 fs::path PosesPathFor(const fs::path& out) {
   return out.parent_path() / (out.stem().string() + "_poses.txt");
+}
+
+// <out stem>.png: the mesh seen from the first fused camera.
+fs::path RenderingPathFor(const fs::path& out) {
+  return out.parent_path() / (out.stem().string() + ".png");
 }
 
 class FuseCommand : public Command {
@@ -105,6 +112,8 @@ class FuseCommand : public Command {
     const fs::path poses_out = PosesPathFor(out);
     CheckOutputPathFree(out, force_);  // before reading anything: fail fast
     CheckOutputPathFree(poses_out, force_);
+    const fs::path rendering_out = RenderingPathFor(out);
+    CheckOutputPathFree(rendering_out, force_);
     if (!mask_dir_.empty()) {
       std::error_code ec;
       if (!fs::is_directory(mask_dir_, ec))
@@ -153,13 +162,15 @@ class FuseCommand : public Command {
     }
     WriteTumTrajectory(poses_out, poses);
     try {
-      // The mesh is written here; the lead wires recon/render.h's PNG rendering in beside it.
+      // The mesh as the first fused camera sees it (the mesh's frame is that camera's).
+      WriteImage(rendering_out, RenderMesh(result.mesh, camera, Rigid3d::Identity()), true);
       WritePlyMesh(
           out, result.mesh,
           {"pairdepth fuse of " + in_ + " (" + std::to_string(chosen.size()) + " frames)"});
     } catch (...) {
       std::error_code ec;
       fs::remove(poses_out, ec);  // a failed run leaves no output
+      fs::remove(rendering_out, ec);
       throw;
     }
 
@@ -191,10 +202,10 @@ class FuseCommand : public Command {
     Print(
         "fused %zu of %zu frames (%s), voxel %.1f mm, truncation %.1f mm, %zu triangles in %.1f "
         "s%s\n"
-        "wrote %s\nwrote %s\n",
+        "wrote %s\nwrote %s\nwrote %s\n",
         chosen.size(), recording.NumFrames(), kModeNames[static_cast<int>(options_.poses)],
         1000 * result.voxel_m, 1000 * result.truncation_m, result.mesh.triangles.size(),
-        result.seconds, tracking.c_str(), out.c_str(), poses_out.c_str());
+        result.seconds, tracking.c_str(), out.c_str(), poses_out.c_str(), rendering_out.c_str());
     return 0;
   }
 

@@ -30,7 +30,7 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kPlanFile = "demo-plan.json";
 constexpr const char* kPlanFormat = "pairdepth-demo-plan";
 // Bumped whenever the stages change what they write, so an old folder is not resumed.
-constexpr int kPlanVersion = 4;
+constexpr int kPlanVersion = 5;
 
 // The one display across stages: a header line per stage with the time so far and an
 // estimate of the time left (the plan's estimates, scaled by how the finished stages
@@ -160,7 +160,8 @@ Json DemoPlan::ToJson() const {
               {"filter_region_radii", filter_region_radii},
               {"tune_frames", tune_frames},
               {"rgf_max_iterations", rgf_max_iterations},
-              {"baselines", baselines}}}};
+              {"baselines", baselines}}},
+            {"reconstruct", {{"seconds", recon_seconds}, {"frames", recon_frames}}}};
   if (temporal) {
     plan["temporal"] = {{"L", stack.temporal.ToJson()},
                         {"finetune_steps", stack.finetune_steps},
@@ -319,6 +320,7 @@ void EstimateStageSeconds(bool tiny, DemoPlan* plan) {
       {"denoise", lq_frames * 0.12 + 3.0},
       {"eval",
        p.eval_frames * (tiny ? 1.7 : 2.2) * (p.temporal ? 1.05 : 1.0) + 5.0 * p.tune_frames + 5.0},
+      {"reconstruct", tiny ? 10.0 : 60.0},
   };
   p.estimate_fixed.assign(p.estimate_s.size(), false);
   p.estimate_fixed[3] = p.train.time_limit_s > 0;
@@ -433,7 +435,7 @@ namespace {
 
 // The demo folder's layout.
 struct DemoPaths {
-  fs::path out, plan, sim, dataset, models, model, denoised, report;
+  fs::path out, plan, sim, dataset, models, model, denoised, report, recon_sim, recon;
   explicit DemoPaths(const fs::path& root, bool temporal)
       : out(root),
         plan(root / kPlanFile),
@@ -443,7 +445,9 @@ struct DemoPaths {
         models(root / "models"),
         model(temporal ? root / "models" / "U" : root / "model"),
         denoised(root / "denoised"),
-        report(root / "report") {}
+        report(root / "report"),
+        recon_sim(root / "recon-sim"),
+        recon(root / "recon") {}
 };
 
 // A new folder, a demo folder of the same plan (returns true: resume), or with --force a
@@ -653,6 +657,54 @@ bool EvalStage(const DemoPlan& plan, const DemoPaths& paths, const Json& plan_js
   return true;
 }
 
+// The tuned filter of the evaluation's report to fuse beside the UNet: RGF, the best of
+// the three on the demo's takes (the report's parameters, tuned on P1+P2).
+std::vector<FilterParams> ReportFilters(const fs::path& report_json) {
+  const Json report = ReadJsonFile(report_json);
+  std::vector<FilterParams> filters;
+  for (const Json& m : report.at("methods")) {
+    if (m.value("name", "") == "rgf") {
+      filters.push_back(ParseFilterParamsJson(m.at("info").at("params"), report_json.string()));
+    }
+  }
+  return filters;
+}
+
+// Stage 7: the paper's section 6 on a chair-turn take (pipeline/recon_experiment.h): raw,
+// RGF and the UNet (and the stack) fused, with true and tracked poses; the report gains
+// the section. Meshes are not digested: Open3D's threaded reductions (ICP, the TSDF) are
+// not promised to be bit-identical from run to run.
+bool ReconstructStage(const DemoPlan& plan, const DemoPaths& paths) {
+  const bool ran = !fs::exists(paths.recon / "recon.json");
+  if (ran) {
+    if (!fs::exists(paths.recon_sim / "simulation.json")) {
+      SimulateOptions sim = plan.simulate;
+      sim.scene = "chair-turn";
+      sim.sequences = 1;
+      sim.seconds = plan.recon_seconds;
+      sim.force = true;
+      Simulate(paths.recon_sim, sim);
+    }
+    ReconExperimentOptions r;
+    r.take = paths.recon_sim / SimulatedSequenceName(0);
+    r.model = paths.model;
+    if (plan.temporal) r.stack = paths.models;
+    r.filters = ReportFilters(paths.report / "report.json");
+    r.frames = plan.recon_frames;
+    r.out = paths.recon;
+    r.force = true;  // a partial folder of an interrupted run
+    const ReconExperimentResult result = RunReconExperiment(r);
+    std::printf("%s", ReconTableMarkdown(result).c_str());
+  }
+  // Also when resumed between the experiment and the report's new section.
+  if (ReadTextFile(paths.report / "report.html").find("id=\"reconstruction\"") ==
+      std::string::npos) {
+    AddReportSection(paths.report, ReconSectionHtml(ReadReconExperiment(paths.recon / "recon.json"),
+                                                    paths.recon));
+  }
+  return ran;
+}
+
 // The ratios of DemoResult, from the report as written (the same whether this run made it
 // or not).
 void SummariseReport(const DemoPlan& plan, const DemoPaths& paths, DemoResult* result) {
@@ -718,6 +770,15 @@ void WriteDemoJson(const DemoPaths& paths, const Json& plan_json, const DemoResu
                {"seed", result.seed},
                {"digests", DigestsToJson(result.digests)},
                {"report", (paths.report / "report.html").string()}};
+  Json recon = Json::array();
+  for (const ReconRow& r : result.recon) {
+    recon.push_back({{"method", r.method},
+                     {"poses", r.poses},
+                     {"mean_to_truth_mm", 1e3 * r.to_truth.mean_m},
+                     {"median_to_truth_mm", 1e3 * r.to_truth.median_m},
+                     {"tracking_converged", r.tracking_converged}});
+  }
+  summary["reconstruction"] = recon;
   if (result.temporal) {
     summary["temporal"] = {{"temporal_to_unet", result.temporal_to_unet},
                            {"temporal_to_unet_same_pixels", result.temporal_to_unet_same_pixels},
@@ -757,6 +818,10 @@ DemoResult RunDemo(const fs::path& out, const DemoOptions& options) {
   result.stage_s.push_back({"denoise", display.End(DenoiseStage(paths, test_sequence))});
   display.Begin(5, EvalStageTitle(plan, paths));
   result.stage_s.push_back({"eval", display.End(EvalStage(plan, paths, plan_json))});
+  display.Begin(6, "reconstruct a chair-turn take from raw, RGF and UNet depth (" +
+                       paths.recon.string() + ")");
+  result.stage_s.push_back({"reconstruct", display.End(ReconstructStage(plan, paths))});
+  result.recon = ReadReconExperiment(paths.recon / "recon.json").rows;
 
   SummariseReport(plan, paths, &result);
   result.seed = plan.seed;

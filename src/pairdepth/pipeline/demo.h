@@ -22,6 +22,11 @@
 //                    stack (pairdepth train --stage all), whose U is the UNet
 //   denoised/<seq>/  the first test take's LQ recording denoised (pairdepth denoise)
 //   report/          report.html, report.md, report.json, per_frame.csv (pairdepth eval)
+//   recon-sim/       a chair-turn take (pairdepth simulate --scene chair-turn)
+//   recon/           its meshes fused from raw, RGF and UNet (and U → L) depth and the HQ's,
+//                    their distances to the true surface and the renderings
+//                    (pipeline/recon_experiment.h, bench/eval_recon); report.html gains a
+//                    section with them
 //   demo.json        the summary: stage times, alignment errors, the ratios to raw
 //
 // Every stage writes its output atomically (staged, then renamed), so after a kill the
@@ -36,6 +41,7 @@
 
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/pipeline/recon_experiment.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/train/stages.h"
 #include "pairdepth/train/trainer.h"
@@ -83,6 +89,10 @@ struct DemoPlan {
   int tune_frames = 0;
   int rgf_max_iterations = 16;         // the tuned RGF's bound (FilterTuningOptions)
   std::vector<std::string> baselines;  // evaluated besides the UNet
+  // The reconstruction stage: a chair-turn take of recon_seconds (simulated with the demo's
+  // seed and noise), recon_frames of it fused per method.
+  double recon_seconds = 4.0;
+  int recon_frames = 7;
   // Expected seconds of each stage on a 2-core CPU, for the overall ETA, and whether the
   // stage's length is fixed (a time-limited training) rather than machine-dependent.
   std::vector<std::pair<std::string, double>> estimate_s;
@@ -118,6 +128,9 @@ struct DemoResult {
   // Per baseline filter: unet RMSE / filter RMSE, on each method's own pixels and on the
   // pixels every method answered (below 1 = the UNet is better).
   std::vector<std::pair<std::string, double>> unet_to_filter, unet_to_filter_same_pixels;
+  // The reconstruction stage's table (recon/recon.json): per mesh, its distance to the
+  // chair-turn take's true surface.
+  std::vector<ReconRow> recon;
   double seconds = 0;
   uint64_t seed = 0;
   // Per stage, the FNV-1a digest of its output (simulate: the recordings and truth; align:

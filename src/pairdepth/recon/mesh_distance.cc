@@ -41,12 +41,24 @@ class SurfaceDistance {
       const Eigen::Vector3d p = mesh.vertices[i] - origin_;
       for (int k = 0; k < 3; ++k) positions[3 * i + k] = static_cast<float>(p[k]);
     }
-    std::vector<uint32_t> indices(3 * mesh.triangles.size());
-    for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-      for (int k = 0; k < 3; ++k) indices[3 * t + k] = static_cast<uint32_t>(mesh.triangles[t][k]);
+    // Triangles of (near) zero area are left out: they add no surface, and Open3D 0.16's
+    // closest-point routine divides by the area, so one of them makes its Eigen
+    // AlignedVector3 assertion abort the process (Debian builds libOpen3D with assertions).
+    // Marching cubes (fused meshes) makes such triangles routinely.
+    std::vector<uint32_t> indices;
+    indices.reserve(3 * mesh.triangles.size());
+    const auto at = [&](int i) {
+      return Eigen::Vector3f(positions[3 * i], positions[3 * i + 1], positions[3 * i + 2]);
+    };
+    for (const Eigen::Vector3i& t : mesh.triangles) {
+      const Eigen::Vector3f a = at(t[0]), ab = at(t[1]) - a, ac = at(t[2]) - a;
+      const float scale = std::max(ab.squaredNorm(), ac.squaredNorm());
+      if (!(ab.cross(ac).squaredNorm() > 1e-12f * scale * scale)) continue;
+      for (int k = 0; k < 3; ++k) indices.push_back(static_cast<uint32_t>(t[k]));
     }
+    THROW_CHECK_MSG(!indices.empty(), "every triangle of the mesh has zero area");
     const int64_t n = static_cast<int64_t>(mesh.vertices.size());
-    const int64_t m = static_cast<int64_t>(mesh.triangles.size());
+    const int64_t m = static_cast<int64_t>(indices.size() / 3);
     scene_.AddTriangles(core::Tensor(std::move(positions), {n, 3}),
                         core::Tensor(std::move(indices), {m, 3}));
   }
@@ -157,6 +169,15 @@ std::vector<Eigen::Vector3d> SampleSurface(const TriangleMesh& mesh, size_t coun
                      s * r2 * mesh.vertices[f[2]]);
   }
   return points;
+}
+
+std::vector<double> PointsToSurfaceDistance(const std::vector<Eigen::Vector3d>& points,
+                                            const TriangleMesh& mesh) {
+  CheckSurface(mesh, "B");
+  if (points.empty()) return {};
+  open3d::utility::SetVerbosityLevel(open3d::utility::VerbosityLevel::Error);
+  SurfaceDistance to_mesh(mesh, BoxCentre(mesh));
+  return to_mesh.Distances(points);
 }
 
 MeshDistanceResult ComputeMeshDistance(const TriangleMesh& a, const TriangleMesh& b,

@@ -56,6 +56,11 @@ struct MeshDistanceResult {
 MeshDistanceResult ComputeMeshDistance(const TriangleMesh& a, const TriangleMesh& b,
                                        const MeshDistanceOptions& options = {});
 
+// The distance of each point to the surface of `mesh` (metres), as ComputeMeshDistance
+// measures it. CheckError when the mesh has no triangles.
+std::vector<double> PointsToSurfaceDistance(const std::vector<Eigen::Vector3d>& points,
+                                            const TriangleMesh& mesh);
+
 // Summary of a sample of distances (metres) with `options`' beyond_m and max_distance_m.
 DistanceSummary SummarizeDistances(std::vector<double> distance_m,
                                    const MeshDistanceOptions& options);

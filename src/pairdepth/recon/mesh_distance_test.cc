@@ -138,6 +138,37 @@ TEST(MeshDistanceTest, DistanceIsToTrianglesNotVertices) {
   EXPECT_NEAR(r.a_to_b.max_m, 5 * kMm, 0.01 * kMm);
 }
 
+// Marching cubes leaves triangles of zero area (two vertices at one place); Open3D's
+// closest-point routine divides by the area and, built with assertions as Debian's is,
+// aborts on them. They are left out, and the distances are those without them.
+TEST(MeshDistanceTest, PointsToSurfaceDistanceIsTheVertexDistance) {
+  const TriangleMesh plane = FlatGrid(6, -0.5, 1.0, 1.0);
+  const std::vector<double> d =
+      PointsToSurfaceDistance({{0.0, 0.0, 1.02}, {0.1, -0.2, 0.99}, {2.5, 0.0, 1.0}}, plane);
+  ASSERT_EQ(d.size(), 3u);
+  EXPECT_NEAR(d[0], 0.02, 1e-6);
+  EXPECT_NEAR(d[1], 0.01, 1e-6);
+  EXPECT_NEAR(d[2], 2.0, 1e-5);  // beyond the edge x = 0.5
+}
+
+TEST(MeshDistanceTest, ZeroAreaTrianglesChangeNothing) {
+  const TriangleMesh a = FlatGrid(10, -0.5, 1.0, 0.0);
+  TriangleMesh b = FlatGrid(8, -0.5, 1.0, 0.005);
+  const MeshDistanceResult clean = ComputeMeshDistance(a, b);
+  const int n = static_cast<int>(b.vertices.size());
+  b.vertices.push_back(b.vertices[0]);           // a copy of vertex 0
+  b.vertices.push_back({0.1, 0.1, 0.005});       // and a point on the plane
+  b.triangles.push_back({0, n, n + 1});          // two corners at one place
+  b.triangles.push_back({n + 1, n + 1, n + 1});  // a point
+  const MeshDistanceResult r = ComputeMeshDistance(a, b);
+  EXPECT_NEAR(r.a_to_b.mean_m, clean.a_to_b.mean_m, 1e-9);
+  EXPECT_NEAR(r.a_to_b.max_m, 5 * kMm, 0.01 * kMm);
+  TriangleMesh only_degenerate;
+  only_degenerate.vertices = {{0, 0, 0}, {0, 0, 0}, {1, 0, 0}};
+  only_degenerate.triangles = {{0, 1, 2}};
+  EXPECT_THROW(ComputeMeshDistance(a, only_degenerate), CheckError);
+}
+
 TEST(MeshDistanceTest, MeshAgainstASubsetOfItself) {
   // A: the unit square in 20 x 20 cells; B: its triangles over x <= 0.5 (vertices compacted).
   const TriangleMesh a = FlatGrid(20, 0.0, 1.0, 2.0);
