@@ -26,8 +26,23 @@ check "demo --preset tiny" bash -c "'$BIN' demo --preset tiny --out '$TMP/demo' 
 echo "   (took $(( $(date +%s) - start )) s)"
 check "demo prints the table" grep -q "^| unet | [0-9.]* | 0\.[0-9]* |" "$TMP/demo.txt"
 check "demo prints the report path" grep -q "^wrote $TMP/demo/report/report.html" "$TMP/demo.txt"
-check "demo shows its stages" bash -c "grep -q '^== \[1/6\] simulate' '$TMP/demo.txt' && grep -q '^== \[6/6\] evaluate' '$TMP/demo.txt'"
-check "demo progress carries the stage" grep -q "\[4/6 train\] train" "$TMP/demo.err"
+check "demo shows its stages" bash -c "grep -q '^== \[1/7\] simulate' '$TMP/demo.txt' && grep -q '^== \[6/7\] evaluate' '$TMP/demo.txt' && grep -q '^== \[7/7\] reconstruct' '$TMP/demo.txt'"
+check "demo progress carries the stage" grep -q "\[4/7 train\] train" "$TMP/demo.err"
+check "demo prints the reconstruction" grep -Eq "^chair-turn reconstruction, true poses, mean distance to the true surface: raw [0-9.]+ mm, rgf [0-9.]+ mm, unet [0-9.]+ mm, hq [0-9.]+ mm$" "$TMP/demo.txt"
+check "demo: the fused meshes are near the truth, in the report" python3 -c "
+import json
+d = json.load(open('$TMP/demo/demo.json'))
+rows = {(r['method'], r['poses']): r for r in d['reconstruction']}
+assert set(rows) == {(m, p) for m in ('raw', 'rgf', 'unet') for p in ('true', 'tracked')} | {('hq', 'true')}, sorted(rows)
+for r in rows.values():
+    assert 0 < r['mean_to_truth_mm'] < 25, r
+assert rows[('hq', 'true')]['mean_to_truth_mm'] < rows[('raw', 'true')]['mean_to_truth_mm'], rows
+html = open('$TMP/demo/report/report.html').read()
+assert 'id=\"reconstruction\"' in html
+assert html.index('id=\"reconstruction\"') < html.index('<details><summary>Run settings')
+"
+check "demo reconstruction outputs" test -s "$TMP/demo/recon/recon.json" -a -s "$TMP/demo/recon/unet_true.ply" \
+  -a -s "$TMP/demo/recon/distance_to_truth.png" -a -s "$TMP/demo/recon-sim/seq000/truth/surface.ply"
 check "demo outputs" test -s "$TMP/demo/report/report.html" -a -s "$TMP/demo/report/report.json" \
   -a -s "$TMP/demo/model/model.json" -a -s "$TMP/demo/dataset/manifest.json" \
   -a -s "$TMP/demo/dataset-check.png" -a -s "$TMP/demo/sim/seq000/alignment-check.png" \

@@ -54,9 +54,15 @@ cv::Mat ColorBar(int height, int bar_width, int colormap, const std::string& top
   }
   cv::Mat bar;
   cv::applyColorMap(cv::repeat(ramp, 1, bar_width), bar, colormap);
+  const double font = std::max(0.35, height / 900.0);
+  // The panel is at least as wide as the labels at this font (tall bars have large labels).
+  for (const std::string& label : {top_label, bottom_label}) {
+    int baseline = 0;
+    const cv::Size text = cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, font, 1, &baseline);
+    label_width = std::max(label_width, text.width + 6);
+  }
   cv::Mat panel(height, bar_width + label_width + 6, CV_8UC3, cv::Scalar(32, 32, 32));
   bar.copyTo(panel(cv::Rect(4, 0, bar_width, height)));
-  const double font = std::max(0.35, height / 900.0);
   const int text_x = bar_width + 8;
   cv::putText(panel, top_label, cv::Point(text_x, static_cast<int>(14 * font / 0.35)),
               cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(240, 240, 240), 1, cv::LINE_AA);

@@ -22,7 +22,8 @@ cv::Mat ColorizeError(const cv::Mat& error, const cv::Mat& valid, double max_val
 // A vertical colour bar of OpenCV colour map `colormap` (cv::COLORMAP_TURBO for
 // ColorizeDepth's colours, INFERNO for the errors), `height` pixels high and `bar_width`
 // wide, highest value at the top, with the two labels beside it ("2.5 m" / "0.8 m") in a
-// dark panel `label_width` wide. CV_8UC3.
+// dark panel `label_width` wide, or wider where the labels need it (their font grows with
+// the height). CV_8UC3.
 cv::Mat ColorBar(int height, int bar_width, int colormap, const std::string& top_label,
                  const std::string& bottom_label, int label_width = 48);
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 #include "pairdepth/util/check.h"
 
@@ -93,6 +94,25 @@ TEST(PlotLines, DrawsTheSeriesInsideTheAxesAndTheMarker) {
   bad.x = {1, 2};
   bad.y = {1};
   EXPECT_THROW(PlotLines({bad}, options), CheckError);
+}
+
+}  // namespace
+}  // namespace pairdepth
+
+namespace pairdepth {
+namespace {
+
+// A tall bar has large labels: the panel grows so that "44 mm" is not cut off; a short one
+// keeps the width asked for.
+TEST(ColorBarTest, PanelFitsItsLabels) {
+  const cv::Mat tall = ColorBar(1170, 24, cv::COLORMAP_INFERNO, "44 mm", "0 mm", 56);
+  int baseline = 0;
+  const int text =
+      cv::getTextSize("44 mm", cv::FONT_HERSHEY_SIMPLEX, 1170 / 900.0, 1, &baseline).width;
+  EXPECT_GE(tall.cols, 24 + 8 + text);
+  const cv::Mat short_bar = ColorBar(200, 16, cv::COLORMAP_TURBO, "2.5 m", "0.8 m", 48);
+  EXPECT_EQ(short_bar.cols, 16 + 48 + 6);
+  EXPECT_EQ(short_bar.rows, 200);
 }
 
 }  // namespace

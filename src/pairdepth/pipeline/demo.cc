@@ -293,6 +293,9 @@ void PlanEvaluation(const DemoOptions& options, bool tiny, DemoPlan* plan) {
   // its tuning frames, at twice the cost. (Not so on real depth: docs/filters.md.)
   p.rgf_max_iterations = 8;
   p.baselines = {"raw", "bf", "jbf", "rgf"};
+  // The reconstruction's chair-turn take: 4 s as the paper's 90° turn (tiny: 2 s).
+  p.recon_seconds = tiny ? 2.0 : 4.0;
+  p.recon_frames = 7;
 }
 
 // Expected seconds of each stage on the 2-core development machine (docs/demo.md has
