@@ -19,7 +19,7 @@ if(PAIRDEPTH_BUILD_TESTS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:pairdepth>
                    ${PROJECT_SOURCE_DIR})
   set_tests_properties(exe/cli_test PROPERTIES LABELS "exe")
-  # pairdepth demo --preset tiny, end to end (about 2.5 minutes on 2 cores).
+  # pairdepth demo --preset tiny, end to end (about 3.5 minutes on 2 cores, then the temporal and resume checks).
   # Its report is then opened in headless Chromium; the first screen is kept as
   # build/test-artifacts/report_first_screen.png.
   add_test(NAME exe/demo_test

@@ -13,9 +13,9 @@ class DemoCommand : public Command {
   std::string Name() const override { return "demo"; }
   std::string Description() const override {
     return "Run the whole pipeline on simulated LQ/HQ pairs: simulate → align → build-dataset "
-           "→ train → denoise → eval, then print the table and the report's path (about 15 "
-           "min on a 2-core CPU; --preset tiny: about 3 min; --temporal adds the two-level model). "
-           "Rerun to resume after a stop";
+           "→ train → denoise → eval → reconstruct, then print the tables and the report's path "
+           "(about 15 min on a 2-core CPU; --preset tiny: about 3.5 min; --temporal adds the "
+           "two-level model). Rerun to resume after a stop";
   }
   void Register(CLI::App* app) override {
     app->add_option("--out", out_, "Demo folder (created; a rerun of the same demo resumes it)")
@@ -23,7 +23,7 @@ class DemoCommand : public Command {
     app->add_flag("--force", options_.force, "Start over in an existing demo folder");
     OptionsBinder& b = NewBinder(app);
     b.Add("preset", &options_.preset,
-          "default (10 takes of 6 s, ~14 min) or tiny (3 takes of 4 s, ~3 min)");
+          "default (10 takes of 6 s, ~15 min) or tiny (3 takes of 4 s, ~3.5 min)");
     b.Add("seed", &options_.seed, "Seed of the simulation, the folds and the training");
     b.Add("sequences", &options_.sequences, "Simulated takes (>= 3); 0 = the preset's");
     b.Add("seconds", &options_.seconds, "Length of each take, s; 0 = the preset's");

@@ -316,14 +316,16 @@ void EstimateStageSeconds(bool tiny, DemoPlan* plan) {
     train_s = 3.0 * unet_s + n * lq_frames / p.dataset.frame_stride * 0.1 + l_s + 15.0;
   }
   p.estimate_s = {
-      {"simulate", 1.5 * take_s * n + 2.0},
-      {"align", n * (2.0 + 0.17 * std::min<double>(p.align.frames, lq_frames))},
+      {"simulate", 1.3 * take_s * n + 2.0},
+      {"align", n * (2.0 + 0.15 * std::min<double>(p.align.frames, lq_frames))},
       {"build-dataset", n * lq_frames / p.dataset.frame_stride / (tiny ? 15.0 : 45.0) + 2.0},
       {"train", train_s},
       {"denoise", lq_frames * 0.12 + 3.0},
       {"eval",
        p.eval_frames * (tiny ? 1.7 : 2.2) * (p.temporal ? 1.05 : 1.0) + 5.0 * p.tune_frames + 5.0},
-      {"reconstruct", tiny ? 10.0 : 60.0},
+      // The chair-turn take's simulation (2.4 s a second of take), RGF on 7 frames and 7
+      // fusions and distances per mesh.
+      {"reconstruct", 2.4 * p.recon_seconds + (tiny ? 25.0 : 35.0)},
   };
   p.estimate_fixed.assign(p.estimate_s.size(), false);
   p.estimate_fixed[3] = p.train.time_limit_s > 0;

@@ -50,8 +50,8 @@
 namespace pairdepth {
 
 struct DemoOptions {
-  // "default": 10 takes of 6 s at the real sensor resolutions, about 13 minutes on a
-  // 2-core CPU; "tiny": 3 takes of 4 s and a short training, about 3 minutes (CI).
+  // "default": 10 takes of 6 s at the real sensor resolutions, about 15 minutes on a
+  // 2-core CPU; "tiny": 3 takes of 4 s and a short training, about 3.5 minutes (CI).
   std::string preset = "default";
   uint64_t seed = 1;
   // Overrides of the preset; 0 = the preset's value.

@@ -41,10 +41,11 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_EQ(full.rgf_max_iterations, 8);  // converged there on the simulated takes
   EXPECT_EQ(full.ToJson()["eval"]["rgf_max_iterations"], 8);
   EXPECT_EQ(full.ToJson()["eval"]["run_frames"], 8);
-  // The estimates add up to the "about 14 minutes" the docs promise (measured 13.7 on seed 2).
+  // The estimates add up to the "about 15 minutes" the docs promise (measured 13.3 without
+  // the reconstruction, which adds about 45 s).
   double total = 0;
   for (const auto& [stage, seconds] : full.estimate_s) total += seconds;
-  EXPECT_EQ(full.estimate_s.size(), 6u);
+  EXPECT_EQ(full.estimate_s.size(), 7u);
   EXPECT_GT(total, 10 * 60.0);
   EXPECT_LT(total, 15 * 60.0);
 
@@ -56,7 +57,7 @@ TEST(DemoPlan, PresetsAndOverrides) {
   EXPECT_EQ(tiny.train.steps, 160);
   total = 0;
   for (const auto& [stage, seconds] : tiny.estimate_s) total += seconds;
-  EXPECT_LT(total, 3 * 60.0);
+  EXPECT_LT(total, 3.5 * 60.0);
 
   options.sequences = 4;
   options.seconds = 3;

@@ -6,6 +6,7 @@
 #include <map>
 #include <opencv2/imgproc.hpp>
 
+#include "pairdepth/recon/testing.h"
 #include "pairdepth/util/testing.h"
 
 namespace pairdepth {
@@ -14,21 +15,8 @@ namespace {
 // A grid of nx x ny cells over [x0, x0 + sx] x [y0, y0 + sy] at height z(x, y).
 template <typename Height>
 TriangleMesh Grid(int nx, int ny, double x0, double y0, double sx, double sy, Height z) {
-  TriangleMesh mesh;
-  for (int j = 0; j <= ny; ++j) {
-    for (int i = 0; i <= nx; ++i) {
-      const double x = x0 + sx * i / nx, y = y0 + sy * j / ny;
-      mesh.vertices.emplace_back(x, y, z(x, y));
-    }
-  }
-  for (int j = 0; j < ny; ++j) {
-    for (int i = 0; i < nx; ++i) {
-      const int a = j * (nx + 1) + i, b = a + 1, c = a + nx + 1, d = c + 1;
-      mesh.triangles.emplace_back(a, b, d);
-      mesh.triangles.emplace_back(a, d, c);
-    }
-  }
-  return mesh;
+  return GridMesh(nx, ny, x0, x0 + sx, y0, y0 + sy,
+                  [&z](double x, double y) { return Eigen::Vector3d(x, y, z(x, y)); });
 }
 
 TriangleMesh FlatGrid(int n, double x0, double size, double z) {
@@ -68,15 +56,6 @@ TriangleMesh Sphere(double radius, int levels) {
   for (const Eigen::Vector3d& p : v) mesh.vertices.push_back(radius * p.normalized());
   mesh.triangles = f;
   return mesh;
-}
-
-TriangleMesh Join(const TriangleMesh& a, const TriangleMesh& b) {
-  TriangleMesh out = a;
-  const int offset = static_cast<int>(a.vertices.size());
-  out.vertices.insert(out.vertices.end(), b.vertices.begin(), b.vertices.end());
-  for (const Eigen::Vector3i& t : b.triangles)
-    out.triangles.push_back(t + Eigen::Vector3i::Constant(offset));
-  return out;
 }
 
 TriangleMesh Translated(TriangleMesh mesh, const Eigen::Vector3d& shift) {
@@ -201,8 +180,8 @@ TEST(MeshDistanceTest, MeshAgainstASubsetOfItself) {
 
 TEST(MeshDistanceTest, ShareBeyondAndOutliers) {
   // A: two equal patches, one 2 mm above the plane B, the other 50 mm above it.
-  const TriangleMesh a =
-      Join(FlatGrid(10, 0.0, 0.4, 0.002), Translated(FlatGrid(10, 0.0, 0.4, 0.050), {0.5, 0, 0}));
+  const TriangleMesh a = JoinMeshes(FlatGrid(10, 0.0, 0.4, 0.002),
+                                    Translated(FlatGrid(10, 0.0, 0.4, 0.050), {0.5, 0, 0}));
   const TriangleMesh b = FlatGrid(4, -0.5, 2.0, 0.0);
   const MeshDistanceResult r = ComputeMeshDistance(a, b);
   EXPECT_EQ(r.a_to_b.points, a.vertices.size());
@@ -231,7 +210,7 @@ TEST(MeshDistanceTest, AreaSamplingDoesNotDependOnTheTriangulation) {
   auto flat = [](double, double) { return 0.0; };
   const TriangleMesh coarse = Grid(2, 2, 0.0, 0.0, 1.0, 1.0, flat);
   const TriangleMesh fine =
-      Join(Grid(40, 80, 0.0, 0.0, 0.5, 1.0, flat), Grid(1, 2, 0.5, 0.0, 0.5, 1.0, flat));
+      JoinMeshes(Grid(40, 80, 0.0, 0.0, 0.5, 1.0, flat), Grid(1, 2, 0.5, 0.0, 0.5, 1.0, flat));
   EXPECT_NEAR(coarse.Area(), fine.Area(), 1e-12);
   // B: a slope, so the distance grows with x: 0.1 + 0.1 x (over the plane's normal length).
   const TriangleMesh b =

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "pairdepth/recon/testing.h"
 #include "pairdepth/util/testing.h"
 
 namespace pairdepth {
@@ -12,20 +13,7 @@ namespace {
 // A grid of n x n cells over [x0, x1] x [y0, y1] at the points f(x, y).
 template <typename Surface>
 TriangleMesh Patch(int n, double x0, double x1, double y0, double y1, Surface f) {
-  TriangleMesh mesh;
-  for (int j = 0; j <= n; ++j) {
-    for (int i = 0; i <= n; ++i) {
-      mesh.vertices.push_back(f(x0 + (x1 - x0) * i / n, y0 + (y1 - y0) * j / n));
-    }
-  }
-  for (int j = 0; j < n; ++j) {
-    for (int i = 0; i < n; ++i) {
-      const int a = j * (n + 1) + i, b = a + 1, c = a + n + 1, d = c + 1;
-      mesh.triangles.emplace_back(a, b, d);
-      mesh.triangles.emplace_back(a, d, c);
-    }
-  }
-  return mesh;
+  return GridMesh(n, n, x0, x1, y0, y1, f);
 }
 
 TriangleMesh PlaneAt(double z, double half, int n = 4) {
@@ -47,15 +35,6 @@ TriangleMesh Box(const Eigen::Vector3d& low, const Eigen::Vector3d& high) {
     mesh.triangles.emplace_back(q[0], q[2], q[3]);
   }
   return mesh;
-}
-
-TriangleMesh Join(const TriangleMesh& a, const TriangleMesh& b) {
-  TriangleMesh out = a;
-  const int offset = static_cast<int>(a.vertices.size());
-  out.vertices.insert(out.vertices.end(), b.vertices.begin(), b.vertices.end());
-  for (const Eigen::Vector3i& t : b.triangles)
-    out.triangles.push_back(t + Eigen::Vector3i::Constant(offset));
-  return out;
 }
 
 const PinholeCamera kCamera = PinholeCamera::FromIntrinsics(640, 480, 500.0, 500.0, 319.5, 239.5);
@@ -116,7 +95,8 @@ TEST(RenderMeshDepthTest, DepthIsPerspectiveCorrectOnASlantedPlane) {
 TEST(RenderMeshDepthTest, BoxInFrontOfAPlaneOccludesIt) {
   const TriangleMesh plane = PlaneAt(1.5, 1.0);
   const TriangleMesh box = Box({-0.1, -0.1, 0.9}, {0.1, 0.1, 1.1});
-  for (const TriangleMesh& scene : {Join(plane, box), Join(box, plane)}) {  // either order
+  for (const TriangleMesh& scene :
+       {JoinMeshes(plane, box), JoinMeshes(box, plane)}) {  // either order
     const cv::Mat depth = RenderMeshDepth(scene, kCamera, Rigid3d::Identity());
     EXPECT_NEAR(DepthAt(depth, 320, 240), 0.9, 1e-3);  // the box's front face
     EXPECT_NEAR(DepthAt(depth, 360, 240), 0.9, 1e-3);  // x = 0.07 at z = 0.9: on the box

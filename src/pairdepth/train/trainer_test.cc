@@ -34,6 +34,13 @@ class TrainerTest : public ::testing::Test {
   }
   static void TearDownTestSuite() { delete dir_; }
 
+  // Every sample of the test dataset, decoded.
+  static SampleStore AllSamples(const DatasetManifest& manifest) {
+    std::vector<const DatasetSample*> samples;
+    for (const DatasetSample& s : manifest.samples) samples.push_back(&s);
+    return SampleStore(Dataset(), &manifest, samples, 1ull << 30);
+  }
+
   static TrainOptions Small() {
     TrainOptions o;
     o.architecture.width = 4;
@@ -176,9 +183,7 @@ TEST_F(TrainerTest, CropsAreFlippedUnlessTurnedOff) {
   EXPECT_EQ(unflipped.ToJson()["flip"], false);
 
   const DatasetManifest manifest = ReadManifest(Dataset());
-  std::vector<const DatasetSample*> samples;
-  for (const DatasetSample& s : manifest.samples) samples.push_back(&s);
-  const SampleStore store(Dataset(), &manifest, samples, 1ull << 30);
+  const SampleStore store = AllSamples(manifest);
   CropOptions options;
   options.crop = 32;
   options.batch = 16;
@@ -212,9 +217,7 @@ TEST_F(TrainerTest, ColorJitterScalesEachCropsChannels) {
   EXPECT_TRUE(Contains(InputErrorMessage([&] { jittered_options.Check(); }), "--color-jitter"));
 
   const DatasetManifest manifest = ReadManifest(Dataset());
-  std::vector<const DatasetSample*> samples;
-  for (const DatasetSample& s : manifest.samples) samples.push_back(&s);
-  const SampleStore store(Dataset(), &manifest, samples, 1ull << 30);
+  const SampleStore store = AllSamples(manifest);
   CropOptions options;
   options.crop = 32;
   options.batch = 1;
