@@ -68,7 +68,8 @@ for a in d['alignments']:
 "
 mkdir -p "$ARTIFACTS"
 check "report in a real browser" "$SOURCE/scripts/check_report_in_browser" \
-  "$TMP/demo/report/report.html" "$ARTIFACTS/report_first_screen.png" --width 1280 --height 800
+  "$TMP/demo/report/report.html" "$ARTIFACTS/report_first_screen.png" --width 1280 --height 800 \
+  --section reconstruction "$ARTIFACTS/report_reconstruction.png"
 check "demo rerun resumes" bash -c "'$BIN' demo --preset tiny --out '$TMP/demo' > '$TMP/demo2.txt' 2>&1 && grep -q '^resuming the demo' '$TMP/demo2.txt' && grep -q '(aligned before)' '$TMP/demo2.txt' && grep -q '^| unet |' '$TMP/demo2.txt'"
 check "demo refuses other settings" bash -c "! '$BIN' demo --preset tiny --seed 2 --out '$TMP/demo' > '$TMP/demo3.txt' 2>&1 && grep -q 'holds a demo run with other settings' '$TMP/demo3.txt'"
 mkdir -p "$TMP/mine" && echo precious > "$TMP/mine/notes.txt"
