@@ -32,18 +32,6 @@ using namespace pairdepth;
 
 namespace {
 
-std::vector<FilterParams> FiltersFromReport(const fs::path& report) {
-  const Json json = ReadJsonFile(report);
-  std::vector<FilterParams> filters;
-  for (const Json& method : json.at("methods")) {
-    const std::string name = method.value("name", "");
-    if (name != "bf" && name != "jbf" && name != "rgf") continue;
-    filters.push_back(ParseFilterParamsJson(method.at("info").at("params"), report.string()));
-  }
-  if (filters.empty()) THROW_INPUT_ERROR << report.string() << ": no tuned filter in the report";
-  return filters;
-}
-
 // Each filter tuned on every 6th LQ frame of the take that is not fused, against its clean
 // depth, inside the subject's mask.
 std::vector<FilterParams> TuneOnTake(const fs::path& take, int fused_frames) {
@@ -113,8 +101,9 @@ int main(int argc, char** argv) {
     options.track = !no_track;
     options.out = out;
     options.force = force;
-    options.filters =
-        filters_from.empty() ? TuneOnTake(take, frames) : FiltersFromReport(filters_from);
+    options.filters = filters_from.empty()
+                          ? TuneOnTake(take, frames)
+                          : TunedFiltersFromReport(filters_from, {"bf", "jbf", "rgf"});
     const ReconExperimentResult result = RunReconExperiment(options);
     std::printf("chair-turn take %s, %d frames fused (", take.string().c_str(), frames);
     for (size_t k = 0; k < result.frames.size(); ++k) {

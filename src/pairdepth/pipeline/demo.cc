@@ -662,19 +662,6 @@ bool EvalStage(const DemoPlan& plan, const DemoPaths& paths, const Json& plan_js
   return true;
 }
 
-// The tuned filter of the evaluation's report to fuse beside the UNet: RGF, the best of
-// the three on the demo's takes (the report's parameters, tuned on P1+P2).
-std::vector<FilterParams> ReportFilters(const fs::path& report_json) {
-  const Json report = ReadJsonFile(report_json);
-  std::vector<FilterParams> filters;
-  for (const Json& m : report.at("methods")) {
-    if (m.value("name", "") == "rgf") {
-      filters.push_back(ParseFilterParamsJson(m.at("info").at("params"), report_json.string()));
-    }
-  }
-  return filters;
-}
-
 // Stage 7: the paper's section 6 on a chair-turn take (pipeline/recon_experiment.h): raw,
 // RGF and the UNet (and the stack) fused, with true and tracked poses; the report gains
 // the section. Meshes are not digested: Open3D's threaded reductions (ICP, the TSDF) are
@@ -694,7 +681,8 @@ bool ReconstructStage(const DemoPlan& plan, const DemoPaths& paths) {
     r.take = paths.recon_sim / SimulatedSequenceName(0);
     r.model = paths.model;
     if (plan.temporal) r.stack = paths.models;
-    r.filters = ReportFilters(paths.report / "report.json");
+    // RGF, the best of the tuned filters on the demo's takes (tuned on P1+P2).
+    r.filters = TunedFiltersFromReport(paths.report / "report.json", {"rgf"});
     r.frames = plan.recon_frames;
     r.out = paths.recon;
     r.force = true;  // a partial folder of an interrupted run

@@ -147,6 +147,10 @@ MethodFrames HqMethodFrames(const ChairTurnTake& take, const ReconExperimentOpti
   box.min() -= Eigen::Vector3d::Constant(0.1);
   box.max() += Eigen::Vector3d::Constant(0.1);
   const std::vector<ClockFrame>& hq = take.truth.hq_frames;
+  // The candidate pixels of every frame, measured against the true surface in one query
+  // (one Embree scene of the 250k-triangle surface instead of one per frame).
+  std::vector<Eigen::Vector3d> points;
+  std::vector<std::pair<size_t, cv::Point>> pixels;  // frame, pixel
   for (size_t i : take.chosen) {
     const double t = take.truth.lq_frames[i].capture_time_s;
     size_t best = 0;
@@ -161,8 +165,6 @@ MethodFrames HqMethodFrames(const ChairTurnTake& take, const ReconExperimentOpti
     f.timestamp_s = take.hq.frames()[best].timestamp_s;
     f.depth_m = take.hq.ReadDepthMeters(best);
     f.mask = cv::Mat::zeros(f.depth_m.size(), CV_8UC1);
-    std::vector<Eigen::Vector3d> points;
-    std::vector<cv::Point> pixels;
     for (int v = 0; v < f.depth_m.rows; ++v) {
       for (int u = 0; u < f.depth_m.cols; ++u) {
         const float z = f.depth_m.at<float>(v, u);
@@ -170,15 +172,17 @@ MethodFrames HqMethodFrames(const ChairTurnTake& take, const ReconExperimentOpti
         const Eigen::Vector3d p = subject_from_hq * m.camera.Unproject(Eigen::Vector2d(u, v), z);
         if (!box.contains(p)) continue;
         points.push_back(p);
-        pixels.emplace_back(u, v);
+        pixels.push_back({m.frames.size(), cv::Point(u, v)});
       }
-    }
-    const std::vector<double> distance = PointsToSurfaceDistance(points, take.surface);
-    for (size_t k = 0; k < pixels.size(); ++k) {
-      if (distance[k] <= kHqMaskDistanceM) f.mask.at<uint8_t>(pixels[k]) = 255;
     }
     m.frames.push_back(f);
     m.subject_from_camera.push_back(subject_from_hq);
+  }
+  const std::vector<double> distance = PointsToSurfaceDistance(points, take.surface);
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    if (distance[k] <= kHqMaskDistanceM) {
+      m.frames[pixels[k].first].mask.at<uint8_t>(pixels[k].second) = 255;
+    }
   }
   return m;
 }
@@ -323,6 +327,25 @@ ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options) 
     staged->Commit();
   }
   return result;
+}
+
+std::vector<FilterParams> TunedFiltersFromReport(const fs::path& report_json,
+                                                 const std::vector<std::string>& names) {
+  const Json report = ReadJsonFile(report_json);
+  std::vector<FilterParams> filters;
+  try {
+    for (const Json& m : report.at("methods")) {
+      const std::string name = m.value("name", "");
+      if (std::find(names.begin(), names.end(), name) == names.end()) continue;
+      filters.push_back(ParseFilterParamsJson(m.at("info").at("params"), report_json.string()));
+    }
+  } catch (const Json::exception& e) {
+    THROW_INPUT_ERROR << report_json.string() << ": " << e.what();
+  }
+  if (filters.empty()) {
+    THROW_INPUT_ERROR << report_json.string() << ": no tuned filter in the report";
+  }
+  return filters;
 }
 
 std::string ReconTableMarkdown(const ReconExperimentResult& result) {

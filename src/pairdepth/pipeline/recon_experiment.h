@@ -63,6 +63,12 @@ struct ReconExperimentResult {
 // loaded; an existing `out` is refused without options.force. `out` is written staged.
 ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options);
 
+// The tuned parameters of the filters named in `names` ("bf", "jbf", "rgf") from a
+// `pairdepth eval` report.json, in the report's order. InputError naming the file when
+// none of them is there.
+std::vector<FilterParams> TunedFiltersFromReport(const std::filesystem::path& report_json,
+                                                 const std::vector<std::string>& names);
+
 // The table as Markdown (mm), one row per mesh.
 std::string ReconTableMarkdown(const ReconExperimentResult& result);
 Json ReconExperimentToJson(const ReconExperimentResult& result);
