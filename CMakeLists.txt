@@ -42,7 +42,7 @@ endif()
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video ximgproc)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d video ximgproc dnn)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -59,6 +59,10 @@ include(cmake/Rosbag.cmake)
 # Open3D (Debian libopen3d-dev) for TSDF fusion, odometry and mesh distances; only recon/
 # links it.
 find_package(Open3D REQUIRED)
+# ONNX (Debian libonnx-dev 1.12: the protobuf classes and onnx::checker) for `pairdepth
+# export`; only deploy/ links it.
+find_package(Protobuf REQUIRED)  # ONNX's targets link protobuf::libprotobuf
+find_package(ONNX REQUIRED)
 
 if(PAIRDEPTH_BUILD_TESTS)
   find_package(GTest REQUIRED)

@@ -51,5 +51,6 @@ std::unique_ptr<Command> MakeEvalCommand();
 std::unique_ptr<Command> MakeDemoCommand();
 std::unique_ptr<Command> MakeMeshDistanceCommand();
 std::unique_ptr<Command> MakeFuseCommand();
+std::unique_ptr<Command> MakeExportCommand();
 
 }  // namespace pairdepth

@@ -58,6 +58,7 @@ int Main(int argc, char** argv) {
   commands.push_back(MakeDemoCommand());
   commands.push_back(MakeMeshDistanceCommand());
   commands.push_back(MakeFuseCommand());
+  commands.push_back(MakeExportCommand());
   std::vector<CLI::App*> subcommands;
   for (auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command->Name(), command->Description());

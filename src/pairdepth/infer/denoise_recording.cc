@@ -57,15 +57,6 @@ MaskSettings ResolveMaskSettings(const MaskSettings& model_mask, const std::stri
 
 namespace {
 
-// One frame between reading and writing.
-struct Slot {
-  cv::Mat color_view;  // colour in the depth view (network input)
-  cv::Mat color;       // as read, for writing when it is not copied
-  cv::Mat depth_m;
-  cv::Mat mask;
-  cv::Mat denoised_m;
-};
-
 fs::path MaskFileOrThrow(const fs::path& mask_dir, const Recording& in, size_t i) {
   const fs::path depth_file = in.DepthFileName(i);
   const fs::path file = FindMaskFile(mask_dir, depth_file);
@@ -76,8 +67,10 @@ fs::path MaskFileOrThrow(const fs::path& mask_dir, const Recording& in, size_t i
   return file;
 }
 
-cv::Mat MakeMask(const MaskSettings& settings, const fs::path& mask_dir, const Recording& in,
-                 size_t i, const cv::Mat& depth_m) {
+}  // namespace
+
+cv::Mat MakeFrameMask(const MaskSettings& settings, const fs::path& mask_dir, const Recording& in,
+                      size_t i, const cv::Mat& depth_m) {
   switch (settings.source) {
     case MaskSource::kNone:
       return cv::Mat(depth_m.size(), CV_8UC1, cv::Scalar(255));
@@ -88,6 +81,17 @@ cv::Mat MakeMask(const MaskSettings& settings, const fs::path& mask_dir, const R
   }
   return cv::Mat();
 }
+
+namespace {
+
+// One frame between reading and writing.
+struct Slot {
+  cv::Mat color_view;  // colour in the depth view (network input)
+  cv::Mat color;       // as read, for writing when it is not copied
+  cv::Mat depth_m;
+  cv::Mat mask;
+  cv::Mat denoised_m;
+};
 
 }  // namespace
 
@@ -170,7 +174,7 @@ void ReadSlots(const FrameIo& io, size_t begin, size_t end, std::vector<Slot>* s
     if (io.loop.color_view) s.color_view = io.color_view.InDepthView(frame.color, frame.depth_m);
     if (!io.copy_color) s.color = frame.color;
     if (io.loop.masks) {
-      s.mask = MakeMask(io.mask, io.mask_dir, io.in, i, frame.depth_m);
+      s.mask = MakeFrameMask(io.mask, io.mask_dir, io.in, i, frame.depth_m);
       (*mask_share)[i] = MaskShare(s.mask);
     } else {
       (*mask_share)[i] = 1.0;

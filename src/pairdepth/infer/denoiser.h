@@ -77,6 +77,12 @@ class Denoiser {
 MaskSettings ResolveMaskSettings(const MaskSettings& model_mask, const std::string& mask_flag,
                                  const std::filesystem::path& mask_dir);
 
+// The mask of frame i of `in` as `settings` make it (what DenoiseRecording feeds the
+// network): all 255 for none, DepthRangeMask of the frame's depth for range, the folder's
+// PNG named like the depth file for folder (InputError naming the folder when it lacks one).
+cv::Mat MakeFrameMask(const MaskSettings& settings, const std::filesystem::path& mask_dir,
+                      const Recording& in, size_t i, const cv::Mat& depth_m);
+
 struct DenoiseOptions {
   std::filesystem::path model;  // the model folder
   DenoiserOptions denoiser;
