@@ -47,3 +47,7 @@ target_link_libraries(bench_fusion PRIVATE pairdepth_recon pairdepth_sim CLI11::
 # The paper's reconstruction experiment (section 6) on a simulated chair-turn take.
 add_executable(eval_recon eval_recon.cc)
 target_link_libraries(eval_recon PRIVATE pairdepth_pipeline pairdepth_filters pairdepth_sim CLI11::CLI11 pairdepth_warnings)
+
+# Exported ONNX models in OpenCV DNN next to LibTorch: ms/frame for U and U+L, sizes FP32/FP16.
+add_executable(bench_export bench_export.cc)
+target_link_libraries(bench_export PRIVATE pairdepth_deploy pairdepth_infer pairdepth_nn torch CLI11::CLI11 pairdepth_warnings)

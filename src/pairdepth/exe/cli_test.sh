@@ -37,7 +37,7 @@ json_value() {  # json_value FILE KEY -> the number/string after "KEY":
 
 # --help on the tool and on every command.
 check "help" "$BIN" --help >/dev/null
-for cmd in info convert simulate align build-dataset filter train denoise eval demo fuse; do
+for cmd in info convert simulate align build-dataset filter train denoise eval demo fuse export; do
   check "$cmd --help" bash -c "'$BIN' $cmd --help | grep -q Usage"
 done
 check "version" bash -c "'$BIN' --version | grep -Eq '^[0-9]+\.[0-9]+'"
@@ -270,6 +270,33 @@ expect_error "train no overwrite" "model already exists; pass --force" train --d
 expect_error "train resume without a run" "--resume: no unfinished run" train --dataset "$TMP/ds" --out "$TMP/model2" --resume
 expect_error "train on the test fold" "Ptest is the test fold" train --dataset "$TMP/ds" --out "$TMP/model2" --folds Ptest
 expect_error "train without a dataset" "manifest.json: not found" train --dataset "$TMP/nothing" --out "$TMP/model2"
+# export: the trained model to ONNX (dynamic size), run by OpenCV DNN over the LQ take
+# with the masks it was trained with and compared with LibTorch; FP16 at a fixed size is
+# about half the file; every refusal is one line and leaves no file.
+check "export --check" bash -c "'$BIN' --quiet export --model '$TMP/model' --out '$TMP/model.onnx' --check '$P/lq' --mask-dir '$P/truth/mask' --check-frames 3 > '$TMP/export.txt'"
+check "export check within 0.1 mm" python3 -c "
+import re
+t = open('$TMP/export.txt').read()
+d = float(re.search(r'check over 3 frames of .*: largest \|OpenCV DNN - LibTorch\| ([0-9.]+) mm', t).group(1))
+assert d <= 0.1, t
+assert re.search(r'^wrote .*model.onnx \([0-9.]+ MB\)$', t, re.M), t"
+check "export carries its metadata" bash -c "grep -aq opencv_dnn_check '$TMP/model.onnx' && grep -aq validation_rmse_mm '$TMP/model.onnx' && grep -aq pairdepth_version '$TMP/model.onnx'"
+check "export --fp16" bash -c "'$BIN' --quiet export --model '$TMP/model' --out '$TMP/model16.onnx' --fp16 --height 120 --width 160 > /dev/null"
+check "fp16 is about half" python3 -c "
+import os
+r = os.path.getsize('$TMP/model16.onnx') / os.path.getsize('$TMP/model.onnx')
+assert 0.3 < r < 0.65, r"
+expect_error "export no overwrite" "model.onnx already exists; pass --force" export --model "$TMP/model" --out "$TMP/model.onnx"
+expect_error "export missing model" "nothing: model folder not found" export --model "$TMP/nothing" --out "$TMP/x.onnx"
+expect_error "export damaged model" "model.json" export --model "$TMP/ds" --out "$TMP/x.onnx"
+expect_error "export not .onnx" "--out .*x.pt: expected a file name ending in .onnx" export --model "$TMP/model" --out "$TMP/x.pt"
+expect_error "export half a size" "--height 10 --width 0: give both" export --model "$TMP/model" --height 10 --out "$TMP/x.onnx"
+expect_error "export temporal single" "--temporal needs a stack folder" export --model "$TMP/model" --temporal --out "$TMP/x.onnx"
+expect_error "export bad opset" "--opset 11: pairdepth exports opsets 13 to 17" export --model "$TMP/model" --opset 11 --out "$TMP/x.onnx"
+expect_error "export check of another size" "its depth frames are 480x640, the export.s fixed size is 40x40" export --model "$TMP/model" --height 40 --width 40 --check "$P/lq" --mask-dir "$P/truth/mask" --out "$TMP/x.onnx"
+expect_error "export check options alone" "--check-frames, --mask and --mask-dir: only used with --check REC" export --model "$TMP/model" --check-frames 2 --out "$TMP/x.onnx"
+expect_error "export check missing masks" "--mask folder .*: pass --mask-dir DIR" export --model "$TMP/model" --check "$P/lq" --out "$TMP/x.onnx"
+check "no export output after refusals" test ! -e "$TMP/x.onnx" -a ! -e "$TMP/x.pt"
 # The two-level stack: this one-take dataset (all P1) cannot be stacked; the refusals name
 # the stage, the folds and the missing pieces (train/temporal_trainer_test runs the stack).
 expect_error "train bad stage" "--stage 'bogus': expected unet, unets, predict" train --stage bogus --dataset "$TMP/ds" --out "$TMP/stack"

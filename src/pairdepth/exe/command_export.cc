@@ -97,16 +97,17 @@ class ExportCommand : public Command {
     if (!check_.empty()) {  // before the export: fail fast
       reader_options_.Check();
       recording = std::make_unique<Recording>(OpenRecording(check_, reader_options_));
+      const PinholeCamera& depth = recording->metadata().depth_camera;
+      if (options_.height > 0 &&
+          (depth.height != options_.height || depth.width != options_.width)) {
+        THROW_INPUT_ERROR << "--check " << check_ << ": its depth frames are " << depth.height
+                          << "x" << depth.width << ", the export's fixed size is "
+                          << options_.height << "x" << options_.width
+                          << " (export at the recording's size, or --dynamic)";
+      }
     }
 
     OnnxExport exported = BuildOnnxExport(options_);
-    Print("exported %s%s: %d nodes, %lld parameters (BatchNorm folded), opset %d, %s, %s\n",
-          model_.c_str(), options_.temporal ? " (U -> L streaming step)" : "",
-          exported.model.graph().node_size(), static_cast<long long>(exported.parameters),
-          options_.opset, options_.fp16 ? "fp16" : "fp32",
-          options_.height > 0
-              ? (std::to_string(options_.height) + "x" + std::to_string(options_.width)).c_str()
-              : "dynamic size");
     if (recording) {
       check_options_.model = model_;
       check_options_.temporal = options_.temporal;
@@ -138,6 +139,13 @@ class ExportCommand : public Command {
       record["recording"] = fs::absolute(check_).lexically_normal().string();
       entry->set_value(record.dump());
     }
+    Print("exported %s%s: %d nodes, %lld parameters (BatchNorm folded), opset %d, %s, %s\n",
+          model_.c_str(), options_.temporal ? " (U -> L streaming step)" : "",
+          exported.model.graph().node_size(), static_cast<long long>(exported.parameters),
+          options_.opset, options_.fp16 ? "fp16" : "fp32",
+          options_.height > 0
+              ? (std::to_string(options_.height) + "x" + std::to_string(options_.width)).c_str()
+              : "dynamic size");
     for (const fs::path& file : WriteOnnxExport(exported, out, force_)) {
       Print("wrote %s (%.2f MB)\n", file.c_str(), static_cast<double>(fs::file_size(file)) / 1e6);
     }
