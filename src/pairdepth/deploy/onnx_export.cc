@@ -37,7 +37,6 @@ void ExportOptions::Check() const {
   if (height > 8192 || width > 8192) {
     THROW_INPUT_ERROR << "--height/--width: at most 8192, got " << height << "x" << width;
   }
-  if (batch < 1 || batch > 64) THROW_INPUT_ERROR << "--batch: need 1..64, got " << batch;
   if (opset < 13 || opset > 17) {
     THROW_INPUT_ERROR << "--opset " << opset << ": pairdepth exports opsets 13 to 17";
   }
@@ -333,7 +332,7 @@ struct FrameTensors {
 FrameTensors DeclareFrameInputs(OnnxGraphBuilder& b, Emitter& e, const ExportOptions& options,
                                 bool mask_input) {
   const bool fixed = options.height > 0;
-  const OnnxDim n = fixed ? OnnxDim(int64_t{options.batch}) : OnnxDim("N");
+  const OnnxDim n = fixed ? OnnxDim(int64_t{1}) : OnnxDim("N");
   const OnnxDim h = fixed ? OnnxDim(int64_t{options.height}) : OnnxDim("H");
   const OnnxDim w = fixed ? OnnxDim(int64_t{options.width}) : OnnxDim("W");
   FrameTensors f;
@@ -478,10 +477,9 @@ std::map<std::string, std::string> BaseMetadata(const ModelRecord& record, const
   m["depth_unit"] = "metres (input and output); 0 = no depth";
   m["color"] = "RGB in [0, 1], NCHW, registered to the LQ depth view";
   m["mask"] = MaskSettingsToJson(mask).dump();
-  m["input_size"] = o.height > 0
-                        ? "fixed " + std::to_string(o.height) + "x" + std::to_string(o.width) +
-                              " (HxW), batch " + std::to_string(o.batch)
-                        : "dynamic: any N, H, W up to 8192 (padded inside the graph)";
+  m["input_size"] = o.height > 0 ? "fixed " + std::to_string(o.height) + "x" +
+                                       std::to_string(o.width) + " (HxW), batch 1"
+                                 : "dynamic: any N, H, W up to 8192 (padded inside the graph)";
   m["precision"] =
       o.fp16 ? "fp16 weights and network body; fp32 inputs, outputs, hole fill" : "fp32";
   return m;
@@ -491,7 +489,7 @@ void DeclareDepthOutputs(OnnxGraphBuilder& b, Emitter& e, const FrameTensors& f,
                          const std::string& depth, bool mask_input, const ExportOptions& options,
                          const std::string& prefix) {
   const bool fixed = options.height > 0;
-  const OnnxDim n = fixed ? OnnxDim(int64_t{options.batch}) : OnnxDim("N");
+  const OnnxDim n = fixed ? OnnxDim(int64_t{1}) : OnnxDim("N");
   const OnnxDim h = fixed ? OnnxDim(int64_t{options.height}) : OnnxDim("H");
   const OnnxDim w = fixed ? OnnxDim(int64_t{options.width}) : OnnxDim("W");
   // denoise: nan_to_num, then 0 where <= 0 (and outside the mask).
@@ -567,7 +565,7 @@ OnnxExport ExportStack(const ExportOptions& options) {
   FrameTensors f = DeclareFrameInputs(b, e, options, mask_input);
   e.MakePyramid(f.ones, f.size);
   const bool fixed = options.height > 0;
-  const OnnxDim n = fixed ? OnnxDim(int64_t{options.batch}) : OnnxDim("N");
+  const OnnxDim n = fixed ? OnnxDim(int64_t{1}) : OnnxDim("N");
   const int64_t multiple = lo.PadMultiple();
   // The padded frame size of L, for the state's dims.
   const int64_t hp = fixed ? (options.height + multiple - 1) / multiple * multiple : -1;

@@ -51,9 +51,8 @@ struct ExportOptions {
   std::filesystem::path model;  // a model folder, or a stack folder
   bool temporal = false;        // the stack: U followed by one step of L
   int opset = kDefaultOnnxOpset;
-  int height = 0, width = 0;  // a fixed size, both > 0; both 0 = dynamic
+  int height = 0, width = 0;  // a fixed size (batch 1), both > 0; both 0 = dynamic (N too)
   bool fp16 = false;
-  int batch = 1;  // a fixed export's N (a dynamic one's is symbolic)
   void Check() const;
 };
 

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cstring>
 #include <opencv2/imgproc.hpp>
 
 #include "pairdepth/deploy/export_check.h"
@@ -184,6 +185,12 @@ TEST_F(OnnxExportTest, FixedAndDynamicUNetMatchLibTorchInOpenCvDnn) {
   EXPECT_FALSE(meta.at("pairdepth_version").empty());
   // A fixed export refuses frames of another size, by name.
   EXPECT_THROW(OnnxInputShapes(a.model, a.stream, 1, 30, 41), InputError);
+
+  // Batches: standard ONNX broadcasting over a symbolic N. OpenCV DNN 4.6 cannot broadcast
+  // at N > 1, so a batch of 2 is checked by strict shape inference on the pinned graph.
+  const onnx::ModelProto two = SpecializeInputShapes(
+      d.model, {{"depth", {2, 1, 29, 41}}, {"color", {2, 3, 29, 41}}, {"mask", {2, 1, 29, 41}}});
+  CheckOnnxModel(two, "batch of 2");
 }
 
 TEST_F(OnnxExportTest, ModelWithoutMaskAndOldPlainFillExportWithTheirOwnInputs) {
@@ -245,7 +252,9 @@ TEST_F(OnnxExportTest, StackStepStreamsLikeDenoiseTemporalOverARecording) {
   ExportOptions o;
   o.model = stack;
   o.temporal = true;
-  for (bool dynamic : {false, true}) {
+  for (const char* variant : {"fixed", "dynamic", "fp16"}) {
+    const bool dynamic = std::string(variant) == "dynamic";
+    o.fp16 = std::string(variant) == "fp16";
     o.height = dynamic ? 0 : rec.metadata().depth_camera.height;
     o.width = dynamic ? 0 : rec.metadata().depth_camera.width;
     const OnnxExport e = BuildOnnxExport(o);
@@ -260,8 +269,9 @@ TEST_F(OnnxExportTest, StackStepStreamsLikeDenoiseTemporalOverARecording) {
     const ExportCheckReport r = CheckOnnxExport(e.model, e.stream, rec, c);
     EXPECT_EQ(r.frames, 10u);
     EXPECT_EQ(r.streams, 1u);
-    EXPECT_LE(r.max_abs_diff_mm, 0.1) << (dynamic ? "dynamic" : "fixed");
-    EXPECT_LE(r.max_first_level_diff_mm, 0.1);
+    const double tolerance_mm = 1e3 * (o.fp16 ? kFp16ToleranceM : kFp32ToleranceM);
+    EXPECT_LE(r.max_abs_diff_mm, tolerance_mm) << variant;
+    EXPECT_LE(r.max_first_level_diff_mm, tolerance_mm) << variant;
     EXPECT_GT(r.mean_abs_diff_mm, 0.0);  // the runtimes differ by rounding, not by nothing
   }
 }

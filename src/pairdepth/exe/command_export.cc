@@ -49,7 +49,6 @@ class ExportCommand : public Command {
     b.Add("opset", &options_.opset, "ONNX opset, 13 to 17");
     b.Add("height", &options_.height, "A fixed input height (with --width); default: dynamic");
     b.Add("width", &options_.width, "A fixed input width (with --height)");
-    b.Add("batch", &options_.batch, "A fixed export's batch size (a dynamic one's is symbolic)");
     b.Add("dynamic", &dynamic_,
           "Symbolic N, H, W (the default when no size is given; frames up to 8192 px a side)");
     b.Add("fp16", &options_.fp16,
@@ -70,10 +69,6 @@ class ExportCommand : public Command {
   int Run() override {
     if (dynamic_ && (options_.height > 0 || options_.width > 0)) {
       THROW_INPUT_ERROR << "--dynamic and --height/--width: choose one";
-    }
-    if (!dynamic_ && options_.batch != 1 && options_.height == 0) {
-      THROW_INPUT_ERROR << "--batch: only for a fixed size (--height/--width); a dynamic "
-                           "export's batch is symbolic";
     }
     options_.model = model_;
     options_.Check();
