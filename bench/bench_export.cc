@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_stack.h"
 #include "bench_util.h"
 #include "pairdepth/deploy/onnx_export.h"
 #include "pairdepth/deploy/onnx_runtime.h"
@@ -38,54 +39,24 @@ using pairdepth::bench::UpperMedian;
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-void Perturb(torch::nn::Module& m) {
-  torch::NoGradGuard no_grad;
-  for (auto& p : m.parameters()) p.add_(0.02 * torch::randn_like(p));
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app("Exported ONNX models in OpenCV DNN next to LibTorch");
-  std::string models;
-  int frames = 10, threads = 2, width = 640, height = 480;
-  app.add_option("--models", models, "A stack folder (train --stage all); default: random");
-  app.add_option("--frames", frames, "Frames timed in each runtime (after one warm-up frame)");
-  app.add_option("--threads", threads, "Threads of both runtimes");
-  app.add_option("--width", width, "Frame width");
-  app.add_option("--height", height, "Frame height");
+  pairdepth::bench::StackBenchArgs args;
+  args.frames = 10;
+  pairdepth::bench::AddStackBenchOptions(app, &args);
   CLI11_PARSE(app, argc, argv);
-  if (frames < 2 || threads < 1 || width < 16 || height < 16) {
-    std::fprintf(stderr, "bench_export: need --frames >= 2, --threads >= 1, sizes >= 16\n");
-    return 2;
-  }
+  if (!pairdepth::bench::CheckStackBenchArgs(args, "bench_export")) return 2;
   pairdepth::bench::InitBenchProcess(0);
+  const std::string& models = args.models;
+  const int frames = args.frames, threads = args.threads, width = args.width, height = args.height;
   cv::setNumThreads(threads);
 
-  struct TempFolder {
-    fs::path path = fs::temp_directory_path() / ("bench_export-" + std::to_string(getpid()));
-    ~TempFolder() {
-      std::error_code ec;
-      fs::remove_all(path, ec);
-    }
-  } temp;
-  fs::path stack = models;
-  if (stack.empty()) {
-    torch::manual_seed(0);
-    stack = temp.path / "stack";
-    pairdepth::UNetOptions uo;
-    uo.width = 8;
-    pairdepth::UNet u(uo);
-    Perturb(*u);
-    const pairdepth::ModelInfo ui = pairdepth::SaveModel(stack / "U", u, pairdepth::Json::object(),
-                                                         pairdepth::Json::object(), false);
-    pairdepth::TemporalUNet l(pairdepth::TemporalUNetOptions{});
-    Perturb(*l);
-    pairdepth::SaveTemporalModel(
-        stack / "L", l,
-        pairdepth::Json{{"stack", {{"U_fnv1a64", ui.weights_fnv1a64}}}, {"max_step_gap_s", 0.1}},
-        pairdepth::Json::object(), false);
-  }
+  pairdepth::bench::BenchTempFolder temp("bench_export");
+  const fs::path stack = models.empty()
+                             ? pairdepth::bench::SaveBenchStack(temp.path / "stack", true)
+                             : fs::path(models);
 
   // Exports: U and the stack step at the frame size, FP32 and FP16.
   pairdepth::ExportOptions eo;
@@ -105,15 +76,8 @@ int main(int argc, char** argv) {
   eo.fp16 = true;
   const pairdepth::OnnxExport s16 = pairdepth::BuildOnnxExport(eo);
 
-  cv::RNG rng(1);
   std::vector<cv::Mat> colors, depths;
-  for (int i = 0; i < 4; ++i) {
-    cv::Mat c(height, width, CV_8UC3), d(height, width, CV_32FC1);
-    rng.fill(c, cv::RNG::UNIFORM, 0, 256);
-    rng.fill(d, cv::RNG::UNIFORM, 0.8, 3.0);
-    colors.push_back(c);
-    depths.push_back(d);
-  }
+  pairdepth::bench::RandomFrames(width, height, 4, &colors, &depths);
   const cv::Mat mask(height, width, CV_8UC1, cv::Scalar(255));
 
   pairdepth::DenoiserOptions dopt;
