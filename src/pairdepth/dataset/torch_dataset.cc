@@ -76,10 +76,15 @@ CropSampler::CropSampler(const SampleStore* store, const CropOptions& options, u
 uint64_t CropSampler::Uniform(uint64_t n) { return n <= 1 ? 0 : rng_() % n; }
 double CropSampler::Unit() { return static_cast<double>(rng_() >> 11) * 0x1.0p-53; }
 
-CropBatch CropSampler::Next() {
+CropBatch CropSampler::Next() { return NextSlice(0, options_.batch); }
+
+CropBatch CropSampler::NextSlice(int begin, int end) {
+  THROW_CHECK_MSG(0 <= begin && begin < end && end <= options_.batch,
+                  "crop slice [" << begin << ", " << end << ") of a batch of " << options_.batch);
   CropBatch b;
   std::vector<torch::Tensor> colors, depths, targets, masks;
   for (int k = 0; k < options_.batch; ++k) {
+    const bool mine = begin <= k && k < end;
     const SampleTensors s = store_->Get(Uniform(store_->size()));
     const int64_t h = s.depth_m.size(1), w = s.depth_m.size(2);
     const int64_t ch = std::min<int64_t>(options_.crop, h),
@@ -96,6 +101,12 @@ CropBatch CropSampler::Next() {
       }
     }
     const bool flip = options_.flip && Unit() < 0.5;
+    if (!mine) {
+      if (options_.color_jitter > 0.0) {
+        for (int d = 0; d < 4; ++d) Unit();  // the brightness and three gains
+      }
+      continue;
+    }
     auto crop = [&](const torch::Tensor& t) {
       torch::Tensor c = t.slice(1, y0, y0 + ch).slice(2, x0, x0 + cw);
       return flip ? c.flip({2}) : c;

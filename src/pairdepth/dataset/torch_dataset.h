@@ -72,6 +72,11 @@ class CropSampler {
  public:
   CropSampler(const SampleStore* store, const CropOptions& options, uint64_t seed);
   CropBatch Next();
+  // Crops [begin, end) of the next batch: the generator advances over the whole batch as
+  // Next() does (every crop's draws are made, including those that need the sample's
+  // content), but only this slice is cut and stacked. The ranks of a data-parallel run
+  // each take their slice of the one global batch a single process would draw.
+  CropBatch NextSlice(int begin, int end);
   // The generator's state, for checkpoints.
   std::string State() const;
   void SetState(const std::string& state);

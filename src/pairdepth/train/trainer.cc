@@ -9,7 +9,9 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <memory>
 #include <opencv2/core.hpp>
+#include <optional>
 
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/dataset/mask_settings.h"
@@ -18,6 +20,7 @@
 #include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/model_io.h"
+#include "pairdepth/train/process_group.h"
 #include "pairdepth/train/training_core.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
@@ -39,6 +42,11 @@ void TrainOptions::Check() const {
   CheckLoop();
   if (checkpoint_every < 1) THROW_INPUT_ERROR << "--checkpoint-every: need >= 1";
   if (warmup_steps < 0) THROW_INPUT_ERROR << "--warmup-steps: need >= 0";
+  distributed.Check();
+  if (batch % distributed.world_size != 0) {
+    THROW_INPUT_ERROR << "--batch " << batch << ": the global batch must split evenly over the "
+                      << distributed.world_size << " ranks (WORLD_SIZE)";
+  }
   if (lr_schedule != "plateau" && lr_schedule != "cosine") {
     THROW_INPUT_ERROR << "--lr-schedule '" << lr_schedule << "': expected plateau or cosine";
   }
@@ -114,8 +122,8 @@ RunSamples ReadRunSamples(const fs::path& dataset_dir, const TrainOptions& o) {
 }
 
 // "<out>.partial", continued only with --resume and the same key (TrainRunKey).
-ResumableDirectory OpenRunFolder(const fs::path& dataset_dir, const fs::path& out,
-                                 const TrainOptions& o) {
+std::unique_ptr<ResumableDirectory> OpenRunFolder(const fs::path& dataset_dir,
+                                                  const fs::path& out, const TrainOptions& o) {
   ResumableDirectoryOptions folder;
   folder.policy = ResumePolicy::kExplicit;
   folder.force = o.force;
@@ -125,7 +133,7 @@ ResumableDirectory OpenRunFolder(const fs::path& dataset_dir, const fs::path& ou
       "(without --resume) to start over";
   folder.unfinished_refusal =
       "holds an unfinished run; pass --resume to continue it or --force to start over";
-  return ResumableDirectory(out, TrainRunKey(dataset_dir, o), folder);
+  return std::make_unique<ResumableDirectory>(out, TrainRunKey(dataset_dir, o), folder);
 }
 
 // model.json's training section: the dataset, its training sequences, the sample counts,
@@ -205,10 +213,12 @@ struct Learner {
   Learner(const TrainOptions& o, const SampleStore* train, const torch::Device& device)
       : model(TrainableUNet(o, *train, device)),
         adam(model->parameters(), torch::optim::AdamOptions(o.learning_rate)),
-        sampler(train, CropsOf(o), o.seed ^ 0x9e3779b97f4a7c15ull) {}
+        sampler(train, CropsOf(o), o.seed ^ 0x9e3779b97f4a7c15ull),
+        sampler_batch(o.batch) {}
   UNet model;
   torch::optim::Adam adam;
   CropSampler sampler;
+  int sampler_batch;  // the global batch
 };
 
 // What a checkpoint holds besides the weights and the optimiser (checkpoint/state.json).
@@ -335,28 +345,61 @@ void ApplySchedule(const TrainOptions& o, int step, double* rate, torch::optim::
 }
 
 // One optimiser step on the next batch of crops; returns its masked L1 loss (metres).
-double TrainStep(Learner* learner, const torch::Device& device) {
-  const CropBatch batch = learner->sampler.Next();
+// Distributed: this rank's slice of the global batch, the loss normalised by the global
+// count of loss pixels and the gradients summed over the ranks, which is the single
+// process's step on the whole batch (to float rounding).
+double TrainStep(Learner* learner, const torch::Device& device, ProcessGroup* group) {
+  if (group == nullptr) {
+    const CropBatch batch = learner->sampler.Next();
+    const UNetInput in = ToInput(batch, device);
+    learner->adam.zero_grad();
+    const torch::Tensor pred = learner->model->forward(in);
+    const torch::Tensor loss = MaskedL1Loss(pred, batch.target_m.to(device), in.mask);
+    loss.backward();
+    learner->adam.step();
+    return loss.item<double>();
+  }
+  const int per_rank = learner->sampler_batch / group->size();
+  const CropBatch batch =
+      learner->sampler.NextSlice(group->rank() * per_rank, (group->rank() + 1) * per_rank);
   const UNetInput in = ToInput(batch, device);
   learner->adam.zero_grad();
   const torch::Tensor pred = learner->model->forward(in);
-  const torch::Tensor loss = MaskedL1Loss(pred, batch.target_m.to(device), in.mask);
-  loss.backward();
+  const torch::Tensor target = batch.target_m.to(device);
+  const torch::Tensor valid = LossMask(target, in.mask);
+  const torch::Tensor sum = (pred.masked_select(valid) - target.masked_select(valid)).abs().sum();
+  std::vector<torch::Tensor> stats{
+      torch::stack({sum.detach().to(torch::kFloat64), valid.sum().to(torch::kFloat64)})
+          .to(torch::kCPU)};
+  group->AllReduceSum(stats);
+  const double count = stats[0][1].item<double>();
+  (sum / std::max(1.0, count)).backward();
+  group->AllReduceGradients(*learner->model);
   learner->adam.step();
-  return loss.item<double>();
+  return count > 0 ? stats[0][0].item<double>() / count : 0.0;
 }
 
 struct Validation {
   double rmse_mm = 0, mae_mm = 0;
 };
 
+// The sums behind the validation figures: per-frame RMSE (metres) over the frames that have
+// loss pixels, and MAE (metres) over the same frames.
+struct ValidationSums {
+  double rmse_sum_m = 0, rmse_frames = 0, mae_sum_m = 0, mae_frames = 0;
+  Validation Figures() const {
+    Validation v;
+    v.rmse_mm = rmse_frames > 0 ? rmse_sum_m / rmse_frames * 1e3 : 0.0;
+    v.mae_mm = mae_frames > 0 ? 1e3 * mae_sum_m / mae_frames : 0.0;
+    return v;
+  }
+};
+
 // Per-frame RMSE (metrics/depth_error.h, the evaluation's definition) and MAE over the same
-// pixels, averaged over frames, on whole validation frames.
-Validation Validate(UNet& model, const SampleStore& val, const std::vector<size_t>& frames,
-                    const torch::Device& device) {
-  std::vector<std::optional<double>> rmses;
-  double mae_sum = 0;
-  int mae_frames = 0;
+// pixels, on whole validation frames.
+ValidationSums ValidateSums(UNet& model, const SampleStore& val, const std::vector<size_t>& frames,
+                            const torch::Device& device) {
+  ValidationSums sums;
   for (size_t i : frames) {
     const SampleTensors s = val.Get(i);
     const UNetInput in = WholeFrameInput(s);
@@ -364,19 +407,39 @@ Validation Validate(UNet& model, const SampleStore& val, const std::vector<size_
     const cv::Mat target = DepthTensorToMat(s.target_m.unsqueeze(0));
     const cv::Mat mask = DepthTensorToMat(in.mask) > 0.5f;
     size_t n = 0;
-    rmses.push_back(FrameRmseM(pred, target, mask, &n));
+    const std::optional<double> rmse = FrameRmseM(pred, target, mask, &n);
+    if (rmse) {
+      sums.rmse_sum_m += *rmse;
+      sums.rmse_frames += 1;
+    }
     if (n > 0) {
       cv::Mat err;
       cv::absdiff(pred, target, err);
       const cv::Mat p = (target > 0.0f) & mask & (pred > 0.0f);
-      mae_sum += cv::mean(err, p)[0];
-      ++mae_frames;
+      sums.mae_sum_m += cv::mean(err, p)[0];
+      sums.mae_frames += 1;
     }
   }
-  Validation v;
-  v.rmse_mm = MeanFrameRmseM(rmses).value_or(0.0) * 1e3;
-  v.mae_mm = mae_frames ? 1e3 * mae_sum / mae_frames : 0.0;
-  return v;
+  return sums;
+}
+
+// The figures over `frames`; distributed, each rank validates every size-th frame from its
+// rank and the sums are reduced: the figures a single process gets over all of them.
+Validation Validate(UNet& model, const SampleStore& val, const std::vector<size_t>& frames,
+                    const torch::Device& device, ProcessGroup* group) {
+  if (group == nullptr) return ValidateSums(model, val, frames, device).Figures();
+  group->BroadcastModule(*model, true);  // rank 0's BatchNorm statistics, as it saves them
+  std::vector<size_t> mine;
+  for (size_t k = static_cast<size_t>(group->rank()); k < frames.size();
+       k += static_cast<size_t>(group->size())) {
+    mine.push_back(frames[k]);
+  }
+  const ValidationSums local = ValidateSums(model, val, mine, device);
+  std::vector<torch::Tensor> t{torch::tensor(
+      {local.rmse_sum_m, local.rmse_frames, local.mae_sum_m, local.mae_frames}, torch::kFloat64)};
+  group->AllReduceSum(t);
+  const auto a = t[0].accessor<double, 1>();
+  return ValidationSums{a[0], a[1], a[2], a[3]}.Figures();
 }
 
 // What the steps read and where they write, fixed for the run.
@@ -385,9 +448,11 @@ struct RunContext {
   torch::Device device;
   const SampleStore& val_store;
   std::vector<size_t> val_frames;
-  fs::path folder;  // the run folder: the best model and the log so far
-  fs::path ckpt;    // its checkpoint
-  Json training;    // model.json's training section
+  fs::path folder;                // the run folder: the best model and the log so far
+  fs::path ckpt;                  // its checkpoint
+  Json training;                  // model.json's training section
+  ProcessGroup* group = nullptr;  // a data-parallel run's; rank 0 alone writes
+  bool root() const { return group == nullptr || group->rank() == 0; }
 };
 
 // The end of an epoch: validation, the log, the best model saved when it improved,
@@ -395,9 +460,9 @@ struct RunContext {
 void EndEpoch(const RunContext& run, Learner* learner, RunState* st) {
   const TrainOptions& o = run.options;
   EpochLog e = NextEpochLog(st->log, st->step, st->loss, st->learning_rate);
-  const Validation v = run.val_frames.empty()
-                           ? Validation{e.train_l1_m * 1e3, e.train_l1_m * 1e3}
-                           : Validate(learner->model, run.val_store, run.val_frames, run.device);
+  const Validation v = run.val_frames.empty() ? Validation{e.train_l1_m * 1e3, e.train_l1_m * 1e3}
+                                              : Validate(learner->model, run.val_store,
+                                                         run.val_frames, run.device, run.group);
   e.val_rmse_mm = v.rmse_mm;
   e.val_mae_mm = v.mae_mm;
   st->log.push_back(e);
@@ -411,19 +476,22 @@ void EndEpoch(const RunContext& run, Learner* learner, RunState* st) {
     st->best_mae = v.mae_mm;
     st->best_epoch = e.epoch;
     st->bad_epochs = 0;
-    SaveModel(run.folder, learner->model, run.training,
-              {{"val_rmse_mm", v.rmse_mm},
-               {"val_mae_mm", v.mae_mm},
-               {"epoch", e.epoch},
-               {"step", e.step}},
-              true);
+    if (run.root())
+      SaveModel(run.folder, learner->model, run.training,
+                {{"val_rmse_mm", v.rmse_mm},
+                 {"val_mae_mm", v.mae_mm},
+                 {"epoch", e.epoch},
+                 {"step", e.step}},
+                true);
   } else if (o.lr_schedule == "cosine" || st->step < o.warmup_steps) {
     ++st->bad_epochs;  // no reductions under the cosine or during the warm-up
   } else if (PlateauRule{o.plateau_factor, o.plateau_patience, o.min_learning_rate}.Update(
                  false, &st->bad_epochs, &st->learning_rate)) {
     SetLearningRate(learner->adam, st->learning_rate);
   }
-  WriteFileAtomic(run.folder / kTrainingLogName, TrainingLogCsv(st->log), true, false);
+  if (run.root()) {
+    WriteFileAtomic(run.folder / kTrainingLogName, TrainingLogCsv(st->log), true, false);
+  }
 }
 
 // Runs the steps from st->step to the last (or to the first epoch end past the time
@@ -436,15 +504,17 @@ bool RunSteps(const RunContext& run, const RunClock& clock, Learner* learner, Ru
   if (st->step > 0) bar.Advance(static_cast<size_t>(st->step));
   while (st->step < o.steps) {
     ApplySchedule(o, st->step, &st->learning_rate, &learner->adam);
-    st->loss.Add(TrainStep(learner, run.device));
+    st->loss.Add(TrainStep(learner, run.device, run.group));
     ++st->step;
     bar.Advance();
     bool stop_now = false;
     if (st->step % o.steps_per_epoch == 0 || st->step == o.steps) {
       EndEpoch(run, learner, st);
       stop_now = o.time_limit_s > 0 && clock.Elapsed() > o.time_limit_s;
+      // Every rank stops at the same epoch end: rank clocks differ.
+      if (run.group != nullptr) stop_now = run.group->Max(stop_now ? 1.0 : 0.0) > 0.5;
     }
-    if (st->step % o.checkpoint_every == 0 || st->step == o.steps || stop_now) {
+    if (run.root() && (st->step % o.checkpoint_every == 0 || st->step == o.steps || stop_now)) {
       SaveCheckpoint(run.ckpt, *learner, run.training, *st, clock.Elapsed());
     }
     if (o.stop_after_step && o.stop_after_step(st->step)) return false;
@@ -487,12 +557,19 @@ void FinishModelFolder(const RunContext& run, const RunState& st, const Json& me
 
 TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const TrainOptions& o) {
   o.Check();
-  CheckOutputPathFree(out, o.force);
+  const bool root = o.distributed.rank == 0;
+  if (root) CheckOutputPathFree(out, o.force);
   const torch::Device device = TrainingDevice(o.device);
   const RunSamples samples = ReadRunSamples(dataset_dir, o);
-  ResumableDirectory folder = OpenRunFolder(dataset_dir, out, o);
-  const fs::path ckpt = folder.path() / "checkpoint";
-  fs::create_directories(ckpt);
+  // Every rank joins before rank 0 claims the run folder, so a refusal there (a run to
+  // resume or replace) ends the others at once, by the closed connection.
+  const std::unique_ptr<ProcessGroup> group = ProcessGroup::Join(o.distributed, device);
+  std::unique_ptr<ResumableDirectory> folder;
+  if (root) folder = OpenRunFolder(dataset_dir, out, o);
+  // The other ranks read rank 0's checkpoint from the shared filesystem to resume.
+  const fs::path run_folder = root ? folder->path() : ResumableDirectory::PartialPath(out);
+  const fs::path ckpt = run_folder / "checkpoint";
+  if (root) fs::create_directories(ckpt);
 
   torch::manual_seed(o.seed);
   const SampleStore train_store(dataset_dir, &samples.manifest, samples.train, o.cache_bytes);
@@ -502,16 +579,15 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
   // A run resumed before its first checkpoint starts from step 0, as a fresh one would.
   RunState st;
   st.learning_rate = o.learning_rate;
-  if (folder.resumed() && fs::is_regular_file(ckpt / "state.json")) {
-    st = LoadCheckpoint(ckpt, device, &learner);
-  }
-  const RunContext run{o,
-                       device,
-                       val_store,
-                       val_frames,
-                       folder.path(),
-                       ckpt,
-                       TrainingRecord(dataset_dir, samples, o)};
+  bool resume = root && folder->resumed() && fs::is_regular_file(ckpt / "state.json");
+  if (group != nullptr) resume = group->Max(resume ? 1.0 : 0.0) > 0.5;
+  if (resume) st = LoadCheckpoint(ckpt, device, &learner);
+  // Every rank starts from rank 0's weights.
+  if (group != nullptr) group->BroadcastModule(*learner.model);
+  RunContext run{
+      o, device, val_store, val_frames, run_folder, ckpt, TrainingRecord(dataset_dir, samples, o)};
+  run.group = group.get();
+  if (group != nullptr) run.training["distributed"] = o.distributed.ToJson();
 
   TrainReport report;
   report.train_samples = samples.train.size();
@@ -522,11 +598,15 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
   const bool complete = RunSteps(run, clock, &learner, &st);
   report.steps = st.step;
   report.seconds = clock.Elapsed();
+  report.world_size = o.distributed.world_size;
+  if (group != nullptr) report.collective_s = group->collective_seconds();
   if (!complete) return report;
 
   const double rate = (st.step - first_step) * o.batch / std::max(1e-9, clock.ThisRun());
   report.warning = NotLearningWarning(st.log, st.best_val);
-  FinishModelFolder(run, st, FinalMetrics(st, report.seconds, rate, report.warning), &folder);
+  if (root) {
+    FinishModelFolder(run, st, FinalMetrics(st, report.seconds, rate, report.warning), folder.get());
+  }
   report.complete = true;
   report.samples_per_s = rate;
   report.best_val_rmse_mm = st.best_val;

@@ -19,6 +19,7 @@
 
 #include "pairdepth/dataset/folds.h"
 #include "pairdepth/nn/network_options.h"
+#include "pairdepth/train/distributed.h"
 #include "pairdepth/train/training_options.h"
 #include "pairdepth/util/json.h"
 #include "pairdepth/util/training_log.h"
@@ -46,6 +47,9 @@ struct TrainOptions : TrainingLoopOptions {
   bool resume = false;
   // Called after every step; returning true stops the run there, as a kill would (tests).
   std::function<bool(int step)> stop_after_step;
+  // Data-parallel training (distributed.h): `batch` is the global batch, split evenly over
+  // the ranks. Not part of the run key: a checkpoint resumes at any world size.
+  DistributedOptions distributed;
   void Check() const;
   Json ToJson() const;  // the options that shape the result
 };
@@ -58,6 +62,8 @@ struct TrainReport {
   int best_epoch = 0;
   std::vector<EpochLog> log;
   size_t train_samples = 0, val_samples = 0, cached_samples = 0;
+  int world_size = 1;       // ranks of a data-parallel run
+  double collective_s = 0;  // of `seconds`, this rank's time in all-reduces and broadcasts
   // Not empty when the run did not learn: the best validation RMSE is within 5 % of the
   // first epoch's over at least 3 epochs (the residual UNet stayed at its start, the
   // identity on hole-filled depth). Also logged as a warning and in model.json's
