@@ -8,6 +8,7 @@
 #include "pairdepth/train/stages.h"
 #include "pairdepth/train/trainer.h"
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
 #include "pairdepth/util/strings.h"
 
@@ -69,6 +70,18 @@ class TrainCommand : public Command {
     b.Add("cache-gb", &cache_gb_, "Decoded samples kept in memory, GiB");
     b.Add("seed", &seed_, "Seed of initialisation and crops");
     b.Add("device", &options_.device, "cpu or cuda (when LibTorch has CUDA)");
+    // Data-parallel training (docs/scaling.md): the torchrun variables, or these flags.
+    b.Add(
+        "world-size", &dist_.world_size,
+        "Ranks of a data-parallel run (default $WORLD_SIZE, else 1); --batch is the global batch");
+    b.Add("rank", &dist_.rank, "This process's rank, 0..world-size-1 (default $RANK)");
+    b.Add("local-rank", &dist_.local_rank, "Its rank on this machine (default $LOCAL_RANK)");
+    b.Add("master-addr", &dist_.master_addr,
+          "Rank 0's host (default $MASTER_ADDR, else 127.0.0.1)");
+    b.Add("master-port", &dist_.master_port, "Rank 0's port (default $MASTER_PORT, else 29500)");
+    b.Add("dist-backend", &dist_.backend, "gloo (CPU), nccl (CUDA) or auto");
+    b.Add("dist-timeout-s", &dist_.timeout_s,
+          "A rank that waits longer than this for the others fails (a rank died or hangs)");
     // The temporal model L (--stage temporal/finetune/all).
     b.Add("l-width", &stack_.temporal.architecture.width, "L: channels at full resolution");
     b.Add("l-levels", &stack_.temporal.architecture.levels, "L: downsamplings");
@@ -103,9 +116,29 @@ class TrainCommand : public Command {
     if (!(cache_gb_ >= 0.0)) THROW_INPUT_ERROR << "--cache-gb: need >= 0";
     options_.cache_bytes = static_cast<size_t>(cache_gb_ * (1ull << 30));
     SetTrainingThreads(GetNumThreads());
-    if (stage_ != "unet") return RunStack();
+    if (!env_error_.empty()) THROW_INPUT_ERROR << env_error_;
+    options_.distributed = dist_;
+    if (options_.distributed.rank != 0) {
+      // Rank 0 reports; the others say only what goes wrong.
+      SetProgressEnabled(false);
+      spdlog::set_level(spdlog::level::warn);
+    }
+    if (stage_ != "unet") {
+      if (options_.distributed.enabled()) {
+        THROW_INPUT_ERROR << "--stage " << stage_
+                          << " with WORLD_SIZE > 1: data-parallel training runs the UNet stage "
+                             "(--stage unet) for now; train the stack's members with it "
+                             "(docs/scaling.md)";
+      }
+      return RunStack();
+    }
     const TrainReport r = TrainUNet(dataset_, out_, options_);
     THROW_CHECK(r.complete);
+    if (options_.distributed.rank != 0) return 0;
+    if (r.world_size > 1) {
+      Print("data-parallel over %d ranks: %.3f s per step in collectives on rank 0\n", r.world_size,
+            r.collective_s / std::max(1, r.steps));
+    }
     Print(
         "trained %d steps in %.1f s (%.1f crops/s) on %zu samples (%zu cached), "
         "validated on %zu\n",
@@ -170,6 +203,15 @@ class TrainCommand : public Command {
   bool no_flip_ = false;
   long long seed_ = 0;
   TrainOptions options_;
+  std::string env_error_;  // a torchrun variable that is not a number, reported by Run()
+  DistributedOptions dist_ = [this] {
+    try {
+      return DistributedOptions::FromEnvironment();
+    } catch (const InputError& e) {
+      env_error_ = e.what();
+      return DistributedOptions{};
+    }
+  }();
 };
 
 }  // namespace

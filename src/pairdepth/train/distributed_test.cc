@@ -5,13 +5,7 @@
 
 #include "pairdepth/train/distributed.h"
 
-#include <arpa/inet.h>
-#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <netinet/in.h>
-#include <spawn.h>
-#include <sys/socket.h>
-#include <sys/wait.h>
 #include <torch/torch.h>
 #include <unistd.h>
 
@@ -24,9 +18,8 @@
 #include "pairdepth/train/test_dataset.h"
 #include "pairdepth/train/trainer.h"
 #include "pairdepth/util/files.h"
+#include "pairdepth/util/subprocess.h"
 #include "pairdepth/util/testing.h"
-
-extern char** environ;
 
 namespace fs = std::filesystem;
 
@@ -73,74 +66,17 @@ TEST(DistributedRank, Run) {
   TrainUNet(Env("PAIRDEPTH_TEST_DATASET"), Env("PAIRDEPTH_TEST_OUT"), o);
 }
 
-int FreePort() {
-  const int s = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  a.sin_port = 0;
-  bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t len = sizeof a;
-  getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
-  close(s);
-  return ntohs(a.sin_port);
-}
-
-struct Child {
-  pid_t pid = 0;
-  fs::path log;
-};
-
 // Spawns this binary as rank `rank` of `world` with the run's variables; its output to `log`.
-Child SpawnRank(int rank, int world, int port, const std::vector<std::string>& extra,
-                const fs::path& log) {
+ChildProcess SpawnRank(int rank, int world, int port, const std::vector<std::string>& extra,
+                       const fs::path& log) {
   std::vector<std::string> env{"PAIRDEPTH_TEST_RANK_RUN=1",
                                "RANK=" + std::to_string(rank),
                                "LOCAL_RANK=" + std::to_string(rank),
                                "WORLD_SIZE=" + std::to_string(world),
                                "MASTER_ADDR=127.0.0.1",
                                "MASTER_PORT=" + std::to_string(port)};
-  for (char** e = environ; *e != nullptr; ++e) {
-    const std::string kv = *e;
-    if (kv.rfind("PAIRDEPTH_TEST_", 0) != 0 && kv.rfind("RANK=", 0) != 0 &&
-        kv.rfind("WORLD_SIZE=", 0) != 0 && kv.rfind("MASTER_", 0) != 0) {
-      env.push_back(kv);
-    }
-  }
   env.insert(env.end(), extra.begin(), extra.end());
-  std::vector<char*> envp;
-  for (std::string& e : env) envp.push_back(e.data());
-  envp.push_back(nullptr);
-  std::string self = fs::read_symlink("/proc/self/exe").string();
-  std::string filter = "--gtest_filter=DistributedRank.Run";
-  std::vector<char*> argv{self.data(), filter.data(), nullptr};
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&actions, 1, 2);
-  Child c;
-  c.log = log;
-  EXPECT_EQ(posix_spawn(&c.pid, self.c_str(), &actions, nullptr, argv.data(), envp.data()), 0);
-  posix_spawn_file_actions_destroy(&actions);
-  return c;
-}
-
-// The exit code (or 128 + signal) of a child, waiting at most `timeout_s`; -1 on timeout
-// (the child is then killed).
-int WaitFor(const Child& c, double timeout_s) {
-  const auto start = std::chrono::steady_clock::now();
-  while (true) {
-    int status = 0;
-    if (waitpid(c.pid, &status, WNOHANG) == c.pid) {
-      return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    }
-    if (std::chrono::steady_clock::now() - start > std::chrono::duration<double>(timeout_s)) {
-      kill(c.pid, SIGKILL);
-      waitpid(c.pid, &status, 0);
-      return -1;
-    }
-    usleep(20000);
-  }
+  return SpawnProcess(SelfExecutable(), {"--gtest_filter=DistributedRank.Run"}, env, log);
 }
 
 class DistributedTest : public ::testing::Test {
@@ -161,17 +97,17 @@ class DistributedTest : public ::testing::Test {
   // Two ranks over `out`; returns their exit codes.
   static std::vector<int> RunTwoRanks(const fs::path& out, const std::vector<std::string>& extra,
                                       const std::string& tag, double timeout_s = 240) {
-    const int port = FreePort();
+    const int port = FreeLoopbackPort();
     std::vector<std::string> vars{"PAIRDEPTH_TEST_DATASET=" + Dataset().string(),
                                   "PAIRDEPTH_TEST_OUT=" + out.string()};
     vars.insert(vars.end(), extra.begin(), extra.end());
-    std::vector<Child> children;
+    std::vector<ChildProcess> children;
     for (int r = 0; r < 2; ++r) {
       children.push_back(
           SpawnRank(r, 2, port, vars, dir_->path() / (tag + "_rank" + std::to_string(r) + ".log")));
     }
     std::vector<int> codes;
-    for (const Child& c : children) codes.push_back(WaitFor(c, timeout_s));
+    for (const ChildProcess& c : children) codes.push_back(WaitProcess(c, timeout_s));
     return codes;
   }
 

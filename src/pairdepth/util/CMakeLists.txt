@@ -1,5 +1,5 @@
 pairdepth_add_library(NAME util
-  SRCS check.cc digest.cc files.cc json.cc logging.cc memory.cc options.cc parallel.cc process.cc progress.cc stats.cc strings.cc training_log.cc
+  SRCS check.cc digest.cc files.cc json.cc logging.cc memory.cc options.cc parallel.cc process.cc progress.cc stats.cc strings.cc subprocess.cc training_log.cc
   DEPS opencv_core nlohmann_json::nlohmann_json spdlog::spdlog CLI11::CLI11 glog::glog Threads::Threads)
 
 if(PAIRDEPTH_BUILD_TESTS)
@@ -18,6 +18,7 @@ if(PAIRDEPTH_BUILD_TESTS)
   pairdepth_add_test(FOLDER util NAME parallel_test SRCS parallel_test.cc DEPS pairdepth_util)
   pairdepth_add_test(FOLDER util NAME memory_test SRCS memory_test.cc DEPS pairdepth_util)
   pairdepth_add_test(FOLDER util NAME process_test SRCS process_test.cc DEPS pairdepth_util)
+  pairdepth_add_test(FOLDER util NAME subprocess_test SRCS subprocess_test.cc DEPS pairdepth_util)
   pairdepth_add_test(FOLDER util NAME stats_test SRCS stats_test.cc DEPS pairdepth_util)
   pairdepth_add_test(FOLDER util NAME training_log_test SRCS training_log_test.cc DEPS pairdepth_util)
 endif()
