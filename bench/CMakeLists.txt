@@ -51,3 +51,7 @@ target_link_libraries(eval_recon PRIVATE pairdepth_pipeline pairdepth_filters pa
 # Exported ONNX models in OpenCV DNN next to LibTorch: ms/frame for U and U+L, sizes FP32/FP16.
 add_executable(bench_export bench_export.cc)
 target_link_libraries(bench_export PRIVATE pairdepth_deploy pairdepth_infer pairdepth_nn torch CLI11::CLI11 pairdepth_warnings)
+
+# Data-parallel training throughput: 1 process x 2 threads vs 2 ranks x 1 thread on loopback.
+add_executable(bench_distributed bench_distributed.cc)
+target_link_libraries(bench_distributed PRIVATE pairdepth_train pairdepth_sim pairdepth_dataset CLI11::CLI11 pairdepth_warnings)

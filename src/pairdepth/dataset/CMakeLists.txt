@@ -1,5 +1,5 @@
 pairdepth_add_library(NAME dataset
-  SRCS masks.cc folds.cc ground_truth.cc manifest.cc builder.cc target_accuracy.cc lq_view.cc
+  SRCS masks.cc folds.cc ground_truth.cc manifest.cc builder.cc merge.cc target_accuracy.cc lq_view.cc
        mask_settings.cc
   DEPS pairdepth_alignment pairdepth_warp pairdepth_io pairdepth_geometry pairdepth_util
        opencv_core opencv_imgproc opencv_imgcodecs)
@@ -7,6 +7,7 @@ pairdepth_add_library(NAME dataset
 pairdepth_add_test(FOLDER dataset NAME masks_test SRCS masks_test.cc DEPS pairdepth_dataset)
 pairdepth_add_test(FOLDER dataset NAME folds_test SRCS folds_test.cc DEPS pairdepth_dataset)
 pairdepth_add_test(FOLDER dataset NAME builder_test SRCS builder_test.cc DEPS pairdepth_dataset pairdepth_sim)
+pairdepth_add_test(FOLDER dataset NAME merge_test SRCS merge_test.cc DEPS pairdepth_dataset pairdepth_sim)
 pairdepth_add_test(FOLDER dataset NAME ground_truth_test SRCS ground_truth_test.cc DEPS pairdepth_dataset pairdepth_sim)
 
 # The dataset as tensors for the trainer: the one part of dataset/ that links LibTorch.

@@ -20,6 +20,7 @@
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/io/readers.h"
 #include "pairdepth/util/check.h"
+#include "pairdepth/util/digest.h"
 #include "pairdepth/util/files.h"
 #include "pairdepth/util/logging.h"
 #include "pairdepth/util/parallel.h"
@@ -30,6 +31,10 @@ namespace pairdepth {
 namespace fs = std::filesystem;
 
 void BuildDatasetOptions::Check() const {
+  if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count) {
+    THROW_INPUT_ERROR << "--shard " << shard_index << "/" << shard_count
+                      << ": need K/N with 0 <= K < N";
+  }
   if (!(max_gap_s > 0.0 && max_gap_s <= 0.1)) {
     THROW_INPUT_ERROR << "max gap " << max_gap_s * 1e3 << " ms: need 0 < gap <= 100 ms";
   }
@@ -363,7 +368,7 @@ DatasetSequence DescribeSequence(const DatasetPair& pair, const std::string& nam
 // every kept frame has its mask, and keeps the matches within the gap: all that is known
 // of a sequence before any output exists. The fold is set later, over all sequences.
 PreparedSequence PrepareSequence(const DatasetPair& pair, const std::string& name,
-                                 const BuildDatasetOptions& options) {
+                                 const BuildDatasetOptions& options, bool make_targets) {
   PreparedSequence p;
   p.lq = OpenRecording(pair.lq, RecordingReaderOptions{});
   p.hq = OpenRecording(pair.hq, RecordingReaderOptions{});
@@ -390,19 +395,27 @@ PreparedSequence PrepareSequence(const DatasetPair& pair, const std::string& nam
                       << pair.alignment.string() << ")";
   }
   p.info = DescribeSequence(pair, name, alignment, p.lq, p.kept.size(), considered);
-  p.maker = std::make_unique<GroundTruthMaker>(p.lq.metadata(), p.hq.metadata(),
-                                               alignment.lq_from_hq, options.ground_truth);
+  if (make_targets) {
+    p.maker = std::make_unique<GroundTruthMaker>(p.lq.metadata(), p.hq.metadata(),
+                                                 alignment.lq_from_hq, options.ground_truth);
+  }
   return p;
 }
 
-// Every pair prepared (PrepareSequence), named (SequenceNames) and given its fold.
+// Whether pair k is built by this shard.
+bool InShard(size_t k, const BuildDatasetOptions& options) {
+  return static_cast<int>(k % static_cast<size_t>(options.shard_count)) == options.shard_index;
+}
+
+// Every pair prepared (PrepareSequence), named (SequenceNames) and given its fold; only the
+// shard's pairs get their target makers (the others count for names and folds).
 std::vector<PreparedSequence> PrepareSequences(const std::vector<DatasetPair>& pairs,
                                                const BuildDatasetOptions& options) {
   const std::vector<std::string> names = SequenceNames(pairs);
   std::vector<PreparedSequence> seqs;
   std::vector<size_t> frame_counts;
   for (size_t k = 0; k < pairs.size(); ++k) {
-    seqs.push_back(PrepareSequence(pairs[k], names[k], options));
+    seqs.push_back(PrepareSequence(pairs[k], names[k], options, InShard(k, options)));
     frame_counts.push_back(seqs.back().lq.NumFrames());
   }
   const std::vector<Fold> folds = AssignFolds(frame_counts, options.folds);
@@ -583,8 +596,28 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
     THROW_INPUT_ERROR << out.string() << " already exists; pass --force to replace it";
   }
   // Open and check everything before any output exists.
-  const std::vector<PreparedSequence> seqs = PrepareSequences(pairs, options);
-  ResumableDirectory folder(out, BuildKey(pairs, seqs, options), BuildFolderOptions(options.force));
+  std::vector<PreparedSequence> all = PrepareSequences(pairs, options);
+  // The build this is (a shard of): what the shards of one build share.
+  const Json build_key = BuildKey(pairs, all, options);
+  Json key = build_key;
+  std::vector<PreparedSequence> seqs;
+  for (size_t k = 0; k < all.size(); ++k) {
+    if (InShard(k, options)) seqs.push_back(std::move(all[k]));
+  }
+  const bool sharded = options.shard_count > 1;
+  Json shard;
+  if (sharded) {
+    if (seqs.empty()) {
+      THROW_INPUT_ERROR << "--shard " << options.shard_index << "/" << options.shard_count
+                        << ": no pair falls in this shard (" << pairs.size() << " pairs)";
+    }
+    shard = {{"index", options.shard_index},
+             {"count", options.shard_count},
+             {"sequences", pairs.size()},
+             {"build_fnv1a64", Fnv1a64Hex(build_key.dump())}};
+    key["shard"] = shard;
+  }
+  ResumableDirectory folder(out, key, BuildFolderOptions(options.force));
   const fs::path& partial = folder.path();
   CreateSampleFolders(partial, seqs);
 
@@ -599,6 +632,7 @@ BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs, const fs:
   const bool finished = BuildSamples(seqs, tasks, partial, log_file, options, &done, &report.built);
   if (finished) {
     report.manifest = AssembleManifest(seqs, done, options);
+    if (sharded) report.manifest.options["shard"] = shard;
     CommitBuild(report.manifest, &folder);
     report.complete = true;
   }

@@ -213,6 +213,10 @@ struct BuildDatasetOptions {
   GroundTruthOptions ground_truth;
   FoldOptions folds;
   bool force = false;  // replace an existing dataset / discard a partial build with other inputs
+  // --shard K/N: build only the pairs k with k % N == K, as part N of a build of all of them
+  // (names and folds are those of the whole list); `pairdepth dataset merge` joins the N
+  // shards into the dataset one build of the list makes (MergeDatasetShards).
+  int shard_index = 0, shard_count = 1;
   // Called before each sample; returning true stops the build at that point, leaving a
   // partial build that the next call with the same inputs resumes (as after a kill).
   std::function<bool()> stop_requested;
@@ -237,6 +241,22 @@ struct BuildDatasetReport {
 BuildDatasetReport BuildDataset(const std::vector<DatasetPair>& pairs,
                                 const std::filesystem::path& out,
                                 const BuildDatasetOptions& options);
+
+// --- Shards (BuildDatasetOptions::shard_*). ---
+
+// "K/N" (0 <= K < N) as index and count; InputError naming --shard otherwise.
+void ParseShard(const std::string& text, int* index, int* count);
+
+struct MergeReport {
+  size_t shards = 0, sequences = 0, samples = 0;
+};
+// Joins the shards of one build (each made with --shard K/N of the same pairs and options,
+// every K once) into `out`: the sequences back in the pairs' order, each shard's sample
+// files copied as they are, and the manifest one build of all the pairs writes. Staged;
+// `out` taken is refused without `force`. InputError naming the shard for a folder that is
+// not a shard, shards of different builds, a missing or repeated shard.
+MergeReport MergeDatasetShards(const std::vector<std::filesystem::path>& shards,
+                               const std::filesystem::path& out, bool force);
 
 // The sequence names the builder gives pairs: the LQ folder's name, or its parent's when
 // the folder is called "lq" (sim/seq003/lq -> seq003); repeats get "-2", "-3", ...

@@ -38,3 +38,5 @@ target_link_libraries(pairdepth PRIVATE pairdepth_recon)
 # pairdepth export (ONNX)
 target_sources(pairdepth PRIVATE command_export.cc)
 target_link_libraries(pairdepth PRIVATE pairdepth_deploy)
+# pairdepth dataset merge
+target_sources(pairdepth PRIVATE command_dataset.cc)

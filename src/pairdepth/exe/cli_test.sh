@@ -37,7 +37,7 @@ json_value() {  # json_value FILE KEY -> the number/string after "KEY":
 
 # --help on the tool and on every command.
 check "help" "$BIN" --help >/dev/null
-for cmd in info convert simulate align build-dataset filter train denoise eval demo fuse export; do
+for cmd in info convert simulate align build-dataset filter train denoise eval demo fuse export dataset; do
   check "$cmd --help" bash -c "'$BIN' $cmd --help | grep -q Usage"
 done
 check "version" bash -c "'$BIN' --version | grep -Eq '^[0-9]+\.[0-9]+'"
@@ -255,6 +255,19 @@ check "build-dataset uninterrupted" "$BIN" --quiet build-dataset --threads 1 --p
 sleep 0.7; kill -9 $! 2>/dev/null; wait $! 2>/dev/null
 check "build-dataset resumed" "$BIN" --quiet build-dataset --threads 1 --pair "$P/lq" "$P/hq" "$TMP/alignment.json" --out "$TMP/ds-b" >/dev/null
 check "resumed build is byte-identical" diff -r "$TMP/ds-a" "$TMP/ds-b"
+# Sharded: the pair list (here the same take twice, as seq000 and seq000-2) built as shards
+# 0/2 and 1/2, then merged, is the single build of the list byte for byte.
+TWO=(--pair "$P/lq" "$P/hq" "$TMP/alignment.json" --pair "$P/lq" "$P/hq" "$TMP/alignment.json")
+check "build-dataset two pairs" "$BIN" --quiet build-dataset "${TWO[@]}" --out "$TMP/ds-two" >/dev/null
+check "build-dataset --shard 0/2" bash -c "'$BIN' --quiet build-dataset ${TWO[*]@Q} --shard 0/2 --out '$TMP/ds-shard0' | grep -q '^shard 0/2 of 2 pairs'"
+check "build-dataset --shard 1/2" "$BIN" --quiet build-dataset "${TWO[@]}" --shard 1/2 --out "$TMP/ds-shard1" >/dev/null
+check "dataset merge" bash -c "'$BIN' --quiet dataset merge '$TMP/ds-shard1' '$TMP/ds-shard0' --out '$TMP/ds-merged' | grep -q '^merged 2 shards: 2 sequences'"
+check "merged shards equal the single build" diff -r "$TMP/ds-two" "$TMP/ds-merged"
+expect_error "build-dataset bad shard" "--shard '2/2': expected K/N with 0 <= K < N" build-dataset "${TWO[@]}" --shard 2/2 --out "$TMP/ds-x"
+expect_error "merge a missing shard" "shard 1/2 is missing" dataset merge "$TMP/ds-shard0" --out "$TMP/ds-x"
+expect_error "merge a plain dataset" "ds-two/manifest.json: not a shard" dataset merge "$TMP/ds-two" --out "$TMP/ds-x"
+expect_error "merge no overwrite" "ds-merged already exists; pass --force" dataset merge "$TMP/ds-shard0" "$TMP/ds-shard1" --out "$TMP/ds-merged"
+check "no dataset after merge refusals" test ! -e "$TMP/ds-x"
 
 # train: a few steps of a small UNet on that dataset; the model folder is complete.
 check "train" bash -c "'$BIN' --quiet train --dataset '$TMP/ds' --out '$TMP/model' --width 4 --levels 2 --steps 8 --steps-per-epoch 4 --crop 48 --batch 2 --val-frames 2 > '$TMP/train.txt'"
@@ -270,6 +283,25 @@ expect_error "train no overwrite" "model already exists; pass --force" train --d
 expect_error "train resume without a run" "--resume: no unfinished run" train --dataset "$TMP/ds" --out "$TMP/model2" --resume
 expect_error "train on the test fold" "Ptest is the test fold" train --dataset "$TMP/ds" --out "$TMP/model2" --folds Ptest
 expect_error "train without a dataset" "manifest.json: not found" train --dataset "$TMP/nothing" --out "$TMP/model2"
+# Data-parallel: two ranks on loopback (the torchrun variables), the global batch split
+# between them; rank 0 alone reports and writes.
+PORT=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+TRAIN_DDP=(train --dataset "$TMP/ds" --out "$TMP/model-ddp" --width 4 --levels 2 --steps 4 --steps-per-epoch 2 --crop 48 --batch 2 --val-frames 2 --threads 1)
+WORLD_SIZE=2 RANK=1 MASTER_ADDR=127.0.0.1 MASTER_PORT=$PORT "$BIN" --quiet "${TRAIN_DDP[@]}" >"$TMP/ddp1.txt" 2>&1 &
+check "train on 2 ranks" bash -c "WORLD_SIZE=2 RANK=0 MASTER_ADDR=127.0.0.1 MASTER_PORT=$PORT '$BIN' --quiet ${TRAIN_DDP[*]@Q} > '$TMP/ddp0.txt'"
+wait $!
+check "rank 1 succeeded silently" test ! -s "$TMP/ddp1.txt"
+check "rank 0 reports the group" grep -q "^data-parallel over 2 ranks: " "$TMP/ddp0.txt"
+check "2-rank model folder" python3 -c "
+import json
+m = json.load(open('$TMP/model-ddp/model.json'))
+assert m['training']['distributed']['world_size'] == 2 and m['metrics']['steps'] == 4, m['training']"
+expect_error "train rank out of range" "RANK / --rank: need 0..1 for a world of 2, got 2" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --rank 2
+expect_error "train batch that does not split" "--batch 3: the global batch must split evenly over the 2 ranks" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --batch 3
+expect_error "train nccl on CPU" "--dist-backend nccl: this LibTorch has no NCCL" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --dist-backend nccl --width 4 --levels 2
+expect_error "train stack data-parallel" "--stage all with WORLD_SIZE > 1" train --stage all --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2
+RANK=one expect_error "train bad RANK variable" "RANK='one': not an integer" train --dataset "$TMP/ds" --out "$TMP/m-x"
+check "no model after the refusals" test ! -e "$TMP/m-x" -a ! -e "$TMP/m-x.partial"
 # export: the trained model to ONNX (dynamic size), run by OpenCV DNN over the LQ take
 # with the masks it was trained with and compared with LibTorch; FP16 at a fixed size is
 # about half the file; every refusal is one line and leaves no file.

@@ -52,5 +52,6 @@ std::unique_ptr<Command> MakeDemoCommand();
 std::unique_ptr<Command> MakeMeshDistanceCommand();
 std::unique_ptr<Command> MakeFuseCommand();
 std::unique_ptr<Command> MakeExportCommand();
+std::unique_ptr<Command> MakeDatasetCommand();
 
 }  // namespace pairdepth

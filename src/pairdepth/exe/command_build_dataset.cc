@@ -66,6 +66,9 @@ class BuildDatasetCommand : public Command {
           "Warn about a sequence whose share of disagreeing target pixels is above this");
     b.Add("test-share", &options_.folds.test_share, "Share of sequences in Ptest");
     b.Add("seed", &seed_, "Seed of the fold assignment");
+    b.Add("shard", &shard_,
+          "K/N: build only the pairs k with k % N == K, as shard K of N of this list (for a "
+          "cluster's job array); pairdepth dataset merge joins the N shards");
   }
   int Run() override {
     options_.max_gap_s = max_gap_ms_ * 1e-3;
@@ -73,6 +76,7 @@ class BuildDatasetCommand : public Command {
     options_.ground_truth.warp.method = ParseWarpMethod(warp_);
     options_.folds.seed = static_cast<uint64_t>(seed_);
     options_.force = force_;
+    if (!shard_.empty()) ParseShard(shard_, &options_.shard_index, &options_.shard_count);
     options_.Check();
     if (!check_.empty()) CheckOutputPathFree(check_, force_);
     THROW_CHECK_EQ(pair_args_.size() % 3, 0u);
@@ -119,12 +123,16 @@ class BuildDatasetCommand : public Command {
       Print("wrote %s\n", check_.c_str());
     }
     Print("wrote %s\n", (std::filesystem::path(out_) / "manifest.json").c_str());
+    if (options_.shard_count > 1) {
+      Print("shard %d/%d of %zu pairs: join the %d shards with pairdepth dataset merge\n",
+            options_.shard_index, options_.shard_count, pairs.size(), options_.shard_count);
+    }
     return 0;
   }
 
  private:
   std::vector<std::string> pair_args_, mask_dirs_;
-  std::string out_, check_, mask_source_ = "range", warp_ = "mesh";
+  std::string out_, check_, mask_source_ = "range", warp_ = "mesh", shard_;
   double max_gap_ms_ = 15.0;
   long long seed_ = 0;
   bool force_ = false;

@@ -59,6 +59,7 @@ int Main(int argc, char** argv) {
   commands.push_back(MakeMeshDistanceCommand());
   commands.push_back(MakeFuseCommand());
   commands.push_back(MakeExportCommand());
+  commands.push_back(MakeDatasetCommand());
   std::vector<CLI::App*> subcommands;
   for (auto& command : commands) {
     CLI::App* sub = app.add_subcommand(command->Name(), command->Description());
