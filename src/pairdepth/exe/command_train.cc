@@ -36,6 +36,9 @@ class TrainCommand : public Command {
     app->add_flag("--resume", options_.resume, "Continue the unfinished run at OUT.partial");
     app->add_flag("--force", options_.force,
                   "Replace an existing model / discard an unfinished run");
+    app->add_flag("--no-batch-norm", no_batch_norm_,
+                  "A UNet without BatchNorm (data-parallel ranks then agree with one process to "
+                  "float rounding; docs/scaling.md)");
     app->add_flag("--no-flip", no_flip_,
                   "No horizontal flips of the training crops (U and L): for a sensor whose "
                   "errors are not mirror-symmetric (one-sided projector shadows, fixed-pattern "
@@ -112,6 +115,7 @@ class TrainCommand : public Command {
       options_.folds.push_back(ParseFoldName(std::string(Trim(f))));
     options_.time_limit_s = time_limit_min_ * 60.0;
     options_.flip = !no_flip_;
+    if (no_batch_norm_) options_.architecture.batch_norm = false;
     options_.seed = static_cast<uint64_t>(seed_);
     if (!(cache_gb_ >= 0.0)) THROW_INPUT_ERROR << "--cache-gb: need >= 0";
     options_.cache_bytes = static_cast<size_t>(cache_gb_ * (1ull << 30));
@@ -200,7 +204,7 @@ class TrainCommand : public Command {
          finetune_time_limit_min_ = 0.0;
   std::string dataset_, out_, folds_ = "P1,P2";
   double time_limit_min_ = 0.0, cache_gb_ = 6.0;
-  bool no_flip_ = false;
+  bool no_flip_ = false, no_batch_norm_ = false;
   long long seed_ = 0;
   TrainOptions options_;
   std::string env_error_;  // a torchrun variable that is not a number, reported by Run()
