@@ -299,7 +299,7 @@ assert m['training']['distributed']['world_size'] == 2 and m['metrics']['steps']
 expect_error "train rank out of range" "RANK / --rank: need 0..1 for a world of 2, got 2" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --rank 2
 expect_error "train batch that does not split" "--batch 3: the global batch must split evenly over the 2 ranks" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --batch 3
 expect_error "train nccl on CPU" "--dist-backend nccl: this LibTorch has no NCCL" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --dist-backend nccl --width 4 --levels 2
-expect_error "train stack data-parallel" "--stage all with WORLD_SIZE > 1" train --stage all --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2
+expect_error "train L stage data-parallel" "this --stage runs in one process; run it without WORLD_SIZE > 1" train --stage temporal --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2
 RANK=one expect_error "train bad RANK variable" "RANK='one': not an integer" train --dataset "$TMP/ds" --out "$TMP/m-x"
 check "no model after the refusals" test ! -e "$TMP/m-x" -a ! -e "$TMP/m-x.partial"
 # export: the trained model to ONNX (dynamic size), run by OpenCV DNN over the LQ take

@@ -127,15 +127,7 @@ class TrainCommand : public Command {
       SetProgressEnabled(false);
       spdlog::set_level(spdlog::level::warn);
     }
-    if (stage_ != "unet") {
-      if (options_.distributed.enabled()) {
-        THROW_INPUT_ERROR << "--stage " << stage_
-                          << " with WORLD_SIZE > 1: data-parallel training runs the UNet stage "
-                             "(--stage unet) for now; train the stack's members with it "
-                             "(docs/scaling.md)";
-      }
-      return RunStack();
-    }
+    if (stage_ != "unet") return RunStack();
     const TrainReport r = TrainUNet(dataset_, out_, options_);
     THROW_CHECK(r.complete);
     if (options_.distributed.rank != 0) return 0;
@@ -171,6 +163,7 @@ class TrainCommand : public Command {
     stack_.finetune_max_gap_s = finetune_gap_ms_ * 1e-3;
     stack_.finetune_time_limit_s = finetune_time_limit_min_ * 60.0;
     const StackReport r = TrainStack(dataset_, out_, stage, stack_);
+    if (options_.distributed.rank != 0) return 0;  // rank 0 reports
     if (!r.first_level.trained.empty() || !r.first_level.skipped.empty()) {
       Print("first level: trained %zu of U1/U2/U, %zu already done\n", r.first_level.trained.size(),
             r.first_level.skipped.size());

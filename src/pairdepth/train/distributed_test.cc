@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "pairdepth/nn/model_io.h"
+#include "pairdepth/train/stages.h"
 #include "pairdepth/train/test_dataset.h"
 #include "pairdepth/train/trainer.h"
 #include "pairdepth/util/files.h"
@@ -63,6 +64,12 @@ TEST(DistributedRank, Run) {
     if (die_at > 0 && step == die_at && o.distributed.rank == 1) _exit(9);  // as a kill would
     return stop_at > 0 && step == stop_at;
   };
+  if (Env("PAIRDEPTH_TEST_STACK") == "1") {
+    StackOptions stack;
+    stack.unet = o;
+    TrainStack(Env("PAIRDEPTH_TEST_DATASET"), Env("PAIRDEPTH_TEST_OUT"), TrainStage::kUNets, stack);
+    return;
+  }
   TrainUNet(Env("PAIRDEPTH_TEST_DATASET"), Env("PAIRDEPTH_TEST_OUT"), o);
 }
 
@@ -169,6 +176,22 @@ TEST_F(DistributedTest, TwoRankCheckpointsResumeInTwoProcessesAndInOne) {
   ASSERT_TRUE(r.complete);
   EXPECT_EQ(r.steps, 8);
   EXPECT_LT(MaxWeightDifference(reference, out1), 2e-5);
+}
+
+TEST_F(DistributedTest, TheStacksFirstLevelMembersTrainDataParallel) {
+  StackOptions stack;
+  stack.unet = Small();
+  const fs::path one = dir_->path() / "stack1";
+  TrainStack(Dataset(), one, TrainStage::kUNets, stack);
+  const fs::path two = dir_->path() / "stack2";
+  ASSERT_EQ(RunTwoRanks(two, {"PAIRDEPTH_TEST_STACK=1"}, "stack"), (std::vector<int>{0, 0}))
+      << ReadTextFile(dir_->path() / "stack_rank0.log")
+      << ReadTextFile(dir_->path() / "stack_rank1.log");
+  // U1 (P1), U2 (P2) and U (P1+P2), each on its own group, each as one process trains it.
+  for (const char* member : {"U1", "U2", "U"}) {
+    EXPECT_LT(MaxWeightDifference(one / member, two / member), 2e-5) << member;
+  }
+  EXPECT_TRUE(fs::is_regular_file(two / "stack.json"));
 }
 
 TEST_F(DistributedTest, AKilledRankMakesTheOtherFailWithAClearMessage) {

@@ -5,8 +5,8 @@
 #include "pairdepth/train/process_group.h"
 
 #include <chrono>
-#include <csignal>
 #include <cmath>
+#include <csignal>
 #include <cstdlib>
 #include <string>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
@@ -209,6 +209,10 @@ void ProcessGroup::BroadcastModule(torch::nn::Module& module, bool buffers_only)
       if (!c.is_same(t)) t.copy_(c);
     }
   });
+}
+
+void ProcessGroup::Barrier() {
+  impl_->Run("the end-of-run barrier", [&] { impl_->group->barrier()->wait(); });
 }
 
 double ProcessGroup::Max(double value) {

@@ -34,6 +34,8 @@ class ProcessGroup {
   // Rank 0's parameters and buffers (only its buffers: BatchNorm statistics) copied to
   // every rank.
   void BroadcastModule(torch::nn::Module& module, bool buffers_only = false);
+  // Waits until every rank is here.
+  void Barrier();
   // The largest of `value` over the ranks (decisions every rank must take alike).
   double Max(double value);
   // Seconds spent in collectives so far (the all-reduce time per step is this / steps).

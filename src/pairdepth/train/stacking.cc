@@ -320,10 +320,15 @@ FirstLevelReport TrainFirstLevel(const fs::path& dataset, const fs::path& models
   if (ec) THROW_INPUT_ERROR << models.string() << ": cannot create folder (" << ec.message() << ")";
 
   FirstLevelReport report;
+  int member_index = 0;
   for (const Member& member : Members()) {
     const fs::path out = models / member.name;
     TrainOptions o;
-    if (!PlanMember(member, dataset, out, options, &o)) {
+    const bool planned = PlanMember(member, dataset, out, options, &o);
+    // Data-parallel: each member's group on its own port (MASTER_PORT, +1, +2), so that no
+    // rank can join the group of the member before.
+    o.distributed.master_port += member_index++;
+    if (!planned) {
       spdlog::info("stacking: {} is trained already ({})", member.name, out.string());
       report.skipped.push_back(member.name);
       continue;

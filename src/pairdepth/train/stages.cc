@@ -142,11 +142,20 @@ StackReport TrainStack(const fs::path& dataset, const fs::path& models, TrainSta
     return total > 1 ? "[" + std::to_string(index) + "/4 " + name + "] " : "[" + name + "] ";
   };
 
+  const DistributedOptions& dist = options.unet.distributed;
+  if (dist.enabled() && !(all || stage == TrainStage::kUNets)) {
+    THROW_INPUT_ERROR
+        << "this --stage runs in one process; run it without WORLD_SIZE > 1 (the first-level "
+           "members, --stage unets or all, train data-parallel)";
+  }
   if (all || stage == TrainStage::kUNets) {
     ScopedProgressPrefix p(prefix("unets"));
     TrainOptions o = options.unet;
     o.force = options.force;
     report.first_level = TrainFirstLevel(dataset, models, o);
+    // The other ranks' part ends with the first level: rank 0 writes the stack's record and
+    // runs the predictions and L, which train in one process.
+    if (dist.rank != 0) return report;
     report.summary = WriteStackJson(dataset, models);
   }
   if (all || stage == TrainStage::kPredict) {

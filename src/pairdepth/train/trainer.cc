@@ -122,8 +122,8 @@ RunSamples ReadRunSamples(const fs::path& dataset_dir, const TrainOptions& o) {
 }
 
 // "<out>.partial", continued only with --resume and the same key (TrainRunKey).
-std::unique_ptr<ResumableDirectory> OpenRunFolder(const fs::path& dataset_dir,
-                                                  const fs::path& out, const TrainOptions& o) {
+std::unique_ptr<ResumableDirectory> OpenRunFolder(const fs::path& dataset_dir, const fs::path& out,
+                                                  const TrainOptions& o) {
   ResumableDirectoryOptions folder;
   folder.policy = ResumePolicy::kExplicit;
   folder.force = o.force;
@@ -605,8 +605,12 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
   const double rate = (st.step - first_step) * o.batch / std::max(1e-9, clock.ThisRun());
   report.warning = NotLearningWarning(st.log, st.best_val);
   if (root) {
-    FinishModelFolder(run, st, FinalMetrics(st, report.seconds, rate, report.warning), folder.get());
+    FinishModelFolder(run, st, FinalMetrics(st, report.seconds, rate, report.warning),
+                      folder.get());
   }
+  // The run ends for every rank when rank 0 has written the model (a stack's next member
+  // then starts from a finished one).
+  if (group != nullptr) group->Barrier();
   report.complete = true;
   report.samples_per_s = rate;
   report.best_val_rmse_mm = st.best_val;
