@@ -169,6 +169,10 @@ TEST_F(DistributedTest, TwoRankCheckpointsResumeInTwoProcessesAndInOne) {
   ASSERT_EQ(RunTwoRanks(out, {"PAIRDEPTH_TEST_RESUME=1"}, "resume"), (std::vector<int>{0, 0}))
       << ReadTextFile(dir_->path() / "resume_rank0.log");
   EXPECT_LT(MaxWeightDifference(reference, out), 2e-5);
+  // Bit-exact against an uninterrupted 2-rank run (the same collectives in the same order).
+  const fs::path whole = dir_->path() / "whole2";
+  ASSERT_EQ(RunTwoRanks(whole, {}, "whole"), (std::vector<int>{0, 0}));
+  EXPECT_EQ(ReadModelInfo(out).weights_fnv1a64, ReadModelInfo(whole).weights_fnv1a64);
 
   TrainOptions o = Small();
   o.resume = true;
