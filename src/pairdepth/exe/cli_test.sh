@@ -301,6 +301,8 @@ expect_error "train batch that does not split" "--batch 3: the global batch must
 expect_error "train nccl on CPU" "--dist-backend nccl: this LibTorch has no NCCL" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --dist-backend nccl --width 4 --levels 2
 expect_error "train L stage data-parallel" "this --stage runs in one process; run it without WORLD_SIZE > 1" train --stage temporal --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2
 RANK=one expect_error "train bad RANK variable" "RANK='one': not an integer" train --dataset "$TMP/ds" --out "$TMP/m-x"
+PORT2=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+expect_error "train rank alone times out" "joining the group at 127.0.0.1:$PORT2 failed \(.*\): not every rank joined within 2 s; start all 2 ranks" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --master-port "$PORT2" --dist-timeout-s 2
 check "no model after the refusals" test ! -e "$TMP/m-x" -a ! -e "$TMP/m-x.partial"
 # export: the trained model to ONNX (dynamic size), run by OpenCV DNN over the LQ take
 # with the masks it was trained with and compared with LibTorch; FP16 at a fixed size is

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
+#include <sstream>
 #include <string>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
@@ -71,17 +72,25 @@ struct ProcessGroup::Impl {
 
   // Runs a collective; a failure (a peer gone, a timeout) is one InputError.
   template <typename Fn>
-  void Run(const std::string& what, Fn&& fn) {
+  void Run(const std::string& what, Fn&& fn,
+           const std::string& hint =
+               "another rank stopped, or did not answer within {T} s; "
+               "rerun every rank with --resume") {
     const SteadyClock::time_point start = SteadyClock::now();
     try {
       fn();
     } catch (const std::exception& e) {
       std::string message = e.what();
       if (const size_t nl = message.find('\n'); nl != std::string::npos) message.resize(nl);
+      std::string h = hint;
+      if (const size_t at = h.find("{T}"); at != std::string::npos) {
+        std::ostringstream t;
+        t << options.timeout_s;
+        h.replace(at, 3, t.str());
+      }
       THROW_INPUT_ERROR << "distributed training, rank " << options.rank << " of "
                         << options.world_size << ": " << what << " failed (" << message
-                        << "): another rank stopped, or did not answer within " << options.timeout_s
-                        << " s; rerun every rank with --resume";
+                        << "): " << h;
     }
     seconds += SecondsSince(start);
   }
@@ -113,24 +122,27 @@ std::unique_ptr<ProcessGroup> ProcessGroup::Join(const DistributedOptions& optio
   m.options = options;
   const auto timeout =
       std::chrono::milliseconds(static_cast<int64_t>(std::ceil(options.timeout_s * 1e3)));
-  m.Run("joining the group at " + options.master_addr + ":" + std::to_string(options.master_port),
-        [&] {
-          c10d::TCPStoreOptions so;
-          so.port = static_cast<uint16_t>(options.master_port);
-          so.isServer = options.rank == 0;
-          so.numWorkers = options.world_size;
-          so.timeout = timeout;
-          m.store = c10::make_intrusive<c10d::TCPStore>(options.master_addr, so);
-          auto go = c10d::ProcessGroupGloo::Options::create(timeout);
-          // Bound to the address that reaches rank 0 (loopback for one machine).
-          go->devices.push_back(options.master_addr == "127.0.0.1" ||
-                                        options.master_addr == "localhost"
-                                    ? c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1")
-                                    : c10d::ProcessGroupGloo::createDefaultDevice());
-          go->threads = 1;
-          m.group = c10::make_intrusive<c10d::ProcessGroupGloo>(m.store, options.rank,
-                                                                options.world_size, go);
-        });
+  m.Run(
+      "joining the group at " + options.master_addr + ":" + std::to_string(options.master_port),
+      [&] {
+        c10d::TCPStoreOptions so;
+        so.port = static_cast<uint16_t>(options.master_port);
+        so.isServer = options.rank == 0;
+        so.numWorkers = options.world_size;
+        so.timeout = timeout;
+        m.store = c10::make_intrusive<c10d::TCPStore>(options.master_addr, so);
+        auto go = c10d::ProcessGroupGloo::Options::create(timeout);
+        // Bound to the address that reaches rank 0 (loopback for one machine).
+        go->devices.push_back(options.master_addr == "127.0.0.1" ||
+                                      options.master_addr == "localhost"
+                                  ? c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1")
+                                  : c10d::ProcessGroupGloo::createDefaultDevice());
+        go->threads = 1;
+        m.group = c10::make_intrusive<c10d::ProcessGroupGloo>(m.store, options.rank,
+                                                              options.world_size, go);
+      },
+      "not every rank joined within {T} s; start all " + std::to_string(options.world_size) +
+          " ranks with the same MASTER_ADDR and MASTER_PORT (rank 0 on MASTER_ADDR)");
   return pg;
 }
 
