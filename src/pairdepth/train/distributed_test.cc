@@ -59,9 +59,11 @@ TEST(DistributedRank, Run) {
   o.distributed.timeout_s = std::stod(Env("PAIRDEPTH_TEST_TIMEOUT_S", "60"));
   o.resume = Env("PAIRDEPTH_TEST_RESUME") == "1";
   const int stop_at = std::stoi(Env("PAIRDEPTH_TEST_STOP_AT", "0"));
-  const int die_at = std::stoi(Env("PAIRDEPTH_TEST_DIE_AT", "0"));  // rank 1 dies there
+  const int die_at = std::stoi(Env("PAIRDEPTH_TEST_DIE_AT", "0"));    // rank 1 dies there
+  const int hang_at = std::stoi(Env("PAIRDEPTH_TEST_HANG_AT", "0"));  // rank 1 hangs 20 s there
   o.stop_after_step = [&](int step) {
-    if (die_at > 0 && step == die_at && o.distributed.rank == 1) _exit(9);  // as a kill would
+    if (die_at > 0 && step == die_at && o.distributed.rank == 1) _exit(9);     // as a kill would
+    if (hang_at > 0 && step == hang_at && o.distributed.rank == 1) sleep(20);  // a stuck rank
     return stop_at > 0 && step == stop_at;
   };
   if (Env("PAIRDEPTH_TEST_STACK") == "1") {
@@ -216,6 +218,22 @@ TEST_F(DistributedTest, AKilledRankMakesTheOtherFailWithAClearMessage) {
   // Its checkpoint stays for that.
   EXPECT_TRUE(
       fs::is_regular_file(ResumableDirectory::PartialPath(out) / "checkpoint" / "state.json"));
+}
+
+TEST_F(DistributedTest, AHungRankMakesTheOtherFailAfterTheTimeout) {
+  const fs::path out = dir_->path() / "hung";
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<int> codes =
+      RunTwoRanks(out, {"PAIRDEPTH_TEST_HANG_AT=3", "PAIRDEPTH_TEST_TIMEOUT_S=3"}, "hang", 120);
+  const std::string log = ReadTextFile(dir_->path() / "hang_rank0.log");
+  EXPECT_NE(codes[0], 0) << log;
+  EXPECT_NE(codes[0], -1);
+  // Rank 0 gave up after its 3 s, not after rank 1's 20 s sleep (rank 1 then fails too).
+  EXPECT_TRUE(Contains(log, "distributed training, rank 0 of 2:")) << log;
+  EXPECT_TRUE(Contains(log, "did not answer within 3 s")) << log;
+  EXPECT_NE(codes[1], 0);
+  EXPECT_TRUE(Contains(log, "Timed out waiting 3000ms")) << log;  // Gloo's timeout, not a reset
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 90.0);
 }
 
 TEST(DistributedOptions, EnvironmentAndChecks) {
