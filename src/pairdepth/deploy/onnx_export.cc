@@ -157,9 +157,10 @@ class Emitter {
       plane = Op("Ceil", {q});
     }
   }
-  std::string FillHoles(const std::string& d) {
+  // `known_valid`: d > 0 as 0/1 when the graph has it already ("" = compute it).
+  std::string FillHoles(const std::string& d, const std::string& known_valid = "") {
     THROW_CHECK(!pyramid_.sizes.empty());
-    const std::string valid = Greater01(d, 0.0);
+    const std::string valid = known_valid.empty() ? Greater01(d, 0.0) : known_valid;
     std::vector<std::string> sums{Mul(d, valid)}, weights{valid};
     for (int l = 1; l <= fill_levels_; ++l) {
       const Size2& s = pyramid_.sizes[l - 1];
@@ -181,12 +182,14 @@ class Emitter {
     return Select(valid, d, filled);
   }
   // nn/unet.cc FillDepthHolesWithinMask.
-  std::string FillHolesWithinMask(const std::string& d, const std::string& mask) {
+  std::string FillHolesWithinMask(const std::string& d, const std::string& mask,
+                                  const std::string& known_valid = "") {
+    const std::string valid = known_valid.empty() ? Greater01(d, 0.0) : known_valid;
     const std::string in_mask = Greater01(mask, 0.5);
     const std::string inside = FillHoles(Mul(d, in_mask));
-    const std::string all = FillHoles(d);
+    const std::string all = FillHoles(d, valid);
     const std::string use_inside = Mul(in_mask, Greater01(inside, 0.0));
-    return Select(Greater01(d, 0.0), d, Select(use_inside, inside, all));
+    return Select(valid, d, Select(use_inside, inside, all));
   }
 
   // --- the network's input -------------------------------------------------------------
@@ -322,6 +325,16 @@ class Emitter {
   int64_t parameters_ = 0;
 };
 
+// The dims of a frame tensor [N, channels, H, W]: fixed (batch 1) or symbolic.
+struct FrameDims {
+  OnnxDim n = int64_t{1}, h = int64_t{0}, w = int64_t{0};
+  explicit FrameDims(const ExportOptions& o)
+      : n(o.height > 0 ? OnnxDim(int64_t{1}) : OnnxDim("N")),
+        h(o.height > 0 ? OnnxDim(int64_t{o.height}) : OnnxDim("H")),
+        w(o.height > 0 ? OnnxDim(int64_t{o.width}) : OnnxDim("W")) {}
+  std::vector<OnnxDim> Of(int64_t channels) const { return {n, channels, h, w}; }
+};
+
 // The frame's tensors every export starts from.
 struct FrameTensors {
   Size2 size;
@@ -332,15 +345,13 @@ struct FrameTensors {
 FrameTensors DeclareFrameInputs(OnnxGraphBuilder& b, Emitter& e, const ExportOptions& options,
                                 bool mask_input) {
   const bool fixed = options.height > 0;
-  const OnnxDim n = fixed ? OnnxDim(int64_t{1}) : OnnxDim("N");
-  const OnnxDim h = fixed ? OnnxDim(int64_t{options.height}) : OnnxDim("H");
-  const OnnxDim w = fixed ? OnnxDim(int64_t{options.width}) : OnnxDim("W");
+  const FrameDims dims(options);
   FrameTensors f;
-  f.depth = b.Input("depth", kFloat, {n, 1, h, w}, "LQ depth in metres, 0 = no depth");
-  f.color = b.Input("color", kFloat, {n, 3, h, w},
+  f.depth = b.Input("depth", kFloat, dims.Of(1), "LQ depth in metres, 0 = no depth");
+  f.color = b.Input("color", kFloat, dims.Of(3),
                     "LQ colour registered to the depth view, RGB in [0, 1], NCHW");
   if (mask_input) {
-    f.mask = b.Input("mask", kFloat, {n, 1, h, w},
+    f.mask = b.Input("mask", kFloat, dims.Of(1),
                      "foreground mask, 1 inside, 0 outside (made as the model's training "
                      "mask; metadata 'mask')");
   }
@@ -362,9 +373,9 @@ std::string AssembleChannels(Emitter& e, const FrameTensors& f, const UNetOption
   if (!options.fill_holes) {
     *base = f.depth;
   } else if (options.fill_within_mask && have_mask) {
-    *base = e.FillHolesWithinMask(f.depth, f.mask);
+    *base = e.FillHolesWithinMask(f.depth, f.mask, f.valid);
   } else {
-    *base = e.FillHoles(f.depth);
+    *base = e.FillHoles(f.depth, f.valid);
   }
   OnnxGraphBuilder& b = e.b();
   const std::string mean =
@@ -488,19 +499,16 @@ std::map<std::string, std::string> BaseMetadata(const ModelRecord& record, const
 void DeclareDepthOutputs(OnnxGraphBuilder& b, Emitter& e, const FrameTensors& f,
                          const std::string& depth, bool mask_input, const ExportOptions& options,
                          const std::string& prefix) {
-  const bool fixed = options.height > 0;
-  const OnnxDim n = fixed ? OnnxDim(int64_t{1}) : OnnxDim("N");
-  const OnnxDim h = fixed ? OnnxDim(int64_t{options.height}) : OnnxDim("H");
-  const OnnxDim w = fixed ? OnnxDim(int64_t{options.width}) : OnnxDim("W");
+  const FrameDims dims(options);
   // denoise: nan_to_num, then 0 where <= 0 (and outside the mask).
   const std::string full = e.Relu(depth);
   if (mask_input) {
-    b.Output(e.Mul(full, e.Greater01(f.mask, 0.5)), prefix + "denoised", kFloat, {n, 1, h, w},
+    b.Output(e.Mul(full, e.Greater01(f.mask, 0.5)), prefix + "denoised", kFloat, dims.Of(1),
              "denoised depth, metres, 0 outside the mask");
-    b.Output(full, prefix + "denoised_full", kFloat, {n, 1, h, w},
+    b.Output(full, prefix + "denoised_full", kFloat, dims.Of(1),
              "denoised depth, metres, all pixels (denoise --full-frame)");
   } else {
-    b.Output(full, prefix + "denoised", kFloat, {n, 1, h, w}, "denoised depth, metres");
+    b.Output(full, prefix + "denoised", kFloat, dims.Of(1), "denoised depth, metres");
   }
 }
 
@@ -565,7 +573,8 @@ OnnxExport ExportStack(const ExportOptions& options) {
   FrameTensors f = DeclareFrameInputs(b, e, options, mask_input);
   e.MakePyramid(f.ones, f.size);
   const bool fixed = options.height > 0;
-  const OnnxDim n = fixed ? OnnxDim(int64_t{1}) : OnnxDim("N");
+  const FrameDims dims(options);
+  const OnnxDim& n = dims.n;
   const int64_t multiple = lo.PadMultiple();
   // The padded frame size of L, for the state's dims.
   const int64_t hp = fixed ? (options.height + multiple - 1) / multiple * multiple : -1;
@@ -573,8 +582,7 @@ OnnxExport ExportStack(const ExportOptions& options) {
   std::vector<StateTensor> states;
   const auto state_dims = [&](const StateTensor& s) -> std::vector<OnnxDim> {
     if (s.full_size) {
-      return {n, 1, fixed ? OnnxDim(int64_t{options.height}) : OnnxDim("H"),
-              fixed ? OnnxDim(int64_t{options.width}) : OnnxDim("W")};
+      return dims.Of(1);
     }
     const std::string d = std::to_string(s.downsample);
     return {n, s.channels, fixed ? OnnxDim(hp / s.downsample) : OnnxDim("Hpad/" + d),
@@ -675,11 +683,9 @@ OnnxExport ExportStack(const ExportOptions& options) {
 
   DeclareDepthOutputs(b, e, f, depth, mask_input, options, "");
   {
-    const OnnxDim h = fixed ? OnnxDim(int64_t{options.height}) : OnnxDim("H");
-    const OnnxDim w = fixed ? OnnxDim(int64_t{options.width}) : OnnxDim("W");
     std::string u = first_level;
     if (mask_input) u = e.Mul(first_level, e.Greater01(f.mask, 0.5));
-    b.Output(u, "first_level", kFloat, {n, 1, h, w},
+    b.Output(u, "first_level", kFloat, dims.Of(1),
              "U's depth for the frame, metres (masked as depth is)");
   }
   size_t s = 0;
