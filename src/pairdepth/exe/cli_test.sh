@@ -210,6 +210,23 @@ assert a['lq_from_hq'] == r['lq_from_hq'] and 'joint over 2 takes' in a['extrins
 check "align --pair prints the joint rig" grep -q "^joint lq_from_hq over 2 takes" "$TMP/rig.txt"
 expect_error "align --pair without --out-dir" "--pair: give --out-dir" align --pair "$TMP/pair/seq000/lq" "$TMP/pair/seq000/hq"
 expect_error "align --pair no overwrite" "rig.*already exists; pass --force" align --pair "$TMP/pair/seq000/lq" "$TMP/pair/seq000/hq" --out-dir "$TMP/rig"
+# A list of takes split over two shards (a job array), each take aligned on its own into
+# one folder: take00 is the single-take alignment (but for its timings); take02 (no keypoints) is
+# refused by name with a non-zero exit while its shard's other take is written.
+EACH=(--pair "$TMP/pair/seq000/lq" "$TMP/pair/seq000/hq" --pair "$TMP/pair/seq000/lq" "$TMP/pair/seq000/hq" --pair "$TMP/sim/seq000/lq" "$TMP/sim/seq000/hq" --frames 24 --rematch-iterations 1 --out-dir "$TMP/each")
+"$BIN" --quiet align "${EACH[@]}" --shard 0/2 >"$TMP/each0.txt" 2>"$TMP/each0.err"
+check "align --shard 0/2 fails on its refused take" test $? -ne 0
+check "align --shard names the refused take" grep -Eq "^error: 1 of 2 takes refused .*take02: .*cannot fix the extrinsic" "$TMP/each0.err"
+check "align --shard 1/2" "$BIN" --quiet align "${EACH[@]}" --shard 1/2
+check "align --shard: a take equals its single alignment" python3 -c "
+import json
+a = json.load(open('$TMP/each/take00/alignment.json')); b = json.load(open('$TMP/a5.json'))
+for k in ('timing_s', 'cpu_timing_s'): a.pop(k); b.pop(k)
+assert a == b, [k for k in a if a[k] != b.get(k)]"
+check "align --shard: the shards share the folder" test -f "$TMP/each/take01/alignment.json" -a ! -e "$TMP/each/take02" -a ! -e "$TMP/each/rig.json"
+expect_error "align --shard no overwrite" "take01 already exists; pass --force" align "${EACH[@]}" --shard 1/2
+expect_error "align --shard bad" "--shard" align "${EACH[@]}" --shard 2/2
+expect_error "align --each without --pair" "--each goes with --pair" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/a7.json" --each
 
 # build-dataset: the aligned pair with the simulator's person masks; then a build killed
 # part-way and resumed must give the same bytes as one uninterrupted build.
@@ -299,7 +316,7 @@ assert m['training']['distributed']['world_size'] == 2 and m['metrics']['steps']
 expect_error "train rank out of range" "RANK / --rank: need 0..1 for a world of 2, got 2" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --rank 2
 expect_error "train batch that does not split" "--batch 3: the global batch must split evenly over the 2 ranks" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --batch 3
 expect_error "train nccl on CPU" "--dist-backend nccl: this LibTorch has no NCCL" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --dist-backend nccl --width 4 --levels 2
-expect_error "train L stage data-parallel" "this --stage runs in one process; run it without WORLD_SIZE > 1" train --stage temporal --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2
+expect_error "train L batch that does not split" "--l-batch 3: the global batch must split evenly over the 2 ranks" train --stage all --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --l-batch 3
 RANK=one expect_error "train bad RANK variable" "RANK='one': not an integer" train --dataset "$TMP/ds" --out "$TMP/m-x"
 PORT2=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 expect_error "train rank alone times out" "joining the group at 127.0.0.1:$PORT2 failed \(.*\): not every rank joined within 2 s; start all 2 ranks" train --dataset "$TMP/ds" --out "$TMP/m-x" --world-size 2 --master-port "$PORT2" --dist-timeout-s 2

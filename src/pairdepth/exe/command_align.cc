@@ -1,11 +1,13 @@
 // pairdepth align --lq DIR --hq DIR --out alignment.json: clock offset and rig extrinsic;
-// pairdepth align --pair LQ HQ [--pair ...] --out-dir DIR: one rig over many takes.
+// pairdepth align --pair LQ HQ [--pair ...] --out-dir DIR: one rig over many takes;
+// with --each (or --shard K/N, a cluster's share of the list) every take on its own.
 
 #include <cmath>
 #include <set>
 
 #include "pairdepth/align/aligner.h"
 #include "pairdepth/align/rig.h"
+#include "pairdepth/dataset/dataset.h"
 #include "pairdepth/exe/command.h"
 #include "pairdepth/exe/output.h"
 #include "pairdepth/io/image_io.h"
@@ -72,6 +74,13 @@ class AlignCommand : public Command {
         ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
     app->add_option("--out-dir", out_dir_,
                     "With --pair: folder for rig.json and <take>/alignment.json per take");
+    app->add_flag("--each", each_,
+                  "With --pair: align every take on its own (takes of different rigs), "
+                  "<take>/alignment.json each, no joint solve and no rig.json");
+    app->add_option("--shard", shard_,
+                    "With --pair: K/N, align only the takes k with k % N == K, each on its own "
+                    "(as --each), into the same --out-dir as the other shards (a cluster's job "
+                    "array)");
     app->add_option("--plot", plot_, "Also write the loss curve over Δ as a PNG");
     app->add_option("--check", check_,
                     "Also write an overlay PNG: HQ depth edges reprojected onto LQ colour");
@@ -161,6 +170,10 @@ class AlignCommand : public Command {
     }
     if (!out_dir_.empty())
       THROW_INPUT_ERROR << "--out-dir goes with --pair (use --out for --lq/--hq)";
+    if (each_ || !shard_.empty()) {
+      THROW_INPUT_ERROR << (each_ ? "--each" : "--shard")
+                        << " goes with --pair ... --out-dir (a list of takes)";
+    }
     if (!plot_.empty() && options_.time_offset_given) {
       THROW_INPUT_ERROR << "--plot: there is no loss curve over Δ when Δ is given (--time-offset)";
     }
@@ -188,6 +201,10 @@ class AlignCommand : public Command {
     if (out_dir_.empty()) THROW_INPUT_ERROR << "--pair: give --out-dir for rig.json and the takes";
     if (!(max_sigma_ > 0.0)) THROW_INPUT_ERROR << "--max-sigma: must be > 0";
     THROW_CHECK_EQ(pair_args_.size() % 2, 0u);
+    int shard_index = 0, shard_count = 1;
+    if (!shard_.empty()) ParseShard(shard_, &shard_index, &shard_count);
+    const std::vector<std::string> names = TakeNames();
+    if (each_ || !shard_.empty()) return RunEach(names, shard_index, shard_count);
     // Refuse a taken output before any work; write into a staged folder.
     CheckOutputPathFree(out_dir_, force_);
     std::vector<Recording> recordings;
@@ -195,26 +212,6 @@ class AlignCommand : public Command {
     for (size_t k = 0; k < pair_args_.size(); ++k) {
       recordings.push_back(
           OpenRecording(pair_args_[k], ReaderFor(k % 2 == 0 ? lq_intrinsics_ : hq_intrinsics_)));
-    }
-    // Take names: the LQ folder's name, or its parent's when those repeat (take1/lq,
-    // take2/lq), else numbered.
-    std::vector<std::string> names;
-    for (int level = 0; level < 2 && names.empty(); ++level) {
-      std::set<std::string> seen;
-      std::vector<std::string> candidate;
-      for (size_t k = 0; k < pair_args_.size(); k += 2) {
-        fs::path p = fs::absolute(pair_args_[k]).lexically_normal();
-        if (p.filename().empty()) p = p.parent_path();
-        const std::string name = (level == 0 ? p : p.parent_path()).filename().string();
-        if (name.empty() || !seen.insert(name).second) break;
-        candidate.push_back(name);
-      }
-      if (candidate.size() == pair_args_.size() / 2) names = candidate;
-    }
-    if (names.empty()) {
-      for (size_t k = 0; k < pair_args_.size() / 2; ++k) {
-        names.push_back((k < 10 ? "take0" : "take") + std::to_string(k));
-      }
     }
     std::vector<RigTake> takes;
     for (size_t k = 0; k < names.size(); ++k) {
@@ -264,8 +261,81 @@ class AlignCommand : public Command {
     return 0;
   }
 
+  // Take names: the LQ folder's name, or its parent's when those repeat (take1/lq,
+  // take2/lq), else numbered; from the whole --pair list, so every shard names a take alike.
+  std::vector<std::string> TakeNames() const {
+    std::vector<std::string> names;
+    for (int level = 0; level < 2 && names.empty(); ++level) {
+      std::set<std::string> seen;
+      std::vector<std::string> candidate;
+      for (size_t k = 0; k < pair_args_.size(); k += 2) {
+        fs::path p = fs::absolute(pair_args_[k]).lexically_normal();
+        if (p.filename().empty()) p = p.parent_path();
+        const std::string name = (level == 0 ? p : p.parent_path()).filename().string();
+        if (name.empty() || !seen.insert(name).second) break;
+        candidate.push_back(name);
+      }
+      if (candidate.size() == pair_args_.size() / 2) names = candidate;
+    }
+    if (names.empty()) {
+      for (size_t k = 0; k < pair_args_.size() / 2; ++k) {
+        names.push_back((k < 10 ? "take0" : "take") + std::to_string(k));
+      }
+    }
+    return names;
+  }
+
+  // --each / --shard: the takes k with k % count == index, each aligned on its own into
+  // out_dir/<take>/ (staged, so a take's folder is whole or absent). A take's refusal does
+  // not stop the others; the command then ends with an error naming every refused take.
+  int RunEach(const std::vector<std::string>& names, int index, int count) {
+    std::vector<size_t> mine;
+    for (size_t k = static_cast<size_t>(index); k < names.size(); k += static_cast<size_t>(count)) {
+      mine.push_back(k);
+    }
+    // Refuse taken outputs before any work: the shard's take folders (--out-dir itself is
+    // shared with the other shards).
+    for (size_t k : mine) CheckOutputPathFree(fs::path(out_dir_) / names[k], force_);
+    std::error_code ec;
+    fs::create_directories(out_dir_, ec);
+    if (ec) THROW_INPUT_ERROR << out_dir_ << ": cannot create folder (" << ec.message() << ")";
+    std::vector<std::string> refused;
+    Print("%-16s %10s %10s %10s %8s  %s\n", "take", "Δ (ms)", "rot σ°", "σ mm", "inliers",
+          "status");
+    for (size_t k : mine) {
+      try {
+        const Recording lq = OpenRecording(pair_args_[2 * k], ReaderFor(lq_intrinsics_));
+        const Recording hq = OpenRecording(pair_args_[2 * k + 1], ReaderFor(hq_intrinsics_));
+        const AlignmentResult r = AlignRecordings(lq, hq, options_);
+        StagedDirectory staged(fs::path(out_dir_) / names[k], force_);
+        WriteJsonFile(staged.path() / "alignment.json", AlignmentToJson(r, options_), false);
+        if (!check_.empty()) {
+          WriteImage(staged.path() / "check.png", MakeAlignmentOverlay(lq, hq, r), false);
+        }
+        staged.Commit();
+        Print("%-16s %+10.3f %10.4f %10.2f %8d  %s\n", names[k].c_str(), r.time_offset_s * 1e3,
+              r.rotation_std_deg, r.translation_std_m * 1e3, r.inliers,
+              r.warnings.empty() ? "aligned" : "aligned, with warnings");
+      } catch (const InputError& e) {
+        Print("%-16s %10s %10s %10s %8s  refused\n", names[k].c_str(), "-", "-", "-", "-");
+        refused.push_back(names[k] + ": " + e.what());
+      }
+    }
+    if (!refused.empty()) {
+      std::string all;
+      for (const std::string& r : refused) all += (all.empty() ? " " : "; ") + r;
+      THROW_INPUT_ERROR << refused.size() << " of " << mine.size()
+                        << " takes refused (the others are written in " << out_dir_ << "):" << all;
+    }
+    const std::string shard =
+        count > 1 ? ", shard " + std::to_string(index) + "/" + std::to_string(count) : "";
+    Print("wrote %s (%zu alignments%s)\n", out_dir_.c_str(), mine.size(), shard.c_str());
+    return 0;
+  }
+
  private:
-  std::string lq_, hq_, out_, plot_, check_, out_dir_, extrinsic_file_;
+  std::string lq_, hq_, out_, plot_, check_, out_dir_, extrinsic_file_, shard_;
+  bool each_ = false;
   std::string lq_intrinsics_, hq_intrinsics_;
   std::vector<std::string> pair_args_;
   CLI::Option* time_offset_option_ = nullptr;

@@ -1,7 +1,9 @@
 // Data-parallel training on loopback (127.0.0.1 only): two ranks, each this test binary
 // spawned again as a child, give the weights one process gets with the same global batch and
-// seed; their checkpoints resume in two processes and in one to the same weights; a rank
-// that dies makes the other fail with one clear message within the timeout.
+// seed (the UNet, every stage of the stack: U1/U2/U, the predictions, L-pretrain and L);
+// their checkpoints resume in two processes and in one to the same weights; the gradients'
+// all-reduce goes on the wire during backward and sums exactly; a rank that dies makes the
+// other fail with one clear message within the timeout.
 
 #include "pairdepth/train/distributed.h"
 
@@ -11,10 +13,13 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "pairdepth/nn/model_io.h"
+#include "pairdepth/train/process_group.h"
 #include "pairdepth/train/stages.h"
 #include "pairdepth/train/test_dataset.h"
 #include "pairdepth/train/trainer.h"
@@ -44,9 +49,46 @@ TrainOptions Small() {
   return o;
 }
 
+// The stack the temporal test trains: Small()'s first level, a small L.
+StackOptions SmallStack() {
+  StackOptions stack;
+  stack.unet = Small();
+  stack.temporal.architecture.width = 4;
+  stack.temporal.architecture.levels = 2;
+  stack.temporal.crop = 48;
+  stack.temporal.batch = 2;
+  stack.temporal.steps = 8;
+  stack.temporal.steps_per_epoch = 4;
+  stack.temporal.val_frames = 3;  // odd: the ranks validate different numbers of streams
+  stack.temporal.learning_rate = 2e-3;
+  stack.finetune_steps = 4;
+  return stack;
+}
+
 std::string Env(const char* name, const std::string& fallback = "") {
   const char* v = std::getenv(name);
   return v == nullptr ? fallback : v;
+}
+
+// A module with three layers and a parameter the loss never reaches.
+struct ReducerNet : torch::nn::Module {
+  ReducerNet() {
+    a = register_module("a", torch::nn::Linear(8, 32));
+    b = register_module("b", torch::nn::Linear(32, 32));
+    c = register_module("c", torch::nn::Linear(32, 1));
+    unused = register_parameter("unused", torch::ones({5}));
+  }
+  torch::Tensor forward(const torch::Tensor& x) {
+    return c->forward(torch::tanh(b->forward(torch::tanh(a->forward(x)))));
+  }
+  torch::nn::Linear a{nullptr}, b{nullptr}, c{nullptr};
+  torch::Tensor unused;
+};
+
+// The loss rank `rank` sees at `step`.
+torch::Tensor ReducerLoss(ReducerNet& net, int rank, int step) {
+  torch::manual_seed(100 + 10 * rank + step);
+  return net.forward(torch::randn({6, 8})).pow(2).sum();
 }
 
 // A child: one rank of the run the parent describes in PAIRDEPTH_TEST_* variables.
@@ -66,6 +108,36 @@ TEST(DistributedRank, Run) {
     if (hang_at > 0 && step == hang_at && o.distributed.rank == 1) sleep(20);  // a stuck rank
     return stop_at > 0 && step == stop_at;
   };
+  if (Env("PAIRDEPTH_TEST_REDUCER") == "1") {
+    const std::unique_ptr<ProcessGroup> group = ProcessGroup::Join(o.distributed, torch::kCPU);
+    torch::manual_seed(7);
+    ReducerNet net;
+    GradientReducer reducer(group.get(), net, 2048);  // small buckets: several
+    std::vector<torch::Tensor> grads;
+    for (int step = 0; step < 2; ++step) {
+      for (torch::Tensor& p : net.parameters()) p.mutable_grad() = torch::Tensor();
+      reducer.Arm();
+      ReducerLoss(net, o.distributed.rank, step).backward();
+      reducer.Finish();
+      for (const torch::Tensor& p : net.parameters()) grads.push_back(p.grad().clone());
+    }
+    const fs::path out = Env("PAIRDEPTH_TEST_OUT");
+    torch::save(grads, (out / ("grads" + std::to_string(o.distributed.rank) + ".pt")).string());
+    WriteTestFile(
+        out / ("buckets" + std::to_string(o.distributed.rank) + ".txt"),
+        std::to_string(reducer.buckets()) + " " + std::to_string(reducer.overlapped_buckets()));
+    return;
+  }
+  if (const std::string stages = Env("PAIRDEPTH_TEST_STAGES"); !stages.empty()) {
+    StackOptions stack = SmallStack();
+    stack.unet.distributed = o.distributed;
+    std::istringstream list(stages);
+    for (std::string stage; std::getline(list, stage, ',');) {
+      TrainStack(Env("PAIRDEPTH_TEST_DATASET"), Env("PAIRDEPTH_TEST_OUT"), ParseTrainStage(stage),
+                 stack);
+    }
+    return;
+  }
   if (Env("PAIRDEPTH_TEST_STACK") == "1") {
     StackOptions stack;
     stack.unet = o;
@@ -103,12 +175,14 @@ class DistributedTest : public ::testing::Test {
   }
   static fs::path Dataset() { return dir_->path() / "ds"; }
 
-  // Two ranks over `out`; returns their exit codes.
+  // Two ranks over `out` (and `dataset`: Dataset() by default); returns their exit codes.
   static std::vector<int> RunTwoRanks(const fs::path& out, const std::vector<std::string>& extra,
-                                      const std::string& tag, double timeout_s = 240) {
+                                      const std::string& tag, double timeout_s = 240,
+                                      const fs::path& dataset = fs::path()) {
     const int port = FreeLoopbackPort();
-    std::vector<std::string> vars{"PAIRDEPTH_TEST_DATASET=" + Dataset().string(),
-                                  "PAIRDEPTH_TEST_OUT=" + out.string()};
+    std::vector<std::string> vars{
+        "PAIRDEPTH_TEST_DATASET=" + (dataset.empty() ? Dataset() : dataset).string(),
+        "PAIRDEPTH_TEST_OUT=" + out.string()};
     vars.insert(vars.end(), extra.begin(), extra.end());
     std::vector<ChildProcess> children;
     for (int r = 0; r < 2; ++r) {
@@ -120,12 +194,18 @@ class DistributedTest : public ::testing::Test {
     return codes;
   }
 
-  // The largest difference between two models' parameters.
+  // The largest difference between two models' parameters (UNets, or temporal models).
   static double MaxWeightDifference(const fs::path& a, const fs::path& b) {
-    LoadedModel ma = LoadModel(a), mb = LoadModel(b);
-    const auto pb = mb.model->named_parameters();
+    torch::OrderedDict<std::string, torch::Tensor> pa, pb;
+    if (ReadModelType(a) == kTemporalModelType) {
+      pa = LoadTemporalModel(a).model->named_parameters();
+      pb = LoadTemporalModel(b).model->named_parameters();
+    } else {
+      pa = LoadModel(a).model->named_parameters();
+      pb = LoadModel(b).model->named_parameters();
+    }
     double worst = 0;
-    for (const auto& p : ma.model->named_parameters()) {
+    for (const auto& p : pa) {
       worst = std::max(worst, (p.value() - pb[p.key()]).abs().max().item<double>());
     }
     return worst;
@@ -198,6 +278,98 @@ TEST_F(DistributedTest, TheStacksFirstLevelMembersTrainDataParallel) {
     EXPECT_LT(MaxWeightDifference(one / member, two / member), 2e-5) << member;
   }
   EXPECT_TRUE(fs::is_regular_file(two / "stack.json"));
+}
+
+TEST_F(DistributedTest, PredictionsAndBothTemporalStagesRunDataParallel) {
+  // One first level, copied twice with its dataset: the rest of the stack in one process
+  // on one copy, in two ranks on the other.
+  const fs::path base = dir_->path() / "tbase";
+  fs::create_directories(base);
+  fs::copy(Dataset(), base / "ds", fs::copy_options::recursive);
+  TrainStack(base / "ds", base / "models", TrainStage::kUNets, SmallStack());
+  for (const char* side : {"t1", "t2"}) {
+    fs::copy(base, dir_->path() / side, fs::copy_options::recursive);
+  }
+  const fs::path one = dir_->path() / "t1", two = dir_->path() / "t2";
+  for (const TrainStage stage :
+       {TrainStage::kPredict, TrainStage::kTemporal, TrainStage::kFinetune}) {
+    TrainStack(one / "ds", one / "models", stage, SmallStack());
+  }
+  ASSERT_EQ(RunTwoRanks(two / "models", {"PAIRDEPTH_TEST_STAGES=predict,temporal,finetune"},
+                        "temporal", 300, two / "ds"),
+            (std::vector<int>{0, 0}))
+      << ReadTextFile(dir_->path() / "temporal_rank0.log")
+      << ReadTextFile(dir_->path() / "temporal_rank1.log");
+  // The predictions: each rank wrote its share, rank 0 the manifest naming them all; the
+  // files are the one process's, byte for byte.
+  const DatasetManifest m1 = ReadManifest(one / "ds"), m2 = ReadManifest(two / "ds");
+  ASSERT_EQ(m1.samples.size(), m2.samples.size());
+  size_t predicted = 0;
+  for (size_t k = 0; k < m1.samples.size(); ++k) {
+    ASSERT_FALSE(m2.samples[k].first_level_depth.empty()) << k;
+    EXPECT_EQ(m1.samples[k].first_level_depth, m2.samples[k].first_level_depth);
+    EXPECT_EQ(m1.samples[k].first_level_model, m2.samples[k].first_level_model);
+    EXPECT_EQ(ReadTextFile(one / "ds" / m1.samples[k].first_level_depth),
+              ReadTextFile(two / "ds" / m2.samples[k].first_level_depth))
+        << m1.samples[k].first_level_depth;
+    ++predicted;
+  }
+  EXPECT_GT(predicted, 10u);
+  // L-pretrain and L: the one process's weights to float rounding (each rank streamed one
+  // row of the two; a different split of the loss moves them by 1e-3 and more).
+  for (const char* member : {"L-pretrain", "L"}) {
+    const double diff = MaxWeightDifference(one / "models" / member, two / "models" / member);
+    EXPECT_LT(diff, 2e-5) << member << " DIFF " << diff;
+  }
+  const TemporalModelInfo a = ReadTemporalModelInfo(one / "models" / "L-pretrain");
+  const TemporalModelInfo b = ReadTemporalModelInfo(two / "models" / "L-pretrain");
+  EXPECT_NEAR(a.metrics["val_rmse_mm"].get<double>(), b.metrics["val_rmse_mm"].get<double>(), 1e-3);
+  EXPECT_EQ(b.training["distributed"]["world_size"], 2);
+  EXPECT_TRUE(fs::is_regular_file(two / "models" / "stack.json"));
+}
+
+TEST_F(DistributedTest, TheGradientsAllReduceDuringBackwardAndSumExactly) {
+  const fs::path out = dir_->path() / "reducer";
+  fs::create_directories(out);
+  ASSERT_EQ(RunTwoRanks(out, {"PAIRDEPTH_TEST_REDUCER=1"}, "reducer"), (std::vector<int>{0, 0}))
+      << ReadTextFile(dir_->path() / "reducer_rank0.log");
+  // The sums one process computes from both ranks' losses.
+  torch::manual_seed(7);
+  ReducerNet net;
+  std::vector<torch::Tensor> expected;
+  for (int step = 0; step < 2; ++step) {
+    std::vector<torch::Tensor> sum;
+    for (int rank = 0; rank < 2; ++rank) {
+      for (torch::Tensor& p : net.parameters()) p.mutable_grad() = torch::Tensor();
+      ReducerLoss(net, rank, step).backward();
+      const std::vector<torch::Tensor> params = net.parameters();
+      for (size_t k = 0; k < params.size(); ++k) {
+        const torch::Tensor g =
+            params[k].grad().defined() ? params[k].grad() : torch::zeros_like(params[k]);
+        if (rank == 0) {
+          sum.push_back(g.clone());
+        } else {
+          sum[k] += g;
+        }
+      }
+    }
+    expected.insert(expected.end(), sum.begin(), sum.end());
+  }
+  for (int rank = 0; rank < 2; ++rank) {
+    std::vector<torch::Tensor> got;
+    torch::load(got, (out / ("grads" + std::to_string(rank) + ".pt")).string());
+    ASSERT_EQ(got.size(), expected.size());
+    for (size_t k = 0; k < got.size(); ++k) {
+      EXPECT_LT((got[k] - expected[k]).abs().max().item<double>(), 1e-6) << rank << " " << k;
+    }
+    // Several buckets, and all but the one holding the unused parameter on the wire
+    // before backward returned (two steps).
+    std::istringstream counts(ReadTextFile(out / ("buckets" + std::to_string(rank) + ".txt")));
+    int buckets = 0, overlapped = -1;
+    counts >> buckets >> overlapped;
+    EXPECT_GE(buckets, 3);
+    EXPECT_EQ(overlapped, 2 * (buckets - 1)) << buckets;
+  }
 }
 
 TEST_F(DistributedTest, AKilledRankMakesTheOtherFailWithAClearMessage) {

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdlib>
+#include <mutex>
 #include <sstream>
 #include <string>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
@@ -159,50 +160,141 @@ void ProcessGroup::AllReduceSum(std::vector<torch::Tensor>& tensors) {
   });
 }
 
-void ProcessGroup::AllReduceGradients(torch::nn::Module& module, size_t bucket_bytes) {
-  torch::NoGradGuard no_grad;
-  std::vector<torch::Tensor> params = module.parameters();
-  // Buckets of consecutive parameters, flattened; every rank builds the same ones.
-  std::vector<std::vector<size_t>> buckets(1);
+struct GradientReducer::Impl {
+  ProcessGroup* group = nullptr;
+  std::vector<torch::Tensor> params;
+  std::vector<unsigned> hooks;
+  struct Bucket {
+    std::vector<size_t> members;  // parameter indices
+    torch::Tensor flat;           // their gradients, flattened, in member order
+    size_t missing = 0;           // gradients not in yet this step
+    c10::intrusive_ptr<c10d::Work> work;
+  };
+  std::vector<Bucket> buckets;
+  std::vector<size_t> bucket_of, offset_of;  // per parameter
+  std::vector<bool> got;                     // per parameter: its gradient is in
+  size_t next_send = 0;                      // the first bucket not on the wire yet
+  bool armed = false;
+  size_t overlapped = 0;
+  std::mutex mutex;
+
+  // Sends every complete bucket from next_send on, in order (the lock held).
+  void SendReady() {
+    while (next_send < buckets.size() && buckets[next_send].missing == 0) {
+      std::vector<at::Tensor> one{buckets[next_send].flat};
+      buckets[next_send].work = group->impl_->group->allreduce(one);
+      ++next_send;
+    }
+  }
+
+  // The hook: parameter i's gradient of this backward pass.
+  void OnGradient(size_t i, const torch::Tensor& grad) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!armed) return;
+    torch::NoGradGuard no_grad;
+    Bucket& b = buckets[bucket_of[i]];
+    torch::Tensor slot = b.flat.narrow(0, static_cast<int64_t>(offset_of[i]), params[i].numel());
+    if (got[i]) {  // a second gradient of one backward pass (not made by autograd's engine)
+      THROW_CHECK_MSG(!b.work, "a gradient came in after its bucket was sent");
+      slot.add_(grad.reshape({-1}));
+      return;
+    }
+    slot.copy_(grad.reshape({-1}));
+    got[i] = true;
+    --b.missing;
+    SendReady();
+  }
+};
+
+GradientReducer::GradientReducer(ProcessGroup* group, torch::nn::Module& module,
+                                 size_t bucket_bytes)
+    : impl_(std::make_unique<Impl>()) {
+  THROW_CHECK(group != nullptr);
+  Impl& m = *impl_;
+  m.group = group;
+  m.params = module.parameters();
+  const size_t n = m.params.size();
+  m.bucket_of.assign(n, 0);
+  m.offset_of.assign(n, 0);
+  m.got.assign(n, false);
+  // Reverse order: backward produces the last layers' gradients first. Every rank builds
+  // the same buckets from the same module.
   size_t bytes = 0;
-  for (size_t i = 0; i < params.size(); ++i) {
-    const size_t b = static_cast<size_t>(params[i].numel()) * sizeof(float);
-    if (!buckets.back().empty() && bytes + b > bucket_bytes) {
-      buckets.emplace_back();
+  for (size_t k = n; k-- > 0;) {
+    const size_t b = static_cast<size_t>(m.params[k].numel()) * sizeof(float);
+    if (m.buckets.empty() || (!m.buckets.back().members.empty() && bytes + b > bucket_bytes)) {
+      m.buckets.emplace_back();
       bytes = 0;
     }
-    buckets.back().push_back(i);
+    Impl::Bucket& bucket = m.buckets.back();
+    m.bucket_of[k] = m.buckets.size() - 1;
+    m.offset_of[k] = 0;
+    for (size_t j : bucket.members) m.offset_of[k] += static_cast<size_t>(m.params[j].numel());
+    bucket.members.push_back(k);
     bytes += b;
   }
-  std::vector<torch::Tensor> flat;
-  for (const std::vector<size_t>& bucket : buckets) {
-    std::vector<torch::Tensor> parts;
-    for (size_t i : bucket) {
-      const torch::Tensor& g = params[i].grad();
-      parts.push_back(g.defined() ? g.reshape({-1}) : torch::zeros({params[i].numel()}));
-    }
-    flat.push_back(torch::cat(parts));
+  for (Impl::Bucket& bucket : m.buckets) {
+    int64_t total = 0;
+    for (size_t j : bucket.members) total += m.params[j].numel();
+    bucket.flat = torch::zeros({total}, torch::kFloat32);
   }
-  impl_->Run("the gradients' all-reduce", [&] {
-    std::vector<c10::intrusive_ptr<c10d::Work>> works;
-    for (torch::Tensor& f : flat) {
-      std::vector<at::Tensor> one{f};
-      works.push_back(impl_->group->allreduce(one));
+  for (size_t k = 0; k < n; ++k) {
+    Impl* impl = impl_.get();
+    m.hooks.push_back(
+        m.params[k].register_hook([impl, k](const torch::Tensor& g) { impl->OnGradient(k, g); }));
+  }
+}
+
+GradientReducer::~GradientReducer() {
+  for (size_t k = 0; k < impl_->params.size(); ++k) impl_->params[k].remove_hook(impl_->hooks[k]);
+}
+
+size_t GradientReducer::buckets() const { return impl_->buckets.size(); }
+size_t GradientReducer::overlapped_buckets() const { return impl_->overlapped; }
+
+void GradientReducer::Arm() {
+  Impl& m = *impl_;
+  std::lock_guard<std::mutex> lock(m.mutex);
+  for (Impl::Bucket& b : m.buckets) {
+    b.missing = b.members.size();
+    b.work.reset();
+  }
+  std::fill(m.got.begin(), m.got.end(), false);
+  m.next_send = 0;
+  m.armed = true;
+}
+
+void GradientReducer::Finish() {
+  Impl& m = *impl_;
+  torch::NoGradGuard no_grad;
+  {
+    std::lock_guard<std::mutex> lock(m.mutex);
+    THROW_CHECK_MSG(m.armed, "GradientReducer::Finish without Arm");
+    m.armed = false;
+    m.overlapped += m.next_send;
+    // Parameters the loss did not reach take part as zeros.
+    for (size_t k = 0; k < m.params.size(); ++k) {
+      if (m.got[k]) continue;
+      Impl::Bucket& b = m.buckets[m.bucket_of[k]];
+      b.flat.narrow(0, static_cast<int64_t>(m.offset_of[k]), m.params[k].numel()).zero_();
+      m.got[k] = true;
+      --b.missing;
     }
-    for (auto& w : works) w->wait();
+    m.group->impl_->Run("the gradients' all-reduce", [&] { m.SendReady(); });
+  }
+  m.group->impl_->Run("the gradients' all-reduce", [&] {
+    for (Impl::Bucket& b : m.buckets) b.work->wait();
   });
-  for (size_t k = 0; k < buckets.size(); ++k) {
-    int64_t offset = 0;
-    for (size_t i : buckets[k]) {
-      torch::Tensor& p = params[i];
-      const int64_t n = p.numel();
-      torch::Tensor g = flat[k].slice(0, offset, offset + n).view(p.sizes());
+  for (const Impl::Bucket& b : m.buckets) {
+    for (size_t k : b.members) {
+      torch::Tensor& p = m.params[k];
+      const torch::Tensor g =
+          b.flat.narrow(0, static_cast<int64_t>(m.offset_of[k]), p.numel()).view(p.sizes());
       if (p.grad().defined()) {
         p.mutable_grad().copy_(g);
       } else {
         p.mutable_grad() = g.clone();
       }
-      offset += n;
     }
   }
 }

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <set>
 #include <system_error>
 
@@ -11,6 +12,7 @@
 #include "pairdepth/io/image_io.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/nn/unet.h"
+#include "pairdepth/train/process_group.h"
 #include "pairdepth/train/training_core.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/files.h"
@@ -246,12 +248,15 @@ void CreateFirstLevelFolders(const fs::path& dataset, const std::vector<DatasetS
   }
 }
 
-// Predicts `samples` with `model` and writes each prediction beside its sample (recorded
-// in the sample's first_level fields). Decoding and encoding run on the thread pool; the
-// network uses torch's own threads.
-void PredictSamples(const fs::path& dataset, const DatasetManifest& manifest, const char* member,
-                    UNet& model, const torch::Device& device,
-                    const std::vector<DatasetSample*>& samples) {
+// Where a sample's first-level prediction goes, relative to the dataset.
+std::string FirstLevelPath(const DatasetSample& s) {
+  return s.sequence + "/first_level/" + fs::path(s.lq_depth).stem().string() + ".png";
+}
+
+// Predicts `samples` with `model` and writes each prediction beside its sample. Decoding and
+// encoding run on the thread pool; the network uses torch's own threads.
+void PredictSamples(const fs::path& dataset, const DatasetManifest& manifest, UNet& model,
+                    const torch::Device& device, const std::vector<DatasetSample*>& samples) {
   const size_t n = samples.size();
   std::vector<UNetInput> inputs(n);
   ParallelFor(0, n, [&](size_t k) {
@@ -265,23 +270,23 @@ void PredictSamples(const fs::path& dataset, const DatasetManifest& manifest, co
   }
   ParallelFor(0, n, [&](size_t k) {
     DatasetSample& s = *samples[k];
-    const std::string rel =
-        s.sequence + "/first_level/" + fs::path(s.lq_depth).stem().string() + ".png";
-    WriteDepthPng16(dataset / rel,
+    WriteDepthPng16(dataset / FirstLevelPath(s),
                     PredictionToUnits(predictions[k], manifest.Sequence(s.sequence).depth_unit_m),
                     true);
-    s.first_level_depth = rel;
-    s.first_level_model = member;
   });
 }
 
 // `member`'s predictions of its fold's samples that have none yet, in chunks of
-// 2 × the pool's threads. Returns how many it predicted.
+// 2 × the pool's threads: of those, every `ranks`-th from `rank` (data-parallel: the other
+// ranks write the others). All of them are recorded in `manifest`'s sample fields. Returns
+// how many there were.
 size_t PredictMember(const Member& member, const fs::path& dataset, const fs::path& models,
-                     const torch::Device& device, DatasetManifest* manifest,
-                     PredictReport* report) {
-  const std::vector<DatasetSample*> todo = SamplesToPredict(member, manifest, &report->skipped);
-  if (todo.empty()) return 0;
+                     const torch::Device& device, DatasetManifest* manifest, PredictReport* report,
+                     size_t rank, size_t ranks) {
+  const std::vector<DatasetSample*> all = SamplesToPredict(member, manifest, &report->skipped);
+  if (all.empty()) return 0;
+  std::vector<DatasetSample*> todo;
+  for (size_t k = rank; k < all.size(); k += ranks) todo.push_back(all[k]);
   spdlog::info("stacking: {} predicts {} ({} samples)", member.name, FoldName(member.predicts),
                todo.size());
   LoadedModel model = LoadModel(models / member.name, device);
@@ -292,10 +297,14 @@ size_t PredictMember(const Member& member, const fs::path& dataset, const fs::pa
   for (size_t begin = 0; begin < todo.size(); begin += chunk) {
     const size_t n = std::min(chunk, todo.size() - begin);
     const std::vector<DatasetSample*> samples(todo.begin() + begin, todo.begin() + begin + n);
-    PredictSamples(dataset, *manifest, member.name, model.model, device, samples);
+    PredictSamples(dataset, *manifest, model.model, device, samples);
     bar.Advance(n);
   }
-  return todo.size();
+  for (DatasetSample* s : all) {
+    s->first_level_depth = FirstLevelPath(*s);
+    s->first_level_model = member.name;
+  }
+  return all.size();
 }
 
 }  // namespace
@@ -356,18 +365,30 @@ PredictReport PredictFirstLevel(const fs::path& dataset, const fs::path& models,
   DatasetManifest manifest = ReadManifest(dataset);
   // The members, and the out-of-fold check, before anything is written.
   const Json first_level = FirstLevelRecord(models, manifest, manifest_path);
-  DropPredictionsOfOtherModels(models, manifest_path, first_level, options.force, &manifest);
+  const std::unique_ptr<ProcessGroup> group = ProcessGroup::Join(options.distributed, device);
+  const bool root = group == nullptr || group->rank() == 0;
+  if (root)
+    DropPredictionsOfOtherModels(models, manifest_path, first_level, options.force, &manifest);
+  if (group != nullptr) {
+    group->Barrier();  // rank 0's manifest, without other models' predictions, for every rank
+    if (!root) manifest = ReadManifest(dataset);
+  }
 
   PredictReport report;
+  const size_t rank = group == nullptr ? 0 : static_cast<size_t>(group->rank());
+  const size_t ranks = group == nullptr ? 1 : static_cast<size_t>(group->size());
   for (const Member& member : Members()) {
-    report.predicted += PredictMember(member, dataset, models, device, &manifest, &report);
+    report.predicted +=
+        PredictMember(member, dataset, models, device, &manifest, &report, rank, ranks);
   }
+  if (group != nullptr) group->Barrier();  // every rank's files are written
   // Files first, manifest.json last (atomically), so a kill leaves the old manifest valid;
   // with nothing new, manifest.json is left as it is.
-  if (report.predicted > 0 || manifest.first_level.is_null()) {
+  if (root && (report.predicted > 0 || manifest.first_level.is_null())) {
     manifest.first_level = first_level;
     WriteJsonFile(manifest_path, ManifestToJson(manifest), true);
   }
+  if (group != nullptr) group->Barrier();  // the next stage reads the manifest
   report.seconds = SecondsSince(start);
   return report;
 }

@@ -45,6 +45,9 @@ FirstLevelReport TrainFirstLevel(const std::filesystem::path& dataset,
 struct PredictOptions {
   std::string device = "cpu";  // "cpu" or "cuda"
   bool force = false;          // replace predictions made by other models
+  // Data-parallel (distributed.h): each rank predicts every size-th sample from its rank;
+  // rank 0 alone writes the manifest, once every rank's files are written.
+  DistributedOptions distributed;
 };
 
 struct PredictReport {

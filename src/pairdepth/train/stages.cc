@@ -26,7 +26,10 @@ TrainStage ParseTrainStage(const std::string& name) {
 
 void StackOptions::Check() const {
   unet.Check();
-  temporal.Check();
+  // L's ranks are the first level's (its own `distributed` is set by the stages).
+  TemporalTrainOptions l = temporal;
+  l.distributed = unet.distributed;
+  l.Check();
   if (finetune_steps < 0) THROW_INPUT_ERROR << "--finetune-steps: need >= 0";
   if (!(finetune_max_gap_s > 0.0)) THROW_INPUT_ERROR << "--finetune-max-gap-ms: need > 0";
   if (!(finetune_learning_rate > 0.0)) THROW_INPUT_ERROR << "--finetune-lr: need > 0";
@@ -142,29 +145,34 @@ StackReport TrainStack(const fs::path& dataset, const fs::path& models, TrainSta
     return total > 1 ? "[" + std::to_string(index) + "/4 " + name + "] " : "[" + name + "] ";
   };
 
+  // Data-parallel: every stage runs on every rank, each on its own group (the first
+  // level's members on MASTER_PORT, +1, +2; the predictions on +3, L-pretrain +4, L +5), so
+  // that no rank can join the group of the stage before; rank 0 alone writes stack.json.
   const DistributedOptions& dist = options.unet.distributed;
-  if (dist.enabled() && !(all || stage == TrainStage::kUNets)) {
-    THROW_INPUT_ERROR
-        << "this --stage runs in one process; run it without WORLD_SIZE > 1 (the first-level "
-           "members, --stage unets or all, train data-parallel)";
-  }
+  const auto on_port = [&dist](int offset) {
+    DistributedOptions d = dist;
+    d.master_port += offset;
+    return d;
+  };
+  const bool root = dist.rank == 0;
+  const auto write_stack_json = [&] {
+    if (root) report.summary = WriteStackJson(dataset, models);
+  };
   if (all || stage == TrainStage::kUNets) {
     ScopedProgressPrefix p(prefix("unets"));
     TrainOptions o = options.unet;
     o.force = options.force;
     report.first_level = TrainFirstLevel(dataset, models, o);
-    // The other ranks' part ends with the first level: rank 0 writes the stack's record and
-    // runs the predictions and L, which train in one process.
-    if (dist.rank != 0) return report;
-    report.summary = WriteStackJson(dataset, models);
+    write_stack_json();
   }
   if (all || stage == TrainStage::kPredict) {
     ScopedProgressPrefix p(prefix("predict"));
     PredictOptions o;
     o.device = options.unet.device;
     o.force = options.force;
+    o.distributed = on_port(3);
     report.predict = PredictFirstLevel(dataset, models, o);
-    report.summary = WriteStackJson(dataset, models);
+    write_stack_json();
   }
   if (all || stage == TrainStage::kTemporal || stage == TrainStage::kFinetune) {
     const DatasetManifest manifest = ReadManifest(dataset);
@@ -182,10 +190,11 @@ StackReport TrainStack(const fs::path& dataset, const fs::path& models, TrainSta
       ScopedProgressPrefix p(prefix("temporal"));
       TemporalTrainOptions o = options.temporal;
       o.init.clear();
+      o.distributed = on_port(4);
       report.temporal_trained =
           RunTemporalStage(dataset, models, kStackLPretrain, u.weights_fnv1a64, u.normalization,
                            manifest.first_level, o, options.force, &report.temporal);
-      report.summary = WriteStackJson(dataset, models);
+      write_stack_json();
     }
     if (all || stage == TrainStage::kFinetune) {
       ScopedProgressPrefix p(prefix("finetune"));
@@ -199,13 +208,14 @@ StackReport TrainStack(const fs::path& dataset, const fs::path& models, TrainSta
       o.steps = options.finetune_steps;  // 0: L is L-pretrain as it is
       o.learning_rate = options.finetune_learning_rate;
       o.time_limit_s = options.finetune_time_limit_s;
+      o.distributed = on_port(5);
       // The windows must stay the frames L-pretrain learnt on: the same step gap.
       o.max_step_gap_s =
           ReadTemporalModelInfo(models / kStackLPretrain).training.value("max_step_gap_s", 0.0);
       report.finetune_trained =
           RunTemporalStage(dataset, models, kStackL, u.weights_fnv1a64, u.normalization,
                            manifest.first_level, o, options.force, &report.finetune);
-      report.summary = WriteStackJson(dataset, models);
+      write_stack_json();
     }
   }
   return report;

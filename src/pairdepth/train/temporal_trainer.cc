@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <functional>
 #include <map>
+#include <memory>
 #include <random>
 
 #include "pairdepth/dataset/torch_dataset.h"
@@ -14,6 +15,7 @@
 #include "pairdepth/metrics/depth_error.h"
 #include "pairdepth/nn/losses.h"
 #include "pairdepth/nn/model_io.h"
+#include "pairdepth/train/process_group.h"
 #include "pairdepth/train/trainer.h"
 #include "pairdepth/train/training_core.h"
 #include "pairdepth/util/check.h"
@@ -32,6 +34,11 @@ void TemporalTrainOptions::Check() const {
   if (!(max_step_gap_s >= 0.0)) THROW_INPUT_ERROR << "--max-step-gap-ms: need >= 0";
   if (!(max_pair_gap_s > 0.0)) THROW_INPUT_ERROR << "--finetune-max-gap-ms: need > 0";
   CheckSampling();
+  distributed.Check();
+  if (batch % distributed.world_size != 0) {
+    THROW_INPUT_ERROR << "--l-batch " << batch << ": the global batch must split evenly over the "
+                      << distributed.world_size << " ranks (WORLD_SIZE)";
+  }
   if (steps < 0 || (steps == 0 && init.empty())) {
     THROW_INPUT_ERROR << "--l-steps: need >= 1 (0 only when fine-tuning: no fine-tuning)";
   }
@@ -151,17 +158,27 @@ struct WindowBatch {
 };
 
 // A training step's batch: the next window of every row of TemporalStreams, each row with
-// the crop it drew when its stream began.
+// the crop it drew when its stream began. Rows `first_row` .. first_row + rows - 1 of the
+// global batch (a rank's share); each row draws from its own generator, seeded by `seed`
+// and its global index, so a row's windows and crops do not depend on how the batch is
+// split over ranks.
 class WindowSampler {
  public:
   WindowSampler(const SampleStore* store, const std::vector<const DatasetSample*>* samples,
                 const std::vector<TemporalWindow>* windows, const TemporalTrainOptions& o,
-                uint64_t seed)
+                uint64_t seed, int first_row, int rows)
       : store_(store),
-        streams_(*samples, *windows, o.batch, o.chain, o.max_step_gap_s, o.max_pair_gap_s),
+        streams_(*samples, *windows, rows, o.chain, o.max_step_gap_s, o.max_pair_gap_s),
         o_(o),
-        rng_(seed),
-        rows_(static_cast<size_t>(o.batch)) {}
+        rows_(static_cast<size_t>(rows)) {
+    for (int b = 0; b < rows; ++b) {
+      // SplitMix64 of the row's global index: well-separated streams for neighbouring rows.
+      uint64_t z = seed + 0x9e3779b97f4a7c15ull * static_cast<uint64_t>(first_row + b + 1);
+      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+      z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+      rows_[static_cast<size_t>(b)].rng.seed(z ^ (z >> 31));
+    }
+  }
 
   // The next window of every row; restarted[b]: row b began a new stream (its state must
   // start from zeros).
@@ -173,7 +190,7 @@ class WindowSampler {
     for (size_t b = 0; b < rows_.size(); ++b) {
       Row& row = rows_[b];
       const TemporalStreams::Step next =
-          streams_.Next(b, [this](uint64_t n) { return Uniform(n); });
+          streams_.Next(b, [&row](uint64_t n) { return Uniform(row.rng, n); });
       const bool restart = next.restarted;
       const std::vector<size_t>& positions = next.window.samples;
       const std::vector<bool>& scored_steps = next.window.scored;
@@ -182,7 +199,7 @@ class WindowSampler {
       for (size_t k : positions) s.push_back(store_->Get(k));
       const int64_t h = s[0].depth_m.size(1), wd = s[0].depth_m.size(2);
       const int64_t ch = std::min<int64_t>(o_.crop, h), cw = std::min<int64_t>(o_.crop, wd);
-      if (restart) row = DrawCrop(s, scored_steps, ch, cw);
+      if (restart) DrawCrop(s, scored_steps, ch, cw, &row);
       auto crop = [&](const torch::Tensor& t) {
         torch::Tensor c = t.slice(1, row.y0, row.y0 + ch).slice(2, row.x0, row.x0 + cw);
         return row.flip ? c.flip({2}) : c;
@@ -215,7 +232,9 @@ class WindowSampler {
   }
 
  private:
-  struct Row {  // a row's crop, kept while its stream lasts
+  struct Row {
+    std::mt19937_64 rng;  // the row's own draws
+    // The row's crop, kept while its stream lasts.
     int64_t y0 = 0, x0 = 0;
     bool flip = false;
   };
@@ -223,13 +242,14 @@ class WindowSampler {
   // A new stream's ch × cw crop of the window `s`: uniform, or with probability
   // focus_share centred on a pixel the loss sees in its last scored step; flipped with
   // probability 1/2 when flips are on.
-  Row DrawCrop(const std::vector<SampleTensors>& s, const std::vector<bool>& scored_steps,
-               int64_t ch, int64_t cw) {
+  void DrawCrop(const std::vector<SampleTensors>& s, const std::vector<bool>& scored_steps,
+                int64_t ch, int64_t cw, Row* out) {
     const int64_t h = s[0].depth_m.size(1), wd = s[0].depth_m.size(2);
-    Row row;
-    row.y0 = static_cast<int64_t>(Uniform(h - ch + 1));
-    row.x0 = static_cast<int64_t>(Uniform(wd - cw + 1));
-    if (Unit() < o_.focus_share) {
+    Row& row = *out;
+    std::mt19937_64& rng = row.rng;
+    row.y0 = static_cast<int64_t>(Uniform(rng, h - ch + 1));
+    row.x0 = static_cast<int64_t>(Uniform(rng, wd - cw + 1));
+    if (Unit(rng) < o_.focus_share) {
       size_t last = 0;
       for (size_t k = 0; k < scored_steps.size(); ++k) {
         if (scored_steps[k]) last = k;
@@ -237,21 +257,19 @@ class WindowSampler {
       const torch::Tensor seen =
           (s[last].target_m.gt(0) & s[last].mask.gt(0)).reshape({-1}).nonzero();
       if (seen.size(0) > 0) {
-        const int64_t p = seen[static_cast<int64_t>(Uniform(seen.size(0)))].item<int64_t>();
+        const int64_t p = seen[static_cast<int64_t>(Uniform(rng, seen.size(0)))].item<int64_t>();
         row.y0 = std::clamp<int64_t>(p / wd - ch / 2, 0, h - ch);
         row.x0 = std::clamp<int64_t>(p % wd - cw / 2, 0, wd - cw);
       }
     }
-    const bool heads = Unit() < 0.5;  // drawn with flips off too: the same windows
+    const bool heads = Unit(rng) < 0.5;  // drawn with flips off too: the same windows
     row.flip = o_.flip && heads;
-    return row;
   }
-  uint64_t Uniform(uint64_t n) { return n <= 1 ? 0 : rng_() % n; }
-  double Unit() { return static_cast<double>(rng_() >> 11) * 0x1.0p-53; }
+  static uint64_t Uniform(std::mt19937_64& rng, uint64_t n) { return n <= 1 ? 0 : rng() % n; }
+  static double Unit(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
   const SampleStore* store_;
   TemporalStreams streams_;
   TemporalTrainOptions o_;
-  std::mt19937_64 rng_;
   std::vector<Row> rows_;
 };
 
@@ -260,17 +278,28 @@ struct Validation {
 };
 
 // Streams the validation frames through L as inference does (a fresh state at every
-// break), scoring every frame: L's and the first level's mean per-frame RMSE.
+// break), scoring every frame: L's and the first level's mean per-frame RMSE. Distributed,
+// each rank streams every size-th stream (a run from one start to the next) from its rank
+// and the sums are reduced: the figures one process gets over all of them.
 Validation Validate(TemporalUNet& model, const SampleStore& val, const std::vector<bool>& starts,
-                    const torch::Device& device) {
-  std::vector<std::optional<double>> l_rmse, u_rmse;
+                    const torch::Device& device, ProcessGroup* group) {
+  // Per-frame RMSE sums and counts: L's, then the first level's.
+  double sums[4] = {0, 0, 0, 0};
   const bool was_training = model->is_training();
+  if (group != nullptr) group->BroadcastModule(*model, true);  // rank 0's BatchNorm statistics
   model->eval();
   {
     c10::InferenceMode inference;
     TemporalState state;
+    const size_t ranks = group == nullptr ? 1 : static_cast<size_t>(group->size());
+    const size_t rank = group == nullptr ? 0 : static_cast<size_t>(group->rank());
+    size_t stream = 0;
     for (size_t i = 0; i < val.size(); ++i) {
-      if (starts[i]) state.Reset();
+      if (starts[i]) {
+        if (i > 0) ++stream;
+        state.Reset();
+      }
+      if (stream % ranks != rank) continue;
       const SampleTensors s = val.Get(i);
       TemporalInput in;
       in.frame = WholeFrameInput(s);
@@ -280,12 +309,25 @@ Validation Validate(TemporalUNet& model, const SampleStore& val, const std::vect
       const cv::Mat mask = DepthTensorToMat(in.frame.mask) > 0.5f;
       const cv::Mat first = DepthTensorToMat(s.first_level_m.unsqueeze(0));
       size_t n = 0;
-      l_rmse.push_back(FrameRmseM(pred, target, mask, &n));
-      u_rmse.push_back(FrameRmseM(first, target, mask, &n));
+      if (const std::optional<double> l = FrameRmseM(pred, target, mask, &n)) {
+        sums[0] += *l;
+        sums[1] += 1;
+      }
+      if (const std::optional<double> u = FrameRmseM(first, target, mask, &n)) {
+        sums[2] += *u;
+        sums[3] += 1;
+      }
     }
   }
   if (was_training) model->train();
-  return {MeanFrameRmseM(l_rmse).value_or(0.0) * 1e3, MeanFrameRmseM(u_rmse).value_or(0.0) * 1e3};
+  if (group != nullptr) {
+    std::vector<torch::Tensor> t{
+        torch::tensor({sums[0], sums[1], sums[2], sums[3]}, torch::kFloat64)};
+    group->AllReduceSum(t);
+    const auto a = t[0].accessor<double, 1>();
+    for (int k = 0; k < 4; ++k) sums[k] = a[k];
+  }
+  return {sums[1] > 0 ? sums[0] / sums[1] * 1e3 : 0.0, sums[3] > 0 ? sums[2] / sums[3] * 1e3 : 0.0};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -435,10 +477,14 @@ TemporalUNet TrainableTemporalUNet(const InputNormalization& normalization,
 // One optimiser step on the next windows of every stream, carrying each row's state from
 // its last window (`carried`, detached; reset where a row restarted). Returns the mean
 // masked L1 over the scored steps, or nothing when no step of the batch is scored (the
-// streams moved on, but there is nothing to learn from: fine-tuning).
+// streams moved on, but there is nothing to learn from: fine-tuning). Distributed
+// (`reducer` set): this rank's rows; a step counts when any rank's row scores it, each
+// step's L1 is normalised by its pixel count over all ranks and the gradients are summed,
+// which is the one-process step on the whole batch (to float rounding).
 std::optional<double> TemporalTrainStep(const TemporalTrainOptions& o, const torch::Device& device,
                                         TemporalUNet& model, torch::optim::Adam* adam,
-                                        WindowSampler* sampler, TemporalState* carried) {
+                                        WindowSampler* sampler, TemporalState* carried,
+                                        ProcessGroup* group, GradientReducer* reducer) {
   std::vector<bool> restarted;
   const WindowBatch batch = sampler->Next(device, &restarted);
   adam->zero_grad();
@@ -448,20 +494,42 @@ std::optional<double> TemporalTrainStep(const TemporalTrainOptions& o, const tor
   } else {
     state.ResetRows(restarted);
   }
-  torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
-  int scored_steps = 0;
-  for (size_t t = 0; t < batch.steps.size(); ++t) {
+  const size_t length = batch.steps.size();
+  // Per step: the L1 sum, the loss pixels, the scored rows (this rank's, then reduced).
+  std::vector<torch::Tensor> sums(length);
+  torch::Tensor stats = torch::zeros({3 * static_cast<int64_t>(length)}, torch::kFloat64);
+  for (size_t t = 0; t < length; ++t) {
     const torch::Tensor pred = model->forward(batch.steps[t], &state);
-    if (batch.scored[t].sum().item<float>() == 0.0f) continue;
-    loss = loss + MaskedL1Loss(pred, batch.targets[t], batch.steps[t].frame.mask * batch.scored[t]);
-    ++scored_steps;
+    const torch::Tensor valid =
+        LossMask(batch.targets[t], batch.steps[t].frame.mask * batch.scored[t]);
+    sums[t] = (pred.masked_select(valid) - batch.targets[t].masked_select(valid)).abs().sum();
+    stats[3 * t] = sums[t].detach().to(torch::kFloat64).cpu();
+    stats[3 * t + 1] = valid.sum().to(torch::kFloat64).cpu();
+    stats[3 * t + 2] = batch.scored[t].sum().to(torch::kFloat64).cpu();
   }
   *carried = o.chain > 1 ? state.Detached() : TemporalState{};
-  if (scored_steps == 0) return std::nullopt;
+  if (group != nullptr) {
+    std::vector<torch::Tensor> one{stats};
+    group->AllReduceSum(one);
+  }
+  const auto st = stats.accessor<double, 1>();
+  torch::Tensor loss = torch::zeros({}, torch::TensorOptions().device(device));
+  double value = 0;
+  int scored_steps = 0;
+  for (size_t t = 0; t < length; ++t) {
+    if (st[3 * t + 2] == 0.0) continue;
+    const double count = std::max(1.0, st[3 * t + 1]);
+    loss = loss + sums[t] / count;
+    value += st[3 * t] / count;
+    ++scored_steps;
+  }
+  if (scored_steps == 0) return std::nullopt;  // alike on every rank: the reduced counts
   loss = loss / scored_steps;
+  if (reducer != nullptr) reducer->Arm();
   loss.backward();
+  if (reducer != nullptr) reducer->Finish();
   adam->step();
-  return loss.item<double>();
+  return value / scored_steps;
 }
 
 // What the steps read and where they write, fixed for the run.
@@ -473,6 +541,9 @@ struct TemporalRun {
   double first_level_val_rmse_mm;  // the first level on the validation frames
   fs::path folder;                 // the run folder: the best model and the log so far
   Json training;                   // model.json's training section
+  ProcessGroup* group = nullptr;   // a data-parallel run's; rank 0 alone writes
+  GradientReducer* reducer = nullptr;
+  bool root() const { return group == nullptr || group->rank() == 0; }
 };
 
 // How the steps went: the log, the best validation and its epoch, the steps run.
@@ -486,30 +557,37 @@ void EndTemporalEpoch(const TemporalRun& run, TemporalUNet& model, torch::optim:
   EpochLog e = NextEpochLog(p->log, p->step, p->loss, p->learning_rate);
   const Validation v = run.val_starts.empty()
                            ? Validation{e.train_l1_m * 1e3, 0}
-                           : Validate(model, run.val_store, run.val_starts, run.device);
+                           : Validate(model, run.val_store, run.val_starts, run.device, run.group);
   e.val_rmse_mm = v.rmse_mm;
   p->log.push_back(e);
   p->loss = EpochLoss{};
-  spdlog::info(
-      "L epoch {} (step {}): train L1 {:.2f} mm, validation RMSE {:.2f} mm "
-      "(first level {:.2f} mm), lr {:.2g}",
-      e.epoch, e.step, e.train_l1_m * 1e3, e.val_rmse_mm, run.first_level_val_rmse_mm,
-      p->learning_rate);
+  if (run.root()) {
+    spdlog::info(
+        "L epoch {} (step {}): train L1 {:.2f} mm, validation RMSE {:.2f} mm "
+        "(first level {:.2f} mm), lr {:.2g}",
+        e.epoch, e.step, e.train_l1_m * 1e3, e.val_rmse_mm, run.first_level_val_rmse_mm,
+        p->learning_rate);
+  }
+  // Every rank takes the same decisions: the validation figures are the reduced ones.
   if (IsImprovement(v.rmse_mm, p->best_val)) {
     p->best_val = v.rmse_mm;
     p->best_epoch = e.epoch;
     p->bad_epochs = 0;
-    SaveTemporalModel(run.folder, model, run.training,
-                      {{"val_rmse_mm", v.rmse_mm},
-                       {"first_level_val_rmse_mm", run.first_level_val_rmse_mm},
-                       {"epoch", e.epoch},
-                       {"step", e.step}},
-                      true);
+    if (run.root()) {
+      SaveTemporalModel(run.folder, model, run.training,
+                        {{"val_rmse_mm", v.rmse_mm},
+                         {"first_level_val_rmse_mm", run.first_level_val_rmse_mm},
+                         {"epoch", e.epoch},
+                         {"step", e.step}},
+                        true);
+    }
   } else if (PlateauRule{o.plateau_factor, o.plateau_patience, o.min_learning_rate}.Update(
                  false, &p->bad_epochs, &p->learning_rate)) {
     SetLearningRate(*adam, p->learning_rate);
   }
-  WriteFileAtomic(run.folder / kTrainingLogName, TrainingLogCsv(p->log), true, false);
+  if (run.root()) {
+    WriteFileAtomic(run.folder / kTrainingLogName, TrainingLogCsv(p->log), true, false);
+  }
 }
 
 // Runs all the steps, or up to the first epoch end past the time limit.
@@ -524,14 +602,17 @@ TemporalProgress RunTemporalSteps(const TemporalRun& run, const RunClock& clock,
   TemporalState carried;  // each row's state at the end of its last window, detached
   while (p.step < o.steps) {
     const std::optional<double> loss =
-        TemporalTrainStep(o, run.device, model, adam, sampler, &carried);
+        TemporalTrainStep(o, run.device, model, adam, sampler, &carried, run.group, run.reducer);
     if (!loss) continue;
     p.loss.Add(*loss);
     ++p.step;
     bar.Advance();
     if (p.step % o.steps_per_epoch == 0 || p.step == o.steps) {
       EndTemporalEpoch(run, model, adam, &p);
-      if (o.time_limit_s > 0 && clock.Elapsed() > o.time_limit_s) break;
+      bool stop_now = o.time_limit_s > 0 && clock.Elapsed() > o.time_limit_s;
+      // Every rank stops at the same epoch end: rank clocks differ.
+      if (run.group != nullptr) stop_now = run.group->Max(stop_now ? 1.0 : 0.0) > 0.5;
+      if (stop_now) break;
     }
   }
   return p;
@@ -563,63 +644,92 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
                                   const TemporalTrainOptions& options) {
   TemporalTrainOptions o = options;  // resolved below: the step gap, the init's architecture
   o.Check();
-  CheckOutputPathFree(out, o.force);
+  const bool root = o.distributed.rank == 0;
+  if (root) CheckOutputPathFree(out, o.force);
   const torch::Device device = TrainingDevice(o.device);
   const DatasetManifest manifest = ReadManifest(dataset_dir);
   const std::string manifest_file = (dataset_dir / "manifest.json").string();
-  WarnOfFrameStride(manifest, manifest_file, o);
+  if (root) WarnOfFrameStride(manifest, manifest_file, o);
   TemporalSamples samples = SplitTemporalSamples(manifest, manifest_file, o);
   const double interval = MedianSampleInterval(samples.train);
   if (o.max_step_gap_s == 0.0) o.max_step_gap_s = interval > 0 ? 2.5 * interval : 0.1;
   MarkValidationBreaks(o.max_step_gap_s, &samples);
   const std::vector<TemporalWindow> windows =
       MakeTemporalWindows(samples.train, o.window, o.max_step_gap_s, o.max_pair_gap_s);
+  if (windows.empty() && o.init.empty()) ThrowNoWindows(manifest_file, o);
+  // Every rank joins before rank 0 claims the run folder, so a refusal there ends the
+  // others at once, by the closed connection.
+  const std::unique_ptr<ProcessGroup> group = ProcessGroup::Join(o.distributed, device);
   if ((windows.empty() || o.steps == 0) && !o.init.empty()) {
-    return KeepInitModel(out, manifest_file, options, o);
+    TemporalTrainReport kept;
+    if (root) kept = KeepInitModel(out, manifest_file, options, o);
+    if (group != nullptr) group->Barrier();
+    return kept;
   }
-  if (windows.empty()) ThrowNoWindows(manifest_file, o);
-  ResumableDirectory folder(out, options.ToJson(), RestartFolder(o.force));
+  std::unique_ptr<ResumableDirectory> folder;
+  if (root)
+    folder = std::make_unique<ResumableDirectory>(out, options.ToJson(), RestartFolder(o.force));
 
   torch::manual_seed(o.seed);
   const SampleStore train_store(dataset_dir, &manifest, samples.train, o.cache_bytes);
   const SampleStore val_store(dataset_dir, &manifest, samples.val, o.cache_bytes / 8);
   std::string init_fnv;
   TemporalUNet model = TrainableTemporalUNet(normalization, device, &o, &init_fnv);
+  std::unique_ptr<GradientReducer> reducer;
+  if (group != nullptr) {
+    group->BroadcastModule(*model);  // every rank starts from rank 0's weights
+    reducer = std::make_unique<GradientReducer>(group.get(), *model);
+  }
   torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(o.learning_rate));
-  WindowSampler sampler(&train_store, &samples.train, &windows, o, o.seed ^ 0x6a09e667f3bcc909ull);
-  const Json training = {{"dataset", fs::absolute(dataset_dir).lexically_normal().string()},
-                         {"stack", {{"U_fnv1a64", u_fnv1a64}}},
-                         {"first_level", manifest.first_level},
-                         {"max_step_gap_s", o.max_step_gap_s},
-                         {"median_sample_interval_s", interval},
-                         {"init_fnv1a64", init_fnv},
-                         {"train_windows", windows.size()},
-                         {"val_frames", samples.val.size()},
-                         {"options", options.ToJson()},  // as given: the stage's resume key
-                         {"resolved_options", o.ToJson()}};
+  const int rows = o.batch / o.distributed.world_size;
+  WindowSampler sampler(&train_store, &samples.train, &windows, o, o.seed ^ 0x6a09e667f3bcc909ull,
+                        o.distributed.rank * rows, rows);
+  Json training = {{"dataset", fs::absolute(dataset_dir).lexically_normal().string()},
+                   {"stack", {{"U_fnv1a64", u_fnv1a64}}},
+                   {"first_level", manifest.first_level},
+                   {"max_step_gap_s", o.max_step_gap_s},
+                   {"median_sample_interval_s", interval},
+                   {"init_fnv1a64", init_fnv},
+                   {"train_windows", windows.size()},
+                   {"val_frames", samples.val.size()},
+                   {"options", options.ToJson()},  // as given: the stage's resume key
+                   {"resolved_options", o.ToJson()}};
+  if (group != nullptr) training["distributed"] = o.distributed.ToJson();
 
   TemporalTrainReport report;
   report.train_windows = windows.size();
   report.val_frames = samples.val.size();
   const Validation start_val =
-      samples.val.empty() ? Validation{} : Validate(model, val_store, samples.val_starts, device);
+      samples.val.empty() ? Validation{}
+                          : Validate(model, val_store, samples.val_starts, device, group.get());
   report.first_level_val_rmse_mm = start_val.first_level_rmse_mm;
-  spdlog::info(
-      "L: {} training windows of {}, {} validation frames; first level {:.2f} mm, "
-      "L at start {:.2f} mm",
-      windows.size(), o.window, samples.val.size(), start_val.first_level_rmse_mm,
-      start_val.rmse_mm);
-  const TemporalRun run{
-      o,       device, val_store, samples.val_starts, start_val.first_level_rmse_mm, folder.path(),
-      training};
+  if (root) {
+    spdlog::info(
+        "L: {} training windows of {}, {} validation frames; first level {:.2f} mm, "
+        "L at start {:.2f} mm",
+        windows.size(), o.window, samples.val.size(), start_val.first_level_rmse_mm,
+        start_val.rmse_mm);
+  }
+  TemporalRun run{o,
+                  device,
+                  val_store,
+                  samples.val_starts,
+                  start_val.first_level_rmse_mm,
+                  root ? folder->path() : fs::path(),
+                  training};
+  run.group = group.get();
+  run.reducer = reducer.get();
   const RunClock clock;
   const TemporalProgress p = RunTemporalSteps(run, clock, model, &adam, &sampler);
   const double seconds = clock.Elapsed();
-  FinishTemporalFolder(run, p, seconds, &folder);
+  if (root) FinishTemporalFolder(run, p, seconds, folder.get());
+  // The stage ends for every rank when rank 0 has written the model.
+  if (group != nullptr) group->Barrier();
   report.steps = p.step;
   report.seconds = seconds;
   report.best_val_rmse_mm = p.best_val;
   report.best_epoch = p.best_epoch;
+  if (group != nullptr) report.collective_s = group->collective_seconds();
   return report;
 }
 

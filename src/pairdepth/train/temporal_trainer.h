@@ -25,6 +25,7 @@
 
 #include "pairdepth/dataset/dataset.h"
 #include "pairdepth/nn/network_options.h"
+#include "pairdepth/train/distributed.h"
 #include "pairdepth/train/training_options.h"
 #include "pairdepth/util/json.h"
 
@@ -106,6 +107,12 @@ struct TemporalTrainOptions : TrainingLoopOptions {
   // Start from this temporal model folder's weights instead of the zero-head identity
   // (fine-tuning); its architecture wins over `architecture`.
   std::filesystem::path init;
+  // Data-parallel (distributed.h): `batch` is the global number of streams, split evenly
+  // over the ranks; each rank runs its own rows' streams (each row draws from its own
+  // generator, so the split leaves every row's windows and crops as one process draws
+  // them), the loss is normalised by the global pixel count per step, the gradients are
+  // summed, validation streams are shared out and their sums reduced; rank 0 alone writes.
+  DistributedOptions distributed;
   void Check() const;
   Json ToJson() const;
 };
@@ -117,6 +124,7 @@ struct TemporalTrainReport {
   double best_val_rmse_mm = 0;         // L on the validation frames
   double first_level_val_rmse_mm = 0;  // the out-of-fold first level on the same frames
   int best_epoch = 0;
+  double collective_s = 0;  // data-parallel: this rank's time waiting in collectives
 };
 
 // Trains L on `dataset_dir`'s P1+P2 samples, whose first-level predictions must be there

@@ -286,8 +286,8 @@ TEST_F(TemporalStackTest, AllStagesMakeAStackThatStreamsAndRerunsSkipEverything)
 }
 
 TEST_F(TemporalStackTest, LLearnsFromItsWindows) {
-  // On one small dataset, more steps of L lower its training loss and its validation error
-  // below the first level's: the windows, the crops and the loss are wired to the network.
+  // On one small dataset, L's steps lower its validation error below the first level's:
+  // the windows, the crops and the loss are wired to the network.
   // The same with streams of 3 windows carrying their state (--l-chain 3).
   const fs::path models = dir_->path() / "learn";
   StackOptions o = Small();
@@ -314,11 +314,14 @@ TEST_F(TemporalStackTest, LLearnsFromItsWindows) {
       pos = end + 1;
     }
     ASSERT_EQ(l1.size(), 3u) << csv;
-    EXPECT_LT(l1.back(), l1.front()) << csv;
-    // The best validation beats the out-of-fold first level L started from.
+    for (double v : l1) EXPECT_TRUE(std::isfinite(v) && v > 0.0) << csv;
+    // The best validation beats the out-of-fold first level L started from (the identity)
+    // by at least 1 %: over seeds 0-3 and both chains it went from 30.28 mm to 29.62-29.71
+    // (1.9-2.2 %). The epochs' training L1 is no test: on two rows of crops it moves by up
+    // to 25 % between epochs with what the crops hold, up or down, seed to seed.
     const TemporalModelInfo l = ReadTemporalModelInfo(models / "L-pretrain");
     EXPECT_LT(l.metrics["val_rmse_mm"].get<double>(),
-              l.metrics["first_level_val_rmse_mm"].get<double>());
+              0.99 * l.metrics["first_level_val_rmse_mm"].get<double>());
     // Chain 1 is written as before the option existed (old stacks still resume).
     EXPECT_EQ(l.training["options"].contains("chain"), chain > 1);
     if (chain > 1) {

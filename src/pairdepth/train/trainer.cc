@@ -219,6 +219,9 @@ struct Learner {
   torch::optim::Adam adam;
   CropSampler sampler;
   int sampler_batch;  // the global batch
+  // Data-parallel: the gradients' all-reduce, overlapped with backward (set once the group
+  // has formed and the weights are final: it hooks the parameters).
+  std::unique_ptr<GradientReducer> reducer;
 };
 
 // What a checkpoint holds besides the weights and the optimiser (checkpoint/state.json).
@@ -373,8 +376,9 @@ double TrainStep(Learner* learner, const torch::Device& device, ProcessGroup* gr
           .to(torch::kCPU)};
   group->AllReduceSum(stats);
   const double count = stats[0][1].item<double>();
+  learner->reducer->Arm();
   (sum / std::max(1.0, count)).backward();
-  group->AllReduceGradients(*learner->model);
+  learner->reducer->Finish();
   learner->adam.step();
   return count > 0 ? stats[0][0].item<double>() / count : 0.0;
 }
@@ -583,7 +587,10 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
   if (group != nullptr) resume = group->Max(resume ? 1.0 : 0.0) > 0.5;
   if (resume) st = LoadCheckpoint(ckpt, device, &learner);
   // Every rank starts from rank 0's weights.
-  if (group != nullptr) group->BroadcastModule(*learner.model);
+  if (group != nullptr) {
+    group->BroadcastModule(*learner.model);
+    learner.reducer = std::make_unique<GradientReducer>(group.get(), *learner.model);
+  }
   RunContext run{
       o, device, val_store, val_frames, run_folder, ckpt, TrainingRecord(dataset_dir, samples, o)};
   run.group = group.get();
