@@ -136,10 +136,17 @@ int main(int argc, char** argv) {
   app.add_option("--work", work, "Folder for the simulated pairs (reused when present)");
   app.add_option("--threads", threads, "Worker threads (0 = all cores)");
   app.add_flag("--keep", keep, "Keep the simulated pairs for another run");
+  int feature_width = 0;
+  bool fixed_width = false;
+  app.add_flag("--fixed-feature-width", fixed_width,
+               "align --short-take-features false: short takes' features at --feature-width");
+  app.add_option("--feature-width", feature_width, "align --feature-width (0 = its default)");
   CLI11_PARSE(app, argc, argv);
   bench::InitBenchProcess(threads);
   AlignOptions align;
   if (frames > 0) align.frames = frames;
+  if (feature_width > 0) align.feature_width = feature_width;
+  if (fixed_width) align.short_take_features = false;
 
   auto simulate = [&](const fs::path& folder, SimulateOptions options) {
     double s = 0.0;

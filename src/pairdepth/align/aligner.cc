@@ -200,14 +200,16 @@ void CheckTimelines(const AlignContext& ctx) {
 
 // With Δ given: every LQ frame with an HQ frame within the gap counts, and none is an
 // InputError. A still pair (fewer paired frames than a block) has its matches from a frame
-// or two, so its features are taken at twice the width (the cost is a few frames' worth).
-void PrepareGivenOffset(AlignContext* ctx) {
+// or two, so its features are taken at twice the width (the cost is a few frames' worth);
+// returns whether it is one.
+bool PrepareGivenOffset(AlignContext* ctx) {
   AlignOptions& options = ctx->options;
   size_t paired = 0;
   for (const FrameMatch& m : MatchFrames(ctx->lq_times, ctx->hq_times, options.time_offset_s)) {
     paired += std::abs(m.dt_s) <= options.max_gap_s;
   }
-  if (paired > 0 && paired < static_cast<size_t>(options.block_length)) {
+  const bool still = paired > 0 && paired < static_cast<size_t>(options.block_length);
+  if (still) {
     options.feature_width *= 2;
     spdlog::info("align: {} paired frames (a still pair): features at {} pixels wide", paired,
                  options.feature_width);
@@ -224,6 +226,23 @@ void PrepareGivenOffset(AlignContext* ctx) {
                       << FormatDouble(ctx->hq_times.back())
                       << " s (t_lq = t_hq + Δ; raise --max-gap-ms or check the offset)";
   }
+  return still;
+}
+
+// A take shorter than the frame budget (fewer LQ frames than --frames) has its features
+// taken wider, by --frames over the frames it has, up to twice --feature-width: a short
+// take's Δ rests on the few frames that carry motion, and finer keypoints fix it better,
+// while the features' pixels stay within about 1.4 times those of a take that fills the
+// budget. Measured (eval_align --seeds 8 --seconds 3, 90 frames each, the HQ's keypoints
+// then at 960 instead of 640 px): |Δ error| worst 2.76 -> 1.07 ms, median 0.76 -> 0.57 ms,
+// the extrinsic's errors within its σ both ways, the time 2.1x (docs/align.md).
+void ScaleFeaturesToFrameBudget(AlignContext* ctx) {
+  AlignOptions& o = ctx->options;
+  const int width = ShortTakeFeatureWidth(o, ctx->lq_times.size());
+  if (width == o.feature_width) return;
+  o.feature_width = width;
+  spdlog::info("align: a short take ({} LQ frames, --frames {}): features at {} pixels wide",
+               ctx->lq_times.size(), o.frames, o.feature_width);
 }
 
 // With Δ searched: InputError unless some allowed offset leaves 0.5 s in common.
@@ -264,11 +283,9 @@ AlignContext MakeContext(const Recording& lq, const Recording& hq, const AlignOp
   ctx.lq_times = lq.Timestamps();
   ctx.hq_times = hq.Timestamps();
   CheckTimelines(ctx);
-  if (options.time_offset_given) {
-    PrepareGivenOffset(&ctx);
-  } else {
-    CheckOverlap(ctx);
-  }
+  const bool still = options.time_offset_given && PrepareGivenOffset(&ctx);
+  if (!options.time_offset_given) CheckOverlap(ctx);
+  if (!still) ScaleFeaturesToFrameBudget(&ctx);
   const RecordingMetadata& lq_meta = lq.metadata();
   const RecordingMetadata& hq_meta = hq.metadata();
   ctx.projection.color_camera = lq_meta.color_camera;
@@ -972,15 +989,26 @@ void CheckTimeOffsetDetermined(const AlignContext& ctx, bool covariance_ok,
 
 }  // namespace
 
+int ShortTakeFeatureWidth(const AlignOptions& o, size_t lq_frames) {
+  if (!o.short_take_features || o.frames <= 0) return o.feature_width;
+  const size_t stride = static_cast<size_t>(std::max(1, o.stride));
+  const size_t available = (lq_frames + stride - 1) / stride;
+  if (available == 0 || available >= static_cast<size_t>(o.frames)) return o.feature_width;
+  const double factor = std::min(2.0, static_cast<double>(o.frames) / available);
+  return static_cast<int>(std::lround(o.feature_width * factor));
+}
+
 AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
                                 const AlignOptions& requested) {
   requested.Check();
   const StageTimer start;
   AlignmentResult result;
   StageLog log(&result);
-  // The effective options: a still pair's features are taken wider (PrepareGivenOffset).
+  // The effective options: a still pair's or a short take's features are taken wider
+  // (PrepareGivenOffset, ScaleFeaturesToFrameBudget).
   AlignContext ctx = MakeContext(lq, hq, requested);
   const AlignOptions& options = ctx.options;
+  result.feature_width_used = options.feature_width;
   DescribeRecordings(ctx, &result);
 
   // 1. Motion signals, and the cross-correlation pre-search for wide offset ranges.

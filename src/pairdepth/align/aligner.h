@@ -51,23 +51,26 @@ namespace pairdepth {
 
 struct AlignOptions {
   FeatureOptions features;
-  int feature_width = 640;           // colour frames are decoded at 1/2, 1/4 or 1/8 size when they
-                                     // stay at least this wide (JPEG decodes reduced for free)
-  int frames = 128;                  // LQ frames to use; 0 = all (every --stride-th)
-  int block_length = 8;              // consecutive LQ frames per block
-  int stride = 1;                    // step between used LQ frames
-  double time_offset_guess_s = 0.0;  // centre of the search
-  double max_offset_s = 0.06;        // Δ is searched in guess ± max_offset_s
-  double search_window_s = 0.06;     // half-width of the feature-based search; wider
-                                     // max offsets are narrowed by motion cross-correlation
-  double curve_step_s = 0.0005;      // spacing of the reported loss curve
-  int rematch_iterations = 2;        // re-matching rounds (0 = none)
-  double rematch_radius_px = 12.0;   // guided-matching radius in the LQ image
-  double robust_scale_px = 2.0;      // Cauchy scale of the refinement
-  double frame_jitter_s = 0.002;     // prior σ of each frame's timestamp error (0 = none)
-  double inlier_threshold_px = 4.0;  // RANSAC threshold and the inlier count's
-  int min_inliers = 100;             // refuse below this many inlier correspondences
-  double min_confidence = 0.01;      // refuse when the curve singles out Δ less clearly
+  int feature_width = 640;  // colour frames are decoded at 1/2, 1/4 or 1/8 size when they
+                            // stay at least this wide (JPEG decodes reduced for free)
+  int frames = 128;         // LQ frames to use; 0 = all (every --stride-th)
+  // A take with fewer LQ frames than `frames` (a short take) has its features taken wider,
+  // up to twice feature_width, in proportion (aligner.cc, ScaleFeaturesToFrameBudget).
+  bool short_take_features = true;
+  int block_length = 8;                  // consecutive LQ frames per block
+  int stride = 1;                        // step between used LQ frames
+  double time_offset_guess_s = 0.0;      // centre of the search
+  double max_offset_s = 0.06;            // Δ is searched in guess ± max_offset_s
+  double search_window_s = 0.06;         // half-width of the feature-based search; wider
+                                         // max offsets are narrowed by motion cross-correlation
+  double curve_step_s = 0.0005;          // spacing of the reported loss curve
+  int rematch_iterations = 2;            // re-matching rounds (0 = none)
+  double rematch_radius_px = 12.0;       // guided-matching radius in the LQ image
+  double robust_scale_px = 2.0;          // Cauchy scale of the refinement
+  double frame_jitter_s = 0.002;         // prior σ of each frame's timestamp error (0 = none)
+  double inlier_threshold_px = 4.0;      // RANSAC threshold and the inlier count's
+  int min_inliers = 100;                 // refuse below this many inlier correspondences
+  double min_confidence = 0.01;          // refuse when the curve singles out Δ less clearly
   double max_time_offset_std_s = 0.003;  // refuse when Δ's 1-σ uncertainty is larger
   int min_moving = 30;  // refuse with fewer inlier correspondences on moving surfaces
   // The HQ clock's frames get a timestamp error with this prior σ too (0 = exact).
@@ -106,7 +109,15 @@ struct AlignmentResult : Alignment {
   AlignmentResult(Alignment record) : Alignment(std::move(record)) {}  // NOLINT: implicit
   std::vector<Correspondence> final_correspondences;
   LqProjection projection;
+  // The width features were taken at: options.feature_width, or wider for a still pair or a
+  // short take (0 in a record read back).
+  int feature_width_used = 0;
 };
+
+// The feature width for a take of `lq_frames` LQ frames (before --stride) that is not a
+// still pair: options.feature_width, or for a take with fewer frames than options.frames
+// (and short_take_features on) that times frames over the take's frames, up to 2x.
+int ShortTakeFeatureWidth(const AlignOptions& options, size_t lq_frames);
 
 // Aligns the pair. Throws InputError for unusable input (empty recordings, no overlap in
 // time, missing or invalid HQ depth, ...) and AlignmentRefused when the data cannot fix
@@ -123,6 +134,8 @@ class AlignmentRefused : public InputError {
 // alignment.json: the record (alignment/alignment.h) with the options it was solved with
 // and the inlier threshold of its residuals.
 Json AlignmentToJson(const Alignment& alignment, const AlignOptions& options);
+// The same, with the width the features were taken at (options.feature_width_used).
+Json AlignmentToJson(const AlignmentResult& result, const AlignOptions& options);
 // The lq_from_hq (and its σ) of an alignment.json or a rig.json, for --extrinsic.
 void ReadKnownExtrinsic(const std::filesystem::path& path, AlignOptions* options);
 

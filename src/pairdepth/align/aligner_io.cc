@@ -44,7 +44,8 @@ Json AlignOptionsToJson(const AlignOptions& o) {
           {"spread_groups", o.spread_groups},
           {"max_rotation_std_deg", o.max_rotation_std_deg},
           {"max_translation_std_m", o.max_translation_std_m},
-          {"keep_undetermined", o.keep_undetermined}};
+          {"keep_undetermined", o.keep_undetermined},
+          {"short_take_features", o.short_take_features}};
 }
 
 }  // namespace
@@ -53,6 +54,14 @@ Json AlignmentToJson(const Alignment& alignment, const AlignOptions& options) {
   Json json = AlignmentToJson(alignment);
   json["residuals"]["inlier_threshold_px"] = options.inlier_threshold_px;
   json["options"] = AlignOptionsToJson(options);
+  return json;
+}
+
+Json AlignmentToJson(const AlignmentResult& result, const AlignOptions& options) {
+  Json json = AlignmentToJson(static_cast<const Alignment&>(result), options);
+  if (result.feature_width_used > 0) {
+    json["options"]["feature_width_used"] = result.feature_width_used;
+  }
   return json;
 }
 

@@ -329,6 +329,22 @@ TEST(AlignStill, ASingleFramePairAlignsWithAGivenOffset) {
   EXPECT_LT(et, 3 * r.translation_std_m);
 }
 
+TEST(AlignOptions, AShortTakesFeaturesAreTakenWiderInProportionUpToTwice) {
+  AlignOptions o;                                 // --frames 128, --feature-width 640
+  EXPECT_EQ(ShortTakeFeatureWidth(o, 300), 640);  // a 10 s take fills the budget
+  EXPECT_EQ(ShortTakeFeatureWidth(o, 128), 640);
+  EXPECT_EQ(ShortTakeFeatureWidth(o, 90), 910);   // a 3 s take: 640 x 128 / 90
+  EXPECT_EQ(ShortTakeFeatureWidth(o, 30), 1280);  // at most twice
+  o.stride = 3;                                   // 300 frames, every third: 100 used
+  EXPECT_EQ(ShortTakeFeatureWidth(o, 300), 819);
+  o.stride = 1;
+  o.frames = 0;  // every frame: no budget
+  EXPECT_EQ(ShortTakeFeatureWidth(o, 30), 640);
+  o.frames = 128;
+  o.short_take_features = false;
+  EXPECT_EQ(ShortTakeFeatureWidth(o, 30), 640);
+}
+
 TEST(AlignOptions, RejectsBadValues) {
   AlignOptions options;
   options.max_offset_s = -1;

@@ -158,6 +158,7 @@ assert abs(a['time_offset_s'] - t['time_offset_s']) < 0.003, (a['time_offset_s']
 ta, tt = a['lq_from_hq']['translation_m'], t['lq_from_hq']['translation_m']
 assert math.dist(ta, tt) < 0.005, (ta, tt)
 assert len(a['loss_curve']) > 100 and a['residuals']['inliers'] > 100
+assert a['options']['feature_width_used'] == 640, a['options']  # 60 frames fill --frames 24
 "
 expect_error "align no overwrite" "alignment.json.*already exists; pass --force" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/alignment.json"
 expect_error "align missing LQ" "nothing-here" align --lq "$TMP/nothing-here" --hq "$TMP/pair/seq000/hq" --out "$TMP/a2.json"

@@ -102,6 +102,9 @@ class AlignCommand : public Command {
     b.Add("feature-width", &options_.feature_width,
           "Colour is decoded at 1/2, 1/4 or 1/8 size while at least this wide");
     b.Add("frames", &options_.frames, "LQ frames to use (0 = every --stride-th frame)");
+    b.Add("short-take-features", &options_.short_take_features,
+          "A take with fewer LQ frames than --frames has its features taken wider, by --frames "
+          "over its frames, up to 2x --feature-width (false: always --feature-width)");
     b.Add("block-length", &options_.block_length, "Consecutive LQ frames per block");
     b.Add("stride", &options_.stride, "Step between used LQ frames");
     b.Add("offset-guess", &options_.time_offset_guess_s, "Centre of the Δ search, seconds");
