@@ -227,6 +227,8 @@ assert a == b, [k for k in a if a[k] != b.get(k)]"
 check "align --shard: the shards share the folder" test -f "$TMP/each/take01/alignment.json" -a ! -e "$TMP/each/take02" -a ! -e "$TMP/each/rig.json"
 expect_error "align --shard no overwrite" "take01 already exists; pass --force" align "${EACH[@]}" --shard 1/2
 expect_error "align --shard bad" "--shard" align "${EACH[@]}" --shard 2/2
+expect_error "align --each with a missing recording" "nothing-here.*(no such|does not exist)" align --pair "$TMP/nothing-here" "$TMP/pair/seq000/hq" --out-dir "$TMP/each-missing" --each
+check "align --each with a missing recording writes nothing" test ! -e "$TMP/each-missing"
 expect_error "align --each without --pair" "--each goes with --pair" align --lq "$TMP/pair/seq000/lq" --hq "$TMP/pair/seq000/hq" --out "$TMP/a7.json" --each
 
 # build-dataset: the aligned pair with the simulator's person masks; then a build killed

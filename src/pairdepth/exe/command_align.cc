@@ -299,16 +299,25 @@ class AlignCommand : public Command {
     // Refuse taken outputs before any work: the shard's take folders (--out-dir itself is
     // shared with the other shards).
     for (size_t k : mine) CheckOutputPathFree(fs::path(out_dir_) / names[k], force_);
+    // A missing or unreadable recording is bad input, refused before anything is written;
+    // only the alignment itself may refuse a take and leave the others to go on.
+    std::vector<Recording> recordings;
+    recordings.reserve(2 * mine.size());
+    for (size_t k : mine) {
+      recordings.push_back(OpenRecording(pair_args_[2 * k], ReaderFor(lq_intrinsics_)));
+      recordings.push_back(OpenRecording(pair_args_[2 * k + 1], ReaderFor(hq_intrinsics_)));
+    }
     std::error_code ec;
     fs::create_directories(out_dir_, ec);
     if (ec) THROW_INPUT_ERROR << out_dir_ << ": cannot create folder (" << ec.message() << ")";
     std::vector<std::string> refused;
     Print("%-16s %10s %10s %10s %8s  %s\n", "take", "Δ (ms)", "rot σ°", "σ mm", "inliers",
           "status");
-    for (size_t k : mine) {
+    for (size_t u = 0; u < mine.size(); ++u) {
+      const size_t k = mine[u];
+      const Recording& lq = recordings[2 * u];
+      const Recording& hq = recordings[2 * u + 1];
       try {
-        const Recording lq = OpenRecording(pair_args_[2 * k], ReaderFor(lq_intrinsics_));
-        const Recording hq = OpenRecording(pair_args_[2 * k + 1], ReaderFor(hq_intrinsics_));
         const AlignmentResult r = AlignRecordings(lq, hq, options_);
         StagedDirectory staged(fs::path(out_dir_) / names[k], force_);
         WriteJsonFile(staged.path() / "alignment.json", AlignmentToJson(r, options_), false);
@@ -327,8 +336,12 @@ class AlignCommand : public Command {
     if (!refused.empty()) {
       std::string all;
       for (const std::string& r : refused) all += (all.empty() ? " " : "; ") + r;
-      THROW_INPUT_ERROR << refused.size() << " of " << mine.size()
-                        << " takes refused (the others are written in " << out_dir_ << "):" << all;
+      const size_t written = mine.size() - refused.size();
+      THROW_INPUT_ERROR << refused.size() << " of " << mine.size() << " takes refused ("
+                        << (written == 0 ? "nothing written"
+                                         : "the other " + std::to_string(written) + " written in " +
+                                               out_dir_)
+                        << "):" << all;
     }
     const std::string shard =
         count > 1 ? ", shard " + std::to_string(index) + "/" + std::to_string(count) : "";

@@ -299,6 +299,15 @@ void GradientReducer::Finish() {
   }
 }
 
+std::vector<double> ProcessGroup::SumOverRanks(const std::vector<double>& values) {
+  std::vector<torch::Tensor> t{torch::tensor(values, torch::kFloat64)};
+  AllReduceSum(t);
+  const auto a = t[0].accessor<double, 1>();
+  std::vector<double> sum(values.size());
+  for (size_t k = 0; k < sum.size(); ++k) sum[k] = a[static_cast<int64_t>(k)];
+  return sum;
+}
+
 void ProcessGroup::BroadcastModule(torch::nn::Module& module, bool buffers_only) {
   torch::NoGradGuard no_grad;
   std::vector<torch::Tensor> tensors;

@@ -27,6 +27,8 @@ class ProcessGroup {
 
   // In place: the element-wise sum over the ranks.
   void AllReduceSum(std::vector<torch::Tensor>& tensors);
+  // The element-wise sum over the ranks of a few figures (in double precision).
+  std::vector<double> SumOverRanks(const std::vector<double>& values);
   // Rank 0's parameters and buffers (only its buffers: BatchNorm statistics) copied to
   // every rank.
   void BroadcastModule(torch::nn::Module& module, bool buffers_only = false);

@@ -321,11 +321,8 @@ Validation Validate(TemporalUNet& model, const SampleStore& val, const std::vect
   }
   if (was_training) model->train();
   if (group != nullptr) {
-    std::vector<torch::Tensor> t{
-        torch::tensor({sums[0], sums[1], sums[2], sums[3]}, torch::kFloat64)};
-    group->AllReduceSum(t);
-    const auto a = t[0].accessor<double, 1>();
-    for (int k = 0; k < 4; ++k) sums[k] = a[k];
+    const std::vector<double> all = group->SumOverRanks({sums[0], sums[1], sums[2], sums[3]});
+    std::copy(all.begin(), all.end(), sums);
   }
   return {sums[1] > 0 ? sums[0] / sums[1] * 1e3 : 0.0, sums[3] > 0 ? sums[2] / sums[3] * 1e3 : 0.0};
 }

@@ -439,10 +439,8 @@ Validation Validate(UNet& model, const SampleStore& val, const std::vector<size_
     mine.push_back(frames[k]);
   }
   const ValidationSums local = ValidateSums(model, val, mine, device);
-  std::vector<torch::Tensor> t{torch::tensor(
-      {local.rmse_sum_m, local.rmse_frames, local.mae_sum_m, local.mae_frames}, torch::kFloat64)};
-  group->AllReduceSum(t);
-  const auto a = t[0].accessor<double, 1>();
+  const std::vector<double> a =
+      group->SumOverRanks({local.rmse_sum_m, local.rmse_frames, local.mae_sum_m, local.mae_frames});
   return ValidationSums{a[0], a[1], a[2], a[3]}.Figures();
 }
 
