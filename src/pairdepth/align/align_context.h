@@ -13,6 +13,7 @@
 #include "pairdepth/align/extrinsic.h"
 #include "pairdepth/align/features.h"
 #include "pairdepth/alignment/frame_matching.h"
+#include "pairdepth/alignment/timeline.h"
 #include "pairdepth/geometry/camera.h"
 #include "pairdepth/geometry/rigid3d.h"
 #include "pairdepth/io/recording.h"
@@ -47,6 +48,9 @@ struct AlignContext {
   int lq_width = 0, lq_height = 0;  // LQ colour image, for the spread's image tiles
   std::map<size_t, int> lq_block;   // block of each used LQ frame, for the spread
   double hq_period_s = 0.0;         // median HQ frame period
+  // The clocks fitted to frame grids (alignment/timeline.h); lq_times / hq_times are the
+  // fitted instants where AlignOptions::regular_clocks found them regular.
+  ClockFit lq_clock, hq_clock;
 };
 
 // The 3D point (in `target_from_camera`'s target frame) seen at `pixel` of a depth map taken

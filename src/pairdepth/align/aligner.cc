@@ -18,6 +18,7 @@
 #include "pairdepth/align/motion_signal.h"
 #include "pairdepth/align/rematch.h"
 #include "pairdepth/alignment/frame_matching.h"
+#include "pairdepth/alignment/timeline.h"
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/util/check.h"
 #include "pairdepth/util/parallel.h"
@@ -55,6 +56,8 @@ void AlignOptions::Check() const {
     fail("--min-confidence", "must be in [0, 1)");
   if (!(max_time_offset_std_s > 0.0)) fail("--max-offset-std", "must be > 0");
   if (min_moving < 1) fail("--min-moving", "must be at least 1");
+  if (!(regular_clock_jitter_s >= 0.0) || regular_clock_jitter_s > 0.1)
+    fail("--regular-clock-jitter", "must be in [0, 0.1] s");
   if (!(hq_frame_jitter_s >= 0.0) || hq_frame_jitter_s > 0.1)
     fail("--hq-frame-jitter", "must be in [0, 0.1] s");
   if (time_offset_given && !std::isfinite(time_offset_s)) fail("--time-offset", "must be finite");
@@ -273,9 +276,67 @@ double MedianFramePeriodS(const std::vector<double>& times_s, double fallback_s)
   return gaps.empty() ? fallback_s : Quantile(gaps, 0.5);
 }
 
+// Each clock's stamps fitted to a frame grid (options.regular_clocks): a regular one has
+// its fitted instants put in place of the stamps and its frames' time-error prior
+// narrowed; recorded in `result`.
+void RegularizeClocks(AlignContext* ctx, Alignment* result) {
+  AlignOptions& options = ctx->options;
+  for (const auto& [times, fit, record, jitter, name] :
+       {std::tuple(&ctx->lq_times, &ctx->lq_clock, &result->lq_clock, &options.frame_jitter_s,
+                   "LQ"),
+        std::tuple(&ctx->hq_times, &ctx->hq_clock, &result->hq_clock, &options.hq_frame_jitter_s,
+                   "HQ")}) {
+    *fit = FitRegularClock(*times);
+    record->regular = fit->regular;
+    record->reason = fit->reason;
+    record->period_s = fit->period_s;
+    record->noise_s = fit->noise_s;
+    record->outliers = fit->outliers;
+    record->used = fit->regular && options.regular_clocks;
+    if (record->used) {
+      *times = fit->fitted_s;
+      *jitter = std::min(*jitter, options.regular_clock_jitter_s);
+      spdlog::info(
+          "align: {} clock regular: {:.3f} fps, stamps scatter {:.2f} ms about the frame grid "
+          "({} off it); using the fitted capture instants",
+          name, 1.0 / fit->period_s, fit->noise_s * 1e3, fit->outliers);
+    } else if (options.regular_clocks && times->size() >= 8) {
+      spdlog::info("align: {} clock not regular ({}); using the stamps as they are", name,
+                   fit->reason);
+    }
+    record->frame_jitter_s = *jitter;
+  }
+}
+
+// Δ's 1-σ from the fitted clocks: the uncertainty of each fitted grid at the middle of
+// the frames the solve used (what a constant shift of their instants does to Δ).
+double ClockTimeOffsetStd(const AlignContext& ctx, const Alignment& result) {
+  if (ctx.lq_used.empty()) return 0.0;
+  double variance = 0.0;
+  if (result.lq_clock.used) {
+    const double s = ctx.lq_clock.MeanInstantStd(ctx.lq_clock.slots[ctx.lq_used.front()],
+                                                 ctx.lq_clock.slots[ctx.lq_used.back()]);
+    variance += s * s;
+  }
+  if (result.hq_clock.used && !result.frames.empty()) {
+    size_t first = ctx.hq_times.size(), last = 0;
+    for (const AlignedFrame& f : result.frames) {
+      first = std::min(first, f.hq0);
+      last = std::max(last, f.hq1);
+    }
+    if (first <= last) {
+      const double s =
+          ctx.hq_clock.MeanInstantStd(ctx.hq_clock.slots[first], ctx.hq_clock.slots[last]);
+      variance += s * s;
+    }
+  }
+  return std::sqrt(variance);
+}
+
 // The context before any frame is read: the effective options, the timelines (checked),
 // the LQ projection and the decode reductions.
-AlignContext MakeContext(const Recording& lq, const Recording& hq, const AlignOptions& options) {
+AlignContext MakeContext(const Recording& lq, const Recording& hq, const AlignOptions& options,
+                         Alignment* result) {
   AlignContext ctx;
   ctx.lq = &lq;
   ctx.hq = &hq;
@@ -283,6 +344,7 @@ AlignContext MakeContext(const Recording& lq, const Recording& hq, const AlignOp
   ctx.lq_times = lq.Timestamps();
   ctx.hq_times = hq.Timestamps();
   CheckTimelines(ctx);
+  RegularizeClocks(&ctx, result);
   const bool still = options.time_offset_given && PrepareGivenOffset(&ctx);
   if (!options.time_offset_given) CheckOverlap(ctx);
   if (!still) ScaleFeaturesToFrameBudget(&ctx);
@@ -304,8 +366,9 @@ void DescribeRecordings(const AlignContext& ctx, Alignment* result) {
   result->hq_path = ctx.hq->root().string();
   result->lq_frames = ctx.lq->NumFrames();
   result->hq_frames = ctx.hq->NumFrames();
-  result->lq_first_timestamp_s = ctx.lq_times.front();
-  result->hq_first_timestamp_s = ctx.hq_times.front();
+  // The recordings' own stamps (ctx's may be the fitted clocks').
+  result->lq_first_timestamp_s = ctx.lq->frames().front().timestamp_s;
+  result->hq_first_timestamp_s = ctx.hq->frames().front().timestamp_s;
 }
 
 // ---------------------------------------------------------------------------------------
@@ -451,6 +514,11 @@ std::vector<size_t> NeededHqFrames(const AlignContext& ctx, const SearchWindow& 
       if (PairAt(ctx, i, w.centre_s, &b)) {
         needed.insert(b.hq0);
         needed.insert(b.hq1);
+        // The neighbours that complete a bracket to three for the quadratic path.
+        if (ctx.options.quadratic_motion && b.hq0 != b.hq1) {
+          if (b.hq0 > 0) needed.insert(b.hq0 - 1);
+          if (b.hq1 + 1 < ctx.hq_times.size()) needed.insert(b.hq1 + 1);
+        }
       }
       continue;
     }
@@ -889,6 +957,11 @@ std::vector<AlignedFrame> AlignedFrames(const AlignContext& ctx,
 void ReportResiduals(const AlignContext& ctx, const std::vector<Correspondence>& final_set,
                      const Estimate& e, Alignment* result) {
   result->moving_correspondences = CountMoving(final_set);
+  result->quadratic_correspondences = 0;
+  for (const Correspondence& c : final_set) {
+    result->quadratic_correspondences +=
+        c.quadratic && (c.hq_point1 - c.hq_point0).norm() >= kMovingPointM;
+  }
   std::vector<double> depths;
   for (const Correspondence& c : final_set) {
     depths.push_back((e.lq_from_hq * c.PointAt(e.time_offset_s)).z());
@@ -1006,7 +1079,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   StageLog log(&result);
   // The effective options: a still pair's or a short take's features are taken wider
   // (PrepareGivenOffset, ScaleFeaturesToFrameBudget).
-  AlignContext ctx = MakeContext(lq, hq, requested);
+  AlignContext ctx = MakeContext(lq, hq, requested, &result);
   const AlignOptions& options = ctx.options;
   result.feature_width_used = options.feature_width;
   DescribeRecordings(ctx, &result);
@@ -1065,6 +1138,10 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   ReportLossCurve(ctx, window, solution, &result);
   ReportEstimate(options, solution, &result);
   ReportResiduals(ctx, rematched.inliers, solution, &result);
+  if (!options.time_offset_given) {
+    result.clock_time_offset_std_s = ClockTimeOffsetStd(ctx, result);
+    result.time_offset_std_s = std::hypot(result.time_offset_std_s, result.clock_time_offset_std_s);
+  }
   result.final_correspondences = rematched.inliers;
   result.projection = ctx.projection;
   log.Record("statistics", t);

@@ -57,14 +57,25 @@ struct AlignOptions {
   // A take with fewer LQ frames than `frames` (a short take) has its features taken wider,
   // up to twice feature_width, in proportion (aligner.cc, ScaleFeaturesToFrameBudget).
   bool short_take_features = true;
-  int block_length = 8;                  // consecutive LQ frames per block
-  int stride = 1;                        // step between used LQ frames
-  double time_offset_guess_s = 0.0;      // centre of the search
-  double max_offset_s = 0.06;            // Δ is searched in guess ± max_offset_s
-  double search_window_s = 0.06;         // half-width of the feature-based search; wider
-                                         // max offsets are narrowed by motion cross-correlation
-  double curve_step_s = 0.0005;          // spacing of the reported loss curve
-  int rematch_iterations = 2;            // re-matching rounds (0 = none)
+  int block_length = 8;              // consecutive LQ frames per block
+  int stride = 1;                    // step between used LQ frames
+  double time_offset_guess_s = 0.0;  // centre of the search
+  double max_offset_s = 0.06;        // Δ is searched in guess ± max_offset_s
+  double search_window_s = 0.06;     // half-width of the feature-based search; wider
+                                     // max offsets are narrowed by motion cross-correlation
+  double curve_step_s = 0.0005;      // spacing of the reported loss curve
+  int rematch_iterations = 2;        // re-matching rounds (0 = none)
+  // The path of a moving point between HQ frames in the re-matched correspondences: true,
+  // the parabola through three HQ frames (the bracket and the nearer neighbour, the
+  // point tracked into it), false: the chord of the bracket (extrinsic.h explains why a
+  // chord biases Δ on accelerating limbs).
+  bool quadratic_motion = true;
+  // Each sensor's stamps fitted to the frame grid it captured on (alignment/timeline.h):
+  // when they lie on one, the fitted instants replace the stamps, and each frame's time
+  // error gets the prior σ regular_clock_jitter_s instead of frame_jitter_s /
+  // hq_frame_jitter_s (the stamps' noise is what the fit removed).
+  bool regular_clocks = true;
+  double regular_clock_jitter_s = 0.0005;
   double rematch_radius_px = 12.0;       // guided-matching radius in the LQ image
   double robust_scale_px = 2.0;          // Cauchy scale of the refinement
   double frame_jitter_s = 0.002;         // prior σ of each frame's timestamp error (0 = none)

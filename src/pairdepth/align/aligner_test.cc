@@ -61,11 +61,16 @@ SimulationTruth* AlignerTest::truth_ = nullptr;
 
 TEST_F(AlignerTest, RecoversTheClockOffsetAndTheRig) {
   const AlignmentResult r = AlignRecordings(Lq(), Hq(), FastOptions());
-  EXPECT_NEAR(r.time_offset_s, truth_->time_offset_s, 0.002);
+  // Both simulated clocks stamp with 1-3 ms of noise; fitted to their frame grids they
+  // give Δ to a few tenths of a millisecond (measured 0.34 ms; 2.16 ms from the stamps).
+  EXPECT_TRUE(r.lq_clock.used && r.hq_clock.used);
+  EXPECT_NEAR(r.time_offset_s, truth_->time_offset_s, 0.001);
   EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, truth_->lq_from_hq), 0.1);
   EXPECT_LT(TranslationDifferenceM(r.lq_from_hq, truth_->lq_from_hq), 0.005);
   EXPECT_GT(r.inliers, 500);
   EXPECT_GT(r.moving_correspondences, 50);
+  // Most moving points are tracked into a third HQ frame (measured 1762 of 2032).
+  EXPECT_GT(r.quadratic_correspondences, r.moving_correspondences * 3 / 4);
   EXPECT_LT(r.median_px, 1.0);
   EXPECT_GT(r.confidence, 0.05);
   EXPECT_GT(r.time_offset_std_s, 0.0);
@@ -98,6 +103,24 @@ TEST_F(AlignerTest, RecoversTheClockOffsetAndTheRig) {
   const cv::Mat overlay = MakeAlignmentOverlay(Lq(), Hq(), r, 2);
   EXPECT_EQ(overlay.type(), CV_8UC3);
   EXPECT_GT(overlay.rows, 300);
+}
+
+// A clock whose stamps jump part-way (a stamping thread that fell behind for good) is no
+// frame grid: it is used as stamped, says why, and the pair still aligns.
+TEST_F(AlignerTest, AClockOffItsFrameGridIsUsedAsStamped) {
+  const Recording lq = Lq();
+  std::vector<FrameEntry> frames = lq.frames();
+  for (size_t i = frames.size() / 2; i < frames.size(); ++i) frames[i].timestamp_s += 0.008;
+  const Recording jumped(lq.root(), lq.metadata(), frames, lq.source_format());
+  const AlignmentResult r = AlignRecordings(jumped, Hq(), FastOptions());
+  EXPECT_FALSE(r.lq_clock.regular);
+  EXPECT_FALSE(r.lq_clock.used);
+  EXPECT_NE(r.lq_clock.reason.find("drift"), std::string::npos) << r.lq_clock.reason;
+  EXPECT_TRUE(r.hq_clock.used);
+  // Half the frames are 8 ms late: Δ lands between the halves' offsets.
+  EXPECT_GT(r.time_offset_s, truth_->time_offset_s - 0.002);
+  EXPECT_LT(r.time_offset_s, truth_->time_offset_s + 0.010);
+  EXPECT_EQ(r.lq_first_timestamp_s, frames.front().timestamp_s);
 }
 
 TEST_F(AlignerTest, MotionCrossCorrelationFindsAnOffsetBeyondTheWindow) {

@@ -32,7 +32,9 @@ double Correspondence::Alpha(double time_offset_s) const {
 }
 
 Eigen::Vector3d Correspondence::PointAt(double time_offset_s) const {
-  return hq_point0 + Alpha(time_offset_s) * (hq_point1 - hq_point0);
+  if (!quadratic) return hq_point0 + Alpha(time_offset_s) * (hq_point1 - hq_point0);
+  return InterpolatePath<double>(lq_time_s - time_offset_s, hq_time0_s, hq_time1_s, hq_time2_s,
+                                 hq_point0, hq_point1, hq_point2, true);
 }
 
 namespace {
@@ -72,16 +74,25 @@ struct ReprojectionCost {
   }
 
   // Each timestamp is the true instant plus its error: the LQ instant t_lq − e_lq is
-  // placed between the HQ instants t_hq0 − e_hq0 and t_hq1 − e_hq1.
+  // placed between the HQ instants t_hq0 − e_hq0 and t_hq1 − e_hq1 (and on the parabola
+  // through t_hq2 − e_hq2 too, for a quadratic correspondence).
   template <typename T>
   bool Evaluate(const T* q, const T* t, const T* offset, const T* e_lq, const T* e_hq0,
                 const T* e_hq1, T* residual) const {
+    const T zero(0.0);
+    return Evaluate(q, t, offset, e_lq, e_hq0, e_hq1, &zero, residual);
+  }
+  template <typename T>
+  bool Evaluate(const T* q, const T* t, const T* offset, const T* e_lq, const T* e_hq0,
+                const T* e_hq1, const T* e_hq2, T* residual) const {
     const Eigen::Map<const Eigen::Quaternion<T>> rotation(q);
     const T h0 = T(c.hq_time0_s) - e_hq0[0];
     const T h1 = T(c.hq_time1_s) - e_hq1[0];
-    const T alpha = (T(c.lq_time_s) - offset[0] - e_lq[0] - h0) / (h1 - h0);
-    const Eigen::Matrix<T, 3, 1> p0 = c.hq_point0.cast<T>();
-    const Eigen::Matrix<T, 3, 1> p = p0 + alpha * (c.hq_point1.cast<T>() - p0);
+    const T h2 = T(c.hq_time2_s) - e_hq2[0];
+    const T tau = T(c.lq_time_s) - offset[0] - e_lq[0];
+    const Eigen::Matrix<T, 3, 1> p =
+        InterpolatePath<T>(tau, h0, h1, h2, c.hq_point0.cast<T>(), c.hq_point1.cast<T>(),
+                           c.hq_point2.cast<T>(), c.quadratic);
     const Eigen::Matrix<T, 3, 1> in_lq = rotation * p + Eigen::Map<const Eigen::Matrix<T, 3, 1>>(t);
     const Eigen::Matrix<T, 3, 1> x =
         lq.color_from_depth.rotation.cast<T>() * in_lq + lq.color_from_depth.translation.cast<T>();
@@ -102,6 +113,24 @@ struct ReprojectionCost {
   const Correspondence& c;
   const LqProjection& lq;
   double inv_scale;
+};
+
+// A quadratic correspondence with the HQ frames' time errors: (HQ frame 0's, 1's, 2's), or
+// (LQ frame's, HQ 0's, 1's, 2's). Without them it is a ReprojectionCost (whose Evaluate
+// reads the third point whenever the correspondence has one).
+struct QuadraticReprojectionCost {
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* offset, const T* e_hq0, const T* e_hq1,
+                  const T* e_hq2, T* residual) const {
+    const T zero(0.0);
+    return cost.Evaluate(q, t, offset, &zero, e_hq0, e_hq1, e_hq2, residual);
+  }
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* offset, const T* e_lq, const T* e_hq0,
+                  const T* e_hq1, const T* e_hq2, T* residual) const {
+    return cost.Evaluate(q, t, offset, e_lq, e_hq0, e_hq1, e_hq2, residual);
+  }
+  ReprojectionCost cost;
 };
 
 // Zero-mean prior on a frame's time error.
@@ -251,9 +280,28 @@ void AddTakeResiduals(const TakeCorrespondences& take, size_t k, const RefineOpt
   double* t = p->t.data();
   double* offset = &p->offsets[k];
   for (const Correspondence& c : take.correspondences) {
-    auto* functor = new ReprojectionCost(c, take.projection, inv_scale);
     const bool hq_errors_here =
         per_hq_frame && c.hq_frame0 >= 0 && c.hq_frame1 >= 0 && c.hq_frame0 != c.hq_frame1;
+    if (hq_errors_here && c.quadratic && c.hq_frame2 >= 0) {
+      auto* functor =
+          new QuadraticReprojectionCost{ReprojectionCost(c, take.projection, inv_scale)};
+      double* e0 = &p->hq_errors[{k, c.hq_frame0}];
+      double* e1 = &p->hq_errors[{k, c.hq_frame1}];
+      double* e2 = &p->hq_errors[{k, c.hq_frame2}];
+      if (per_frame) {
+        problem->AddResidualBlock(
+            new ceres::AutoDiffCostFunction<QuadraticReprojectionCost, 2, 4, 3, 1, 1, 1, 1, 1>(
+                functor),
+            loss, q, t, offset, &p->lq_errors[{k, c.frame}], e0, e1, e2);
+      } else {
+        problem->AddResidualBlock(
+            new ceres::AutoDiffCostFunction<QuadraticReprojectionCost, 2, 4, 3, 1, 1, 1, 1>(
+                functor),
+            loss, q, t, offset, e0, e1, e2);
+      }
+      continue;
+    }
+    auto* functor = new ReprojectionCost(c, take.projection, inv_scale);
     if (hq_errors_here) {
       double* e_lq = per_frame ? &p->lq_errors[{k, c.frame}] : nullptr;
       double* e0 = &p->hq_errors[{k, c.hq_frame0}];

@@ -10,6 +10,14 @@
 //   P(Δ) = P0 + α(Δ) (P1 − P0),   α(Δ) = (t_lq − Δ − t_hq0) / (t_hq1 − t_hq0),
 // so the loss is a continuous function of Δ (moving surfaces pull it to the true value)
 // and Δ is solved jointly with the rotation and translation to well below a frame period.
+//
+// A line is the wrong path for a limb that speeds up or slows down: the chord between two
+// HQ samples lies a·T²·α(1−α)/2 ahead of (or behind) the point, which reads as a time shift
+// of a·T²·α(1−α)/(2v) -- about a millisecond for a hand at 1 m/s and 6 m/s² with a 33 ms
+// HQ period, the size of the Δ errors left on short takes. A correspondence may therefore
+// carry a third observation of the point (the HQ frame before t_hq0 or after t_hq1); the
+// point is then on the parabola through the three (Lagrange interpolation), exact for
+// constant acceleration.
 
 #include <Eigen/Core>
 #include <vector>
@@ -29,16 +37,37 @@ struct Correspondence {
   // The HQ frames of hq_point0 / hq_point1 (-1 = none): with RefineOptions::
   // hq_frame_time_jitter_s each gets its own timestamp error, as LQ frames do.
   int hq_frame0 = -1, hq_frame1 = -1;
+  // The third observation (quadratic == true): the same point at t_hq2, outside
+  // [t_hq0, t_hq1], from HQ frame hq_frame2.
+  bool quadratic = false;
+  Eigen::Vector3d hq_point2 = Eigen::Vector3d::Zero();
+  double hq_time2_s = 0.0;
+  int hq_frame2 = -1;
   // Which group JackknifeSpread leaves out with this correspondence (-1 = never).
   int group = -1;
 
   // A correspondence with one HQ observation (no motion model: Δ has no effect on it).
   static Correspondence Static(const Eigen::Vector2d& lq_pixel, const Eigen::Vector3d& hq_point,
                                int frame = 0);
-  // The HQ point at the LQ frame's instant for a given Δ.
+  // The HQ point at the LQ frame's instant for a given Δ (on the line through the two
+  // observations, or the parabola through the three).
   Eigen::Vector3d PointAt(double time_offset_s) const;
   double Alpha(double time_offset_s) const;
 };
+
+// The point at instant `tau` on the path through (h0, p0), (h1, p1) -- and (h2, p2) when
+// `quadratic` -- for any scalar type (Ceres's Jets too): the chord, or the Lagrange parabola.
+template <typename T>
+Eigen::Matrix<T, 3, 1> InterpolatePath(const T& tau, const T& h0, const T& h1, const T& h2,
+                                       const Eigen::Matrix<T, 3, 1>& p0,
+                                       const Eigen::Matrix<T, 3, 1>& p1,
+                                       const Eigen::Matrix<T, 3, 1>& p2, bool quadratic) {
+  if (!quadratic) return p0 + ((tau - h0) / (h1 - h0)) * (p1 - p0);
+  const T l0 = (tau - h1) * (tau - h2) / ((h0 - h1) * (h0 - h2));
+  const T l1 = (tau - h0) * (tau - h2) / ((h1 - h0) * (h1 - h2));
+  const T l2 = (tau - h0) * (tau - h1) / ((h2 - h0) * (h2 - h1));
+  return l0 * p0 + l1 * p1 + l2 * p2;
+}
 
 // How LQ-depth-frame points reach LQ colour pixels.
 struct LqProjection {

@@ -159,5 +159,90 @@ TEST(Correspondence, InterpolatesThePointAtTheLqInstant) {
   EXPECT_EQ(s.PointAt(123.0), Eigen::Vector3d(1, 1, 3));
 }
 
+TEST(Correspondence, PlacesAnAcceleratingPointOnTheParabolaThroughThreeFrames) {
+  // x(t) = x0 + v t + a t²/2 observed at t = 0, 1/30 and -1/30 s.
+  const Eigen::Vector3d x0(0.2, -0.1, 2.0), v(1.0, 0.2, 0.0), a(6.0, -3.0, 1.0);
+  auto x = [&](double t) -> Eigen::Vector3d { return x0 + v * t + 0.5 * a * t * t; };
+  Correspondence c;
+  c.hq_time0_s = 0.0;
+  c.hq_time1_s = 1.0 / 30;
+  c.hq_point0 = x(c.hq_time0_s);
+  c.hq_point1 = x(c.hq_time1_s);
+  c.lq_time_s = 0.02;  // the point at 0.02 - Δ
+  // The chord is off by |a| T² α(1−α)/2.
+  EXPECT_NEAR((c.PointAt(0.0) - x(0.02)).norm(), 0.5 * a.norm() * 0.02 * (1.0 / 30 - 0.02), 1e-9);
+  c.quadratic = true;
+  c.hq_time2_s = -1.0 / 30;
+  c.hq_point2 = x(c.hq_time2_s);
+  for (double offset : {0.0, 0.005, -0.01}) {
+    EXPECT_LT((c.PointAt(offset) - x(0.02 - offset)).norm(), 1e-12) << offset;
+  }
+}
+
+// Moving points that all speed up (a along v, as a limb starting a swing): the chord of
+// two HQ frames places each a·T²·α(1−α)/2 ahead of where it is, a bias of Δ; the parabola
+// through three frames does not.
+TEST(RefineExtrinsic, TheParabolaRemovesTheChordsBiasOnAcceleratingPoints) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::normal_distribution<double> n(0.0, 1.0);
+  LqProjection lq;
+  lq.color_camera = PinholeCamera::FromIntrinsics(640, 480, 593.7, 593.7, 319.5, 239.5);
+  const Rigid3d truth(Eigen::Quaterniond(Eigen::AngleAxisd(0.04, Eigen::Vector3d::UnitY())),
+                      Eigen::Vector3d(0.06, -0.01, 0.01));
+  const double offset = 0.0137, hq_period = 1.0 / 29.7;
+  std::vector<Correspondence> linear, quadratic;
+  for (int f = 0; f < 40; ++f) {
+    const double t_lq = 100.0 + f / 30.0, t_hq = t_lq - offset;
+    const double t0 = 90.0 + std::floor((t_hq - 90.0) / hq_period) * hq_period;
+    const double t1 = t0 + hq_period, t2 = t0 - hq_period;
+    for (int k = 0; k < 120; ++k) {
+      const Eigen::Vector3d x0(u(rng) * 1.2, u(rng) * 0.9, 2.5 + u(rng));
+      const bool moving = k % 2 == 0;
+      const Eigen::Vector3d dir = Eigen::Vector3d(n(rng), 0.3 * n(rng), 0.3 * n(rng)).normalized();
+      const Eigen::Vector3d v = moving ? Eigen::Vector3d(dir) : Eigen::Vector3d::Zero();
+      const Eigen::Vector3d acc = moving ? Eigen::Vector3d(8.0 * dir) : Eigen::Vector3d::Zero();
+      auto at = [&](double t) -> Eigen::Vector3d {
+        return x0 + v * (t - t0) + 0.5 * acc * (t - t0) * (t - t0);
+      };
+      Eigen::Vector2d pixel;
+      if (!lq.color_camera.Project(truth * at(t_hq), &pixel) || !lq.color_camera.IsInImage(pixel))
+        continue;
+      Correspondence c;
+      c.lq_pixel = pixel + 0.2 * Eigen::Vector2d(n(rng), n(rng));
+      c.lq_time_s = t_lq;
+      c.hq_time0_s = t0;
+      c.hq_time1_s = t1;
+      c.hq_point0 = at(t0);
+      c.hq_point1 = at(t1);
+      c.frame = f;
+      linear.push_back(c);
+      c.quadratic = true;
+      c.hq_time2_s = t2;
+      c.hq_point2 = at(t2);
+      quadratic.push_back(c);
+    }
+  }
+  RefineOptions options;
+  const RefineResult chord = RefineExtrinsic(linear, lq, truth, offset, options);
+  const RefineResult parabola = RefineExtrinsic(quadratic, lq, truth, offset, options);
+  // Measured: the chord +0.88 ms off, the parabola -0.03 ms.
+  EXPECT_GT(chord.time_offset_s - offset, 4e-4);
+  EXPECT_LT(std::abs(parabola.time_offset_s - offset), 5e-5);
+  EXPECT_LT(RotationDifferenceDeg(parabola.lq_from_hq, truth), 0.005);
+  EXPECT_LT(TranslationDifferenceM(parabola.lq_from_hq, truth), 3e-4);
+  // The same with every HQ frame's timestamp error modelled (the aligner's default).
+  options.hq_frame_time_jitter_s = 0.002;
+  options.frame_time_jitter_s = 0.002;
+  for (Correspondence& c : quadratic) {
+    const int j0 = static_cast<int>(std::lround((c.hq_time0_s - 90.0) / hq_period));
+    c.hq_frame0 = j0;
+    c.hq_frame1 = j0 + 1;
+    c.hq_frame2 = j0 - 1;
+  }
+  const RefineResult with_jitter = RefineExtrinsic(quadratic, lq, truth, offset, options);
+  EXPECT_LT(std::abs(with_jitter.time_offset_s - offset), 1e-4);
+}
+
 }  // namespace
 }  // namespace pairdepth

@@ -4,6 +4,7 @@
 #include <mutex>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
+#include <set>
 
 #include "pairdepth/io/visualize.h"
 #include "pairdepth/util/parallel.h"
@@ -21,8 +22,10 @@ struct WarpedView {
   cv::Mat depth_m;    // HQ depth in that view
 };
 
+// Without `with_features` only the grey view and its depth (a view tracked into, never
+// matched against).
 WarpedView WarpedHqFeatures(const AlignContext& ctx, const DepthWarper& to_lq, size_t j,
-                            const Rigid3d& lq_from_hq) {
+                            const Rigid3d& lq_from_hq, bool with_features) {
   const HqFrameData& data = ctx.hq_data.at(j);
   const RecordingMetadata& hq_meta = ctx.hq->metadata();
   const Rigid3d lqcolor_from_hq = ctx.projection.color_from_depth * lq_from_hq;
@@ -31,6 +34,7 @@ WarpedView WarpedHqFeatures(const AlignContext& ctx, const DepthWarper& to_lq, s
   const cv::Mat gray =
       SampleColorIntoView(depth, ctx.lq_feature_camera, data.gray, ctx.hq_feature_camera,
                           hqcolor_from_lqcolor, &data.color_view_depth_m);
+  if (!with_features) return {Features{}, gray, depth};
   cv::Mat mask = (depth > 0.0f) & (gray > 0);
   cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
   Features features = ExtractFeatures(gray, ctx.lq_scale, ctx.options.features, mask);
@@ -48,41 +52,118 @@ WarpedView WarpedHqFeatures(const AlignContext& ctx, const DepthWarper& to_lq, s
 
 // The HQ points of keypoints seen in one warped HQ view, found in the other by pyramidal
 // Lucas–Kanade (same sensor on both sides, so plain intensity tracking is reliable), with
-// a forward–backward check. ok[k] says whether points[k] was found.
-void TrackPoints(const AlignContext& ctx, const WarpedView& from, const WarpedView& to,
-                 const std::vector<Eigen::Vector2d>& pixels, const Rigid3d& hq_from_lqcolor,
-                 std::vector<Eigen::Vector3d>* points, std::vector<bool>* ok) {
-  points->assign(pixels.size(), Eigen::Vector3d::Zero());
-  ok->assign(pixels.size(), false);
-  if (pixels.empty()) return;
-  std::vector<cv::Point2f> p0;
-  for (const Eigen::Vector2d& p : pixels) {
-    const Eigen::Vector2d reduced = (p.array() + 0.5) * ctx.lq_scale - 0.5;
-    p0.emplace_back(static_cast<float>(reduced.x()), static_cast<float>(reduced.y()));
-  }
+// a forward–backward check. `reduced` are pixels of the views (the feature camera's).
+// ok[k] says whether points[k] was found.
+void TrackReduced(const AlignContext& ctx, const WarpedView& from, const WarpedView& to,
+                  const std::vector<cv::Point2f>& reduced, const Rigid3d& hq_from_lqcolor,
+                  std::vector<Eigen::Vector3d>* points, std::vector<bool>* ok) {
+  points->assign(reduced.size(), Eigen::Vector3d::Zero());
+  ok->assign(reduced.size(), false);
+  if (reduced.empty()) return;
   std::vector<cv::Point2f> p1, back;
   std::vector<uint8_t> status, status_back;
   std::vector<float> error;
   const cv::Size window(21, 21);
-  cv::calcOpticalFlowPyrLK(from.gray, to.gray, p0, p1, status, error, window, 2);
+  cv::calcOpticalFlowPyrLK(from.gray, to.gray, reduced, p1, status, error, window, 2);
   cv::calcOpticalFlowPyrLK(to.gray, from.gray, p1, back, status_back, error, window, 2);
-  for (size_t k = 0; k < pixels.size(); ++k) {
-    if (!status[k] || !status_back[k] || cv::norm(back[k] - p0[k]) > 0.3) continue;
+  for (size_t k = 0; k < reduced.size(); ++k) {
+    if (!status[k] || !status_back[k] || cv::norm(back[k] - reduced[k]) > 0.3) continue;
     (*ok)[k] = LiftPixel(to.depth_m, ctx.lq_feature_camera, Eigen::Vector2d(p1[k].x, p1[k].y),
                          hq_from_lqcolor, &(*points)[k]);
   }
 }
 
+// TrackReduced for keypoints in LQ colour pixels.
+void TrackPoints(const AlignContext& ctx, const WarpedView& from, const WarpedView& to,
+                 const std::vector<Eigen::Vector2d>& pixels, const Rigid3d& hq_from_lqcolor,
+                 std::vector<Eigen::Vector3d>* points, std::vector<bool>* ok) {
+  std::vector<cv::Point2f> reduced;
+  for (const Eigen::Vector2d& p : pixels) {
+    const Eigen::Vector2d r = (p.array() + 0.5) * ctx.lq_scale - 0.5;
+    reduced.emplace_back(static_cast<float>(r.x()), static_cast<float>(r.y()));
+  }
+  TrackReduced(ctx, from, to, reduced, hq_from_lqcolor, points, ok);
+}
+
+// The HQ frame that completes bracket b to three for the quadratic path: the neighbour on
+// the side nearer the LQ instant (the other side at the ends of the take), or -1 when
+// neither neighbour was read.
+int ThirdFrame(const AlignContext& ctx, const FrameBracket& b) {
+  const int before = static_cast<int>(b.hq0) - 1, after = static_cast<int>(b.hq1) + 1;
+  const bool has_before = before >= 0 && ctx.hq_data.count(static_cast<size_t>(before)) > 0;
+  const bool has_after = ctx.hq_data.count(static_cast<size_t>(after)) > 0;
+  if (has_before && (b.alpha < 0.5 || !has_after)) return before;
+  return has_after ? after : -1;
+}
+
+// A point whose three observations imply a larger acceleration than this is mistracked
+// in one of them (a fast punch peaks near 100 m/s²; arms swinging stay under 30), and
+// keeps the chord.
+constexpr double kMaxPointAccelerationMs2 = 60.0;
+
+// The third observation of each (bracketed) correspondence: its point in the frame next
+// to the bracket, tracked from the adjacent bracket frame's view into the third's (the
+// point projected into the adjacent view with the estimate gives the pixel to track
+// from). A found point within the motion and acceleration bounds makes the
+// correspondence quadratic; the others keep the chord.
+void AddThirdObservations(const AlignContext& ctx, size_t j2, const WarpedView& adjacent,
+                          const WarpedView& third, const Rigid3d& lq_from_hq,
+                          std::vector<Correspondence>* cs) {
+  if (cs->empty()) return;
+  const Rigid3d lqcolor_from_hq = ctx.projection.color_from_depth * lq_from_hq;
+  const double h2 = ctx.hq_times[j2];
+  const bool before = h2 < cs->front().hq_time0_s;
+  std::vector<cv::Point2f> reduced;
+  std::vector<size_t> which;
+  for (size_t k = 0; k < cs->size(); ++k) {
+    const Eigen::Vector3d& pa = before ? (*cs)[k].hq_point0 : (*cs)[k].hq_point1;
+    Eigen::Vector2d pixel;
+    if (!ctx.lq_feature_camera.Project(lqcolor_from_hq * pa, &pixel)) continue;
+    reduced.emplace_back(static_cast<float>(pixel.x()), static_cast<float>(pixel.y()));
+    which.push_back(k);
+  }
+  std::vector<Eigen::Vector3d> points;
+  std::vector<bool> ok;
+  TrackReduced(ctx, adjacent, third, reduced, lqcolor_from_hq.Inverse(), &points, &ok);
+  for (size_t u = 0; u < which.size(); ++u) {
+    if (!ok[u]) continue;
+    Correspondence& c = (*cs)[which[u]];
+    const Eigen::Vector3d& pa = before ? c.hq_point0 : c.hq_point1;
+    if ((points[u] - pa).norm() > kMaxPointMotionM) continue;
+    // Twice the second divided difference: the parabola's acceleration.
+    const double h0 = c.hq_time0_s, h1 = c.hq_time1_s;
+    const Eigen::Vector3d d01 = (c.hq_point1 - c.hq_point0) / (h1 - h0);
+    const Eigen::Vector3d d12 =
+        before ? (c.hq_point0 - points[u]) / (h0 - h2) : (points[u] - c.hq_point1) / (h2 - h1);
+    const Eigen::Vector3d acceleration =
+        2.0 * (before ? (d01 - d12) / (h1 - h2) : (d12 - d01) / (h2 - h0));
+    if (acceleration.norm() > kMaxPointAccelerationMs2) continue;
+    c.quadratic = true;
+    c.hq_point2 = points[u];
+    c.hq_time2_s = h2;
+    c.hq_frame2 = static_cast<int>(j2);
+  }
+}
+
 // The reprojected views of the HQ frames the used LQ frames pair with at Δ (keyed by HQ
-// frame, still empty): a view depends only on the estimate, and consecutive LQ frames
-// share bracketing HQ frames, so each is built once.
-std::map<size_t, WarpedView> PairedHqViews(const AlignContext& ctx, double time_offset_s) {
+// frame, still empty), and of the frames that complete their brackets to three for the
+// quadratic path: a view depends only on the estimate, and consecutive LQ frames share
+// bracketing HQ frames, so each is built once. *matched: the frames matched against (the
+// brackets'); the others are only tracked into.
+std::map<size_t, WarpedView> PairedHqViews(const AlignContext& ctx, double time_offset_s,
+                                           std::set<size_t>* matched) {
   std::map<size_t, WarpedView> views;
   for (size_t i : ctx.lq_used) {
     FrameBracket b;
     if (PairAt(ctx, i, time_offset_s, &b) && ctx.hq_data.count(b.hq0) && ctx.hq_data.count(b.hq1)) {
       views[b.hq0];
       views[b.hq1];
+      matched->insert(b.hq0);
+      matched->insert(b.hq1);
+      if (ctx.options.quadratic_motion && b.hq0 != b.hq1) {
+        const int j2 = ThirdFrame(ctx, b);
+        if (j2 >= 0) views[static_cast<size_t>(j2)];
+      }
     }
   }
   return views;
@@ -185,13 +266,15 @@ std::vector<Correspondence> RematchWithBracket(const AlignContext& ctx, size_t i
 std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const DepthWarper& to_lq,
                                              const Rigid3d& lq_from_hq, double time_offset_s,
                                              double radius_px) {
-  std::map<size_t, WarpedView> views = PairedHqViews(ctx, time_offset_s);
+  std::set<size_t> matched;
+  std::map<size_t, WarpedView> views = PairedHqViews(ctx, time_offset_s, &matched);
   std::vector<size_t> view_frames;
   for (const auto& entry : views) view_frames.push_back(entry.first);
   ProgressBar progress("re-matching", view_frames.size() + ctx.lq_used.size(), "steps");
   std::mutex mutex;
   ParallelFor(0, view_frames.size(), [&](size_t k) {
-    views.at(view_frames[k]) = WarpedHqFeatures(ctx, to_lq, view_frames[k], lq_from_hq);
+    views.at(view_frames[k]) =
+        WarpedHqFeatures(ctx, to_lq, view_frames[k], lq_from_hq, matched.count(view_frames[k]) > 0);
     std::lock_guard<std::mutex> lock(mutex);
     progress.Advance();
   });
@@ -206,6 +289,12 @@ std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const Dept
     } else if (paired) {
       per_frame[u] =
           RematchWithBracket(ctx, i, b, views.at(b.hq0), views.at(b.hq1), lq_from_hq, radius_px);
+      const int j2 = ctx.options.quadratic_motion ? ThirdFrame(ctx, b) : -1;
+      if (j2 >= 0 && views.count(static_cast<size_t>(j2))) {
+        const size_t adjacent = static_cast<size_t>(j2) < b.hq0 ? b.hq0 : b.hq1;
+        AddThirdObservations(ctx, static_cast<size_t>(j2), views.at(adjacent),
+                             views.at(static_cast<size_t>(j2)), lq_from_hq, &per_frame[u]);
+      }
     }
     std::lock_guard<std::mutex> lock(mutex);
     progress.Advance();

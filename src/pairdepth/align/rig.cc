@@ -265,8 +265,17 @@ RigResult AlignRig(const std::vector<RigTake>& takes, const AlignOptions& option
   }
   RefineOptions refine;
   refine.robust_scale_px = options.robust_scale_px;
-  refine.frame_time_jitter_s = options.frame_jitter_s;
-  refine.hq_frame_time_jitter_s = options.hq_frame_jitter_s;
+  // The frames' time-error priors each take was solved with (narrower on a regular
+  // clock, whose fitted instants its correspondences carry): the widest of the takes'.
+  refine.frame_time_jitter_s = 0.0;
+  refine.hq_frame_time_jitter_s = 0.0;
+  for (const RigTakeResult& t : rig.takes) {
+    if (!t.aligned) continue;
+    refine.frame_time_jitter_s =
+        std::max(refine.frame_time_jitter_s, t.own.lq_clock.frame_jitter_s);
+    refine.hq_frame_time_jitter_s =
+        std::max(refine.hq_frame_time_jitter_s, t.own.hq_clock.frame_jitter_s);
+  }
   refine.refine_time_offset = !options.time_offset_given;
   refine.refine_extrinsic = !options.extrinsic_given;
   refine.compute_covariance = true;

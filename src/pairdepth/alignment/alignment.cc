@@ -82,6 +82,20 @@ Json StageSecondsToJson(const std::vector<std::pair<std::string, double>>& stage
   return timing;
 }
 
+Json ClockToJson(const Alignment::Clock& c) {
+  Json j = {{"regular", c.regular},
+            {"used", c.used},
+            {"frame_jitter_s", c.frame_jitter_s},
+            {"outliers", c.outliers}};
+  if (c.regular) {
+    j["period_s"] = c.period_s;
+    j["noise_s"] = c.noise_s;
+  } else {
+    j["reason"] = c.reason;
+  }
+  return j;
+}
+
 Json RecordingsToJson(const Alignment& r) {
   return {{"lq",
            {{"path", r.lq_path},
@@ -121,13 +135,18 @@ Json AlignmentToJson(const Alignment& r) {
         {"p90_px", r.p90_px},
         {"correspondences", r.correspondences},
         {"inliers", r.inliers},
-        {"moving_correspondences", r.moving_correspondences}}},
+        {"moving_correspondences", r.moving_correspondences},
+        {"quadratic_correspondences", r.quadratic_correspondences}}},
       {"frames", FramesToJson(r.frames)},
       {"presearch",
        {{"used", r.presearch_used},
         {"time_offset_s", r.presearch_offset_s},
         {"peak_correlation", r.presearch_peak}}},
       {"rematch_iterations", r.rematch_iterations},
+      {"clocks",
+       {{"lq", ClockToJson(r.lq_clock)},
+        {"hq", ClockToJson(r.hq_clock)},
+        {"time_offset_std_s", r.clock_time_offset_std_s}}},
       {"recordings", RecordingsToJson(r)},
       {"timing_s", StageSecondsToJson(r.stage_seconds)},
       {"cpu_timing_s", StageSecondsToJson(r.stage_cpu_seconds)},

@@ -62,7 +62,23 @@ struct Alignment {
   // Residuals of the final correspondences.
   double median_px = 0.0, p90_px = 0.0;
   int correspondences = 0, inliers = 0, moving_correspondences = 0;
+  // Of the moving ones, those on the parabola through three HQ frames (AlignOptions::
+  // quadratic_motion); the others are on the chord of two.
+  int quadratic_correspondences = 0;
   int rematch_iterations = 0;
+  // Each sensor's capture clock (alignment/timeline.h): whether its stamps lie on one
+  // frame grid, and if so whether the fitted instants were used in place of the stamps.
+  struct Clock {
+    bool regular = false;
+    bool used = false;   // the fitted instants replaced the stamps in the solve
+    std::string reason;  // why not regular
+    double period_s = 0.0, noise_s = 0.0;
+    int outliers = 0;
+    double frame_jitter_s = 0.0;  // the prior σ of each frame's time error in the solve
+  };
+  Clock lq_clock, hq_clock;
+  // Δ's uncertainty from the fitted clocks alone (in time_offset_std_s, in quadrature).
+  double clock_time_offset_std_s = 0.0;
   std::vector<AlignedFrame> frames;
   std::vector<std::pair<std::string, double>> stage_seconds;      // wall time per stage
   std::vector<std::pair<std::string, double>> stage_cpu_seconds;  // process CPU time (all threads)

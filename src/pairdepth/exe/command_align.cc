@@ -37,9 +37,9 @@ void PrintAlignment(const AlignmentResult& r) {
       r.extrinsic_source == "estimated" ? "" : (" (from " + r.extrinsic_source + ")").c_str());
   Print(
       "residuals: median %.2f px, 90%% %.2f px, %d inliers of %d correspondences over "
-      "%zu LQ frames (%d on moving surfaces)\n",
+      "%zu LQ frames (%d on moving surfaces, %d of them tracked over three HQ frames)\n",
       r.median_px, r.p90_px, r.inliers, r.correspondences, r.frames.size(),
-      r.moving_correspondences);
+      r.moving_correspondences, r.quadratic_correspondences);
   for (const std::string& w : r.warnings) Print("WARNING: %s\n", w.c_str());
 }
 
@@ -105,6 +105,15 @@ class AlignCommand : public Command {
     b.Add("short-take-features", &options_.short_take_features,
           "A take with fewer LQ frames than --frames has its features taken wider, by --frames "
           "over its frames, up to 2x --feature-width (false: always --feature-width)");
+    b.Add("quadratic-motion", &options_.quadratic_motion,
+          "Moving points follow the parabola through three HQ frames (the bracket and its "
+          "nearer neighbour) in the re-matched correspondences; false: the chord of the two "
+          "bracketing frames");
+    b.Add("regular-clocks", &options_.regular_clocks,
+          "Fit each sensor's stamps to the frame grid it captured on and, where they lie on one, "
+          "use the fitted instants (the stamps' noise removed) in the solve");
+    b.Add("regular-clock-jitter", &options_.regular_clock_jitter_s,
+          "Prior σ of each frame's time error on a regular clock, seconds");
     b.Add("block-length", &options_.block_length, "Consecutive LQ frames per block");
     b.Add("stride", &options_.stride, "Step between used LQ frames");
     b.Add("offset-guess", &options_.time_offset_guess_s, "Centre of the Δ search, seconds");
