@@ -6,6 +6,7 @@
 
 #include <map>
 #include <opencv2/core.hpp>
+#include <set>
 #include <utility>
 #include <vector>
 
@@ -44,6 +45,7 @@ struct AlignContext {
   std::vector<size_t> lq_used;             // selected LQ frames
   std::map<size_t, Features> lq_features;  // by LQ frame
   std::map<size_t, HqFrameData> hq_data;   // by HQ frame
+  std::set<size_t> hq_track_only;          // of those, read without keypoints
   std::map<std::pair<size_t, size_t>, std::vector<std::pair<int, int>>> matches;
   int lq_width = 0, lq_height = 0;  // LQ colour image, for the spread's image tiles
   std::map<size_t, int> lq_block;   // block of each used LQ frame, for the spread

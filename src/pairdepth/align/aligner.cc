@@ -505,8 +505,10 @@ void ChooseLqFrames(const SearchWindow& w, const MotionSignal& lq_motion, AlignC
   ctx->lq_used.erase(std::unique(ctx->lq_used.begin(), ctx->lq_used.end()), ctx->lq_used.end());
 }
 
-// The HQ frames (sorted) any candidate Δ may pair the used LQ frames with.
-std::vector<size_t> NeededHqFrames(const AlignContext& ctx, const SearchWindow& w) {
+// The HQ frames (sorted) any candidate Δ may pair the used LQ frames with; with Δ given,
+// also their neighbours for the quadratic path, named in *track_only.
+std::vector<size_t> NeededHqFrames(const AlignContext& ctx, const SearchWindow& w,
+                                   std::set<size_t>* track_only) {
   std::set<size_t> needed;
   for (size_t i : ctx.lq_used) {
     if (ctx.options.time_offset_given) {
@@ -514,10 +516,11 @@ std::vector<size_t> NeededHqFrames(const AlignContext& ctx, const SearchWindow& 
       if (PairAt(ctx, i, w.centre_s, &b)) {
         needed.insert(b.hq0);
         needed.insert(b.hq1);
-        // The neighbours that complete a bracket to three for the quadratic path.
+        // The neighbours that complete a bracket to three for the quadratic path: only
+        // tracked into, so read without keypoints.
         if (ctx.options.quadratic_motion && b.hq0 != b.hq1) {
-          if (b.hq0 > 0) needed.insert(b.hq0 - 1);
-          if (b.hq1 + 1 < ctx.hq_times.size()) needed.insert(b.hq1 + 1);
+          if (b.hq0 > 0) track_only->insert(b.hq0 - 1);
+          if (b.hq1 + 1 < ctx.hq_times.size()) track_only->insert(b.hq1 + 1);
         }
       }
       continue;
@@ -528,6 +531,8 @@ std::vector<size_t> NeededHqFrames(const AlignContext& ctx, const SearchWindow& 
     for (; it != ctx.hq_times.end() && *it <= b; ++it) needed.insert(it - ctx.hq_times.begin());
     if (it != ctx.hq_times.end()) needed.insert(it - ctx.hq_times.begin());
   }
+  for (size_t j : needed) track_only->erase(j);
+  needed.insert(track_only->begin(), track_only->end());
   return std::vector<size_t>(needed.begin(), needed.end());
 }
 
@@ -567,6 +572,7 @@ HqFrameData ReadHqFrame(const AlignContext& ctx, const DepthWarper& hq_to_color,
                          "to 3D with HQ depth";
   }
   data.color_view_depth_m = hq_to_color.Warp(data.depth_m, hq_meta.color_from_depth);
+  if (ctx.hq_track_only.count(j) > 0) return data;  // tracked into, never matched
   // Detect on at most --feature-width pixels (SIFT's cost grows fast with size; its
   // scale invariance covers the HQ camera's finer angular resolution), but keep the
   // larger decode for reprojecting HQ colour into the LQ view.
@@ -624,6 +630,7 @@ void MatchWindowFrames(const std::vector<size_t>& hq_frames, const SearchWindow&
   for (size_t i : ctx->lq_used) {
     const auto [a, b] = HqInterval(*ctx, w, i);
     for (size_t j : hq_frames) {
+      if (ctx->hq_track_only.count(j) > 0) continue;
       if (ctx->hq_times[j] >= a - ctx->hq_period_s && ctx->hq_times[j] <= b + ctx->hq_period_s)
         pairs.emplace_back(i, j);
     }
@@ -1094,7 +1101,7 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   // and those of the HQ frames near them.
   t = StageTimer();
   ChooseLqFrames(window, lq_motion, &ctx);
-  const std::vector<size_t> hq_frames = NeededHqFrames(ctx, window);
+  const std::vector<size_t> hq_frames = NeededHqFrames(ctx, window, &ctx.hq_track_only);
   spdlog::info("align: {} LQ frames in blocks, {} HQ frames near them", ctx.lq_used.size(),
                hq_frames.size());
   ComputeFeatures(hq_frames, &ctx);

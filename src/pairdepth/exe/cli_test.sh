@@ -123,6 +123,10 @@ check "simulate layout" test -f "$TMP/sim/simulation.json" -a -f "$TMP/sim/seq00
 check "simulate deterministic" cmp "$TMP/sim/seq000/lq/depth/000005.png" "$TMP/sim2/seq000/lq/depth/000005.png"
 check "info on simulated LQ" bash -c "'$BIN' --quiet info --json '$TMP/sim/seq000/lq' > '$TMP/lq.json'"
 check "simulated LQ is 80x60 at ~30 fps" python3 -c "import json; d=json.load(open('$TMP/lq.json')); assert d['depth_camera']['width']==80 and abs(d['fps_nominal']-30)<1, d"
+# The simulated sensor captures on a frame grid and stamps with noise: info says so, with
+# the truth's period; the 5-frame sample is too short to tell.
+check "simulated LQ clock regular" python3 -c "import json; d=json.load(open('$TMP/lq.json'))['capture_clock']; t=json.load(open('$TMP/sim/seq000/truth.json')); assert d['regular'] and abs(1/d['period_s']-t['lq']['fps'])<0.3 and d['noise_s']<0.004, (d, t['lq'])"
+check "short sample clock not judged" python3 -c "import json; d=json.load(open('$TMP/info.json'))['capture_clock']; assert not d['regular'] and 'at least 8' in d['reason'], d"
 expect_error "simulate no overwrite" "already exists; pass --force" simulate --preset tiny --out "$TMP/sim"
 expect_error "simulate bad preset" "--preset: unknown preset 'huge'" simulate --preset huge --out "$TMP/sim3"
 expect_error "simulate bad lq-noise key" '--lq-noise: unknown LQ noise parameter "white"' simulate --preset tiny --lq-noise '{"white": 1}' --out "$TMP/sim3"

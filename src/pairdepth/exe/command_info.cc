@@ -1,5 +1,8 @@
 // pairdepth info RECORDING: what a recording holds and how regular its timing is.
 
+#include <cstdio>
+
+#include "pairdepth/alignment/timeline.h"
 #include "pairdepth/exe/command.h"
 #include "pairdepth/exe/output.h"
 #include "pairdepth/io/recording_stats.h"
@@ -31,10 +34,31 @@ class InfoCommand : public Command {
   int Run() override {
     const Recording recording = OpenRecording(path_, reader_);
     const RecordingStats stats = ComputeRecordingStats(recording, stats_);
+    // Whether the stamps lie on one capture grid (what `align --regular-clocks` fits).
+    const ClockFit clock = FitRegularClock(recording.Timestamps());
     if (json_) {
-      PrintText(RecordingInfoToJson(recording, stats).dump(2), true);
+      Json info = RecordingInfoToJson(recording, stats);
+      info["capture_clock"] = {{"regular", clock.regular}};
+      if (clock.regular) {
+        info["capture_clock"]["period_s"] = clock.period_s;
+        info["capture_clock"]["noise_s"] = clock.noise_s;
+        info["capture_clock"]["outliers"] = clock.outliers;
+      } else {
+        info["capture_clock"]["reason"] = clock.reason;
+      }
+      PrintText(info.dump(2), true);
     } else {
-      PrintText(RecordingInfoToText(recording, stats));
+      std::string text = RecordingInfoToText(recording, stats);
+      char line[512];
+      if (clock.regular) {
+        std::snprintf(line, sizeof(line),
+                      "capture clock regular: %.3f fps, stamps scatter %.2f ms about the frame "
+                      "grid (%d off it)\n",
+                      1.0 / clock.period_s, clock.noise_s * 1e3, clock.outliers);
+      } else {
+        std::snprintf(line, sizeof(line), "capture clock not regular: %s\n", clock.reason.c_str());
+      }
+      PrintText(text + line);
     }
     return 0;
   }
