@@ -141,21 +141,21 @@ int main(int argc, char** argv) {
   app.add_flag("--fixed-feature-width", fixed_width,
                "align --short-take-features false: short takes' features at --feature-width");
   app.add_option("--feature-width", feature_width, "align --feature-width (0 = its default)");
-  bool linear_motion = false, raw_stamps = false;
+  bool quadratic_motion = false, raw_stamps = false;
   double regular_jitter_ms = -1;
   app.add_option("--regular-clock-jitter-ms", regular_jitter_ms,
                  "align --regular-clock-jitter, in ms (default: align's)");
   app.add_flag("--raw-stamps", raw_stamps,
                "align --regular-clocks false: the stamps as recorded, not the fitted clocks");
-  app.add_flag("--linear-motion", linear_motion,
-               "align --quadratic-motion false: moving points on the chord of two HQ frames");
+  app.add_flag("--quadratic-motion", quadratic_motion,
+               "align --quadratic-motion: moving points on the parabola through three HQ frames");
   CLI11_PARSE(app, argc, argv);
   bench::InitBenchProcess(threads);
   AlignOptions align;
   if (frames > 0) align.frames = frames;
   if (feature_width > 0) align.feature_width = feature_width;
   if (fixed_width) align.short_take_features = false;
-  if (linear_motion) align.quadratic_motion = false;
+  if (quadratic_motion) align.quadratic_motion = true;
   if (raw_stamps) align.regular_clocks = false;
   if (regular_jitter_ms >= 0) align.regular_clock_jitter_s = regular_jitter_ms * 1e-3;
 

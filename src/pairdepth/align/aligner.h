@@ -68,8 +68,10 @@ struct AlignOptions {
   // The path of a moving point between HQ frames in the re-matched correspondences: true,
   // the parabola through three HQ frames (the bracket and the nearer neighbour, the
   // point tracked into it), false: the chord of the bracket (extrinsic.h explains why a
-  // chord biases Δ on accelerating limbs).
-  bool quadratic_motion = true;
+  // chord biases Δ on accelerating limbs). Off by default: neutral on the simulator's
+  // swinging limbs (docs/align.md), and on a take with few inliers its third positions
+  // made the tile spread of the extrinsic 4x larger.
+  bool quadratic_motion = false;
   // Each sensor's stamps fitted to the frame grid it captured on (alignment/timeline.h):
   // when they lie on one, the fitted instants replace the stamps, and each frame's time
   // error gets the prior σ regular_clock_jitter_s instead of frame_jitter_s /

@@ -62,15 +62,14 @@ SimulationTruth* AlignerTest::truth_ = nullptr;
 TEST_F(AlignerTest, RecoversTheClockOffsetAndTheRig) {
   const AlignmentResult r = AlignRecordings(Lq(), Hq(), FastOptions());
   // Both simulated clocks stamp with 1-3 ms of noise; fitted to their frame grids they
-  // give Δ to a few tenths of a millisecond (measured 0.34 ms; 2.16 ms from the stamps).
+  // give Δ to a few tenths of a millisecond (measured 0.29 ms; 1.67 ms from the stamps).
   EXPECT_TRUE(r.lq_clock.used && r.hq_clock.used);
   EXPECT_NEAR(r.time_offset_s, truth_->time_offset_s, 0.001);
   EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, truth_->lq_from_hq), 0.1);
   EXPECT_LT(TranslationDifferenceM(r.lq_from_hq, truth_->lq_from_hq), 0.005);
   EXPECT_GT(r.inliers, 500);
   EXPECT_GT(r.moving_correspondences, 50);
-  // Most moving points are tracked into a third HQ frame (measured 1762 of 2032).
-  EXPECT_GT(r.quadratic_correspondences, r.moving_correspondences * 3 / 4);
+  EXPECT_EQ(r.quadratic_correspondences, 0);  // the chord by default
   EXPECT_LT(r.median_px, 1.0);
   EXPECT_GT(r.confidence, 0.05);
   EXPECT_GT(r.time_offset_std_s, 0.0);
@@ -103,6 +102,17 @@ TEST_F(AlignerTest, RecoversTheClockOffsetAndTheRig) {
   const cv::Mat overlay = MakeAlignmentOverlay(Lq(), Hq(), r, 2);
   EXPECT_EQ(overlay.type(), CV_8UC3);
   EXPECT_GT(overlay.rows, 300);
+}
+
+// --quadratic-motion: most moving points are tracked into a third HQ frame and Δ stays
+// as good (measured 1762 of 2032, 0.34 ms).
+TEST_F(AlignerTest, TheParabolaTracksMostMovingPointsIntoAThirdFrame) {
+  AlignOptions options = FastOptions();
+  options.quadratic_motion = true;
+  const AlignmentResult r = AlignRecordings(Lq(), Hq(), options);
+  EXPECT_NEAR(r.time_offset_s, truth_->time_offset_s, 0.001);
+  EXPECT_LT(RotationDifferenceDeg(r.lq_from_hq, truth_->lq_from_hq), 0.1);
+  EXPECT_GT(r.quadratic_correspondences, r.moving_correspondences * 3 / 4);
 }
 
 // A clock whose stamps jump part-way (a stamping thread that fell behind for good) is no

@@ -35,11 +35,15 @@ void PrintAlignment(const AlignmentResult& r) {
       q[0], q[1], q[2], q[3], RotationDifferenceDeg(r.lq_from_hq, Rigid3d::Identity()),
       r.rotation_std_deg, t.x(), t.y(), t.z(), r.translation_std_m * 1e3,
       r.extrinsic_source == "estimated" ? "" : (" (from " + r.extrinsic_source + ")").c_str());
+  const std::string quadratic =
+      r.quadratic_correspondences > 0
+          ? ", " + std::to_string(r.quadratic_correspondences) + " of them over three HQ frames"
+          : "";
   Print(
       "residuals: median %.2f px, 90%% %.2f px, %d inliers of %d correspondences over "
-      "%zu LQ frames (%d on moving surfaces, %d of them tracked over three HQ frames)\n",
+      "%zu LQ frames (%d on moving surfaces%s)\n",
       r.median_px, r.p90_px, r.inliers, r.correspondences, r.frames.size(),
-      r.moving_correspondences, r.quadratic_correspondences);
+      r.moving_correspondences, quadratic.c_str());
   for (const std::string& w : r.warnings) Print("WARNING: %s\n", w.c_str());
 }
 
@@ -107,8 +111,8 @@ class AlignCommand : public Command {
           "over its frames, up to 2x --feature-width (false: always --feature-width)");
     b.Add("quadratic-motion", &options_.quadratic_motion,
           "Moving points follow the parabola through three HQ frames (the bracket and its "
-          "nearer neighbour) in the re-matched correspondences; false: the chord of the two "
-          "bracketing frames");
+          "nearer neighbour) in the re-matched correspondences (default: the chord of the two "
+          "bracketing frames)");
     b.Add("regular-clocks", &options_.regular_clocks,
           "Fit each sensor's stamps to the frame grid it captured on and, where they lie on one, "
           "use the fitted instants (the stamps' noise removed) in the solve");
