@@ -115,7 +115,8 @@ class AlignCommand : public Command {
           "bracketing frames)");
     b.Add("regular-clocks", &options_.regular_clocks,
           "Fit each sensor's stamps to the frame grid it captured on and, where they lie on one, "
-          "use the fitted instants (the stamps' noise removed) in the solve");
+          "use the fitted instants (the stamps' noise removed) in the solve (on; "
+          "--regular-clocks=false uses the stamps as recorded)");
     b.Add("regular-clock-jitter", &options_.regular_clock_jitter_s,
           "Prior σ of each frame's time error on a regular clock, seconds");
     b.Add("block-length", &options_.block_length, "Consecutive LQ frames per block");
