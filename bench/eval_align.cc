@@ -231,6 +231,20 @@ int main(int argc, char** argv) {
           "median take alone: rotation %.4f°, translation %.2f mm -> joint/median %.2f, %.2f\n",
           Median(alone.rot), Median(alone.trans), er / std::max(1e-12, Median(alone.rot)),
           et * 1e3 / std::max(1e-12, Median(alone.trans)));
+      // Each take's own solution against the truth and against the others' joint one
+      // (the "rig moved" test), in units of its σ: shows whether that test's σ is honest.
+      for (size_t k = 0; k < rig.takes.size(); ++k) {
+        const RigTakeResult& t = rig.takes[k];
+        if (!t.aligned) continue;
+        const double tr = RotationDifferenceDeg(t.own.lq_from_hq, truths[k].lq_from_hq);
+        const double tt = TranslationDifferenceM(t.own.lq_from_hq, truths[k].lq_from_hq);
+        std::printf(
+            "  %-8s own vs truth %.4f° (%.2fσ) %.2f mm (%.2fσ); vs the others %.4f° %.2f mm = "
+            "%.2fσ%s\n",
+            t.name.c_str(), tr, Ratio(tr, t.own.rotation_std_deg), tt * 1e3,
+            Ratio(tt, t.own.translation_std_m), t.rotation_distance_deg,
+            t.translation_distance_m * 1e3, t.distance_sigma, t.in_joint ? "" : " (left out)");
+      }
       for (const std::string& w : rig.warnings) std::printf("warning: %s\n", w.c_str());
     }
     if (!keep) fs::remove_all(folder);
