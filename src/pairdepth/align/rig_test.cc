@@ -57,6 +57,11 @@ TEST(AlignRig, SolvesOneRigOverTakesAndNamesTheTakeWhoseRigMoved) {
   ASSERT_FALSE(rig.warnings.empty());
   EXPECT_TRUE(Contains(rig.warnings[0], "tuesday")) << rig.warnings[0];
   EXPECT_EQ(rig.JointTakes(), 2);
+  // The two takes of the one rig agree within their honest σ (no "disagree" warning):
+  // the test's σ is the joint solution's tile spread, not its far smaller covariance.
+  EXPECT_LT(rig.takes[0].distance_sigma, 3.0);
+  EXPECT_LT(rig.takes[2].distance_sigma, 3.0);
+  for (const std::string& w : rig.warnings) EXPECT_FALSE(Contains(w, "disagree")) << w;
   // Within 3σ of the truth, and σ small enough to call the rig determined.
   EXPECT_LT(RotationDifferenceDeg(rig.lq_from_hq, truth.lq_from_hq), 3 * rig.rotation_std_deg);
   EXPECT_LT(TranslationDifferenceM(rig.lq_from_hq, truth.lq_from_hq), 3 * rig.translation_std_m);
