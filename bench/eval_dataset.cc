@@ -57,6 +57,8 @@ int main(int argc, char** argv) {
                  "The builder's --hq-edge-jump");
   double max_gap_ms = 15.0;
   app.add_option("--max-gap-ms", max_gap_ms, "The builder's --max-gap-ms");
+  app.add_option("--time-blend", options.ground_truth.time_blend_tolerance,
+                 "The builder's --time-blend (0 = the nearer HQ frame alone)");
   CLI11_PARSE(app, argc, argv);
   bench::InitBenchProcess(threads);
 

@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -65,6 +66,8 @@ Json BuildDatasetOptions::ToJson() const {
           {"splat_radius", ground_truth.warp.splat_radius},
           {"edge_tolerance", ground_truth.warp.edge_tolerance},
           {"hq_edge_jump", ground_truth.hq_edge_jump},
+          {"time_blend_tolerance", ground_truth.time_blend_tolerance},
+          {"time_blend_max_span_s", ground_truth.time_blend_max_span_s},
           {"see_through_radius", ground_truth.see_through_radius},
           {"see_through_tolerance", ground_truth.see_through_tolerance},
           {"lq_gross_bound", lq_gross_bound},
@@ -254,6 +257,23 @@ void CheckTargetAgainstLq(const cv::Mat& mask, const cv::Mat& target_depth_m,
           : static_cast<double>(cv::countNonZero((target_depth_m > 0.0f) & (mask > 0))) / in_mask;
 }
 
+// The HQ frame on the other side of the LQ instant from match.hq (the nearer), for the
+// target's interpolation in time, and (*weight) the instant's share of the way to it; -1
+// when blending is off, the instant is on a frame, or the other frame is missing or
+// further than time_blend_max_span_s (dropped frames).
+long long OtherBracketingFrame(const PreparedSequence& p, const FrameMatch& match,
+                               const GroundTruthOptions& options, double* weight) {
+  *weight = 0.0;
+  if (!(options.time_blend_tolerance > 0.0) || match.dt_s == 0.0) return -1;
+  const long long other = static_cast<long long>(match.hq) + (match.dt_s > 0.0 ? 1 : -1);
+  if (other < 0 || other >= static_cast<long long>(p.hq.NumFrames())) return -1;
+  const double span = std::abs(p.hq.frames()[static_cast<size_t>(other)].timestamp_s -
+                               p.hq.frames()[match.hq].timestamp_s);
+  if (!(span > 0.0) || span > options.time_blend_max_span_s) return -1;
+  *weight = std::min(1.0, std::abs(match.dt_s) / span);
+  return other;
+}
+
 // One sample from one frame match: reads the LQ frame and the HQ frame, makes the target
 // and the mask, writes the five files (each atomically) and returns the manifest entry.
 DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, const fs::path& root,
@@ -261,13 +281,22 @@ DatasetSample BuildSample(const PreparedSequence& p, const FrameMatch& match, co
   const RgbdFrame lq = p.lq.ReadFrame(match.lq);
   const cv::Mat hq_depth = p.hq.ReadDepthMeters(match.hq);
   const cv::Mat hq_color = p.hq.ReadColor(match.hq);
-  GroundTruthMaker::Target target = p.maker->Make(hq_depth, hq_color);
+  double weight2 = 0.0;
+  const long long other = OtherBracketingFrame(p, match, options.ground_truth, &weight2);
+  GroundTruthMaker::Target target =
+      other < 0 ? p.maker->Make(hq_depth, hq_color)
+                : p.maker->MakeBetween(hq_depth, hq_color,
+                                       p.hq.ReadDepthMeters(static_cast<size_t>(other)), weight2);
   // Depth the LQ unit cannot hold is no target (uint16 tops out at 65535 units).
   target.depth_m.setTo(0.0f, target.depth_m > static_cast<float>(65535.0 * p.info.depth_unit_m));
   const cv::Mat mask = SampleMask(p, match.lq, lq.depth_m, options);
   // Frame files are copied byte for byte; a container's frames are encoded as PNG.
   const fs::path color_file = CopyableColorFile(p, match.lq);
   DatasetSample s = SampleEntry(p, match, color_file.empty() ? ".png" : Extension(color_file));
+  if (other >= 0) {
+    s.hq_index2 = p.hq.frames()[static_cast<size_t>(other)].index;
+    s.hq_weight2 = weight2;
+  }
   WriteSampleFiles(p, match.lq, lq, target, mask, color_file, s, root);
   CheckTargetAgainstLq(mask, target.depth_m, lq.depth_m, options.lq_gross_bound, &s);
   return s;

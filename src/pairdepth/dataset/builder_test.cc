@@ -314,7 +314,8 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
 
   BuildDatasetOptions options;
   options.mask_source = MaskSource::kFolder;
-  options.ground_truth.warp.method = WarpMethod::kPoints;  // the paper's warp first
+  options.ground_truth.warp.method = WarpMethod::kPoints;  // the paper's warp first...
+  options.ground_truth.time_blend_tolerance = 0.0;         // ...and its nearest HQ frame
   const BuildDatasetReport r = BuildDataset(pairs, dir.path() / "ds", options);
   ASSERT_TRUE(r.complete);
   ASSERT_GT(r.manifest.samples.size(), 10u);
@@ -358,6 +359,28 @@ TEST(BuilderSimulated, TargetsMatchTheCleanDepthWithinHqNoise) {
   EXPECT_GE(mesh.frames_5ms + (mesh_built.manifest.samples.size() - mesh.frames), within_5ms);
   std::printf("--warp mesh, frames within 5 ms of their HQ frame: %.0f %% within the bound\n",
               100 * mesh.share_within_5ms);
+
+  // The default build: the mesh, interpolated between the two HQ frames around each LQ
+  // instant (measured 1.56 mm against 1.65; 68 % within the bound against 71 %, one frame
+  // of 28: the stamps' 1-3 ms of noise decide the weights on this 1 s take, and
+  // ground_truth_test measures the interpolation with exact instants).
+  BuildDatasetOptions defaults;
+  defaults.mask_source = MaskSource::kFolder;
+  const BuildDatasetReport blend_built = BuildDataset(pairs, dir.path() / "blend", defaults);
+  const TargetAccuracy blend = MeasureTargets(dir.path() / "blend", blend_built, truth);
+  std::printf("default (mesh, --time-blend 0.05): median RMSE %.2f mm, %.0f %% within the bound\n",
+              blend.median_rmse_m * 1e3, 100 * blend.share_within);
+  EXPECT_LT(blend.median_rmse_m, mesh.median_rmse_m);
+  EXPECT_GE(blend.share_within, mesh.share_within - 0.05);
+  size_t interpolated = 0;
+  for (const DatasetSample& s : blend_built.manifest.samples) {
+    if (s.hq_index2 < 0) continue;
+    ++interpolated;
+    EXPECT_EQ(std::abs(s.hq_index2 - s.hq_index), 1);
+    EXPECT_GT(s.hq_weight2, 0.0);
+    EXPECT_LE(s.hq_weight2, 0.5 + 1e-9);
+  }
+  EXPECT_GT(interpolated, blend_built.manifest.samples.size() * 9 / 10);
   options.ground_truth.warp.method = WarpMethod::kPoints;
 
   // Without the clean-ups (the paper's plain z-buffer) background seen through the

@@ -41,6 +41,12 @@ struct DatasetSample {
   long long hq_index = 0;     // the matched HQ frame's index Φ(lq; Δ)
   double lq_timestamp_s = 0;  // LQ clock
   double dt_s = 0;            // t_lq − (t_hq + Δ), signed; |dt_s| <= the build's max gap
+  // The HQ frame on the other side of the LQ instant that the target depth is interpolated
+  // towards (GroundTruthOptions::time_blend_tolerance), its index, and its weight (the
+  // share of the way from frame hq_index to it, < 0.5); -1 and 0 when the target is frame
+  // hq_index's alone (blending off, no such frame, or datasets made before blending).
+  long long hq_index2 = -1;
+  double hq_weight2 = 0;
   // Paths relative to the dataset folder.
   std::string lq_color, lq_depth, target_depth, target_color, mask;
   double mask_share = 0;          // share of the frame in the mask
@@ -149,6 +155,16 @@ struct GroundTruthOptions {
   // HQ pixels at depth jumps over this relative size are dropped before the warp
   // (time-of-flight flying pixels); 0 keeps them.
   double hq_edge_jump = 0.01;
+  // The LQ instant lies between two HQ frames (up to half a frame from the nearer): where
+  // both frames' targets see one surface (their depths within this relative tolerance),
+  // the target depth is interpolated linearly to the instant; elsewhere (a silhouette that
+  // moved, a surface only one frame has) it is the nearer frame's. A person walking at
+  // 1 m/s moves 8 mm in the mean 8 ms between the LQ instant and the nearer HQ frame:
+  // the nearest frame (0, the paper) leaves that in the target, along the ray. 0.05 holds
+  // 1.5 m/s over a 33 ms period at 1 m and keeps an arm apart from the torso behind it.
+  double time_blend_tolerance = 0.05;
+  // An HQ frame further than this from the nearer one (dropped frames) is not blended in.
+  double time_blend_max_span_s = 0.1;
   // Target pixels with a valid pixel within this radius nearer by more than
   // see_through_tolerance (relative) are dropped: background seen through the pin-holes
   // of a sparser foreground. 0 keeps them (the paper's plain z-buffer). --warp points only.
@@ -166,6 +182,13 @@ struct GroundTruthOptions {
 std::string WarpMethodName(WarpMethod method);
 WarpMethod ParseWarpMethod(const std::string& name);  // InputError when unknown
 
+// Targets d0 and d1 (CV_32FC1, metres, 0 = none) of two HQ frames in one LQ view, the
+// instant `weight1` (0..1) of the way from frame 0 to frame 1: (1 − w)·d0 + w·d1 where both
+// have a target within `tolerance` (relative to d0) of each other, d0 elsewhere (0 stays
+// 0). `blended` (optional) counts the pixels interpolated.
+cv::Mat BlendTargetsInTime(const cv::Mat& d0, const cv::Mat& d1, double weight1, double tolerance,
+                           int* blended = nullptr);
+
 class GroundTruthMaker {
  public:
   GroundTruthMaker(const RecordingMetadata& lq, const RecordingMetadata& hq,
@@ -175,6 +198,12 @@ class GroundTruthMaker {
     cv::Mat color;    // CV_8UC3, same size; 0 where no target or hidden from the HQ colour camera
   };
   Target Make(const cv::Mat& hq_depth_m, const cv::Mat& hq_color) const;
+  // The target at an LQ instant between HQ frame 0 (the nearer) and HQ frame 1, `weight1`
+  // (in [0, 1]) of the way from 0 to 1: Make() of frame 0, its depth interpolated towards
+  // frame 1's target where the two agree (BlendTargetsInTime, options.time_blend_tolerance).
+  // The colour is frame 0's.
+  Target MakeBetween(const cv::Mat& hq_depth0_m, const cv::Mat& hq_color0,
+                     const cv::Mat& hq_depth1_m, double weight1) const;
   // LQ colour in the LQ depth camera's view (lq_view.h: as is, resized or resampled).
   cv::Mat LqColorInDepthView(const cv::Mat& lq_color, const cv::Mat& lq_depth_m) const {
     return lq_color_view_.InDepthView(lq_color, lq_depth_m);
@@ -182,6 +211,7 @@ class GroundTruthMaker {
   bool LqColorNeedsResampling() const { return lq_color_view_.mode() != LqColorMode::kAsIs; }
 
  private:
+  cv::Mat TargetDepth(const cv::Mat& hq_depth_m) const;  // the depth part of Make()
   RecordingMetadata lq_, hq_;
   GroundTruthOptions options_;
   Rigid3d lq_from_hq_, hq_color_from_lq_;

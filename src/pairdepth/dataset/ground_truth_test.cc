@@ -157,5 +157,87 @@ TEST(GroundTruthGaps, BackgroundSeenThroughNarrowGapsIsDropped) {
   EXPECT_GT(run.points.Coverage(), 0.95 * run.points_before.Coverage());
 }
 
+TEST(BlendTargetsInTime, InterpolatesOneSurfaceAndKeepsTheNearerFrameAtASilhouette) {
+  cv::Mat d0(2, 3, CV_32FC1), d1(2, 3, CV_32FC1);
+  // One surface moving 40 mm along the ray; a silhouette (2.0 -> 3.0 m); a target in one
+  // frame only, either way round.
+  d0.at<float>(0, 0) = 1.50f, d1.at<float>(0, 0) = 1.54f;
+  d0.at<float>(0, 1) = 2.00f, d1.at<float>(0, 1) = 3.00f;
+  d0.at<float>(0, 2) = 1.00f, d1.at<float>(0, 2) = 0.0f;
+  d0.at<float>(1, 0) = 0.0f, d1.at<float>(1, 0) = 1.20f;
+  d0.at<float>(1, 1) = 2.40f, d1.at<float>(1, 1) = 2.40f * 1.049f;  // just within 5 %
+  d0.at<float>(1, 2) = 2.40f, d1.at<float>(1, 2) = 2.40f * 1.051f;  // just beyond
+  int blended = 0;
+  const cv::Mat out = BlendTargetsInTime(d0, d1, 0.25, 0.05, &blended);
+  EXPECT_NEAR(out.at<float>(0, 0), 1.51f, 1e-6);
+  EXPECT_EQ(out.at<float>(0, 1), 2.00f);
+  EXPECT_EQ(out.at<float>(0, 2), 1.00f);
+  EXPECT_EQ(out.at<float>(1, 0), 0.0f);  // the nearer frame has none: none
+  EXPECT_NEAR(out.at<float>(1, 1), 2.40f * (1.0f + 0.25f * 0.049f), 1e-6);
+  EXPECT_EQ(out.at<float>(1, 2), 2.40f);
+  EXPECT_EQ(blended, 2);
+  // Weight 0 is frame 0 itself.
+  EXPECT_EQ(cv::norm(BlendTargetsInTime(d0, d1, 0.0, 0.05), d0, cv::NORM_INF), 0.0);
+}
+
+// The target of a walking, turning person at an LQ instant between two HQ frames 33 ms
+// apart, 45 % of the way (the nearer frame 15 ms off, the build's largest gap): from the
+// nearer frame alone (the paper) and interpolated between the two, against the LQ view's
+// clean depth at the instant, on the person's pixels.
+TEST(GroundTruthMaker, InterpolatingBetweenTheTwoHqFramesRemovesTheMotionBetweenCaptures) {
+  const RigCameras cameras = PresetCameras("default");
+  RecordingMetadata lq, hq;
+  lq.depth_camera = lq.color_camera = cameras.lq;
+  hq.depth_camera = cameras.hq_depth;
+  hq.color_camera = cameras.hq_color;
+  hq.color_from_depth = cameras.hq_color_from_depth;
+  const cv::Mat hq_color(cameras.hq_color.height, cameras.hq_color.width, CV_8UC3,
+                         cv::Scalar::all(128));
+  const Rigid3d lq_from_hq = Rig(0.08, 30.0);
+  const GroundTruthMaker maker(lq, hq, lq_from_hq, GroundTruthOptions{});
+  SceneOptions scene_options = SceneSettings("default", "default", 10.0);
+  scene_options.texture_size = 64;
+  const Scene scene = Scene::Random(3, scene_options);
+  const double period = 1.0 / 30.0, alpha = 0.45;
+  double sq_nearest = 0.0, sq_blended = 0.0, bias_nearest = 0.0, bias_blended = 0.0;
+  size_t n = 0, gross_nearest = 0, gross_blended = 0;
+  uint64_t seed = 100;
+  for (double t0 = 0.5; t0 < 9.6; t0 += 0.5) {
+    const Instant a = RenderInstant(scene, cameras, lq_from_hq, t0, ++seed);
+    const Instant b = RenderInstant(scene, cameras, lq_from_hq, t0 + period, ++seed);
+    const Instant at = RenderInstant(scene, cameras, lq_from_hq, t0 + alpha * period, ++seed);
+    const cv::Mat nearest = maker.Make(a.hq_depth_m, hq_color).depth_m;
+    const cv::Mat blended = maker.MakeBetween(a.hq_depth_m, hq_color, b.hq_depth_m, alpha).depth_m;
+    for (int y = 0; y < nearest.rows; ++y) {
+      for (int x = 0; x < nearest.cols; ++x) {
+        const float c = at.lq_clean_m.at<float>(y, x);
+        const float p = nearest.at<float>(y, x), q = blended.at<float>(y, x);
+        if (!at.lq_mask.at<uint8_t>(y, x) || !(c > 0.0f) || !(p > 0.0f) || !(q > 0.0f)) continue;
+        const double ep = p - c, eq = q - c;
+        if (std::abs(ep) > 0.1 * c || std::abs(eq) > 0.1 * c) {
+          gross_nearest += std::abs(ep) > 0.1 * c;
+          gross_blended += std::abs(eq) > 0.1 * c;
+          continue;
+        }
+        sq_nearest += ep * ep;
+        sq_blended += eq * eq;
+        bias_nearest += std::abs(ep);
+        bias_blended += std::abs(eq);
+        ++n;
+      }
+    }
+  }
+  ASSERT_GT(n, 100000u);
+  const double rms_nearest = std::sqrt(sq_nearest / n), rms_blended = std::sqrt(sq_blended / n);
+  std::printf(
+      "person's target at 45 %% between HQ frames over %zu pixels: RMS %.2f mm nearest frame, "
+      "%.2f mm interpolated (mean |error| %.2f / %.2f mm); gross %zu / %zu\n",
+      n, rms_nearest * 1e3, rms_blended * 1e3, bias_nearest / n * 1e3, bias_blended / n * 1e3,
+      gross_nearest, gross_blended);
+  EXPECT_LT(rms_blended, 0.5 * rms_nearest);
+  // A silhouette that moved keeps the nearer frame's target: no new gross errors.
+  EXPECT_LE(gross_blended, gross_nearest + gross_nearest / 20 + 10);
+}
+
 }  // namespace
 }  // namespace pairdepth

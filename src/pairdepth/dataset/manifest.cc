@@ -55,6 +55,11 @@ DatasetSample ParseSampleJson(const JsonField& s, const fs::path& dataset_dir) {
   d.hq_index = s["hq_index"].Integer();
   d.lq_timestamp_s = s["lq_timestamp_s"].FiniteDouble();
   d.dt_s = s["dt_s"].FiniteDouble();
+  if (s.Has("hq_index2")) {
+    d.hq_index2 = s["hq_index2"].Integer();
+    d.hq_weight2 = s["hq_weight2"].FiniteDouble();
+    if (!(d.hq_weight2 >= 0.0 && d.hq_weight2 <= 1.0)) s["hq_weight2"].Fail("need 0..1");
+  }
   d.lq_color = RelativePathField(s["lq_color"], dataset_dir);
   d.lq_depth = RelativePathField(s["lq_depth"], dataset_dir);
   d.target_depth = RelativePathField(s["target_depth"], dataset_dir);
@@ -103,6 +108,10 @@ Json SampleToJson(const DatasetSample& s) {
             {"target_valid_share", s.target_valid_share},
             {"lq_compared_pixels", s.lq_compared_pixels},
             {"lq_disagreeing_pixels", s.lq_disagreeing_pixels}};
+  if (s.hq_index2 >= 0) {
+    j["hq_index2"] = s.hq_index2;
+    j["hq_weight2"] = s.hq_weight2;
+  }
   THROW_CHECK_EQ(s.first_level_depth.empty(), s.first_level_model.empty());
   if (!s.first_level_depth.empty()) {
     j["first_level_depth"] = s.first_level_depth;

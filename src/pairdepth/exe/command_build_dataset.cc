@@ -50,6 +50,9 @@ class BuildDatasetCommand : public Command {
     b.Add("splat-radius", &options_.ground_truth.warp.splat_radius,
           "--warp points: splat HQ points over (2r+1)^2 LQ pixels to close pin-holes (0: sparse "
           "target)");
+    b.Add("time-blend", &options_.ground_truth.time_blend_tolerance,
+          "Interpolate the target between the two HQ frames around the LQ instant where "
+          "their depths agree within this (relative; 0 = the nearer frame alone, the paper)");
     b.Add("hq-edge-jump", &options_.ground_truth.hq_edge_jump,
           "Drop HQ pixels at relative depth jumps above this (flying pixels; 0 = keep)");
     b.Add("see-through-radius", &options_.ground_truth.see_through_radius,
