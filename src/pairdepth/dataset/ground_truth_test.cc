@@ -58,6 +58,26 @@ Rigid3d Rig(double baseline_m, double direction_deg) {
   return hq_from_lq.Inverse();
 }
 
+// The default preset's cameras as recordings' metadata, and a grey HQ colour frame (the
+// tests read depth only).
+struct PresetRig {
+  RigCameras cameras;
+  RecordingMetadata lq, hq;
+  cv::Mat hq_color;
+};
+
+PresetRig DefaultPresetRig() {
+  PresetRig rig;
+  rig.cameras = PresetCameras("default");
+  rig.lq.depth_camera = rig.lq.color_camera = rig.cameras.lq;
+  rig.hq.depth_camera = rig.cameras.hq_depth;
+  rig.hq.color_camera = rig.cameras.hq_color;
+  rig.hq.color_from_depth = rig.cameras.hq_color_from_depth;
+  rig.hq_color = cv::Mat(rig.cameras.hq_color.height, rig.cameras.hq_color.width, CV_8UC3,
+                         cv::Scalar::all(128));
+  return rig;
+}
+
 struct GrossCount {
   size_t target = 0, gross = 0;        // pixels with a target and a clean depth; of them off
   size_t person = 0, person_with = 0;  // the figure's pixels; of them with a target
@@ -90,15 +110,12 @@ struct GapsRun {
 };
 
 GapsRun RunGaps() {
-  const RigCameras cameras = PresetCameras("default");
-  RecordingMetadata lq, hq;
-  lq.depth_camera = lq.color_camera = cameras.lq;
-  hq.depth_camera = cameras.hq_depth;
-  hq.color_camera = cameras.hq_color;
-  hq.color_from_depth = cameras.hq_color_from_depth;
-  const cv::Mat hq_color(cameras.hq_color.height, cameras.hq_color.width, CV_8UC3,
-                         cv::Scalar::all(128));
+  const PresetRig rig = DefaultPresetRig();
+  const RigCameras& cameras = rig.cameras;
+  const RecordingMetadata &lq = rig.lq, &hq = rig.hq;
+  const cv::Mat& hq_color = rig.hq_color;
   GroundTruthOptions points, mesh;
+  points.warp.method = WarpMethod::kPoints;  // the default is the mesh
   mesh.warp.method = WarpMethod::kMesh;
   // The builder before: the points warp had only the see-through test; the mesh's hidden
   // test read the cleaned HQ depth, closed its gaps over 2 pixels and held one tolerance
@@ -185,14 +202,10 @@ TEST(BlendTargetsInTime, InterpolatesOneSurfaceAndKeepsTheNearerFrameAtASilhouet
 // nearer frame alone (the paper) and interpolated between the two, against the LQ view's
 // clean depth at the instant, on the person's pixels.
 TEST(GroundTruthMaker, InterpolatingBetweenTheTwoHqFramesRemovesTheMotionBetweenCaptures) {
-  const RigCameras cameras = PresetCameras("default");
-  RecordingMetadata lq, hq;
-  lq.depth_camera = lq.color_camera = cameras.lq;
-  hq.depth_camera = cameras.hq_depth;
-  hq.color_camera = cameras.hq_color;
-  hq.color_from_depth = cameras.hq_color_from_depth;
-  const cv::Mat hq_color(cameras.hq_color.height, cameras.hq_color.width, CV_8UC3,
-                         cv::Scalar::all(128));
+  const PresetRig rig = DefaultPresetRig();
+  const RigCameras& cameras = rig.cameras;
+  const RecordingMetadata &lq = rig.lq, &hq = rig.hq;
+  const cv::Mat& hq_color = rig.hq_color;
   const Rigid3d lq_from_hq = Rig(0.08, 30.0);
   const GroundTruthMaker maker(lq, hq, lq_from_hq, GroundTruthOptions{});
   SceneOptions scene_options = SceneSettings("default", "default", 10.0);
