@@ -152,33 +152,24 @@ std::vector<Rigid3d> OthersSolutions(const std::vector<TakeCorrespondences>& dat
   return others;
 }
 
-// Each member's distance from the others' solution, in units of the combined σ, into
-// rig->takes; returns the member (position in `members`) furthest away and (*worst_sigma)
-// its distance (-1 when no distance is a number).
-//
-// The others' σ is the joint solution's honest σ (the larger of its covariance and its
-// image-tile spread, rig's spread_tile_*, measured this round), widened by √(n/(n−1)) for
-// the one take fewer. The covariance alone is far too small: on 6 simulated 10 s takes it
-// was 0.06 mm against a tile spread of 0.6 mm, and a take 0.74 mm from the others, 1.2σ
-// honestly, was called 3.0σ away and left out as moved. The spread over takes is not used:
-// it measures the very disagreement being tested, and one moved take inflates it.
+// Each member's distance from the others' solution (TakeDistanceSigma) into rig->takes;
+// returns the member (position in `members`) furthest away and (*worst_sigma) its
+// distance (-1 when no distance is a number). On 6 simulated 10 s takes the joint
+// covariance said 0.06 mm against a tile spread of 0.6 mm: with the covariance alone a
+// take 0.74 mm from the others, 1.5σ honestly, was called 3.0σ away and left out as moved.
 size_t FurthestTake(const std::vector<size_t>& members, const std::vector<Rigid3d>& others,
                     const RigRefineResult& joint, RigResult* rig, double* worst_sigma) {
   size_t worst = 0;
   *worst_sigma = -1.0;
-  const double n = static_cast<double>(members.size());
-  const double fewer = std::sqrt(n / std::max(1.0, n - 1.0));
-  const double others_r =
-      fewer * std::max({joint.rotation_std_deg, rig->spread_tile_rotation_std_deg, 1e-6});
-  const double others_t =
-      fewer * std::max({joint.translation_std_m, rig->spread_tile_translation_std_m, 1e-9});
+  const ExtrinsicSigma covariance{joint.rotation_std_deg, joint.translation_std_m};
+  const ExtrinsicSigma tiles{rig->spread_tile_rotation_std_deg, rig->spread_tile_translation_std_m};
   for (size_t m = 0; m < members.size(); ++m) {
     RigTakeResult& t = rig->takes[members[m]];
     t.rotation_distance_deg = RotationDifferenceDeg(t.own.lq_from_hq, others[m]);
     t.translation_distance_m = TranslationDifferenceM(t.own.lq_from_hq, others[m]);
-    const double sr = Combined(t.own.rotation_std_deg, others_r);
-    const double st = Combined(t.own.translation_std_m, others_t);
-    t.distance_sigma = std::max(t.rotation_distance_deg / sr, t.translation_distance_m / st);
+    t.distance_sigma = TakeDistanceSigma(t.rotation_distance_deg, t.translation_distance_m,
+                                         {t.own.rotation_std_deg, t.own.translation_std_m},
+                                         covariance, tiles, members.size());
     if (t.distance_sigma > *worst_sigma) {
       *worst_sigma = t.distance_sigma;
       worst = m;
@@ -264,6 +255,19 @@ void JudgeJointExtrinsic(const AlignOptions& options, RigResult* rig) {
 }
 
 }  // namespace
+
+double TakeDistanceSigma(double rotation_distance_deg, double translation_distance_m,
+                         const ExtrinsicSigma& own, const ExtrinsicSigma& joint_covariance,
+                         const ExtrinsicSigma& joint_tile_spread, size_t takes) {
+  const double n = static_cast<double>(takes);
+  const double fewer = std::sqrt(n / std::max(1.0, n - 1.0));
+  const double others_r =
+      fewer * std::max({joint_covariance.rotation_deg, joint_tile_spread.rotation_deg, 1e-6});
+  const double others_t =
+      fewer * std::max({joint_covariance.translation_m, joint_tile_spread.translation_m, 1e-9});
+  return std::max(rotation_distance_deg / Combined(own.rotation_deg, others_r),
+                  translation_distance_m / Combined(own.translation_m, others_t));
+}
 
 RigResult AlignRig(const std::vector<RigTake>& takes, const AlignOptions& options,
                    double max_sigma) {

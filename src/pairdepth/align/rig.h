@@ -54,6 +54,19 @@ struct RigResult {
 RigResult AlignRig(const std::vector<RigTake>& takes, const AlignOptions& options,
                    double max_sigma = 3.0);
 
+// The "rig moved" test's distance of one take from the other takes' joint solution, in σ:
+// the larger of the rotation and translation distances over σ(own) ⊕ σ(others). The
+// others' σ is the joint solution's honest σ -- the larger of its covariance and its
+// image-tile spread -- widened by √(n/(n−1)) for the one take fewer (`takes` = n, the takes
+// in the joint solve). Not the covariance alone (often ten times too small), and not the
+// spread over takes (which measures the very disagreement under test).
+struct ExtrinsicSigma {
+  double rotation_deg = 0.0, translation_m = 0.0;
+};
+double TakeDistanceSigma(double rotation_distance_deg, double translation_distance_m,
+                         const ExtrinsicSigma& own, const ExtrinsicSigma& joint_covariance,
+                         const ExtrinsicSigma& joint_tile_spread, size_t takes);
+
 // The alignment.json of take k: the joint extrinsic and σ with the take's joint Δ, or its
 // own solution (with a warning) when it is not in the joint solve.
 AlignmentResult RigTakeAlignment(const RigResult& rig, size_t k);

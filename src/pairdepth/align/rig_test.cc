@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "pairdepth/geometry/rigid3d.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/util/logging.h"
@@ -91,6 +93,25 @@ TEST(AlignRig, SolvesOneRigOverTakesAndNamesTheTakeWhoseRigMoved) {
   EXPECT_TRUE(known.extrinsic_given);
   EXPECT_LT(RotationDifferenceDeg(known.extrinsic, rig.lq_from_hq), 1e-9);
   EXPECT_NEAR(known.extrinsic_rotation_std_deg, rig.rotation_std_deg, 1e-12);
+}
+
+// The "moved" test's σ, on the figures of eval_align --joint 6 --seconds 10 (fitted
+// clocks): seq003 was 0.0123° and 0.74 mm from the other five takes' joint solution, its
+// own σ 0.011° and 0.237 mm; the joint covariance said 0.002° and 0.06 mm; the tile
+// spread here is the six takes' joint σ as eval_align printed it (0.009°, 0.41 mm).
+TEST(TakeDistanceSigma, ComparesWithTheJointSolutionsHonestSigmaNotItsCovariance) {
+  const ExtrinsicSigma own{0.011, 0.000237}, covariance{0.002, 0.00006}, tiles{0.009, 0.00041};
+  const double d = TakeDistanceSigma(0.0123, 0.00074, own, covariance, tiles, 6);
+  // Honestly 1.5σ away: the translation over √(0.237² + (0.41·√(6/5))²) mm.
+  EXPECT_NEAR(d, 0.74 / std::hypot(0.237, 0.41 * std::sqrt(1.2)), 1e-6);
+  EXPECT_LT(d, 3.0);
+  // Against the covariance alone the same take is beyond 3σ (the false "rig moved").
+  EXPECT_GT(TakeDistanceSigma(0.0123, 0.00074, own, covariance, covariance, 6), 3.0);
+  // A rig moved by 3.2° and 56 mm is far beyond, whatever the spread.
+  EXPECT_GT(TakeDistanceSigma(3.2, 0.056, own, covariance, tiles, 3), 50.0);
+  // Two takes: the other take's data alone is √2 less certain than the joint solution.
+  EXPECT_NEAR(TakeDistanceSigma(0.0, 0.001, {0.0, 0.0}, {0.0, 0.001}, {0.0, 0.0}, 2),
+              1.0 / std::sqrt(2.0), 1e-9);
 }
 
 }  // namespace
