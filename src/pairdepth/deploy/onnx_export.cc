@@ -367,15 +367,59 @@ FrameTensors DeclareFrameInputs(OnnxGraphBuilder& b, Emitter& e, const ExportOpt
   return f;
 }
 
-// nn/unet.cc AssembleUNetChannels: the 8 normalised channels and the base depth.
-std::string AssembleChannels(Emitter& e, const FrameTensors& f, const UNetOptions& options,
-                             const InputNormalization& norm, bool have_mask, std::string* base) {
-  if (!options.fill_holes) {
-    *base = f.depth;
-  } else if (options.fill_within_mask && have_mask) {
-    *base = e.FillHolesWithinMask(f.depth, f.mask, f.valid);
+// nn/unet.cc CorrectDepth over the whole frame: depth / max(1 + c depth, 0.5), c the grid
+// [1,1,rows,cols] sampled bilinearly at pixel centres (grid_sample, align_corners false,
+// border). A fixed size bakes the field at every pixel, computed by the LibTorch code the
+// Denoiser runs; a dynamic one resizes the grid to the frame (Resize linear, half_pixel:
+// the same sampling, border clamped).
+std::string CorrectDepth(Emitter& e, const FrameTensors& f, const torch::Tensor& grid) {
+  OnnxGraphBuilder& b = e.b();
+  std::string field;
+  if (f.size.fixed()) {
+    const torch::Tensor xy = pairdepth::MeshGrid(f.size.h, f.size.w, f.size.h, f.size.w);
+    const torch::Tensor ones = torch::ones({1, 1, f.size.h, f.size.w});
+    // depth 1 / corrected depth 1 − 1 = c (the clamp never binds at |c| < 0.5 1/m).
+    const torch::Tensor c = 1.0 / pairdepth::CorrectDepth(ones, grid.cpu(), xy) - 1.0;
+    field = b.Weight("depth_correction_field", ToFloats(c), {1, 1, f.size.h, f.size.w});
   } else {
-    *base = e.FillHoles(f.depth, f.valid);
+    // [1,1,H,W] as the shape of the first frame of the batch (not Concat([1,1], H W): OpenCV
+    // DNN 4.6 folds a Shape of a known shape to a constant, which its Resize needs, but not
+    // that Concat).
+    const std::string first = e.Op("Slice", {f.depth, b.Int64({0}), b.Int64({1}), b.Int64({0})});
+    const std::string sizes = e.Op("Shape", {first});
+    // OpenCV DNN 4.6 connects only computed inputs to a layer, so Resize's data must not be
+    // an initializer: the grid is added to a zero plane of its size made from the frame.
+    const int64_t rows = grid.size(2), cols = grid.size(3);
+    const std::string zero = e.Op(
+        "Slice", {f.zeros, b.Int64({0, 0, 0, 0}), b.Int64({1, 1, 1, 1}), b.Int64({0, 1, 2, 3})});
+    const std::string zeros = e.Op(
+        "Resize",
+        {zero, "", b.Float({1.0f, 1.0f, static_cast<float>(rows), static_cast<float>(cols)}, {4})},
+        {{"mode", std::string("nearest")},
+         {"coordinate_transformation_mode", std::string("asymmetric")},
+         {"nearest_mode", std::string("floor")}});
+    const std::string cells =
+        e.Add(zeros, b.Weight("depth_correction", ToFloats(grid), {1, 1, rows, cols}));
+    field = e.Op("Resize", {cells, "", b.Float({}, {0}), sizes},
+                 {{"mode", std::string("linear")},
+                  {"coordinate_transformation_mode", std::string("half_pixel")}});
+  }
+  const std::string half = e.Add(f.zeros, e.S(0.5));
+  return e.Div(f.depth, e.Op("Max", {e.Add(e.Mul(field, f.depth), f.ones), half}));
+}
+
+// nn/unet.cc AssembleUNetChannels: the 8 normalised channels and the base depth (the LQ
+// depth corrected first with a `correction` grid; undefined = none).
+std::string AssembleChannels(Emitter& e, const FrameTensors& f, const UNetOptions& options,
+                             const InputNormalization& norm, bool have_mask, std::string* base,
+                             const torch::Tensor& correction = {}) {
+  const std::string depth = correction.defined() ? CorrectDepth(e, f, correction) : f.depth;
+  if (!options.fill_holes) {
+    *base = depth;
+  } else if (options.fill_within_mask && have_mask) {
+    *base = e.FillHolesWithinMask(depth, f.mask, f.valid);
+  } else {
+    *base = e.FillHoles(depth, f.valid);
   }
   OnnxGraphBuilder& b = e.b();
   const std::string mean =
@@ -407,7 +451,8 @@ M& Module(torch::nn::Module& root, const std::string& name) {
 std::string EmitUNet(Emitter& e, UNet& net, const FrameTensors& f, bool have_mask) {
   const UNetOptions& o = net->options();
   std::string base;
-  const std::string x0 = AssembleChannels(e, f, o, net->normalization(), have_mask, &base);
+  const std::string x0 =
+      AssembleChannels(e, f, o, net->normalization(), have_mask, &base, net->depth_correction());
   Emitter::Padded padded = e.PadToMultiple(x0, f.size, o.PadMultiple());
   const std::string x = e.ToBody(padded.x);
   torch::nn::Module& root = *net;
@@ -630,7 +675,7 @@ OnnxExport ExportStack(const ExportOptions& options) {
   std::string lq_base;
   TemporalUNet& net = second.model;
   const InputNormalization& norm = net->normalization();
-  std::string x = AssembleChannels(e, f, assembly, norm, true, &lq_base);
+  std::string x = AssembleChannels(e, f, assembly, norm, true, &lq_base, net->depth_correction());
   const std::string base = e.FillHolesWithinMask(first_level, f.mask);
   x = e.Concat({x, e.Div(e.Sub(base, e.S(norm.depth_offset_m)), e.S(norm.depth_scale_m))}, 1);
   if (lo.previous_inputs) {

@@ -75,6 +75,11 @@ class OnnxExportTest : public ::testing::Test {
         if (key.find("running_var") != std::string::npos)
           buffer.copy_(0.5 + torch::rand_like(buffer));
       }
+      // A strong static distortion (up to about 10 % at 2 m), so that the graph's
+      // correction of the LQ depth is checked, not just present.
+      if (options.has_depth_correction()) {
+        u->set_depth_correction(0.03 * torch::randn_like(u->depth_correction()));
+      }
     }
     const fs::path folder = dir_.path() / name;
     SaveModel(folder, u, training, Json{{"val_rmse_mm", 12.5}}, false);
@@ -85,6 +90,8 @@ class OnnxExportTest : public ::testing::Test {
     UNetOptions uo;
     uo.width = 3;
     uo.levels = 2;
+    uo.depth_correction_cols = 4;
+    uo.depth_correction_rows = 3;
     const fs::path stack = dir_.path() / name;
     const fs::path u_folder = MakeUNet(name + "_u", uo, training);
     fs::create_directories(stack);
@@ -95,11 +102,15 @@ class OnnxExportTest : public ::testing::Test {
     // The normalisation of U, as a trained stack has (both fit to the same dataset): the
     // graph then divides by the same constants twice, which OpenCV DNN 4.6 got wrong when
     // the two Div nodes shared one initializer (onnx_graph.cc Float).
+    // L corrects the LQ depth it sees with U's grid, as a trained stack's L does.
+    lo.depth_correction_cols = 4;
+    lo.depth_correction_rows = 3;
     TemporalUNet l(lo, InputNormalization{1.6, 0.4, {0.45, 0.5, 0.55}, {0.2, 0.25, 0.3}});
     {
       torch::NoGradGuard no_grad;
       for (auto& p : l->parameters()) p.add_(0.05 * torch::randn_like(p));
     }
+    l->set_depth_correction(LoadModel(stack / "U").model->depth_correction());
     Json lt = training;
     lt["stack"] = {{"U_fnv1a64", ReadModelInfo(stack / "U").weights_fnv1a64}};
     lt["max_step_gap_s"] = 0.1;
@@ -153,6 +164,8 @@ TEST_F(OnnxExportTest, FixedAndDynamicUNetMatchLibTorchInOpenCvDnn) {
   UNetOptions uo;
   uo.width = 4;
   uo.levels = 3;
+  uo.depth_correction_cols = 3;  // the trainer's default fits one; 3 x 2 cells of a 29 x 41 frame
+  uo.depth_correction_rows = 2;
   const fs::path model = MakeUNet(
       "u", uo,
       Json{{"mask", RangeMask()}, {"dataset", "/data/ds"}, {"sequences", {"seq000", "seq001"}}});

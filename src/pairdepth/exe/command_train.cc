@@ -67,6 +67,9 @@ class TrainCommand : public Command {
           "from --lr to --min-lr over --steps)");
     b.Add("warmup-steps", &options_.warmup_steps,
           "UNet: raise the learning rate linearly to --lr over this many first steps (0 = none)");
+    b.Add("depth-correction-cell", &options_.depth_correction_cell_px,
+          "UNet: fit the LQ sensor's static depth distortion from the training pairs on cells "
+          "of this many pixels, kept with the model and applied before the network (0 = none)");
     b.Add("val-share", &options_.val_share, "Share of each training sequence held out (its end)");
     b.Add("val-frames", &options_.val_frames, "Validation frames per epoch (whole frames)");
     b.Add("checkpoint-every", &options_.checkpoint_every, "Steps between checkpoints");

@@ -92,13 +92,18 @@ const std::string& Denoiser::device() const { return impl_->device_name; }
 
 Json Denoiser::ModelSummary() const {
   const ModelInfo& info = impl_->info;
-  return {{"folder", fs::absolute(impl_->folder).lexically_normal().string()},
-          {"model_json_fnv1a64", impl_->model_json_fnv1a64},
-          {"weights_bytes", info.weights_bytes},
-          {"weights_fnv1a64", info.weights_fnv1a64},
-          {"parameter_count", info.parameter_count},
-          {"architecture", UNetOptionsToJson(info.architecture)},
-          {"training_mask", MaskSettingsToJson(impl_->mask)}};
+  Json summary = {{"folder", fs::absolute(impl_->folder).lexically_normal().string()},
+                  {"model_json_fnv1a64", impl_->model_json_fnv1a64},
+                  {"weights_bytes", info.weights_bytes},
+                  {"weights_fnv1a64", info.weights_fnv1a64},
+                  {"parameter_count", info.parameter_count},
+                  {"architecture", UNetOptionsToJson(info.architecture)},
+                  {"training_mask", MaskSettingsToJson(impl_->mask)}};
+  // What the fitted depth correction does (model.json's training section), for the report.
+  if (info.training.contains("depth_correction")) {
+    summary["depth_correction"] = info.training["depth_correction"];
+  }
+  return summary;
 }
 
 double Denoiser::ForwardFlops(int height, int width) const {

@@ -103,15 +103,38 @@ void LoadModuleTree(torch::nn::Module& module, torch::serialize::InputArchive& a
 
 }  // namespace
 
+namespace {
+
+// architecture.depth_correction {"cols", "rows"} of either network: written only when
+// there is a grid; absent reads as none (every model written before it, and models trained
+// without one).
+void AddDepthCorrectionGrid(int cols, int rows, Json* architecture) {
+  if (cols > 0) (*architecture)["depth_correction"] = {{"cols", cols}, {"rows", rows}};
+}
+
+void ReadDepthCorrectionGrid(const JsonField& architecture, int* cols, int* rows) {
+  if (!architecture.Has("depth_correction")) return;
+  const JsonField grid = architecture["depth_correction"];
+  const long long c = grid["cols"].PositiveInteger(), r = grid["rows"].PositiveInteger();
+  if (c > 1024) grid["cols"].Fail("must be at most 1024, got " + std::to_string(c));
+  if (r > 1024) grid["rows"].Fail("must be at most 1024, got " + std::to_string(r));
+  *cols = static_cast<int>(c);
+  *rows = static_cast<int>(r);
+}
+
+}  // namespace
+
 Json UNetOptionsToJson(const UNetOptions& options) {
-  return Json{{"type", "unet"},
-              {"input_channels", kUNetInputChannels},
-              {"width", options.width},
-              {"levels", options.levels},
-              {"residual", options.residual},
-              {"batch_norm", options.batch_norm},
-              {"fill_holes", options.fill_holes},
-              {"fill_within_mask", options.fill_within_mask}};
+  Json j{{"type", "unet"},
+         {"input_channels", kUNetInputChannels},
+         {"width", options.width},
+         {"levels", options.levels},
+         {"residual", options.residual},
+         {"batch_norm", options.batch_norm},
+         {"fill_holes", options.fill_holes},
+         {"fill_within_mask", options.fill_within_mask}};
+  AddDepthCorrectionGrid(options.depth_correction_cols, options.depth_correction_rows, &j);
+  return j;
 }
 
 UNetOptions UNetOptionsFromJson(const JsonField& field) {
@@ -136,6 +159,7 @@ UNetOptions UNetOptionsFromJson(const JsonField& field) {
   // Absent in models written before the option: their holes were filled ignoring the mask.
   options.fill_within_mask =
       field.Has("fill_within_mask") ? BoolField(field["fill_within_mask"]) : false;
+  ReadDepthCorrectionGrid(field, &options.depth_correction_cols, &options.depth_correction_rows);
   return options;
 }
 
@@ -330,9 +354,11 @@ LoadedModel LoadModel(const fs::path& folder, const torch::Device& device) {
 }
 
 Json TemporalUNetOptionsToJson(const TemporalUNetOptions& options) {
-  return Json{{"type", kTemporalModelType},   {"input_channels", options.InputChannels()},
-              {"width", options.width},       {"levels", options.levels},
-              {"residual", options.residual}, {"previous_inputs", options.previous_inputs}};
+  Json j{{"type", kTemporalModelType},   {"input_channels", options.InputChannels()},
+         {"width", options.width},       {"levels", options.levels},
+         {"residual", options.residual}, {"previous_inputs", options.previous_inputs}};
+  AddDepthCorrectionGrid(options.depth_correction_cols, options.depth_correction_rows, &j);
+  return j;
 }
 
 TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field) {
@@ -356,6 +382,7 @@ TemporalUNetOptions TemporalUNetOptionsFromJson(const JsonField& field) {
   if (levels > 6) field["levels"].Fail("must be in [1, 6], got " + std::to_string(levels));
   options.levels = static_cast<int>(levels);
   options.residual = BoolField(field["residual"]);
+  ReadDepthCorrectionGrid(field, &options.depth_correction_cols, &options.depth_correction_rows);
   return options;
 }
 

@@ -193,6 +193,28 @@ TEST_F(ModelIoTest, MalformedModelJsonNamesTheField) {
 }
 
 // Models written before fill_within_mask existed keep the fill they were trained with.
+TEST_F(ModelIoTest, TheDepthCorrectionTravelsWithTheWeights) {
+  UNetOptions options;
+  options.width = 2;
+  options.depth_correction_cols = 5;
+  options.depth_correction_rows = 4;
+  UNet model = TrainedModel(options);
+  model->set_depth_correction(0.003 * torch::randn({1, 1, 4, 5}));
+  SaveModel(dir_ / "model", model, Json::object(), Json::object(), false);
+  const Json json = ReadJsonFile(dir_ / "model" / "model.json");
+  EXPECT_EQ(json["architecture"]["depth_correction"], (Json{{"cols", 5}, {"rows", 4}}));
+  LoadedModel loaded = LoadModel(dir_ / "model");
+  EXPECT_EQ(loaded.info.architecture, options);
+  EXPECT_TRUE(torch::equal(loaded.model->depth_correction(), model->depth_correction()));
+  EXPECT_TRUE(
+      torch::equal(PredictDepth(loaded.model, input_, false), PredictDepth(model, input_, false)));
+  // A model.json that lost the grid no longer matches its weights: refused, not ignored.
+  Json without = json;
+  without["architecture"].erase("depth_correction");
+  WriteJsonFile(dir_ / "model" / "model.json", without, true);
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { LoadModel(dir_ / "model"); }), "depth_correction"));
+}
+
 TEST_F(ModelIoTest, AModelJsonWithoutFillWithinMaskReadsAsTheOldFill) {
   const fs::path folder = SavedModel();
   Json json = ReadJsonFile(folder / "model.json");

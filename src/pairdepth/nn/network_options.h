@@ -31,6 +31,14 @@ struct UNetOptions {
   // Fill holes inside the mask from the mask's own depth (FillDepthHolesWithinMask).
   // model.json files written before this option existed read as false.
   bool fill_within_mask = true;
+  // The LQ sensor's static depth distortion (dataset/depth_correction.h): a grid of
+  // inverse-depth offsets over the frame, cols × rows, applied to the LQ depth before the
+  // hole fill, the network and the residual (1/z' = 1/z + c). Fitted by the trainer from
+  // the training pairs and kept as the buffer "depth_correction" with the weights; 0 × 0 =
+  // none (model.json files written before this option read so).
+  int depth_correction_cols = 0;
+  int depth_correction_rows = 0;
+  bool has_depth_correction() const { return depth_correction_cols > 0; }
   void Check() const;  // InputError naming the bad field
   bool operator==(const UNetOptions& other) const;
   int64_t PadMultiple() const { return int64_t{1} << levels; }
@@ -47,6 +55,13 @@ struct TemporalUNetOptions {
   // Channels 9-10 (temporal_unet.h). model.json files written before this option existed read as
   // false.
   bool previous_inputs = true;
+  // The first level's LQ depth correction (UNetOptions'), applied to the LQ depth channel
+  // L sees too, so that both levels see the sensor's depth corrected alike; the grid is
+  // the buffer "depth_correction", copied from the stack's U. 0 x 0 = none (model.json
+  // files written before this option read so).
+  int depth_correction_cols = 0;
+  int depth_correction_rows = 0;
+  bool has_depth_correction() const { return depth_correction_cols > 0; }
   void Check() const;  // InputError naming the bad field
   int64_t InputChannels() const { return kTemporalInputChannels + (previous_inputs ? 2 : 0); }
   bool operator==(const TemporalUNetOptions& other) const;

@@ -54,11 +54,17 @@ void TemporalUNetOptions::Check() const {
   if (levels < 1 || levels > 6) {
     THROW_INPUT_ERROR << "architecture.levels: must be in [1, 6], got " << levels;
   }
+  UNetOptions grid;  // the same rule as the first level's
+  grid.depth_correction_cols = depth_correction_cols;
+  grid.depth_correction_rows = depth_correction_rows;
+  grid.Check();
 }
 
 bool TemporalUNetOptions::operator==(const TemporalUNetOptions& other) const {
   return width == other.width && levels == other.levels && residual == other.residual &&
-         previous_inputs == other.previous_inputs;
+         previous_inputs == other.previous_inputs &&
+         depth_correction_cols == other.depth_correction_cols &&
+         depth_correction_rows == other.depth_correction_rows;
 }
 
 TemporalInput TemporalInput::To(const torch::Device& device) const {
@@ -162,6 +168,20 @@ TemporalUNetImpl::TemporalUNetImpl(const TemporalUNetOptions& options,
     head_->weight.zero_();
     head_->bias.zero_();
   }
+  if (options_.has_depth_correction()) {
+    depth_correction_ = register_buffer(
+        "depth_correction",
+        torch::zeros({1, 1, options_.depth_correction_rows, options_.depth_correction_cols}));
+  }
+}
+
+void TemporalUNetImpl::set_depth_correction(const torch::Tensor& grid) {
+  THROW_CHECK_MSG(depth_correction_.defined(), "L was built without a depth correction");
+  THROW_CHECK_MSG(grid.sizes() == depth_correction_.sizes(), "depth correction grid "
+                                                                 << grid.sizes() << ", L's is "
+                                                                 << depth_correction_.sizes());
+  torch::NoGradGuard no_grad;
+  depth_correction_.copy_(grid);
 }
 
 void TemporalUNetImpl::set_normalization(const InputNormalization& normalization) {
@@ -173,7 +193,8 @@ torch::Tensor TemporalUNetImpl::AssembleInput(const TemporalInput& input,
                                               torch::Tensor* base_depth) const {
   UNetOptions unet;  // hole filling as the first-level default (within the mask)
   torch::Tensor lq_base;
-  const torch::Tensor x = AssembleUNetChannels(input.frame, unet, normalization_, &lq_base);
+  const torch::Tensor x =
+      AssembleUNetChannels(input.frame, unet, normalization_, &lq_base, depth_correction_);
   const torch::Tensor& first = input.first_level_m;
   THROW_CHECK_MSG(first.defined() && first.sizes() == input.frame.depth_m.sizes(),
                   "first_level_m must be "

@@ -122,9 +122,13 @@ class TemporalUNetImpl : public torch::nn::Module {
   const TemporalUNetOptions& options() const { return options_; }
   const InputNormalization& normalization() const { return normalization_; }
   void set_normalization(const InputNormalization& normalization);
+  // The LQ depth correction's grid (UNetImpl's); undefined without one.
+  const torch::Tensor& depth_correction() const { return depth_correction_; }
+  void set_depth_correction(const torch::Tensor& grid);
 
  private:
   TemporalUNetOptions options_;
+  torch::Tensor depth_correction_;  // [1,1,rows,cols] or undefined
   InputNormalization normalization_;
   std::vector<torch::nn::Conv2d> enc_conv_, dec_conv_;
   std::vector<ConvLstmCell> enc_lstm_, dec_lstm_;

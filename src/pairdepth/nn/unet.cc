@@ -40,12 +40,21 @@ void UNetOptions::Check() const {
   if (levels < 1 || levels > 6) {
     THROW_INPUT_ERROR << "architecture.levels: must be in [1, 6], got " << levels;
   }
+  const auto bad = [](int n) { return n < 0 || n > 1024; };
+  if (bad(depth_correction_cols) || bad(depth_correction_rows) ||
+      (depth_correction_cols > 0) != (depth_correction_rows > 0)) {
+    THROW_INPUT_ERROR << "architecture.depth_correction: need cols and rows both 0 or both in "
+                         "[1, 1024], got "
+                      << depth_correction_cols << " x " << depth_correction_rows;
+  }
 }
 
 bool UNetOptions::operator==(const UNetOptions& other) const {
   return width == other.width && levels == other.levels && residual == other.residual &&
          batch_norm == other.batch_norm && fill_holes == other.fill_holes &&
-         fill_within_mask == other.fill_within_mask;
+         fill_within_mask == other.fill_within_mask &&
+         depth_correction_cols == other.depth_correction_cols &&
+         depth_correction_rows == other.depth_correction_rows;
 }
 
 UNetInput UNetInput::To(const torch::Device& device) const {
@@ -55,6 +64,7 @@ UNetInput UNetInput::To(const torch::Device& device) const {
   out.depth_m = move(depth_m);
   out.mask = move(mask);
   out.xy = move(xy);
+  out.source_xy = move(source_xy);
   return out;
 }
 
@@ -171,6 +181,20 @@ UNetImpl::UNetImpl(const UNetOptions& options, const InputNormalization& normali
     head_->weight.zero_();
     head_->bias.zero_();
   }
+  if (options_.has_depth_correction()) {
+    depth_correction_ = register_buffer(
+        "depth_correction",
+        torch::zeros({1, 1, options_.depth_correction_rows, options_.depth_correction_cols}));
+  }
+}
+
+void UNetImpl::set_depth_correction(const torch::Tensor& grid) {
+  THROW_CHECK_MSG(depth_correction_.defined(), "the UNet was built without a depth correction");
+  THROW_CHECK_MSG(
+      grid.sizes() == depth_correction_.sizes(),
+      "depth correction grid " << grid.sizes() << ", the UNet's is " << depth_correction_.sizes());
+  torch::NoGradGuard no_grad;
+  depth_correction_.copy_(grid);
 }
 
 void UNetImpl::set_normalization(const InputNormalization& normalization) {
@@ -246,12 +270,31 @@ torch::Tensor UNetImpl::AssembleInput(const UNetInput& input) const {
 }
 
 torch::Tensor UNetImpl::AssembleInput(const UNetInput& input, torch::Tensor* base_depth) const {
-  return AssembleUNetChannels(input, options_, normalization_, base_depth);
+  return AssembleUNetChannels(input, options_, normalization_, base_depth, depth_correction_);
+}
+
+torch::Tensor CorrectDepth(const torch::Tensor& depth_m, const torch::Tensor& grid,
+                           const torch::Tensor& xy) {
+  THROW_CHECK_MSG(grid.dim() == 4 && grid.size(0) == 1 && grid.size(1) == 1,
+                  "depth correction grid must be [1,1,rows,cols], got " << grid.sizes());
+  const int64_t n = depth_m.size(0);
+  THROW_CHECK_MSG(xy.dim() == 4 && xy.size(0) == n && xy.size(1) == 2 &&
+                      xy.size(2) == depth_m.size(2) && xy.size(3) == depth_m.size(3),
+                  "xy must be [N,2,H,W] like the depth, got " << xy.sizes());
+  const torch::Tensor field = F::grid_sample(grid.to(depth_m.options()).expand({n, 1, -1, -1}),
+                                             xy.to(depth_m.options()).permute({0, 2, 3, 1}),
+                                             F::GridSampleFuncOptions()
+                                                 .mode(torch::kBilinear)
+                                                 .padding_mode(torch::kBorder)
+                                                 .align_corners(false));
+  // depth 0 stays 0: 0 / (1 + c 0).
+  return depth_m / (1.0 + field * depth_m).clamp_min(0.5);
 }
 
 torch::Tensor AssembleUNetChannels(const UNetInput& input, const UNetOptions& options,
                                    const InputNormalization& normalization,
-                                   torch::Tensor* base_depth) {
+                                   torch::Tensor* base_depth,
+                                   const torch::Tensor& depth_correction) {
   const torch::Tensor& depth = input.depth_m;
   THROW_CHECK_MSG(depth.defined() && depth.dim() == 4 && depth.size(1) == 1,
                   "depth_m must be [N,1,H,W], got "
@@ -280,7 +323,15 @@ torch::Tensor AssembleUNetChannels(const UNetInput& input, const UNetOptions& op
   } else {
     xy = MeshGrid(h, w, h, w).to(opts).expand({n, 2, h, w});
   }
-  *base_depth = BaseDepth(options, input);  // after the shape checks above
+  if (depth_correction.defined()) {
+    UNetInput corrected = input;
+    const torch::Tensor& source = input.source_xy.defined() ? input.source_xy : xy;
+    if (input.source_xy.defined()) expect(source, 2, "source_xy");
+    corrected.depth_m = CorrectDepth(depth, depth_correction, source);
+    *base_depth = BaseDepth(options, corrected);
+  } else {
+    *base_depth = BaseDepth(options, input);  // after the shape checks above
+  }
   return torch::cat({(input.color - mean) / std_dev,
                      (*base_depth - normalization.depth_offset_m) / normalization.depth_scale_m,
                      depth.gt(0).to(depth.scalar_type()), input.mask, xy},

@@ -54,6 +54,10 @@ struct UNetInput {
   torch::Tensor depth_m;
   torch::Tensor mask;
   torch::Tensor xy;
+  // Optional [N,2,H,W]: where each pixel came from in its frame, as MeshGrid gives it, when
+  // that differs from `xy` (a mirrored training crop keeps xy of the region it came from,
+  // but its pixels sit mirrored). Only the depth correction reads it; undefined = xy.
+  torch::Tensor source_xy;
   // Moves all defined tensors to `device`.
   UNetInput To(const torch::Device& device) const;
 };
@@ -72,12 +76,23 @@ UNetInput UNetInputFromMats(const cv::Mat& color_bgr, const cv::Mat& depth_m, co
 // [1,1,H,W] (or [H,W]) float depth tensor -> CV_32FC1 metres (copied; negatives become 0).
 cv::Mat DepthTensorToMat(const torch::Tensor& depth_m);
 
+// The depth correction (dataset/depth_correction.h) of depth_m [N,1,H,W] by the grid
+// [1,1,rows,cols] of inverse-depth offsets (1/m) over the whole frame, sampled bilinearly
+// at `xy` [N,2,H,W] (MeshGrid: grid_sample, align_corners false, border): depth / (1 + c
+// depth), the denominator clamped at 0.5; holes stay 0. The same field as
+// DepthCorrectionField's on the CPU.
+torch::Tensor CorrectDepth(const torch::Tensor& depth_m, const torch::Tensor& grid,
+                           const torch::Tensor& xy);
+
 // The normalised 8-channel input [N,8,H,W] (before padding) for these options and
 // normalisation, and in *base_depth the LQ depth with holes filled as the options say. Shared
 // by the UNet and the temporal network (temporal_unet.h), which sees the same channels.
+// With a `depth_correction` grid the LQ depth is corrected first (CorrectDepth at the
+// input's source_xy, else xy, else the whole frame's grid); the temporal network passes none.
 torch::Tensor AssembleUNetChannels(const UNetInput& input, const UNetOptions& options,
                                    const InputNormalization& normalization,
-                                   torch::Tensor* base_depth);
+                                   torch::Tensor* base_depth,
+                                   const torch::Tensor& depth_correction = {});
 
 // Padding of a feature map [N,C,H,W] to a multiple of 2^levels (replicate, split on both
 // sides so it looks like more of the scene), and the crop back to the original size.
@@ -125,6 +140,11 @@ class UNetImpl : public torch::nn::Module {
   const InputNormalization& normalization() const { return normalization_; }
   // Replacing the normalisation (a trainer fitting it to the data) keeps the weights.
   void set_normalization(const InputNormalization& normalization);
+  // The depth correction's grid [1,1,rows,cols] (the buffer "depth_correction", saved with
+  // the weights); undefined without options.has_depth_correction(). The setter copies a
+  // grid of that shape in (a trainer's fit).
+  const torch::Tensor& depth_correction() const { return depth_correction_; }
+  void set_depth_correction(const torch::Tensor& grid);
 
  private:
   UNetOptions options_;
@@ -133,6 +153,7 @@ class UNetImpl : public torch::nn::Module {
   std::vector<torch::nn::ConvTranspose2d> upsamplers_;  // upsamplers_[l]: level l+1 -> l
   std::vector<ConvBlock> decoders_;                     // decoders_[l] at level l, l < levels
   torch::nn::Conv2d head_{nullptr};                     // 1×1 conv to one channel
+  torch::Tensor depth_correction_;                      // [1,1,rows,cols] or undefined
 };
 TORCH_MODULE(UNet);
 

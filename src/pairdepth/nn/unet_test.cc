@@ -52,6 +52,63 @@ TEST_F(UNetTest, UntrainedResidualModelReturnsTheInputDepth) {
   EXPECT_TRUE(torch::equal(masked, input.depth_m * input.mask));
 }
 
+// The depth correction (nn/unet.h CorrectDepth) acts on the LQ depth before the network: an
+// untrained residual model returns the corrected depth, at each pixel the grid's bilinear
+// value at the pixel's place in its frame (a crop gets its region's, a mirrored crop its
+// mirrored region's).
+TEST_F(UNetTest, TheDepthCorrectionCorrectsTheLqDepthWhereEachPixelCameFrom) {
+  UNetOptions o = Tiny(4);
+  o.fill_holes = false;
+  o.depth_correction_cols = 4;
+  o.depth_correction_rows = 3;
+  UNet model(o);
+  EXPECT_TRUE(torch::equal(model->depth_correction(), torch::zeros({1, 1, 3, 4})));
+  const torch::Tensor grid = 0.02 * torch::arange(12, torch::kFloat32).view({1, 1, 3, 4}) - 0.1;
+  model->set_depth_correction(grid);
+  EXPECT_THROW(model->set_depth_correction(torch::zeros({1, 1, 4, 3})), std::exception);
+  // A 9 x 12 frame: cell (r, c)'s centre is pixel (3r + 1, 3c + 1)'s.
+  UNetInput input = RandomInput(1, 9, 12);
+  input.depth_m.index_put_({0, 0, 4, 7}, 0.0f);  // a hole
+  const torch::Tensor out = PredictDepth(model, input, false);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 4; ++c) {
+      const float z = input.depth_m[0][0][3 * r + 1][3 * c + 1].item<float>();
+      const float k = grid[0][0][r][c].item<float>();
+      EXPECT_NEAR(out[0][0][3 * r + 1][3 * c + 1].item<float>(), z / (1 + k * z), 1e-6)
+          << r << "," << c;
+    }
+  }
+  EXPECT_EQ(out[0][0][4][7].item<float>(), 0.0f);
+  // Between two cell centres the field is interpolated: pixel (1, 2) is 1/3 of the way
+  // from cell (0, 0)'s centre to (0, 1)'s.
+  const float z = input.depth_m[0][0][1][2].item<float>();
+  const float k = (2 * grid[0][0][0][0].item<float>() + grid[0][0][0][1].item<float>()) / 3;
+  EXPECT_NEAR(out[0][0][1][2].item<float>(), z / (1 + k * z), 1e-6);
+
+  // A crop, and the same crop mirrored with its pixels' sources: the whole frame's values.
+  UNetInput crop;
+  crop.color = input.color.slice(2, 3, 9).slice(3, 2, 10);
+  crop.depth_m = input.depth_m.slice(2, 3, 9).slice(3, 2, 10);
+  crop.mask = input.mask.slice(2, 3, 9).slice(3, 2, 10);
+  crop.xy = MeshGrid(6, 8, 9, 12, 3, 2);
+  const torch::Tensor whole = out.slice(2, 3, 9).slice(3, 2, 10);
+  EXPECT_TRUE(torch::allclose(PredictDepth(model, crop, false), whole, 1e-6, 1e-6));
+  UNetInput mirrored = crop;
+  mirrored.color = crop.color.flip({3});
+  mirrored.depth_m = crop.depth_m.flip({3});
+  mirrored.mask = crop.mask.flip({3});
+  mirrored.source_xy = crop.xy.flip({3});
+  EXPECT_TRUE(torch::allclose(PredictDepth(model, mirrored, false), whole.flip({3}), 1e-6, 1e-6));
+  // Without the sources, the mirrored pixels get the unmirrored field: not the same.
+  mirrored.source_xy = torch::Tensor();
+  EXPECT_FALSE(torch::allclose(PredictDepth(model, mirrored, false), whole.flip({3}), 1e-4, 1e-4));
+
+  // Bad grids are refused by name.
+  UNetOptions half = Tiny(4);
+  half.depth_correction_cols = 4;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { half.Check(); }), "architecture.depth_correction"));
+}
+
 TEST_F(UNetTest, InputReachesEveryEncoderLevel) {
   // The paper's extra skips: encoder level l > 0 sees level l-1's features plus the 7 input
   // channels pooled to its resolution.

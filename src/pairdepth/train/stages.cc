@@ -60,11 +60,28 @@ Json KeyOf(const TemporalModelInfo& info) {
           {"options", t.contains("options") ? t["options"] : Json()}};
 }
 
+// What L takes from the stack's U (its weights are read for the depth correction's grid).
+FirstLevelModel ReadFirstLevel(const fs::path& u_folder) {
+  const LoadedModel u = LoadModel(u_folder);
+  FirstLevelModel first;
+  first.weights_fnv1a64 = u.info.weights_fnv1a64;
+  first.normalization = u.info.normalization;
+  const torch::Tensor& grid = u.model->depth_correction();
+  if (grid.defined()) {
+    const torch::Tensor g = grid.to(torch::kCPU, torch::kFloat32).contiguous();
+    first.depth_correction.inverse_offset_per_m =
+        cv::Mat(static_cast<int>(g.size(2)), static_cast<int>(g.size(3)), CV_32FC1,
+                const_cast<float*>(g.data_ptr<float>()))
+            .clone();
+  }
+  return first;
+}
+
 // Trains one temporal stage into models/name unless it is there with the same key.
 bool RunTemporalStage(const fs::path& dataset, const fs::path& models, const std::string& name,
-                      const std::string& u_fnv, const InputNormalization& normalization,
-                      const Json& first_level, const TemporalTrainOptions& o, bool force,
-                      TemporalTrainReport* report) {
+                      const FirstLevelModel& u, const Json& first_level,
+                      const TemporalTrainOptions& o, bool force, TemporalTrainReport* report) {
+  const std::string& u_fnv = u.weights_fnv1a64;
   const fs::path out = models / name;
   std::error_code ec;
   if (fs::exists(out / kModelJsonFile, ec)) {
@@ -86,7 +103,7 @@ bool RunTemporalStage(const fs::path& dataset, const fs::path& models, const std
   }
   TemporalTrainOptions run = o;
   run.force = true;  // replaced only at the end, by rename
-  *report = TrainTemporal(dataset, out, u_fnv, normalization, run);
+  *report = TrainTemporal(dataset, out, u, run);
   return true;
 }
 
@@ -185,15 +202,15 @@ StackReport TrainStack(const fs::path& dataset, const fs::path& models, TrainSta
       THROW_INPUT_ERROR << (models / kStackU).string()
                         << ": missing; run pairdepth train --stage unets (or --stage all) first";
     }
-    const ModelInfo u = ReadModelInfo(models / kStackU);
+    const FirstLevelModel u = ReadFirstLevel(models / kStackU);
     if (all || stage == TrainStage::kTemporal) {
       ScopedProgressPrefix p(prefix("temporal"));
       TemporalTrainOptions o = options.temporal;
       o.init.clear();
       o.distributed = on_port(4);
       report.temporal_trained =
-          RunTemporalStage(dataset, models, kStackLPretrain, u.weights_fnv1a64, u.normalization,
-                           manifest.first_level, o, options.force, &report.temporal);
+          RunTemporalStage(dataset, models, kStackLPretrain, u, manifest.first_level, o,
+                           options.force, &report.temporal);
       write_stack_json();
     }
     if (all || stage == TrainStage::kFinetune) {
@@ -212,9 +229,8 @@ StackReport TrainStack(const fs::path& dataset, const fs::path& models, TrainSta
       // The windows must stay the frames L-pretrain learnt on: the same step gap.
       o.max_step_gap_s =
           ReadTemporalModelInfo(models / kStackLPretrain).training.value("max_step_gap_s", 0.0);
-      report.finetune_trained =
-          RunTemporalStage(dataset, models, kStackL, u.weights_fnv1a64, u.normalization,
-                           manifest.first_level, o, options.force, &report.finetune);
+      report.finetune_trained = RunTemporalStage(dataset, models, kStackL, u, manifest.first_level,
+                                                 o, options.force, &report.finetune);
       write_stack_json();
     }
   }

@@ -185,7 +185,7 @@ class WindowSampler {
   WindowBatch Next(const torch::Device& device, std::vector<bool>* restarted) {
     const size_t length = streams_.window_length();
     std::vector<std::vector<torch::Tensor>> color(length), depth(length), mask(length),
-        first(length), target(length), xy(length), scored(length);
+        first(length), target(length), xy(length), source_xy(length), scored(length);
     restarted->assign(rows_.size(), false);
     for (size_t b = 0; b < rows_.size(); ++b) {
       Row& row = rows_[b];
@@ -213,6 +213,8 @@ class WindowSampler {
         first[t].push_back(crop(s[t].first_level_m));
         target[t].push_back(crop(s[t].target_m));
         xy[t].push_back(grid);
+        // Where a mirrored crop's pixels came from (the depth correction's field).
+        source_xy[t].push_back(row.flip ? grid.flip({2}) : grid);
         scored[t].push_back(torch::full({1, 1, 1}, scored_steps[t] ? 1.0f : 0.0f));
       }
     }
@@ -223,6 +225,7 @@ class WindowSampler {
       in.frame.depth_m = torch::stack(depth[t]);
       in.frame.mask = torch::stack(mask[t]);
       in.frame.xy = torch::stack(xy[t]);
+      in.frame.source_xy = torch::stack(source_xy[t]);
       in.first_level_m = torch::stack(first[t]);
       batch.steps.push_back(in.To(device));
       batch.targets.push_back(torch::stack(target[t]).to(device));
@@ -452,12 +455,23 @@ TemporalTrainReport KeepInitModel(const fs::path& out, const std::string& manife
 // The learner and the steps
 
 // L at its start: the zero-head identity, or (fine-tuning) the init model's weights, whose
-// architecture then replaces o->architecture; with the stack's input normalisation, on
-// `device`, in training mode. `init_fnv` gets the init's weights checksum ("" without).
-TemporalUNet TrainableTemporalUNet(const InputNormalization& normalization,
-                                   const torch::Device& device, TemporalTrainOptions* o,
-                                   std::string* init_fnv) {
+// architecture then replaces o->architecture; with the stack's input normalisation and
+// (a fresh L) U's depth correction, on `device`, in training mode. `init_fnv` gets the
+// init's weights checksum ("" without).
+TemporalUNet TrainableTemporalUNet(const FirstLevelModel& u, const torch::Device& device,
+                                   TemporalTrainOptions* o, std::string* init_fnv) {
+  const InputNormalization& normalization = u.normalization;
+  const cv::Mat& grid = u.depth_correction.inverse_offset_per_m;
+  if (!grid.empty()) {
+    o->architecture.depth_correction_cols = grid.cols;
+    o->architecture.depth_correction_rows = grid.rows;
+  }
   TemporalUNet model(o->architecture, normalization);
+  if (!grid.empty()) {
+    model->set_depth_correction(
+        torch::from_blob(const_cast<float*>(grid.ptr<float>()), {1, 1, grid.rows, grid.cols})
+            .clone());
+  }
   init_fnv->clear();
   if (!o->init.empty()) {
     LoadedTemporalModel init = LoadTemporalModel(o->init, torch::kCPU);
@@ -636,9 +650,8 @@ void FinishTemporalFolder(const TemporalRun& run, const TemporalProgress& p, dou
 }  // namespace
 
 TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& out,
-                                  const std::string& u_fnv1a64,
-                                  const InputNormalization& normalization,
-                                  const TemporalTrainOptions& options) {
+                                  const FirstLevelModel& u, const TemporalTrainOptions& options) {
+  const std::string& u_fnv1a64 = u.weights_fnv1a64;
   TemporalTrainOptions o = options;  // resolved below: the step gap, the init's architecture
   o.Check();
   const bool root = o.distributed.rank == 0;
@@ -671,7 +684,7 @@ TemporalTrainReport TrainTemporal(const fs::path& dataset_dir, const fs::path& o
   const SampleStore train_store(dataset_dir, &manifest, samples.train, o.cache_bytes);
   const SampleStore val_store(dataset_dir, &manifest, samples.val, o.cache_bytes / 8);
   std::string init_fnv;
-  TemporalUNet model = TrainableTemporalUNet(normalization, device, &o, &init_fnv);
+  TemporalUNet model = TrainableTemporalUNet(u, device, &o, &init_fnv);
   std::unique_ptr<GradientReducer> reducer;
   if (group != nullptr) {
     group->BroadcastModule(*model);  // every rank starts from rank 0's weights

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/depth_correction.h"
 #include "pairdepth/nn/network_options.h"
 #include "pairdepth/train/distributed.h"
 #include "pairdepth/train/training_options.h"
@@ -127,16 +128,22 @@ struct TemporalTrainReport {
   double collective_s = 0;  // data-parallel: this rank's time waiting in collectives
 };
 
+// What L takes from the stack's U: its weights checksum (recorded in L's model.json
+// training.stack, checked by the streaming denoiser), its input normalisation, and its LQ
+// depth correction (empty: none), which L applies to the LQ depth it sees too.
+struct FirstLevelModel {
+  std::string weights_fnv1a64;
+  InputNormalization normalization;
+  DepthCorrection depth_correction;
+};
+
 // Trains L on `dataset_dir`'s P1+P2 samples, whose first-level predictions must be there
 // (InputError naming manifest.json otherwise: run the predict stage). No window at all is
 // an InputError, except when fine-tuning (options.init): then `out` is the init model as
-// it is, its training section saying "finetune_skipped", and the report has 0 steps. `u_fnv1a64` is
-// the weights checksum of the stack's U (recorded in L's model.json training.stack, checked by the
-// streaming denoiser). Writes the model folder `out` (via "<out>.partial", renamed at the end) with
-// training_log.csv and loss.png.
+// it is, its training section saying "finetune_skipped", and the report has 0 steps. Writes the
+// model folder `out` (via "<out>.partial", renamed at the end) with training_log.csv and loss.png.
 TemporalTrainReport TrainTemporal(const std::filesystem::path& dataset_dir,
-                                  const std::filesystem::path& out, const std::string& u_fnv1a64,
-                                  const InputNormalization& normalization,
+                                  const std::filesystem::path& out, const FirstLevelModel& u,
                                   const TemporalTrainOptions& options);
 
 }  // namespace pairdepth

@@ -254,6 +254,14 @@ TEST_F(TemporalStackTest, AllStagesMakeAStackThatStreamsAndRerunsSkipEverything)
   EXPECT_EQ(l.training["init_fnv1a64"],
             ReadTemporalModelInfo(models / "L-pretrain").weights_fnv1a64);
   EXPECT_TRUE(l.normalization == u.normalization);
+  // L corrects the LQ depth it sees with U's depth correction (the same grid, bit for bit),
+  // and the fine-tuned L keeps it.
+  EXPECT_EQ(l.architecture.depth_correction_cols, 40);
+  EXPECT_EQ(l.architecture.depth_correction_rows, 30);
+  EXPECT_TRUE(torch::equal(LoadTemporalModel(models / "L").model->depth_correction(),
+                           LoadModel(models / "U").model->depth_correction()));
+  EXPECT_TRUE(torch::equal(LoadTemporalModel(models / "L-pretrain").model->depth_correction(),
+                           LoadModel(models / "U").model->depth_correction()));
   // L was trained beside this U: the streaming denoiser takes the stack.
   TemporalDenoiser denoiser(models);
   EXPECT_NEAR(denoiser.reset_gap_s(), l.training["max_step_gap_s"].get<double>(), 1e-12);
@@ -291,7 +299,13 @@ TEST_F(TemporalStackTest, LLearnsFromItsWindows) {
   // The same with streams of 3 windows carrying their state (--l-chain 3).
   const fs::path models = dir_->path() / "learn";
   StackOptions o = Small();
+  // First-level members without the depth correction: 30 steps leave them near the
+  // identity, and L's easiest lesson on these 1 s takes is the sensor's fixed offset. With
+  // the correction the members start without it (first level 28.8 against 30.3 mm) and 90
+  // steps of L only match them (29.07 mm): nothing left to learn quickly, not a broken L.
+  o.unet.depth_correction_cell_px = 0;
   TrainStack(Dataset(), models, TrainStage::kUNets, o);
+  o.force = true;  // the dataset holds the other test's stack's predictions
   TrainStack(Dataset(), models, TrainStage::kPredict, o);
   o.temporal.steps = 90;
   o.temporal.steps_per_epoch = 30;

@@ -14,6 +14,7 @@
 #include <optional>
 
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/depth_correction.h"
 #include "pairdepth/dataset/mask_settings.h"
 #include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/io/image_io.h"
@@ -50,6 +51,15 @@ void TrainOptions::Check() const {
   if (lr_schedule != "plateau" && lr_schedule != "cosine") {
     THROW_INPUT_ERROR << "--lr-schedule '" << lr_schedule << "': expected plateau or cosine";
   }
+  if (depth_correction_cell_px != 0 &&
+      (depth_correction_cell_px < 2 || depth_correction_cell_px > 1024)) {
+    THROW_INPUT_ERROR << "--depth-correction-cell " << depth_correction_cell_px
+                      << ": need 0 (none) or 2..1024 pixels";
+  }
+  if (architecture.has_depth_correction()) {
+    THROW_INPUT_ERROR << "the architecture's depth correction grid is fitted by the trainer "
+                         "(--depth-correction-cell), not given";
+  }
 }
 
 Json TrainOptions::ToJson() const {
@@ -61,6 +71,7 @@ Json TrainOptions::ToJson() const {
   // keep their keys (a stack's members are recognised by them).
   if (lr_schedule != "plateau") j["lr_schedule"] = lr_schedule;
   if (warmup_steps > 0) j["warmup_steps"] = warmup_steps;
+  if (depth_correction_cell_px > 0) j["depth_correction_cell_px"] = depth_correction_cell_px;
   return j;
 }
 
@@ -190,9 +201,53 @@ InputNormalization NormalizationFrom(const SampleStore& store) {
   return n;
 }
 
-// A fresh UNet (weights drawn from torch's generator) on `device`, in training mode.
-UNet TrainableUNet(const TrainOptions& o, const SampleStore& train, const torch::Device& device) {
-  UNet model(o.architecture, NormalizationFrom(train));
+// The LQ sensor's static depth distortion (dataset/depth_correction.h) from up to 256
+// evenly spread training pairs: the grid for frames the size of the first.
+DepthCorrection FitDepthCorrection(const SampleStore& store, int cell_px) {
+  DepthCorrectionOptions options;
+  options.cell_px = cell_px;
+  const size_t count = std::min<size_t>(256, store.size());
+  const SampleTensors first = store.Get(0);
+  const cv::Size frame(static_cast<int>(first.depth_m.size(2)),
+                       static_cast<int>(first.depth_m.size(1)));
+  DepthCorrectionFitter fitter(options, DepthCorrectionGrid(frame, cell_px));
+  for (size_t k = 0; k < count; ++k) {
+    const SampleTensors t = store.Get(k * store.size() / count);
+    const torch::Tensor lq = t.depth_m.contiguous(), target = t.target_m.contiguous();
+    const int h = static_cast<int>(lq.size(1)), w = static_cast<int>(lq.size(2));
+    fitter.Add(cv::Mat(h, w, CV_32FC1, lq.data_ptr<float>()),
+               cv::Mat(h, w, CV_32FC1, target.data_ptr<float>()));
+  }
+  return fitter.Fit();
+}
+
+// A fresh UNet (weights drawn from torch's generator) on `device`, in training mode, with
+// the depth correction fitted to the training pairs when the options ask for one (its
+// summary in *correction_summary, null without).
+UNet TrainableUNet(const TrainOptions& o, const SampleStore& train, const torch::Device& device,
+                   Json* correction_summary) {
+  UNetOptions architecture = o.architecture;
+  DepthCorrection correction;
+  if (o.depth_correction_cell_px > 0) {
+    correction = FitDepthCorrection(train, o.depth_correction_cell_px);
+  }
+  *correction_summary = correction.Summary();
+  if (!correction.empty()) {
+    architecture.depth_correction_cols = correction.cols();
+    architecture.depth_correction_rows = correction.rows();
+  }
+  UNet model(architecture, NormalizationFrom(train));
+  if (!correction.empty()) {
+    const cv::Mat& grid = correction.inverse_offset_per_m;
+    model->set_depth_correction(
+        torch::from_blob(const_cast<float*>(grid.ptr<float>()), {1, 1, grid.rows, grid.cols})
+            .clone());
+    spdlog::info(
+        "depth correction: {} x {} cells from {} training pairs, global offset {:.5f} 1/m, RMS "
+        "change {:.1f} mm at 2 m",
+        grid.cols, grid.rows, correction.pairs, correction.global_offset_per_m,
+        1e3 * correction.RmsChangeAtM(2.0));
+  }
   model->to(device);
   model->train();
   return model;
@@ -211,10 +266,11 @@ CropOptions CropsOf(const TrainOptions& o) {
 // What the steps change and a checkpoint keeps: the network, Adam and the crop sampler.
 struct Learner {
   Learner(const TrainOptions& o, const SampleStore* train, const torch::Device& device)
-      : model(TrainableUNet(o, *train, device)),
+      : model(TrainableUNet(o, *train, device, &depth_correction)),
         adam(model->parameters(), torch::optim::AdamOptions(o.learning_rate)),
         sampler(train, CropsOf(o), o.seed ^ 0x9e3779b97f4a7c15ull),
         sampler_batch(o.batch) {}
+  Json depth_correction;  // the fit's summary (null without one); before `model`, which fills it
   UNet model;
   torch::optim::Adam adam;
   CropSampler sampler;
@@ -319,12 +375,19 @@ UNetInput ToInput(const CropBatch& b, const torch::Device& device) {
   in.color = b.color;
   in.depth_m = b.depth_m;
   in.mask = b.mask;
-  std::vector<torch::Tensor> grids;
+  std::vector<torch::Tensor> grids, sources;
+  bool any_flipped = false;
   for (size_t k = 0; k < b.y0.size(); ++k) {
     grids.push_back(MeshGrid(b.depth_m.size(2), b.depth_m.size(3), b.frame_height[k],
                              b.frame_width[k], b.y0[k], b.x0[k]));
+    // A mirrored crop's pixels came from the mirrored positions (the depth correction's
+    // field must be mirrored with them; the XY channels keep the region's position).
+    const bool flipped = k < b.flipped.size() && b.flipped[k];
+    any_flipped = any_flipped || flipped;
+    sources.push_back(flipped ? grids.back().flip({3}) : grids.back());
   }
   in.xy = torch::cat(grids, 0);
+  if (any_flipped) in.source_xy = torch::cat(sources, 0);
   return in.To(device);
 }
 
@@ -593,6 +656,9 @@ TrainReport TrainUNet(const fs::path& dataset_dir, const fs::path& out, const Tr
       o, device, val_store, val_frames, run_folder, ckpt, TrainingRecord(dataset_dir, samples, o)};
   run.group = group.get();
   if (group != nullptr) run.training["distributed"] = o.distributed.ToJson();
+  if (!learner.depth_correction.is_null()) {
+    run.training["depth_correction"] = learner.depth_correction;
+  }
 
   TrainReport report;
   report.train_samples = samples.train.size();

@@ -42,6 +42,10 @@ struct TrainOptions : TrainingLoopOptions {
   // steps at 1e-3 can leave it there for the whole run (a demo seed did: 1800 steps at the
   // identity's error).
   int warmup_steps = 0;
+  // The LQ sensor's static depth distortion fitted from the training pairs before the
+  // first step (dataset/depth_correction.h), a grid of cells of about this many pixels,
+  // kept with the weights and applied to the LQ depth before the network; 0 = none.
+  int depth_correction_cell_px = 16;
   int checkpoint_every = 100;  // steps
   // Continue "<out>.partial" from its checkpoint; `force` (without resume) discards it.
   bool resume = false;

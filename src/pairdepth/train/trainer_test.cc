@@ -11,8 +11,10 @@
 
 #include "pairdepth/alignment/alignment.h"
 #include "pairdepth/dataset/dataset.h"
+#include "pairdepth/dataset/depth_correction.h"
 #include "pairdepth/dataset/torch_dataset.h"
 #include "pairdepth/nn/model_io.h"
+#include "pairdepth/nn/unet.h"
 #include "pairdepth/sim/simulator.h"
 #include "pairdepth/train/test_dataset.h"
 #include "pairdepth/util/files.h"
@@ -98,6 +100,61 @@ TEST_F(TrainerTest, LearnsAndWritesACompleteModelFolder) {
 
   EXPECT_TRUE(Contains(InputErrorMessage([&] { TrainUNet(Dataset(), out, o); }),
                        "already exists; pass --force"));
+}
+
+// The LQ sensor's static distortion (dataset/depth_correction.h) is fitted from the training
+// pairs before the first step, kept with the weights, and corrects the LQ depth the way the
+// CPU reference does. The simulated sensor reads every disparity 0.03 px too large (f 594
+// px, b 2 cm: 1/z off by 0.0025 1/m) and has a static low-frequency pattern.
+TEST_F(TrainerTest, FitsTheSensorsStaticDepthDistortionFromTheTrainingPairs) {
+  TrainOptions o = Small();
+  o.steps = 2;
+  EXPECT_EQ(o.depth_correction_cell_px, 16);  // on by default
+  const fs::path out = dir_->path() / "model-corrected";
+  ASSERT_TRUE(TrainUNet(Dataset(), out, o).complete);
+  const LoadedModel loaded = LoadModel(out);
+  const ModelInfo& info = loaded.info;
+  EXPECT_EQ(info.architecture.depth_correction_cols, 40);  // 640 x 480 in 16 px cells
+  EXPECT_EQ(info.architecture.depth_correction_rows, 30);
+  const Json& fit = info.training["depth_correction"];
+  ASSERT_TRUE(fit.is_object()) << info.training.dump();
+  EXPECT_NEAR(fit["global_offset_per_m"].get<double>(), -0.0025, 0.001) << fit.dump();  // -0.00184
+  EXPECT_GT(fit["rms_change_mm_at_2m"].get<double>(), 3.0) << fit.dump();
+
+  // The model's field equals the CPU reference's.
+  DepthCorrection cpu;
+  const torch::Tensor grid = loaded.model->depth_correction().contiguous();
+  cpu.inverse_offset_per_m =
+      cv::Mat(30, 40, CV_32FC1, const_cast<float*>(grid.data_ptr<float>())).clone();
+  const DatasetManifest manifest = ReadManifest(Dataset());
+  const SampleImages images = LoadSample(Dataset(), manifest, manifest.samples.back());
+  const cv::Mat expected = ApplyDepthCorrection(images.lq_depth_m, cpu);
+  const UNetInput input = UNetInputFromMats(images.lq_color, images.lq_depth_m, images.mask);
+  const torch::Tensor xy = MeshGrid(480, 640, 480, 640);
+  const cv::Mat got = DepthTensorToMat(CorrectDepth(input.depth_m, grid, xy));
+  EXPECT_LT(cv::norm(got, expected, cv::NORM_INF), 1e-5);
+
+  // And it takes the systematic part out of the LQ error on a validation frame (the end of
+  // a take, not fitted on).
+  double raw2 = 0, fixed2 = 0;
+  for (int y = 0; y < 480; ++y) {
+    for (int x = 0; x < 640; ++x) {
+      const float t = images.target_depth_m.at<float>(y, x), z = images.lq_depth_m.at<float>(y, x);
+      if (!(t > 0) || !(z > 0) || std::abs(t - z) > 0.2) continue;
+      raw2 += std::pow(z - t, 2);
+      fixed2 += std::pow(expected.at<float>(y, x) - t, 2);
+    }
+  }
+  EXPECT_LT(std::sqrt(fixed2 / raw2), 0.97) << std::sqrt(fixed2 / raw2);  // measured 0.930
+
+  // --depth-correction-cell 0: none, and model.json says nothing of one.
+  o.depth_correction_cell_px = 0;
+  ASSERT_TRUE(TrainUNet(Dataset(), dir_->path() / "model-plain", o).complete);
+  const ModelInfo plain = ReadModelInfo(dir_->path() / "model-plain");
+  EXPECT_FALSE(plain.architecture.has_depth_correction());
+  EXPECT_FALSE(plain.training.contains("depth_correction"));
+  EXPECT_FALSE(ReadJsonFile(dir_->path() / "model-plain" / "model.json")["architecture"].contains(
+      "depth_correction"));
 }
 
 TEST_F(TrainerTest, ResumedRunEqualsAnUninterruptedOne) {

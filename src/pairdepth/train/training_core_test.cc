@@ -78,10 +78,10 @@ std::vector<std::string> Keys(const Json& j) {
 
 TEST(TrainingLoopOptions, EachTrainerKeepsItsKeys) {
   EXPECT_EQ(Keys(TrainOptions().ToJson()),
-            (std::vector<std::string>{"architecture", "batch", "crop", "focus_share", "folds",
-                                      "learning_rate", "min_learning_rate", "plateau_factor",
-                                      "plateau_patience", "seed", "steps", "steps_per_epoch",
-                                      "val_frames", "val_share"}));
+            (std::vector<std::string>{"architecture", "batch", "crop", "depth_correction_cell_px",
+                                      "focus_share", "folds", "learning_rate", "min_learning_rate",
+                                      "plateau_factor", "plateau_patience", "seed", "steps",
+                                      "steps_per_epoch", "val_frames", "val_share"}));
   EXPECT_EQ(
       Keys(TemporalTrainOptions().ToJson()),
       (std::vector<std::string>{"architecture", "batch", "chain", "crop", "focus_share", "init",
@@ -96,6 +96,8 @@ TEST(TrainingLoopOptions, EachTrainerKeepsItsKeys) {
   EXPECT_EQ(j["flip"], false);
   EXPECT_EQ(j["lr_schedule"], "cosine");
   EXPECT_EQ(j["warmup_steps"], 40);
+  u.depth_correction_cell_px = 0;  // none: the key of every model trained before it
+  EXPECT_FALSE(u.ToJson().contains("depth_correction_cell_px"));
 }
 
 TEST(TrainingLoopOptions, LHasItsOwnDefaults) {
