@@ -368,42 +368,34 @@ FrameTensors DeclareFrameInputs(OnnxGraphBuilder& b, Emitter& e, const ExportOpt
 }
 
 // nn/unet.cc CorrectDepth over the whole frame: depth / max(1 + c depth, 0.5), c the grid
-// [1,1,rows,cols] sampled bilinearly at pixel centres (grid_sample, align_corners false,
-// border). A fixed size bakes the field at every pixel, computed by the LibTorch code the
-// Denoiser runs; a dynamic one resizes the grid to the frame (Resize linear, half_pixel:
-// the same sampling, border clamped).
+// [1,1,rows,cols] resized to the frame (Resize linear, half_pixel: grid_sample's sampling
+// with align_corners false and the border clamped; the grid, not a field at every pixel, so
+// the graph grows by rows x cols numbers).
 std::string CorrectDepth(Emitter& e, const FrameTensors& f, const torch::Tensor& grid) {
   OnnxGraphBuilder& b = e.b();
-  std::string field;
-  if (f.size.fixed()) {
-    const torch::Tensor xy = pairdepth::MeshGrid(f.size.h, f.size.w, f.size.h, f.size.w);
-    const torch::Tensor ones = torch::ones({1, 1, f.size.h, f.size.w});
-    // depth 1 / corrected depth 1 − 1 = c (the clamp never binds at |c| < 0.5 1/m).
-    const torch::Tensor c = 1.0 / pairdepth::CorrectDepth(ones, grid.cpu(), xy) - 1.0;
-    field = b.Weight("depth_correction_field", ToFloats(c), {1, 1, f.size.h, f.size.w});
-  } else {
-    // [1,1,H,W] as the shape of the first frame of the batch (not Concat([1,1], H W): OpenCV
-    // DNN 4.6 folds a Shape of a known shape to a constant, which its Resize needs, but not
-    // that Concat).
-    const std::string first = e.Op("Slice", {f.depth, b.Int64({0}), b.Int64({1}), b.Int64({0})});
-    const std::string sizes = e.Op("Shape", {first});
-    // OpenCV DNN 4.6 connects only computed inputs to a layer, so Resize's data must not be
-    // an initializer: the grid is added to a zero plane of its size made from the frame.
-    const int64_t rows = grid.size(2), cols = grid.size(3);
-    const std::string zero = e.Op(
-        "Slice", {f.zeros, b.Int64({0, 0, 0, 0}), b.Int64({1, 1, 1, 1}), b.Int64({0, 1, 2, 3})});
-    const std::string zeros = e.Op(
-        "Resize",
-        {zero, "", b.Float({1.0f, 1.0f, static_cast<float>(rows), static_cast<float>(cols)}, {4})},
-        {{"mode", std::string("nearest")},
-         {"coordinate_transformation_mode", std::string("asymmetric")},
-         {"nearest_mode", std::string("floor")}});
-    const std::string cells =
-        e.Add(zeros, b.Weight("depth_correction", ToFloats(grid), {1, 1, rows, cols}));
-    field = e.Op("Resize", {cells, "", b.Float({}, {0}), sizes},
-                 {{"mode", std::string("linear")},
-                  {"coordinate_transformation_mode", std::string("half_pixel")}});
-  }
+  // [1,1,H,W]: a constant at a fixed size; else the shape of the batch's first frame (not
+  // Concat([1,1], H W): OpenCV DNN 4.6 folds a Shape of a known shape to the constant its
+  // Resize needs, but not that Concat).
+  const std::string sizes =
+      f.size.fixed()
+          ? b.Int64({1, 1, f.size.h, f.size.w})
+          : e.Op("Shape", {e.Op("Slice", {f.depth, b.Int64({0}), b.Int64({1}), b.Int64({0})})});
+  // OpenCV DNN 4.6 connects only computed inputs to a layer, so Resize's data must not be
+  // an initializer: the grid is added to a zero plane of its size made from the frame.
+  const int64_t rows = grid.size(2), cols = grid.size(3);
+  const std::string zero =
+      e.Op("Slice", {f.zeros, b.Int64({0, 0, 0, 0}), b.Int64({1, 1, 1, 1}), b.Int64({0, 1, 2, 3})});
+  const std::string zeros = e.Op(
+      "Resize",
+      {zero, "", b.Float({1.0f, 1.0f, static_cast<float>(rows), static_cast<float>(cols)}, {4})},
+      {{"mode", std::string("nearest")},
+       {"coordinate_transformation_mode", std::string("asymmetric")},
+       {"nearest_mode", std::string("floor")}});
+  const std::string cells =
+      e.Add(zeros, b.Weight("depth_correction", ToFloats(grid), {1, 1, rows, cols}));
+  const std::string field = e.Op("Resize", {cells, "", b.Float({}, {0}), sizes},
+                                 {{"mode", std::string("linear")},
+                                  {"coordinate_transformation_mode", std::string("half_pixel")}});
   const std::string half = e.Add(f.zeros, e.S(0.5));
   return e.Div(f.depth, e.Op("Max", {e.Add(e.Mul(field, f.depth), f.ones), half}));
 }
