@@ -176,12 +176,7 @@ TemporalUNetImpl::TemporalUNetImpl(const TemporalUNetOptions& options,
 }
 
 void TemporalUNetImpl::set_depth_correction(const torch::Tensor& grid) {
-  THROW_CHECK_MSG(depth_correction_.defined(), "L was built without a depth correction");
-  THROW_CHECK_MSG(grid.sizes() == depth_correction_.sizes(), "depth correction grid "
-                                                                 << grid.sizes() << ", L's is "
-                                                                 << depth_correction_.sizes());
-  torch::NoGradGuard no_grad;
-  depth_correction_.copy_(grid);
+  CopyDepthCorrection(grid, "L", &depth_correction_);
 }
 
 void TemporalUNetImpl::set_normalization(const InputNormalization& normalization) {

@@ -188,13 +188,17 @@ UNetImpl::UNetImpl(const UNetOptions& options, const InputNormalization& normali
   }
 }
 
-void UNetImpl::set_depth_correction(const torch::Tensor& grid) {
-  THROW_CHECK_MSG(depth_correction_.defined(), "the UNet was built without a depth correction");
-  THROW_CHECK_MSG(
-      grid.sizes() == depth_correction_.sizes(),
-      "depth correction grid " << grid.sizes() << ", the UNet's is " << depth_correction_.sizes());
+void CopyDepthCorrection(const torch::Tensor& grid, const char* network, torch::Tensor* buffer) {
+  THROW_CHECK_MSG(buffer->defined(), network << " was built without a depth correction");
+  THROW_CHECK_MSG(grid.sizes() == buffer->sizes(), "depth correction grid " << grid.sizes() << ", "
+                                                                            << network << "'s is "
+                                                                            << buffer->sizes());
   torch::NoGradGuard no_grad;
-  depth_correction_.copy_(grid);
+  buffer->copy_(grid);
+}
+
+void UNetImpl::set_depth_correction(const torch::Tensor& grid) {
+  CopyDepthCorrection(grid, "the UNet", &depth_correction_);
 }
 
 void UNetImpl::set_normalization(const InputNormalization& normalization) {

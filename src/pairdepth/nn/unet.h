@@ -83,6 +83,9 @@ cv::Mat DepthTensorToMat(const torch::Tensor& depth_m);
 // DepthCorrectionField's on the CPU.
 torch::Tensor CorrectDepth(const torch::Tensor& depth_m, const torch::Tensor& grid,
                            const torch::Tensor& xy);
+// Copies a fitted grid into either network's "depth_correction" buffer (a programming
+// error, naming `network`, when it has none or one of another shape).
+void CopyDepthCorrection(const torch::Tensor& grid, const char* network, torch::Tensor* buffer);
 
 // The normalised 8-channel input [N,8,H,W] (before padding) for these options and
 // normalisation, and in *base_depth the LQ depth with holes filled as the options say. Shared

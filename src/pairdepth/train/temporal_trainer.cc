@@ -468,9 +468,7 @@ TemporalUNet TrainableTemporalUNet(const FirstLevelModel& u, const torch::Device
   }
   TemporalUNet model(o->architecture, normalization);
   if (!grid.empty()) {
-    model->set_depth_correction(
-        torch::from_blob(const_cast<float*>(grid.ptr<float>()), {1, 1, grid.rows, grid.cols})
-            .clone());
+    model->set_depth_correction(DepthCorrectionTensor(grid));
   }
   init_fnv->clear();
   if (!o->init.empty()) {

@@ -239,9 +239,7 @@ UNet TrainableUNet(const TrainOptions& o, const SampleStore& train, const torch:
   UNet model(architecture, NormalizationFrom(train));
   if (!correction.empty()) {
     const cv::Mat& grid = correction.inverse_offset_per_m;
-    model->set_depth_correction(
-        torch::from_blob(const_cast<float*>(grid.ptr<float>()), {1, 1, grid.rows, grid.cols})
-            .clone());
+    model->set_depth_correction(DepthCorrectionTensor(grid));
     spdlog::info(
         "depth correction: {} x {} cells from {} training pairs, global offset {:.5f} 1/m, RMS "
         "change {:.1f} mm at 2 m",

@@ -37,6 +37,12 @@ std::vector<SequenceSplit> SplitSequences(
   return splits;
 }
 
+torch::Tensor DepthCorrectionTensor(const cv::Mat& grid) {
+  THROW_CHECK_EQ(grid.type(), CV_32FC1);
+  const cv::Mat c = grid.isContinuous() ? grid : grid.clone();
+  return torch::from_blob(const_cast<float*>(c.ptr<float>()), {1, 1, c.rows, c.cols}).clone();
+}
+
 UNetInput WholeFrameInput(const SampleTensors& sample) {
   UNetInput in;
   in.color = sample.color.to(torch::kFloat32).div(255.0).unsqueeze(0);

@@ -41,6 +41,10 @@ std::vector<SequenceSplit> SplitSequences(
 // float (no meshgrid: the networks make the full frame's).
 UNetInput WholeFrameInput(const SampleTensors& sample);
 
+// A fitted depth correction's grid (CV_32FC1 rows × cols, dataset/depth_correction.h) as
+// the networks' buffer shape [1,1,rows,cols] (a copy).
+torch::Tensor DepthCorrectionTensor(const cv::Mat& grid);
+
 // A run's training time: this process's since `start`, plus `earlier_s` of the runs it
 // continues (a resumed checkpoint's).
 struct RunClock {
