@@ -63,7 +63,9 @@ int main(int argc, char** argv) {
   uint64_t seed = 1;
   double arc_deg = 90.0, seconds = 4.0;
   int frames = 7, threads = 0;
-  bool force = false, no_track = false;
+  bool force = false, no_track = false, fuse_hole_fill = false;
+  int edge_margin_px = FusionOptions{}.edge_margin_px;
+  int hole_margin_px = DenoiseOptions{}.hole_margin_px;
   app.add_option("--take", take, "A chair-turn take (else one is simulated into OUT/sim)");
   app.add_option("--model", model, "UNet folder")->required();
   app.add_option("--stack", stack, "U → L stack folder (pairdepth train --stage all)");
@@ -76,6 +78,12 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "Threads (0 = all cores)");
   app.add_flag("--force", force, "Replace an existing output folder");
   app.add_flag("--no-track", no_track, "Only the true poses");
+  app.add_option("--edge-margin", edge_margin_px,
+                 "Pixels this close to an edge are not fused (0 = all)");
+  app.add_option("--hole-margin", hole_margin_px,
+                 "The networks' depth is fused this far or farther from the LQ's holes");
+  app.add_flag("--fuse-hole-fill", fuse_hole_fill,
+               "Fuse the networks' hole fill too (default: their depth where the LQ measured)");
   CLI11_PARSE(app, argc, argv);
   try {
     bench::InitBenchProcess(threads);
@@ -99,6 +107,9 @@ int main(int argc, char** argv) {
     options.stack = stack;
     options.frames = frames;
     options.track = !no_track;
+    options.edge_margin_px = edge_margin_px;
+    options.fuse_hole_fill = fuse_hole_fill;
+    options.hole_margin_px = hole_margin_px;
     options.out = out;
     options.force = force;
     options.filters = filters_from.empty()
@@ -113,7 +124,7 @@ int main(int argc, char** argv) {
                 filters_from.empty() ? "tuned on this take against clean depth (oracle)"
                                      : ("from " + filters_from.string()).c_str(),
                 result.seconds, bench::LoadAverage().c_str());
-    std::printf("%s\n", ReconTableMarkdown(result).c_str());
+    std::printf("%s\n\n%s\n", FusedPixelsText(result).c_str(), ReconTableMarkdown(result).c_str());
     for (const ReconRow& r : result.rows) {
       std::printf("%-7s %-7s fused in %.2f s\n", r.method.c_str(), r.poses.c_str(), r.fuse_seconds);
     }

@@ -43,6 +43,12 @@ class DenoiseCommand : public Command {
     OptionsBinder& b = NewBinder(app);
     b.Add("full-frame", &options_.full_frame,
           "Keep every pixel's prediction (default: 0 outside the mask, as in the paper)");
+    b.Add("keep-holes", &options_.keep_holes,
+          "Leave the input's holes empty: 0 wherever the sensor measured no depth and within "
+          "--hole-margin of it, where the prediction sees the network's own hole fill (for "
+          "fusion; default: the network's hole fill)");
+    b.Add("hole-margin", &options_.hole_margin_px,
+          "--keep-holes: also clear this many pixels around each hole");
     b.Add("mask", &options_.mask,
           "Foreground mask: none, range or folder (default: the one the model was trained "
           "with, from model.json; none if it does not say)");

@@ -66,6 +66,11 @@ class FuseCommand : public Command {
           "One mask image per frame, named like the input's depth files (nonzero = keep)");
     b.Add("min-depth", &options_.min_depth_m, "Nearest depth kept, m");
     b.Add("max-depth", &options_.max_depth_m, "Farthest depth kept, m (0 = no limit)");
+    b.Add("edge-margin", &options_.edge_margin_px,
+          "Leave out pixels this close to an edge: the mask's edge, a hole, or a depth step "
+          "(0 = fuse every pixel)");
+    b.Add("edge-jump", &options_.edge_jump,
+          "A depth step is a neighbour nearer by more than this share of the depth");
     b.Add("frames", &frames_,
           "Fuse this many evenly spaced frames (first and last included; 0 = all)");
     b.Add("every", &every_, "Fuse every K-th frame (0 = all)");

@@ -198,16 +198,18 @@ void WriteSlots(const FrameIo& io, size_t begin, std::vector<Slot>* slots) {
 }
 
 // Runs the loop's function on `slots` (frames begin, begin + 1, ...): on several at once
-// for a concurrent loop, else in order. Depth beyond max_depth_m becomes a hole; each
+// for a concurrent loop, else in order. Depth beyond max_depth_m becomes a hole, and so
+// so does every pixel at or within keep_holes_margin of a hole of the input when that is >= 0; each
 // frame's share of valid depth goes into `valid_share`. Returns the seconds it took.
 double ProcessSlots(const FrameLoop& loop, const Recording& in, size_t begin, bool apply_mask,
-                    float max_depth_m, std::vector<Slot>* slots, std::vector<double>* valid_share,
-                    ProgressBar* progress) {
+                    int keep_holes_margin, float max_depth_m, std::vector<Slot>* slots,
+                    std::vector<double>* valid_share, ProgressBar* progress) {
   const auto one = [&](size_t j) {
     Slot& s = (*slots)[j];
     s.denoised_m =
         loop.fn(s.color_view, s.depth_m, s.mask, in.frames()[begin + j].timestamp_s, apply_mask);
     s.denoised_m.setTo(0.0f, s.denoised_m > max_depth_m);
+    if (keep_holes_margin >= 0) KeepMeasuredDepth(s.depth_m, keep_holes_margin, &s.denoised_m);
     (*valid_share)[begin + j] =
         static_cast<double>(cv::countNonZero(s.denoised_m > 0.0f)) / s.denoised_m.total();
     progress->Advance();
@@ -225,8 +227,9 @@ double ProcessSlots(const FrameLoop& loop, const Recording& in, size_t begin, bo
 // function runs on chunk k, another thread writes chunk k-1 and reads chunk k+1 (decoding,
 // colour registration and masks in parallel), so file work hides behind inference. Fills
 // each frame's mask and valid shares; returns the seconds spent in the function.
-double RunChunks(const FrameIo& io, bool apply_mask, float max_depth_m, ProgressBar* progress,
-                 std::vector<double>* mask_share, std::vector<double>* valid_share) {
+double RunChunks(const FrameIo& io, bool apply_mask, int keep_holes_margin, float max_depth_m,
+                 ProgressBar* progress, std::vector<double>* mask_share,
+                 std::vector<double>* valid_share) {
   const size_t n = io.in.NumFrames();
   const size_t chunk = static_cast<size_t>(std::max(2, 2 * GetNumThreads()));
   const size_t num_chunks = (n + chunk - 1) / chunk;
@@ -243,8 +246,8 @@ double RunChunks(const FrameIo& io, bool apply_mask, float max_depth_m, Progress
       if (k + 1 < num_chunks) read_chunk(k + 1);
     });
     try {
-      inference_seconds += ProcessSlots(io.loop, io.in, k * chunk, apply_mask, max_depth_m,
-                                        &chunks[k], valid_share, progress);
+      inference_seconds += ProcessSlots(io.loop, io.in, k * chunk, apply_mask, keep_holes_margin,
+                                        max_depth_m, &chunks[k], valid_share, progress);
     } catch (...) {
       pending_io.wait();  // the I/O thread uses this chunk's neighbours; let it stop first
       throw;
@@ -269,6 +272,8 @@ Json ProvenanceRecord(const FrameLoop& loop, const Recording& in, const DenoiseR
     }
     record["mask"] = mask;
     record["full_frame"] = options.full_frame;
+    record["keep_holes"] = options.keep_holes;
+    if (options.keep_holes) record["hole_margin_px"] = options.hole_margin_px;
   }
   record.update(loop.provenance());
   return record;
@@ -278,6 +283,9 @@ Json ProvenanceRecord(const FrameLoop& loop, const Recording& in, const DenoiseR
 DenoiseReport RunFrameLoop(const FrameLoop& loop, const Recording& in, const fs::path& out,
                            const DenoiseOptions& options) {
   THROW_CHECK_GT(in.NumFrames(), size_t{0});
+  if (options.hole_margin_px < 0 || options.hole_margin_px > 50) {
+    THROW_INPUT_ERROR << "--hole-margin: " << options.hole_margin_px << " px is outside [0, 50]";
+  }
   CheckOutputFolder(in, out, options.force);
   DenoiseReport report;
   report.mask = LoopMaskSettings(loop, in, options);
@@ -303,7 +311,8 @@ DenoiseReport RunFrameLoop(const FrameLoop& loop, const Recording& in, const fs:
   ProgressBar progress(loop.progress_label, n, "frames");
   const auto start = std::chrono::steady_clock::now();
   report.inference_seconds =
-      RunChunks(io, !options.full_frame, max_depth_m, &progress, &mask_share, &valid_share);
+      RunChunks(io, !options.full_frame, options.keep_holes ? options.hole_margin_px : -1,
+                max_depth_m, &progress, &mask_share, &valid_share);
   progress.Finish();
   report.frames = n;
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

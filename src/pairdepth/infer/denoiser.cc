@@ -6,6 +6,9 @@
 #include <torch/cuda.h>
 #include <torch/torch.h>
 
+#include <limits>
+#include <opencv2/imgproc.hpp>
+
 #include "pairdepth/infer/temporal_denoiser.h"
 #include "pairdepth/nn/model_io.h"
 #include "pairdepth/nn/unet.h"
@@ -108,6 +111,24 @@ Json Denoiser::ModelSummary() const {
 
 double Denoiser::ForwardFlops(int height, int width) const {
   return impl_->model->ForwardFlops(height, width);
+}
+
+size_t KeepMeasuredDepth(const cv::Mat& input_depth_m, int margin_px, cv::Mat* denoised_m) {
+  THROW_CHECK(input_depth_m.type() == CV_32FC1 && denoised_m->type() == CV_32FC1 &&
+              input_depth_m.size() == denoised_m->size());
+  THROW_CHECK_GE(margin_px, 0);
+  // NaN compares false: a hole; so is infinity.
+  cv::Mat unmeasured = ~(input_depth_m > 0.0f);
+  unmeasured.setTo(255, input_depth_m == std::numeric_limits<float>::infinity());
+  if (margin_px > 0) {
+    cv::dilate(unmeasured, unmeasured,
+               cv::getStructuringElement(cv::MORPH_ELLIPSE,
+                                         cv::Size(2 * margin_px + 1, 2 * margin_px + 1)),
+               cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  }
+  const size_t cleared = static_cast<size_t>(cv::countNonZero(unmeasured & (*denoised_m > 0.0f)));
+  denoised_m->setTo(0.0f, unmeasured);
+  return cleared;
 }
 
 }  // namespace pairdepth

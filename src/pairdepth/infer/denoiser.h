@@ -83,10 +83,23 @@ MaskSettings ResolveMaskSettings(const MaskSettings& model_mask, const std::stri
 cv::Mat MakeFrameMask(const MaskSettings& settings, const std::filesystem::path& mask_dir,
                       const Recording& in, size_t i, const cv::Mat& depth_m);
 
+// Clears `denoised_m` (CV_32FC1, the input's size) where the network's prediction does not
+// rest on measured depth: at the input's holes (input_depth_m <= 0 or not finite) and
+// within margin_px of them. A network's hole fill is its least accurate output, and its
+// prediction next to a hole sees that fill: on the simulated chair-turn take the demo's
+// UNet is 7.7 mm off the truth 1 px from a hole, 5.4 mm at 2 px and 3.1 mm from 8 px on,
+// while the raw LQ's error does not change with the distance (docs/recon.md). Returns the
+// pixels cleared that had depth.
+size_t KeepMeasuredDepth(const cv::Mat& input_depth_m, int margin_px, cv::Mat* denoised_m);
+
 struct DenoiseOptions {
   std::filesystem::path model;  // the model folder
   DenoiserOptions denoiser;
-  bool full_frame = false;         // keep all pixels (no mask multiply)
+  bool full_frame = false;  // keep all pixels (no mask multiply)
+  // KeepMeasuredDepth with hole_margin_px: the prediction only where the sensor measured
+  // depth and away from its holes (for fusion; docs/recon.md "What is fused").
+  bool keep_holes = false;
+  int hole_margin_px = 2;
   std::string mask;                // "" (the model's), "none", "range" or "folder"
   std::filesystem::path mask_dir;  // for mask folder: masks named like the depth files
   bool force = false;              // replace an existing output recording
@@ -106,8 +119,8 @@ struct DenoiseReport {
 // timestamps and frame indices; colour files copied byte for byte (re-encoded as PNG only
 // when the input's colour files are not all PNG or all JPEG); depth in the input's depth
 // unit (predictions the unit's 16 bits cannot hold become 0); out/denoise.json records the
-// model (ModelSummary), the mask settings and full_frame. The output is staged and
-// appears complete or not at all; an existing `out` is refused without options.force
+// model (ModelSummary), the mask settings, full_frame, keep_holes and hole_margin_px. The output is
+// staged and appears complete or not at all; an existing `out` is refused without options.force
 // (InputError before any work). Shows a progress bar with frames/s.
 DenoiseReport DenoiseRecording(const Recording& in, const std::filesystem::path& out,
                                const DenoiseOptions& options);

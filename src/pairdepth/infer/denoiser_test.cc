@@ -9,6 +9,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
@@ -317,6 +318,66 @@ TEST_F(DenoiserTest, DenoiseRecordingKeepsFramesTimestampsAndColourBytes) {
   options.mask = "range";
   EXPECT_EQ(DenoiseRecording(in, out, options).mask.source, MaskSource::kRange);
   EXPECT_EQ(ReadJsonFile(out / "denoise.json")["full_frame"], false);
+
+  // --keep-holes: the same prediction where the input measured depth away from its holes;
+  // every hole and its 2-pixel rim left empty (the untrained model fills them otherwise).
+  options.full_frame = true;
+  options.mask = "";
+  options.keep_holes = true;
+  const fs::path kept = dir_ / "kept";
+  DenoiseRecording(in, kept, options);
+  options.keep_holes = false;
+  const fs::path filled = dir_ / "filled";
+  DenoiseRecording(in, filled, options);
+  EXPECT_EQ(ReadJsonFile(kept / "denoise.json")["keep_holes"], true);
+  EXPECT_EQ(ReadJsonFile(kept / "denoise.json")["hole_margin_px"], 2);
+  EXPECT_EQ(ReadJsonFile(filled / "denoise.json")["keep_holes"], false);
+  const Recording kept_rec = ReadNativeRecording(kept), filled_rec = ReadNativeRecording(filled);
+  size_t holes = 0, filled_holes = 0;
+  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5));
+  for (size_t i = 0; i < in.NumFrames(); i += 5) {
+    const cv::Mat in_depth = in.ReadDepthMeters(i), k = kept_rec.ReadDepthMeters(i),
+                  f = filled_rec.ReadDepthMeters(i);
+    const cv::Mat hole = in_depth <= 0.0f;
+    cv::Mat near_hole;
+    cv::dilate(hole, near_hole, disc, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    holes += cv::countNonZero(hole);
+    filled_holes += cv::countNonZero(hole & (f > 0.0f));
+    EXPECT_EQ(cv::countNonZero(near_hole & (k > 0.0f)), 0) << i;
+    EXPECT_GT(cv::countNonZero(near_hole & ~hole & (f > 0.0f)), 0) << i;  // the rim cleared
+    cv::Mat away_k = cv::Mat::zeros(in_depth.size(), CV_32FC1), away_f = away_k.clone();
+    k.copyTo(away_k, ~near_hole);
+    f.copyTo(away_f, ~near_hole);
+    EXPECT_EQ(MaxAbsDiff(away_k, away_f), 0.0) << i;
+  }
+  EXPECT_GT(holes, 1000u);
+  EXPECT_GT(filled_holes, holes / 2);
+}
+
+// One hole, one NaN and one infinity in a measured frame: each clears itself and the
+// pixels within the margin (Euclidean), nothing else.
+TEST(KeepMeasuredDepth, ClearsTheHolesAndTheirRim) {
+  cv::Mat input(40, 40, CV_32FC1, cv::Scalar(1.5f));
+  input.at<float>(10, 10) = 0.0f;
+  input.at<float>(30, 30) = std::numeric_limits<float>::quiet_NaN();
+  input.at<float>(10, 30) = std::numeric_limits<float>::infinity();
+  cv::Mat denoised(40, 40, CV_32FC1, cv::Scalar(1.4f));
+  cv::Mat zero_margin = denoised.clone();
+  EXPECT_EQ(KeepMeasuredDepth(input, 0, &zero_margin), 3u);
+  EXPECT_EQ(zero_margin.at<float>(10, 10), 0.0f);
+  EXPECT_EQ(zero_margin.at<float>(10, 11), 1.4f);
+  const size_t cleared = KeepMeasuredDepth(input, 2, &denoised);
+  EXPECT_EQ(cleared, static_cast<size_t>(40 * 40 - cv::countNonZero(denoised)));
+  for (const cv::Point hole : {cv::Point(10, 10), cv::Point(30, 30), cv::Point(30, 10)}) {
+    EXPECT_EQ(denoised.at<float>(hole), 0.0f);
+    EXPECT_EQ(denoised.at<float>(hole + cv::Point(2, 0)), 0.0f);  // 2 px away
+    EXPECT_EQ(denoised.at<float>(hole + cv::Point(0, -2)), 0.0f);
+    EXPECT_EQ(denoised.at<float>(hole + cv::Point(1, 1)), 0.0f);  // 1.4 px
+    EXPECT_EQ(denoised.at<float>(hole + cv::Point(3, 0)), 1.4f);  // 3 px
+    EXPECT_EQ(denoised.at<float>(hole + cv::Point(2, 2)), 1.4f);  // 2.8 px
+  }
+  EXPECT_GT(cleared, 3u * 9u);
+  EXPECT_LT(cleared, 3u * 25u);
 }
 
 TEST_F(DenoiserTest, TheModelsRangeMaskIsAppliedAsInTraining) {

@@ -108,17 +108,26 @@ MethodFrames FilterMethodFrames(const ChairTurnTake& take, const FilterParams& p
   return m;
 }
 
-MethodFrames UNetMethodFrames(const ChairTurnTake& take, const fs::path& model) {
+// The network's depth away from the LQ's holes (infer KeepMeasuredDepth, when
+// hole_margin >= 0), or all of it.
+cv::Mat KeepMeasured(cv::Mat denoised, const cv::Mat& lq_depth, int hole_margin) {
+  if (hole_margin >= 0) KeepMeasuredDepth(lq_depth, hole_margin, &denoised);
+  return denoised;
+}
+
+MethodFrames UNetMethodFrames(const ChairTurnTake& take, const fs::path& model, int hole_margin) {
   const Denoiser denoiser(model);
   MethodFrames m = LqMethod(take, "unet");
-  for (FusionFrame& f : m.frames)
-    f.depth_m = denoiser.Denoise(f.color_bgr, f.depth_m, f.mask, true);
+  for (FusionFrame& f : m.frames) {
+    f.depth_m = KeepMeasured(denoiser.Denoise(f.color_bgr, f.depth_m, f.mask, true), f.depth_m,
+                             hole_margin);
+  }
   return m;
 }
 
 // L carries state from frame to frame, so the whole take streams through it up to the
 // last fused frame, as `pairdepth denoise --temporal` would run it.
-MethodFrames StackMethodFrames(const ChairTurnTake& take, const fs::path& stack) {
+MethodFrames StackMethodFrames(const ChairTurnTake& take, const fs::path& stack, int hole_margin) {
   TemporalDenoiser denoiser(stack);
   MethodFrames m = LqMethod(take, "unet+L");
   size_t next = 0;
@@ -127,7 +136,7 @@ MethodFrames StackMethodFrames(const ChairTurnTake& take, const fs::path& stack)
     const cv::Mat depth = take.lq.ReadDepthMeters(i);
     const cv::Mat mask = take.truth.ReadMask(i);
     const cv::Mat out = denoiser.Next(color, depth, mask, take.lq.frames()[i].timestamp_s, true);
-    if (i == take.chosen[next]) m.frames[next++].depth_m = out;
+    if (i == take.chosen[next]) m.frames[next++].depth_m = KeepMeasured(out, depth, hole_margin);
   }
   return m;
 }
@@ -202,6 +211,9 @@ TriangleMesh InSubjectFrame(TriangleMesh mesh, const Rigid3d& subject_from_first
 
 ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options) {
   const auto start = std::chrono::steady_clock::now();
+  if (options.hole_margin_px < 0 || options.hole_margin_px > 50) {
+    THROW_INPUT_ERROR << "hole margin: " << options.hole_margin_px << " px is outside [0, 50]";
+  }
   std::unique_ptr<StagedDirectory> staged;
   if (!options.out.empty()) {
     CheckOutputPathFree(options.out, options.force);
@@ -211,12 +223,17 @@ ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options) 
   std::vector<MethodFrames> methods;
   methods.push_back(LqMethod(take, "raw"));
   for (const FilterParams& p : options.filters) methods.push_back(FilterMethodFrames(take, p));
-  if (!options.model.empty()) methods.push_back(UNetMethodFrames(take, options.model));
-  if (!options.stack.empty()) methods.push_back(StackMethodFrames(take, options.stack));
+  const int hole_margin = options.fuse_hole_fill ? -1 : options.hole_margin_px;
+  if (!options.model.empty()) methods.push_back(UNetMethodFrames(take, options.model, hole_margin));
+  if (!options.stack.empty())
+    methods.push_back(StackMethodFrames(take, options.stack, hole_margin));
   if (options.hq) methods.push_back(HqMethodFrames(take, options));
 
   ReconExperimentResult result;
   result.frames = take.chosen;
+  result.edge_margin_px = options.edge_margin_px;
+  result.fuse_hole_fill = options.fuse_hole_fill;
+  result.hole_margin_px = options.fuse_hole_fill ? 0 : options.hole_margin_px;
   struct Fused {
     ReconRow row;
     TriangleMesh mesh;
@@ -234,6 +251,7 @@ ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options) 
       fusion.min_depth_m = options.min_depth_m;
       fusion.max_depth_m = options.max_depth_m;
       fusion.voxel_m = options.voxel_m;
+      fusion.edge_margin_px = options.edge_margin_px;
       FusionResult r;
       try {
         r = FuseFrames(m.camera, m.frames, tracked ? std::vector<Rigid3d>{} : m.subject_from_camera,
@@ -284,6 +302,7 @@ ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options) 
     }
     const MeshDistanceResult to_truth = ComputeMeshDistance(f.mesh, take.surface);
     f.row.to_truth = to_truth.a_to_b;
+    f.row.truth_to_mesh = to_truth.b_to_a;
     if (hq_mesh != nullptr && &f.mesh != hq_mesh) {
       f.row.to_hq = ComputeMeshDistance(f.mesh, *hq_mesh).a_to_b;
     }
@@ -348,10 +367,21 @@ std::vector<FilterParams> TunedFiltersFromReport(const fs::path& report_json,
   return filters;
 }
 
+namespace {
+// The share of the true surface within beyond_m of the mesh, or "—" when not measured.
+std::string CoveredText(const ReconRow& r) {
+  if (r.truth_to_mesh.points == 0) return "—";
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.1f %%", 100.0 * (1.0 - r.truth_to_mesh.share_beyond));
+  return text;
+}
+}  // namespace
+
 std::string ReconTableMarkdown(const ReconExperimentResult& result) {
   std::string out =
       "| method | poses | tracked | mean to truth (mm) | median | 95 % | beyond 10 mm | mean to HQ "
-      "(mm) | median to HQ | triangles |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|\n";
+      "(mm) | median to HQ | truth covered | triangles |\n"
+      "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   char line[512];
   for (const ReconRow& r : result.rows) {
     std::string tracked = "—";
@@ -366,10 +396,11 @@ std::string ReconTableMarkdown(const ReconExperimentResult& result) {
       std::snprintf(hq_median, sizeof(hq_median), "%.2f", 1e3 * r.to_hq.median_m);
     }
     std::snprintf(line, sizeof(line),
-                  "| %s | %s | %s | %.2f | %.2f | %.2f | %.1f %% | %s | %s | %zu |\n",
+                  "| %s | %s | %s | %.2f | %.2f | %.2f | %.1f %% | %s | %s | %s | %zu |\n",
                   r.method.c_str(), r.poses.c_str(), tracked.c_str(), 1e3 * r.to_truth.mean_m,
                   1e3 * r.to_truth.median_m, 1e3 * r.to_truth.p95_m,
-                  100.0 * r.to_truth.share_beyond, hq_mean, hq_median, r.triangles);
+                  100.0 * r.to_truth.share_beyond, hq_mean, hq_median, CoveredText(r).c_str(),
+                  r.triangles);
     out += line;
   }
   return out;
@@ -401,6 +432,7 @@ Json ReconExperimentToJson(const ReconExperimentResult& result) {
                 {"fuse_s", r.fuse_seconds}, {"mesh", r.mesh_file},
                 {"heatmap", r.heatmap_file}};
     if (r.to_hq.points > 0) row["to_hq"] = SummaryJson(r.to_hq);
+    if (r.truth_to_mesh.points > 0) row["truth_to_mesh"] = SummaryJson(r.truth_to_mesh);
     if (r.poses == "tracked") {
       row["tracking"] = {{"converged", r.tracking_converged},
                          {"worst_rotation_error_deg", r.tracking_rotation_error_deg},
@@ -411,6 +443,9 @@ Json ReconExperimentToJson(const ReconExperimentResult& result) {
   return {{"format", "pairdepth-recon-experiment"},
           {"version", 1},
           {"frames", result.frames},
+          {"edge_margin_px", result.edge_margin_px},
+          {"fuse_hole_fill", result.fuse_hole_fill},
+          {"hole_margin_px", result.hole_margin_px},
           {"seconds", result.seconds},
           {"rows", rows},
           {"distance_to_truth_png", result.sheet_file},
@@ -426,6 +461,11 @@ ReconExperimentResult ReadReconExperiment(const fs::path& path) {
     }
     result.frames = json.at("frames").get<std::vector<size_t>>();
     result.seconds = json.at("seconds").get<double>();
+    // Absent in files of versions before the edge margin: those fused every pixel and the
+    // hole fill.
+    result.edge_margin_px = json.value("edge_margin_px", 0);
+    result.fuse_hole_fill = json.value("fuse_hole_fill", true);
+    result.hole_margin_px = json.value("hole_margin_px", 0);
     result.sheet_file = json.at("distance_to_truth_png").get<std::string>();
     result.renderings_file = json.at("renderings_png").get<std::string>();
     for (const Json& j : json.at("rows")) {
@@ -435,6 +475,7 @@ ReconExperimentResult ReadReconExperiment(const fs::path& path) {
       r.triangles = j.at("triangles").get<size_t>();
       r.to_truth = SummaryFromJson(j.at("to_truth"));
       if (j.contains("to_hq")) r.to_hq = SummaryFromJson(j.at("to_hq"));
+      if (j.contains("truth_to_mesh")) r.truth_to_mesh = SummaryFromJson(j.at("truth_to_mesh"));
       r.fuse_seconds = j.at("fuse_s").get<double>();
       r.mesh_file = j.at("mesh").get<std::string>();
       r.heatmap_file = j.at("heatmap").get<std::string>();
@@ -452,10 +493,32 @@ ReconExperimentResult ReadReconExperiment(const fs::path& path) {
   return result;
 }
 
+std::string FusedPixelsText(const ReconExperimentResult& result) {
+  std::string text;
+  if (result.edge_margin_px > 0) {
+    text = "Pixels within " + std::to_string(result.edge_margin_px) +
+           " px of the mask's edge or behind a depth step are left out of every method's "
+           "frames. ";
+  }
+  text += result.fuse_hole_fill
+              ? "The networks' hole fill is fused with the rest of their output."
+              : "The networks' depth is fused where the LQ measured depth, " +
+                    std::to_string(result.hole_margin_px) +
+                    " px or more from its holes (their hole fill, and what sees it, left out).";
+  return text;
+}
+
 std::string ReconSectionHtml(const ReconExperimentResult& result, const fs::path& out) {
   TextTable table;
-  table.header = {"method",      "poses",     "tracking",     "mean to truth (mm)",
-                  "median (mm)", "95 % (mm)", "beyond 10 mm", "mean to HQ mesh (mm)"};
+  table.header = {"method",
+                  "poses",
+                  "tracking",
+                  "mean to truth (mm)",
+                  "median (mm)",
+                  "95 % (mm)",
+                  "beyond 10 mm",
+                  "mean to HQ mesh (mm)",
+                  "true surface covered"};
   char cell[96];
   for (const ReconRow& r : result.rows) {
     std::vector<std::string> row = {r.method, r.poses};
@@ -479,6 +542,7 @@ std::string ReconSectionHtml(const ReconExperimentResult& result, const fs::path
     } else {
       row.push_back("—");
     }
+    row.push_back(CoveredText(r));
     table.rows.push_back(row);
   }
   std::string html =
@@ -488,8 +552,9 @@ std::string ReconSectionHtml(const ReconExperimentResult& result, const fs::path
       std::to_string(result.frames.size()) +
       " evenly spaced frames of each method's depth fused into a TSDF mesh (Open3D) with the "
       "true poses and with tracking of the masked subject; each mesh's distance to the true "
-      "surface and to the HQ mesh (pairdepth mesh-distance).</p>\n" +
-      ToHtml(table) + "\n";
+      "surface and to the HQ mesh, and the share of the true surface within 10 mm of the mesh "
+      "(pairdepth mesh-distance). " +
+      FusedPixelsText(result) + "</p>\n" + ToHtml(table) + "\n";
   const auto image = [&](const std::string& file, const std::string& caption) {
     if (file.empty()) return std::string();
     const cv::Mat picture = ReadColorImage(out / file);

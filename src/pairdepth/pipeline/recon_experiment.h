@@ -13,6 +13,8 @@
 #include <vector>
 
 #include "pairdepth/filters/filters.h"
+#include "pairdepth/infer/denoiser.h"
+#include "pairdepth/recon/fusion.h"
 #include "pairdepth/recon/mesh_distance.h"
 #include "pairdepth/util/json.h"
 
@@ -27,8 +29,16 @@ struct ReconExperimentOptions {
   int frames = 7;                     // evenly spaced LQ frames, first and last included
   double min_depth_m = 0.3, max_depth_m = 2.5;  // kept depth range (with the subject mask)
   double voxel_m = 0.0;                         // 0 = recon's default
-  bool track = true;                            // also fuse with poses from tracking (--static)
-  bool hq = true;                               // fuse the HQ depth too (true poses)
+  // Every frame's pixels this close to an edge are not fused (FusionOptions::edge_margin_px).
+  int edge_margin_px = FusionOptions{}.edge_margin_px;
+  // The UNet's and the stack's depth is fused where the LQ measured depth and
+  // hole_margin_px or more from its holes (infer KeepMeasuredDepth, as `pairdepth denoise
+  // --keep-holes` writes it); true fuses the hole fill too, as the paper fused the
+  // network's whole output. The filters keep holes either way.
+  bool fuse_hole_fill = false;
+  int hole_margin_px = DenoiseOptions{}.hole_margin_px;
+  bool track = true;          // also fuse with poses from tracking (--static)
+  bool hq = true;             // fuse the HQ depth too (true poses)
   double heat_max_m = 0.044;  // the heat-maps' colour scale (the paper's 0–44 mm)
   std::filesystem::path out;  // meshes, renderings and the table; empty = none
   bool force = false;         // replace an existing `out`
@@ -44,6 +54,10 @@ struct ReconRow {
   size_t triangles = 0;
   DistanceSummary to_truth;  // the mesh's points to the true surface
   DistanceSummary to_hq;     // to the HQ mesh (true poses); points = 0 without one
+  // The true surface's points to the mesh: its share_beyond is the part of the truth the
+  // mesh does not cover (within MeshDistanceOptions::beyond_m). The truth is the whole
+  // subject, back included, so no mesh covers it all: the HQ row is the reference.
+  DistanceSummary truth_to_mesh;
   double fuse_seconds = 0.0;
   std::string mesh_file;     // relative to `out`
   std::string heatmap_file;  // relative to `out`
@@ -52,6 +66,9 @@ struct ReconRow {
 struct ReconExperimentResult {
   std::vector<ReconRow> rows;
   std::vector<size_t> frames;  // the fused LQ frames
+  int edge_margin_px = 0;      // as fused
+  bool fuse_hole_fill = false;
+  int hole_margin_px = 0;  // as fused (0 with fuse_hole_fill)
   double seconds = 0.0;
   std::string sheet_file;       // relative to `out`: the renderings with true poses, coloured
                                 // by distance to the truth
@@ -69,6 +86,9 @@ ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options);
 std::vector<FilterParams> TunedFiltersFromReport(const std::filesystem::path& report_json,
                                                  const std::vector<std::string>& names);
 
+// What the frames' pixels fused were, as one or two sentences (the edge margin, the hole
+// fill).
+std::string FusedPixelsText(const ReconExperimentResult& result);
 // The table as Markdown (mm), one row per mesh.
 std::string ReconTableMarkdown(const ReconExperimentResult& result);
 Json ReconExperimentToJson(const ReconExperimentResult& result);

@@ -65,6 +65,12 @@ void FusionOptions::Check() const {
   if (!(min_fitness >= 0 && min_fitness <= 1)) {
     THROW_INPUT_ERROR << "min fitness: " << min_fitness << " is outside [0, 1]";
   }
+  if (edge_margin_px < 0 || edge_margin_px > 50) {
+    THROW_INPUT_ERROR << "edge margin: " << edge_margin_px << " px is outside [0, 50]";
+  }
+  if (!(edge_jump > 0 && edge_jump < 1)) {
+    THROW_INPUT_ERROR << "edge jump: " << edge_jump << " is outside (0, 1)";
+  }
   if (open3d_threads < 0) THROW_INPUT_ERROR << "open3d threads: " << open3d_threads << " < 0";
   if (!(max_inlier_rmse_voxels > 0) || !std::isfinite(max_inlier_rmse_voxels)) {
     THROW_INPUT_ERROR << "max inlier rmse: " << max_inlier_rmse_voxels << " voxels must be > 0";
@@ -130,6 +136,49 @@ cv::Mat Resample(const cv::Mat& image, const UndistortMaps& maps, int interpolat
   return out;
 }
 
+// Clears the kept depth (`kept`, 0 = not kept) near an edge, within `margin` pixels:
+//  - behind a depth step: a pixel of the frame's depth (`measured`, before the mask and the
+//    range) with a pixel within the margin nearer by more than `jump` times its depth. The
+//    near side of the step stays: a sensor's flying pixels lie between the two surfaces and
+//    behind the near one, and a thin structure in front (a chair's leg) keeps its width;
+//  - near the mask's edge (when there is a mask): a kept pixel with a pixel outside the mask
+//    within the margin. A subject's silhouette is where a sensor's depth grazes the surface
+//    and a network's output blurs into what its receptive field sees beyond the mask
+//    (its training targets stop short of the silhouette).
+// In a turning subject or a moving camera the same surface is seen away from the edge in
+// other frames. Returns the pixels cleared.
+size_t ClearEdges(int margin, double jump, const cv::Mat& measured, const cv::Mat& mask,
+                  cv::Mat& kept) {
+  if (margin <= 0) return 0;
+  const cv::Mat disc =
+      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * margin + 1, 2 * margin + 1));
+  // The nearest measured depth within the margin (holes count as infinitely far).
+  cv::Mat nearest = measured.clone();
+  nearest.setTo(std::numeric_limits<float>::max(), ~(measured > 0.0f));
+  cv::erode(nearest, nearest, disc, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::Mat near_mask_edge;
+  if (!mask.empty()) {
+    // The image border is not an edge: a surface cut by the frame is still measured.
+    cv::dilate(mask == 0, near_mask_edge, disc, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
+               cv::Scalar(0));
+  }
+  const float keep_share = static_cast<float>(1.0 - jump);
+  size_t cleared = 0;
+  for (int v = 0; v < kept.rows; ++v) {
+    float* row = kept.ptr<float>(v);
+    const float* near = nearest.ptr<float>(v);
+    const uint8_t* edge = near_mask_edge.empty() ? nullptr : near_mask_edge.ptr<uint8_t>(v);
+    for (int u = 0; u < kept.cols; ++u) {
+      if (!(row[u] > 0)) continue;
+      if (near[u] < row[u] * keep_share || (edge != nullptr && edge[u] != 0)) {
+        row[u] = 0;
+        ++cleared;
+      }
+    }
+  }
+  return cleared;
+}
+
 PreparedFrame Prepare(const PinholeCamera& camera, const FusionFrame& frame,
                       const UndistortMaps& maps, const FusionOptions& options) {
   const cv::Size size(camera.width, camera.height);
@@ -143,7 +192,8 @@ PreparedFrame Prepare(const PinholeCamera& camera, const FusionFrame& frame,
   PreparedFrame prepared;
   // Depth is z, unchanged by moving a point's pixel to the pinhole position: nearest
   // sampling keeps edges (no depth invented between a foreground and its background).
-  prepared.depth_m = Resample(frame.depth_m, maps, cv::INTER_NEAREST).clone();
+  const cv::Mat measured = Resample(frame.depth_m, maps, cv::INTER_NEAREST);
+  prepared.depth_m = measured.clone();
   const cv::Mat mask = Resample(frame.mask, maps, cv::INTER_NEAREST);
   const float min_m = static_cast<float>(options.min_depth_m);
   const float max_m = options.max_depth_m > 0 ? static_cast<float>(options.max_depth_m)
@@ -165,6 +215,8 @@ PreparedFrame Prepare(const PinholeCamera& camera, const FusionFrame& frame,
       ++prepared.kept;
     }
   }
+  prepared.kept -=
+      ClearEdges(options.edge_margin_px, options.edge_jump, measured, mask, prepared.depth_m);
   if (frame.color_bgr.empty()) {
     prepared.rgb = cv::Mat(size, CV_8UC3, cv::Scalar(128, 128, 128));
   } else {

@@ -45,6 +45,12 @@ struct FusionOptions {
   // Depth range kept, metres: pixels outside [min_depth_m, max_depth_m] are dropped.
   // max_depth_m 0 = no upper limit.
   double min_depth_m = 0.1, max_depth_m = 0;
+  // Kept pixels within edge_margin_px of an edge are not fused (0 = all fused): those behind
+  // a depth step (a pixel within the margin nearer by more than edge_jump times the depth:
+  // flying pixels, the background next to a silhouette; the near side stays) and, with a
+  // mask, those near its edge. See ClearEdges in fusion.cc and docs/recon.md "Edges".
+  int edge_margin_px = 2;
+  double edge_jump = 0.05;
 
   // Tracking (kTrack, kStatic), frame to model. The model is the points of the frames fused
   // so far (each with the normal of its depth neighbourhood), thinned at 3 scales. Each frame

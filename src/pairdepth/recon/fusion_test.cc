@@ -283,6 +283,85 @@ TEST(FuseFrames, MasksAndDepthRangeRemoveWhatTheyShould) {
   EXPECT_NEAR(masked.mesh.Area(), quarter, 0.1 * quarter);
 }
 
+// A box at 1.2 m in front of a wall at 2.0 m, its silhouette smeared over 3 pixels of
+// flying depth between the two (what a sensor's edge and a network's blur both give).
+// Fused as it is, the smear is a skirt of surface hanging between box and wall; with the
+// default 2-pixel edge margin none of it is left, and the box and the wall are still there.
+TEST(FuseFrames, EdgeMarginLeavesOutTheFlyingPixelsAtASilhouette) {
+  const PinholeCamera camera = Camera640();
+  cv::Mat depth(480, 640, CV_32FC1, cv::Scalar(2.0f));
+  const cv::Rect box(220, 140, 200, 200);
+  depth(box).setTo(1.2f);
+  for (int k = 1; k <= 3; ++k) {  // ring k outside the box: k/4 of the way to the wall
+    const cv::Rect ring(box.x - k, box.y - k, box.width + 2 * k, box.height + 2 * k);
+    const float z = 1.2f + 0.8f * k / 4.0f;
+    for (int v = ring.y; v < ring.y + ring.height; ++v) {
+      for (int u = ring.x; u < ring.x + ring.width; ++u) {
+        const bool on_ring = v == ring.y || v == ring.y + ring.height - 1 || u == ring.x ||
+                             u == ring.x + ring.width - 1;
+        if (on_ring) depth.at<float>(v, u) = z;
+      }
+    }
+  }
+  FusionFrame frame;
+  frame.depth_m = depth;
+  FusionOptions options;
+  options.poses = PoseMode::kGiven;
+  options.voxel_m = 0.004;
+  // Vertices farther than 3 voxels from both the box's and the wall's depth.
+  auto hanging = [](const TriangleMesh& mesh) {
+    size_t n = 0;
+    for (const Eigen::Vector3d& v : mesh.vertices)
+      n += std::abs(v.z() - 1.2) > 0.012 && std::abs(v.z() - 2.0) > 0.012;
+    return n;
+  };
+  auto count_near = [](const TriangleMesh& mesh, double z) {
+    size_t n = 0;
+    for (const Eigen::Vector3d& v : mesh.vertices) n += std::abs(v.z() - z) < 0.012;
+    return n;
+  };
+  options.edge_margin_px = 0;
+  const FusionResult all = FuseFrames(camera, {frame}, {Rigid3d()}, options);
+  options.edge_margin_px = FusionOptions().edge_margin_px;
+  EXPECT_EQ(options.edge_margin_px, 2);
+  const FusionResult kept = FuseFrames(camera, {frame}, {Rigid3d()}, options);
+  std::printf("hanging vertices: %zu fused as is, %zu with a %d px edge margin\n",
+              hanging(all.mesh), hanging(kept.mesh), options.edge_margin_px);
+  EXPECT_GT(hanging(all.mesh), 500u);
+  EXPECT_EQ(hanging(kept.mesh), 0u);
+  // The box loses its 2-pixel rim (and the skirt's start, within 12 mm of it): most of its
+  // vertices are still there (measured 0.85).
+  EXPECT_GT(count_near(kept.mesh, 1.2), 0.8 * count_near(all.mesh, 1.2));
+  EXPECT_GT(count_near(kept.mesh, 2.0), 0.9 * count_near(all.mesh, 2.0));
+  // With a mask of the box, its outer 2 pixels are left out too (its near side is not
+  // behind any step): the box's mesh ends 2 pixel footprints (4.6 mm) further in.
+  frame.mask = cv::Mat::zeros(480, 640, CV_8UC1);
+  frame.mask(box).setTo(255);
+  auto max_x = [](const TriangleMesh& mesh) {
+    double x = -1e9;
+    for (const Eigen::Vector3d& v : mesh.vertices) x = std::max(x, v.x());
+    return x;
+  };
+  options.edge_margin_px = 0;
+  const double box_all = max_x(FuseFrames(camera, {frame}, {Rigid3d()}, options).mesh);
+  options.edge_margin_px = 2;
+  const double box_kept = max_x(FuseFrames(camera, {frame}, {Rigid3d()}, options).mesh);
+  std::printf("box's right edge: %.1f mm fused as is, %.1f mm with the margin\n", 1e3 * box_all,
+              1e3 * box_kept);
+  EXPECT_NEAR(box_all - box_kept, 2 * 1.2 / 525, 0.002);
+  frame.mask.release();
+  // Bad values are named.
+  options.edge_margin_px = -1;
+  EXPECT_TRUE(
+      Contains(InputErrorMessage([&] { FuseFrames(camera, {frame}, {Rigid3d()}, options); }),
+               "edge margin: -1 px"));
+  options.edge_margin_px = 2;
+  options.edge_jump = 0;
+  EXPECT_TRUE(
+      Contains(InputErrorMessage([&] { FuseFrames(camera, {frame}, {Rigid3d()}, options); }),
+               "edge jump: 0 is outside (0, 1)"));
+}
+
 TEST(FuseFrames, RefusesBadOptionsAndPoseCounts) {
   const Scene scene = Scene::Plane(1.5);
   const FusionFrame frame = RenderFrame(scene, Camera640(), Scene::PlaneCameraPose(), 0);
