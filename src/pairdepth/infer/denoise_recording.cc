@@ -283,9 +283,7 @@ Json ProvenanceRecord(const FrameLoop& loop, const Recording& in, const DenoiseR
 DenoiseReport RunFrameLoop(const FrameLoop& loop, const Recording& in, const fs::path& out,
                            const DenoiseOptions& options) {
   THROW_CHECK_GT(in.NumFrames(), size_t{0});
-  if (options.hole_margin_px < 0 || options.hole_margin_px > 50) {
-    THROW_INPUT_ERROR << "--hole-margin: " << options.hole_margin_px << " px is outside [0, 50]";
-  }
+  CheckHoleMargin(options.hole_margin_px);
   CheckOutputFolder(in, out, options.force);
   DenoiseReport report;
   report.mask = LoopMaskSettings(loop, in, options);

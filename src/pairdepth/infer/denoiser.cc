@@ -113,6 +113,12 @@ double Denoiser::ForwardFlops(int height, int width) const {
   return impl_->model->ForwardFlops(height, width);
 }
 
+void CheckHoleMargin(int margin_px) {
+  if (margin_px < 0 || margin_px > 50) {
+    THROW_INPUT_ERROR << "--hole-margin: " << margin_px << " px is outside [0, 50]";
+  }
+}
+
 size_t KeepMeasuredDepth(const cv::Mat& input_depth_m, int margin_px, cv::Mat* denoised_m) {
   THROW_CHECK(input_depth_m.type() == CV_32FC1 && denoised_m->type() == CV_32FC1 &&
               input_depth_m.size() == denoised_m->size());

@@ -91,6 +91,8 @@ cv::Mat MakeFrameMask(const MaskSettings& settings, const std::filesystem::path&
 // while the raw LQ's error does not change with the distance (docs/recon.md). Returns the
 // pixels cleared that had depth.
 size_t KeepMeasuredDepth(const cv::Mat& input_depth_m, int margin_px, cv::Mat* denoised_m);
+// InputError naming --hole-margin unless margin_px is within [0, 50].
+void CheckHoleMargin(int margin_px);
 
 struct DenoiseOptions {
   std::filesystem::path model;  // the model folder

@@ -211,9 +211,7 @@ TriangleMesh InSubjectFrame(TriangleMesh mesh, const Rigid3d& subject_from_first
 
 ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options) {
   const auto start = std::chrono::steady_clock::now();
-  if (options.hole_margin_px < 0 || options.hole_margin_px > 50) {
-    THROW_INPUT_ERROR << "hole margin: " << options.hole_margin_px << " px is outside [0, 50]";
-  }
+  CheckHoleMargin(options.hole_margin_px);
   std::unique_ptr<StagedDirectory> staged;
   if (!options.out.empty()) {
     CheckOutputPathFree(options.out, options.force);
@@ -233,7 +231,7 @@ ReconExperimentResult RunReconExperiment(const ReconExperimentOptions& options) 
   result.frames = take.chosen;
   result.edge_margin_px = options.edge_margin_px;
   result.fuse_hole_fill = options.fuse_hole_fill;
-  result.hole_margin_px = options.fuse_hole_fill ? 0 : options.hole_margin_px;
+  result.hole_margin_px = std::max(hole_margin, 0);
   struct Fused {
     ReconRow row;
     TriangleMesh mesh;
