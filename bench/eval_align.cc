@@ -149,6 +149,10 @@ int main(int argc, char** argv) {
                "align --regular-clocks false: the stamps as recorded, not the fitted clocks");
   app.add_flag("--quadratic-motion", quadratic_motion,
                "align --quadratic-motion: moving points on the parabola through three HQ frames");
+  int rematch_iterations = -1, start_stride = 0;
+  app.add_option("--rematch-iterations", rematch_iterations,
+                 "align --rematch-iterations (default: align's)");
+  app.add_option("--start-stride", start_stride, "align --start-stride (0 = its default)");
   CLI11_PARSE(app, argc, argv);
   bench::InitBenchProcess(threads);
   AlignOptions align;
@@ -158,6 +162,8 @@ int main(int argc, char** argv) {
   if (quadratic_motion) align.quadratic_motion = true;
   if (raw_stamps) align.regular_clocks = false;
   if (regular_jitter_ms >= 0) align.regular_clock_jitter_s = regular_jitter_ms * 1e-3;
+  if (rematch_iterations >= 0) align.rematch_iterations = rematch_iterations;
+  if (start_stride > 0) align.start_stride = start_stride;
 
   auto simulate = [&](const fs::path& folder, SimulateOptions options) {
     double s = 0.0;

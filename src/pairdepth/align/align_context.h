@@ -42,7 +42,10 @@ struct AlignContext {
   double lq_scale = 1.0, hq_scale = 1.0;
   int lq_reduction = 1, hq_reduction = 1;
   std::vector<double> lq_times, hq_times;
-  std::vector<size_t> lq_used;             // selected LQ frames
+  std::vector<size_t> lq_used;  // selected LQ frames
+  // Of those, the ones whose direct (descriptor) matches give the robust start: all of
+  // them, except with Δ given and re-matching on (aligner.cc, ChooseStartFrames).
+  std::set<size_t> lq_start;
   std::map<size_t, Features> lq_features;  // by LQ frame
   std::map<size_t, HqFrameData> hq_data;   // by HQ frame
   std::set<size_t> hq_track_only;          // of those, read without keypoints

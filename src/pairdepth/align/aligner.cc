@@ -46,6 +46,7 @@ void AlignOptions::Check() const {
     fail("--curve-step", "must be > 0 and at most the search window");
   }
   if (rematch_iterations < 0) fail("--rematch-iterations", "must be >= 0");
+  if (start_stride < 1) fail("--start-stride", "must be at least 1");
   if (!(rematch_radius_px > 0.0)) fail("--rematch-radius", "must be > 0");
   if (!(robust_scale_px > 0.0)) fail("--robust-scale", "must be > 0");
   if (!(frame_jitter_s >= 0.0) || frame_jitter_s > 0.1)
@@ -505,8 +506,28 @@ void ChooseLqFrames(const SearchWindow& w, const MotionSignal& lq_motion, AlignC
   ctx->lq_used.erase(std::unique(ctx->lq_used.begin(), ctx->lq_used.end()), ctx->lq_used.end());
 }
 
+// With Δ given, the direct matches do one thing only: they give re-matching its start
+// (RANSAC and one refinement), and re-matching then finds every used frame's
+// correspondences in HQ views reprojected with that start. A few frames spread over the
+// take are enough for the start (every --start-stride-th: a 30 s take's 128 frames give 32,
+// with ~1300 RANSAC inliers at --start-stride 4), and only their brackets' HQ frames need
+// raw keypoints; the others are read for re-matching without them. Without Δ the loss
+// curve needs every frame's direct matches; without re-matching they are the final
+// correspondences; a take of fewer than start_stride blocks keeps every frame for the
+// start.
+void ChooseStartFrames(AlignContext* ctx) {
+  const AlignOptions& options = ctx->options;
+  const size_t stride = static_cast<size_t>(options.start_stride);
+  const bool subset = options.time_offset_given && options.rematch_iterations > 0 &&
+                      ctx->lq_used.size() >= stride * options.block_length;
+  for (size_t u = 0; u < ctx->lq_used.size(); ++u) {
+    if (!subset || u % stride == 0) ctx->lq_start.insert(ctx->lq_used[u]);
+  }
+}
+
 // The HQ frames (sorted) any candidate Δ may pair the used LQ frames with; with Δ given,
-// also their neighbours for the quadratic path, named in *track_only.
+// also their neighbours for the quadratic path and the brackets of frames that are not
+// start frames, named in *track_only (read without keypoints).
 std::vector<size_t> NeededHqFrames(const AlignContext& ctx, const SearchWindow& w,
                                    std::set<size_t>* track_only) {
   std::set<size_t> needed;
@@ -514,8 +535,9 @@ std::vector<size_t> NeededHqFrames(const AlignContext& ctx, const SearchWindow& 
     if (ctx.options.time_offset_given) {
       FrameBracket b;
       if (PairAt(ctx, i, w.centre_s, &b)) {
-        needed.insert(b.hq0);
-        needed.insert(b.hq1);
+        std::set<size_t>& into = ctx.lq_start.count(i) > 0 ? needed : *track_only;
+        into.insert(b.hq0);
+        into.insert(b.hq1);
         // The neighbours that complete a bracket to three for the quadratic path: only
         // tracked into, so read without keypoints.
         if (ctx.options.quadratic_motion && b.hq0 != b.hq1) {
@@ -627,7 +649,7 @@ void ComputeFeatures(const std::vector<size_t>& hq_frames, AlignContext* ctx) {
 void MatchWindowFrames(const std::vector<size_t>& hq_frames, const SearchWindow& w,
                        AlignContext* ctx) {
   std::vector<std::pair<size_t, size_t>> pairs;
-  for (size_t i : ctx->lq_used) {
+  for (size_t i : ctx->lq_start) {
     const auto [a, b] = HqInterval(*ctx, w, i);
     for (size_t j : hq_frames) {
       if (ctx->hq_track_only.count(j) > 0) continue;
@@ -688,7 +710,7 @@ Rigid3d RobustStart(const AlignContext& ctx, double centre_s, int min_inliers) {
                                std::max(12, min_inliers / 4), &ransac)) {
     throw AlignmentRefused(
         "cannot fix the extrinsic: only " + std::to_string(pooled.size()) +
-        " keypoint matches between LQ and HQ colour over " + std::to_string(ctx.lq_used.size()) +
+        " keypoint matches between LQ and HQ colour over " + std::to_string(ctx.lq_start.size()) +
         " frames, and fewer than " + std::to_string(std::max(12, min_inliers / 4)) +
         " (a quarter of the " + std::to_string(min_inliers) +
         " inliers required, --min-inliers) agree on one rig pose. Are the cameras looking at the "
@@ -1101,9 +1123,11 @@ AlignmentResult AlignRecordings(const Recording& lq, const Recording& hq,
   // and those of the HQ frames near them.
   t = StageTimer();
   ChooseLqFrames(window, lq_motion, &ctx);
+  ChooseStartFrames(&ctx);
+  result.start_frames = static_cast<int>(ctx.lq_start.size());
   const std::vector<size_t> hq_frames = NeededHqFrames(ctx, window, &ctx.hq_track_only);
-  spdlog::info("align: {} LQ frames in blocks, {} HQ frames near them", ctx.lq_used.size(),
-               hq_frames.size());
+  spdlog::info("align: {} LQ frames in blocks ({} for the start), {} HQ frames near them",
+               ctx.lq_used.size(), ctx.lq_start.size(), hq_frames.size());
   ComputeFeatures(hq_frames, &ctx);
   log.Record("features", t);
 

@@ -65,6 +65,10 @@ struct AlignOptions {
                                      // max offsets are narrowed by motion cross-correlation
   double curve_step_s = 0.0005;      // spacing of the reported loss curve
   int rematch_iterations = 2;        // re-matching rounds (0 = none)
+  // With Δ given and re-matching on, the robust start's direct matches are taken on every
+  // start_stride-th used LQ frame only (1 = all): re-matching finds every frame's
+  // correspondences from that start (aligner.cc, ChooseStartFrames).
+  int start_stride = 4;
   // The path of a moving point between HQ frames in the re-matched correspondences: true,
   // the parabola through three HQ frames (the bracket and the nearer neighbour, the
   // point tracked into it), false: the chord of the bracket (extrinsic.h explains why a
@@ -125,6 +129,8 @@ struct AlignmentResult : Alignment {
   // The width features were taken at: options.feature_width, or wider for a still pair or a
   // short take (0 in a record read back).
   int feature_width_used = 0;
+  // The LQ frames whose direct matches gave the robust start (0 in a record read back).
+  int start_frames = 0;
 };
 
 // The feature width for a take of `lq_frames` LQ frames (before --stride) that is not a

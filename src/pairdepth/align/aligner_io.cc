@@ -30,6 +30,7 @@ Json AlignOptionsToJson(const AlignOptions& o) {
           {"search_window_s", o.search_window_s},
           {"curve_step_s", o.curve_step_s},
           {"rematch_iterations", o.rematch_iterations},
+          {"start_stride", o.start_stride},
           {"rematch_radius_px", o.rematch_radius_px},
           {"quadratic_motion", o.quadratic_motion},
           {"regular_clocks", o.regular_clocks},
@@ -65,6 +66,7 @@ Json AlignmentToJson(const AlignmentResult& result, const AlignOptions& options)
   if (result.feature_width_used > 0) {
     json["options"]["feature_width_used"] = result.feature_width_used;
   }
+  if (result.start_frames > 0) json["options"]["start_frames_used"] = result.start_frames;
   return json;
 }
 

@@ -244,6 +244,36 @@ TEST_F(AlignerTest, AGivenClockOffsetSolvesTheRigAlone) {
   EXPECT_TRUE(back.extrinsic_determined);
 }
 
+// With Δ given the robust start matches a quarter of the frames (the direct matches only
+// start re-matching, which finds every frame's correspondences): the solution lands where
+// the start from every frame does, far inside either's σ.
+TEST_F(AlignerTest, AGivenOffsetStartsFromAQuarterOfTheFramesAndLandsWhereAllFramesDo) {
+  AlignOptions options;
+  options.frames = 0;        // every frame of the 2 s take paired within 20 ms (two 30 fps
+  options.max_gap_s = 0.02;  // clocks are at most 16.7 ms apart): more than 4 blocks' worth
+  options.time_offset_given = true;
+  options.time_offset_s = truth_->time_offset_s;
+  const AlignmentResult quarter = AlignRecordings(Lq(), Hq(), options);
+  options.start_stride = 1;
+  const AlignmentResult all = AlignRecordings(Lq(), Hq(), options);
+  const int used = static_cast<int>(all.frames.size());
+  ASSERT_GE(used, 4 * options.block_length);
+  EXPECT_EQ(all.start_frames, used);
+  EXPECT_EQ(quarter.start_frames, (used + 3) / 4);
+  const double dr = RotationDifferenceDeg(quarter.lq_from_hq, all.lq_from_hq);
+  const double dt = TranslationDifferenceM(quarter.lq_from_hq, all.lq_from_hq);
+  EXPECT_LT(dr, 0.25 * all.rotation_std_deg) << dr << "°";
+  EXPECT_LT(dt, 0.25 * all.translation_std_m) << dt * 1e3 << " mm";
+  EXPECT_LT(RotationDifferenceDeg(quarter.lq_from_hq, truth_->lq_from_hq), 0.1);
+  EXPECT_LT(TranslationDifferenceM(quarter.lq_from_hq, truth_->lq_from_hq), 0.005);
+  EXPECT_NEAR(quarter.inliers, all.inliers, 0.02 * all.inliers);
+  EXPECT_EQ(AlignmentToJson(quarter, options)["options"]["start_frames_used"], (used + 3) / 4);
+  // Without re-matching the direct matches are the answer: every frame is a start frame.
+  options.start_stride = 4;
+  options.rematch_iterations = 0;
+  EXPECT_EQ(AlignRecordings(Lq(), Hq(), options).start_frames, used);
+}
+
 TEST_F(AlignerTest, AGivenOffsetOutsideTheOverlapIsRefusedWithOneLine) {
   AlignOptions options = FastOptions();
   options.time_offset_given = true;
@@ -391,6 +421,9 @@ TEST(AlignOptions, RejectsBadValues) {
   options = AlignOptions();
   options.spread_groups = 2;
   EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "--spread-groups"));
+  options = AlignOptions();
+  options.start_stride = 0;
+  EXPECT_TRUE(Contains(InputErrorMessage([&] { options.Check(); }), "--start-stride"));
   options = AlignOptions();
   options.time_offset_given = true;
   options.time_offset_s = std::nan("");

@@ -131,6 +131,9 @@ class AlignCommand : public Command {
     b.Add("rematch-iterations", &options_.rematch_iterations,
           "Rounds of re-matching against HQ colour reprojected into the LQ view");
     b.Add("rematch-radius", &options_.rematch_radius_px, "Guided matching radius, LQ pixels");
+    b.Add("start-stride", &options_.start_stride,
+          "With --time-offset: the robust start matches every this-many-th used LQ frame "
+          "(1 = all); re-matching then finds every frame's correspondences");
     b.Add("robust-scale", &options_.robust_scale_px, "Cauchy kernel scale, pixels");
     b.Add("frame-jitter", &options_.frame_jitter_s,
           "Prior sigma of each LQ frame's timestamp error, seconds (0 = timestamps exact)");
