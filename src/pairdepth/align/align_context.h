@@ -43,8 +43,9 @@ struct AlignContext {
   int lq_reduction = 1, hq_reduction = 1;
   std::vector<double> lq_times, hq_times;
   std::vector<size_t> lq_used;  // selected LQ frames
-  // Of those, the ones whose direct (descriptor) matches give the robust start: all of
-  // them, except with Δ given and re-matching on (aligner.cc, ChooseStartFrames).
+  // Of those, the ones whose direct (descriptor) matches give the robust start: every
+  // start_stride-th with Δ given, re-matching on and at least start_stride blocks, else
+  // all (aligner.cc, ChooseStartFrames).
   std::set<size_t> lq_start;
   std::map<size_t, Features> lq_features;  // by LQ frame
   std::map<size_t, HqFrameData> hq_data;   // by HQ frame

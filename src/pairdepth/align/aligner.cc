@@ -506,15 +506,11 @@ void ChooseLqFrames(const SearchWindow& w, const MotionSignal& lq_motion, AlignC
   ctx->lq_used.erase(std::unique(ctx->lq_used.begin(), ctx->lq_used.end()), ctx->lq_used.end());
 }
 
-// With Δ given, the direct matches do one thing only: they give re-matching its start
-// (RANSAC and one refinement), and re-matching then finds every used frame's
-// correspondences in HQ views reprojected with that start. A few frames spread over the
-// take are enough for the start (every --start-stride-th: a 30 s take's 128 frames give 32,
-// with ~1300 RANSAC inliers at --start-stride 4), and only their brackets' HQ frames need
-// raw keypoints; the others are read for re-matching without them. Without Δ the loss
-// curve needs every frame's direct matches; without re-matching they are the final
-// correspondences; a take of fewer than start_stride blocks keeps every frame for the
-// start.
+// With Δ given the direct matches only start re-matching (RANSAC, one refinement), which
+// then finds every used frame's correspondences, so every start_stride-th frame is enough
+// (a 30 s take: 32 of 128, ~1300 RANSAC inliers) and only their brackets need raw HQ
+// keypoints. Without Δ the loss curve needs every frame's direct matches, without
+// re-matching they are the answer, and a take of fewer than start_stride blocks keeps all.
 void ChooseStartFrames(AlignContext* ctx) {
   const AlignOptions& options = ctx->options;
   const size_t stride = static_cast<size_t>(options.start_stride);
