@@ -25,6 +25,12 @@ bool LookupDepth(const cv::Mat& depth_m, const Eigen::Vector2d& pixel, double* d
 
 }  // namespace
 
+WarpOptions SplatOptions() {
+  WarpOptions splat;
+  splat.splat_radius = 1;
+  return splat;
+}
+
 bool LiftPixel(const cv::Mat& depth_m, const PinholeCamera& camera, const Eigen::Vector2d& pixel,
                const Rigid3d& target_from_camera, Eigen::Vector3d* point) {
   double d = 0.0;

@@ -18,6 +18,7 @@
 #include "pairdepth/geometry/camera.h"
 #include "pairdepth/geometry/rigid3d.h"
 #include "pairdepth/io/recording.h"
+#include "pairdepth/warp/warp.h"
 
 namespace pairdepth {
 
@@ -58,6 +59,9 @@ struct AlignContext {
   // fitted instants where AlignOptions::regular_clocks found them regular.
   ClockFit lq_clock, hq_clock;
 };
+
+// HQ depth is splatted (1 pixel) wherever it is warped into a colour camera.
+WarpOptions SplatOptions();
 
 // The 3D point (in `target_from_camera`'s target frame) seen at `pixel` of a depth map taken
 // by `camera`: depth by bilinear interpolation, refused (false) near depth edges (the four

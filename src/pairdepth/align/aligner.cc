@@ -158,13 +158,6 @@ int CountMoving(const std::vector<Correspondence>& cs) {
 
 std::string DescribeRecording(const Recording& r) { return r.root().string(); }
 
-// HQ depth is splatted (1 pixel) wherever it is warped into a colour camera.
-WarpOptions SplatOptions() {
-  WarpOptions splat;
-  splat.splat_radius = 1;
-  return splat;
-}
-
 // Wall and process CPU time of each stage, into the result and the log.
 class StageLog {
  public:
@@ -790,8 +783,7 @@ Rematched Rematch(const AlignContext& ctx, const SearchWindow& w, const Estimate
                   const RefineOptions& refine, int min_inliers) {
   const AlignOptions& options = ctx.options;
   const double centre = w.centre_s, window = w.half_width_s;
-  const DepthWarper hq_to_lq(ctx.hq->metadata().depth_camera, ctx.lq_feature_camera,
-                             SplatOptions());
+  const RematchWarpers warpers(ctx);
   Rematched r;
   r.estimate = start;
   Rigid3d& lq_from_hq = r.estimate.lq_from_hq;
@@ -802,7 +794,7 @@ Rematched Rematch(const AlignContext& ctx, const SearchWindow& w, const Estimate
     const double radius = it == 0 ? options.rematch_radius_px : 0.67 * options.rematch_radius_px;
     const StageTimer rematch_timer;
     const std::vector<Correspondence> rematched =
-        RematchedTriples(ctx, hq_to_lq, lq_from_hq, offset, radius);
+        RematchedTriples(ctx, warpers, lq_from_hq, offset, radius);
     r.wall_s += rematch_timer.WallSeconds();
     r.cpu_s += rematch_timer.CpuSeconds();
     // Re-matching that finds far fewer correspondences than the current set (tiny images,

@@ -24,16 +24,15 @@ struct WarpedView {
 
 // Without `with_features` only the grey view and its depth (a view tracked into, never
 // matched against).
-WarpedView WarpedHqFeatures(const AlignContext& ctx, const DepthWarper& to_lq, size_t j,
+WarpedView WarpedHqFeatures(const AlignContext& ctx, const RematchWarpers& warpers, size_t j,
                             const Rigid3d& lq_from_hq, bool with_features) {
   const HqFrameData& data = ctx.hq_data.at(j);
   const RecordingMetadata& hq_meta = ctx.hq->metadata();
   const Rigid3d lqcolor_from_hq = ctx.projection.color_from_depth * lq_from_hq;
-  const cv::Mat depth = to_lq.Warp(data.depth_m, lqcolor_from_hq);
+  const cv::Mat depth = warpers.hq_depth_to_lq.Warp(data.depth_m, lqcolor_from_hq);
   const Rigid3d hqcolor_from_lqcolor = hq_meta.color_from_depth * lqcolor_from_hq.Inverse();
-  const cv::Mat gray =
-      SampleColorIntoView(depth, ctx.lq_feature_camera, data.gray, ctx.hq_feature_camera,
-                          hqcolor_from_lqcolor, &data.color_view_depth_m);
+  const cv::Mat gray = warpers.lq_to_hq_color.SampleColor(depth, data.gray, hqcolor_from_lqcolor,
+                                                          &data.color_view_depth_m);
   if (!with_features) return {Features{}, gray, depth};
   cv::Mat mask = (depth > 0.0f) & (gray > 0);
   cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
@@ -263,7 +262,11 @@ std::vector<Correspondence> RematchWithBracket(const AlignContext& ctx, size_t i
 
 }  // namespace
 
-std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const DepthWarper& to_lq,
+RematchWarpers::RematchWarpers(const AlignContext& ctx)
+    : hq_depth_to_lq(ctx.hq->metadata().depth_camera, ctx.lq_feature_camera, SplatOptions()),
+      lq_to_hq_color(ctx.lq_feature_camera, ctx.hq_feature_camera) {}
+
+std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const RematchWarpers& warpers,
                                              const Rigid3d& lq_from_hq, double time_offset_s,
                                              double radius_px) {
   std::set<size_t> matched;
@@ -273,8 +276,8 @@ std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const Dept
   ProgressBar progress("re-matching", view_frames.size() + ctx.lq_used.size(), "steps");
   std::mutex mutex;
   ParallelFor(0, view_frames.size(), [&](size_t k) {
-    views.at(view_frames[k]) =
-        WarpedHqFeatures(ctx, to_lq, view_frames[k], lq_from_hq, matched.count(view_frames[k]) > 0);
+    views.at(view_frames[k]) = WarpedHqFeatures(ctx, warpers, view_frames[k], lq_from_hq,
+                                                matched.count(view_frames[k]) > 0);
     std::lock_guard<std::mutex> lock(mutex);
     progress.Advance();
   });

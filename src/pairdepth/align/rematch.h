@@ -11,10 +11,18 @@
 
 namespace pairdepth {
 
+// The two camera pairs re-matching warps between. Each warper undistorts every pixel of
+// its cameras when built, so a solve builds them once, not once per view.
+struct RematchWarpers {
+  explicit RematchWarpers(const AlignContext& ctx);
+  DepthWarper hq_depth_to_lq;  // HQ depth camera -> LQ feature camera (the view's depth)
+  DepthWarper lq_to_hq_color;  // LQ feature camera -> HQ feature camera (its colour)
+};
+
 // The correspondences of every used LQ frame against HQ colour reprojected into its view
-// with the estimate (`to_lq`: HQ depth camera -> LQ feature camera), matched within
-// radius_px (LQ colour pixels) of where the estimate puts each keypoint.
-std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const DepthWarper& to_lq,
+// with the estimate, matched within radius_px (LQ colour pixels) of where the estimate
+// puts each keypoint.
+std::vector<Correspondence> RematchedTriples(const AlignContext& ctx, const RematchWarpers& warpers,
                                              const Rigid3d& lq_from_hq, double time_offset_s,
                                              double radius_px);
 
