@@ -11,8 +11,11 @@ namespace pairdepth {
 namespace {
 
 constexpr size_t kMinStamps = 8;
-// A gap must lie within this share of a period of a whole number of periods.
+// A gap lies within this share of a period of a whole number of periods, but for a few
+// (kMaxOffGridGaps of them at most: at the largest stamp noise a grid allows, an eighth of
+// a period, 1 % of the gaps are beyond).
 constexpr double kSlotTolerance = 0.45;
+constexpr double kMaxOffGridGaps = 0.02;
 // Residual window of the drift test (frames), and how far its median may stray: this many
 // of its own standard errors, plus a floor for the irregularity no sensor avoids.
 constexpr size_t kDriftWindow = 15;
@@ -76,20 +79,27 @@ ClockFit FitRegularClock(const std::vector<double>& t) {
     fit.reason = "the median gap between stamps is not positive";
     return fit;
   }
-  // Slots: each gap rounded to a whole number of periods (a dropped frame leaves two); a
-  // gap half-way between two is no grid at all.
+  // Slots: each gap rounded to a whole number of periods (a dropped frame leaves two). A
+  // gap half-way between two is either one stamp's noise (3 ms of it puts one gap in a
+  // few thousand 15 ms off the period; the slots are re-read from the robust line below,
+  // and a slot rounded the wrong way leaves a step the drift test refuses) or, when many
+  // are, no grid at all: refused beyond kMaxOffGridGaps of them.
   fit.slots.assign(n, 0);
+  size_t off_grid = 0, first_off = 0;
   for (size_t i = 1; i < n; ++i) {
     const double ratio = gaps[i - 1] / period;
     const double whole = std::max(1.0, std::round(ratio));
-    if (std::abs(ratio - whole) > kSlotTolerance) {
-      fit.reason =
-          Format("frame %.0f: a gap of %.2f ms is not a whole number of frame periods (%.2f ms)",
-                 static_cast<double>(i), gaps[i - 1] * 1e3, period * 1e3);
-      fit.slots.clear();
-      return fit;
-    }
+    if (std::abs(ratio - whole) > kSlotTolerance && off_grid++ == 0) first_off = i;
     fit.slots[i] = fit.slots[i - 1] + static_cast<long long>(whole);
+  }
+  if (off_grid > 1 &&
+      static_cast<double>(off_grid) > kMaxOffGridGaps * static_cast<double>(n - 1)) {
+    fit.reason = Format("%.0f of %.0f gaps are no whole number of frame periods (%.2f ms)",
+                        static_cast<double>(off_grid), static_cast<double>(n - 1), period * 1e3);
+    fit.reason += Format(", the first at frame %.0f: %.2f ms", static_cast<double>(first_off),
+                         gaps[first_off - 1] * 1e3);
+    fit.slots.clear();
+    return fit;
   }
   // Robust line: least squares, then again without the stamps beyond 5σ of it, the slots
   // re-read from the line each time (a noisy gap may have rounded the wrong way). σ is

@@ -34,7 +34,8 @@ struct ClockFit {
 };
 
 // Fits `times_s` (strictly increasing) to start + slot · period. Not regular when there
-// are fewer than 8 stamps, a gap is not close to a whole number of periods, the stamps
+// are fewer than 8 stamps, more than 2 % of the gaps are not close to a whole number of
+// periods (a few are one stamp's noise; their slots are read from the line), the stamps
 // scatter more than an eighth of a period, or a stretch of them drifts off the line by
 // more than their noise allows (a change of rate or a jump).
 ClockFit FitRegularClock(const std::vector<double>& times_s);

@@ -90,6 +90,50 @@ TEST(FitRegularClock, ALoneHiccupIsAnOutlierNotARefusal) {
   EXPECT_NEAR(fit.fitted_s[40], s.capture[40], 0.001);
 }
 
+TEST(FitRegularClock, AGapHalfAPeriodOffIsOneStampsNoiseNotARefusal) {
+  // 30 s at 30 fps with 3 ms of stamp noise: two neighbours 8 ms late and 8 ms early leave
+  // a gap of 17 ms, 0.52 period (once in a few thousand gaps at this noise). The slots
+  // and the fitted instants must come out as for any other take.
+  Stamps s = MakeStamps(900, 30.0, 0.003, 0.01, 8);
+  s.stamp[400] = s.capture[400] + 0.008;
+  s.stamp[401] = s.capture[401] - 0.008;
+  ASSERT_EQ(s.index[401] - s.index[400], 1);
+  ASSERT_LT((s.stamp[401] - s.stamp[400]) * 30.0, 0.55);
+  const ClockFit fit = FitRegularClock(s.stamp);
+  ASSERT_TRUE(fit.regular) << fit.reason;
+  double worst_fit = 0;
+  for (size_t i = 0; i < s.stamp.size(); ++i) {
+    EXPECT_EQ(fit.slots[i], s.index[i] - s.index[0]) << i;
+    worst_fit = std::max(worst_fit, std::abs(fit.fitted_s[i] - s.capture[i]));
+  }
+  EXPECT_LT(worst_fit, 0.0005);
+
+  // A dropped capture between a late and an early stamp: a gap of 1.46 periods rounds to
+  // one slot, not two; the slots read from the line put it right.
+  Stamps d = MakeStamps(900, 30.0, 0.003, 0.0, 9);
+  d.stamp.erase(d.stamp.begin() + 500);
+  d.capture.erase(d.capture.begin() + 500);
+  d.index.erase(d.index.begin() + 500);
+  d.stamp[499] = d.capture[499] + 0.009;
+  d.stamp[500] = d.capture[500] - 0.009;
+  ASSERT_LT((d.stamp[500] - d.stamp[499]) * 30.0, 1.5);
+  const ClockFit dropped = FitRegularClock(d.stamp);
+  ASSERT_TRUE(dropped.regular) << dropped.reason;
+  for (size_t i = 0; i < d.stamp.size(); ++i) EXPECT_EQ(dropped.slots[i], d.index[i]) << i;
+}
+
+TEST(FitRegularClock, RefusesStampsWhoseGapsOftenFallBetweenWholePeriods) {
+  // Every tenth gap is 1.5 periods (a sensor that skips half a frame now and then): 10 %
+  // of the gaps are on no grid.
+  std::vector<double> t{0.0};
+  for (int k = 1; k < 200; ++k) t.push_back(t.back() + (k % 10 == 0 ? 1.5 : 1.0) / 30.0);
+  const ClockFit fit = FitRegularClock(t);
+  EXPECT_FALSE(fit.regular);
+  EXPECT_NE(fit.reason.find("19 of 199 gaps are no whole number of frame periods"),
+            std::string::npos)
+      << fit.reason;
+}
+
 TEST(FitRegularClock, RefusesAChangeOfRateAJumpAndTooFewStamps) {
   // 30 fps, then 24 fps (an auto-exposure slowing the sensor): the gaps are 1.25 periods,
   // within the slot tolerance, so it is the drift test that must see it.
