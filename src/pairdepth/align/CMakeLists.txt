@@ -5,6 +5,7 @@ pairdepth_add_library(NAME align
   DEPS opencv_video pairdepth_alignment pairdepth_warp pairdepth_io pairdepth_geometry pairdepth_util Ceres::ceres
        opencv_core opencv_imgproc opencv_features2d opencv_calib3d)
 
+pairdepth_add_test(FOLDER align NAME align_context_test SRCS align_context_test.cc DEPS pairdepth_align)
 pairdepth_add_test(FOLDER align NAME features_test SRCS features_test.cc DEPS pairdepth_align)
 pairdepth_add_test(FOLDER align NAME motion_signal_test SRCS motion_signal_test.cc DEPS pairdepth_align)
 pairdepth_add_test(FOLDER align NAME extrinsic_test SRCS extrinsic_test.cc DEPS pairdepth_align)
