@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <opencv2/imgproc.hpp>
+
+#include "pairdepth/util/check.h"
 
 namespace pairdepth {
 
@@ -24,6 +27,22 @@ bool LookupDepth(const cv::Mat& depth_m, const Eigen::Vector2d& pixel, double* d
 }
 
 }  // namespace
+
+cv::Mat ContrastNormalized(const cv::Mat& gray) {
+  THROW_CHECK_EQ(gray.type(), CV_8UC1);
+  constexpr double kSigmaPx = 4.0;
+  constexpr float kFloor = 2.0f;  // grey levels: flat regions stay flat, not amplified noise
+  cv::Mat f, mean, variance;
+  gray.convertTo(f, CV_32F);
+  cv::GaussianBlur(f, mean, cv::Size(0, 0), kSigmaPx);
+  const cv::Mat detail = f - mean;
+  cv::GaussianBlur(detail.mul(detail), variance, cv::Size(0, 0), kSigmaPx);
+  cv::Mat spread;
+  cv::sqrt(variance + kFloor * kFloor, spread);
+  cv::Mat out;
+  cv::Mat(128.0f + 40.0f * detail / spread).convertTo(out, CV_8U);  // ±3.2 spreads in range
+  return out;
+}
 
 WarpOptions SplatOptions() {
   WarpOptions splat;

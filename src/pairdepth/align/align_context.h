@@ -49,8 +49,11 @@ struct AlignContext {
   // all (aligner.cc, ChooseStartFrames).
   std::set<size_t> lq_start;
   std::map<size_t, Features> lq_features;  // by LQ frame
-  std::map<size_t, HqFrameData> hq_data;   // by HQ frame
-  std::set<size_t> hq_track_only;          // of those, read without keypoints
+  // Contrast-normalised grey of the used LQ frames (ContrastNormalized), for re-matching's
+  // keypoint refinement; empty unless AlignOptions::refine_keypoints and re-matching.
+  std::map<size_t, cv::Mat> lq_normalized;
+  std::map<size_t, HqFrameData> hq_data;  // by HQ frame
+  std::set<size_t> hq_track_only;         // of those, read without keypoints
   std::map<std::pair<size_t, size_t>, std::vector<std::pair<int, int>>> matches;
   int lq_width = 0, lq_height = 0;  // LQ colour image, for the spread's image tiles
   std::map<size_t, int> lq_block;   // block of each used LQ frame, for the spread
@@ -59,6 +62,12 @@ struct AlignContext {
   // fitted instants where AlignOptions::regular_clocks found them regular.
   ClockFit lq_clock, hq_clock;
 };
+
+// Grey with its local mean removed and its local contrast scaled to one (Gaussian windows
+// of σ 4 pixels), as 8-bit about 128: the LQ and HQ colour sensors differ in exposure,
+// white balance, gamma and vignetting, which Lucas–Kanade's brightness constancy does
+// not allow; after this the same surface patch looks alike from both.
+cv::Mat ContrastNormalized(const cv::Mat& gray);
 
 // HQ depth is splatted (1 pixel) wherever it is warped into a colour camera.
 WarpOptions SplatOptions();

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
 namespace pairdepth {
 namespace {
 
@@ -73,6 +75,30 @@ TEST(PairAtTest, AStillPairPairsItsOneFrameWithinTheGapOnly) {
   EXPECT_TRUE(PairAt(still, 0, 0.01, &b));    // 14 ms
   EXPECT_FALSE(PairAt(still, 0, 0.012, &b));  // 16 ms
   EXPECT_FALSE(PairAt(still, 0, 0.03, &b));
+}
+
+// The same texture through two sensors of different gain and offset (and so different
+// contrast) normalises to the same image, and a flat region stays flat at 128.
+TEST(ContrastNormalizedTest, AGainAndOffsetChangeLeavesTheImageAlone) {
+  cv::Mat texture(120, 160, CV_8UC1);
+  cv::RNG rng(3);
+  rng.fill(texture, cv::RNG::UNIFORM, 0, 255);
+  cv::GaussianBlur(texture, texture, cv::Size(0, 0), 1.5);
+  cv::Mat dim;
+  texture.convertTo(dim, CV_8U, 0.5, 40.0);  // half the contrast, 40 grey levels up
+  const cv::Mat a = ContrastNormalized(texture), b = ContrastNormalized(dim);
+  cv::Mat difference;
+  cv::absdiff(a, b, difference);
+  const cv::Rect inner(10, 10, 140, 100);  // away from the border's replication
+  EXPECT_LT(cv::mean(difference(inner))[0], 3.0);
+  cv::Mat raw_difference;
+  cv::absdiff(texture, dim, raw_difference);
+  EXPECT_GT(cv::mean(raw_difference(inner))[0], 15.0);
+  const cv::Mat flat = ContrastNormalized(cv::Mat(50, 50, CV_8UC1, cv::Scalar(90)));
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(flat, &lo, &hi);
+  EXPECT_EQ(lo, 128.0);
+  EXPECT_EQ(hi, 128.0);
 }
 
 }  // namespace

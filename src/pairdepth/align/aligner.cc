@@ -562,9 +562,13 @@ void SetFeatureCameras(size_t hq_frame, AlignContext* ctx) {
   ctx->hq_scale = static_cast<double>(probe_hq.cols) / hq_color.width;
 }
 
-Features LqFrameFeatures(const AlignContext& ctx, size_t i) {
+// LQ frame i's keypoints and, when re-matching refines them, its contrast-normalised grey.
+Features LqFrameFeatures(const AlignContext& ctx, size_t i, cv::Mat* normalized) {
   const cv::Mat gray = ctx.lq->ReadGray(i, ctx.lq_reduction);
   THROW_CHECK_EQ(gray.cols, ctx.lq_feature_camera.width);
+  if (ctx.options.refine_keypoints && ctx.options.rematch_iterations > 0) {
+    *normalized = ContrastNormalized(gray);
+  }
   return ExtractFeatures(gray, ctx.lq_scale, ctx.options.features);
 }
 
@@ -614,7 +618,10 @@ void ComputeFeatures(const std::vector<size_t>& hq_frames, AlignContext* ctx) {
   const DepthWarper hq_to_color(ctx->hq->metadata().depth_camera, ctx->hq_feature_camera,
                                 SplatOptions());
   // Every entry exists before the parallel loop fills them.
-  for (size_t i : ctx->lq_used) ctx->lq_features[i];
+  for (size_t i : ctx->lq_used) {
+    ctx->lq_features[i];
+    ctx->lq_normalized[i];
+  }
   for (size_t j : hq_frames) ctx->hq_data[j];
   const size_t n_lq = ctx->lq_used.size();
   ProgressBar progress("features", n_lq + hq_frames.size(), "frames");
@@ -622,7 +629,7 @@ void ComputeFeatures(const std::vector<size_t>& hq_frames, AlignContext* ctx) {
   ParallelFor(0, n_lq + hq_frames.size(), [&](size_t k) {
     if (k < n_lq) {
       const size_t i = ctx->lq_used[k];
-      ctx->lq_features.at(i) = LqFrameFeatures(*ctx, i);
+      ctx->lq_features.at(i) = LqFrameFeatures(*ctx, i, &ctx->lq_normalized.at(i));
     } else {
       const size_t j = hq_frames[k - n_lq];
       ctx->hq_data.at(j) = ReadHqFrame(*ctx, hq_to_color, j);

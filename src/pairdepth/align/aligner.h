@@ -76,6 +76,11 @@ struct AlignOptions {
   // swinging limbs (docs/align.md), and on a take with few inliers its third positions
   // made the tile spread of the extrinsic 4x larger.
   bool quadratic_motion = false;
+  // Each re-matched LQ keypoint moved to where the matched HQ view's patch lies in the LQ
+  // image (Lucas–Kanade on contrast-normalised grey, rematch.h): descriptor matching
+  // leaves the two detections up to a pixel apart, and on a far, shallow take a
+  // take-wide share of that moves the rig along its weak direction.
+  bool refine_keypoints = true;
   // Each sensor's stamps fitted to the frame grid it captured on (alignment/timeline.h):
   // when they lie on one, the fitted instants replace the stamps, and each frame's time
   // error gets the prior σ regular_clock_jitter_s instead of frame_jitter_s /

@@ -33,6 +33,7 @@ Json AlignOptionsToJson(const AlignOptions& o) {
           {"start_stride", o.start_stride},
           {"rematch_radius_px", o.rematch_radius_px},
           {"quadratic_motion", o.quadratic_motion},
+          {"refine_keypoints", o.refine_keypoints},
           {"regular_clocks", o.regular_clocks},
           {"regular_clock_jitter_s", o.regular_clock_jitter_s},
           {"robust_scale_px", o.robust_scale_px},

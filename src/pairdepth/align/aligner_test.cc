@@ -244,6 +244,26 @@ TEST_F(AlignerTest, AGivenClockOffsetSolvesTheRigAlone) {
   EXPECT_TRUE(back.extrinsic_determined);
 }
 
+// Re-matched LQ keypoints moved onto the reprojected HQ patch (Lucas–Kanade on
+// contrast-normalised grey) sit nearer where the rig puts their points: the median
+// residual drops by more than a third (measured 0.16 -> 0.09 px), and the rig stays within
+// the tolerances of the truth.
+TEST_F(AlignerTest, RefinedKeypointsSitNearerWhereTheRigProjectsTheirPoints) {
+  AlignOptions options = FastOptions();
+  options.time_offset_given = true;
+  options.time_offset_s = truth_->time_offset_s;
+  const AlignmentResult refined = AlignRecordings(Lq(), Hq(), options);
+  options.refine_keypoints = false;
+  const AlignmentResult plain = AlignRecordings(Lq(), Hq(), options);
+  EXPECT_LT(refined.median_px, 0.65 * plain.median_px)
+      << refined.median_px << " px against " << plain.median_px << " px";
+  EXPECT_GT(refined.inliers, 0.95 * plain.inliers);
+  EXPECT_LT(RotationDifferenceDeg(refined.lq_from_hq, truth_->lq_from_hq), 0.1);
+  EXPECT_LT(TranslationDifferenceM(refined.lq_from_hq, truth_->lq_from_hq), 0.005);
+  EXPECT_EQ(AlignmentToJson(refined, AlignOptions())["options"]["refine_keypoints"], true);
+  EXPECT_EQ(AlignmentToJson(plain, options)["options"]["refine_keypoints"], false);
+}
+
 // With Δ given the robust start matches a quarter of the frames (the direct matches only
 // start re-matching, which finds every frame's correspondences): the solution lands where
 // the start from every frame does, far inside either's σ.

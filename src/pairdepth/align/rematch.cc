@@ -17,9 +17,10 @@ namespace {
 // HQ colour of frame j reprojected into the LQ view with the current extrinsic, its
 // keypoints (in LQ colour pixels) and their 3D points in the HQ depth frame.
 struct WarpedView {
-  Features features;  // keypoints in LQ colour pixels, points in the HQ depth frame
-  cv::Mat gray;       // HQ colour in the LQ (feature-resolution) view
-  cv::Mat depth_m;    // HQ depth in that view
+  Features features;   // keypoints in LQ colour pixels, points in the HQ depth frame
+  cv::Mat gray;        // HQ colour in the LQ (feature-resolution) view
+  cv::Mat depth_m;     // HQ depth in that view
+  cv::Mat normalized;  // gray, ContrastNormalized (views matched against, when refining)
 };
 
 // Without `with_features` only the grey view and its depth (a view tracked into, never
@@ -33,7 +34,7 @@ WarpedView WarpedHqFeatures(const AlignContext& ctx, const RematchWarpers& warpe
   const Rigid3d hqcolor_from_lqcolor = hq_meta.color_from_depth * lqcolor_from_hq.Inverse();
   const cv::Mat gray = warpers.lq_to_hq_color.SampleColor(depth, data.gray, hqcolor_from_lqcolor,
                                                           &data.color_view_depth_m);
-  if (!with_features) return {Features{}, gray, depth};
+  if (!with_features) return {Features{}, gray, depth, cv::Mat()};
   cv::Mat mask = (depth > 0.0f) & (gray > 0);
   cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
   Features features = ExtractFeatures(gray, ctx.lq_scale, ctx.options.features, mask);
@@ -46,7 +47,9 @@ WarpedView WarpedHqFeatures(const AlignContext& ctx, const RematchWarpers& warpe
         LiftPixel(depth, ctx.lq_feature_camera, reduced, hq_from_lqcolor, &features.points[k]);
   }
   features.Select(keep);
-  return {std::move(features), gray, depth};
+  cv::Mat normalized;
+  if (ctx.options.refine_keypoints) normalized = ContrastNormalized(gray);
+  return {std::move(features), gray, depth, normalized};
 }
 
 // The HQ points of keypoints seen in one warped HQ view, found in the other by pyramidal
@@ -144,6 +147,48 @@ void AddThirdObservations(const AlignContext& ctx, size_t j2, const WarpedView& 
   }
 }
 
+// A re-matched LQ keypoint and where its match lies in the HQ view it was matched in.
+struct MatchedFrom {
+  size_t correspondence;  // index into the frame's correspondences
+  Eigen::Vector2d pixel;  // the view's keypoint, LQ colour pixels
+};
+
+// Descriptor matching pairs two detections of the same surface feature, in the LQ image
+// and in the HQ colour reprojected into its view, but each detector lands up to a pixel
+// off where the other does (the sensors differ in resolution, blur and noise). Each LQ
+// keypoint is moved to where the view's patch around its match lies in the LQ image:
+// Lucas–Kanade (OpenCV) on both contrast-normalised, from the descriptor position, on the
+// finest level only (the start is within a pixel or two), 15×15 windows. A move beyond
+// kMaxRefineShiftPx or a failed track keeps the descriptor position. On the 2 s test take
+// the median residual falls from 0.16 to 0.09 px; on 30 s seed 6, a far shallow take, the
+// extrinsic error from 0.146° to 0.061°.
+constexpr double kMaxRefineShiftPx = 1.5;  // feature-resolution pixels
+
+void RefineLqPixels(const AlignContext& ctx, size_t i, const WarpedView& view,
+                    const std::vector<MatchedFrom>& from, std::vector<Correspondence>* cs) {
+  if (from.empty() || !ctx.options.refine_keypoints) return;
+  const cv::Mat& lq = ctx.lq_normalized.at(i);
+  std::vector<cv::Point2f> in_view, in_lq;
+  for (const MatchedFrom& m : from) {
+    const Eigen::Vector2d a = (m.pixel.array() + 0.5) * ctx.lq_scale - 0.5;
+    const Eigen::Vector2d b = ((*cs)[m.correspondence].lq_pixel.array() + 0.5) * ctx.lq_scale - 0.5;
+    in_view.emplace_back(static_cast<float>(a.x()), static_cast<float>(a.y()));
+    in_lq.emplace_back(static_cast<float>(b.x()), static_cast<float>(b.y()));
+  }
+  const std::vector<cv::Point2f> start = in_lq;
+  std::vector<uint8_t> status;
+  std::vector<float> error;
+  cv::calcOpticalFlowPyrLK(
+      view.normalized, lq, in_view, in_lq, status, error, cv::Size(15, 15), 0,
+      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01),
+      cv::OPTFLOW_USE_INITIAL_FLOW);
+  for (size_t k = 0; k < from.size(); ++k) {
+    if (!status[k] || cv::norm(in_lq[k] - start[k]) > kMaxRefineShiftPx) continue;
+    (*cs)[from[k].correspondence].lq_pixel =
+        (Eigen::Vector2d(in_lq[k].x, in_lq[k].y).array() + 0.5) / ctx.lq_scale - 0.5;
+  }
+}
+
 // The reprojected views of the HQ frames the used LQ frames pair with at Δ (keyed by HQ
 // frame, still empty), and of the frames that complete their brackets to three for the
 // quadratic path: a view depends only on the estimate, and consecutive LQ frames share
@@ -173,11 +218,14 @@ std::map<size_t, WarpedView> PairedHqViews(const AlignContext& ctx, double time_
 std::vector<Correspondence> RematchWithOneView(const AlignContext& ctx, size_t i, size_t j,
                                                const WarpedView& v, double radius_px) {
   std::vector<Correspondence> out;
+  std::vector<MatchedFrom> from;
   const Features& f_lq = ctx.lq_features.at(i);
   for (const auto& [a, k] : MatchFeaturesNear(f_lq, v.features, radius_px, ctx.options.features)) {
+    from.push_back({out.size(), v.features.pixels[k]});
     out.push_back(
         MakeTriple(ctx, i, j, j, f_lq.pixels[a], v.features.points[k], v.features.points[k]));
   }
+  RefineLqPixels(ctx, i, v, from, &out);
   return out;
 }
 
@@ -243,6 +291,7 @@ std::vector<Correspondence> RematchWithBracket(const AlignContext& ctx, size_t i
   const std::map<int, std::pair<int, int>> matched = MergeMatches(m0, m1);
   const std::map<int, Eigen::Vector3d> found = TrackOneSided(ctx, matched, v0, v1, hq_from_lqcolor);
   std::vector<Correspondence> out;
+  std::vector<MatchedFrom> from0, from1;  // by the view the keypoint was matched in
   for (const auto& [a, ks] : matched) {
     Eigen::Vector3d p0, p1;
     if (ks.first >= 0 && ks.second >= 0) {
@@ -255,8 +304,17 @@ std::vector<Correspondence> RematchWithBracket(const AlignContext& ctx, size_t i
       p1 = ks.second >= 0 ? v1.features.points[ks.second] : it->second;
     }
     if ((p1 - p0).norm() > kMaxPointMotionM) continue;
+    // Refined against the view nearer the LQ instant where it was matched in both (a
+    // moving surface's patch changes least there).
+    if (ks.first >= 0 && (ks.second < 0 || b.alpha < 0.5)) {
+      from0.push_back({out.size(), v0.features.pixels[ks.first]});
+    } else {
+      from1.push_back({out.size(), v1.features.pixels[ks.second]});
+    }
     out.push_back(MakeTriple(ctx, i, b.hq0, b.hq1, f_lq.pixels[a], p0, p1));
   }
+  RefineLqPixels(ctx, i, v0, from0, &out);
+  RefineLqPixels(ctx, i, v1, from1, &out);
   return out;
 }
 

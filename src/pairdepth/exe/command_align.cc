@@ -113,6 +113,10 @@ class AlignCommand : public Command {
           "Moving points follow the parabola through three HQ frames (the bracket and its "
           "nearer neighbour) in the re-matched correspondences (default: the chord of the two "
           "bracketing frames)");
+    b.Add("refine-keypoints", &options_.refine_keypoints,
+          "Move each re-matched LQ keypoint to where the reprojected HQ patch lies in the LQ "
+          "image, by Lucas-Kanade on contrast-normalised grey (on; false: the descriptor "
+          "match's position)");
     b.Add("regular-clocks", &options_.regular_clocks,
           "Fit each sensor's stamps to the frame grid it captured on and, where they lie on one, "
           "use the fitted instants (the stamps' noise removed) in the solve (on; "
