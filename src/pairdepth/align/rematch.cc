@@ -75,15 +75,21 @@ void TrackReduced(const AlignContext& ctx, const WarpedView& from, const WarpedV
   }
 }
 
+// An LQ colour pixel in the feature-resolution views (pixel edges kept in place), and back.
+cv::Point2f ToViewPixel(const AlignContext& ctx, const Eigen::Vector2d& lq_pixel) {
+  const Eigen::Vector2d r = (lq_pixel.array() + 0.5) * ctx.lq_scale - 0.5;
+  return {static_cast<float>(r.x()), static_cast<float>(r.y())};
+}
+Eigen::Vector2d FromViewPixel(const AlignContext& ctx, const cv::Point2f& view_pixel) {
+  return (Eigen::Vector2d(view_pixel.x, view_pixel.y).array() + 0.5) / ctx.lq_scale - 0.5;
+}
+
 // TrackReduced for keypoints in LQ colour pixels.
 void TrackPoints(const AlignContext& ctx, const WarpedView& from, const WarpedView& to,
                  const std::vector<Eigen::Vector2d>& pixels, const Rigid3d& hq_from_lqcolor,
                  std::vector<Eigen::Vector3d>* points, std::vector<bool>* ok) {
   std::vector<cv::Point2f> reduced;
-  for (const Eigen::Vector2d& p : pixels) {
-    const Eigen::Vector2d r = (p.array() + 0.5) * ctx.lq_scale - 0.5;
-    reduced.emplace_back(static_cast<float>(r.x()), static_cast<float>(r.y()));
-  }
+  for (const Eigen::Vector2d& p : pixels) reduced.push_back(ToViewPixel(ctx, p));
   TrackReduced(ctx, from, to, reduced, hq_from_lqcolor, points, ok);
 }
 
@@ -170,10 +176,8 @@ void RefineLqPixels(const AlignContext& ctx, size_t i, const WarpedView& view,
   const cv::Mat& lq = ctx.lq_normalized.at(i);
   std::vector<cv::Point2f> in_view, in_lq;
   for (const MatchedFrom& m : from) {
-    const Eigen::Vector2d a = (m.pixel.array() + 0.5) * ctx.lq_scale - 0.5;
-    const Eigen::Vector2d b = ((*cs)[m.correspondence].lq_pixel.array() + 0.5) * ctx.lq_scale - 0.5;
-    in_view.emplace_back(static_cast<float>(a.x()), static_cast<float>(a.y()));
-    in_lq.emplace_back(static_cast<float>(b.x()), static_cast<float>(b.y()));
+    in_view.push_back(ToViewPixel(ctx, m.pixel));
+    in_lq.push_back(ToViewPixel(ctx, (*cs)[m.correspondence].lq_pixel));
   }
   const std::vector<cv::Point2f> start = in_lq;
   std::vector<uint8_t> status;
@@ -184,8 +188,7 @@ void RefineLqPixels(const AlignContext& ctx, size_t i, const WarpedView& view,
       cv::OPTFLOW_USE_INITIAL_FLOW);
   for (size_t k = 0; k < from.size(); ++k) {
     if (!status[k] || cv::norm(in_lq[k] - start[k]) > kMaxRefineShiftPx) continue;
-    (*cs)[from[k].correspondence].lq_pixel =
-        (Eigen::Vector2d(in_lq[k].x, in_lq[k].y).array() + 0.5) / ctx.lq_scale - 0.5;
+    (*cs)[from[k].correspondence].lq_pixel = FromViewPixel(ctx, in_lq[k]);
   }
 }
 
