@@ -28,19 +28,38 @@ bool LookupDepth(const cv::Mat& depth_m, const Eigen::Vector2d& pixel, double* d
 
 }  // namespace
 
-cv::Mat ContrastNormalized(const cv::Mat& gray) {
+cv::Mat ContrastNormalized(const cv::Mat& gray, const cv::Mat& valid) {
   THROW_CHECK_EQ(gray.type(), CV_8UC1);
   constexpr double kSigmaPx = 4.0;
   constexpr float kFloor = 2.0f;  // grey levels: flat regions stay flat, not amplified noise
   cv::Mat f, mean, variance;
   gray.convertTo(f, CV_32F);
-  cv::GaussianBlur(f, mean, cv::Size(0, 0), kSigmaPx);
+  cv::Mat weight;  // valid as 0/1, empty without a mask
+  if (!valid.empty()) {
+    THROW_CHECK_EQ(valid.type(), CV_8UC1);
+    THROW_CHECK(valid.size() == gray.size());
+    cv::Mat(valid != 0).convertTo(weight, CV_32F, 1.0 / 255.0);
+  }
+  // Gaussian mean over the valid pixels (all without a mask).
+  const auto local_mean = [&](const cv::Mat& x) {
+    cv::Mat m;
+    if (weight.empty()) {
+      cv::GaussianBlur(x, m, cv::Size(0, 0), kSigmaPx);
+      return m;
+    }
+    cv::Mat w;
+    cv::GaussianBlur(x.mul(weight), m, cv::Size(0, 0), kSigmaPx);
+    cv::GaussianBlur(weight, w, cv::Size(0, 0), kSigmaPx);
+    return cv::Mat(m / cv::max(w, 1e-6f));
+  };
+  mean = local_mean(f);
   const cv::Mat detail = f - mean;
-  cv::GaussianBlur(detail.mul(detail), variance, cv::Size(0, 0), kSigmaPx);
+  variance = local_mean(detail.mul(detail));
   cv::Mat spread;
   cv::sqrt(variance + kFloor * kFloor, spread);
   cv::Mat out;
   cv::Mat(128.0f + 40.0f * detail / spread).convertTo(out, CV_8U);  // ±3.2 spreads in range
+  if (!weight.empty()) out.setTo(128, valid == 0);
   return out;
 }
 

@@ -67,7 +67,15 @@ struct AlignContext {
 // of σ 4 pixels), as 8-bit about 128: the LQ and HQ colour sensors differ in exposure,
 // white balance, gamma and vignetting, which Lucas–Kanade's brightness constancy does
 // not allow; after this the same surface patch looks alike from both.
-cv::Mat ContrastNormalized(const cv::Mat& gray);
+//
+// With `valid` (8-bit, non-zero where gray is an observation) the local mean and contrast
+// are taken over valid pixels only (normalised convolution) and the others are set to a
+// flat 128. For HQ colour reprojected into the LQ view, whose holes (beyond HQ range,
+// unseen by HQ) are black: a black hole would pull the mean and contrast of the pixels
+// beside it, and give Lucas–Kanade, which takes its gradients from the template, a false
+// edge at every silhouette where the LQ image shows the real background. Flat, a hole has
+// no gradient and so no weight.
+cv::Mat ContrastNormalized(const cv::Mat& gray, const cv::Mat& valid = cv::Mat());
 
 // HQ depth is splatted (1 pixel) wherever it is warped into a colour camera.
 WarpOptions SplatOptions();

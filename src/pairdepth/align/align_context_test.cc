@@ -101,5 +101,38 @@ TEST(ContrastNormalizedTest, AGainAndOffsetChangeLeavesTheImageAlone) {
   EXPECT_EQ(hi, 128.0);
 }
 
+// HQ colour reprojected into the LQ view is black where HQ saw nothing. Normalised over
+// its valid pixels only, the pixels beside such a hole look as they would without it,
+// and the hole itself is flat (no gradient, so no weight in Lucas–Kanade).
+TEST(ContrastNormalizedTest, AHoleNeitherDarkensItsNeighboursNorMakesAnEdge) {
+  cv::Mat texture(120, 160, CV_8UC1);
+  cv::RNG rng(5);
+  rng.fill(texture, cv::RNG::UNIFORM, 0, 255);
+  cv::GaussianBlur(texture, texture, cv::Size(0, 0), 1.5);
+  cv::Mat holed = texture.clone(), valid(texture.size(), CV_8UC1, cv::Scalar(255));
+  holed.colRange(80, 160).setTo(0);
+  valid.colRange(80, 160).setTo(0);
+  const cv::Mat whole = ContrastNormalized(texture);
+  const cv::Mat masked = ContrastNormalized(holed, valid);
+  const cv::Mat unmasked = ContrastNormalized(holed);
+  const cv::Rect beside(72, 10, 8, 100);  // the 8 columns next to the hole
+  cv::Mat difference;
+  cv::absdiff(masked(beside), whole(beside), difference);
+  const double masked_error = cv::mean(difference)[0];
+  cv::absdiff(unmasked(beside), whole(beside), difference);
+  const double unmasked_error = cv::mean(difference)[0];
+  RecordProperty("masked_error", std::to_string(masked_error));
+  RecordProperty("unmasked_error", std::to_string(unmasked_error));
+  EXPECT_LT(masked_error, 6.0);
+  EXPECT_GT(unmasked_error, 3.0 * masked_error);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(masked.colRange(80, 160), &lo, &hi);
+  EXPECT_EQ(lo, 128.0);
+  EXPECT_EQ(hi, 128.0);
+  // Away from the hole the mask changes nothing.
+  cv::absdiff(masked(cv::Rect(10, 10, 40, 100)), whole(cv::Rect(10, 10, 40, 100)), difference);
+  EXPECT_LT(cv::mean(difference)[0], 1.0);
+}
+
 }  // namespace
 }  // namespace pairdepth

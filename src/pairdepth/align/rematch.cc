@@ -35,8 +35,9 @@ WarpedView WarpedHqFeatures(const AlignContext& ctx, const RematchWarpers& warpe
   const cv::Mat gray = warpers.lq_to_hq_color.SampleColor(depth, data.gray, hqcolor_from_lqcolor,
                                                           &data.color_view_depth_m);
   if (!with_features) return {Features{}, gray, depth, cv::Mat()};
-  cv::Mat mask = (depth > 0.0f) & (gray > 0);
-  cv::erode(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
+  const cv::Mat seen = (depth > 0.0f) & (gray > 0);
+  cv::Mat mask;
+  cv::erode(seen, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
   Features features = ExtractFeatures(gray, ctx.lq_scale, ctx.options.features, mask);
   std::vector<bool> keep(features.size(), false);
   features.points.resize(features.size());
@@ -48,7 +49,7 @@ WarpedView WarpedHqFeatures(const AlignContext& ctx, const RematchWarpers& warpe
   }
   features.Select(keep);
   cv::Mat normalized;
-  if (ctx.options.refine_keypoints) normalized = ContrastNormalized(gray);
+  if (ctx.options.refine_keypoints) normalized = ContrastNormalized(gray, seen);
   return {std::move(features), gray, depth, normalized};
 }
 
@@ -165,9 +166,11 @@ struct MatchedFrom {
 // keypoint is moved to where the view's patch around its match lies in the LQ image:
 // Lucas–Kanade (OpenCV) on both contrast-normalised, from the descriptor position, on the
 // finest level only (the start is within a pixel or two), 15×15 windows. A move beyond
-// kMaxRefineShiftPx or a failed track keeps the descriptor position. On the 2 s test take
-// the median residual falls from 0.16 to 0.09 px; on 30 s seed 6, a far shallow take, the
-// extrinsic error from 0.146° to 0.061°.
+// kMaxRefineShiftPx or a failed track keeps the descriptor position. The view is
+// normalised over the pixels HQ saw, its holes flat (ContrastNormalized with a mask), so
+// that only those pixels weigh: at a silhouette the LQ image shows the real background
+// where the view has none. On the 2 s test take the median residual falls from 0.16 to
+// 0.09 px; on 30 s seed 6, a far shallow take, the extrinsic error from 0.146° to 0.067°.
 constexpr double kMaxRefineShiftPx = 1.5;  // feature-resolution pixels
 
 void RefineLqPixels(const AlignContext& ctx, size_t i, const WarpedView& view,
