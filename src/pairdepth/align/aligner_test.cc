@@ -246,7 +246,7 @@ TEST_F(AlignerTest, AGivenClockOffsetSolvesTheRigAlone) {
 
 // Re-matched LQ keypoints moved onto the reprojected HQ patch (Lucas–Kanade on
 // contrast-normalised grey) sit nearer where the rig puts their points: the median
-// residual drops by more than a third (measured 0.16 -> 0.09 px), and the rig stays within
+// residual drops by more than a third (measured 0.16 -> 0.08 px), and the rig stays within
 // the tolerances of the truth.
 TEST_F(AlignerTest, RefinedKeypointsSitNearerWhereTheRigProjectsTheirPoints) {
   AlignOptions options = FastOptions();

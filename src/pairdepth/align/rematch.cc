@@ -170,7 +170,7 @@ struct MatchedFrom {
 // normalised over the pixels HQ saw, its holes flat (ContrastNormalized with a mask), so
 // that only those pixels weigh: at a silhouette the LQ image shows the real background
 // where the view has none. On the 2 s test take the median residual falls from 0.16 to
-// 0.09 px; on 30 s seed 6, a far shallow take, the extrinsic error from 0.146° to 0.067°.
+// 0.08 px; on 30 s seed 6, a far shallow take, the extrinsic error from 0.146° to 0.067°.
 constexpr double kMaxRefineShiftPx = 1.5;  // feature-resolution pixels
 
 void RefineLqPixels(const AlignContext& ctx, size_t i, const WarpedView& view,
