@@ -32,29 +32,26 @@ cv::Mat ContrastNormalized(const cv::Mat& gray, const cv::Mat& valid) {
   THROW_CHECK_EQ(gray.type(), CV_8UC1);
   constexpr double kSigmaPx = 4.0;
   constexpr float kFloor = 2.0f;  // grey levels: flat regions stay flat, not amplified noise
-  cv::Mat f, mean, variance;
+  cv::Mat f;
   gray.convertTo(f, CV_32F);
-  cv::Mat weight;  // valid as 0/1, empty without a mask
+  // With a mask: valid as 0/1 and its Gaussian sum (the normaliser, blurred once).
+  cv::Mat weight, weight_sum;
   if (!valid.empty()) {
     THROW_CHECK_EQ(valid.type(), CV_8UC1);
     THROW_CHECK(valid.size() == gray.size());
     cv::Mat(valid != 0).convertTo(weight, CV_32F, 1.0 / 255.0);
+    cv::GaussianBlur(weight, weight_sum, cv::Size(0, 0), kSigmaPx);
+    weight_sum = cv::max(weight_sum, 1e-6f);
   }
   // Gaussian mean over the valid pixels (all without a mask).
   const auto local_mean = [&](const cv::Mat& x) {
     cv::Mat m;
-    if (weight.empty()) {
-      cv::GaussianBlur(x, m, cv::Size(0, 0), kSigmaPx);
-      return m;
-    }
-    cv::Mat w;
-    cv::GaussianBlur(x.mul(weight), m, cv::Size(0, 0), kSigmaPx);
-    cv::GaussianBlur(weight, w, cv::Size(0, 0), kSigmaPx);
-    return cv::Mat(m / cv::max(w, 1e-6f));
+    cv::GaussianBlur(weight.empty() ? x : cv::Mat(x.mul(weight)), m, cv::Size(0, 0), kSigmaPx);
+    return weight.empty() ? m : cv::Mat(m / weight_sum);
   };
-  mean = local_mean(f);
+  const cv::Mat mean = local_mean(f);
   const cv::Mat detail = f - mean;
-  variance = local_mean(detail.mul(detail));
+  const cv::Mat variance = local_mean(detail.mul(detail));
   cv::Mat spread;
   cv::sqrt(variance + kFloor * kFloor, spread);
   cv::Mat out;
